@@ -1,0 +1,1 @@
+"""agent: the fuzzy artificial-empathy brain (fuzzification, similarity, knowledge, memory, decision, learning)."""

@@ -1,0 +1,29 @@
+"""The one error hierarchy every ledcomm package raises at its edges.
+
+Each error names what is wrong and, where there is one, the allowed range, so that the
+CLI can print it as a one-line message without a traceback.
+"""
+
+
+class LedcommError(Exception):
+    """Base of every error ledcomm raises on purpose (user errors and bad input)."""
+
+
+class DecodeError(LedcommError, ValueError):
+    """An LED frame is not a valid message: check failed, bad symbol or reserved code."""
+
+
+class ConfigError(LedcommError, ValueError):
+    """A configuration value, argument or preset is invalid."""
+
+
+class StateError(LedcommError, ValueError):
+    """A fuzzy state or message field is malformed (NaN, out of [0, 1], wrong length, unknown name)."""
+
+
+class DatasetError(LedcommError):
+    """A dataset folder is missing, corrupt, or was made with another configuration."""
+
+
+class WeightsError(LedcommError):
+    """A weights file is missing, truncated, foreign, or does not match its config."""

@@ -1,0 +1,226 @@
+"""`Message` and `SignalType`: what a robot says with one LED frame.
+
+Code-space layout (7 data rows of base-6 digits = 6^7 = 279,936 codewords, row 8 is the
+check symbol, see `ledcomm.codec`):
+
+* **State signals** carry the robot's 9 broadcast parameters (a, n, t, c, d, p, l, f, h of
+  Table 2) quantised to 3 levels {0, 0.5, 1}: 3^9 = 19,683 codewords each. Three levels
+  because every value of the initial knowledge (Table 2) is 0, 0.5 or 1 except two 0.1s,
+  which round to 0; more levels would not fit (4^9 = 262,144 leaves room for one signal
+  type only). These are the signals an empathising neighbour evaluates with r(B).
+  10 state signals use 196,830 codewords (at most 14 would fit: 14 × 19,683 = 275,562).
+* **Argument signals** carry one small integer instead (a zone id, a charger id, a
+  reason, a quantised evaluation outcome), each with its own range, packed after the state
+  block. Together they use 1,077 codewords (7 × 64 zone ids, 4 reasons, 5^4 evaluations).
+* The remaining 82,029 codewords are **reserved**: decoding it raises `DecodeError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+from ledcomm.errors import StateError
+
+STATE_PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "d", "p", "l", "f", "h")
+"""The 9 broadcast parameters of Table 2, in order (Table 1 without the local flag `e`)."""
+
+STATE_LEVELS: tuple[float, ...] = (0.0, 0.5, 1.0)
+"""Membership levels a broadcast state can carry."""
+
+STATE_CODES = len(STATE_LEVELS) ** len(STATE_PARAMS)
+"""Codewords one state signal takes: 3^9 = 19,683."""
+
+
+class SignalType(IntEnum):
+    """Every signal a robot can show. Values are stable: they fix the code layout."""
+
+    # state signals (carry the quantised 9-parameter state)
+    PATROLLING = 0
+    CHASING = 1
+    ENCIRCLING = 2
+    CALL_FOR_HELP = 3
+    HELPING = 4
+    ROBOT_NEARBY = 5
+    LOW_BATTERY = 6
+    ZONE_EXCHANGE_REQUEST = 7
+    GRAIN_ANOMALY_UNCERTAIN = 8
+    SEARCHING = 9
+    # argument signals (carry one small integer)
+    RAT_SPOTTED_MY_AREA = 20
+    RAT_SPOTTED_YOUR_AREA = 21
+    RECHARGE_GRANTED = 22
+    ZONE_EXCHANGE_ACCEPT = 23
+    GRAIN_ANOMALY_CERTAIN = 24
+    GRAIN_CHECK_CONFIRM = 25
+    GRAIN_CHECK_DENY = 26
+    INACTIVE = 27
+    EVALUATION = 28
+
+    @property
+    def cli_name(self) -> str:
+        """snake_case name used on the command line, e.g. `call_for_help`."""
+        return self.name.lower()
+
+    @property
+    def carries_state(self) -> bool:
+        """True for signals that carry the 9-parameter state."""
+        return self in STATE_SIGNALS
+
+    @property
+    def arg_count(self) -> int:
+        """Number of argument values (0 for state signals)."""
+        return ARG_COUNTS.get(self, 0)
+
+    @classmethod
+    def from_name(cls, name: str) -> SignalType:
+        """Look a signal up by its snake_case (or enum) name.
+
+        Raises:
+            StateError: unknown name; the message lists the allowed ones.
+        """
+        try:
+            return cls[name.strip().upper()]
+        except KeyError:
+            allowed = ", ".join(s.cli_name for s in cls)
+            raise StateError(f"unknown signal {name!r}; allowed: {allowed}") from None
+
+
+STATE_SIGNALS: tuple[SignalType, ...] = tuple(s for s in SignalType if s.value < 20)
+
+N_ZONES = 64
+"""Zone ids 0..63 (an arena is split into at most 64 patrol zones)."""
+
+INACTIVE_REASONS: tuple[str, ...] = ("battery_empty", "fault", "stuck", "neutralised")
+"""Reasons an inactive robot can give; the argument is the index."""
+
+EVALUATION_COMPONENTS: tuple[str, ...] = ("rat_neutralised", "grain_saved", "energy_spent", "help_given")
+"""Components of the evaluation outcome vector Â, each sent at `EVALUATION_LEVELS` levels."""
+
+EVALUATION_LEVELS = 5
+"""Levels per evaluation component: 0, 0.25, 0.5, 0.75, 1 (5^4 = 625 codes)."""
+
+ARG_COUNTS: dict[SignalType, int] = {
+    SignalType.RAT_SPOTTED_MY_AREA: N_ZONES,
+    SignalType.RAT_SPOTTED_YOUR_AREA: N_ZONES,
+    SignalType.RECHARGE_GRANTED: N_ZONES,  # the zone the granting robot takes over
+    SignalType.ZONE_EXCHANGE_ACCEPT: N_ZONES,
+    SignalType.GRAIN_ANOMALY_CERTAIN: N_ZONES,
+    SignalType.GRAIN_CHECK_CONFIRM: N_ZONES,
+    SignalType.GRAIN_CHECK_DENY: N_ZONES,
+    SignalType.INACTIVE: len(INACTIVE_REASONS),
+    SignalType.EVALUATION: EVALUATION_LEVELS ** len(EVALUATION_COMPONENTS),
+}
+
+
+@dataclass(frozen=True)
+class Message:
+    """A signal type plus its payload: a quantised state or one integer argument.
+
+    Attributes:
+        signal: the signal type.
+        state: for state signals, 9 values in `STATE_LEVELS`, ordered as `STATE_PARAMS`;
+            None for argument signals.
+        arg: for argument signals, an int in 0..signal.arg_count-1; None for state signals.
+    """
+
+    signal: SignalType
+    state: tuple[float, ...] | None = None
+    arg: int | None = None
+
+    def __post_init__(self) -> None:
+        signal = self.signal
+        if not isinstance(signal, SignalType):
+            signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
+            object.__setattr__(self, "signal", signal)
+        if signal.carries_state:
+            if self.arg is not None:
+                raise StateError(f"{signal.cli_name} carries a state, not an argument")
+            if self.state is None:
+                raise StateError(f"{signal.cli_name} needs a state of {len(STATE_PARAMS)} values")
+            object.__setattr__(self, "state", validate_levels(self.state))
+        else:
+            if self.state is not None:
+                raise StateError(f"{signal.cli_name} carries an argument, not a state")
+            arg = self.arg
+            if arg is None or isinstance(arg, bool) or not isinstance(arg, int):
+                raise StateError(f"{signal.cli_name} needs an integer argument in 0..{signal.arg_count - 1}")
+            if not 0 <= arg < signal.arg_count:
+                raise StateError(f"{signal.cli_name}: argument {arg} out of range 0..{signal.arg_count - 1}")
+
+    @property
+    def state_dict(self) -> dict[str, float] | None:
+        """The state as {parameter: level}, or None for argument signals."""
+        return None if self.state is None else dict(zip(STATE_PARAMS, self.state, strict=True))
+
+    def to_json(self) -> dict:
+        """JSON-ready dict: `{"signal": name, "state": {...} | null, "arg": int | null}`."""
+        return {"signal": self.signal.cli_name, "state": self.state_dict, "arg": self.arg}
+
+    @classmethod
+    def from_json(cls, data: dict) -> Message:
+        """Inverse of `to_json`."""
+        state = data.get("state")
+        if isinstance(state, dict):
+            state = state_from_mapping(state)
+        return cls(SignalType.from_name(data["signal"]), state, data.get("arg"))
+
+    def __str__(self) -> str:
+        if self.state is None:
+            return f"{self.signal.cli_name}(arg={self.arg})"
+        body = ",".join(f"{k}={v:g}" for k, v in zip(STATE_PARAMS, self.state, strict=True))
+        return f"{self.signal.cli_name}({body})"
+
+
+def validate_levels(values) -> tuple[float, ...]:
+    """Check 9 state values that must already sit on `STATE_LEVELS`.
+
+    Raises:
+        StateError: wrong length, NaN, out of [0, 1], or not one of the levels.
+    """
+    values = tuple(values)
+    if len(values) != len(STATE_PARAMS):
+        raise StateError(f"state needs {len(STATE_PARAMS)} values ({','.join(STATE_PARAMS)}), got {len(values)}")
+    out = []
+    for name, v in zip(STATE_PARAMS, values, strict=True):
+        v = float(v)
+        if math.isnan(v) or not 0.0 <= v <= 1.0:
+            raise StateError(f"state {name}={v}: must be in [0, 1]")
+        if v not in STATE_LEVELS:
+            raise StateError(f"state {name}={v}: a message carries only the levels {STATE_LEVELS}; quantise first")
+        out.append(v)
+    return tuple(out)
+
+
+def quantise(value: float) -> float:
+    """Nearest of `STATE_LEVELS` (ties go up: 0.25 → 0.5, 0.75 → 1)."""
+    return math.floor(float(value) * 2 + 0.5) / 2
+
+
+def state_from_mapping(mapping: dict[str, float], *, default: float | None = None, quantize: bool = False) -> tuple[float, ...]:
+    """Turn {param: value} into the 9-tuple of `STATE_PARAMS`.
+
+    Args:
+        mapping: values by parameter name.
+        default: value for missing parameters; None makes a missing one an error.
+        quantize: round values to the nearest level instead of rejecting them.
+
+    Raises:
+        StateError: unknown or missing parameter, or a bad value.
+    """
+    unknown = sorted(set(mapping) - set(STATE_PARAMS))
+    if unknown:
+        raise StateError(f"unknown state parameter(s) {', '.join(unknown)}; allowed: {','.join(STATE_PARAMS)}")
+    values = []
+    for name in STATE_PARAMS:
+        if name not in mapping:
+            if default is None:
+                raise StateError(f"state parameter {name} is missing")
+            values.append(default)
+            continue
+        v = float(mapping[name])
+        if math.isnan(v) or not 0.0 <= v <= 1.0:
+            raise StateError(f"state {name}={v}: must be in [0, 1]")
+        values.append(quantise(v) if quantize else v)
+    return validate_levels(values)
