@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ledcomm.errors import StateError
+from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message
 from sim_render.classes import CLASS_NAMES
@@ -82,3 +82,7 @@ class Observation:
             raise StateError(f"observation confidence {self.confidence} out of [0, 1]")
         if self.message is not None and self.kind != "robot":
             raise StateError("only robots carry messages")
+
+
+class ImageError(ConfigError):
+    """An image or crop handed to perception is unusable: wrong dtype, shape, channels, or empty."""

@@ -198,7 +198,9 @@ def quantise(value: float) -> float:
     return math.floor(float(value) * 2 + 0.5) / 2
 
 
-def state_from_mapping(mapping: dict[str, float], *, default: float | None = None, quantize: bool = False) -> tuple[float, ...]:
+def state_from_mapping(
+    mapping: dict[str, float], *, default: float | None = None, quantize: bool = False
+) -> tuple[float, ...]:
     """Turn {param: value} into the 9-tuple of `STATE_PARAMS`.
 
     Args:

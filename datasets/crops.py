@@ -1,0 +1,125 @@
+"""LED tower crops: the one crop geometry shared by dataset generation and inference.
+
+The perception pipeline applies `crop_tower` to every YOLO `led_tower` box, and the
+dataset writer applies it to every true tower box, so the decoder sees the same kind
+of crop when it trains and when it runs.
+
+Geometry: the box is grown by `margin` (a fraction of its size, on every side) to take
+in the LED halo, then widened or heightened — never squeezed — to the output aspect ratio
+(`width / height`, 1:3 by default, upright like a tower), centred on the box centre.
+Parts outside the frame are filled with `pad_value`. The region is then resized to
+`width × height` (area averaging when shrinking, bilinear when enlarging). Boxes are
+given in pixels of the full frame, `(x1, y1, x2, y2)`, x2/y2 exclusive.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ledcomm.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class CropGeometry:
+    """How a tower box becomes a decoder input.
+
+    Attributes:
+        width: crop width in pixels (>= 4).
+        height: crop height in pixels (>= 8); 8 rows, so at least one pixel a row.
+        margin: fraction of the box height / width added on each side, in [0, 2].
+        pad_value: grey level 0..255 that fills parts of the region outside the frame.
+    """
+
+    width: int = 32
+    height: int = 96
+    margin: float = 0.2
+    pad_value: int = 0
+
+    def __post_init__(self) -> None:
+        for name, low in (("width", 4), ("height", 8)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ConfigError(f"crop {name} must be an int >= {low}, got {v!r}")
+        if not (isinstance(self.margin, (int, float)) and 0.0 <= self.margin <= 2.0):
+            raise ConfigError(f"crop margin must be in [0, 2], got {self.margin!r}")
+        pv = self.pad_value
+        if isinstance(pv, bool) or not isinstance(pv, (int, np.integer)) or not 0 <= pv <= 255:
+            raise ConfigError(f"crop pad_value must be an int in 0..255, got {pv!r}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (stored in the dataset card, so a decoder knows its input)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CropGeometry:
+        """Inverse of `to_dict`.
+
+        Raises:
+            ConfigError: unknown keys or invalid values.
+        """
+        unknown = sorted(set(data) - {"width", "height", "margin", "pad_value"})
+        if unknown:
+            raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: width, height, margin, pad_value")
+        return cls(**data)
+
+
+DEFAULT_GEOMETRY = CropGeometry()
+
+
+def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, int, int, int]:
+    """The integer source region `(x1, y1, x2, y2)` that `crop_tower` resamples; may extend past the frame.
+
+    Args:
+        box: `(x1, y1, x2, y2)` in pixels, finite, x1 < x2, y1 < y2.
+        geometry: output size and margin.
+
+    Raises:
+        ConfigError: the box is not 4 finite numbers with positive width and height.
+    """
+    try:
+        x1, y1, x2, y2 = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ConfigError(f"tower box must be 4 numbers (x1, y1, x2, y2), got {box!r}") from None
+    if not all(math.isfinite(v) for v in (x1, y1, x2, y2)) or not (x1 < x2 and y1 < y2):
+        raise ConfigError(f"tower box must be finite with x1 < x2 and y1 < y2, got {box!r}")
+    grow = 1.0 + 2.0 * geometry.margin
+    aspect = geometry.width / geometry.height
+    h = max((y2 - y1) * grow, (x2 - x1) * grow / aspect)
+    w = h * aspect
+    cx, cy = (x1 + x2) / 2.0, (y1 + y2) / 2.0
+    rx1 = math.floor(cx - w / 2.0 + 0.5)
+    ry1 = math.floor(cy - h / 2.0 + 0.5)
+    return rx1, ry1, rx1 + max(1, round(w)), ry1 + max(1, round(h))
+
+
+def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> np.ndarray:
+    """Cut one LED tower out of a frame at the fixed decoder input size.
+
+    Args:
+        image: uint8 array (H, W, 3), RGB, the full camera frame.
+        box: `(x1, y1, x2, y2)` of the tower in pixels of `image` (true box or a detection).
+        geometry: output size, margin and padding.
+
+    Returns:
+        uint8 array (geometry.height, geometry.width, 3), RGB.
+
+    Raises:
+        ConfigError: the image is not uint8 (H, W, 3) or the box is degenerate.
+    """
+    import cv2
+
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
+    rx1, ry1, rx2, ry2 = crop_region(box, geometry)
+    height, width = image.shape[:2]
+    region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
+    sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)
+    if sx1 < sx2 and sy1 < sy2:
+        region[sy1 - ry1 : sy2 - ry1, sx1 - rx1 : sx2 - rx1] = image[sy1:sy2, sx1:sx2]
+    shrinking = region.shape[0] > geometry.height
+    interpolation = cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR
+    return cv2.resize(region, (geometry.width, geometry.height), interpolation=interpolation)

@@ -1,0 +1,118 @@
+"""Atomic file writes: every file appears complete or not at all.
+
+A file is written to a temporary name in its own folder (`.NAME.PID.tmp`) and moved into
+place with `os.replace`, which is atomic on POSIX. A process killed at any moment
+leaves at most a stray temporary file, which `remove_temp_files` clears on the next run.
+Files are not fsync'ed: this protects against a killed process, not against power loss.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+TEMP_SUFFIX = ".tmp"
+PNG_COMPRESSION = 3
+"""zlib level of every PNG we write (fixed: the bytes, and so the hashes, depend on it)."""
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex SHA-256 of `data`."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> str:
+    """Write `data` to `path` atomically; returns its SHA-256."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}{TEMP_SUFFIX}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return sha256_bytes(data)
+
+
+def atomic_write_text(path: Path, text: str) -> str:
+    """Write UTF-8 `text` to `path` atomically; returns its SHA-256."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def dump_json(data: object) -> str:
+    """The one JSON text form we write: indented, key order kept, no NaN, trailing newline."""
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def dump_json_line(data: object) -> str:
+    """One compact JSON line (JSONL), no NaN, newline-terminated."""
+    return json.dumps(data, separators=(",", ":"), allow_nan=False) + "\n"
+
+
+def atomic_write_json(path: Path, data: object) -> str:
+    """Write `data` as JSON (see `dump_json`) atomically; returns its SHA-256."""
+    return atomic_write_text(path, dump_json(data))
+
+
+def encode_png(image: np.ndarray) -> bytes:
+    """PNG bytes of an RGB image.
+
+    Args:
+        image: uint8 array (H, W, 3), RGB.
+    """
+    import cv2
+
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"expected a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    if not ok:  # pragma: no cover - OpenCV fails only on broken builds
+        raise RuntimeError("OpenCV could not encode a PNG")
+    return buf.tobytes()
+
+
+def write_png(path: Path, image: np.ndarray) -> str:
+    """Write an RGB image as PNG atomically; returns the file's SHA-256."""
+    return atomic_write_bytes(path, encode_png(image))
+
+
+def read_png(path: Path) -> np.ndarray:
+    """Read a PNG written by `write_png` back as uint8 (H, W, 3) RGB.
+
+    Raises:
+        OSError: the file is missing or not a readable image.
+    """
+    import cv2
+
+    data = np.fromfile(str(path), dtype=np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    if image is None:
+        raise OSError(f"{path}: not a readable image")
+    return image[:, :, ::-1].copy()
+
+
+def remove_temp_files(folders: list[Path]) -> int:
+    """Delete temporary files left by killed writers in `folders` (not recursive); returns how many."""
+    removed = 0
+    for folder in folders:
+        if not folder.is_dir():
+            continue
+        for entry in folder.iterdir():
+            if entry.name.startswith(".") and entry.name.endswith(TEMP_SUFFIX) and entry.is_file():
+                entry.unlink(missing_ok=True)
+                removed += 1
+    return removed

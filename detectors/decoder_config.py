@@ -1,0 +1,97 @@
+"""`DecoderConfig`: what a trained network decoder is (architecture and input size), as JSON.
+
+Kept free of torch so that the ONNX Runtime path (the robot) can read it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.frame import N_ROWS
+from ledcomm.palette import N_CLASSES
+
+NETWORK_ARCHS: tuple[str, ...] = ("cnn", "vgg16")
+FORMAT = "ledcomm-led-decoder"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class DecoderConfig:
+    """Architecture of a network LED decoder.
+
+    Attributes:
+        arch: `cnn` (small default) or `vgg16` (reference).
+        input_height: crop height in pixels the network takes; a multiple of 32.
+        input_width: crop width in pixels; a multiple of 8.
+        width: channels of the first `cnn` stage (doubles twice); ignored by `vgg16`. 4..128.
+        rows: LED rows (8). classes: classes per row (7).
+    """
+
+    arch: str = "cnn"
+    input_height: int = 64
+    input_width: int = 32
+    width: int = 16
+    rows: int = N_ROWS
+    classes: int = N_CLASSES
+
+    def __post_init__(self) -> None:
+        if self.arch not in NETWORK_ARCHS:
+            raise ConfigError(f"decoder arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
+        if not (32 <= self.input_height <= 512 and self.input_height % 32 == 0):
+            raise ConfigError(f"input_height {self.input_height}: must be a multiple of 32 in 32..512")
+        if not (8 <= self.input_width <= 512 and self.input_width % 8 == 0):
+            raise ConfigError(f"input_width {self.input_width}: must be a multiple of 8 in 8..512")
+        if not 4 <= self.width <= 128:
+            raise ConfigError(f"width {self.width}: must be in 4..128")
+        if self.rows != N_ROWS or self.classes != N_CLASSES:
+            raise ConfigError(f"a decoder reads {N_ROWS} rows of {N_CLASSES} classes, got {self.rows}x{self.classes}")
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        """(height, width) in pixels."""
+        return (self.input_height, self.input_width)
+
+    def to_json(self) -> dict:
+        """JSON-ready dict, with the format tag."""
+        return {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self)}
+
+    @classmethod
+    def from_json(cls, data: dict) -> DecoderConfig:
+        """Inverse of `to_json`.
+
+        Raises:
+            WeightsError: not a ledcomm decoder config, or an invalid one.
+        """
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise WeightsError(f"not a ledcomm LED decoder config (expected format {FORMAT!r})")
+        if data.get("format_version") != FORMAT_VERSION:
+            raise WeightsError(f"decoder config format_version {data.get('format_version')}; supported: {FORMAT_VERSION}")
+        names = {f.name for f in fields(cls)}
+        try:
+            return cls(**{k: v for k, v in data.items() if k in names})
+        except (ConfigError, TypeError) as err:
+            raise WeightsError(f"invalid decoder config: {err}") from None
+
+
+def config_path(weights: Path) -> Path:
+    """The JSON config that sits beside a weights file: `x.safetensors` / `x.onnx` → `x.json`."""
+    return Path(weights).with_suffix(".json")
+
+
+def read_config(weights: Path) -> DecoderConfig:
+    """Read the config beside `weights`.
+
+    Raises:
+        WeightsError: the config is missing, not JSON, or not a decoder config.
+    """
+    path = config_path(weights)
+    if not path.is_file():
+        raise WeightsError(f"decoder config {path} not found (it must sit beside {Path(weights).name})")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise WeightsError(f"decoder config {path} is not valid JSON: {err}") from None
+    return DecoderConfig.from_json(data)

@@ -1,0 +1,74 @@
+"""Tests of ledcomm/cli.py: encode/decode commands, JSON, exit codes, one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ledcomm.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+class TestEncodeDecode:
+    def test_encode_json_then_decode(self, capsys):
+        code, out, _ = run(capsys, "encode", "--signal", "call_for_help", "--state", "a=0.5,n=1,c=1", "--json")
+        assert code == 0
+        data = json.loads(out)
+        assert len(data["symbols"]) == 8 and len(data["colours"]) == 8
+        code, out, _ = run(capsys, "decode", data["letters"], "--json")
+        assert code == 0
+        assert json.loads(out)["message"] == data["message"]
+        assert json.loads(out)["message"]["state"]["n"] == 1.0
+
+    def test_argument_signal(self, capsys):
+        code, out, _ = run(capsys, "encode", "--signal", "rat_spotted_your_area", "--arg", "5")
+        assert code == 0
+        letters = out.splitlines()[0]
+        code, out, _ = run(capsys, "decode", letters)
+        assert out.strip() == "rat_spotted_your_area(arg=5)"
+
+
+class TestErrors:
+    @pytest.mark.parametrize("argv, match", [
+        (["encode", "--signal", "nope"], "unknown signal 'nope'"),
+        (["encode", "--signal", "patrolling", "--state", "q=1"], "unknown state parameter"),
+        (["encode", "--signal", "patrolling", "--state", "a=2"], r"must be in \[0, 1\]"),
+        (["encode", "--signal", "inactive"], "needs --arg in 0..3"),
+        (["decode", "r,g,b"], "has 8 rows, got 3"),
+        (["decode", "r,r,r,r,r,r,r,r"], "check symbol failed"),
+    ])
+    def test_user_errors_exit_2_one_line(self, capsys, argv, match):
+        code, _, err = run(capsys, *argv)
+        assert code == 2
+        assert len(err.strip().splitlines()) == 1
+        assert "Traceback" not in err
+        import re
+
+        assert re.search(match, err)
+
+    def test_bad_arguments_exit_2_without_traceback(self):
+        proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "encode", "--frobnicate"],
+                              capture_output=True, text=True)
+        assert proc.returncode == 2
+        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+    def test_help_lists_commands(self):
+        proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "--help"], capture_output=True, text=True)
+        assert proc.returncode == 0 and "encode" in proc.stdout and "decode" in proc.stdout
+
+    def test_encode_help_lists_signals(self):
+        proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "encode", "--help"], capture_output=True,
+                              text=True)
+        assert "zone_exchange_accept" in proc.stdout and "call_for_help" in proc.stdout
+
+    def test_encode_does_not_import_torch_or_pybullet(self):
+        code = ("import sys; from ledcomm.cli import main; main(['encode','--signal','patrolling']);"
+                "assert 'torch' not in sys.modules and 'pybullet' not in sys.modules, sorted(sys.modules)")
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr

@@ -1,0 +1,124 @@
+"""Tests of ledcomm/codec.py: round trip, error detection, reserved codes, batch API."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ledcomm import DecodeError, LedFrame, Message, SignalType, decode, encode
+from ledcomm.check import check_codec
+from ledcomm.codec import (
+    N_CODEWORDS,
+    N_USED_CODES,
+    Status,
+    code_to_message,
+    codes_to_symbols,
+    message_to_code,
+    random_frame,
+    random_message,
+    symbols_to_codes,
+    two_row_detection_rate,
+)
+from ledcomm.message import ARG_COUNTS, STATE_LEVELS, STATE_PARAMS, STATE_SIGNALS
+
+levels = st.sampled_from(STATE_LEVELS)
+state_messages = st.builds(
+    lambda s, v: Message(s, tuple(v)),
+    st.sampled_from(STATE_SIGNALS),
+    st.lists(levels, min_size=len(STATE_PARAMS), max_size=len(STATE_PARAMS)),
+)
+arg_messages = st.sampled_from(list(ARG_COUNTS)).flatmap(
+    lambda s: st.integers(0, s.arg_count - 1).map(lambda a: Message(s, arg=a))
+)
+
+
+class TestRoundTrip:
+    @given(st.one_of(state_messages, arg_messages))
+    @settings(max_examples=400, deadline=None)
+    def test_every_message_round_trips(self, message):
+        frame = encode(message)
+        assert decode(frame) == message
+        assert decode(list(frame.symbols)) == message
+
+    @given(st.integers(0, N_USED_CODES - 1))
+    @settings(max_examples=400, deadline=None)
+    def test_codes_round_trip(self, code):
+        assert message_to_code(code_to_message(code)) == code
+
+    def test_every_signal_type_encodes(self):
+        for signal in SignalType:
+            msg = Message(signal, (0.5,) * 9) if signal.carries_state else Message(signal, arg=signal.arg_count - 1)
+            assert decode(encode(msg)) == msg
+
+    def test_check_codec_passes(self, rng):
+        check_codec(rng, n=500)
+
+    def test_frames_use_only_data_colours(self, rng):
+        for _ in range(50):
+            assert not encode(random_message(rng)).has_off_rows
+
+
+class TestErrorDetection:
+    def test_every_single_row_error_is_detected_exhaustively(self):
+        frames = codes_to_symbols(np.arange(N_USED_CODES))
+        for row in range(8):
+            for delta in range(1, 6):
+                bad = frames.copy()
+                bad[:, row] = (bad[:, row] + delta) % 6
+                _, status = symbols_to_codes(bad)
+                assert (status == Status.CHECK_FAILED).all(), (row, delta)
+
+    def test_two_row_detection_rate_is_80_percent(self):
+        assert two_row_detection_rate() == pytest.approx(0.8, abs=1e-12)
+
+    def test_uniform_frames_are_never_messages(self):
+        for c in range(6):
+            with pytest.raises(DecodeError, match="check symbol failed"):
+                decode([c] * 8)
+
+
+class TestMalformed:
+    def test_off_row_rejected(self):
+        symbols = list(encode(Message(SignalType.PATROLLING, (0.0,) * 9)).symbols)
+        symbols[3] = 6
+        with pytest.raises(DecodeError, match="row 3 is off"):
+            decode(symbols)
+
+    @pytest.mark.parametrize("symbols, match", [
+        ([0] * 7, "has 8 rows, got 7"),
+        ([0] * 9, "has 8 rows, got 9"),
+        ([0, 0, 0, 0, 0, 0, 0, 7], "row 7: symbol 7 out of range 0..6"),
+        ([0, 0, -1, 0, 0, 0, 0, 1], "row 2: symbol -1 out of range"),
+        ([0.5] + [0] * 7, "row 0: symbol must be an int"),
+    ])
+    def test_bad_frames(self, symbols, match):
+        with pytest.raises(DecodeError, match=match):
+            decode(symbols)
+
+    def test_reserved_code_rejected(self):
+        symbols = codes_to_symbols(np.array([N_USED_CODES]))[0].tolist()
+        with pytest.raises(DecodeError, match=f"reserved code {N_USED_CODES}"):
+            decode(symbols)
+        with pytest.raises(DecodeError, match="reserved code"):
+            code_to_message(N_CODEWORDS - 1)
+
+    def test_batch_shape_checked(self):
+        with pytest.raises(DecodeError, match=r"shape \(N, 8\)"):
+            symbols_to_codes(np.zeros((3, 7), dtype=int))
+
+    def test_encode_takes_messages_only(self):
+        with pytest.raises(TypeError, match="takes a Message"):
+            encode("patrolling")
+
+
+class TestRandom:
+    def test_random_is_seeded(self):
+        a = [random_message(np.random.default_rng(3)) for _ in range(3)]
+        b = [random_message(np.random.default_rng(3)) for _ in range(3)]
+        assert a == b
+
+    def test_random_frame_off_rows(self, rng):
+        frames = [random_frame(rng, p_off=0.5) for _ in range(200)]
+        share = np.mean([s == 6 for f in frames for s in f.symbols])
+        assert 0.4 < share < 0.6
+        assert all(isinstance(f, LedFrame) for f in frames)

@@ -1,0 +1,60 @@
+"""Tests of ledcomm/frame.py and ledcomm/palette.py: LED buffer, current cap, letters."""
+
+import pytest
+
+from ledcomm import PALETTE, DecodeError, LedFrame, Symbol
+from ledcomm.frame import IDLE_CURRENT_MA, MAX_TOWER_CURRENT_MA, N_LEDS
+
+
+class TestPalette:
+    def test_six_data_colours_plus_off(self):
+        assert [c.name for c in PALETTE] == ["red", "green", "blue", "yellow", "cyan", "magenta", "off"]
+        assert all(PALETTE[s].symbol == s for s in Symbol)
+        assert len({c.letter for c in PALETTE}) == 7
+
+
+class TestLedBuffer:
+    def test_grb_order_and_rows(self):
+        frame = LedFrame((0, 1, 2, 3, 4, 5, 6, 0))
+        buf = frame.to_led_buffer(1.0)
+        assert len(buf) == 72
+        leds = [tuple(buf[i:i + 3]) for i in range(0, 72, 3)]
+        assert leds[0] == leds[1] == leds[2] == (0, 255, 0)  # red as G, R, B
+        assert leds[3] == (255, 0, 0)  # green
+        assert leds[6] == (0, 0, 255)  # blue
+        assert leds[18] == (0, 0, 0)  # off
+
+    def test_brightness_scales(self):
+        buf = LedFrame((0,) * 8).to_led_buffer(0.5)
+        assert buf[1] == 127 and buf[0] == 0
+
+    def test_current_capped_at_one_amp(self):
+        for symbols in [(3,) * 8, (4,) * 8, (5,) * 8, (0,) * 8]:
+            frame = LedFrame(symbols)
+            buf = frame.to_led_buffer(1.0)
+            drawn = IDLE_CURRENT_MA * N_LEDS + sum(v / 255 * 20.0 for v in buf)
+            assert drawn <= MAX_TOWER_CURRENT_MA + 1e-6
+
+    def test_cap_engages_when_budget_is_smaller(self, monkeypatch):
+        import ledcomm.frame as frame_module
+
+        monkeypatch.setattr(frame_module, "MAX_TOWER_CURRENT_MA", 500.0)
+        frame = LedFrame((3,) * 8)
+        assert frame.max_brightness() < 0.6
+        assert frame.current_ma(frame.max_brightness()) == pytest.approx(500.0)
+
+    @pytest.mark.parametrize("value", [-0.1, 1.1, float("nan")])
+    def test_brightness_range(self, value):
+        with pytest.raises(ValueError, match=r"brightness must be in \[0, 1\]"):
+            LedFrame((0,) * 8).to_led_buffer(value)
+
+
+class TestLetters:
+    def test_parse_with_and_without_commas(self):
+        assert LedFrame.from_letters("r,g,b,y,c,m,-,r") == LedFrame.from_letters("rgbycm-r")
+        assert LedFrame.from_letters("r,g,b,y,c,m,-,r").symbols == (0, 1, 2, 3, 4, 5, 6, 0)
+        assert LedFrame((0, 1, 2, 3, 4, 5, 6, 0)).letters == "r,g,b,y,c,m,-,r"
+
+    def test_unknown_letter(self):
+        with pytest.raises(DecodeError, match="unknown colour letter 'x'"):
+            LedFrame.from_letters("r,g,b,y,c,m,x,r")

@@ -1,0 +1,88 @@
+"""Tests of ledcomm/message.py: layout arithmetic, validation, JSON."""
+
+import math
+
+import pytest
+
+from ledcomm import Message, SignalType, StateError
+from ledcomm.codec import N_CODEWORDS, N_USED_CODES
+from ledcomm.message import STATE_CODES, STATE_SIGNALS, quantise, state_from_mapping
+
+REQUIRED = ["patrolling", "rat_spotted_my_area", "rat_spotted_your_area", "chasing", "encircling", "call_for_help",
+            "helping", "robot_nearby", "low_battery", "recharge_granted", "zone_exchange_request",
+            "zone_exchange_accept", "grain_anomaly_certain", "grain_anomaly_uncertain", "grain_check_confirm",
+            "grain_check_deny", "inactive", "evaluation"]
+
+
+class TestLayout:
+    def test_capacity_arithmetic(self):
+        assert N_CODEWORDS == 6**7 == 279_936
+        assert STATE_CODES == 3**9 == 19_683
+        assert len(STATE_SIGNALS) * STATE_CODES <= N_CODEWORDS
+        assert N_CODEWORDS // STATE_CODES == 14
+        assert N_USED_CODES <= N_CODEWORDS
+
+    @pytest.mark.parametrize("name", REQUIRED)
+    def test_required_signals_exist(self, name):
+        assert SignalType.from_name(name).cli_name == name
+
+    def test_evaluated_signals_carry_state(self):
+        for name in ["call_for_help", "low_battery", "zone_exchange_request", "grain_anomaly_uncertain"]:
+            assert SignalType.from_name(name).carries_state
+
+
+class TestValidation:
+    def test_state_must_be_on_levels(self):
+        with pytest.raises(StateError, match=r"state a=0.3: a message carries only the levels"):
+            Message(SignalType.PATROLLING, (0.3,) + (0.0,) * 8)
+
+    @pytest.mark.parametrize("value, match", [(math.nan, r"state a=nan: must be in \[0, 1\]"),
+                                              (1.5, r"state a=1.5: must be in \[0, 1\]"),
+                                              (-0.5, r"must be in \[0, 1\]")])
+    def test_state_range(self, value, match):
+        with pytest.raises(StateError, match=match):
+            Message(SignalType.PATROLLING, (value,) + (0.0,) * 8)
+
+    def test_state_length(self):
+        with pytest.raises(StateError, match="state needs 9 values"):
+            Message(SignalType.PATROLLING, (0.0,) * 10)
+
+    def test_arg_signal_needs_arg_in_range(self):
+        with pytest.raises(StateError, match=r"inactive: argument 4 out of range 0..3"):
+            Message(SignalType.INACTIVE, arg=4)
+        with pytest.raises(StateError, match="needs an integer argument"):
+            Message(SignalType.INACTIVE)
+        with pytest.raises(StateError, match="carries an argument, not a state"):
+            Message(SignalType.INACTIVE, (0.0,) * 9, arg=1)
+
+    def test_state_signal_rejects_arg(self):
+        with pytest.raises(StateError, match="carries a state, not an argument"):
+            Message(SignalType.CHASING, (0.0,) * 9, arg=1)
+
+    def test_unknown_signal(self):
+        with pytest.raises(StateError, match="unknown signal 'flying'; allowed: patrolling"):
+            SignalType.from_name("flying")
+
+    def test_unknown_parameter(self):
+        with pytest.raises(StateError, match="unknown state parameter"):
+            state_from_mapping({"zz": 0.5}, default=0.0)
+
+    def test_missing_parameter_without_default(self):
+        with pytest.raises(StateError, match="state parameter a is missing"):
+            state_from_mapping({})
+
+
+class TestQuantise:
+    @pytest.mark.parametrize("value, level", [(0.0, 0.0), (0.1, 0.0), (0.24, 0.0), (0.25, 0.5), (0.6, 0.5),
+                                              (0.75, 1.0), (1.0, 1.0)])
+    def test_quantise(self, value, level):
+        assert quantise(value) == level
+
+    def test_mapping_quantised_on_request(self):
+        assert state_from_mapping({"a": 0.1, "c": 0.9}, default=0.0, quantize=True)[:4] == (0.0, 0.0, 0.0, 1.0)
+
+
+class TestJson:
+    def test_round_trip(self):
+        for msg in [Message(SignalType.CALL_FOR_HELP, (0.5,) * 9), Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=7)]:
+            assert Message.from_json(msg.to_json()) == msg
