@@ -1,0 +1,473 @@
+"""The LED channel model: how often a tower in view is detected and its message read right.
+
+A `ChannelModel` turns viewing conditions (distance, bearing, elevation, ambient light,
+occlusion, a reflection in view) into one of four outcomes for one LED frame, and, for the
+wrong outcomes, a corrupted frame that a decoder could have read. The swarm's `channel`
+perception mode samples it instead of rendering and decoding images.
+
+File format (`channel.json`, format `ledcomm.channel`, version 1)::
+
+    {
+      "format": "ledcomm.channel",
+      "version": 1,
+      "placeholder": false,            # true only for the built-in default
+      "source": "free text: command, dataset, decoder, date",
+      "nominal": {
+        "conditions": {"distance_m": 1.0, "bearing_deg": 0.0, "elevation_deg": 0.0,
+                       "ambient": 1.0, "occlusion": 0.0, "reflection": 0.0},
+        "detect": 0.99,                # P(tower detected) at the nominal conditions
+        "outcomes": [0.97, 0.025, 0.005]   # P(correct, detected-wrong, undetected-wrong | detected)
+      },
+      "axes": {                        # one sweep per condition, others held at nominal
+        "distance_m": {
+          "edges": [0.0, 0.5, 1.0, ...],      # k+1 increasing bin edges
+          "detect": [...],                    # k probabilities
+          "outcomes": [[c, dw, uw], ...],     # k rows, each summing to 1
+          "counts": [...]                     # optional: k sample counts the bin was measured on
+        },
+        ...                            # any subset of CONDITION_AXES
+      },
+      "row_confusion": [[...7 floats...] x 7]   # P(read symbol | shown symbol), rows sum to 1;
+                                               # symbols 0..5 colours, 6 off / not visible
+    }
+
+How the sweeps combine: the robustness bench varies one condition at a time around the
+nominal point, so the model treats the conditions as independent factors. A probability
+at arbitrary conditions is the nominal value times, for every axis, the ratio of that
+axis' value in the condition's bin to its value in the nominal condition's bin (clipped
+to [0, 1]); this is done for P(detect) and P(correct | detected), so the nominal
+conditions give exactly the nominal probabilities. The wrong mass `1 - P(correct)` is split between detected and
+undetected errors by the wrong-mass-weighted mean of the axes' undetected shares. A value
+outside an axis' edges uses the nearest edge bin.
+
+`default_model()` is a **placeholder built in code** (marked `"placeholder": true`): smooth
+guesses shaped like a small-LED camera channel, used only until `ledcomm bench` measures
+and writes a real `channel.json`. Numbers it produces are not measurements.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+
+import numpy as np
+
+from ledcomm.codec import N_USED_CODES, symbols_to_codes
+from ledcomm.errors import ConfigError
+from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
+
+FORMAT = "ledcomm.channel"
+VERSION = 1
+
+CONDITION_AXES: tuple[str, ...] = ("distance_m", "bearing_deg", "elevation_deg", "ambient", "occlusion", "reflection")
+"""Conditions a model may be binned over, in file order."""
+
+
+class Outcome(IntEnum):
+    """What became of one frame shown by a tower in view."""
+
+    CORRECT = 0
+    DETECTED_WRONG = 1
+    UNDETECTED_WRONG = 2
+    MISSED = 3
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """Viewing conditions of one tower from one camera.
+
+    Attributes:
+        distance_m: camera to tower, metres, > 0.
+        bearing_deg: angle of the tower off the optical axis, degrees, in [-180, 180].
+        elevation_deg: angle of the tower above (+) or below (-) the optical axis, degrees, [-90, 90].
+        ambient: room light relative to nominal (1.0), >= 0.
+        occlusion: share of the tower hidden, in [0, 1].
+        reflection: 1.0 when a mirror reflection of a robot is in view, else 0.0 (in [0, 1]).
+    """
+
+    distance_m: float = 1.0
+    bearing_deg: float = 0.0
+    elevation_deg: float = 0.0
+    ambient: float = 1.0
+    occlusion: float = 0.0
+    reflection: float = 0.0
+
+    def __post_init__(self) -> None:
+        limits = {
+            "distance_m": (0.0, math.inf),
+            "bearing_deg": (-180.0, 180.0),
+            "elevation_deg": (-90.0, 90.0),
+            "ambient": (0.0, math.inf),
+            "occlusion": (0.0, 1.0),
+            "reflection": (0.0, 1.0),
+        }
+        for name, (lo, hi) in limits.items():
+            v = float(getattr(self, name))
+            if math.isnan(v) or not lo <= v <= hi or (name == "distance_m" and v <= 0):
+                raise ConfigError(f"channel condition {name}={v} out of range [{lo}, {hi}]")
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
+class AxisCurve:
+    """One condition's sweep: probabilities per bin.
+
+    Attributes:
+        edges: (k+1,) increasing bin edges.
+        detect: (k,) P(tower detected) per bin.
+        outcomes: (k, 3) P(correct, detected-wrong, undetected-wrong | detected) per bin.
+        counts: (k,) samples each bin was measured on, or None.
+    """
+
+    edges: tuple[float, ...]
+    detect: tuple[float, ...]
+    outcomes: tuple[tuple[float, float, float], ...]
+    counts: tuple[int, ...] | None = None
+
+    def bin(self, value: float) -> int:
+        """Index of the bin holding `value` (values outside the edges use the edge bins)."""
+        idx = int(np.searchsorted(self.edges, value, side="right")) - 1
+        return min(max(idx, 0), len(self.detect) - 1)
+
+
+@dataclass(frozen=True)
+class ChannelSample:
+    """One sampled reading.
+
+    Attributes:
+        outcome: what happened to the frame.
+        frame: the frame the decoder read (the shown one when CORRECT, a corrupted one for
+            the wrong outcomes), or None when MISSED.
+    """
+
+    outcome: Outcome
+    frame: LedFrame | None
+
+
+def _probability(name: str, value: float) -> float:
+    v = float(value)
+    if math.isnan(v) or not 0.0 <= v <= 1.0:
+        raise ConfigError(f"channel model {name}={value}: a probability must be in [0, 1]")
+    return v
+
+
+def _outcome_row(name: str, row) -> tuple[float, float, float]:
+    row = tuple(_probability(name, v) for v in row)
+    if len(row) != 3 or abs(sum(row) - 1.0) > 1e-6:
+        raise ConfigError(f"channel model {name}: outcomes need 3 probabilities summing to 1, got {list(row)}")
+    return row  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class ChannelModel:
+    """A measured (or placeholder) LED channel; see the module docstring for the file format.
+
+    Attributes:
+        nominal_conditions: the conditions the sweeps are centred on.
+        nominal_detect: P(detected) at nominal conditions, in [0, 1].
+        nominal_outcomes: (3,) outcome probabilities at nominal conditions (sum 1).
+        axes: condition name → `AxisCurve`.
+        row_confusion: (7, 7) P(read | shown) per row symbol.
+        placeholder: True for the built-in default that nothing measured.
+        source: where the numbers came from.
+    """
+
+    nominal_conditions: Conditions
+    nominal_detect: float
+    nominal_outcomes: tuple[float, float, float]
+    axes: dict[str, AxisCurve] = field(default_factory=dict)
+    row_confusion: tuple[tuple[float, ...], ...] = ()
+    placeholder: bool = False
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        _probability("nominal.detect", self.nominal_detect)
+        outcomes = _outcome_row("nominal.outcomes", self.nominal_outcomes)
+        object.__setattr__(self, "nominal_outcomes", outcomes)
+        for name, curve in self.axes.items():
+            if name not in CONDITION_AXES:
+                raise ConfigError(f"channel model axis {name!r} unknown; allowed: {', '.join(CONDITION_AXES)}")
+            k = len(curve.detect)
+            if len(curve.edges) != k + 1 or k == 0 or any(np.diff(curve.edges) <= 0):
+                raise ConfigError(f"channel model axes.{name}.edges must be {k + 1} increasing values")
+            for v in curve.detect:
+                _probability(f"axes.{name}.detect", v)
+            if len(curve.outcomes) != k:
+                raise ConfigError(f"channel model axes.{name}.outcomes needs {k} rows, got {len(curve.outcomes)}")
+            for row in curve.outcomes:
+                _outcome_row(f"axes.{name}.outcomes", row)
+            if curve.counts is not None and (len(curve.counts) != k or any(c < 0 for c in curve.counts)):
+                raise ConfigError(f"channel model axes.{name}.counts must be {k} counts >= 0")
+        conf = np.asarray(self.row_confusion, dtype=float)
+        if conf.shape != (N_CLASSES, N_CLASSES) or np.isnan(conf).any() or (conf < 0).any():
+            raise ConfigError(f"channel model row_confusion must be a {N_CLASSES}x{N_CLASSES} matrix of probabilities")
+        if not np.allclose(conf.sum(axis=1), 1.0, atol=1e-6):
+            raise ConfigError("channel model row_confusion rows must each sum to 1")
+        object.__setattr__(self, "row_confusion", tuple(tuple(float(v) for v in r) for r in conf))
+        object.__setattr__(self, "_conf", conf)
+
+    # -- probabilities -------------------------------------------------------------------
+
+    def probabilities(self, conditions: Conditions) -> tuple[float, float, float, float]:
+        """P(correct), P(detected-wrong), P(undetected-wrong), P(missed) at `conditions` (sum 1)."""
+        p_detect = self.nominal_detect
+        p_correct = self.nominal_outcomes[0]
+        wrong_mass, undetected_mass = [], []
+        for name, curve in self.axes.items():
+            i = curve.bin(getattr(conditions, name))
+            i0 = curve.bin(getattr(self.nominal_conditions, name))
+            if curve.detect[i0] > 0:
+                p_detect *= curve.detect[i] / curve.detect[i0]
+            c, dw, uw = curve.outcomes[i]
+            if curve.outcomes[i0][0] > 0:
+                p_correct *= c / curve.outcomes[i0][0]
+            wrong_mass.append(dw + uw)
+            undetected_mass.append(uw)
+        p_detect = min(max(p_detect, 0.0), 1.0)
+        p_correct = min(max(p_correct, 0.0), 1.0)
+        if sum(wrong_mass) > 0:
+            share = sum(undetected_mass) / sum(wrong_mass)
+        else:
+            dw, uw = self.nominal_outcomes[1:]
+            share = uw / (dw + uw) if dw + uw > 0 else 0.0
+        wrong = 1.0 - p_correct
+        return (
+            p_detect * p_correct,
+            p_detect * wrong * (1.0 - share),
+            p_detect * wrong * share,
+            1.0 - p_detect,
+        )
+
+    # -- sampling ------------------------------------------------------------------------
+
+    def sample(self, conditions: Conditions, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
+        """Draw what a camera reads of `frame` shown under `conditions`.
+
+        Args:
+            conditions: viewing conditions.
+            frame: the frame the tower shows (normally a valid message).
+            rng: the source of every random draw.
+
+        Returns:
+            the outcome and the frame read (None when MISSED). A DETECTED_WRONG frame always
+            fails `ledcomm.decode`; an UNDETECTED_WRONG frame decodes to a different message.
+        """
+        probs = self.probabilities(conditions)
+        outcome = Outcome(int(rng.choice(4, p=np.asarray(probs) / sum(probs))))
+        if outcome == Outcome.MISSED:
+            return ChannelSample(outcome, None)
+        if outcome == Outcome.CORRECT:
+            return ChannelSample(outcome, frame)
+        symbols = np.array(frame.symbols, dtype=np.int64)
+        if outcome == Outcome.DETECTED_WRONG:
+            return ChannelSample(outcome, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+        bad = self._undetected_error(symbols, rng)
+        if bad is None:  # frame was no message (off rows): no valid neighbour to confuse it with
+            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+        return ChannelSample(outcome, LedFrame(tuple(bad.tolist())))
+
+    def _wrong_symbol(self, shown: int, rng: np.random.Generator) -> int:
+        p = self._conf[shown].copy()  # type: ignore[attr-defined]
+        p[shown] = 0.0
+        if p.sum() <= 0:
+            p = np.ones(N_CLASSES)
+            p[shown] = 0.0
+        return int(rng.choice(N_CLASSES, p=p / p.sum()))
+
+    def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
+        err = 1.0 - np.diag(self._conf)[symbols]  # type: ignore[attr-defined]
+        return err / err.sum() if err.sum() > 0 else np.full(len(symbols), 1.0 / len(symbols))
+
+    def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One row read wrong (always caught by the check), drawn from the row confusions."""
+        out = symbols.copy()
+        row = int(rng.choice(N_ROWS, p=self._row_weights(symbols)))
+        out[row] = self._wrong_symbol(int(symbols[row]), rng)
+        return out
+
+    def _undetected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        """Two rows read wrong so that the check still holds and the code is a used one."""
+        if (symbols >= N_DATA_SYMBOLS).any():
+            return None
+        weights = self._row_weights(symbols)
+        for _ in range(64):
+            i = int(rng.choice(N_ROWS, p=weights))
+            new = self._wrong_symbol(int(symbols[i]), rng)
+            if new >= N_DATA_SYMBOLS:
+                continue
+            delta = (new - int(symbols[i])) % N_DATA_SYMBOLS
+            j = int(rng.choice([r for r in range(N_ROWS) if r != i]))
+            out = symbols.copy()
+            out[i] = new
+            last = N_ROWS - 1
+            if last in (i, j):  # a data row and the check row move together
+                out[j] = (symbols[j] + delta) % N_DATA_SYMBOLS
+            else:  # two data rows move in opposite directions: the sum is unchanged
+                out[j] = (symbols[j] - delta) % N_DATA_SYMBOLS
+            codes, status = symbols_to_codes(out[None])
+            if status[0] == 0 and 0 <= codes[0] < N_USED_CODES:
+                return out
+        return None
+
+    # -- files ---------------------------------------------------------------------------
+
+    def to_json(self) -> dict:
+        """The JSON document of the module docstring."""
+        axes = {}
+        for name in CONDITION_AXES:
+            if name in self.axes:
+                c = self.axes[name]
+                axes[name] = {
+                    "edges": list(c.edges),
+                    "detect": list(c.detect),
+                    "outcomes": [list(r) for r in c.outcomes],
+                    **({"counts": list(c.counts)} if c.counts is not None else {}),
+                }
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "placeholder": self.placeholder,
+            "source": self.source,
+            "nominal": {
+                "conditions": {k: getattr(self.nominal_conditions, k) for k in CONDITION_AXES},
+                "detect": self.nominal_detect,
+                "outcomes": list(self.nominal_outcomes),
+            },
+            "axes": axes,
+            "row_confusion": [list(r) for r in self.row_confusion],
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> ChannelModel:
+        """Build a model from its JSON document.
+
+        Raises:
+            ConfigError: wrong format or version, a missing field, or a bad value (named).
+        """
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ConfigError(f"channel model: 'format' must be {FORMAT!r}")
+        if data.get("version") != VERSION:
+            raise ConfigError(f"channel model: version {data.get('version')!r} unsupported (this reader: {VERSION})")
+        try:
+            nominal = data["nominal"]
+            axes = {
+                name: AxisCurve(
+                    edges=tuple(float(v) for v in c["edges"]),
+                    detect=tuple(float(v) for v in c["detect"]),
+                    outcomes=tuple(tuple(float(v) for v in r) for r in c["outcomes"]),
+                    counts=tuple(int(v) for v in c["counts"]) if "counts" in c else None,
+                )
+                for name, c in data.get("axes", {}).items()
+            }
+            return cls(
+                nominal_conditions=Conditions(**nominal.get("conditions", {})),
+                nominal_detect=float(nominal["detect"]),
+                nominal_outcomes=tuple(float(v) for v in nominal["outcomes"]),
+                axes=axes,
+                row_confusion=tuple(tuple(float(v) for v in r) for r in data["row_confusion"]),
+                placeholder=bool(data.get("placeholder", False)),
+                source=str(data.get("source", "")),
+            )
+        except KeyError as err:
+            raise ConfigError(f"channel model: missing field {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(f"channel model: malformed value ({err})") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> ChannelModel:
+        """Read a `channel.json`.
+
+        Raises:
+            ConfigError: the file is missing, not JSON, or not a valid model.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as err:
+            raise ConfigError(f"channel model {path}: cannot read ({err.strerror})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ConfigError(f"channel model {path}: not JSON ({err.msg}, line {err.lineno})") from None
+        return cls.from_json(data)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model atomically (temp file in the same folder, then `os.replace`)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                json.dump(self.to_json(), fh, indent=2)
+                fh.write("\n")
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def _curve(edges: list[float], detect: list[float], correct: list[float], undetected_share: float) -> AxisCurve:
+    outcomes = tuple((c, (1 - c) * (1 - undetected_share), (1 - c) * undetected_share) for c in correct)
+    return AxisCurve(tuple(edges), tuple(detect), outcomes)
+
+
+def default_model() -> ChannelModel:
+    """The built-in PLACEHOLDER channel, used until `ledcomm bench` measures a `channel.json`.
+
+    Shapes only: detection and reading fall off with distance, with off-axis viewing near
+    the edge of a wide lens, with darkness and glare, with occlusion and with a reflection
+    in view. The numbers are guesses, not measurements; the model says so
+    (`placeholder=True`).
+    """
+    share = 0.05  # one check symbol catches all single-row and 80 % of two-row errors
+    # hue neighbours are the likely swaps (red: magenta, yellow; green: cyan, yellow; ...)
+    neighbours = {0: (5, 3), 1: (4, 3), 2: (5, 4), 3: (0, 1), 4: (1, 2), 5: (0, 2)}
+    conf = np.zeros((N_CLASSES, N_CLASSES))
+    for s, (u, v) in neighbours.items():
+        conf[s, [s, u, v, N_CLASSES - 1]] = (0.97, 0.01, 0.01, 0.01)
+    conf[N_CLASSES - 1, N_CLASSES - 1] = 0.94
+    conf[N_CLASSES - 1, :N_DATA_SYMBOLS] = 0.01
+    return ChannelModel(
+        nominal_conditions=Conditions(),
+        nominal_detect=0.99,
+        nominal_outcomes=(0.97, 0.03 * (1 - share), 0.03 * share),
+        axes={
+            "distance_m": _curve(
+                [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0],
+                [0.995, 0.99, 0.97, 0.92, 0.82, 0.68, 0.5, 0.25],
+                [0.985, 0.97, 0.94, 0.88, 0.78, 0.64, 0.45, 0.25],
+                share,
+            ),
+            "bearing_deg": _curve(
+                [-180.0, -110.0, -60.0, 60.0, 110.0, 180.0],
+                [0.85, 0.95, 0.99, 0.95, 0.85],
+                [0.9, 0.95, 0.97, 0.95, 0.9],
+                share,
+            ),
+            "ambient": _curve(
+                [0.0, 0.2, 0.5, 2.0, 4.0, 100.0],
+                [0.6, 0.9, 0.99, 0.93, 0.7],
+                [0.6, 0.88, 0.97, 0.9, 0.65],
+                share,
+            ),
+            "occlusion": _curve(
+                [0.0, 0.1, 0.3, 0.5, 1.0],
+                [0.99, 0.9, 0.7, 0.3],
+                [0.97, 0.6, 0.3, 0.1],
+                share,
+            ),
+            "reflection": _curve([0.0, 0.5, 1.0], [0.99, 0.99], [0.97, 0.92], share),
+        },
+        row_confusion=tuple(tuple(r) for r in conf),
+        placeholder=True,
+        source="built-in placeholder (ledcomm.channel.default_model); not measured",
+    )

@@ -1,0 +1,142 @@
+"""Tests for ledcomm/channel.py: the channel model file, its probabilities and its sampler."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ledcomm.channel import FORMAT, VERSION, ChannelModel, Conditions, Outcome, default_model
+from ledcomm.codec import decode, encode, random_message
+from ledcomm.errors import ConfigError, DecodeError
+
+
+class TestConditions:
+    def test_defaults_are_nominal(self):
+        c = Conditions()
+        assert (c.distance_m, c.occlusion, c.reflection) == (1.0, 0.0, 0.0)
+
+    def test_bad_value_names_field(self):
+        with pytest.raises(ConfigError, match="occlusion=1.5 out of range"):
+            Conditions(occlusion=1.5)
+        with pytest.raises(ConfigError, match="distance_m=0.0"):
+            Conditions(distance_m=0.0)
+
+
+class TestProbabilities:
+    def test_nominal_gives_nominal(self):
+        m = default_model()
+        pc, pdw, puw, pm = m.probabilities(m.nominal_conditions)
+        assert pm == pytest.approx(1 - m.nominal_detect)
+        assert pc == pytest.approx(m.nominal_detect * m.nominal_outcomes[0])
+        assert pdw + puw == pytest.approx(m.nominal_detect * (1 - m.nominal_outcomes[0]))
+
+    def test_far_is_worse_than_near(self):
+        m = default_model()
+        near = m.probabilities(Conditions(distance_m=0.4))
+        far = m.probabilities(Conditions(distance_m=4.5))
+        assert far[0] < near[0] and far[3] > near[3]
+
+    @settings(max_examples=60, deadline=None)
+    @given(
+        d=st.floats(0.01, 20.0),
+        b=st.floats(-180, 180),
+        amb=st.floats(0.0, 50.0),
+        occ=st.floats(0.0, 1.0),
+        refl=st.sampled_from([0.0, 1.0]),
+    )
+    def test_sum_to_one(self, d, b, amb, occ, refl):
+        p = default_model().probabilities(Conditions(d, b, 0.0, amb, occ, refl))
+        assert sum(p) == pytest.approx(1.0)
+        assert all(0.0 <= v <= 1.0 for v in p)
+
+
+class TestSample:
+    def test_outcomes_behave_as_named(self):
+        m = default_model()
+        rng = np.random.default_rng(0)
+        seen = set()
+        for _ in range(1500):
+            msg = random_message(rng)
+            s = m.sample(Conditions(distance_m=3.2, occlusion=0.2), encode(msg), rng)
+            seen.add(s.outcome)
+            if s.outcome == Outcome.MISSED:
+                assert s.frame is None
+            elif s.outcome == Outcome.CORRECT:
+                assert decode(s.frame) == msg
+            elif s.outcome == Outcome.DETECTED_WRONG:
+                with pytest.raises(DecodeError):
+                    decode(s.frame)
+            else:
+                assert decode(s.frame) != msg
+        assert seen == set(Outcome)
+
+    def test_rates_match_probabilities(self):
+        m = default_model()
+        cond = Conditions(distance_m=2.7)
+        rng = np.random.default_rng(1)
+        frame = encode(random_message(rng))
+        n = 4000
+        counts = np.bincount([m.sample(cond, frame, rng).outcome for _ in range(n)], minlength=4) / n
+        np.testing.assert_allclose(counts, m.probabilities(cond), atol=0.03)
+
+    def test_deterministic_for_seed(self):
+        m = default_model()
+        frame = encode(random_message(np.random.default_rng(5)))
+        a = [m.sample(Conditions(distance_m=3), frame, np.random.default_rng(9)) for _ in range(3)]
+        b = [m.sample(Conditions(distance_m=3), frame, np.random.default_rng(9)) for _ in range(3)]
+        assert a == b
+
+
+class TestFile:
+    def test_round_trip(self, tmp_path):
+        m = default_model()
+        path = m.save(tmp_path / "sub" / "channel.json")
+        assert ChannelModel.load(path) == m
+        data = json.loads(path.read_text())
+        assert data["format"] == FORMAT and data["version"] == VERSION and data["placeholder"] is True
+        assert not list(path.parent.glob("*.tmp"))
+
+    def test_default_says_placeholder(self):
+        m = default_model()
+        assert m.placeholder and "placeholder" in m.source
+
+    def test_missing_file(self, tmp_path):
+        with pytest.raises(ConfigError, match="cannot read"):
+            ChannelModel.load(tmp_path / "none.json")
+
+    def test_not_json(self, tmp_path):
+        p = tmp_path / "c.json"
+        p.write_text("{nope")
+        with pytest.raises(ConfigError, match="not JSON"):
+            ChannelModel.load(p)
+
+    def test_wrong_version(self):
+        data = default_model().to_json() | {"version": 99}
+        with pytest.raises(ConfigError, match="version 99 unsupported"):
+            ChannelModel.from_json(data)
+
+    def test_missing_field(self):
+        data = default_model().to_json()
+        del data["row_confusion"]
+        with pytest.raises(ConfigError, match="missing field 'row_confusion'"):
+            ChannelModel.from_json(data)
+
+    def test_bad_outcomes_named(self):
+        data = default_model().to_json()
+        data["axes"]["distance_m"]["outcomes"][0] = [0.5, 0.1, 0.1]
+        with pytest.raises(ConfigError, match="axes.distance_m.outcomes"):
+            ChannelModel.from_json(data)
+
+    def test_unknown_axis(self):
+        data = default_model().to_json()
+        data["axes"]["humidity"] = data["axes"]["distance_m"]
+        with pytest.raises(ConfigError, match="axis 'humidity' unknown"):
+            ChannelModel.from_json(data)
+
+    def test_bad_edges(self):
+        data = default_model().to_json()
+        data["axes"]["occlusion"]["edges"] = [0.0, 0.5, 0.4, 0.6, 1.0]
+        with pytest.raises(ConfigError, match="axes.occlusion.edges"):
+            ChannelModel.from_json(data)
