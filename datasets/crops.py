@@ -62,7 +62,8 @@ class CropGeometry:
         """
         unknown = sorted(set(data) - {"width", "height", "margin", "pad_value"})
         if unknown:
-            raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: width, height, margin, pad_value")
+            allowed = "width, height, margin, pad_value"
+            raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: {allowed}")
         return cls(**data)
 
 

@@ -79,7 +79,8 @@ def encode_png(image: np.ndarray) -> bytes:
     image = np.asarray(image)
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"expected a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    bgr = np.ascontiguousarray(image[:, :, ::-1])
+    ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
     if not ok:  # pragma: no cover - OpenCV fails only on broken builds
         raise RuntimeError("OpenCV could not encode a PNG")
     return buf.tobytes()
@@ -116,3 +117,31 @@ def remove_temp_files(folders: list[Path]) -> int:
                 entry.unlink(missing_ok=True)
                 removed += 1
     return removed
+
+
+def to_jsonable(value: object) -> object:
+    """Plain JSON types for numpy scalars/arrays, tuples, enums and nested containers.
+
+    Raises:
+        ValueError: a float is NaN or infinite (JSON has no such numbers, and a label never should).
+    """
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [to_jsonable(v) for v in value.tolist()]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if not np.isfinite(v):
+            raise ValueError(f"non-finite number {v} cannot be stored")
+        return v
+    if value is None or isinstance(value, str):
+        return value
+    if hasattr(value, "to_json"):
+        return to_jsonable(value.to_json())
+    raise TypeError(f"cannot store a {type(value).__name__} as JSON")

@@ -1,0 +1,93 @@
+"""Reading a dataset's JSONL files back: crop lines and reflection lines (no torch needed).
+
+A crop line holds: `crop`, `image`, `tower` (index among the image's real towers),
+`robot_index`, `box` (x1, y1, x2, y2 px in the full frame), `rows` (8 ints: 0..5 a data
+colour, -1 not visible), `row_visibility` (8 floats in [0, 1]), `frame` (the 8 symbols
+the tower showed, 6 = off), `valid_message`, `message` (`Message.to_json()` or null),
+`height_px`, `reflected` (always false: reflected towers get no crop) and `conditions`.
+A reflection line holds per image: `image`, `width`, `height`, `objects` (reflected
+objects: `cls`, `name`, `box`), `towers` (reflected towers, as in a crop line) and the
+scene `conditions`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from datasets.layout import DatasetLayout
+from ledcomm.errors import DatasetError
+from ledcomm.frame import N_ROWS
+from ledcomm.message import Message
+from ledcomm.palette import N_DATA_SYMBOLS, NOT_VISIBLE
+
+CROP_KEYS: tuple[str, ...] = ("crop", "image", "rows", "row_visibility", "valid_message", "message", "height_px",
+                              "conditions")
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    """Every line of a JSONL file as a dict.
+
+    Raises:
+        DatasetError: missing file, or a line that is not a JSON object (names file and line).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DatasetError(f"{path}: unreadable ({err.__class__.__name__})") from None
+    out = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            item = json.loads(line)
+        except json.JSONDecodeError:
+            raise DatasetError(f"{path}:{number}: not valid JSON") from None
+        if not isinstance(item, dict):
+            raise DatasetError(f"{path}:{number}: expected a JSON object")
+        out.append(item)
+    return out
+
+
+def _check_crop(item: dict, where: str) -> dict:
+    missing = [k for k in CROP_KEYS if k not in item]
+    if missing:
+        raise DatasetError(f"{where}: crop line lacks {', '.join(missing)}")
+    rows = item["rows"]
+    if not (isinstance(rows, list) and len(rows) == N_ROWS
+            and all(isinstance(r, int) and -1 <= r < N_DATA_SYMBOLS for r in rows)):
+        raise DatasetError(f"{where}: rows must be {N_ROWS} ints in -1..{N_DATA_SYMBOLS - 1}, got {rows!r}")
+    vis = item["row_visibility"]
+    if not (isinstance(vis, list) and len(vis) == N_ROWS and all(isinstance(v, (int, float)) for v in vis)):
+        raise DatasetError(f"{where}: row_visibility must be {N_ROWS} numbers")
+    if item["valid_message"] != (item["message"] is not None):
+        raise DatasetError(f"{where}: valid_message and message disagree")
+    return item
+
+
+def crop_records(root: Path, split: str) -> list[dict]:
+    """The checked crop lines of one split (`crops/{split}.jsonl`).
+
+    Raises:
+        DatasetError: missing file or a malformed line (names file and line).
+    """
+    path = DatasetLayout(root).crops_jsonl(split)
+    return [_check_crop(item, f"{path}:{n}") for n, item in enumerate(read_jsonl(path), start=1)]
+
+
+def reflection_records(root: Path, split: str) -> list[dict]:
+    """The reflection lines of one split (`reflections/{split}.jsonl`), one per image."""
+    return read_jsonl(DatasetLayout(root).reflections_jsonl(split))
+
+
+def row_labels(rows: list[int]) -> list[int]:
+    """Decoder class per row: the symbol, or `NOT_VISIBLE` (6) for -1."""
+    return [NOT_VISIBLE if r < 0 else int(r) for r in rows]
+
+
+def true_message(record: dict) -> Message | None:
+    """The `Message` a crop line's tower showed, or None when its frame is not a valid message."""
+    return None if record["message"] is None else Message.from_json(record["message"])

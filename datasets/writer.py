@@ -1,0 +1,111 @@
+"""One rendered `Sample` → its files in a dataset folder, and the record the card is built from.
+
+Per sample the writer makes the full frame PNG, its YOLO label file (real objects only,
+including a `led_tower` box for every real tower) and one crop PNG per real tower.
+Reflected towers get no crop: a decoder is trained on what the robot should read, and a
+mirror image is what the detector must ignore. Their boxes and truth go to the
+reflections sidecar with the reflected objects, for the reflection false-positive metric.
+"""
+
+from __future__ import annotations
+
+from datasets.crops import CropGeometry, crop_tower
+from datasets.io import atomic_write_text, to_jsonable, write_png
+from datasets.layout import IMAGE_SUFFIX, LABEL_SUFFIX, DatasetLayout
+from datasets.yolo import yolo_line
+from sim_render.classes import CLASS_NAMES, LED_TOWER
+
+
+def crop_name(image_stem: str, tower: int) -> str:
+    """File name of crop number `tower` (0-based among the image's real towers)."""
+    return f"{image_stem}_t{tower}{IMAGE_SUFFIX}"
+
+
+def _box(box) -> list[float]:
+    return [float(v) for v in box]
+
+
+def yolo_boxes(sample) -> list[tuple[int, list[float]]]:
+    """The `(cls, box)` pairs that become YOLO labels: real objects, plus a `led_tower` box per real tower
+    when the renderer does not list towers among its objects."""
+    boxes = [(int(o.cls), _box(o.box)) for o in sample.objects if not o.reflected]
+    if not any(cls == LED_TOWER for cls, _ in boxes):
+        boxes += [(LED_TOWER, _box(t.box)) for t in sample.towers if not t.reflected]
+    return boxes
+
+
+def tower_truth(tower) -> dict:
+    """The truth of one tower as stored in a crop line (and in the reflections sidecar)."""
+    message = tower.message
+    return {
+        "robot_index": int(tower.robot_index),
+        "box": _box(tower.box),
+        "rows": [int(r) for r in tower.rows],
+        "row_visibility": [float(v) for v in tower.row_visibility],
+        "frame": [int(s) for s in tower.frame.symbols],
+        "valid_message": message is not None,
+        "message": None if message is None else to_jsonable(message.to_json()),
+        "height_px": float(tower.height_px),
+        "reflected": bool(tower.reflected),
+        "conditions": to_jsonable(tower.conditions),
+    }
+
+
+def write_sample(layout: DatasetLayout, index: int, seed: int, split: str, stem: str, sample,
+                 geometry: CropGeometry) -> dict:
+    """Write one sample's image, label and crops atomically and return its record.
+
+    Args:
+        layout: the dataset folder.
+        index: sample index in the dataset (0-based).
+        seed: the render seed of this sample.
+        split: `"train"` or `"val"`.
+        stem: file stem, the zero-padded index.
+        sample: a `sim_render.sample.Sample`.
+        geometry: crop geometry.
+
+    Returns:
+        JSON-ready record: index, seed, split, image name and size, YOLO boxes (px), the
+        crop lines, the reflections line, the scene conditions and `files` {relative path: sha256}.
+    """
+    image = sample.image
+    height, width = image.shape[:2]
+    image_name = stem + IMAGE_SUFFIX
+    files: dict[str, str] = {}
+
+    path = layout.images(split) / image_name
+    files[layout.relative(path)] = write_png(path, image)
+
+    boxes = yolo_boxes(sample)
+    label_text = "".join(yolo_line(cls, box, width, height) for cls, box in boxes)
+    path = layout.labels(split) / (stem + LABEL_SUFFIX)
+    files[layout.relative(path)] = atomic_write_text(path, label_text)
+
+    crops = []
+    for k, tower in enumerate(t for t in sample.towers if not t.reflected):
+        name = crop_name(stem, k)
+        path = layout.crops(split) / name
+        files[layout.relative(path)] = write_png(path, crop_tower(image, tower.box, geometry))
+        crops.append({"crop": name, "image": image_name, "tower": k, **tower_truth(tower)})
+
+    reflections = {
+        "image": image_name,
+        "width": int(width),
+        "height": int(height),
+        "objects": [{"cls": int(o.cls), "name": CLASS_NAMES[int(o.cls)], "box": _box(o.box)}
+                    for o in sample.objects if o.reflected],
+        "towers": [tower_truth(t) for t in sample.towers if t.reflected],
+        "conditions": to_jsonable(sample.conditions),
+    }
+    return {
+        "index": int(index),
+        "seed": int(seed),
+        "split": split,
+        "image": image_name,
+        "width": int(width),
+        "height": int(height),
+        "labels": [[cls, *box] for cls, box in boxes],
+        "crops": crops,
+        "reflections": reflections,
+        "files": files,
+    }

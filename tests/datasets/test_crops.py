@@ -1,0 +1,100 @@
+"""Tests of datasets/crops.py: the crop geometry shared by training and inference."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from datasets.crops import DEFAULT_GEOMETRY, CropGeometry, crop_region, crop_tower
+from ledcomm.errors import ConfigError
+
+
+def _frame(h=240, w=320):
+    """A frame whose pixel values encode their own position (R = x, G = y)."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    return np.stack([xx % 256, yy % 256, np.full_like(xx, 100)], axis=-1).astype(np.uint8)
+
+
+class TestCropGeometry:
+    def test_defaults_and_round_trip(self):
+        g = CropGeometry()
+        assert (g.width, g.height, g.margin, g.pad_value) == (32, 96, 0.2, 0)
+        assert CropGeometry.from_dict(g.to_dict()) == g
+
+    @pytest.mark.parametrize("kwargs, text", [
+        ({"width": 2}, "crop width must be an int >= 4"),
+        ({"height": 5}, "crop height must be an int >= 8"),
+        ({"margin": -0.1}, "crop margin must be in [0, 2]"),
+        ({"pad_value": 300}, "crop pad_value must be an int in 0..255"),
+    ])
+    def test_invalid(self, kwargs, text):
+        with pytest.raises(ConfigError, match=text.replace("[", r"\[").replace("]", r"\]")):
+            CropGeometry(**kwargs)
+
+    def test_unknown_key(self):
+        with pytest.raises(ConfigError, match="unknown crop geometry key"):
+            CropGeometry.from_dict({"width": 32, "depth": 3})
+
+
+class TestCropRegion:
+    def test_tall_box_keeps_aspect(self):
+        # a 10 x 50 box: height rules, grown by 2 * 0.2
+        x1, y1, x2, y2 = crop_region((100, 100, 110, 150))
+        assert (y2 - y1) == 70 and (x2 - x1) == round(70 / 3)
+        assert abs((x1 + x2) / 2 - 105) <= 1 and abs((y1 + y2) / 2 - 125) <= 1
+
+    def test_wide_box_is_heightened_not_squeezed(self):
+        x1, y1, x2, y2 = crop_region((0, 0, 60, 30), CropGeometry(margin=0.0))
+        assert x2 - x1 == 60 and y2 - y1 == 180
+
+    @pytest.mark.parametrize("box", [(10, 10, 10, 20), (10, 20, 15, 5), (0, 0, float("nan"), 3), (1, 2, 3)])
+    def test_degenerate_box(self, box):
+        with pytest.raises(ConfigError, match="tower box must be"):
+            crop_region(box)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.floats(-50, 400), st.floats(-50, 300), st.floats(0.5, 200), st.floats(0.5, 200),
+           st.floats(0, 1))
+    def test_region_contains_box_with_output_aspect(self, x, y, w, h, margin):
+        g = CropGeometry(margin=margin)
+        rx1, ry1, rx2, ry2 = crop_region((x, y, x + w, y + h), g)
+        assert rx1 <= x + 1 and ry1 <= y + 1 and rx2 >= x + w - 1 and ry2 >= y + h - 1
+        assert abs((rx2 - rx1) / (ry2 - ry1) - g.width / g.height) < 2.0 / (ry2 - ry1) + 1e-9
+
+
+class TestCropTower:
+    def test_shape_dtype(self):
+        crop = crop_tower(_frame(), (150, 60, 170, 140))
+        assert crop.shape == (96, 32, 3) and crop.dtype == np.uint8
+
+    def test_content_comes_from_the_region(self):
+        frame = _frame()
+        crop = crop_tower(frame, (150, 60, 170, 140), CropGeometry(width=8, height=24, margin=0.0))
+        rx1, ry1, rx2, ry2 = crop_region((150, 60, 170, 140), CropGeometry(width=8, height=24, margin=0.0))
+        # red encodes x: the crop spans the region's columns left to right, green its rows top to bottom
+        assert abs(int(crop[12, 0, 0]) - rx1) <= 4 and abs(int(crop[12, -1, 0]) - (rx2 - 1)) <= 4
+        assert abs(int(crop[0, 4, 1]) - ry1) <= 4 and abs(int(crop[-1, 4, 1]) - (ry2 - 1)) <= 4
+        assert np.all(np.diff(crop[12, :, 0].astype(int)) >= 0)
+
+    def test_pads_outside_the_frame(self):
+        g = CropGeometry(pad_value=7)
+        crop = crop_tower(_frame(), (-20, -40, 0, 20), g)
+        assert np.all(crop[:10, :5] == 7)
+        assert crop[-1, -1, 2] == 100  # bottom-right reaches into the frame (blue is 100 everywhere)
+
+    def test_small_tower_is_enlarged(self):
+        crop = crop_tower(_frame(), (100.2, 100.7, 103.9, 112.1))
+        assert crop.shape == (96, 32, 3)
+
+    def test_deterministic(self):
+        f = _frame()
+        assert np.array_equal(crop_tower(f, (150.5, 60.3, 170, 140)), crop_tower(f, (150.5, 60.3, 170, 140)))
+
+    def test_bad_image(self):
+        with pytest.raises(ConfigError, match=r"needs a uint8 \(H, W, 3\) RGB image"):
+            crop_tower(np.zeros((10, 10), np.uint8), (1, 1, 5, 5))
+        with pytest.raises(ConfigError, match="needs a uint8"):
+            crop_tower(np.zeros((10, 10, 3), np.float32), (1, 1, 5, 5))
+
+    def test_default_geometry_is_the_documented_one(self):
+        assert DEFAULT_GEOMETRY == CropGeometry(32, 96, 0.2, 0)
