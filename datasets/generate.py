@@ -2,7 +2,7 @@
 
 Sample `i` of a dataset with seed `S` is rendered from `sample_seed(S, i)` and goes to the
 split `split_of(S, i, train_fraction)`, so no file depends on sharding or on the number of
-workers. The index range is cut into shards of `SHARD_SIZE` samples. A shard writes its
+workers. The index range is cut into shards of `shard_size` samples. A shard writes its
 images, labels and crops (each atomically), then its completion marker
 `.ledcomm-work/shard-NNNNNN.json`, which holds the records of all its samples. When every
 shard is done, the JSONL files, `data.yaml` and finally `manifest.json` are assembled from
@@ -36,7 +36,7 @@ from datasets.yolo import data_yaml_text
 from ledcomm.errors import ConfigError, DatasetError
 
 SHARD_SIZE = 16
-"""Samples per shard: the unit of parallel work and of resumption."""
+"""Default samples per shard: the unit of parallel work and of resumption."""
 
 
 @dataclass(frozen=True)
@@ -76,13 +76,13 @@ class DatasetSpec:
         if not isinstance(self.geometry, CropGeometry):
             raise ConfigError(f"geometry must be a CropGeometry, got {type(self.geometry).__name__}")
 
-    @property
-    def n_shards(self) -> int:
-        return -(-self.n_images // SHARD_SIZE)
+    def n_shards(self, shard_size: int) -> int:
+        """Shards of `shard_size` samples that cover the dataset."""
+        return -(-self.n_images // shard_size)
 
-    def shard_range(self, shard: int) -> range:
+    def shard_range(self, shard: int, shard_size: int) -> range:
         """Sample indices of one shard."""
-        return range(shard * SHARD_SIZE, min((shard + 1) * SHARD_SIZE, self.n_images))
+        return range(shard * shard_size, min((shard + 1) * shard_size, self.n_images))
 
     def identity(self) -> dict:
         """The JSON-ready spec stored in the card: two datasets with equal identities are byte-identical."""
@@ -233,6 +233,7 @@ class _ShardJob:
     root: str
     spec: DatasetSpec
     shard: int
+    shard_size: int
     parent_pid: int | None
     """pid of the process that started the pool; None when rendering in that process itself."""
 
@@ -251,7 +252,7 @@ def _render_shard(job: _ShardJob) -> tuple[int, int, float]:
     spec = job.spec
     digits = index_digits(spec.n_images)
     records = []
-    for index in spec.shard_range(job.shard):
+    for index in spec.shard_range(job.shard, job.shard_size):
         # orphaned by a killed parent: stop; the next run renders this shard again
         if job.parent_pid is not None and os.getppid() != job.parent_pid:
             os._exit(1)
@@ -269,14 +270,14 @@ def _worker_init() -> None:
     cv2.setNumThreads(1)
 
 
-def _load_shard(layout: DatasetLayout, spec: DatasetSpec, shard: int) -> list[dict] | None:
+def _load_shard(layout: DatasetLayout, spec: DatasetSpec, shard: int, shard_size: int) -> list[dict] | None:
     """The records of a finished shard, or None when its marker is missing or does not fit."""
     try:
         data = json.loads(layout.shard_record(shard).read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError, UnicodeDecodeError):
         return None
     records = data.get("records") if isinstance(data, dict) else None
-    if not isinstance(records, list) or [r.get("index") for r in records] != list(spec.shard_range(shard)):
+    if not isinstance(records, list) or [r.get("index") for r in records] != list(spec.shard_range(shard, shard_size)):
         return None
     return records
 
@@ -301,10 +302,10 @@ def _run_shards(jobs: list[_ShardJob], workers: int) -> Iterator[tuple[int, int,
 # ---- assembly -----------------------------------------------------------------------------
 
 
-def _assemble(layout: DatasetLayout, spec: DatasetSpec, run: dict) -> dict:
+def _assemble(layout: DatasetLayout, spec: DatasetSpec, shard_size: int, run: dict) -> dict:
     records: list[dict] = []
-    for shard in range(spec.n_shards):
-        shard_records = _load_shard(layout, spec, shard)
+    for shard in range(spec.n_shards(shard_size)):
+        shard_records = _load_shard(layout, spec, shard, shard_size)
         if shard_records is None:  # pragma: no cover - every shard was just checked
             raise DatasetError(f"{layout.shard_record(shard)}: missing shard record")
         records += shard_records
@@ -326,7 +327,7 @@ def _assemble(layout: DatasetLayout, spec: DatasetSpec, run: dict) -> dict:
 
 
 def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool = False,
-             progress: bool = False) -> GenerateResult:
+             progress: bool = False, shard_size: int = SHARD_SIZE) -> GenerateResult:
     """Generate (or finish, or confirm) the dataset `spec` in folder `out`.
 
     Args:
@@ -335,6 +336,9 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
         workers: rendering processes (>= 1); 1 renders in this process.
         overwrite: replace a dataset of another spec (or a corrupt one) in `out`.
         progress: show a tqdm progress bar on stderr.
+        shard_size: samples per shard (the unit of parallel work and of resumption); the
+            files do not depend on it. A resumed run with another shard size renders the
+            shards that do not match again.
 
     Returns:
         what was done; the dataset card is `result.manifest`.
@@ -346,6 +350,8 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers: must be an integer >= 1, got {workers!r}")
+    if isinstance(shard_size, bool) or not isinstance(shard_size, int) or shard_size < 1:
+        raise ConfigError(f"shard_size: must be an integer >= 1, got {shard_size!r}")
     started = time.monotonic()
     started_utc = datetime.now(UTC).isoformat(timespec="seconds")
     layout = DatasetLayout(Path(out))
@@ -358,12 +364,12 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
                               manifest=manifest)
 
     remove_temp_files(layout.output_dirs())
-    pending = [s for s in range(spec.n_shards) if _load_shard(layout, spec, s) is None]
-    done = spec.n_images - sum(len(spec.shard_range(s)) for s in pending)
+    pending = [s for s in range(spec.n_shards(shard_size)) if _load_shard(layout, spec, s, shard_size) is None]
+    done = spec.n_images - sum(len(spec.shard_range(s, shard_size)) for s in pending)
     resumed = done > 0
     used = min(workers, max(len(pending), 1))
     parent = None if used == 1 else os.getpid()
-    jobs = [_ShardJob(str(layout.root), spec, s, parent) for s in pending]
+    jobs = [_ShardJob(str(layout.root), spec, s, shard_size, parent) for s in pending]
     peak = 0.0
     rendered = 0
     from tqdm import tqdm
@@ -378,6 +384,6 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
     run = {"started_utc": started_utc, "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
            "seconds": round(seconds, 3), "workers": used, "rendered_this_run": rendered, "resumed": resumed,
            "peak_worker_rss_mb": round(peak, 1)}
-    manifest = _assemble(layout, spec, run)
+    manifest = _assemble(layout, spec, shard_size, run)
     return GenerateResult(layout.root, manifest["counts"], time.monotonic() - started, used, rendered, resumed,
                           peak, manifest=manifest)

@@ -1,0 +1,100 @@
+"""Dataset generator throughput: labelled images/s at 320x240 for the nominal and hard presets,
+scaling from 1 to 2 worker processes (efficiency = speed-up / workers), peak memory per worker,
+and the share of time spent rendering vs. writing files. All runs side by side in one process.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_generate.py [--images 96] \
+        [--out benchmarks/results/bench_generate.json]
+
+A run with K workers includes starting its K spawned processes (each imports pybullet and
+builds its world once), as a user of `ledcomm render --workers K` pays it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from datasets.generate import DatasetSpec, generate
+from datasets.seeds import sample_seed
+from sim_render.config import RenderConfig, load_config
+
+
+def _config(preset: str, width: int, height: int) -> RenderConfig:
+    return RenderConfig.from_dict({"camera": {"width": width, "height": height}}, base=load_config(preset))
+
+
+def _render_only(config: RenderConfig, n: int, seed: int) -> float:
+    """Seconds to render `n` samples in this process without writing anything (after one warm-up render)."""
+    from sim_render.sample import render_sample
+
+    render_sample(sample_seed(seed, n), config)
+    t = time.perf_counter()
+    for i in range(n):
+        render_sample(sample_seed(seed, i), config)
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--images", type=int, default=96, help="images per run")
+    parser.add_argument("--width", type=int, default=320)
+    parser.add_argument("--height", type=int, default=240)
+    parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_generate.json"))
+    args = parser.parse_args()
+
+    results: dict = {"images": args.images, "resolution": [args.width, args.height], "cpus": os.cpu_count(),
+                     "omp_num_threads": os.environ.get("OMP_NUM_THREADS"), "python": platform.python_version(),
+                     "presets": {}}
+    scratch = Path(tempfile.mkdtemp(prefix="bench_generate_"))
+    try:
+        for preset in args.presets:
+            config = _config(preset, args.width, args.height)
+            spec = DatasetSpec(config=config, n_images=args.images, seed=args.seed, preset=preset)
+            row: dict = {"runs": {}}
+            render_s = _render_only(config, args.images, args.seed)
+            row["render_only_images_per_s"] = round(args.images / render_s, 2)
+            for k in args.workers:
+                out = scratch / f"{preset}-k{k}"
+                t = time.perf_counter()
+                result = generate(spec, out, workers=k)
+                seconds = time.perf_counter() - t
+                row["runs"][str(k)] = {"seconds": round(seconds, 3),
+                                       "images_per_s": round(args.images / seconds, 2),
+                                       "peak_worker_rss_mb": round(result.peak_worker_rss_mb, 1),
+                                       "crops": sum(result.counts["crops"].values()),
+                                       "labels": sum(result.counts["labels"].values())}
+                shutil.rmtree(out)
+            one = row["runs"].get("1")
+            if one:
+                # share of a 1-worker run not spent in render_sample: PNG encoding, crops, labels, card
+                row["write_overhead_share"] = round(1.0 - render_s / one["seconds"], 3)
+                for k in args.workers:
+                    if k > 1:
+                        speedup = row["runs"][str(k)]["images_per_s"] / one["images_per_s"]
+                        row["runs"][str(k)]["speedup"] = round(speedup, 3)
+                        row["runs"][str(k)]["efficiency"] = round(speedup / k, 3)
+            results["presets"][preset] = row
+            print(f"{preset}: render only {row['render_only_images_per_s']} img/s; " + "; ".join(
+                f"K={k}: {r['images_per_s']} img/s, peak RSS {r['peak_worker_rss_mb']} MiB"
+                + (f", efficiency {r['efficiency']}" if "efficiency" in r else "")
+                for k, r in row["runs"].items()))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    results["bench_process_peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
