@@ -16,6 +16,7 @@ queries into chunks whose working planes stay within a byte budget.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from functools import partial
 
@@ -129,12 +130,15 @@ def check_order(p: float) -> float:
     """Validate a Minkowski order.
 
     Raises:
-        ConfigError: p is NaN or not > 0.
+        ConfigError: p is not a number, NaN or not > 0 ("inf" / inf allowed).
     """
-    p = float(p)
-    if not p > 0.0:
-        raise ConfigError(f"minkowski p={p}: must be > 0 (inf allowed)")
-    return p
+    try:
+        order = float(p)
+    except (TypeError, ValueError):
+        order = math.nan
+    if isinstance(p, bool) or not order > 0.0:
+        raise ConfigError(f"minkowski p={p!r}: must be > 0 (inf allowed)")
+    return order
 
 
 def get_measure(measure: str | Measure = "source", p: float = 2.0) -> Measure:

@@ -44,9 +44,7 @@ def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -
     except (TypeError, ValueError) as exc:
         raise StateError(f"{what}: not an array of numbers ({exc})") from None
     if arr.ndim == 0 or arr.shape[-1] != len(names):
-        raise StateError(
-            f"{what}: last axis must have {len(names)} values ({','.join(names)}), got shape {arr.shape}"
-        )
+        raise StateError(f"{what}: last axis must have {len(names)} values ({','.join(names)}), got shape {arr.shape}")
     bad = ~((arr >= 0.0) & (arr <= 1.0))  # NaN fails both comparisons
     if bad.any():
         where = tuple(int(i) for i in np.argwhere(bad)[0])

@@ -1,0 +1,199 @@
+"""The decision module: egoistic or empathetic, by comparing r(A) with r(B).
+
+A is the agent's own state; each B is a state broadcast by a neighbour, evaluated with
+the agent's *own* knowledge (the empathising agent imagines the sender's situation from
+what it knows). `r(A) ≥ r(B)` keeps the egoistic controller; otherwise the agent drops its
+action and helps (empathetic). With several signals the source model weighs the first
+one ("first"); "best" weighs the one with the highest r(B).
+
+Signals may be `FuzzyState`s or decoded `ledcomm.Message`s. Only state signals are
+evaluated: argument signals (zone ids, evaluations, ...) carry no state to empathise
+with, so they are skipped (their reward is reported as None) and never chosen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from agent.reward import reward
+from agent.similarity import Measure
+from agent.state import FuzzyState, as_queries
+from ledcomm.errors import ConfigError, StateError
+from ledcomm.message import Message
+
+RULES: tuple[str, ...] = ("first", "best")
+"""How to pick the one signal weighed against r(A) when several arrive."""
+
+MODES: tuple[str, ...] = ("egoistic", "empathetic")
+
+
+def check_rule(rule: str) -> str:
+    """Validate a signal-selection rule.
+
+    Raises:
+        ConfigError: not one of `RULES`.
+    """
+    if rule not in RULES:
+        raise ConfigError(f"rule {rule!r}: unknown; allowed: {', '.join(RULES)}")
+    return rule
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Outcome of one decision, loggable as JSON.
+
+    Attributes:
+        mode: "egoistic" or "empathetic".
+        r_own: r(A), the reward of the agent's own state.
+        r_signals: r(B) of each incoming signal, in input order; None for a signal not
+            evaluated (an argument signal, or any signal when empathy is off).
+        candidate: index of the signal weighed against r(A), or None when no state
+            signal came in (or empathy is off).
+        chosen: index of the signal the agent helps (= `candidate` when empathetic),
+            None when egoistic.
+        rule: the selection rule used.
+
+    Raises:
+        StateError: inconsistent fields (unknown mode, an index out of range, a chosen
+            signal in egoistic mode).
+    """
+
+    mode: str
+    r_own: float
+    r_signals: tuple[float | None, ...] = ()
+    candidate: int | None = None
+    chosen: int | None = None
+    rule: str = "first"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise StateError(f"decision mode {self.mode!r}: allowed: {', '.join(MODES)}")
+        check_rule(self.rule)
+        object.__setattr__(self, "r_signals", tuple(None if r is None else float(r) for r in self.r_signals))
+        object.__setattr__(self, "r_own", float(self.r_own))
+        for name in ("candidate", "chosen"):
+            index = getattr(self, name)
+            if index is not None and not (0 <= index < len(self.r_signals) and self.r_signals[index] is not None):
+                raise StateError(f"decision {name}={index}: must index an evaluated signal")
+        if (self.mode == "empathetic") != (self.chosen is not None):
+            raise StateError("decision: an empathetic decision needs a chosen signal, an egoistic one none")
+        if self.chosen is not None and self.chosen != self.candidate:
+            raise StateError(f"decision chosen={self.chosen}: must equal candidate={self.candidate}")
+
+    @property
+    def empathetic(self) -> bool:
+        """True when the agent drops its action to help the chosen neighbour."""
+        return self.mode == "empathetic"
+
+    @property
+    def r_target(self) -> float | None:
+        """r(B) of the candidate signal, or None when there was none."""
+        return None if self.candidate is None else self.r_signals[self.candidate]
+
+    def to_json(self) -> dict:
+        """JSON-ready dict of every field."""
+        return {
+            "mode": self.mode,
+            "r_own": self.r_own,
+            "r_signals": list(self.r_signals),
+            "candidate": self.candidate,
+            "chosen": self.chosen,
+            "rule": self.rule,
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> Decision:
+        """Inverse of `to_json`."""
+        return cls(
+            mode=data["mode"],
+            r_own=data["r_own"],
+            r_signals=tuple(data.get("r_signals", ())),
+            candidate=data.get("candidate"),
+            chosen=data.get("chosen"),
+            rule=data.get("rule", "first"),
+        )
+
+
+def signal_states(signals: Sequence[FuzzyState | Message]) -> tuple[np.ndarray, list[int]]:
+    """The broadcast states of the state-carrying signals.
+
+    Args:
+        signals: `FuzzyState`s and / or `Message`s.
+
+    Returns:
+        (float64 (k, 9) states, their k indices into `signals`); argument signals are
+        left out.
+
+    Raises:
+        StateError: a signal that is neither a `FuzzyState` nor a `Message`.
+    """
+    rows: list[np.ndarray] = []
+    indices: list[int] = []
+    for i, signal in enumerate(signals):
+        if isinstance(signal, FuzzyState):
+            rows.append(signal.broadcast)
+        elif isinstance(signal, Message):
+            if signal.state is None:
+                continue
+            rows.append(np.asarray(signal.state, dtype=np.float64))
+        else:
+            raise StateError(f"signal {i}: expected a FuzzyState or a Message, got {type(signal).__name__}")
+        indices.append(i)
+    states = np.stack(rows) if rows else np.empty((0, 9))
+    return states, indices
+
+
+def decide(
+    own_state,
+    signals: Sequence[FuzzyState | Message],
+    knowledge,
+    rewards,
+    rule: str = "first",
+    measure: str | Measure = "source",
+    p: float = 2.0,
+) -> Decision:
+    """Choose between the egoistic and the empathetic controller.
+
+    Args:
+        own_state: the agent's state A: a `FuzzyState` or 9 broadcast degrees.
+        signals: incoming signals (`FuzzyState` or `Message`); argument signals are skipped.
+        knowledge: the agent's own knowledge states (m, 9).
+        rewards: their rewards (m,).
+        rule: "first" (the source model: the first state signal) or "best" (the state
+            signal with the highest r(B); ties go to the earliest).
+        measure: similarity measure name or pairwise callable.
+        p: Minkowski order (only for "minkowski").
+
+    Returns:
+        The `Decision`; egoistic when no state signal came in or r(A) ≥ r(B).
+
+    Raises:
+        StateError: malformed state, signal or knowledge.
+        ConfigError: unknown rule or measure.
+    """
+    check_rule(rule)
+    own, single = as_queries(own_state)
+    if not single:
+        raise StateError(f"own state: needs one state of 9 values, got shape {own.shape}")
+    states, indices = signal_states(signals)
+    values = reward(np.vstack([own, states]), knowledge, rewards, measure, p)
+    r_own, r_evaluated = float(values[0]), values[1:]
+    r_signals: list[float | None] = [None] * len(signals)
+    for i, r in zip(indices, r_evaluated, strict=True):
+        r_signals[i] = float(r)
+    if not indices:
+        return Decision("egoistic", r_own, tuple(r_signals), None, None, rule)
+    pick = 0 if rule == "first" else int(np.argmax(r_evaluated))
+    candidate = indices[pick]
+    empathetic = r_own < r_evaluated[pick]
+    return Decision(
+        "empathetic" if empathetic else "egoistic",
+        r_own,
+        tuple(r_signals),
+        candidate,
+        candidate if empathetic else None,
+        rule,
+    )
