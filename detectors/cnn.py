@@ -21,6 +21,21 @@ def _conv(cin: int, cout: int, stride: int) -> nn.Sequential:
     )
 
 
+def _band_tables(cells: int, rows: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """Cut `cells` feature rows into `rows` equal bands (fractional at the edges when they do not divide).
+
+    Returns:
+        weights: (rows, cells), each band's share of each cell, rows summing to 1 (for the band mean).
+        mask: (rows, cells), 0 where a cell overlaps the band and -inf elsewhere (for the band max).
+    """
+    edges = [r * cells / rows for r in range(rows + 1)]
+    overlap = [[max(0.0, min(edges[r + 1], i + 1) - max(edges[r], i)) for i in range(cells)] for r in range(rows)]
+    weights = torch.tensor(overlap, device=device)
+    weights = weights / weights.sum(dim=1, keepdim=True)
+    mask = torch.where(weights > 1e-6, 0.0, float("-inf"))
+    return weights, mask
+
+
 class RowHeads(nn.Module):
     """Feature map (N, C, H', W') → logits (N, rows, classes), one linear head per row."""
 
@@ -32,15 +47,16 @@ class RowHeads(nn.Module):
         self.bias = nn.Parameter(torch.zeros(rows, classes))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        n, c, h, w = x.shape
-        bands = x.reshape(n, c, self.rows, (h // self.rows) * w)
-        per_row = torch.cat([bands.mean(dim=3), bands.amax(dim=3)], dim=1)  # (N, 2C, rows)
+        weights, mask = _band_tables(x.shape[2], self.rows, x.device)
+        mean = x.mean(dim=3) @ weights.T  # (N, C, rows)
+        peak = (x.amax(dim=3).unsqueeze(2) + mask).amax(dim=3)  # (N, C, rows)
+        per_row = torch.cat([mean, peak], dim=1)  # (N, 2C, rows)
         feats = self.context(per_row)  # (N, hidden, rows)
         return torch.einsum("nfr,rfc->nrc", feats, self.weight) + self.bias
 
 
 class CnnDecoderNet(nn.Module):
-    """Small decoder: 5 conv stages (stride 1, 2, 1, 2, 1), ~15 M multiply-adds at 64×32, width 16."""
+    """Small decoder: 5 conv stages (stride 1, 2, 1, 2, 1), ~22 M multiply-adds at 96×32, width 16."""
 
     def __init__(self, config: DecoderConfig) -> None:
         super().__init__()

@@ -24,14 +24,15 @@ class DecoderConfig:
 
     Attributes:
         arch: `cnn` (small default) or `vgg16` (reference).
-        input_height: crop height in pixels the network takes; a multiple of 32.
-        input_width: crop width in pixels; a multiple of 8.
+        input_height: crop height in pixels the network takes; a multiple of 8 in 32..512
+            (default: `datasets.crops.DEFAULT_GEOMETRY`, 96).
+        input_width: crop width in pixels; a multiple of 4 in 8..512 (default 32).
         width: channels of the first `cnn` stage (doubles twice); ignored by `vgg16`. 4..128.
         rows: LED rows (8). classes: classes per row (7).
     """
 
     arch: str = "cnn"
-    input_height: int = 64
+    input_height: int = 96
     input_width: int = 32
     width: int = 16
     rows: int = N_ROWS
@@ -40,10 +41,10 @@ class DecoderConfig:
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
             raise ConfigError(f"decoder arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
-        if not (32 <= self.input_height <= 512 and self.input_height % 32 == 0):
-            raise ConfigError(f"input_height {self.input_height}: must be a multiple of 32 in 32..512")
-        if not (8 <= self.input_width <= 512 and self.input_width % 8 == 0):
-            raise ConfigError(f"input_width {self.input_width}: must be a multiple of 8 in 8..512")
+        if not (32 <= self.input_height <= 512 and self.input_height % 8 == 0):
+            raise ConfigError(f"input_height {self.input_height}: must be a multiple of 8 in 32..512")
+        if not (8 <= self.input_width <= 512 and self.input_width % 4 == 0):
+            raise ConfigError(f"input_width {self.input_width}: must be a multiple of 4 in 8..512")
         if not 4 <= self.width <= 128:
             raise ConfigError(f"width {self.width}: must be in 4..128")
         if self.rows != N_ROWS or self.classes != N_CLASSES:
@@ -68,7 +69,8 @@ class DecoderConfig:
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise WeightsError(f"not a ledcomm LED decoder config (expected format {FORMAT!r})")
         if data.get("format_version") != FORMAT_VERSION:
-            raise WeightsError(f"decoder config format_version {data.get('format_version')}; supported: {FORMAT_VERSION}")
+            version = data.get("format_version")
+            raise WeightsError(f"decoder config format_version {version}; supported: {FORMAT_VERSION}")
         names = {f.name for f in fields(cls)}
         try:
             return cls(**{k: v for k, v in data.items() if k in names})

@@ -59,6 +59,9 @@ class Observation:
         frame: for robots, the row symbols read (before `ledcomm.decode`), or None.
         decode_error: why decoding failed, or None.
         track_id: identity kept by the temporal filter across frames, or None.
+        box: the box it was seen in, (x1, y1, x2, y2) pixels of the frame (the tower's for
+            robots whose tower was seen), or None.
+        row_confidence: for robots, the probability of each row's chosen class (8 floats), or None.
     """
 
     kind: str
@@ -69,6 +72,8 @@ class Observation:
     frame: LedFrame | None = None
     decode_error: str | None = None
     track_id: int | None = None
+    box: tuple[float, float, float, float] | None = None
+    row_confidence: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in OBSERVATION_KINDS:

@@ -1,0 +1,377 @@
+"""The object detector: ultralytics YOLO (torch, for training and the lab) and ONNX Runtime (the robot).
+
+Both implementations take full camera frames (uint8 RGB) and return `Detection`s in
+pixels of the frame. ultralytics `.pt` files are pickles: they are loaded only from the
+shipped path or a path the user names; weights that travel should be `.onnx`.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import zipfile
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from detectors.types import Detection, ImageError
+from ledcomm.errors import ConfigError, DatasetError, WeightsError
+from sim_render.classes import CLASS_NAMES
+
+DEFAULT_IMGSZ = 320
+NMS_IOU = 0.7
+MAX_DETECTIONS = 300
+LETTERBOX_FILL = 114
+
+
+def prepare_frames(frames) -> list[np.ndarray]:
+    """Check camera frames: uint8 RGB (H, W, 3), one array, a batch (N, H, W, 3) or a list.
+
+    Raises:
+        ImageError: wrong dtype, grayscale, not 3 channels, or empty.
+    """
+    if isinstance(frames, np.ndarray) and frames.ndim == 4:
+        items = list(frames)
+    elif isinstance(frames, np.ndarray):
+        items = [frames]
+    else:
+        items = list(frames)
+    out = []
+    for i, f in enumerate(items):
+        f = np.asarray(f)
+        if f.ndim == 2 or (f.ndim == 3 and f.shape[2] == 1):
+            raise ImageError(f"frame {i} is grayscale (shape {f.shape}): the detector needs RGB (H, W, 3)")
+        if f.ndim != 3 or f.shape[2] != 3:
+            raise ImageError(f"frame {i} must be (H, W, 3) uint8 RGB, got shape {f.shape}")
+        if f.dtype != np.uint8:
+            raise ImageError(f"frame {i} must be uint8 RGB (0..255), got dtype {f.dtype}")
+        if f.shape[0] < 8 or f.shape[1] < 8:
+            raise ImageError(f"frame {i} is empty or too small ({f.shape[1]}x{f.shape[0]}; at least 8x8)")
+        out.append(np.ascontiguousarray(f))
+    return out
+
+
+class Detector(ABC):
+    """Frames in, boxes out."""
+
+    imgsz: int = DEFAULT_IMGSZ
+
+    @abstractmethod
+    def _detect(self, frames: list[np.ndarray], conf: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per checked frame: boxes (K, 4) xyxy px, scores (K,), classes (K,) int."""
+
+    def detect_arrays(self, frames, conf: float = 0.25) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Raw per-frame arrays (boxes (K, 4) xyxy px, scores (K,), classes (K,)), for scoring.
+
+        Args:
+            frames: uint8 RGB (H, W, 3), (N, H, W, 3) or a list of frames.
+            conf: lowest confidence kept, in [0, 1].
+        """
+        if not 0.0 <= conf <= 1.0:
+            raise ConfigError(f"detector conf {conf} out of [0, 1]")
+        checked = prepare_frames(frames)
+        return self._detect(checked, conf) if checked else []
+
+    def detect(self, frames, conf: float = 0.25) -> list[list[Detection]]:
+        """`Detection`s per frame (see `detect_arrays`)."""
+        out = []
+        for boxes, scores, classes in self.detect_arrays(frames, conf):
+            dets = []
+            for b, s, c in zip(boxes, scores, classes, strict=True):
+                if b[2] > b[0] and b[3] > b[1]:
+                    dets.append(Detection(int(c), tuple(float(v) for v in b), float(min(max(s, 0.0), 1.0))))
+            out.append(dets)
+        return out
+
+
+def _check_pt(path: Path) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"detector weights {path} not found")
+    if not zipfile.is_zipfile(path):
+        raise WeightsError(f"detector weights {path} are truncated or not an ultralytics checkpoint (.pt zip)")
+    return path
+
+
+class UltralyticsDetector(Detector):
+    """ultralytics YOLO from a `.pt` checkpoint (a pickle: only from paths the user names or the shipped one)."""
+
+    def __init__(self, path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None) -> None:
+        from detectors.yolo_env import import_ultralytics
+
+        path = _check_pt(path)
+        import_ultralytics()
+        from ultralytics import YOLO
+
+        try:
+            self.model = YOLO(str(path), task="detect")
+        except Exception as err:  # ultralytics raises many types for a foreign or broken checkpoint
+            raise WeightsError(f"detector weights {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+        names = tuple(self.model.names[i] for i in sorted(self.model.names))
+        if names != CLASS_NAMES:
+            raise WeightsError(f"detector {path} has classes {names}; expected {CLASS_NAMES}")
+        self.imgsz = imgsz
+        self.device = device or _default_device()
+        self.path = path
+
+    def _detect(self, frames, conf):
+        bgr = [f[:, :, ::-1] for f in frames]
+        results = self.model.predict(
+            bgr, imgsz=self.imgsz, conf=conf, iou=NMS_IOU, max_det=MAX_DETECTIONS, device=self.device, verbose=False
+        )
+        out = []
+        for r in results:
+            b = r.boxes
+            out.append((b.xyxy.cpu().numpy().astype(np.float64), b.conf.cpu().numpy().astype(np.float64),
+                        b.cls.cpu().numpy().astype(np.int64)))
+        return out
+
+
+def letterbox(frame: np.ndarray, imgsz: int) -> tuple[np.ndarray, float, tuple[float, float]]:
+    """Resize keeping the aspect ratio and pad (grey 114) to imgsz × imgsz, as ultralytics does.
+
+    Returns:
+        image (imgsz, imgsz, 3) uint8, scale (new / old), (pad_x, pad_y) in pixels.
+    """
+    import cv2
+
+    h, w = frame.shape[:2]
+    r = min(imgsz / h, imgsz / w)
+    nw, nh = round(w * r), round(h * r)
+    dw, dh = (imgsz - nw) / 2, (imgsz - nh) / 2
+    img = cv2.resize(frame, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nw, nh) != (w, h) else frame
+    top, bottom = round(dh - 0.1), round(dh + 0.1)
+    left, right = round(dw - 0.1), round(dw + 0.1)
+    img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(LETTERBOX_FILL,) * 3)
+    return img, r, (left, top)
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, iou: float) -> np.ndarray:
+    """Greedy non-maximum suppression; indices kept, best first."""
+    order = np.argsort(-scores, kind="stable")
+    keep = []
+    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    while order.size:
+        i = order[0]
+        keep.append(i)
+        rest = order[1:]
+        xx1 = np.maximum(boxes[i, 0], boxes[rest, 0])
+        yy1 = np.maximum(boxes[i, 1], boxes[rest, 1])
+        xx2 = np.minimum(boxes[i, 2], boxes[rest, 2])
+        yy2 = np.minimum(boxes[i, 3], boxes[rest, 3])
+        inter = np.clip(xx2 - xx1, 0, None) * np.clip(yy2 - yy1, 0, None)
+        overlap = inter / np.maximum(area[i] + area[rest] - inter, 1e-12)
+        order = rest[overlap <= iou]
+    return np.array(keep, dtype=np.int64)
+
+
+def postprocess(raw: np.ndarray, conf: float, scale: float, pad: tuple[float, float], shape: tuple[int, int]):
+    """YOLO head output (4 + classes, anchors) → boxes (K, 4) xyxy in frame pixels, scores, classes.
+
+    Class-aware NMS (boxes offset per class), like ultralytics' default.
+    """
+    pred = raw.T  # (anchors, 4 + nc)
+    cls_scores = pred[:, 4:]
+    classes = cls_scores.argmax(axis=1)
+    scores = cls_scores[np.arange(len(pred)), classes]
+    keep = scores >= conf
+    pred, classes, scores = pred[keep], classes[keep], scores[keep]
+    cx, cy, w, h = pred[:, 0], pred[:, 1], pred[:, 2], pred[:, 3]
+    boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1).astype(np.float64)
+    if len(boxes):
+        offset = classes[:, None].astype(np.float64) * 7680.0
+        kept = nms(boxes + offset, scores, NMS_IOU)[:MAX_DETECTIONS]
+        boxes, scores, classes = boxes[kept], scores[kept], classes[kept]
+    boxes[:, [0, 2]] = (boxes[:, [0, 2]] - pad[0]) / scale
+    boxes[:, [1, 3]] = (boxes[:, [1, 3]] - pad[1]) / scale
+    boxes[:, [0, 2]] = boxes[:, [0, 2]].clip(0, shape[1])
+    boxes[:, [1, 3]] = boxes[:, [1, 3]].clip(0, shape[0])
+    return boxes, scores.astype(np.float64), classes.astype(np.int64)
+
+
+class OnnxDetector(Detector):
+    """YOLO exported to ONNX, run by ONNX Runtime with our own letterbox and NMS (no torch)."""
+
+    def __init__(self, path: Path, threads: int | None = None) -> None:
+        import onnxruntime as ort
+
+        path = Path(path)
+        if not path.is_file():
+            raise WeightsError(f"ONNX detector {path} not found")
+        options = ort.SessionOptions()
+        if threads is not None:
+            options.intra_op_num_threads = threads
+            options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as err:  # onnxruntime raises its own untyped errors for bad files
+            raise WeightsError(f"ONNX detector {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+        inp = self.session.get_inputs()[0]
+        self.input_name = inp.name
+        self.imgsz = int(inp.shape[2])
+        out_shape = self.session.get_outputs()[0].shape
+        if len(out_shape) != 3 or out_shape[1] != 4 + len(CLASS_NAMES):
+            raise WeightsError(f"ONNX detector {path} output {out_shape} is not a {len(CLASS_NAMES)}-class YOLO head")
+        self.path = path
+
+    def raw(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
+        """Head output (4 + classes, anchors) for one frame, with its letterbox scale and pad."""
+        img, scale, pad = letterbox(frame, self.imgsz)
+        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
+        return self.session.run(None, {self.input_name: x})[0][0], scale, pad
+
+    def _detect(self, frames, conf):
+        out = []
+        for f in frames:
+            raw, scale, pad = self.raw(f)
+            out.append(postprocess(raw, conf, scale, pad, f.shape[:2]))
+        return out
+
+
+def _default_device() -> str:
+    import torch
+
+    return "0" if torch.cuda.is_available() else "cpu"
+
+
+def load_detector(path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None) -> Detector:
+    """A detector from `.pt` (ultralytics, torch) or `.onnx` (ONNX Runtime).
+
+    Raises:
+        WeightsError: unknown suffix, missing, truncated or foreign file.
+    """
+    path = Path(path)
+    if path.suffix == ".onnx":
+        return OnnxDetector(path)
+    if path.suffix == ".pt":
+        return UltralyticsDetector(path, imgsz=imgsz, device=device)
+    raise WeightsError(f"detector weights {path}: expected a .pt (ultralytics) or .onnx file")
+
+
+def train_detector(
+    data: Path,
+    out: Path,
+    *,
+    imgsz: int = DEFAULT_IMGSZ,
+    epochs: int = 30,
+    batch: int = 32,
+    seed: int = 0,
+    workers: int = 2,
+    device: str | None = None,
+    patience: int = 20,
+) -> Path:
+    """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights) fully offline.
+
+    Training runs in a temporary folder beside `out`; only a finished run's best
+    checkpoint replaces `out` (atomically), so a failed run never overwrites good weights.
+
+    Args:
+        data: dataset folder holding `data.yaml` (see `datasets.yolo.check_yolo_folder`).
+        out: target `.pt` file.
+        imgsz: training and inference size in pixels (multiple of 32).
+        epochs: epochs (>= 1). batch: batch size. seed: training seed.
+        workers: data-loader workers. device: `cpu`, `0`, ...; default: the GPU when present.
+        patience: early-stopping patience in epochs.
+
+    Returns:
+        `out`.
+
+    Raises:
+        DatasetError: the dataset is missing or malformed.
+        ConfigError: bad imgsz / epochs.
+    """
+    from datasets.yolo import check_yolo_folder
+    from detectors.yolo_env import import_ultralytics
+
+    if imgsz % 32 or not 32 <= imgsz <= 1280:
+        raise ConfigError(f"imgsz {imgsz}: must be a multiple of 32 in 32..1280")
+    if epochs < 1:
+        raise ConfigError(f"epochs {epochs}: must be >= 1")
+    data = Path(data)
+    check_yolo_folder(data)
+    out = Path(out)
+    if out.suffix != ".pt":
+        raise ConfigError(f"detector output {out}: must end in .pt (ultralytics format)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    import_ultralytics()
+    from ultralytics import YOLO
+
+    model = YOLO("yolo11n.yaml", task="detect")
+    with tempfile.TemporaryDirectory(prefix=f".{out.stem}-train-", dir=out.parent) as tmp:
+        model.train(
+            data=str(data / "data.yaml"),
+            epochs=epochs,
+            imgsz=imgsz,
+            batch=batch,
+            device=device or _default_device(),
+            workers=workers,
+            seed=seed,
+            deterministic=True,
+            pretrained=False,
+            amp=False,
+            plots=False,
+            patience=patience,
+            project=tmp,
+            name="run",
+            exist_ok=True,
+            verbose=False,
+        )
+        best = Path(tmp) / "run" / "weights" / "best.pt"
+        if not best.is_file():
+            raise DatasetError(f"training on {data} produced no checkpoint")
+        staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
+        shutil.copyfile(best, staged)
+        os.replace(staged, out)
+        results = Path(tmp) / "run" / "results.csv"
+        if results.is_file():
+            shutil.copyfile(results, out.with_suffix(".results.csv"))
+    return out
+
+
+def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT_IMGSZ, atol: float = 1e-3,
+                         check_frames: Sequence[np.ndarray] | None = None) -> Path:
+    """Export an ultralytics checkpoint to ONNX (fixed imgsz) and check it matches torch.
+
+    The check feeds the same letterboxed frames to the torch network and to ONNX Runtime and
+    compares the raw head outputs (boxes in pixels, class scores).
+
+    Raises:
+        WeightsError: outputs differ by more than `atol` (scores) / `atol × imgsz` (box pixels).
+    """
+    import torch
+
+    det = UltralyticsDetector(pt, imgsz=imgsz, device="cpu")
+    out = Path(out) if out is not None else Path(pt).with_suffix(".onnx")
+    with tempfile.TemporaryDirectory(prefix=".export-", dir=out.parent if out.parent.exists() else None) as tmp:
+        staged_pt = Path(tmp) / "model.pt"
+        shutil.copyfile(det.path, staged_pt)
+        from ultralytics import YOLO
+
+        exported = YOLO(str(staged_pt), task="detect").export(
+            format="onnx", imgsz=imgsz, dynamic=False, simplify=True, opset=17, device="cpu", verbose=False
+        )
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
+        shutil.copyfile(exported, staged)
+        os.replace(staged, out)
+    onnx_det = OnnxDetector(out)
+    if check_frames is None:
+        rng = np.random.default_rng(0)
+        check_frames = [rng.integers(0, 256, size=(240, 320, 3), dtype=np.uint8) for _ in range(2)]
+    net = det.model.model.float().eval()
+    for frame in check_frames:
+        raw, _, _ = onnx_det.raw(frame)
+        img, _, _ = letterbox(frame, imgsz)
+        x = torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)[None])).float() / 255.0
+        with torch.inference_mode():
+            ref = net(x)
+        ref = (ref[0] if isinstance(ref, (list, tuple)) else ref)[0].numpy()
+        box_diff = float(np.abs(ref[:4] - raw[:4]).max())
+        score_diff = float(np.abs(ref[4:] - raw[4:]).max())
+        if box_diff > atol * imgsz or score_diff > atol:
+            raise WeightsError(f"ONNX detector {out} differs from torch: boxes by {box_diff:.3g} px, "
+                               f"scores by {score_diff:.3g}")
+    return out

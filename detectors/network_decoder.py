@@ -1,0 +1,209 @@
+"""Network LED decoders behind the `LedDecoder` interface: torch and ONNX Runtime.
+
+Weights are `NAME.safetensors` (torch) or `NAME.onnx` (ONNX Runtime, no torch needed),
+each with `NAME.json` (a `DecoderConfig`) beside it. Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from detectors.decoder_config import DecoderConfig, config_path, read_config
+from detectors.led_decoder import LedDecoder
+from ledcomm.errors import WeightsError
+
+
+def _softmax(logits: np.ndarray) -> np.ndarray:
+    z = logits - logits.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return (e / e.sum(axis=-1, keepdims=True)).astype(np.float32)
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def write_config(weights: Path, config: DecoderConfig) -> None:
+    """Write the JSON config beside `weights` (atomically)."""
+    _atomic_write_bytes(config_path(weights), (json.dumps(config.to_json(), indent=2) + "\n").encode())
+
+
+def save_network(net, path: Path) -> Path:
+    """Save a `DecoderNet` as safetensors + JSON config, atomically.
+
+    Args:
+        net: a `detectors.cnn.DecoderNet`.
+        path: target `.safetensors` file (suffix added if missing).
+
+    Returns:
+        The weights path.
+    """
+    from safetensors.torch import save
+
+    path = Path(path)
+    if path.suffix != ".safetensors":
+        path = path.with_name(path.name + ".safetensors")
+    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    _atomic_write_bytes(path, save(state, metadata={"format": "ledcomm-led-decoder", "arch": net.config.arch}))
+    write_config(path, net.config)
+    return path
+
+
+def load_network(path: Path):
+    """Load a `DecoderNet` (eval mode) from safetensors + JSON config.
+
+    Raises:
+        WeightsError: missing, truncated or foreign file, or tensors that do not fit the config.
+    """
+    from safetensors import SafetensorError
+    from safetensors.torch import load
+
+    from detectors.cnn import build_network
+
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"decoder weights {path} not found")
+    config = read_config(path)
+    try:
+        state = load(path.read_bytes())
+    except (SafetensorError, ValueError, OSError) as err:
+        raise WeightsError(f"decoder weights {path} are truncated or not safetensors: {err}") from None
+    net = build_network(config)
+    expected = net.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise WeightsError(
+            f"decoder weights {path} do not match a {config.arch} decoder: "
+            f"{len(missing)} missing tensors (e.g. {missing[:2]}), {len(unexpected)} unexpected (e.g. {unexpected[:2]})"
+        )
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(expected[name].shape):
+            raise WeightsError(
+                f"decoder weights {path}: tensor {name} has shape {tuple(tensor.shape)}, "
+                f"the config needs {tuple(expected[name].shape)}"
+            )
+    net.load_state_dict(state)
+    return net.eval()
+
+
+class TorchDecoder(LedDecoder):
+    """A `cnn` / `vgg16` network run in torch (CPU, or the GPU when asked)."""
+
+    def __init__(self, net, device: str = "cpu", batch_size: int = 256) -> None:
+        self.net = net.eval().to(device)
+        self.device = device
+        self.batch_size = batch_size
+        self.name = net.config.arch
+        self.input_size = net.config.input_size
+
+    @classmethod
+    def load(cls, path: Path, device: str = "cpu") -> TorchDecoder:
+        """Load from `NAME.safetensors` + `NAME.json` (see `load_network`)."""
+        return cls(load_network(path), device=device)
+
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """Raw logits (N, 8, 7) for checked crops of the input size."""
+        import torch
+
+        from detectors.cnn import crops_to_tensor
+
+        out = []
+        with torch.inference_mode():
+            for i in range(0, len(crops), self.batch_size):
+                x = crops_to_tensor(crops[i : i + self.batch_size]).to(self.device)
+                out.append(self.net(x).float().cpu().numpy())
+        return np.concatenate(out)
+
+    def _predict(self, crops: np.ndarray) -> np.ndarray:
+        return _softmax(self.logits(crops))
+
+
+class OnnxDecoder(LedDecoder):
+    """A network decoder run by ONNX Runtime: what the robot uses (no torch)."""
+
+    def __init__(self, path: Path, threads: int | None = None) -> None:
+        import onnxruntime as ort
+
+        path = Path(path)
+        if not path.is_file():
+            raise WeightsError(f"ONNX decoder {path} not found")
+        config = read_config(path)
+        options = ort.SessionOptions()
+        if threads is not None:
+            options.intra_op_num_threads = threads
+            options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as err:  # onnxruntime raises its own untyped errors for bad files
+            raise WeightsError(f"ONNX decoder {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+        self.input_name = self.session.get_inputs()[0].name
+        self.name = config.arch
+        self.input_size = config.input_size
+        self.config = config
+
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """Raw logits (N, 8, 7) for checked crops of the input size."""
+        x = np.ascontiguousarray(crops.transpose(0, 3, 1, 2), dtype=np.float32)
+        return self.session.run(None, {self.input_name: x})[0]
+
+    def _predict(self, crops: np.ndarray) -> np.ndarray:
+        return _softmax(self.logits(crops))
+
+
+def export_onnx(
+    weights: Path, out: Path | None = None, check_crops: np.ndarray | None = None, atol: float = 1e-4
+) -> Path:
+    """Export a safetensors decoder to ONNX (dynamic batch) and check it matches torch.
+
+    Args:
+        weights: `NAME.safetensors`.
+        out: target `.onnx` (default: beside the weights); its config JSON is written beside it.
+        check_crops: uint8 (N, H, W, 3) crops to compare on; default: 16 seeded random crops.
+        atol: largest allowed absolute difference of logits.
+
+    Returns:
+        The ONNX path.
+
+    Raises:
+        WeightsError: the exported model disagrees with torch by more than `atol`.
+    """
+    import torch
+
+    net = load_network(weights)
+    out = Path(out) if out is not None else Path(weights).with_suffix(".onnx")
+    h, w = net.config.input_size
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.onnx")
+    dummy = torch.zeros(2, 3, h, w)
+    with warnings.catch_warnings():  # the band tables are constants of the fixed input size, as intended
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        torch.onnx.export(
+            net,
+            (dummy,),
+            str(tmp),
+            input_names=["crops"],
+            output_names=["logits"],
+            dynamic_axes={"crops": {0: "batch"}, "logits": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
+    os.replace(tmp, out)
+    write_config(out, net.config)
+    if check_crops is None:
+        check_crops = np.random.default_rng(0).integers(0, 256, size=(16, h, w, 3), dtype=np.uint8)
+    ref = TorchDecoder(net).logits(check_crops)
+    got = OnnxDecoder(out).logits(check_crops)
+    diff = float(np.abs(ref - got).max())
+    if diff > atol:
+        raise WeightsError(f"ONNX export {out} differs from torch by {diff:.2e} (> {atol:.0e})")
+    return out

@@ -1,0 +1,338 @@
+"""The perception pipeline: camera frames → YOLO → tower crops → decoder → `ledcomm.decode` → `Observation`s.
+
+Frames from many robots go through in one batch (one detector call, one decoder call).
+Distances come from box geometry: a robot's from its LED tower's pixel height and the
+known tower height (the 8-row band, `tower_height_m`), other objects' from the bottom of
+their box on the floor plane seen from the camera's mounting height and pitch. Bearings
+are angles from the optical axis, positive to the left.
+
+A `TemporalFilter` per camera stream associates tower boxes across frames and votes the
+row probabilities of the last k frames, which turns frame-level read errors into fewer
+message-level errors.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from detectors.led_decoder import LedDecoder
+from detectors.scoring import box_iou
+from detectors.types import OBSERVATION_KINDS, Observation
+from ledcomm.codec import decode
+from ledcomm.errors import ConfigError, DecodeError
+from ledcomm.frame import LedFrame
+from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """What perception knows of the camera.
+
+    Attributes:
+        width, height: resolution in pixels (> 0).
+        hfov_deg: horizontal field of view, degrees, in (0, 170).
+        mount_height_m: optical centre above the floor, metres (> 0), for floor-plane distances.
+        pitch_deg: camera tilt, degrees, positive looking up, in [-60, 60].
+    """
+
+    width: int = 320
+    height: int = 240
+    hfov_deg: float = 60.0
+    mount_height_m: float = 0.154
+    pitch_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.width <= 0 or self.height <= 0:
+            raise ConfigError(f"camera resolution must be positive, got {self.width}x{self.height}")
+        if not 0.0 < self.hfov_deg < 170.0:
+            raise ConfigError(f"camera hfov_deg {self.hfov_deg} out of (0, 170)")
+        if not self.mount_height_m > 0:
+            raise ConfigError(f"camera mount_height_m {self.mount_height_m} must be > 0")
+        if not -60.0 <= self.pitch_deg <= 60.0:
+            raise ConfigError(f"camera pitch_deg {self.pitch_deg} out of [-60, 60]")
+
+    @property
+    def fx(self) -> float:
+        """Focal length in pixels (square pixels)."""
+        return 0.5 * self.width / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    def bearing(self, u: float) -> float:
+        """Bearing (radians, positive left) of image column `u` (pixels)."""
+        return math.atan2(self.width / 2.0 - u, self.fx)
+
+    def distance_from_height(self, box: tuple[float, float, float, float], height_m: float) -> float:
+        """Range (metres) to an upright object of known height from its box's pixel height."""
+        px = max(box[3] - box[1], 1e-3)
+        return self.fx * height_m / px / math.cos(self.bearing((box[0] + box[2]) / 2.0))
+
+    def distance_on_floor(self, box: tuple[float, float, float, float]) -> float:
+        """Range (metres) to the floor point under the box's bottom edge; NaN above the horizon."""
+        below = math.atan2(box[3] - self.height / 2.0, self.fx) - math.radians(self.pitch_deg)
+        if below <= 1e-3:
+            return math.nan
+        forward = self.mount_height_m / math.tan(below)
+        return forward / math.cos(self.bearing((box[0] + box[2]) / 2.0))
+
+
+@dataclass
+class _Tower:
+    """One tower read in one frame (internal)."""
+
+    box: tuple[float, float, float, float]
+    confidence: float
+    probs: np.ndarray  # (8, 7)
+    robot_box: tuple[float, float, float, float] | None = None
+    track_id: int | None = None
+
+
+@dataclass
+class _Track:
+    track_id: int
+    box: tuple[float, float, float, float]
+    history: deque
+    missed: int = 0
+
+
+@dataclass
+class TemporalFilter:
+    """Per-neighbour vote over the last `k` frames of one camera stream.
+
+    Towers are associated to tracks greedily by IoU of their boxes (a robot moves little
+    between frames); a track's row probabilities of the last `k` frames are combined by
+    summing log-probabilities (independent reads), and the vote replaces the frame's read.
+    Tracks unseen for more than `max_missed` frames are dropped.
+
+    Attributes:
+        k: frames voted (>= 1; 1 disables the vote).
+        min_iou: lowest IoU that continues a track, in (0, 1].
+        max_missed: frames a track survives unseen (>= 0).
+    """
+
+    k: int = 5
+    min_iou: float = 0.3
+    max_missed: int = 2
+    _tracks: list[_Track] = field(default_factory=list, repr=False)
+    _next_id: int = field(default=0, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.k < 1:
+            raise ConfigError(f"temporal filter k {self.k}: must be >= 1")
+        if not 0.0 < self.min_iou <= 1.0:
+            raise ConfigError(f"temporal filter min_iou {self.min_iou}: must be in (0, 1]")
+        if self.max_missed < 0:
+            raise ConfigError(f"temporal filter max_missed {self.max_missed}: must be >= 0")
+
+    def reset(self) -> None:
+        """Forget every track."""
+        self._tracks.clear()
+
+    def update(
+        self, boxes: list[tuple[float, float, float, float]], probs: list[np.ndarray]
+    ) -> tuple[list[int], list[np.ndarray]]:
+        """Feed one frame's towers.
+
+        Args:
+            boxes: tower boxes (xyxy pixels) of this frame.
+            probs: their row probabilities, (8, 7) each.
+
+        Returns:
+            track ids and voted probabilities (8, 7), one per input tower.
+        """
+        ids: list[int | None] = [None] * len(boxes)
+        if self._tracks and boxes:
+            iou = box_iou(np.array(boxes), np.array([t.box for t in self._tracks]))
+            n_tracks = len(self._tracks)
+            pairs = sorted(((iou[i, j], i, j) for i in range(len(boxes)) for j in range(n_tracks)), reverse=True)
+            used_t: set[int] = set()
+            for v, i, j in pairs:
+                if v < self.min_iou:
+                    break
+                if ids[i] is None and j not in used_t:
+                    ids[i] = j
+                    used_t.add(j)
+        seen = set()
+        voted = []
+        out_ids = []
+        for i, (box, p) in enumerate(zip(boxes, probs, strict=True)):
+            if ids[i] is None:
+                track = _Track(self._next_id, box, deque(maxlen=self.k))
+                self._next_id += 1
+                self._tracks.append(track)
+            else:
+                track = self._tracks[ids[i]]
+                track.box = box
+                track.missed = 0
+            track.history.append(np.asarray(p, dtype=np.float64))
+            seen.add(track.track_id)
+            logp = np.log(np.clip(np.stack(track.history), 1e-6, 1.0)).sum(axis=0)
+            e = np.exp(logp - logp.max(axis=1, keepdims=True))
+            voted.append((e / e.sum(axis=1, keepdims=True)).astype(np.float32))
+            out_ids.append(track.track_id)
+        for t in self._tracks:
+            if t.track_id not in seen:
+                t.missed += 1
+        self._tracks = [t for t in self._tracks if t.missed <= self.max_missed]
+        return out_ids, voted
+
+
+def _match_robots(towers: list[tuple], robots: list[tuple]) -> list[int | None]:
+    """For each tower box, the robot box whose top part holds its centre (best IoU-free match), or None."""
+    out: list[int | None] = []
+    taken: set[int] = set()
+    for tb in towers:
+        cx, cy = (tb[0] + tb[2]) / 2, (tb[1] + tb[3]) / 2
+        best, best_d = None, math.inf
+        for j, rb in enumerate(robots):
+            if j in taken or not (rb[0] <= cx <= rb[2] and rb[1] <= cy <= rb[3]):
+                continue
+            d = abs((rb[0] + rb[2]) / 2 - cx)
+            if d < best_d:
+                best, best_d = j, d
+        if best is not None:
+            taken.add(best)
+        out.append(best)
+    return out
+
+
+class Perception:
+    """Camera frames (one per robot) → `Observation`s of the robots, rats, grain and chargers in view.
+
+    Args:
+        detector: a `detectors.detector.Detector` or a weights path; None: the shipped detector.
+        decoder: an `LedDecoder`, a decoder name (`cnn`, `vgg16`, `classical`) or a weights
+            path; None: the shipped cnn.
+        camera: intrinsics and mounting of the cameras (all robots share one model).
+        tower_height_m: height of the 8-row LED band (prototype 1: 0.08 m, prototype 2: 0.048 m).
+        conf: detection confidence threshold, in [0, 1].
+        temporal_k: frames the per-neighbour filter votes over (1: no filter).
+        min_tower_px: towers shorter than this (pixels) are reported without being decoded.
+    """
+
+    def __init__(self, detector=None, decoder: LedDecoder | str | Path | None = None,
+                 camera: CameraModel = CameraModel(), tower_height_m: float = 0.08, conf: float = 0.25,
+                 temporal_k: int = 1, min_tower_px: float = 6.0) -> None:
+        from datasets.crops import DEFAULT_GEOMETRY
+        from detectors.shipped import load_decoder, load_default_detector
+
+        if not 0.0 <= conf <= 1.0:
+            raise ConfigError(f"perception conf {conf} out of [0, 1]")
+        if not tower_height_m > 0:
+            raise ConfigError(f"tower_height_m {tower_height_m} must be > 0")
+        if detector is None or isinstance(detector, (str, Path)):
+            detector = load_default_detector(None if detector is None else Path(detector))
+        if decoder is None:
+            decoder = load_decoder("cnn")
+        elif isinstance(decoder, str) and decoder in ("cnn", "vgg16", "classical"):
+            decoder = load_decoder(decoder)
+        elif isinstance(decoder, (str, Path)):
+            path = Path(decoder)
+            decoder = load_decoder("classical" if path.suffix == ".json" else _arch_of(path), weights=path)
+        self.detector = detector
+        self.decoder = decoder
+        self.camera = camera
+        self.tower_height_m = tower_height_m
+        self.conf = conf
+        self.temporal_k = temporal_k
+        self.min_tower_px = min_tower_px
+        self.geometry = DEFAULT_GEOMETRY
+        self._filters: dict[int, TemporalFilter] = {}
+
+    def reset(self) -> None:
+        """Forget every temporal track (e.g. between episodes)."""
+        self._filters.clear()
+
+    def perceive(self, frames, stream_ids: list[int] | None = None) -> list[list[Observation]]:
+        """Observations for each frame.
+
+        Args:
+            frames: uint8 RGB (H, W, 3), (N, H, W, 3), or a list of frames (one per robot).
+            stream_ids: which camera each frame comes from (for the temporal filter);
+                default 0..N-1.
+
+        Returns:
+            one list of `Observation`s per frame.
+        """
+        from datasets.crops import crop_tower
+        from detectors.detector import prepare_frames
+
+        frames = prepare_frames(frames)
+        if stream_ids is None:
+            stream_ids = list(range(len(frames)))
+        if len(stream_ids) != len(frames):
+            raise ConfigError(f"stream_ids has {len(stream_ids)} entries for {len(frames)} frames")
+        detections = self.detector.detect(frames, conf=self.conf)
+        per_frame_towers: list[list[_Tower]] = []
+        crops, owners = [], []
+        for f, (frame, dets) in enumerate(zip(frames, detections, strict=True)):
+            tboxes = [d for d in dets if d.cls == LED_TOWER]
+            rboxes = [d for d in dets if d.cls == ROBOT]
+            match = _match_robots([d.box for d in tboxes], [d.box for d in rboxes])
+            towers = []
+            for d, m in zip(tboxes, match, strict=True):
+                t = _Tower(d.box, d.confidence, np.zeros(0), None if m is None else rboxes[m].box)
+                towers.append(t)
+                if d.box[3] - d.box[1] >= self.min_tower_px:
+                    crops.append(crop_tower(frame, d.box, self.geometry))
+                    owners.append((f, len(towers) - 1))
+            per_frame_towers.append(towers)
+        if crops:
+            probs = self.decoder.predict_proba(np.stack(crops))
+            for (f, k), p in zip(owners, probs, strict=True):
+                per_frame_towers[f][k].probs = p
+        out = []
+        for f, (towers, dets) in enumerate(zip(per_frame_towers, detections, strict=True)):
+            if self.temporal_k > 1:
+                filt = self._filters.setdefault(stream_ids[f], TemporalFilter(k=self.temporal_k))
+                read = [t for t in towers if t.probs.size]
+                ids, voted = filt.update([t.box for t in read], [t.probs for t in read])
+                for t, i, v in zip(read, ids, voted, strict=True):
+                    t.track_id, t.probs = i, v
+            out.append(self._observations(towers, dets))
+        return out
+
+    def _observations(self, towers: list[_Tower], dets) -> list[Observation]:
+        cam = self.camera
+        obs = []
+        used_robots = {t.robot_box for t in towers if t.robot_box is not None}
+        for t in towers:
+            bearing = cam.bearing((t.box[0] + t.box[2]) / 2.0)
+            distance = cam.distance_from_height(t.box, self.tower_height_m)
+            message = frame = error = conf_rows = None
+            if t.probs.size:
+                symbols = t.probs.argmax(axis=1)
+                frame = LedFrame(tuple(int(s) for s in symbols))
+                conf_rows = tuple(float(v) for v in t.probs.max(axis=1))
+                try:
+                    message = decode(frame)
+                except DecodeError as err:
+                    error = str(err)
+            else:
+                error = f"tower too small to read ({t.box[3] - t.box[1]:.1f} px < {self.min_tower_px} px)"
+            obs.append(Observation("robot", _wrap(bearing), distance, t.confidence, message, frame, error,
+                                   t.track_id, t.box, conf_rows))
+        for d in dets:
+            name = CLASS_NAMES[d.cls]
+            if name not in OBSERVATION_KINDS or (d.cls == ROBOT and d.box in used_robots):
+                continue
+            bearing = cam.bearing((d.box[0] + d.box[2]) / 2.0)
+            distance = cam.distance_on_floor(d.box)
+            if not math.isfinite(distance) or distance <= 0:
+                continue
+            error = "no LED tower seen" if d.cls == ROBOT else None
+            obs.append(Observation(name, _wrap(bearing), distance, d.confidence, decode_error=error, box=d.box))
+        return obs
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _arch_of(path: Path) -> str:
+    from detectors.decoder_config import read_config
+
+    return read_config(path).arch

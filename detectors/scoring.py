@@ -1,0 +1,303 @@
+"""Perception scoring, as DESIGN.md "How perception is scored" defines it.
+
+One module for every report: `ledcomm evaluate`, the model cards, the perception bench
+and the robustness bench all call these functions.
+
+* Row truth: the row's symbol, or not visible (`NOT_VISIBLE`, -1 on disk) when under
+  half of it shows. Scored crops: tower at least `SCORED_MIN_HEIGHT_PX` tall in the frame.
+* Row accuracy over all rows of scored crops (bootstrap CI over crops); message accuracy
+  and undetected-error rate over scored crops that show a valid message (Wilson CIs).
+* Detector: mAP50 over all classes (COCO 101-point interpolation) and per class; the
+  reflection false-positive rate per reflected robot in view.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ledcomm.codec import Status, message_to_code, symbols_to_codes
+from ledcomm.frame import N_ROWS
+from ledcomm.message import Message
+from ledcomm.palette import NOT_VISIBLE
+from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
+
+SCORED_MIN_HEIGHT_PX = 24.0
+"""Crops whose tower is at least this tall (pixels, full frame) are scored."""
+
+SIZE_BINS_PX: tuple[float, ...] = (0.0, 12.0, 24.0, 48.0, 96.0, math.inf)
+"""Edges of the tower-height bins reported beside the scored figures."""
+
+DETECTION_CONF = 0.25
+"""Confidence from which a detection counts for the reflection false-positive rate."""
+
+IOU_MATCH = 0.5
+
+
+def row_truth(rows: Sequence[int]) -> np.ndarray:
+    """On-disk row labels (-1 = not visible) → class indices (not visible = `NOT_VISIBLE`)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    return np.where(rows < 0, NOT_VISIBLE, rows)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a proportion; (0, 1) when n = 0."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def bootstrap_interval(
+    per_item_correct: np.ndarray, rng: np.random.Generator, n_boot: int = 1000, level: float = 0.95
+) -> tuple[float, float]:
+    """Percentile bootstrap CI of the mean over all entries, resampling items (rows of the array).
+
+    Args:
+        per_item_correct: bool or float (N, K) — e.g. crops × rows; one crop is one resampling unit.
+        rng: random generator.
+    """
+    x = np.asarray(per_item_correct, dtype=np.float64)
+    if len(x) == 0:
+        return (0.0, 1.0)
+    sums = x.reshape(len(x), -1).sum(axis=1)
+    counts = np.full(len(x), x.reshape(len(x), -1).shape[1], dtype=np.float64)
+    idx = rng.integers(0, len(x), size=(n_boot, len(x)))
+    means = sums[idx].sum(axis=1) / counts[idx].sum(axis=1)
+    alpha = (1.0 - level) / 2.0
+    return (float(np.quantile(means, alpha)), float(np.quantile(means, 1.0 - alpha)))
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A proportion with its confidence interval."""
+
+    value: float
+    low: float
+    high: float
+    n: int
+
+    def to_json(self) -> dict:
+        return {"value": self.value, "ci95": [self.low, self.high], "n": self.n}
+
+
+def _rate(k: int, n: int) -> Rate:
+    lo, hi = wilson_interval(k, n)
+    return Rate(k / n if n else float("nan"), lo, hi, n)
+
+
+def decode_outcomes(pred_symbols: np.ndarray, true_messages: Sequence[Message | None]) -> tuple[np.ndarray, np.ndarray]:
+    """Per crop: did decoding give the true message, and did it give a wrong one that passed the check.
+
+    Args:
+        pred_symbols: int (N, 8) predicted row classes.
+        true_messages: N messages (None where the tower shows no valid message).
+
+    Returns:
+        correct: bool (N,) decode returned the true message.
+        undetected: bool (N,) decode returned a message different from the truth (or any
+            message where there was none).
+    """
+    codes, status = symbols_to_codes(np.asarray(pred_symbols).reshape(-1, N_ROWS))
+    truth = np.array([-1 if m is None else message_to_code(m) for m in true_messages], dtype=np.int64)
+    ok = status == Status.OK
+    return ok & (codes == truth), ok & (codes != truth)
+
+
+def score_rows_and_messages(
+    pred_symbols: np.ndarray,
+    truth_rows: np.ndarray,
+    true_messages: Sequence[Message | None],
+    heights_px: np.ndarray,
+    rng: np.random.Generator,
+    min_height_px: float = SCORED_MIN_HEIGHT_PX,
+) -> dict:
+    """Decoder figures over the scored crops, and per size bin.
+
+    Args:
+        pred_symbols: int (N, 8) predicted row classes (0..6).
+        truth_rows: int (N, 8) true row classes (0..6, see `row_truth`).
+        true_messages: N true messages, None for crops that show no valid message.
+        heights_px: float (N,) tower heights in the full frame, pixels.
+        rng: generator for the bootstrap.
+        min_height_px: scored-crop threshold.
+
+    Returns:
+        JSON-ready dict: `row_accuracy`, `message_accuracy`, `undetected_error_rate` (floats,
+        scored crops), `details` with CIs and counts, `size_bins` with the same per bin,
+        and `per_row_class_confusion` (7×7 counts, truth × prediction) over scored crops.
+    """
+    pred = np.asarray(pred_symbols, dtype=np.int64).reshape(-1, N_ROWS)
+    truth = np.asarray(truth_rows, dtype=np.int64).reshape(-1, N_ROWS)
+    heights = np.asarray(heights_px, dtype=np.float64)
+    if not (len(pred) == len(truth) == len(true_messages) == len(heights)):
+        raise ValueError("pred_symbols, truth_rows, true_messages and heights_px must have the same length")
+    valid = np.array([m is not None for m in true_messages], dtype=bool)
+    correct, undetected = decode_outcomes(pred, true_messages)
+    row_ok = pred == truth
+
+    def summary(mask: np.ndarray) -> dict:
+        rows = row_ok[mask]
+        n_rows = int(rows.size)
+        row_acc = float(rows.mean()) if n_rows else float("nan")
+        row_ci = bootstrap_interval(rows, rng) if n_rows else (0.0, 1.0)
+        vm = mask & valid
+        msg = _rate(int(correct[vm].sum()), int(vm.sum()))
+        und = _rate(int(undetected[vm].sum()), int(vm.sum()))
+        und_all = _rate(int(undetected[mask].sum()), int(mask.sum()))
+        return {
+            "crops": int(mask.sum()),
+            "valid_message_crops": int(vm.sum()),
+            "row_accuracy": {"value": row_acc, "ci95": list(row_ci), "n": n_rows},
+            "message_accuracy": msg.to_json(),
+            "undetected_error_rate": und.to_json(),
+            "wrong_message_passing_check_per_crop": und_all.to_json(),
+        }
+
+    scored = heights >= min_height_px
+    main = summary(scored)
+    bins = []
+    for lo, hi in zip(SIZE_BINS_PX[:-1], SIZE_BINS_PX[1:], strict=True):
+        b = summary((heights >= lo) & (heights < hi))
+        bins.append({"height_px": [lo, None if math.isinf(hi) else hi], **b})
+    confusion = np.zeros((NOT_VISIBLE + 1, NOT_VISIBLE + 1), dtype=np.int64)
+    np.add.at(confusion, (truth[scored].ravel(), pred[scored].ravel()), 1)
+    return {
+        "row_accuracy": main["row_accuracy"]["value"],
+        "message_accuracy": main["message_accuracy"]["value"],
+        "undetected_error_rate": main["undetected_error_rate"]["value"],
+        "details": {"min_height_px": min_height_px, **main},
+        "size_bins": bins,
+        "per_row_class_confusion": confusion.tolist(),
+    }
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU matrix of boxes a (N, 4) and b (M, 4), xyxy pixels → (N, M)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.clip(rb - lt, 0, None).prod(axis=2)
+    area_a = (a[:, 2:] - a[:, :2]).prod(axis=1)
+    area_b = (b[:, 2:] - b[:, :2]).prod(axis=1)
+    union = area_a[:, None] + area_b[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+@dataclass(frozen=True)
+class ImageDetections:
+    """Detector output on one image: boxes (N, 4) xyxy px, scores (N,), classes (N,) int."""
+
+    boxes: np.ndarray
+    scores: np.ndarray
+    classes: np.ndarray
+
+
+@dataclass(frozen=True)
+class ImageTruth:
+    """Truth of one image: real boxes (M, 4) + classes (M,), and reflected robot / tower boxes."""
+
+    boxes: np.ndarray
+    classes: np.ndarray
+    reflected_robots: np.ndarray
+    reflected_towers: np.ndarray
+
+
+def _average_precision(tp: np.ndarray, scores: np.ndarray, n_truth: int) -> float:
+    if n_truth == 0:
+        return float("nan")
+    if len(tp) == 0:
+        return 0.0
+    order = np.argsort(-scores, kind="stable")
+    tp = tp[order].astype(np.float64)
+    ctp, cfp = np.cumsum(tp), np.cumsum(1.0 - tp)
+    recall = ctp / n_truth
+    precision = ctp / np.maximum(ctp + cfp, 1e-12)
+    envelope = np.maximum.accumulate(precision[::-1])[::-1]
+    points = np.linspace(0, 1, 101)
+    idx = np.searchsorted(recall, points, side="left")
+    return float(np.mean(np.where(idx < len(envelope), envelope[np.minimum(idx, len(envelope) - 1)], 0.0)))
+
+
+def map50(
+    detections: Sequence[ImageDetections], truths: Sequence[ImageTruth], n_classes: int = len(CLASS_NAMES)
+) -> dict:
+    """Mean average precision at IoU 0.5, over classes that occur in the truth.
+
+    Returns:
+        `{"map50": float, "per_class": {name: AP or None}}`.
+    """
+    per_class: dict[str, float | None] = {}
+    for c in range(n_classes):
+        tps, scores, n_truth = [], [], 0
+        for det, gt in zip(detections, truths, strict=True):
+            g = gt.boxes[gt.classes == c]
+            n_truth += len(g)
+            d_mask = det.classes == c
+            d_boxes, d_scores = det.boxes[d_mask], det.scores[d_mask]
+            order = np.argsort(-d_scores, kind="stable")
+            taken = np.zeros(len(g), dtype=bool)
+            ious = box_iou(d_boxes[order], g) if len(g) else np.zeros((len(order), 0))
+            for k in range(len(order)):
+                hit = False
+                if len(g):
+                    cand = np.where(~taken, ious[k], -1.0)
+                    j = int(np.argmax(cand))
+                    if cand[j] >= IOU_MATCH:
+                        taken[j] = hit = True
+                tps.append(hit)
+                scores.append(d_scores[order[k]])
+        ap = _average_precision(np.array(tps, dtype=bool), np.array(scores, dtype=np.float64), n_truth)
+        per_class[CLASS_NAMES[c]] = None if math.isnan(ap) else ap
+    present = [v for v in per_class.values() if v is not None]
+    return {"map50": float(np.mean(present)) if present else float("nan"), "per_class": per_class}
+
+
+def reflection_false_positives(detections: Sequence[ImageDetections], truths: Sequence[ImageTruth]) -> dict:
+    """Reflection false-positive rate, per reflected robot in view.
+
+    A reflected robot is fooling the detector when a robot detection (confidence ≥
+    `DETECTION_CONF`) overlaps its box with IoU ≥ 0.5, or a led_tower detection overlaps its
+    reflected tower (a reflected tower whose centre lies inside the robot's box), and that
+    detection overlaps no real object (IoU < 0.5 with every real box).
+
+    Returns:
+        JSON-ready `{"value", "ci95", "n", "fooled"}`.
+    """
+    fooled = total = 0
+    for det, gt in zip(detections, truths, strict=True):
+        robots = np.asarray(gt.reflected_robots, dtype=np.float64).reshape(-1, 4)
+        towers = np.asarray(gt.reflected_towers, dtype=np.float64).reshape(-1, 4)
+        total += len(robots)
+        if not len(robots):
+            continue
+        keep = det.scores >= DETECTION_CONF
+        boxes, classes = det.boxes[keep], det.classes[keep]
+        if len(gt.boxes):
+            spurious = box_iou(boxes, gt.boxes).max(axis=1) < IOU_MATCH
+        else:
+            spurious = np.ones(len(boxes), dtype=bool)
+        robot_dets = boxes[spurious & (classes == ROBOT)]
+        tower_dets = boxes[spurious & (classes == LED_TOWER)]
+        hit_robot = np.zeros(len(robots), dtype=bool)
+        if len(robot_dets):
+            hit_robot = box_iou(robots, robot_dets).max(axis=1) >= IOU_MATCH
+        hit_tower = np.zeros(len(robots), dtype=bool)
+        if len(towers) and len(tower_dets):
+            tower_hit = box_iou(towers, tower_dets).max(axis=1) >= IOU_MATCH
+            cx, cy = (towers[:, 0] + towers[:, 2]) / 2, (towers[:, 1] + towers[:, 3]) / 2
+            inside = (
+                (cx[None] >= robots[:, None, 0]) & (cx[None] <= robots[:, None, 2])
+                & (cy[None] >= robots[:, None, 1]) & (cy[None] <= robots[:, None, 3])
+            )
+            hit_tower = (inside & tower_hit[None]).any(axis=1)
+        fooled += int((hit_robot | hit_tower).sum())
+    rate = _rate(fooled, total)
+    return {**rate.to_json(), "fooled": fooled}

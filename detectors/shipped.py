@@ -1,0 +1,93 @@
+"""The shipped default weights (`detectors/weights/`) and the one place decoders are built by name.
+
+`load_decoder("cnn")` gives the shipped CNN (torch when torch is installed, else ONNX
+Runtime), `load_decoder("vgg16", weights=PATH)` a VGG16 reference (never shipped),
+`load_decoder("classical")` the OpenCV baseline (with the shipped tuned thresholds).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+from detectors.led_decoder import DECODER_NAMES, LedDecoder
+from ledcomm.errors import ConfigError, WeightsError
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+CNN_WEIGHTS = WEIGHTS_DIR / "cnn.safetensors"
+CNN_ONNX = WEIGHTS_DIR / "cnn.onnx"
+CLASSICAL_CONFIG = WEIGHTS_DIR / "classical.json"
+DETECTOR_PT = WEIGHTS_DIR / "yolo.pt"
+DETECTOR_ONNX = WEIGHTS_DIR / "yolo.onnx"
+
+RUNTIMES: tuple[str, ...] = ("auto", "torch", "onnx")
+
+
+def _has_torch() -> bool:
+    return importlib.util.find_spec("torch") is not None
+
+
+def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = "auto") -> LedDecoder:
+    """Build a decoder by name.
+
+    Args:
+        name: `cnn`, `vgg16` or `classical`.
+        weights: `.safetensors` (torch), `.onnx` (ONNX Runtime) or, for `classical`, a JSON
+            of `ClassicalConfig` thresholds; None: the shipped file (vgg16 has none).
+        runtime: `torch`, `onnx`, or `auto` (torch when installed) — for the shipped cnn.
+
+    Raises:
+        ConfigError: unknown name or runtime. WeightsError: missing or bad weights.
+    """
+    if name not in DECODER_NAMES:
+        raise ConfigError(f"decoder {name!r}; allowed: {', '.join(DECODER_NAMES)}")
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
+    if name == "classical":
+        from detectors.classical import ClassicalConfig, ClassicalDecoder
+
+        path = Path(weights) if weights is not None else CLASSICAL_CONFIG
+        if not path.is_file():
+            if weights is not None:
+                raise WeightsError(f"classical decoder thresholds {path} not found")
+            return ClassicalDecoder()
+        try:
+            return ClassicalDecoder(ClassicalConfig(**json.loads(path.read_text())["thresholds"]))
+        except (json.JSONDecodeError, KeyError, TypeError, ConfigError) as err:
+            raise WeightsError(f"classical decoder thresholds {path} are not valid: {err}") from None
+    if weights is None:
+        if name == "vgg16":
+            raise WeightsError("vgg16 is not shipped (too large): pass its weights (--weights PATH.safetensors)")
+        use_torch = runtime == "torch" or (runtime == "auto" and _has_torch())
+        weights = CNN_WEIGHTS if use_torch else CNN_ONNX
+    weights = Path(weights)
+    if weights.suffix == ".onnx":
+        from detectors.network_decoder import OnnxDecoder
+
+        decoder = OnnxDecoder(weights)
+    elif weights.suffix == ".safetensors":
+        from detectors.network_decoder import TorchDecoder
+
+        decoder = TorchDecoder.load(weights)
+    else:
+        raise WeightsError(f"decoder weights {weights}: expected .safetensors or .onnx")
+    if decoder.name != name:
+        raise WeightsError(f"decoder weights {weights} hold a {decoder.name} network, not {name}")
+    return decoder
+
+
+def load_default_detector(weights: Path | None = None, runtime: str = "auto"):
+    """The shipped YOLO detector (or `weights`): ultralytics `.pt` with torch, else the `.onnx`.
+
+    Raises:
+        WeightsError: missing or bad weights.
+    """
+    from detectors.detector import load_detector
+
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
+    if weights is None:
+        use_torch = runtime == "torch" or (runtime == "auto" and _has_torch() and DETECTOR_PT.is_file())
+        weights = DETECTOR_PT if use_torch else DETECTOR_ONNX
+    return load_detector(Path(weights))

@@ -1,0 +1,315 @@
+"""Training the network LED decoders (`cnn`, `vgg16`) on a dataset's tower crops.
+
+Seeded (`torch.manual_seed` and a `torch.Generator` for the DataLoader and the
+augmentation), with augmentation, per-epoch validation (row and message accuracy on
+scored crops), a tqdm bar on stderr, early stopping, and the best checkpoint kept as
+safetensors + JSON. The checkpoint is written to a staging name while training runs and
+moved over `out` only when training ends normally, so a failed run never replaces good
+weights.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path
+from ledcomm.errors import ConfigError, DatasetError
+from ledcomm.message import Message
+
+
+@dataclass(frozen=True)
+class CropSet:
+    """A split's crops in memory.
+
+    Attributes:
+        images: uint8 (N, H, W, 3) RGB crops.
+        rows: int64 (N, 8) row classes (0..5 colours, 6 not visible).
+        messages: N true messages (None where the tower shows no valid message).
+        heights_px: float64 (N,) tower height in the full frame.
+        names: N crop file names.
+        conditions: N condition dicts.
+    """
+
+    images: np.ndarray
+    rows: np.ndarray
+    messages: list[Message | None]
+    heights_px: np.ndarray
+    names: list[str] = field(default_factory=list)
+    conditions: list[dict] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def subset(self, index: np.ndarray) -> CropSet:
+        """The crops at `index` (int array)."""
+        return CropSet(self.images[index], self.rows[index], [self.messages[i] for i in index],
+                       self.heights_px[index], [self.names[i] for i in index], [self.conditions[i] for i in index])
+
+
+def load_crops(root: Path, split: str) -> CropSet:
+    """Read every crop of one split into memory.
+
+    Raises:
+        DatasetError: missing folder, JSONL or crop image, or crops of different sizes.
+    """
+    from datasets.io import read_png
+    from datasets.layout import DatasetLayout
+    from datasets.records import crop_records, row_labels, true_message
+
+    layout = DatasetLayout(root)
+    if not layout.root.is_dir():
+        raise DatasetError(f"dataset folder {layout.root} not found")
+    records = crop_records(layout.root, split)
+    images = []
+    for r in records:
+        path = layout.crops(split) / r["crop"]
+        try:
+            images.append(read_png(path))
+        except OSError:
+            raise DatasetError(f"{path}: crop image missing or unreadable") from None
+    if len({im.shape for im in images}) > 1:
+        raise DatasetError(f"{layout.crops(split)}: crops of different sizes {sorted({im.shape for im in images})}")
+    shape = images[0].shape if images else (96, 32, 3)
+    return CropSet(
+        images=np.stack(images) if images else np.zeros((0, *shape), np.uint8),
+        rows=np.array([row_labels(r["rows"]) for r in records], dtype=np.int64).reshape(-1, 8),
+        messages=[true_message(r) for r in records],
+        heights_px=np.array([r["height_px"] for r in records], dtype=np.float64),
+        names=[r["crop"] for r in records],
+        conditions=[r.get("conditions", {}) for r in records],
+    )
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Decoder training settings.
+
+    Attributes:
+        arch: `cnn` or `vgg16`.
+        epochs: most epochs (>= 1); early stopping may end sooner.
+        batch_size: crops per step (>= 1).
+        lr: peak AdamW learning rate (> 0), cosine-decayed over `epochs`.
+        weight_decay: AdamW weight decay (>= 0).
+        patience: epochs without a better validation row accuracy before stopping (>= 1).
+        width: `cnn` first-stage channels.
+        augment: photometric + geometric augmentation of training crops.
+        max_train_crops: use at most this many training crops (a reduced budget, e.g. for vgg16); None: all.
+        seed: seeds torch and the data order.
+        device: `cpu`, `cuda`, ...; None picks the GPU when present.
+    """
+
+    arch: str = "cnn"
+    epochs: int = 30
+    batch_size: int = 64
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    patience: int = 6
+    width: int = 16
+    augment: bool = True
+    max_train_crops: int | None = None
+    seed: int = 0
+    device: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.arch not in NETWORK_ARCHS:
+            raise ConfigError(f"arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
+        for name in ("epochs", "batch_size", "patience"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0 or not self.weight_decay >= 0:
+            raise ConfigError(f"lr must be > 0 and weight_decay >= 0, got {self.lr}, {self.weight_decay}")
+        if self.max_train_crops is not None and self.max_train_crops < 1:
+            raise ConfigError(f"max_train_crops must be >= 1 or None, got {self.max_train_crops}")
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """Outcome of `train_decoder`: weights path, best epoch (1-based) and per-epoch history."""
+
+    weights: Path
+    best_epoch: int
+    history: list[dict]
+
+    @property
+    def best(self) -> dict:
+        return self.history[self.best_epoch - 1]
+
+
+def augment_batch(x, generator):
+    """Photometric and geometric augmentation of a float batch (N, 3, H, W) in 0..255.
+
+    Exposure gain, small per-channel white-balance gains (small enough to keep every hue
+    on its side of the palette's decision boundaries), sensor noise, left-right flips (a
+    tower looks the same mirrored) and a small shift / scale like the jitter of a detector box.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    n = x.shape[0]
+    dev = x.device
+
+    def rand(*shape):
+        return torch.rand(*shape, generator=generator).to(dev)
+
+    def randn(*shape):
+        return torch.randn(*shape, generator=generator).to(dev)
+
+    gain = torch.exp(0.35 * randn(n, 1, 1, 1))
+    balance = torch.exp(0.05 * randn(n, 3, 1, 1))
+    x = (x * gain * balance).clamp(0, 255)
+    x = (x + randn(*x.shape) * 6.0 * rand(n, 1, 1, 1)).clamp(0, 255)
+    flip = rand(n) < 0.5
+    x = torch.where(flip[:, None, None, None], x.flip(3), x)
+    scale = 1.0 + 0.08 * (2 * rand(n) - 1)
+    theta = torch.zeros(n, 2, 3, device=dev)
+    theta[:, 0, 0] = scale
+    theta[:, 1, 1] = scale
+    theta[:, 0, 2] = 0.08 * (2 * rand(n) - 1)
+    theta[:, 1, 2] = 0.04 * (2 * rand(n) - 1)
+    grid = F.affine_grid(theta, list(x.shape), align_corners=False)
+    return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def quick_scores(pred: np.ndarray, data: CropSet, min_height_px: float) -> dict:
+    """Validation figures without intervals: row and message accuracy over scored crops."""
+    from detectors.scoring import decode_outcomes
+
+    scored = data.heights_px >= min_height_px
+    if not scored.any():  # a tiny set may hold no scored crop; then score everything
+        scored = np.ones(len(data), dtype=bool)
+    correct, undetected = decode_outcomes(pred, data.messages)
+    valid = np.array([m is not None for m in data.messages]) & scored
+    return {
+        "row_accuracy": float((pred[scored] == data.rows[scored]).mean()),
+        "message_accuracy": float(correct[valid].mean()) if valid.any() else float("nan"),
+        "undetected_error_rate": float(undetected[valid].mean()) if valid.any() else float("nan"),
+        "scored_crops": int(scored.sum()),
+    }
+
+
+def train_decoder(data: Path, out: Path, config: TrainConfig = TrainConfig(), progress: bool = True) -> TrainResult:
+    """Train a network decoder on `data/crops/train`, validating on `data/crops/val`.
+
+    Args:
+        data: dataset folder (see DESIGN.md "On-disk formats").
+        out: weights path (`.safetensors`; the JSON config goes beside it, and a training
+            report `NAME.train.json`).
+        config: training settings.
+        progress: show a tqdm bar on stderr.
+
+    Returns:
+        The `TrainResult`.
+
+    Raises:
+        DatasetError: missing or empty splits.
+    """
+    import torch
+    from tqdm import tqdm
+
+    from detectors.cnn import build_network, crops_to_tensor
+    from detectors.network_decoder import _atomic_write_bytes, load_network, save_network
+    from detectors.scoring import SCORED_MIN_HEIGHT_PX
+
+    out = Path(out)
+    if out.suffix != ".safetensors":
+        out = out.with_name(out.name + ".safetensors")
+    train = load_crops(data, "train")
+    val = load_crops(data, "val")
+    if len(train) == 0 or len(val) == 0:
+        raise DatasetError(f"{data}: decoder training needs crops in both splits (train {len(train)}, val {len(val)})")
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    if config.max_train_crops is not None and len(train) > config.max_train_crops:
+        pick = np.random.default_rng(config.seed).choice(len(train), config.max_train_crops, replace=False)
+        train = train.subset(np.sort(pick))
+    h, w = train.images.shape[1:3]
+    net_config = DecoderConfig(arch=config.arch, input_height=h, input_width=w, width=config.width)
+    device = config.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    net = build_network(net_config).to(device)
+    images = torch.from_numpy(train.images)
+    labels = torch.from_numpy(train.rows)
+    loader = torch.utils.data.DataLoader(
+        torch.utils.data.TensorDataset(images, labels), batch_size=config.batch_size, shuffle=True,
+        generator=generator, drop_last=len(train) > config.batch_size,
+    )
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    steps = max(1, config.epochs * len(loader))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.lr, total_steps=steps, pct_start=0.15)
+    loss_fn = torch.nn.CrossEntropyLoss()
+    staging = out.with_name(f".{out.stem}.partial.safetensors")
+    history: list[dict] = []
+    best_epoch, best_key, stale = 0, (-math.inf, -math.inf), 0
+    bar = tqdm(total=steps, desc=f"train-decoder {config.arch}", file=sys.stderr, disable=not progress, unit="step")
+    try:
+        for epoch in range(1, config.epochs + 1):
+            net.train()
+            t0, total, count = time.perf_counter(), 0.0, 0
+            for xb, yb in loader:
+                x = crops_to_tensor(xb.numpy()).to(device)
+                if config.augment:
+                    x = augment_batch(x, generator)
+                logits = net(x)
+                loss = loss_fn(logits.reshape(-1, logits.shape[-1]), yb.to(device).reshape(-1))
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                sched.step()
+                total += float(loss) * len(xb)
+                count += len(xb)
+                bar.update(1)
+            net.eval()
+            pred, val_loss = _predict(net, val, device, loss_fn)
+            scores = quick_scores(pred, val, SCORED_MIN_HEIGHT_PX)
+            record = {"epoch": epoch, "train_loss": total / max(count, 1), "val_loss": val_loss,
+                      "seconds": time.perf_counter() - t0, **scores}
+            history.append(record)
+            bar.set_postfix(loss=f"{record['train_loss']:.3f}", val_row=f"{scores['row_accuracy']:.4f}",
+                            val_msg=f"{scores['message_accuracy']:.3f}")
+            key = (scores["row_accuracy"], -val_loss)
+            if key > best_key:
+                best_key, best_epoch, stale = key, epoch, 0
+                save_network(net.cpu(), staging)
+                net.to(device)
+            else:
+                stale += 1
+                if stale >= config.patience:
+                    break
+    finally:
+        bar.close()
+    load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
+    os.replace(staging, out)
+    os.replace(config_path(staging), config_path(out))
+    report = {"config": asdict(config), "data": str(Path(data).absolute()), "best_epoch": best_epoch,
+              "history": history, "dataset_seed": _dataset_seed(data), "train_crops": len(train), "val_crops": len(val)}
+    _atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
+    return TrainResult(out, best_epoch, history)
+
+
+def _predict(net, data: CropSet, device: str, loss_fn, batch: int = 512) -> tuple[np.ndarray, float]:
+    import torch
+
+    from detectors.cnn import crops_to_tensor
+
+    preds, total = [], 0.0
+    with torch.inference_mode():
+        for i in range(0, len(data), batch):
+            logits = net(crops_to_tensor(data.images[i : i + batch]).to(device))
+            y = torch.from_numpy(data.rows[i : i + batch]).to(device)
+            total += float(loss_fn(logits.reshape(-1, logits.shape[-1]), y.reshape(-1))) * len(y)
+            preds.append(logits.argmax(-1).cpu().numpy())
+    return np.concatenate(preds), total / max(len(data), 1)
+
+
+def _dataset_seed(data: Path) -> int | None:
+    try:
+        return int(json.loads((Path(data) / "manifest.json").read_text())["spec"]["seed"])
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
