@@ -1,0 +1,666 @@
+"""The robot runtime: one tick is sense → perceive → fuzzify → decide → behave → drive → signal.
+
+`Runtime.tick(percept)` runs one tick on whatever `Hardware` it was given (simulated or
+real). Perception is done outside the tick so that a lab can batch camera frames of many
+robots; `Runtime.step(perceive)` is the single-robot form that captures, perceives and
+ticks.
+
+Policies: `empathetic` runs the agent's decision module on the state signals it reads
+(r(A) vs r(B)) and answers requests; `egoistic` is the source model's control group: no
+empathy module, so it reads no signals and chases whatever rat it sees, but its tower
+still shows its state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.fuzzify import Readings, fuzzify
+from agent.state import FuzzyState
+from detectors.types import Observation
+from firmware.behaviours import Behaviour, encircle_point, patrol_waypoints, wheel_speeds, wrap
+from firmware.config import ArenaMap, RuntimeConfig
+from firmware.hardware import Hardware
+from firmware.percept import Percept
+from ledcomm.codec import encode
+from ledcomm.errors import ConfigError
+from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.message import Message, SignalType
+from ledcomm.palette import Symbol
+
+POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
+
+REQUESTS: frozenset[SignalType] = frozenset(
+    {
+        SignalType.CHASING,
+        SignalType.ENCIRCLING,
+        SignalType.CALL_FOR_HELP,
+        SignalType.LOW_BATTERY,
+        SignalType.ZONE_EXCHANGE_REQUEST,
+        SignalType.GRAIN_ANOMALY_UNCERTAIN,
+    }
+)
+"""State signals a neighbour weighs with r(B): each asks, openly or not, for a hand."""
+
+OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
+GRAIN_RADIUS_GUESS_M = 0.15
+"""Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
+
+
+@dataclass(frozen=True)
+class Seen:
+    """One observation placed in the arena frame."""
+
+    obs: Observation
+    x: float
+    y: float
+
+
+@dataclass
+class TickRecord:
+    """What one tick did (the lab logs it; the robot may drop it).
+
+    Attributes:
+        t: clock time, seconds.
+        behaviour: the behaviour that drove the wheels.
+        shown: the message on the tower, None when dark (dead).
+        state: the fuzzified own state.
+        decision: the agent's decision when state signals were weighed, else None.
+        signals: the messages weighed (same order as `decision.r_signals`).
+        wheels: (left, right) commanded speeds, m/s.
+        events: event dicts raised this tick (`{"event": name, ...}`).
+    """
+
+    t: float
+    behaviour: Behaviour
+    shown: Message | None
+    state: FuzzyState | None
+    decision: object | None = None
+    signals: tuple[Message, ...] = ()
+    wheels: tuple[float, float] = (0.0, 0.0)
+    events: list[dict] = field(default_factory=list)
+
+
+@dataclass
+class _Task:
+    """The robot's current job and its memory."""
+
+    behaviour: Behaviour = Behaviour.PATROL
+    since: float = 0.0
+    target: tuple[float, float] | None = None  # rat / caller / grain, arena frame
+    target_seen: float = 0.0
+    partner: tuple[float, float] | None = None
+    signal: SignalType | None = None  # the request being answered
+
+
+class Runtime:
+    """One robot's controller.
+
+    Args:
+        robot_id: the robot's number (for logs only; robots do not see ids).
+        hardware: its devices.
+        arena: the map it carries.
+        zone_id: its initial patrol zone.
+        config: runtime settings.
+        policy: "egoistic" or "empathetic".
+        agent: the empathy agent (`decide(own, signals) -> Decision`, `evaluate(outcome)`).
+
+    Raises:
+        ConfigError: unknown policy or zone.
+    """
+
+    def __init__(
+        self,
+        robot_id: int,
+        hardware: Hardware,
+        arena: ArenaMap,
+        zone_id: int,
+        config: RuntimeConfig,
+        policy: str,
+        agent,
+    ) -> None:
+        if policy not in POLICIES:
+            raise ConfigError(f"policy {policy!r} unknown; allowed: {', '.join(POLICIES)}")
+        arena.zone(zone_id)
+        self.id = robot_id
+        self.hw = hardware
+        self.arena = arena
+        self.config = config
+        self.policy = policy
+        self.agent = agent
+        self.zone_id = zone_id
+        self.extra_zones: dict[int, float] = {}  # zone id → until (taken over from a recharging robot)
+        self.task = _Task()
+        self.dead = False
+        self.shown: Message | None = None
+        self.announce: tuple[Message, float] | None = None
+        self.request: tuple[SignalType, float] | None = None  # own open request and when it began
+        self.request_done: set[SignalType] = set()
+        self.answered: list[tuple[SignalType, float, float, float]] = []  # (signal, x, y, t)
+        self.handover: dict[int, float] = {}  # zone → since when a rat there is announced
+        self.waypoint = 0
+        self.passes = 0
+        self.reported: list[tuple[float, float]] = []
+        self.doubt: tuple[float, float] | None = None
+        self.contact_since: float | None = None
+        self.chase_since: float | None = None
+        self.call_since: float | None = None
+        self.help_since: float | None = None
+        self.last_percept = Percept()
+
+    # -- the loop --------------------------------------------------------------------------
+
+    def step(self, perceive: Callable[[np.ndarray], Percept]) -> TickRecord:
+        """Capture an image, perceive it and tick (the single-robot loop)."""
+        if self.hw.camera is None:
+            raise ConfigError("this robot has no camera; feed percepts to tick() instead")
+        return self.tick(perceive(self.hw.camera.capture()))
+
+    def tick(self, percept: Percept | None) -> TickRecord:
+        """One control tick.
+
+        Args:
+            percept: this tick's perception, or None when perception failed (the last
+                percept is reused and the failure is on the caller's log).
+        """
+        t = self.hw.clock.now()
+        if self.dead:
+            return TickRecord(t, Behaviour.DEAD, None, None)
+        battery = self.hw.battery.level()
+        if battery <= 0.0:
+            self.dead = True
+            self.hw.drive.set_wheel_speeds(0.0, 0.0)
+            self.hw.tower.show(OFF_FRAME)
+            self.shown = None
+            return TickRecord(t, Behaviour.DEAD, None, None, events=[{"event": "battery_depleted"}])
+        percept = self.last_percept if percept is None else percept
+        self.last_percept = percept
+        events: list[dict] = []
+        pose = self.hw.odometry.pose()
+        seen = self._place(percept, pose)
+        robots = [s for s in seen if s.obs.kind == "robot"]
+        rats = sorted((s for s in seen if s.obs.kind == "rat"), key=lambda s: s.obs.distance_m)
+        if percept.neutralised:
+            events.append({"event": "catch"})
+            self._evaluate((1.0, 1.0, 1.0 - battery, 1.0 if self.task.behaviour == Behaviour.ENCIRCLE else 0.0))
+            self._set(Behaviour.PATROL, t, events)
+        if self.policy == "empathetic":
+            self._read_arguments(robots, pose, t, events)
+        own = fuzzify(self._readings(robots, rats, battery, t))
+        decision, signals = self._decide(own, robots, t, events)
+        self._choose(t, battery, rats, robots, percept, pose, decision, signals, events)
+        message = self._message(own, t)
+        if message != self.shown:
+            self.hw.tower.show(encode(message))
+            events.append({"event": "signal", "message": str(message)})
+            self.shown = message
+        wheels = self._drive(pose, seen, rats)
+        self.hw.drive.set_wheel_speeds(*wheels)
+        return TickRecord(t, self.task.behaviour, message, own, decision, signals, wheels, events)
+
+    # -- perception ------------------------------------------------------------------------
+
+    @staticmethod
+    def _place(percept: Percept, pose: tuple[float, float, float]) -> list[Seen]:
+        x, y, yaw = pose
+        out = []
+        for o in percept.observations:
+            a = yaw + o.bearing_rad
+            out.append(Seen(o, x + o.distance_m * math.cos(a), y + o.distance_m * math.sin(a)))
+        return out
+
+    def _zones(self, t: float) -> set[int]:
+        self.extra_zones = {z: until for z, until in self.extra_zones.items() if until > t}
+        return {self.zone_id, *self.extra_zones}
+
+    def _mine(self, x: float, y: float, t: float) -> bool:
+        return self.arena.zone_at(x, y).id in self._zones(t)
+
+    def _readings(self, robots: list[Seen], rats: list[Seen], battery: float, t: float) -> Readings:
+        near = [s for s in robots if s.obs.distance_m <= self.config.near_m]
+        if near:
+            self.contact_since = t if self.contact_since is None else self.contact_since
+        else:
+            self.contact_since = None
+        chasing = self.task.behaviour in (Behaviour.CHASE, Behaviour.ENCIRCLE, Behaviour.SEARCH)
+        self.chase_since = (t if self.chase_since is None else self.chase_since) if chasing else None
+        calling = self.request is not None or (
+            self.chase_since is not None and t - self.chase_since >= self.config.call_after_s
+        )
+        self.call_since = (t if self.call_since is None else self.call_since) if calling else None
+        helping = self.task.behaviour in (Behaviour.HELP, Behaviour.VERIFY_GRAIN) or bool(self.extra_zones)
+        self.help_since = (t if self.help_since is None else self.help_since) if helping else None
+        return Readings(
+            neighbours_near=len(near),
+            contact_time_s=0.0 if self.contact_since is None else t - self.contact_since,
+            search_time_s=0.0 if self.chase_since is None else t - self.chase_since,
+            calling_time_s=0.0 if self.call_since is None else t - self.call_since,
+            neutralised_signal=bool(self.last_percept.neutralised),
+            neighbour_distance_m=min((s.obs.distance_m for s in robots), default=None),
+            target_bearing_rad=rats[0].obs.bearing_rad if rats else None,
+            battery_frac=min(max(battery, 0.0), 1.0),
+            helping_time_s=0.0 if self.help_since is None else t - self.help_since,
+        )
+
+    # -- signals ---------------------------------------------------------------------------
+
+    def _read_arguments(self, robots: list[Seen], pose, t: float, events: list[dict]) -> None:
+        """Act on argument signals addressed to this robot's zone(s) or its open request."""
+        zones = self._zones(t)
+        for s in robots:
+            msg = s.obs.message
+            if msg is None or msg.arg is None:
+                continue
+            sig, arg = msg.signal, msg.arg
+            if sig == SignalType.RAT_SPOTTED_YOUR_AREA and arg in zones:
+                if self.task.behaviour in (Behaviour.PATROL, Behaviour.HANDOVER):
+                    z = self.arena.zone(arg)
+                    goal = (min(max(s.x, z.x0 + 0.2), z.x1 - 0.2), min(max(s.y, z.y0 + 0.2), z.y1 - 0.2))
+                    events.append({"event": "handover_received", "zone": arg})
+                    self._set(Behaviour.SEARCH, t, events, target=goal)
+            elif self.request is None:
+                continue
+            elif sig == SignalType.RECHARGE_GRANTED and (
+                self.request[0] == SignalType.LOW_BATTERY and arg == self.zone_id
+            ):
+                events.append({"event": "recharge_granted"})
+                self._close_request(SignalType.LOW_BATTERY)
+                self._set(Behaviour.RECHARGE, t, events)
+            elif sig == SignalType.ZONE_EXCHANGE_ACCEPT and self.request[0] == SignalType.ZONE_EXCHANGE_REQUEST:
+                if arg != self.zone_id:
+                    events.append({"event": "zone_change", "from": self.zone_id, "to": arg})
+                    self.zone_id = arg
+                    self.passes = 0
+                    self.waypoint = 0
+                self._close_request(SignalType.ZONE_EXCHANGE_REQUEST)
+            elif sig in (SignalType.GRAIN_CHECK_CONFIRM, SignalType.GRAIN_CHECK_DENY) and (
+                self.request[0] == SignalType.GRAIN_ANOMALY_UNCERTAIN and arg == self.zone_id
+            ):
+                confirmed = sig == SignalType.GRAIN_CHECK_CONFIRM
+                events.append({"event": "grain_check_result", "confirmed": confirmed})
+                if confirmed and self.doubt is not None:
+                    self._report(self.doubt, "confirmed", events)
+                self.doubt = None
+                self._close_request(SignalType.GRAIN_ANOMALY_UNCERTAIN)
+                self._set(Behaviour.PATROL, t, events)
+
+    def _close_request(self, signal: SignalType) -> None:
+        self.request = None
+        self.request_done.add(signal)
+
+    def _decide(self, own: FuzzyState, robots: list[Seen], t: float, events: list[dict]):
+        """Weigh the requests in view (empathetic) or only r(A) (egoistic control group)."""
+        requests = [
+            s for s in robots
+            if s.obs.message is not None and s.obs.message.signal in REQUESTS and not self._answered(s, t)
+        ]
+        if not requests:
+            return None, ()
+        free = self.task.behaviour in (Behaviour.PATROL, Behaviour.SEARCH, Behaviour.CHASE, Behaviour.HANDOVER) or (
+            self.task.behaviour == Behaviour.HELP and t - self.task.since >= self.config.help_commit_s
+        )
+        if not free or self.request is not None:
+            return None, ()
+        signals = tuple(s.obs.message for s in requests)
+        decision = self.agent.decide(own, list(signals) if self.policy == "empathetic" else [])
+        events.append(
+            {
+                "event": "decision",
+                "mode": decision.mode,
+                "r_a": decision.r_own,
+                "r_b": [None if r is None else float(r) for r in decision.r_signals],
+                "signals": [str(m) for m in signals],
+                "chosen": decision.chosen,
+            }
+        )
+        if decision.mode == "empathetic":
+            self._answer(requests[decision.chosen], t, events)
+        return decision, signals
+
+    def _answered(self, s: Seen, t: float) -> bool:
+        """True for a request already answered (same signal, same place, lately) or moot."""
+        if s.obs.message.signal == SignalType.LOW_BATTERY and any(
+            math.dist(c, (s.x, s.y)) < 0.35 for c in self.arena.chargers
+        ):
+            return True  # it is at the charger already
+        self.answered = [a for a in self.answered if t - a[3] < self.config.wait_s]
+        return any(a[0] == s.obs.message.signal and math.dist((a[1], a[2]), (s.x, s.y)) < 0.8 for a in self.answered)
+
+    def _answer(self, s: Seen, t: float, events: list[dict]) -> None:
+        """The empathetic controller: drop the current action and do what the request needs."""
+        sig = s.obs.message.signal
+        self.answered.append((sig, s.x, s.y, t))
+        their_zone = self.arena.zone_at(s.x, s.y).id
+        if sig == SignalType.LOW_BATTERY:
+            self.extra_zones[their_zone] = t + self.config.takeover_s
+            self._announce(Message(SignalType.RECHARGE_GRANTED, arg=their_zone), t)
+            events.append({"event": "recharge_grant", "zone": their_zone})
+            self.waypoint = 0
+            self._set(Behaviour.PATROL, t, events)
+        elif sig == SignalType.ZONE_EXCHANGE_REQUEST:
+            if their_zone == self.zone_id or not self.arena.adjacent(their_zone, self.zone_id):
+                return
+            self._announce(Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id), t)
+            events.append({"event": "zone_exchange_accept", "zone": self.zone_id})
+            events.append({"event": "zone_change", "from": self.zone_id, "to": their_zone})
+            self.zone_id = their_zone
+            self.waypoint = 0
+            self.passes = 0
+            self._set(Behaviour.EXCHANGE_ZONES, t, events)
+        elif sig == SignalType.GRAIN_ANOMALY_UNCERTAIN:
+            events.append({"event": "help_start", "for": sig.cli_name})
+            self._set(Behaviour.VERIFY_GRAIN, t, events, target=(s.x, s.y), signal=sig, partner=(s.x, s.y))
+        else:
+            events.append({"event": "help_start", "for": sig.cli_name})
+            self._set(Behaviour.HELP, t, events, target=(s.x, s.y), signal=sig, partner=(s.x, s.y))
+
+    def _announce(self, message: Message, t: float) -> None:
+        self.announce = (message, t + self.config.announce_s)
+
+    # -- choosing the behaviour -----------------------------------------------------------
+
+    def _set(self, behaviour: Behaviour, t: float, events: list[dict], **task) -> None:
+        if behaviour != self.task.behaviour:
+            events.append({"event": "behaviour", "from": self.task.behaviour.value, "to": behaviour.value})
+        keep = {k: getattr(self.task, k) for k in ("target", "target_seen", "partner", "signal")}
+        keep.update(task)
+        if behaviour != self.task.behaviour or task:
+            self.task = _Task(behaviour, t, **keep)
+            if "target" in task:
+                self.task.target_seen = t
+
+    def _choose(self, t, battery, rats, robots, percept, pose, decision, signals, events) -> None:
+        cfg, task = self.config, self.task
+        # energy first: a robot that cannot reach the charger helps nobody
+        if task.behaviour == Behaviour.RECHARGE:
+            if battery >= cfg.full_battery:
+                events.append({"event": "recharge_done"})
+                self._set(Behaviour.PATROL, t, events)
+            return
+        if battery < cfg.critical_battery:
+            if self.request is not None and self.request[0] == SignalType.LOW_BATTERY:
+                self._close_request(SignalType.LOW_BATTERY)
+            self._set(Behaviour.RECHARGE, t, events)
+            return
+        if battery < cfg.low_battery and SignalType.LOW_BATTERY not in self.request_done:
+            if self.policy == "egoistic":
+                self.request_done.add(SignalType.LOW_BATTERY)
+                self._set(Behaviour.RECHARGE, t, events)
+                return
+            if self.request is None:
+                self.request = (SignalType.LOW_BATTERY, t)
+                events.append({"event": "request", "signal": SignalType.LOW_BATTERY.cli_name})
+        if battery >= cfg.full_battery:
+            self.request_done.discard(SignalType.LOW_BATTERY)
+        if self.request is not None and t - self.request[1] > cfg.wait_s:
+            sig = self.request[0]
+            events.append({"event": "request_timeout", "signal": sig.cli_name})
+            self._close_request(sig)
+            self.doubt = None
+            if sig == SignalType.LOW_BATTERY:
+                self._set(Behaviour.RECHARGE, t, events)
+                return
+            if task.behaviour == Behaviour.WAIT:
+                self._set(Behaviour.PATROL, t, events)
+        self._grain(percept, pose, t, events)
+        if rats:
+            self.passes = 0  # a pass with a rat in it was not uneventful
+        self._maybe_exchange(t, events)
+        if self.task.behaviour == Behaviour.WAIT:
+            return
+        if self.task.behaviour in (Behaviour.HELP, Behaviour.VERIFY_GRAIN):
+            self._helping(t, rats, robots, percept, pose, events)
+            return
+        if self.task.behaviour == Behaviour.EXCHANGE_ZONES:
+            if self.arena.zone_at(pose[0], pose[1]).id == self.zone_id or t - self.task.since > cfg.wait_s:
+                self._set(Behaviour.PATROL, t, events)
+            return
+        self._hunt(t, rats, robots, events)
+
+    def _hunt(self, t: float, rats: list[Seen], robots: list[Seen], events: list[dict]) -> None:
+        """The egoistic controller's pursuit logic: chase, hand over, search, patrol."""
+        cfg, task = self.config, self.task
+        empathetic = self.policy == "empathetic"
+        chasing = task.behaviour in (Behaviour.CHASE, Behaviour.ENCIRCLE)
+        if rats:
+            if chasing and task.target is not None:
+                rat = min(rats, key=lambda s: math.dist((s.x, s.y), task.target))
+            else:
+                rat = rats[0]
+            zone = self.arena.zone_at(rat.x, rat.y).id
+            mine = zone in self._zones(t)
+            if not chasing and not mine and empathetic:
+                since = self.handover.setdefault(zone, t)
+                if t - since < cfg.handover_timeout_s:
+                    if since == t:
+                        events.append({"event": "rat_spotted", "zone": zone, "mine": False})
+                        events.append({"event": "handover", "zone": zone})
+                    self._announce(Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=zone), t)
+                    if task.behaviour == Behaviour.SEARCH:
+                        return
+                    self._set(Behaviour.HANDOVER, t, events)
+                    return
+            if chasing and not mine and empathetic:
+                owner = self._owner_chasing(robots, zone, rat)
+                self._announce(Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=zone), t)
+                if zone not in self.handover:
+                    self.handover[zone] = t
+                    events.append({"event": "handover", "zone": zone})
+                if owner:
+                    events.append({"event": "chase_handed_over", "zone": zone})
+                    self._set(Behaviour.PATROL, t, events, target=None)
+                    return
+            if not chasing:
+                events.append({"event": "rat_spotted", "zone": zone, "mine": mine})
+            partner = self._partner(robots, rat)
+            behaviour = Behaviour.ENCIRCLE if partner is not None else Behaviour.CHASE
+            self._set(behaviour, t, events, target=(rat.x, rat.y), partner=partner)
+            return
+        self.handover = {z: s for z, s in self.handover.items() if t - s < 2 * cfg.handover_timeout_s}
+        if chasing:
+            if t - task.target_seen > cfg.lost_target_s:
+                events.append({"event": "target_lost"})
+                self._set(Behaviour.SEARCH, t, events)
+            return
+        if task.behaviour == Behaviour.SEARCH and t - task.since > cfg.search_s:
+            self._set(Behaviour.PATROL, t, events, target=None)
+        elif task.behaviour == Behaviour.HANDOVER:
+            self._set(Behaviour.PATROL, t, events, target=None)
+
+    @staticmethod
+    def _partner(robots: list[Seen], rat: Seen) -> tuple[float, float] | None:
+        """A robot already next to the rat: encircle it together."""
+        near = [s for s in robots if math.dist((s.x, s.y), (rat.x, rat.y)) < 0.6]
+        if not near:
+            return None
+        best = min(near, key=lambda s: math.dist((s.x, s.y), (rat.x, rat.y)))
+        return (best.x, best.y)
+
+    def _owner_chasing(self, robots: list[Seen], zone: int, rat: Seen) -> bool:
+        chasing = (SignalType.CHASING, SignalType.ENCIRCLING, SignalType.CALL_FOR_HELP, SignalType.SEARCHING)
+        return any(
+            s.obs.message is not None
+            and s.obs.message.signal in chasing
+            and self.arena.zone_at(s.x, s.y).id == zone
+            and math.dist((s.x, s.y), (rat.x, rat.y)) < 1.2
+            for s in robots
+        )
+
+    def _helping(self, t, rats, robots, percept, pose, events) -> None:
+        """The empathetic controller's running jobs: assist a chase, verify grain."""
+        cfg, task = self.config, self.task
+        if task.behaviour == Behaviour.HELP:
+            near_rats = [s for s in rats if task.partner is None or math.dist((s.x, s.y), task.partner) < 1.5]
+            if near_rats:
+                rat = near_rats[0]
+                partner = self._partner(robots, rat) or task.partner
+                events.append({"event": "help_joined"})
+                self._set(Behaviour.ENCIRCLE, t, events, target=(rat.x, rat.y), partner=partner)
+                return
+            caller = self._find(robots, task.partner)
+            if caller is not None:
+                self._set(Behaviour.HELP, t, events, target=(caller.x, caller.y), partner=(caller.x, caller.y))
+            elif t - task.since > cfg.help_commit_s and t - task.target_seen > cfg.lost_target_s:
+                events.append({"event": "help_end", "reason": "caller_lost"})
+                self._set(Behaviour.PATROL, t, events, target=None, partner=None, signal=None)
+            return
+        # verify grain: go to the stack nearest to the caller and look closely
+        stacks = [s for s in self._place(percept, pose) if s.obs.kind == "grain"]
+        if task.partner is not None and stacks:
+            stack = min(stacks, key=lambda s: math.dist((s.x, s.y), task.partner))
+            if math.dist((stack.x, stack.y), task.partner) < 1.5:
+                self._set(Behaviour.VERIFY_GRAIN, t, events, target=(stack.x, stack.y))
+        close = [g for g in percept.grain if g.distance_m <= cfg.inspect_m]
+        if close and task.target is not None:
+            reading = min(close, key=lambda g: g.distance_m)
+            confirmed = reading.anomaly >= cfg.grain_certain
+            zone = self.arena.zone_at(*task.partner).id if task.partner else self.zone_id
+            sig = SignalType.GRAIN_CHECK_CONFIRM if confirmed else SignalType.GRAIN_CHECK_DENY
+            self._announce(Message(sig, arg=zone), t)
+            events.append({"event": "grain_check", "confirmed": confirmed, "zone": zone})
+            events.append({"event": "help_end", "reason": "checked"})
+            self._set(Behaviour.PATROL, t, events, target=None, partner=None, signal=None)
+        elif t - task.since > cfg.wait_s:
+            events.append({"event": "help_end", "reason": "timeout"})
+            self._set(Behaviour.PATROL, t, events, target=None, partner=None, signal=None)
+
+    @staticmethod
+    def _find(robots: list[Seen], near: tuple[float, float] | None) -> Seen | None:
+        if near is None or not robots:
+            return None
+        best = min(robots, key=lambda s: math.dist((s.x, s.y), near))
+        return best if math.dist((best.x, best.y), near) < 0.8 else None
+
+    def _grain(self, percept: Percept, pose, t: float, events: list[dict]) -> None:
+        """Report certain colour anomalies; ask a neighbour to check an uncertain one."""
+        cfg = self.config
+        if self.task.behaviour in (Behaviour.VERIFY_GRAIN, Behaviour.RECHARGE):
+            return
+        x, y, yaw = pose
+        for g in percept.grain:
+            gx = x + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.cos(yaw + g.bearing_rad)
+            gy = y + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.sin(yaw + g.bearing_rad)
+            if any(math.dist(p, (gx, gy)) < 0.5 for p in self.reported):
+                continue
+            if g.anomaly >= cfg.grain_certain:
+                self._report((gx, gy), "certain", events)
+                self._announce(Message(SignalType.GRAIN_ANOMALY_CERTAIN, arg=self.zone_id), t)
+                if self.doubt is not None and math.dist(self.doubt, (gx, gy)) < 0.5:
+                    self.doubt = None
+            elif g.anomaly >= 0.35 and self.policy == "empathetic" and self.request is None and self.doubt is None:
+                if SignalType.GRAIN_ANOMALY_UNCERTAIN in self.request_done:
+                    continue
+                self.doubt = (gx, gy)
+                self.request = (SignalType.GRAIN_ANOMALY_UNCERTAIN, t)
+                events.append({"event": "grain_doubt"})
+                events.append({"event": "request", "signal": SignalType.GRAIN_ANOMALY_UNCERTAIN.cli_name})
+                self._set(Behaviour.WAIT, t, events, target=None)
+
+    def _report(self, where: tuple[float, float], how: str, events: list[dict]) -> None:
+        self.reported.append(where)
+        events.append({"event": "grain_report", "how": how, "x": round(where[0], 3), "y": round(where[1], 3)})
+
+    # -- output ----------------------------------------------------------------------------
+
+    def _message(self, own: FuzzyState, t: float) -> Message:
+        """What the tower shows: a fresh announcement, an open request, or the current activity."""
+        if self.announce is not None:
+            if t < self.announce[1]:
+                return self.announce[0]
+            self.announce = None
+        b = self.task.behaviour
+        if self.request is not None:
+            signal = self.request[0]
+        elif b in (Behaviour.CHASE, Behaviour.ENCIRCLE) and self.chase_since is not None and (
+            t - self.chase_since >= self.config.call_after_s
+        ):
+            signal = SignalType.CALL_FOR_HELP
+        else:
+            signal = {
+                Behaviour.CHASE: SignalType.CHASING,
+                Behaviour.ENCIRCLE: SignalType.ENCIRCLING,
+                Behaviour.HELP: SignalType.HELPING,
+                Behaviour.VERIFY_GRAIN: SignalType.HELPING,
+                Behaviour.SEARCH: SignalType.SEARCHING,
+                Behaviour.RECHARGE: SignalType.LOW_BATTERY,
+            }.get(b, SignalType.PATROLLING)
+        return own.to_message(signal)
+
+    def _evaluate(self, outcome: tuple[float, float, float, float]) -> None:
+        self.agent.evaluate(np.clip(np.asarray(outcome, dtype=np.float64), 0.0, 1.0))
+
+    def _drive(self, pose, seen: list[Seen], rats: list[Seen]) -> tuple[float, float]:
+        cfg, task, b = self.config, self.task, self.task.behaviour
+        obstacles = np.array(
+            [(s.x, s.y, cfg.radius_m if s.obs.kind in ("robot", "charger") else GRAIN_RADIUS_GUESS_M)
+             for s in seen if s.obs.kind in ("robot", "grain")]
+            or np.zeros((0, 3))
+        ).reshape(-1, 3)
+        me = (pose[0], pose[1])
+        goal: tuple[float, float] | None
+        speed, arrive = 1.0, 0.05
+        if b == Behaviour.DEAD or b == Behaviour.WAIT:
+            return (0.0, 0.0)
+        if b == Behaviour.RECHARGE:
+            goal = min(self.arena.chargers, key=lambda c: math.dist(c, me)) if self.arena.chargers else None
+            arrive = 0.02
+            if goal is not None and len(obstacles):
+                obstacles = obstacles[np.hypot(*(obstacles[:, :2] - goal).T) > 0.2]
+        elif b == Behaviour.CHASE and task.target is not None:
+            goal = task.target
+            arrive = 0.1
+        elif b == Behaviour.ENCIRCLE and task.target is not None:
+            goal = encircle_point(task.target, task.partner, me, 0.12)
+            arrive = 0.03
+        elif b in (Behaviour.HELP, Behaviour.SEARCH, Behaviour.VERIFY_GRAIN) and task.target is not None:
+            goal = task.target
+            arrive = 0.35 if b == Behaviour.HELP else 0.1
+            if b == Behaviour.VERIFY_GRAIN:
+                obstacles = obstacles[np.hypot(*(obstacles[:, :2] - goal).T) > 0.05] if len(obstacles) else obstacles
+                goal = self._stand_off(me, goal, GRAIN_RADIUS_GUESS_M + cfg.radius_m + 0.05)
+        else:
+            goal = self._patrol_goal(me)
+        return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)
+
+    @staticmethod
+    def _stand_off(me: tuple[float, float], goal: tuple[float, float], d: float) -> tuple[float, float]:
+        dx, dy = me[0] - goal[0], me[1] - goal[1]
+        n = math.hypot(dx, dy)
+        if n <= d or n < 1e-9:
+            return me
+        return (goal[0] + dx / n * d, goal[1] + dy / n * d)
+
+    def _patrol_goal(self, me: tuple[float, float]) -> tuple[float, float]:
+        """Next corner of the patrol loop (over the own zone, then any taken-over zone)."""
+        zones = [self.zone_id, *sorted(self.extra_zones)]
+        points = [p for z in zones for p in patrol_waypoints(self.arena.zone(z), self.arena, 0.3)]
+        self.waypoint %= len(points)
+        if math.dist(me, points[self.waypoint]) < 0.15:
+            self.waypoint = (self.waypoint + 1) % len(points)
+            if self.waypoint == 0:
+                self.passes += 1
+        return points[self.waypoint]
+
+    def _maybe_exchange(self, t: float, events: list[dict]) -> None:
+        """After enough uneventful passes, ask a neighbour to swap zones."""
+        cfg = self.config
+        if (
+            self.policy == "empathetic"
+            and cfg.exchange_after_passes > 0
+            and self.passes >= cfg.exchange_after_passes
+            and self.request is None
+            and not self.extra_zones
+            and self.task.behaviour == Behaviour.PATROL
+        ):
+            self.request = (SignalType.ZONE_EXCHANGE_REQUEST, t)
+            events.append({"event": "request", "signal": SignalType.ZONE_EXCHANGE_REQUEST.cli_name,
+                           "passes": self.passes})
+
+
+def bearing_to(pose: tuple[float, float, float], point: tuple[float, float]) -> float:
+    """Bearing of `point` seen from `pose`, radians, positive to the left, in [-π, π)."""
+    return wrap(math.atan2(point[1] - pose[1], point[0] - pose[0]) - pose[2])

@@ -1,0 +1,331 @@
+"""Configuration of a lab episode: the world, its rats and batteries, and the run itself.
+
+Frozen dataclasses validated when built (`ConfigError` names the field and its range), so
+a bad configuration fails before an episode starts. Defaults are the source model's
+warehouse: 3 m × 3 m (4 m × 4 m from 6 robots on), robots at 0.25 m/s, rats at 0.15 m/s,
+catch within 0.25 m for 2 s (1 s with two robots).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from firmware.config import RuntimeConfig, check_range
+from ledcomm.errors import ConfigError
+
+MODES: tuple[str, ...] = ("camera", "channel", "oracle")
+POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
+ANOMALY_KINDS: tuple[str, ...] = ("certain", "subtle", "false_alarm")
+"""Grain colour anomalies: plainly discoloured; discoloured but only a close look tells;
+looks odd from afar but is fine on a close look."""
+
+
+@dataclass(frozen=True)
+class RatConfig:
+    """How rats move and eat.
+
+    Attributes:
+        speed_mps: top speed, m/s.
+        radius_m: body radius, m.
+        flee_m: a robot closer than this makes the rat run, m.
+        wander_rad_s: heading noise while wandering, rad/√s.
+        damage_per_s: grain units eaten per second while at a stack.
+        seek_grain: True: rats head for the nearest grain when not fleeing.
+    """
+
+    speed_mps: float = 0.15
+    radius_m: float = 0.05
+    flee_m: float = 0.7
+    wander_rad_s: float = 1.5
+    damage_per_s: float = 0.02
+    seek_grain: bool = True
+
+    def __post_init__(self) -> None:
+        check_range("rats", "speed_mps", self.speed_mps, 0.0, 5.0)
+        check_range("rats", "radius_m", self.radius_m, 0.0, 1.0, open_lo=True)
+        check_range("rats", "flee_m", self.flee_m, 0.0, 20.0)
+        check_range("rats", "wander_rad_s", self.wander_rad_s, 0.0, 20.0)
+        check_range("rats", "damage_per_s", self.damage_per_s, 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class BatteryConfig:
+    """Battery drain and charging (the prototype runs ~40 min).
+
+    Attributes:
+        runtime_s: seconds a full battery lasts driving at top speed.
+        idle_share: share of the full-speed drain drawn when standing still (electronics, LEDs), [0, 1].
+        charge_s: seconds from empty to full on a charger.
+        initial: (low, high) range the starting charge is drawn from, in [0, 1].
+    """
+
+    runtime_s: float = 2400.0
+    idle_share: float = 0.35
+    charge_s: float = 600.0
+    initial: tuple[float, float] = (0.7, 1.0)
+
+    def __post_init__(self) -> None:
+        check_range("battery", "runtime_s", self.runtime_s, 0.0, 1e7, open_lo=True)
+        check_range("battery", "idle_share", self.idle_share, 0.0, 1.0)
+        check_range("battery", "charge_s", self.charge_s, 0.0, 1e7, open_lo=True)
+        lo, hi = (check_range("battery", f"initial[{i}]", v, 0.0, 1.0) for i, v in enumerate(self.initial))
+        if lo > hi:
+            raise ConfigError(f"battery.initial=({lo}, {hi}): low must be <= high")
+
+
+@dataclass(frozen=True)
+class Anomaly:
+    """A grain colour anomaly that appears during the episode.
+
+    Attributes:
+        t_s: when it appears, seconds.
+        grain: index of the stack.
+        kind: one of `ANOMALY_KINDS`.
+    """
+
+    t_s: float
+    grain: int
+    kind: str
+
+    def __post_init__(self) -> None:
+        check_range("anomaly", "t_s", self.t_s, 0.0, 1e6)
+        if self.kind not in ANOMALY_KINDS:
+            raise ConfigError(f"anomaly.kind={self.kind!r} unknown; allowed: {', '.join(ANOMALY_KINDS)}")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Fixed starting positions (scenarios); a random layout is drawn where this is None.
+
+    Attributes:
+        robots: (x, y, yaw) per robot, metres / radians.
+        rats: (x, y) per rat.
+        grain: (x, y, radius) per stack.
+        zones: patrol zone id per robot (default: robot i patrols zone i).
+        battery: starting charge per robot (default: drawn from `BatteryConfig.initial`).
+        rat_headings: initial heading per rat, radians (default: random).
+    """
+
+    robots: tuple[tuple[float, float, float], ...]
+    rats: tuple[tuple[float, float], ...] = ()
+    grain: tuple[tuple[float, float, float], ...] = ()
+    zones: tuple[int, ...] | None = None
+    battery: tuple[float, ...] | None = None
+    rat_headings: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The warehouse.
+
+    Attributes:
+        robots: number of robots, 1..64.
+        rats: number of rats, 0..64.
+        width_m, height_m: arena size; None picks 3 m (≤ 5 robots) or 4 m (more).
+        grain_stacks: number of grain stacks (random layout), 0..20.
+        grain_radius_m: (low, high) radius range of random stacks, m.
+        chargers: charging stations (at the wall mid-points, then corners), 0..8.
+        charger_radius_m: a robot whose centre is this close to a charger charges, m.
+        robot_radius_m: robot body radius (prototype 1: Ø 14.9 cm), m.
+        wheel_base_m: robot wheel base, m.
+        robot_speed_mps: robot top speed, m/s.
+        slip_sigma: relative wheel-slip noise (std of a multiplicative factor per wheel and step).
+        catch_m: catch distance, centre to centre, m.
+        catch_s: hold time for one robot, s.
+        catch_pair_s: hold time with two or more robots within catch distance, s.
+        fov_deg: camera field of view (prototype 1 turret: ~240°), degrees.
+        range_m: farthest a camera sees a robot or rat, m.
+        camera_height_m: camera height above the floor, m.
+        tower_height_m: height of the tower's middle row, m.
+        ambient: room light relative to nominal, >= 0.
+        anomaly_rate_per_s: chance per second per stack that a random anomaly appears.
+        anomalies: scheduled anomalies.
+        rat: rat behaviour.
+        battery: battery model.
+        placement: fixed layout, or None for a random one.
+    """
+
+    robots: int = 5
+    rats: int = 4
+    width_m: float | None = None
+    height_m: float | None = None
+    grain_stacks: int = 3
+    grain_radius_m: tuple[float, float] = (0.12, 0.2)
+    chargers: int = 2
+    charger_radius_m: float = 0.1
+    robot_radius_m: float = 0.0745
+    wheel_base_m: float = 0.12
+    robot_speed_mps: float = 0.25
+    slip_sigma: float = 0.05
+    catch_m: float = 0.25
+    catch_s: float = 2.0
+    catch_pair_s: float = 1.0
+    fov_deg: float = 240.0
+    range_m: float = 3.5
+    camera_height_m: float = 0.1
+    tower_height_m: float = 0.11
+    ambient: float = 1.0
+    anomaly_rate_per_s: float = 0.0
+    anomalies: tuple[Anomaly, ...] = ()
+    rat: RatConfig = field(default_factory=RatConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
+    placement: Placement | None = None
+
+    def __post_init__(self) -> None:
+        o = "world"
+        check_range(o, "robots", self.robots, 1, 64)
+        check_range(o, "rats", self.rats, 0, 64)
+        if not isinstance(self.robots, int) or not isinstance(self.rats, int):
+            raise ConfigError("world.robots and world.rats must be integers")
+        side = 3.0 if self.robots <= 5 else 4.0
+        object.__setattr__(self, "width_m", side if self.width_m is None else self.width_m)
+        object.__setattr__(self, "height_m", side if self.height_m is None else self.height_m)
+        check_range(o, "width_m", self.width_m, 0.5, 50.0)
+        check_range(o, "height_m", self.height_m, 0.5, 50.0)
+        check_range(o, "grain_stacks", self.grain_stacks, 0, 20)
+        lo = check_range(o, "grain_radius_m[0]", self.grain_radius_m[0], 0.0, 1.0, open_lo=True)
+        hi = check_range(o, "grain_radius_m[1]", self.grain_radius_m[1], 0.0, 1.0, open_lo=True)
+        if lo > hi:
+            raise ConfigError(f"world.grain_radius_m=({lo}, {hi}): low must be <= high")
+        check_range(o, "chargers", self.chargers, 0, 8)
+        check_range(o, "charger_radius_m", self.charger_radius_m, 0.0, 1.0, open_lo=True)
+        check_range(o, "robot_radius_m", self.robot_radius_m, 0.0, 1.0, open_lo=True)
+        check_range(o, "wheel_base_m", self.wheel_base_m, 0.0, 1.0, open_lo=True)
+        check_range(o, "robot_speed_mps", self.robot_speed_mps, 0.0, 5.0, open_lo=True)
+        check_range(o, "slip_sigma", self.slip_sigma, 0.0, 0.5)
+        check_range(o, "catch_m", self.catch_m, 0.0, 5.0, open_lo=True)
+        check_range(o, "catch_s", self.catch_s, 0.0, 600.0)
+        check_range(o, "catch_pair_s", self.catch_pair_s, 0.0, self.catch_s)
+        check_range(o, "fov_deg", self.fov_deg, 0.0, 360.0, open_lo=True)
+        check_range(o, "range_m", self.range_m, 0.0, 100.0, open_lo=True)
+        check_range(o, "camera_height_m", self.camera_height_m, 0.0, 2.0)
+        check_range(o, "tower_height_m", self.tower_height_m, 0.0, 2.0)
+        check_range(o, "ambient", self.ambient, 0.0, 100.0)
+        check_range(o, "anomaly_rate_per_s", self.anomaly_rate_per_s, 0.0, 10.0)
+        for a in self.anomalies:
+            if not 0 <= a.grain < self.n_grain:
+                raise ConfigError(f"anomaly.grain={a.grain} out of range 0..{self.n_grain - 1}")
+        p = self.placement
+        if p is not None:
+            if len(p.robots) != self.robots:
+                raise ConfigError(f"placement.robots has {len(p.robots)} poses for world.robots={self.robots}")
+            if len(p.rats) != self.rats:
+                raise ConfigError(f"placement.rats has {len(p.rats)} positions for world.rats={self.rats}")
+            for name, pts in (("robots", p.robots), ("rats", p.rats), ("grain", p.grain)):
+                for pt in pts:
+                    if not (0 < pt[0] < self.width_m and 0 < pt[1] < self.height_m):
+                        raise ConfigError(f"placement.{name}: ({pt[0]}, {pt[1]}) lies outside the arena")
+            for name, seq, n in (("zones", p.zones, self.robots), ("battery", p.battery, self.robots),
+                                 ("rat_headings", p.rat_headings, self.rats)):
+                if seq is not None and len(seq) != n:
+                    raise ConfigError(f"placement.{name} needs {n} values, got {len(seq)}")
+            if p.battery is not None:
+                for i, b in enumerate(p.battery):
+                    check_range("placement", f"battery[{i}]", b, 0.0, 1.0)
+
+    @property
+    def n_grain(self) -> int:
+        """Number of grain stacks (the placement's, or `grain_stacks`)."""
+        return len(self.placement.grain) if self.placement is not None else self.grain_stacks
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """One episode.
+
+    Attributes:
+        world: the warehouse.
+        runtime: robot runtime settings (catch distance and top speed follow `world`).
+        mode: perception mode, one of `MODES`.
+        policy: one of `POLICIES`.
+        seed: seeds every random draw of the episode.
+        duration_s: simulated seconds at most.
+        physics_dt_s: fixed physics step, s.
+        camera_hz: camera (and control) rate; a whole number of physics steps per frame.
+        stop_at_goal: end when every rat is neutralised.
+        resolution: (width, height) of robot cameras in `camera` mode, pixels.
+        channel_path: a measured `channel.json` for `channel` mode, or None for the placeholder model.
+        name: scenario name, or "warehouse".
+    """
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+    mode: str = "oracle"
+    policy: str = "empathetic"
+    seed: int = 0
+    duration_s: float = 180.0
+    physics_dt_s: float = 0.05
+    camera_hz: float = 4.0
+    stop_at_goal: bool = True
+    resolution: tuple[int, int] = (320, 240)
+    channel_path: str | None = None
+    name: str = "warehouse"
+
+    def __post_init__(self) -> None:
+        o = "episode"
+        if self.mode not in MODES:
+            raise ConfigError(f"episode.mode={self.mode!r} unknown; allowed: {', '.join(MODES)}")
+        if self.policy not in POLICIES:
+            raise ConfigError(f"episode.policy={self.policy!r} unknown; allowed: {', '.join(POLICIES)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"episode.seed={self.seed!r} must be an integer >= 0")
+        check_range(o, "duration_s", self.duration_s, 0.0, 1e6, open_lo=True)
+        check_range(o, "physics_dt_s", self.physics_dt_s, 0.0, 0.5, open_lo=True)
+        check_range(o, "camera_hz", self.camera_hz, 0.0, 60.0, open_lo=True)
+        steps = 1.0 / (self.camera_hz * self.physics_dt_s)
+        if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+            raise ConfigError(
+                f"episode.camera_hz={self.camera_hz} with physics_dt_s={self.physics_dt_s}: "
+                "a camera frame must span a whole number of physics steps"
+            )
+        w, h = self.resolution
+        check_range(o, "resolution[0]", w, 16, 4096)
+        check_range(o, "resolution[1]", h, 16, 4096)
+        rt = self.runtime
+        if rt.max_speed_mps != self.world.robot_speed_mps or rt.catch_m != self.world.catch_m or (
+            rt.radius_m != self.world.robot_radius_m or rt.wheel_base_m != self.world.wheel_base_m
+        ):
+            object.__setattr__(
+                self,
+                "runtime",
+                replace(
+                    rt,
+                    max_speed_mps=self.world.robot_speed_mps,
+                    catch_m=self.world.catch_m,
+                    radius_m=self.world.robot_radius_m,
+                    wheel_base_m=self.world.wheel_base_m,
+                ),
+            )
+
+    @property
+    def steps_per_frame(self) -> int:
+        """Physics steps per camera frame."""
+        return round(1.0 / (self.camera_hz * self.physics_dt_s))
+
+    @property
+    def frame_dt_s(self) -> float:
+        """Seconds between camera frames (= control ticks)."""
+        return self.steps_per_frame * self.physics_dt_s
+
+
+def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
+    """A copy of `config` with episode fields and `robots` / `rats` (world fields) changed."""
+    world_keys = {"robots", "rats"}
+    world_changes = {k: v for k, v in changes.items() if k in world_keys and v is not None}
+    episode_changes = {k: v for k, v in changes.items() if k not in world_keys and v is not None}
+    world = config.world
+    if world_changes:
+        if world.placement is not None:
+            raise ConfigError("a scenario's robot and rat counts are fixed by its placement; drop --robots / --rats")
+        side_auto = world.width_m == (3.0 if world.robots <= 5 else 4.0)
+        kw = dict(world_changes)
+        if side_auto:
+            kw |= {"width_m": None, "height_m": None}
+        world = replace(world, **kw)
+    return replace(config, world=world, **episode_changes)
+
+
+def angle(value: float) -> float:
+    """Radians wrapped to [-π, π)."""
+    return (value + math.pi) % (2 * math.pi) - math.pi
