@@ -147,9 +147,18 @@ class GenerateResult:
 # ---- folder state -------------------------------------------------------------------------
 
 
-def _differences(old: dict, new: dict) -> str:
-    keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-    return ", ".join(keys) or "nothing"
+def _differences(old: dict, new: dict, prefix: str = "") -> str:
+    """Dotted paths of the keys whose values differ, e.g. `seed, config.camera.width`."""
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            out.append(_differences(a, b, f"{prefix}{key}."))
+        else:
+            out.append(f"{prefix}{key}")
+    return ", ".join(out) or "nothing"
 
 
 def _read_work_spec(layout: DatasetLayout) -> dict | None:

@@ -2,6 +2,8 @@
 
 Per sample the writer makes the full frame PNG, its YOLO label file (real objects only,
 including a `led_tower` box for every real tower) and one crop PNG per real tower.
+Boxes without area (possible for a sliver clipped at the image border) get no label and
+no crop.
 Reflected towers get no crop: a decoder is trained on what the robot should read, and a
 mirror image is what the detector must ignore. Their boxes and truth go to the
 reflections sidecar with the reflected objects, for the reflection false-positive metric.
@@ -13,7 +15,7 @@ from datasets.crops import CropGeometry, crop_tower
 from datasets.io import atomic_write_text, to_jsonable, write_png
 from datasets.layout import IMAGE_SUFFIX, LABEL_SUFFIX, DatasetLayout
 from datasets.yolo import yolo_line
-from sim_render.classes import CLASS_NAMES, LED_TOWER
+from sim_render.classes import LED_TOWER
 
 
 def crop_name(image_stem: str, tower: int) -> str:
@@ -25,30 +27,24 @@ def _box(box) -> list[float]:
     return [float(v) for v in box]
 
 
+def has_area(box) -> bool:
+    """True when a box has positive width and height (a label or crop needs both)."""
+    x1, y1, x2, y2 = (float(v) for v in box)
+    return x2 > x1 and y2 > y1
+
+
 def yolo_boxes(sample) -> list[tuple[int, list[float]]]:
-    """The `(cls, box)` pairs that become YOLO labels: real objects, plus a `led_tower` box per real tower
-    when the renderer does not list towers among its objects."""
+    """The `(cls, box)` pairs that become YOLO labels: real objects with positive area, plus a
+    `led_tower` box per real tower when the renderer does not list towers among its objects."""
     boxes = [(int(o.cls), _box(o.box)) for o in sample.objects if not o.reflected]
     if not any(cls == LED_TOWER for cls, _ in boxes):
         boxes += [(LED_TOWER, _box(t.box)) for t in sample.towers if not t.reflected]
-    return boxes
+    return [(cls, box) for cls, box in boxes if has_area(box)]
 
 
-def tower_truth(tower) -> dict:
-    """The truth of one tower as stored in a crop line (and in the reflections sidecar)."""
-    message = tower.message
-    return {
-        "robot_index": int(tower.robot_index),
-        "box": _box(tower.box),
-        "rows": [int(r) for r in tower.rows],
-        "row_visibility": [float(v) for v in tower.row_visibility],
-        "frame": [int(s) for s in tower.frame.symbols],
-        "valid_message": message is not None,
-        "message": None if message is None else to_jsonable(message.to_json()),
-        "height_px": float(tower.height_px),
-        "reflected": bool(tower.reflected),
-        "conditions": to_jsonable(tower.conditions),
-    }
+def cropped_towers(sample) -> list:
+    """The towers that get a crop: real (not reflected) ones whose box has positive area, in render order."""
+    return [t for t in sample.towers if not t.reflected and has_area(t.box)]
 
 
 def write_sample(layout: DatasetLayout, index: int, seed: int, split: str, stem: str, sample,
@@ -82,19 +78,18 @@ def write_sample(layout: DatasetLayout, index: int, seed: int, split: str, stem:
     files[layout.relative(path)] = atomic_write_text(path, label_text)
 
     crops = []
-    for k, tower in enumerate(t for t in sample.towers if not t.reflected):
+    for k, tower in enumerate(cropped_towers(sample)):
         name = crop_name(stem, k)
         path = layout.crops(split) / name
         files[layout.relative(path)] = write_png(path, crop_tower(image, tower.box, geometry))
-        crops.append({"crop": name, "image": image_name, "tower": k, **tower_truth(tower)})
+        crops.append({"crop": name, "image": image_name, "tower": k, **to_jsonable(tower.to_json())})
 
     reflections = {
         "image": image_name,
         "width": int(width),
         "height": int(height),
-        "objects": [{"cls": int(o.cls), "name": CLASS_NAMES[int(o.cls)], "box": _box(o.box)}
-                    for o in sample.objects if o.reflected],
-        "towers": [tower_truth(t) for t in sample.towers if t.reflected],
+        "objects": [to_jsonable(o.to_json()) for o in sample.objects if o.reflected],
+        "towers": [to_jsonable(t.to_json()) for t in sample.towers if t.reflected],
         "conditions": to_jsonable(sample.conditions),
     }
     return {
