@@ -1,0 +1,158 @@
+"""Pinhole cameras: pose, intrinsics, projection, pybullet matrices and mirroring.
+
+Conventions (OpenCV): camera x to the right, y down, z forward (optical axis). A pose is
+the 4×4 camera-to-world transform. Pixel (0, 0) is the top-left corner of the top-left
+pixel, so the centre of pixel (i, j) is at (j + 0.5, i + 0.5); boxes are xyxy in these
+continuous pixel coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ledcomm.errors import ConfigError
+
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera in the world.
+
+    Attributes:
+        width: image width in pixels (> 0).
+        height: image height in pixels (> 0).
+        hfov_deg: horizontal field of view in degrees, in (0, 170).
+        pose: (4, 4) float64 camera-to-world transform (OpenCV axes).
+        near: near clipping distance in metres (> 0).
+        far: far clipping distance in metres (> near).
+    """
+
+    width: int
+    height: int
+    hfov_deg: float
+    pose: np.ndarray = field(repr=False)
+    near: float = 0.02
+    far: float = 12.0
+
+    def __post_init__(self) -> None:
+        if self.width <= 0 or self.height <= 0:
+            raise ConfigError(f"camera resolution must be positive, got {self.width}x{self.height}")
+        if not 0.0 < self.hfov_deg < 170.0:
+            raise ConfigError(f"camera hfov_deg must be in (0, 170), got {self.hfov_deg}")
+        if not 0.0 < self.near < self.far:
+            raise ConfigError(f"camera needs 0 < near < far, got near={self.near}, far={self.far}")
+        pose = np.asarray(self.pose, dtype=np.float64)
+        if pose.shape != (4, 4):
+            raise ConfigError(f"camera pose must be 4x4, got {pose.shape}")
+        object.__setattr__(self, "pose", pose)
+
+    @property
+    def fx(self) -> float:
+        """Focal length in pixels (square pixels: fx = fy)."""
+        return 0.5 * self.width / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    @property
+    def vfov_deg(self) -> float:
+        """Vertical field of view in degrees."""
+        return math.degrees(2.0 * math.atan(0.5 * self.height / self.fx))
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """(3, 3) camera matrix K."""
+        f = self.fx
+        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0.0, 0.0, 1.0]])
+
+    @property
+    def position(self) -> np.ndarray:
+        """(3,) camera centre in world metres."""
+        return self.pose[:3, 3]
+
+    def view_matrix(self) -> list[float]:
+        """pybullet (OpenGL, column-major) view matrix."""
+        r = self.pose[:3, :3]
+        eye = self.pose[:3, 3]
+        # OpenGL camera axes: x right, y up, z backwards.
+        gl = np.stack([r[:, 0], -r[:, 1], -r[:, 2]], axis=1)
+        view = np.eye(4)
+        view[:3, :3] = gl.T
+        view[:3, 3] = -gl.T @ eye
+        return view.T.reshape(-1).tolist()
+
+    def projection_matrix(self) -> list[float]:
+        """pybullet (OpenGL, column-major) projection matrix for this camera's intrinsics."""
+        t = math.tan(math.radians(self.vfov_deg) / 2.0)
+        aspect = self.width / self.height
+        n, f = self.near, self.far
+        proj = np.zeros((4, 4))
+        proj[0, 0] = 1.0 / (t * aspect)
+        proj[1, 1] = 1.0 / t
+        proj[2, 2] = -(f + n) / (f - n)
+        proj[2, 3] = -2.0 * f * n / (f - n)
+        proj[3, 2] = -1.0
+        return proj.T.reshape(-1).tolist()
+
+    def to_camera(self, points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) to camera coordinates (..., 3)."""
+        r = self.pose[:3, :3]
+        return (np.asarray(points, dtype=np.float64) - self.pose[:3, 3]) @ r
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Project world points (..., 3).
+
+        Returns:
+            uv: (..., 2) pixel coordinates (meaningless where z <= 0).
+            z: (...,) depth along the optical axis in metres.
+        """
+        pc = self.to_camera(points)
+        z = pc[..., 2]
+        safe = np.where(np.abs(z) < 1e-9, 1e-9, z)
+        f = self.fx
+        uv = np.stack([f * pc[..., 0] / safe + self.width / 2.0, f * pc[..., 1] / safe + self.height / 2.0], axis=-1)
+        return uv, z
+
+    def mirrored(self, normal: np.ndarray, offset: float) -> Camera:
+        """The proper camera whose image, flipped left-right, shows this camera's mirror view.
+
+        The mirror is the plane `normal · x = offset` (unit normal). Reflecting the pose
+        flips handedness; negating the x axis makes it a rotation again, which is the
+        left-right flip of the image.
+        """
+        n = np.asarray(normal, dtype=np.float64)
+        house = np.eye(3) - 2.0 * np.outer(n, n)
+        r = house @ self.pose[:3, :3]
+        r[:, 0] = -r[:, 0]
+        pose = np.eye(4)
+        pose[:3, :3] = r
+        eye = self.pose[:3, 3]
+        pose[:3, 3] = eye - 2.0 * (n @ eye - offset) * n
+        return Camera(self.width, self.height, self.hfov_deg, pose, self.near, self.far)
+
+
+def look_pose(eye: np.ndarray, yaw: float, pitch: float) -> np.ndarray:
+    """Camera-to-world pose at `eye` looking along heading `yaw`, tilted by `pitch`.
+
+    Args:
+        eye: (3,) camera centre, metres.
+        yaw: heading in radians (0 = +x, counter-clockwise).
+        pitch: radians, positive looks up, in (-pi/2, pi/2).
+    """
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    fwd = np.array([math.cos(yaw) * cp, math.sin(yaw) * cp, sp])
+    right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+    down = np.cross(fwd, right)
+    pose = np.eye(4)
+    pose[:3, 0] = right
+    pose[:3, 1] = down
+    pose[:3, 2] = fwd
+    pose[:3, 3] = eye
+    return pose
+
+
+def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Convert pybullet's non-linear depth buffer (H, W) in [0, 1] to metres along the optical axis."""
+    d = np.asarray(buffer, dtype=np.float32)
+    return (far * near / (far - (far - near) * d)).astype(np.float32)

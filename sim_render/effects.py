@@ -1,0 +1,261 @@
+"""Lighting and sensor effects: seeded draws and the vectorised image pipeline.
+
+The renderer's 8-bit output is taken as display-referred; the pipeline linearises it,
+adds LED emission, composites wall reflections, then "develops" the frame like a camera:
+exposure and white balance, bloom around over-exposed light, motion blur, defocus,
+vignetting, Poisson–Gaussian noise, saturation (clipping, which turns bright LED cores
+white), gamma and optional JPEG. Every random number comes from the generator passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from sim_render.config import LightingConfig, RenderConfig
+
+GAMMA = 2.2
+REFERENCE_WIDTH = 320.0
+"""Pixel sizes in the config (blur, bloom, defocus) are given at this image width."""
+
+_TO_LINEAR = ((np.arange(256, dtype=np.float64) / 255.0) ** GAMMA).astype(np.float32)
+
+
+def uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
+    """One draw, uniform in the closed range `span`."""
+    lo, hi = span
+    return float(lo) if lo == hi else float(rng.uniform(lo, hi))
+
+
+def log_uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
+    """One draw, log-uniform in `span` (both bounds > 0; uniform when a bound is 0)."""
+    lo, hi = span
+    if lo == hi:
+        return float(lo)
+    if lo <= 0.0:
+        return float(rng.uniform(lo, hi))
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def kelvin_rgb(kelvin: float) -> np.ndarray:
+    """Relative RGB of black-body light at `kelvin`, normalised so 5500 K is (1, 1, 1).
+
+    Uses the usual piecewise fit of the Planckian locus in sRGB (good to a few percent
+    over 1000..40000 K), which is all a room-light tint needs.
+    """
+
+    def raw(k: float) -> np.ndarray:
+        t = k / 100.0
+        r = 255.0 if t <= 66 else 329.698727446 * (t - 60) ** -0.1332047592
+        g = 99.4708025861 * math.log(t) - 161.1195681661 if t <= 66 else 288.1221695283 * (t - 60) ** -0.0755148492
+        if t >= 66:
+            b = 255.0
+        elif t <= 19:
+            b = 0.0
+        else:
+            b = 138.5177312231 * math.log(t - 10) - 305.0447927307
+        return (np.clip([r, g, b], 1.0, 255.0) / 255.0) ** GAMMA
+
+    return (raw(kelvin) / raw(5500.0)).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Room light of one scene.
+
+    Attributes:
+        ambient: overall light level (1 = nominal).
+        colour_temp_k: colour temperature, kelvin.
+        direction: (3,) unit vector towards the main light.
+        diffuse: share of directional shading in [0, 1].
+        shadow: whether cast shadows are rendered.
+        reflectance: wall reflectance in [0, 1] (0: matte walls, no reflection renders).
+    """
+
+    ambient: float = 1.0
+    colour_temp_k: float = 5500.0
+    direction: tuple[float, float, float] = (0.3, 0.2, 0.93)
+    diffuse: float = 0.45
+    shadow: bool = False
+    reflectance: float = 0.0
+
+    def to_conditions(self) -> dict[str, float | bool]:
+        """The scalar draws, for labels."""
+        return {
+            "ambient": self.ambient,
+            "colour_temp_k": self.colour_temp_k,
+            "light_elevation_rad": float(math.asin(max(-1.0, min(1.0, self.direction[2])))),
+            "diffuse": self.diffuse,
+            "shadow": self.shadow,
+            "reflectance": self.reflectance,
+        }
+
+
+def draw_lighting(config: RenderConfig, rng: np.random.Generator) -> Lighting:
+    """Draw a scene's room light and wall gloss from `config.lighting` and `config.reflection`."""
+    light: LightingConfig = config.lighting
+    elevation = math.radians(uniform(rng, light.light_elevation_deg))
+    azimuth = float(rng.uniform(0.0, 2.0 * math.pi))
+    direction = (
+        math.cos(elevation) * math.cos(azimuth),
+        math.cos(elevation) * math.sin(azimuth),
+        math.sin(elevation),
+    )
+    ambient = log_uniform(rng, light.ambient)
+    colour_temp = uniform(rng, light.colour_temp_k)
+    diffuse = uniform(rng, light.diffuse)
+    shadow = bool(rng.random() < light.p_shadow)
+    glossy = bool(rng.random() < config.reflection.p_glossy)
+    reflectance = uniform(rng, config.reflection.reflectance) if glossy else 0.0
+    return Lighting(ambient, colour_temp, direction, diffuse, shadow, reflectance)
+
+
+@dataclass(frozen=True)
+class FrameEffects:
+    """Per-frame draws of the LED and sensor effects (pixel sizes at the actual width).
+
+    Attributes:
+        exposure: total exposure multiplier (auto-exposure times drift).
+        white_balance: (3,) per-channel gains (green = 1).
+        led_gain: LED radiance relative to a white surface under nominal light.
+        bloom: halo strength; bloom_sigma_px: halo radius in pixels.
+        blur_px: motion-blur length in pixels (0: none); blur_angle_rad: its direction.
+        defocus_px: Gaussian defocus sigma in pixels.
+        read_noise: Gaussian noise sigma; shot_noise: Poisson variance gain.
+        vignetting: corner darkening share.
+        jpeg_quality: JPEG quality, 0 for none.
+    """
+
+    exposure: float = 1.0
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    led_gain: float = 4.0
+    bloom: float = 0.0
+    bloom_sigma_px: float = 2.0
+    blur_px: float = 0.0
+    blur_angle_rad: float = 0.0
+    defocus_px: float = 0.0
+    read_noise: float = 0.0
+    shot_noise: float = 0.0
+    vignetting: float = 0.0
+    jpeg_quality: int = 0
+
+    def to_conditions(self) -> dict[str, float | int]:
+        """Scalar draws for labels (`noise` is the read-noise sigma)."""
+        d = asdict(self)
+        wb = d.pop("white_balance")
+        d["wb_red"], d["wb_blue"] = float(wb[0]), float(wb[2])
+        d["noise"] = d.pop("read_noise")
+        return d
+
+
+AUTO_WHITE_BALANCE = 0.75
+"""Share of the room light's colour cast that the camera's auto white balance removes."""
+
+
+def draw_frame_effects(config: RenderConfig, lighting: Lighting, width: int, rng: np.random.Generator) -> FrameEffects:
+    """Draw the per-frame effects.
+
+    Args:
+        config: the render configuration.
+        lighting: the scene's light (auto-exposure and auto white balance partly compensate it).
+        width: image width in pixels (config pixel sizes scale from 320 px).
+        rng: generator for the draws.
+    """
+    s, leds = config.sensor, config.leds
+    scale = width / REFERENCE_WIDTH
+    exposure = log_uniform(rng, s.exposure) * lighting.ambient ** (-s.auto_exposure)
+    drift = rng.uniform(-1.0, 1.0, size=2) * uniform(rng, s.white_balance)
+    awb = kelvin_rgb(lighting.colour_temp_k) ** -AUTO_WHITE_BALANCE
+    awb = awb / awb[1]
+    white_balance = (float(awb[0] * (1.0 + drift[0])), 1.0, float(awb[2] * (1.0 + drift[1])))
+    led_gain = log_uniform(rng, leds.gain)
+    bloom = uniform(rng, leds.bloom)
+    bloom_sigma = uniform(rng, leds.bloom_sigma_px) * scale
+    blurred = bool(rng.random() < s.p_motion_blur)
+    blur_px = uniform(rng, s.blur_px) * scale if blurred else 0.0
+    blur_angle = float(rng.uniform(0.0, math.pi))
+    defocus = uniform(rng, s.defocus_px) * scale
+    read_noise = uniform(rng, s.read_noise)
+    shot_noise = uniform(rng, s.shot_noise)
+    vignetting = uniform(rng, s.vignetting)
+    jpeg = bool(rng.random() < s.p_jpeg)
+    quality = int(rng.integers(s.jpeg_quality[0], s.jpeg_quality[1] + 1)) if jpeg else 0
+    return FrameEffects(
+        exposure, white_balance, led_gain, bloom, bloom_sigma, blur_px, blur_angle,
+        defocus, read_noise, shot_noise, vignetting, quality,
+    )  # fmt: skip
+
+
+def linearise(rgb: np.ndarray) -> np.ndarray:
+    """uint8 (H, W, 3) display RGB → float32 linear radiance in [0, 1]."""
+    return cv2.LUT(rgb, _TO_LINEAR)
+
+
+@lru_cache(maxsize=8)
+def _radius_squared(height: int, width: int) -> np.ndarray:
+    y = (np.arange(height, dtype=np.float32) + 0.5 - height / 2.0) / (height / 2.0)
+    x = (np.arange(width, dtype=np.float32) + 0.5 - width / 2.0) / (width / 2.0)
+    r2 = (x[None, :] ** 2 + y[:, None] ** 2) / 2.0
+    return r2[:, :, None].astype(np.float32)
+
+
+def motion_kernel(length: float, angle: float) -> np.ndarray:
+    """Normalised line kernel `length` pixels long at `angle` (anti-aliased ends)."""
+    size = int(math.ceil(length)) | 1
+    size = max(size, 3)
+    kernel = np.zeros((size * 4, size * 4), np.float32)
+    c = size * 2.0
+    dx, dy = math.cos(angle) * length * 2.0, math.sin(angle) * length * 2.0
+    cv2.line(
+        kernel,
+        (round(c - dx), round(c - dy)),
+        (round(c + dx), round(c + dy)),
+        1.0,
+        thickness=2,
+        lineType=cv2.LINE_AA,
+    )
+    kernel = cv2.resize(kernel, (size, size), interpolation=cv2.INTER_AREA)
+    return kernel / kernel.sum()
+
+
+def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) -> np.ndarray:
+    """Turn linear scene radiance into the camera's 8-bit RGB image.
+
+    Args:
+        radiance: float32 (H, W, 3) linear radiance; 1 = white surface under nominal light
+            at nominal exposure; LEDs may be far above 1. Modified in place.
+        fx: the frame's effect draws.
+        rng: generator for the sensor noise.
+
+    Returns:
+        uint8 (H, W, 3) RGB.
+    """
+    x = radiance
+    x *= np.asarray(fx.white_balance, np.float32) * np.float32(fx.exposure)
+    if fx.bloom > 0.0:
+        glare = np.maximum(x - 1.0, 0.0)
+        if glare.any():
+            x += np.float32(fx.bloom) * cv2.GaussianBlur(glare, (0, 0), fx.bloom_sigma_px)
+    if fx.blur_px >= 1.0:
+        x = cv2.filter2D(x, -1, motion_kernel(fx.blur_px, fx.blur_angle_rad), borderType=cv2.BORDER_REFLECT)
+    if fx.defocus_px >= 0.3:
+        x = cv2.GaussianBlur(x, (0, 0), fx.defocus_px)
+    if fx.vignetting > 0.0:
+        x *= 1.0 - np.float32(fx.vignetting) * _radius_squared(*x.shape[:2])
+    if fx.read_noise > 0.0 or fx.shot_noise > 0.0:
+        np.maximum(x, 0.0, out=x)
+        sigma = np.sqrt(x * np.float32(fx.shot_noise) + np.float32(fx.read_noise**2))
+        x += sigma * rng.standard_normal(x.shape, dtype=np.float32)
+    np.clip(x, 0.0, 1.0, out=x)
+    cv2.pow(x, 1.0 / GAMMA, dst=x)
+    out = cv2.convertScaleAbs(x, alpha=255.0)
+    if fx.jpeg_quality > 0:
+        ok, buf = cv2.imencode(".jpg", out[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality])
+        if not ok:  # pragma: no cover - OpenCV always encodes a valid uint8 image
+            raise RuntimeError("JPEG encoding failed")
+        out = np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1])
+    return out

@@ -1,0 +1,218 @@
+"""LED tower geometry seen by a camera: LED positions, emission, row areas, tower boxes.
+
+Pure numpy over a `TowerState` snapshot; used by rendering (emission in post-processing,
+since pybullet has no emissive materials) and by ground truth (unoccluded row areas).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ledcomm.frame import LEDS_PER_ROW, N_ROWS, LedFrame
+from ledcomm.palette import PALETTE, Symbol
+from sim_render.camera import Camera
+from sim_render.config import RobotGeometry
+from sim_render.effects import GAMMA
+
+LED_ANGLES = np.arange(LEDS_PER_ROW) * (2.0 * math.pi / LEDS_PER_ROW)
+"""Azimuth of a row's LEDs relative to the robot heading: 0°, 120°, 240°."""
+
+LED_LINEAR = (np.array([c.camera_rgb for c in PALETTE], np.float32) / 255.0) ** GAMMA
+"""(7, 3) linear camera-space colour per symbol (row 6, off, is never emitted)."""
+
+GLOW_SIGMA_RAD = math.radians(40.0)
+"""Angular spread of an LED's glow along the row (diffusing plastic)."""
+
+GLOW_LEVEL = 0.12
+"""Glow of the row surface next to an LED, relative to the LED's own spot."""
+
+GLOW_HEIGHT = 0.3
+"""Vertical spread (sigma) of the glow as a share of the row pitch: rows stay apart."""
+
+PSF_PX = 0.5
+"""Optical point-spread sigma in pixels: an LED smaller than this spreads over it."""
+
+_SEGMENTS = 48
+
+
+@dataclass(frozen=True)
+class TowerState:
+    """Snapshot of one robot's tower when a frame was rendered.
+
+    Attributes:
+        body: pybullet body id.
+        index: robot index in the world (order of `add_robot`).
+        geometry: the robot geometry.
+        x, y: position in metres; yaw: heading in radians.
+        frame: the symbols shown.
+        dead: (8, 3) bool, True where an LED is dead (shows off).
+    """
+
+    body: int
+    index: int
+    geometry: RobotGeometry
+    x: float
+    y: float
+    yaw: float
+    frame: LedFrame
+    dead: np.ndarray
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(3,) centre of the 8-row band (on the axis, mid height)."""
+        g = self.geometry
+        return np.array([self.x, self.y, g.body_height_m + g.tower_height_m / 2.0])
+
+    def led_geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """LED centres (8, 3, 3) and outward unit normals (8, 3, 3), world frame."""
+        g = self.geometry
+        angles = self.yaw + LED_ANGLES
+        normal = np.stack([np.cos(angles), np.sin(angles), np.zeros(LEDS_PER_ROW)], axis=-1)
+        z = np.array([sum(g.row_z(r)) / 2.0 for r in range(N_ROWS)])
+        pos = np.empty((N_ROWS, LEDS_PER_ROW, 3))
+        pos[..., 0] = self.x + g.tower_radius_m * normal[None, :, 0]
+        pos[..., 1] = self.y + g.tower_radius_m * normal[None, :, 1]
+        pos[..., 2] = z[:, None]
+        return pos, np.broadcast_to(normal, (N_ROWS, LEDS_PER_ROW, 3))
+
+    def led_weights(self, eye: np.ndarray) -> np.ndarray:
+        """(8, 3) how much of each LED faces a viewer at `eye` (cosine, 0 when facing away)."""
+        pos, normal = self.led_geometry()
+        view = eye - pos
+        view /= np.linalg.norm(view, axis=-1, keepdims=True)
+        return np.maximum((view * normal).sum(axis=-1), 0.0)
+
+    def lit_fraction(self, eye: np.ndarray) -> np.ndarray:
+        """(8,) share of each row's light towards `eye` that comes from live LEDs (0 for off rows)."""
+        w = self.led_weights(eye)
+        on = np.array([s != Symbol.OFF for s in self.frame.symbols])[:, None] & ~self.dead
+        total = w.sum(axis=1)
+        return np.where(total > 0, (w * on).sum(axis=1) / np.maximum(total, 1e-12), 0.0)
+
+
+@dataclass(frozen=True)
+class TowerView:
+    """Where a tower lands in an image, had nothing occluded it.
+
+    Attributes:
+        row_area_px: (8,) projected area of each row's camera-facing surface, pixels
+            (including any part outside the image).
+        box: (4,) xyxy extent of the 8 rows, unclipped.
+        height_px: vertical extent of the 8 rows in the full frame.
+    """
+
+    row_area_px: np.ndarray
+    box: np.ndarray
+    height_px: float
+
+
+def tower_view(state: TowerState, camera: Camera) -> TowerView | None:
+    """Project a tower's row surfaces; None when no part of it is in front of the camera."""
+    g = state.geometry
+    theta = np.linspace(0.0, 2.0 * math.pi, _SEGMENTS + 1)
+    rim_z = g.body_height_m + g.tower_height_m - g.row_pitch_m * np.arange(N_ROWS + 1)
+    ring = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * g.tower_radius_m
+    pts = np.empty((N_ROWS + 1, _SEGMENTS + 1, 3))
+    pts[..., 0] = state.x + ring[None, :, 0]
+    pts[..., 1] = state.y + ring[None, :, 1]
+    pts[..., 2] = rim_z[:, None]
+    uv, z = camera.project(pts)
+    mid = 0.5 * (theta[:-1] + theta[1:])
+    mid_pt = np.stack([state.x + g.tower_radius_m * np.cos(mid), state.y + g.tower_radius_m * np.sin(mid)], axis=-1)
+    eye = camera.position
+    facing = (np.cos(mid) * (eye[0] - mid_pt[:, 0]) + np.sin(mid) * (eye[1] - mid_pt[:, 1])) > 0.0
+    in_front = z > camera.near
+    ok = facing[None, :] & in_front[:-1, :-1] & in_front[:-1, 1:] & in_front[1:, :-1] & in_front[1:, 1:]
+    if not ok.any():
+        return None
+    a, b, c, d = uv[:-1, :-1], uv[:-1, 1:], uv[1:, 1:], uv[1:, :-1]
+    quad = np.stack([a, b, c, d], axis=-2)
+    nxt = np.roll(quad, -1, axis=-2)
+    area = 0.5 * np.abs((quad[..., 0] * nxt[..., 1] - nxt[..., 0] * quad[..., 1]).sum(axis=-1))
+    row_area = np.where(ok, area, 0.0).sum(axis=1)
+    corners = quad[ok].reshape(-1, 2)
+    box = np.array([corners[:, 0].min(), corners[:, 1].min(), corners[:, 0].max(), corners[:, 1].max()])
+    return TowerView(row_area, box, float(box[3] - box[1]))
+
+
+def add_led_spots(
+    radiance: np.ndarray, camera: Camera, depth: np.ndarray, states: list[TowerState], gain: float
+) -> None:
+    """Add the LED spots of every tower to `radiance` (H, W, 3 linear), in place.
+
+    Each live LED is a Gaussian splat whose footprint is the LED's projected size widened
+    by the optics (`PSF_PX`), energy-preserving so that far LEDs get dimmer and smaller,
+    gated by the depth buffer so that whatever stands in front of an LED hides it.
+    """
+    h, w = depth.shape
+    f = camera.fx
+    eye = camera.position
+    for state in states:
+        sym = np.array(state.frame.symbols)
+        if (sym == Symbol.OFF).all():
+            continue
+        pos, _ = state.led_geometry()
+        weight = state.led_weights(eye)
+        live = (sym != Symbol.OFF)[:, None] & ~state.dead & (weight > 0.02)
+        if not live.any():
+            continue
+        uv, z = camera.project(pos)
+        tol = state.geometry.tower_radius_m + 0.01
+        for r, k in zip(*np.nonzero(live), strict=True):
+            zk = z[r, k]
+            if zk <= camera.near:
+                continue
+            rho = 0.6 * f * state.geometry.led_radius_m / zk
+            rx, ry = rho * weight[r, k], rho
+            sx, sy = math.hypot(rx, PSF_PX), math.hypot(ry, PSF_PX)
+            amp = gain * weight[r, k] * (rx * ry) / (sx * sy)
+            u, v = uv[r, k]
+            x0, x1 = max(int(u - 3 * sx), 0), min(int(u + 3 * sx) + 2, w)
+            y0, y1 = max(int(v - 3 * sy), 0), min(int(v + 3 * sy) + 2, h)
+            if x0 >= x1 or y0 >= y1:
+                continue
+            gx = np.exp(-0.5 * ((np.arange(x0, x1) + 0.5 - u) / sx) ** 2)
+            gy = np.exp(-0.5 * ((np.arange(y0, y1) + 0.5 - v) / sy) ** 2)
+            spot = (gy[:, None] * gx[None, :]) * (depth[y0:y1, x0:x1] >= zk - tol)
+            radiance[y0:y1, x0:x1] += (amp * spot)[:, :, None] * LED_LINEAR[sym[r]]
+
+
+def add_row_glow(
+    radiance: np.ndarray, camera: Camera, depth: np.ndarray, seg: np.ndarray, states: list[TowerState], gain: float
+) -> None:
+    """Light the visible row surfaces next to live LEDs (the ring glows around each LED), in place.
+
+    Every row pixel is back-projected to the tower surface; its glow falls off with the
+    angle to the nearest live LED of its row, so a dead LED leaves a dark arc.
+    """
+    by_body = {s.body: s for s in states}
+    body = seg & 0xFFFFFF
+    link = (seg >> 24) - 1
+    rows = (seg >= 0) & (link >= 0) & (link < N_ROWS) & np.isin(body, list(by_body))
+    if not rows.any():
+        return
+    ys, xs = np.nonzero(rows)
+    z = depth[ys, xs].astype(np.float64)
+    k_inv = np.linalg.inv(camera.intrinsics)
+    rays = np.stack([xs + 0.5, ys + 0.5, np.ones_like(z)], axis=-1) @ k_inv.T
+    world = (rays * z[:, None]) @ camera.pose[:3, :3].T + camera.pose[:3, 3]
+    pix_body, pix_row = body[ys, xs], link[ys, xs]
+    for b, state in by_body.items():
+        sel = pix_body == b
+        if not sel.any():
+            continue
+        sym = np.array(state.frame.symbols)
+        live = (sym != Symbol.OFF)[:, None] & ~state.dead
+        if not live.any():
+            continue
+        wp, rr = world[sel], pix_row[sel]
+        phi = np.arctan2(wp[:, 1] - state.y, wp[:, 0] - state.x) - state.yaw
+        diff = np.abs((phi[:, None] - LED_ANGLES[None, :] + math.pi) % (2.0 * math.pi) - math.pi)
+        diff = np.where(live[rr], diff, math.pi)
+        centre_z = np.array([sum(state.geometry.row_z(r)) / 2.0 for r in range(N_ROWS)])[rr]
+        dz = (wp[:, 2] - centre_z) / (GLOW_HEIGHT * state.geometry.row_pitch_m)
+        glow = np.exp(-0.5 * ((diff.min(axis=1) / GLOW_SIGMA_RAD) ** 2 + dz**2)) * (gain * GLOW_LEVEL)
+        radiance[ys[sel], xs[sel]] += glow[:, None].astype(np.float32) * LED_LINEAR[sym[rr]]

@@ -1,0 +1,585 @@
+"""The pybullet warehouse world: arena, robots with LED towers, rats, cameras, rendering.
+
+One `World` owns one pybullet DIRECT client and the CPU tiny renderer (EGL is never
+needed). Poses come from outside (`set_pose`); nothing is simulated. Every robot's 8 LED
+rows are links 0..7 of its body, so the segmentation buffer gives exact row masks.
+`render` returns the camera image with every effect applied and keeps what `annotate`
+needs to produce ground truth for exactly that image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from ledcomm.errors import ConfigError, StateError
+from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.palette import Symbol
+from sim_render.camera import Camera, depth_from_buffer, look_pose
+from sim_render.classes import CHARGER, GRAIN, RAT, ROBOT
+from sim_render.config import ArenaConfig, RenderConfig, RobotGeometry
+from sim_render.effects import (
+    FrameEffects,
+    Lighting,
+    develop,
+    draw_frame_effects,
+    draw_lighting,
+    kelvin_rgb,
+    linearise,
+)
+from sim_render.towers import TowerState, add_led_spots, add_row_glow
+
+PARKED_Z = -50.0
+"""Height at which hidden bodies wait (under the floor, out of every view)."""
+
+ROW_COLOUR = (0.16, 0.16, 0.17)
+"""The tower's dark plastic, as seen where no LED glows."""
+
+SHELL_COLOURS = ((0.86, 0.86, 0.84), (0.62, 0.63, 0.65), (0.28, 0.29, 0.31), (0.35, 0.45, 0.62), (0.8, 0.55, 0.25))
+GRAIN_COLOURS = ((0.86, 0.72, 0.45), (0.9, 0.76, 0.25), (0.88, 0.86, 0.8), (0.56, 0.41, 0.26), (0.5, 0.56, 0.32))
+RAT_COLOURS = ((0.42, 0.37, 0.33), (0.55, 0.52, 0.5), (0.3, 0.26, 0.24))
+BACKGROUND = np.array([0.05, 0.05, 0.055], np.float32)
+"""Linear radiance of the room beyond the walls (the renderer leaves it empty)."""
+_Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Wall:
+    """One arena wall: its body and its mirror plane `normal · x = offset` (normal into the room)."""
+
+    body: int
+    normal: np.ndarray
+    offset: float
+
+
+@dataclass
+class _Robot:
+    body: int
+    index: int
+    geometry: RobotGeometry
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    hidden: bool = True
+    frame: LedFrame = field(default_factory=lambda: LedFrame((int(Symbol.OFF),) * N_ROWS))
+    dead: np.ndarray = field(default_factory=lambda: np.zeros((N_ROWS, 3), bool))
+    camera_yaw: float = 0.0
+    camera_pitch: float = 0.0
+    camera_hfov: float = 60.0
+
+
+@dataclass(frozen=True)
+class Pass:
+    """One extra render composited into the image (a wall's mirror view).
+
+    Attributes:
+        wall: the wall body whose pixels show it.
+        camera: the mirrored camera (its image is flipped left-right before compositing).
+        seg: (H, W) int32 segmentation of the flipped mirror view, -1 outside the wall's pixels.
+    """
+
+    wall: int
+    camera: Camera
+    seg: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Render:
+    """One rendered camera frame and what produced it.
+
+    Attributes:
+        rgb: uint8 (H, W, 3) RGB with every effect applied.
+        depth: float32 (H, W) depth along the optical axis, metres.
+        seg: int32 (H, W) pybullet segmentation: body | (link + 1) << 24, -1 for none.
+        intrinsics: (3, 3) camera matrix.
+        pose: (4, 4) camera-to-world transform (OpenCV axes).
+        camera: the camera.
+        effects: the frame's effect draws.
+        lighting: the scene's light.
+        towers: snapshot of every shown tower at render time.
+        passes: mirror views composited into the walls.
+        raw_rgb: uint8 (H, W, 3) the renderer's own output before any effect.
+    """
+
+    rgb: np.ndarray = field(repr=False)
+    depth: np.ndarray = field(repr=False)
+    seg: np.ndarray = field(repr=False)
+    intrinsics: np.ndarray
+    pose: np.ndarray
+    camera: Camera
+    effects: FrameEffects
+    lighting: Lighting
+    towers: tuple[TowerState, ...] = field(repr=False)
+    passes: tuple[Pass, ...] = field(repr=False)
+    raw_rgb: np.ndarray = field(repr=False)
+
+    @property
+    def conditions(self) -> dict[str, float | bool | int]:
+        """Frame-level draws (lighting and effects) plus whether a reflection is in view."""
+        out: dict[str, float | bool | int] = {**self.lighting.to_conditions(), **self.effects.to_conditions()}
+        out["reflection"] = any(bool((p.seg >= 0).any()) for p in self.passes)
+        out["mirror_passes"] = len(self.passes)
+        return out
+
+
+class World:
+    """A warehouse arena in its own pybullet DIRECT client.
+
+    Args:
+        arena: arena geometry (walls, grain stacks, chargers, how many robots/rats may be added).
+        config: render configuration (cameras, effects).
+        rng: generator for the build-time draws (grain stack sizes, initial placement, light).
+    """
+
+    def __init__(self, arena: ArenaConfig, config: RenderConfig, rng: np.random.Generator) -> None:
+        self.arena = arena
+        self.config = config
+        self.client = pb.connect(pb.DIRECT)
+        self._robots: dict[int, _Robot] = {}
+        self._rats: list[int] = []
+        self._hidden: set[int] = set()
+        self._base_z: dict[int, float] = {}
+        self._static_discs: list[tuple[float, float, float]] = []
+        self.classes: dict[int, int] = {}
+        self.walls: list[Wall] = []
+        self.grain: list[int] = []
+        self.chargers: list[int] = []
+        self._build_arena(rng)
+        self.lighting = draw_lighting(config, rng)
+
+    # ---- building -------------------------------------------------------------------
+
+    def _shape(self, kind: int, colour: tuple[float, ...], **kwargs: object) -> int:
+        rgba = [*colour[:3], 1.0]
+        return pb.createVisualShape(
+            kind, rgbaColor=rgba, specularColor=[0.1, 0.1, 0.1], physicsClientId=self.client, **kwargs
+        )
+
+    def _body(self, base: int, links: list[tuple[int, tuple[float, float, float], tuple[float, ...]]]) -> int:
+        """A rigid body: `base` shape at the body origin plus links [(shape, position, orientation)]."""
+        n = len(links)
+        body = pb.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=base,
+            basePosition=[0, 0, PARKED_Z],
+            baseOrientation=list(_Q_IDENTITY),
+            linkMasses=[0] * n,
+            linkCollisionShapeIndices=[-1] * n,
+            linkVisualShapeIndices=[s for s, _, _ in links],
+            linkPositions=[list(p) for _, p, _ in links],
+            linkOrientations=[list(o) for _, _, o in links],
+            linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[list(_Q_IDENTITY)] * n,
+            linkParentIndices=[0] * n,
+            linkJointTypes=[pb.JOINT_FIXED] * n,
+            linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=self.client,
+        )
+        return body
+
+    def _static(self, shape: int, position: tuple[float, float, float], cls: int | None = None) -> int:
+        body = pb.createMultiBody(0, -1, shape, list(position), physicsClientId=self.client)
+        if cls is not None:
+            self.classes[body] = cls
+        return body
+
+    def _build_arena(self, rng: np.random.Generator) -> None:
+        a = self.arena
+        hw, hd, t, wh = a.width_m / 2.0, a.depth_m / 2.0, a.wall_thickness_m, a.wall_height_m
+        floor = self._shape(pb.GEOM_BOX, (0.55, 0.54, 0.5), halfExtents=[hw + t, hd + t, 0.01])
+        self.floor = self._static(floor, (0.0, 0.0, -0.01))
+        wall_colour = (0.78, 0.78, 0.74)
+        specs = [
+            ((hw + t / 2, 0.0), (t / 2, hd + t, wh / 2), (-1.0, 0.0), hw),
+            ((-hw - t / 2, 0.0), (t / 2, hd + t, wh / 2), (1.0, 0.0), hw),
+            ((0.0, hd + t / 2), (hw + t, t / 2, wh / 2), (0.0, -1.0), hd),
+            ((0.0, -hd - t / 2), (hw + t, t / 2, wh / 2), (0.0, 1.0), hd),
+        ]
+        for (x, y), half, (nx, ny), dist in specs:
+            shape = self._shape(pb.GEOM_BOX, wall_colour, halfExtents=list(half))
+            body = self._static(shape, (x, y, wh / 2))
+            self.walls.append(Wall(body, np.array([nx, ny, 0.0]), -dist))
+        for _ in range(a.max_grain):
+            self.grain.append(self._grain_stack(rng))
+        for _ in range(a.n_chargers):
+            self.chargers.append(self._charger())
+        self.place_static(rng, n_grain=a.max_grain)
+
+    def _grain_stack(self, rng: np.random.Generator) -> int:
+        size = float(rng.uniform(*self.arena.grain_size_m))
+        height = float(rng.uniform(*self.arena.grain_height_m))
+        layers = max(1, round(height / 0.07))
+        sack_h = height / layers
+        parts = []
+        for layer in range(layers):
+            shrink = 1.0 - 0.12 * layer
+            for dx, dy in ((-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)):
+                half = [size * 0.26 * shrink, size * 0.26 * shrink, sack_h * 0.48]
+                shape = self._shape(pb.GEOM_BOX, GRAIN_COLOURS[0], halfExtents=half)
+                jitter = rng.uniform(-0.02, 0.02, size=2) * size
+                pos = (dx * size * shrink + jitter[0], dy * size * shrink + jitter[1], sack_h * (layer + 0.5))
+                parts.append((shape, pos, tuple(pb.getQuaternionFromEuler([0, 0, float(rng.uniform(-0.15, 0.15))]))))
+        base = self._shape(pb.GEOM_BOX, (0.45, 0.33, 0.2), halfExtents=[size * 0.55, size * 0.55, 0.006])
+        body = self._body(base, parts)
+        self.classes[body] = GRAIN
+        return body
+
+    def _charger(self) -> int:
+        plate = self._shape(pb.GEOM_BOX, (0.2, 0.2, 0.22), halfExtents=[0.16, 0.12, 0.008])
+        back = self._shape(pb.GEOM_BOX, (0.25, 0.25, 0.28), halfExtents=[0.02, 0.12, 0.09])
+        sign = self._shape(pb.GEOM_BOX, (0.1, 0.75, 0.25), halfExtents=[0.004, 0.07, 0.035])
+        stripe = self._shape(pb.GEOM_BOX, (0.95, 0.78, 0.1), halfExtents=[0.1, 0.1, 0.002])
+        body = self._body(
+            plate,
+            [
+                (back, (-0.14, 0.0, 0.09), _Q_IDENTITY),
+                (sign, (-0.118, 0.0, 0.12), _Q_IDENTITY),
+                (stripe, (0.02, 0.0, 0.009), _Q_IDENTITY),
+            ],
+        )
+        self.classes[body] = CHARGER
+        return body
+
+    def place_static(self, rng: np.random.Generator, n_grain: int, grain_colours: bool = True) -> None:
+        """Re-draw where the grain stacks and chargers stand (and the grain colours).
+
+        Args:
+            rng: generator for positions and colours.
+            n_grain: how many of the built grain stacks to show (the rest are hidden).
+            grain_colours: also re-draw each stack's colour.
+        """
+        a = self.arena
+        if not 0 <= n_grain <= len(self.grain):
+            raise ConfigError(f"n_grain: {n_grain} must lie within [0, {len(self.grain)}] (arena.max_grain)")
+        hw, hd = a.width_m / 2.0, a.depth_m / 2.0
+        self._static_discs = []
+        for i, body in enumerate(self.chargers):
+            side = int(rng.integers(4))
+            along = float(rng.uniform(-0.7, 0.7))
+            wall_pos = {
+                0: (hw - 0.16, along * hd, math.pi),
+                1: (-hw + 0.16, along * hd, 0.0),
+                2: (along * hw, hd - 0.16, -math.pi / 2),
+                3: (along * hw, -hd + 0.16, math.pi / 2),
+            }
+            x, y, yaw = wall_pos[(side + i) % 4]
+            self._place(body, x, y, yaw, 0.008)
+            self._static_discs.append((x, y, 0.2))
+        for i, body in enumerate(self.grain):
+            if i >= n_grain:
+                self.hide(body)
+                continue
+            for _ in range(50):
+                x = float(rng.uniform(-hw + 0.3, hw - 0.3))
+                y = float(rng.uniform(-hd + 0.3, hd - 0.3))
+                if all(math.hypot(x - ox, y - oy) > 0.45 + r for ox, oy, r in self._static_discs):
+                    break
+            self._place(body, x, y, float(rng.uniform(0, 2 * math.pi)), 0.006)
+            self._static_discs.append((x, y, 0.3))
+            if grain_colours:
+                colour = GRAIN_COLOURS[int(rng.integers(len(GRAIN_COLOURS)))]
+                self.set_colour(body, colour, links=range(pb.getNumJoints(body, physicsClientId=self.client)))
+
+    @property
+    def obstacles(self) -> tuple[tuple[float, float, float], ...]:
+        """(x, y, radius) discs occupied by the shown grain stacks and chargers, metres."""
+        return tuple(self._static_discs)
+
+    def add_robot(self, geometry: RobotGeometry) -> int:
+        """Build a robot (hidden until `set_pose`); returns its body id.
+
+        Links 0..7 are the LED rows (top row first), link 8 the wheels, link 9 the cap.
+        """
+        if not isinstance(geometry, RobotGeometry):
+            raise ConfigError(f"add_robot takes a RobotGeometry, got {type(geometry).__name__}")
+        g = geometry
+        shell = self._shape(pb.GEOM_CYLINDER, SHELL_COLOURS[0], radius=g.body_radius_m, length=g.body_height_m - 0.008)
+        rows = [
+            self._shape(pb.GEOM_CYLINDER, ROW_COLOUR, radius=g.tower_radius_m, length=g.row_pitch_m)
+            for _ in range(N_ROWS)
+        ]
+        wheel_r = min(0.02, g.body_height_m * 0.35)
+        wheels = self._shape(pb.GEOM_CYLINDER, (0.06, 0.06, 0.06), radius=wheel_r, length=0.012)
+        cap = self._shape(
+            pb.GEOM_CYLINDER, (0.1, 0.1, 0.11), radius=g.tower_radius_m * 1.02, length=max(g.cap_height_m, 0.001)
+        )
+        lens = self._shape(pb.GEOM_BOX, (0.03, 0.03, 0.04), halfExtents=[0.004, 0.006, 0.005])
+        base_z = (g.body_height_m + 0.008) / 2.0
+        roll = tuple(pb.getQuaternionFromEuler([math.pi / 2, 0, 0]))
+        parts = [(rows[r], (0.0, 0.0, sum(g.row_z(r)) / 2.0 - base_z), _Q_IDENTITY) for r in range(N_ROWS)]
+        parts.append((wheels, (0.0, g.body_radius_m - 0.004, wheel_r - base_z), roll))
+        top = g.body_height_m + g.tower_height_m
+        parts.append((cap, (0.0, 0.0, top + max(g.cap_height_m, 0.001) / 2.0 - base_z), _Q_IDENTITY))
+        parts.append((lens, (g.tower_radius_m, 0.0, top + 0.005 - base_z), _Q_IDENTITY))
+        parts.append((wheels, (0.0, -g.body_radius_m + 0.004, wheel_r - base_z), roll))
+        body = self._body(shell, parts)
+        self._robots[body] = _Robot(body, len(self._robots), g)
+        self._base_z[body] = base_z
+        self.classes[body] = ROBOT
+        self._hidden.add(body)
+        return body
+
+    def add_rat(self) -> int:
+        """Build a rat (hidden until `set_pose`); returns its body id."""
+        fur = RAT_COLOURS[len(self._rats) % len(RAT_COLOURS)]
+        along_x = tuple(pb.getQuaternionFromEuler([0, math.pi / 2, 0]))
+        torso = self._shape(pb.GEOM_CAPSULE, fur, radius=0.028, length=0.07, visualFrameOrientation=along_x)
+        head = self._shape(pb.GEOM_SPHERE, fur, radius=0.022)
+        ear = self._shape(pb.GEOM_SPHERE, (0.75, 0.55, 0.55), radius=0.009)
+        tail = self._shape(pb.GEOM_CYLINDER, (0.7, 0.55, 0.52), radius=0.004, length=0.13)
+        tail_orn = tuple(pb.getQuaternionFromEuler([0, math.pi / 2 - 0.2, 0]))
+        body = self._body(
+            torso,
+            [
+                (head, (0.07, 0.0, -0.004), _Q_IDENTITY),
+                (ear, (0.065, 0.016, 0.018), _Q_IDENTITY),
+                (ear, (0.065, -0.016, 0.018), _Q_IDENTITY),
+                (tail, (-0.115, 0.0, -0.015), tail_orn),
+            ],
+        )
+        self._base_z[body] = 0.03
+        self._rats.append(body)
+        self.classes[body] = RAT
+        self._hidden.add(body)
+        return body
+
+    # ---- state ----------------------------------------------------------------------
+
+    @property
+    def robots(self) -> tuple[int, ...]:
+        """Robot body ids in the order they were added (their robot index)."""
+        return tuple(self._robots)
+
+    @property
+    def rats(self) -> tuple[int, ...]:
+        """Rat body ids in the order they were added."""
+        return tuple(self._rats)
+
+    def _place(self, body: int, x: float, y: float, yaw: float, z: float) -> None:
+        orn = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+        pb.resetBasePositionAndOrientation(body, [x, y, z], orn, physicsClientId=self.client)
+
+    def set_pose(self, body: int, x: float, y: float, yaw: float) -> None:
+        """Put a robot or rat at (x, y) metres with heading `yaw` radians (and show it)."""
+        if body not in self._robots and body not in self._rats:
+            raise StateError(f"set_pose: body {body} is not a robot or rat of this world")
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise StateError(f"set_pose: pose must be finite, got ({x}, {y}, {yaw})")
+        self._place(body, x, y, yaw, self._base_z[body])
+        self._hidden.discard(body)
+        if body in self._robots:
+            r = self._robots[body]
+            r.x, r.y, r.yaw, r.hidden = float(x), float(y), float(yaw), False
+
+    def hide(self, body: int) -> None:
+        """Take a body out of the scene (parked under the floor) until its next pose."""
+        self._place(body, 0.0, 0.0, 0.0, PARKED_Z)
+        self._hidden.add(body)
+        if body in self._robots:
+            self._robots[body].hidden = True
+
+    def set_frame(self, robot: int, frame: LedFrame) -> None:
+        """Light a robot's tower with `frame` (rows top first)."""
+        if robot not in self._robots:
+            raise StateError(f"set_frame: body {robot} is not a robot of this world")
+        if not isinstance(frame, LedFrame):
+            raise StateError(f"set_frame takes an LedFrame, got {type(frame).__name__}")
+        self._robots[robot].frame = frame
+
+    def set_dead_leds(self, robot: int, dead: np.ndarray) -> None:
+        """Mark dead LEDs of a robot: (8, 3) bool, True = the LED stays dark."""
+        dead = np.asarray(dead, dtype=bool)
+        if dead.shape != (N_ROWS, 3):
+            raise StateError(f"set_dead_leds: mask must have shape (8, 3), got {dead.shape}")
+        self._robots[robot].dead = dead.copy()
+
+    def set_colour(self, body: int, colour: tuple[float, float, float], links: range | list[int] = range(0)) -> None:
+        """Recolour a body's base (and the given links), RGB in [0, 1]."""
+        rgba = [*colour, 1.0]
+        for link in (-1, *links):
+            pb.changeVisualShape(body, link, rgbaColor=rgba, physicsClientId=self.client)
+
+    def set_config(self, config: RenderConfig) -> None:
+        """Use another render configuration (cameras, effects); the arena stays as built."""
+        self.config = config
+
+    def set_lighting(self, lighting: Lighting) -> None:
+        """Replace the scene's room light and wall gloss."""
+        self.lighting = lighting
+
+    def set_camera(self, robot: int, yaw_offset: float = 0.0, pitch: float = 0.0, hfov_deg: float = 60.0) -> None:
+        """Aim a robot's camera: turret angle and tilt in radians, horizontal field of view in degrees."""
+        r = self._robots[robot]
+        r.camera_yaw, r.camera_pitch, r.camera_hfov = float(yaw_offset), float(pitch), float(hfov_deg)
+
+    def robot_camera(self, robot: int, lift: float = 0.0) -> Camera:
+        """The camera on a robot's tower cap at the robot's current pose.
+
+        Args:
+            robot: robot body id.
+            lift: extra height above the cap, metres (0 for the real mount).
+        """
+        if robot not in self._robots:
+            raise StateError(f"robot_camera: body {robot} is not a robot of this world")
+        r = self._robots[robot]
+        g = r.geometry
+        yaw = r.yaw + r.camera_yaw
+        reach = g.tower_radius_m + 0.006
+        eye = np.array([r.x + reach * math.cos(yaw), r.y + reach * math.sin(yaw), g.height_m + 0.006 + lift])
+        c = self.config.camera
+        return Camera(c.width, c.height, r.camera_hfov, look_pose(eye, yaw, r.camera_pitch), c.near_m, c.far_m)
+
+    def overhead_camera(self, width: int = 640, height: int = 640) -> Camera:
+        """A camera straight above the arena centre that sees the whole floor."""
+        a = self.arena
+        hfov = 70.0
+        half = max(a.width_m * width / height, a.depth_m) / 2.0 + a.wall_thickness_m
+        fy_half = math.tan(math.radians(hfov) / 2.0) * height / width
+        h = half / fy_half + a.wall_height_m
+        pose = np.eye(4)
+        pose[:3, 0] = [1.0, 0.0, 0.0]
+        pose[:3, 1] = [0.0, -1.0, 0.0]
+        pose[:3, 2] = [0.0, 0.0, -1.0]
+        pose[:3, 3] = [0.0, 0.0, h]
+        return Camera(width, height, hfov, pose, 0.05, h + 1.0)
+
+    def tower_states(self) -> list[TowerState]:
+        """Snapshots of the shown robots' towers."""
+        return [
+            TowerState(r.body, r.index, r.geometry, r.x, r.y, r.yaw, r.frame, r.dead.copy())
+            for r in self._robots.values()
+            if not r.hidden
+        ]
+
+    # ---- rendering ------------------------------------------------------------------
+
+    def raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """pybullet's own image of `camera`: RGB uint8 (H, W, 3), depth metres, segmentation int32."""
+        light = self.lighting
+        amb = 1.0 - light.diffuse
+        _, _, rgba, depth, seg = pb.getCameraImage(
+            camera.width,
+            camera.height,
+            camera.view_matrix(),
+            camera.projection_matrix(),
+            renderer=pb.ER_TINY_RENDERER,
+            flags=pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+            lightDirection=list(light.direction),
+            lightColor=[1.0, 1.0, 1.0],
+            lightDistance=10.0,
+            lightAmbientCoeff=amb,
+            lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=0.08,
+            shadow=int(light.shadow),
+            physicsClientId=self.client,
+        )
+        rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3])
+        depth = depth_from_buffer(np.asarray(depth).reshape(camera.height, camera.width), camera.near, camera.far)
+        return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width)
+
+    def _radiance(
+        self, camera: Camera, rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, states: list[TowerState], gain: float
+    ) -> np.ndarray:
+        radiance = linearise(rgb)
+        radiance[seg < 0] = BACKGROUND
+        radiance *= kelvin_rgb(self.lighting.colour_temp_k) * np.float32(self.lighting.ambient)
+        add_row_glow(radiance, camera, depth, seg, states, gain)
+        add_led_spots(radiance, camera, depth, states, gain)
+        return radiance
+
+    def _mirror_walls(self, camera: Camera, seg: np.ndarray) -> list[Wall]:
+        """Walls worth a mirror render: glossy, big enough in view, and some robot or rat mirrored onto them."""
+        if self.lighting.reflectance <= 0.0:
+            return []
+        movers = [b for b in (*self._robots, *self._rats) if b not in self._hidden]
+        if not movers:
+            return []
+        centres = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=self.client)[0] for b in movers])
+        body_ids = seg & 0xFFFFFF
+        min_px = self.config.reflection.min_wall_fraction * seg.size
+        chosen = []
+        for wall in self.walls:
+            on_wall = (body_ids == wall.body) & (seg >= 0)
+            if on_wall.sum() < max(min_px, 1):
+                continue
+            ys, xs = np.nonzero(on_wall)
+            dist = centres @ wall.normal - wall.offset
+            mirrored = centres - 2.0 * dist[:, None] * wall.normal
+            uv, z = camera.project(mirrored)
+            margin = 0.2 * camera.fx / np.maximum(z, 1e-3)
+            hit = (
+                (z > camera.near)
+                & (uv[:, 0] + margin >= xs.min())
+                & (uv[:, 0] - margin <= xs.max() + 1)
+                & (uv[:, 1] + margin >= ys.min())
+                & (uv[:, 1] - margin <= ys.max() + 1)
+            )
+            if hit.any():
+                chosen.append(wall)
+        return chosen
+
+    def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
+        """Render `camera` with LEDs, reflections and sensor effects.
+
+        Args:
+            camera: the camera to render.
+            rng: generator for the frame's effect draws and sensor noise.
+            effects: use these frame effects instead of drawing them.
+
+        Returns:
+            The `Render`; pass it to `annotate` for its ground truth.
+        """
+        fx = effects if effects is not None else draw_frame_effects(self.config, self.lighting, camera.width, rng)
+        states = self.tower_states()
+        rgb, depth, seg = self.raw_render(camera)
+        radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain)
+        passes = []
+        body_ids = seg & 0xFFFFFF
+        for wall in self._mirror_walls(camera, seg):
+            mirror = camera.mirrored(wall.normal, wall.offset)
+            pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
+            pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
+            m_rgb, m_depth, m_seg = self.raw_render(mirror)
+            pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
+            m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, fx.led_gain)[:, ::-1]
+            m_seg = m_seg[:, ::-1]
+            on_wall = (body_ids == wall.body) & (seg >= 0) & (m_seg >= 0)
+            refl = np.float32(self.lighting.reflectance)
+            radiance[on_wall] += refl * (m_rad[on_wall] - radiance[on_wall])
+            passes.append(Pass(wall.body, mirror, np.where(on_wall, m_seg, -1).astype(np.int32)))
+        out = develop(radiance, fx, rng)
+        return Render(
+            out,
+            depth,
+            seg,
+            camera.intrinsics,
+            camera.pose,
+            camera,
+            fx,
+            self.lighting,
+            tuple(states),
+            tuple(passes),
+            raw_rgb=rgb,
+        )
+
+    def annotate(self, render: Render) -> tuple[tuple, tuple]:
+        """Ground truth of a render: (objects, towers) as `ObjectLabel`s and `TowerLabel`s."""
+        from sim_render.annotate import annotate
+
+        return annotate(self, render)
+
+    def close(self) -> None:
+        """Disconnect the pybullet client (the world is unusable afterwards)."""
+        if self.client >= 0:
+            pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,81 @@
+"""Tests for sim_render.config: presets, YAML loading, validation of every range."""
+
+from pathlib import Path
+
+import pytest
+
+from ledcomm.errors import ConfigError
+from sim_render.config import PRESETS, RenderConfig, RobotGeometry, load_config, preset_names
+
+
+class TestPresets:
+    def test_shipped_presets_load(self) -> None:
+        assert {"nominal", "hard"} <= set(preset_names())
+        assert load_config("nominal").name == "nominal"
+        assert load_config("hard").name == "hard"
+
+    def test_hard_is_harder(self) -> None:
+        nominal, hard = PRESETS["nominal"], PRESETS["hard"]
+        assert hard.sensor.blur_px[1] > nominal.sensor.blur_px[1]
+        assert hard.reflection.reflectance[1] > nominal.reflection.reflectance[1]
+        (h_lo, h_hi), (n_lo, n_hi) = hard.lighting.ambient, nominal.lighting.ambient
+        assert h_lo < n_lo < n_hi < h_hi
+
+    def test_unknown_preset_lists_allowed(self) -> None:
+        with pytest.raises(ConfigError, match=r"unknown render preset 'dusk'; allowed: hard, nominal"):
+            load_config("dusk")
+
+
+class TestRoundTrip:
+    @pytest.mark.parametrize("name", ["nominal", "hard"])
+    def test_dict_round_trip(self, name: str) -> None:
+        config = PRESETS[name]
+        assert RenderConfig.from_dict(config.to_dict()) == config
+
+    def test_yaml_overrides_preset(self, tmp_path: Path) -> None:
+        path = tmp_path / "mine.yaml"
+        path.write_text("preset: hard\nname: mine\nsensor:\n  blur_px: [0.0, 1.0]\n")
+        config = load_config(path)
+        assert config.name == "mine"
+        assert config.sensor.blur_px == (0.0, 1.0)
+        assert config.leds == PRESETS["hard"].leds
+
+
+class TestValidation:
+    def test_inverted_range_names_field(self) -> None:
+        with pytest.raises(ConfigError, match=r"sensor\.blur_px: range \[5\.0, 2\.0\] is inverted"):
+            RenderConfig.from_dict({"sensor": {"blur_px": [5, 2]}})
+
+    def test_negative_range_names_field(self) -> None:
+        with pytest.raises(ConfigError, match=r"lighting\.ambient: range \[-1\.0, 1\.0\] must lie within"):
+            RenderConfig.from_dict({"lighting": {"ambient": [-1, 1]}})
+
+    def test_zero_resolution(self) -> None:
+        with pytest.raises(ConfigError, match=r"camera\.width: 0 must lie within \[1, 8192\]"):
+            RenderConfig.from_dict({"camera": {"width": 0}})
+
+    def test_probability_out_of_range(self) -> None:
+        with pytest.raises(ConfigError, match=r"reflection\.p_glossy: 1\.5 must lie within \[0\.0, 1\.0\]"):
+            RenderConfig.from_dict({"reflection": {"p_glossy": 1.5}})
+
+    def test_unknown_field(self) -> None:
+        with pytest.raises(ConfigError, match=r"sensor: unknown field\(s\) \['blurr'\]"):
+            RenderConfig.from_dict({"sensor": {"blurr": [0, 1]}})
+
+    def test_unknown_geometry(self) -> None:
+        with pytest.raises(ConfigError, match=r"scene\.geometries: unknown robot preset 'proto9'"):
+            RenderConfig.from_dict({"scene": {"geometries": ["proto9"]}})
+
+    def test_tower_wider_than_body(self) -> None:
+        with pytest.raises(ConfigError, match=r"robot\.tower_radius_m \(0\.1\) must be smaller"):
+            RobotGeometry(body_radius_m=0.05, tower_radius_m=0.1)
+
+    def test_jpeg_quality_integers(self) -> None:
+        with pytest.raises(ConfigError, match=r"sensor\.jpeg_quality: range \[50\.5, 60\.0\] must hold integers"):
+            RenderConfig.from_dict({"sensor": {"jpeg_quality": [50.5, 60]}})
+
+    def test_bad_yaml_file(self, tmp_path: Path) -> None:
+        path = tmp_path / "bad.yaml"
+        path.write_text("- just\n- a list\n")
+        with pytest.raises(ConfigError, match="must hold a mapping"):
+            load_config(path)
