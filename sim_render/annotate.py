@@ -1,8 +1,8 @@
 """Ground truth from the segmentation buffers of a `Render`.
 
-Objects get tight boxes of their visible pixels; towers get per-row visibility (visible
-pixels over the row's unoccluded projected area, computed analytically in
-`sim_render.towers`), row labels and viewing conditions. Mirror passes yield the same
+Objects get tight boxes of their visible pixels; towers get per-row visibility (the
+visible share of each row's camera-facing surface, depth-tested against the render, see
+`sim_render.towers.row_visibility`), row labels and viewing conditions. Mirror passes yield the same
 labels flagged `reflected`, in the flipped (image) coordinates.
 """
 
@@ -21,7 +21,7 @@ from ledcomm.palette import Symbol
 from sim_render.camera import Camera
 from sim_render.classes import LED_TOWER
 from sim_render.labels import NOT_VISIBLE_LABEL, ObjectLabel, TowerLabel
-from sim_render.towers import TowerState, tower_view
+from sim_render.towers import TowerState, row_visibility, tower_view
 
 if TYPE_CHECKING:
     from sim_render.world import Render, World
@@ -70,30 +70,30 @@ def _wrap(angle: float) -> float:
 def _tower_label(
     state: TowerState,
     camera: Camera,
-    sizes: dict[tuple[int, int], int],
+    depth: np.ndarray,
     boxes: dict[tuple[int, int], tuple[int, int, int, int]],
     reflected: bool,
     frame_conditions: dict[str, float | bool | int],
 ) -> TowerLabel | None:
-    visible = np.array([sizes.get((state.body, r), 0) for r in range(N_ROWS)], dtype=np.float64)
-    if visible.sum() <= 0:
-        return None
     view = tower_view(state, camera)
     if view is None:
         return None
+    vis = row_visibility(state, camera, depth, flip=reflected)
+    if vis.sum() <= 0:
+        return None
     w, h = camera.width, camera.height
-    vis = np.where(view.row_area_px > 0, np.minimum(visible / np.maximum(view.row_area_px, 1e-9), 1.0), 0.0)
     lit = state.lit_fraction(camera.position)
     rows = tuple(
         int(s) if (v >= MIN_ROW_VISIBILITY and s != Symbol.OFF and lf >= 0.5) else NOT_VISIBLE_LABEL
         for s, v, lf in zip(state.frame.symbols, vis, lit, strict=True)
     )
-    x0, y0, x1, y1 = view.box
+    x0, y0, x1, y1 = _flip(tuple(view.box), w) if reflected else tuple(view.box)
     box = (max(0.0, x0), max(0.0, y0), min(float(w), x1), min(float(h), y1))
     if box[2] <= box[0] or box[3] <= box[1]:
-        box = _union([boxes[(state.body, r)] for r in range(N_ROWS) if (state.body, r) in boxes])
-    elif reflected:
-        box = _flip(box, w)
+        seen = [boxes[(state.body, r)] for r in range(N_ROWS) if (state.body, r) in boxes]
+        if not seen:
+            return None
+        box = _union(seen)
     centre = state.centre
     eye = camera.position
     distance = float(np.linalg.norm(centre - eye))
@@ -143,10 +143,11 @@ def annotate(world: World, render: Render) -> tuple[tuple[ObjectLabel, ...], tup
         "led_gain": conditions["led_gain"],
         "jpeg_quality": conditions["jpeg_quality"],
     }
-    views = [(render.camera, render.seg, False)] + [(p.camera, p.seg, True) for p in render.passes]
+    views = [(render.camera, render.seg, render.depth, False)]
+    views += [(p.camera, p.seg, p.depth, True) for p in render.passes]
     objects: list[ObjectLabel] = []
     towers: list[TowerLabel] = []
-    for camera, seg, reflected in views:
+    for camera, seg, depth, reflected in views:
         boxes, sizes = _boxes(seg)
         per_body: dict[int, list[tuple[int, int]]] = {}
         for body, link in boxes:
@@ -160,7 +161,7 @@ def annotate(world: World, render: Render) -> tuple[tuple[ObjectLabel, ...], tup
             rows = [(state.body, r) for r in range(N_ROWS) if (state.body, r) in boxes]
             if sum(sizes[k] for k in rows) >= MIN_OBJECT_PX:
                 objects.append(ObjectLabel(LED_TOWER, _union([boxes[k] for k in rows]), reflected))
-            label = _tower_label(state, camera, sizes, boxes, reflected, frame_conditions)
+            label = _tower_label(state, camera, depth, boxes, reflected, frame_conditions)
             if label is not None:
                 towers.append(label)
     return tuple(objects), tuple(towers)

@@ -90,6 +90,10 @@ class Camera:
         proj = np.zeros((4, 4))
         proj[0, 0] = 1.0 / (t * aspect)
         proj[1, 1] = 1.0 / t
+        # The tiny renderer samples pixel centres half a pixel right of and above the ideal
+        # pinhole (measured); this shift puts its image on `intrinsics` exactly.
+        proj[0, 2] = 1.0 / self.width
+        proj[1, 2] = 1.0 / self.height
         proj[2, 2] = -(f + n) / (f - n)
         proj[2, 3] = -2.0 * f * n / (f - n)
         proj[3, 2] = -1.0

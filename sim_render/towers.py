@@ -216,3 +216,51 @@ def add_row_glow(
         dz = (wp[:, 2] - centre_z) / (GLOW_HEIGHT * state.geometry.row_pitch_m)
         glow = np.exp(-0.5 * ((diff.min(axis=1) / GLOW_SIGMA_RAD) ** 2 + dz**2)) * (gain * GLOW_LEVEL)
         radiance[ys[sel], xs[sel]] += glow[:, None].astype(np.float32) * LED_LINEAR[sym[rr]]
+
+
+_VIS_ANGLES = 36
+_VIS_HEIGHTS = 4
+
+
+def row_visibility(state: TowerState, camera: Camera, depth: np.ndarray, flip: bool = False) -> np.ndarray:
+    """(8,) share of each row's camera-facing surface that the camera sees.
+
+    Points spread over each row's camera-facing half are projected and depth-tested
+    against the rendered depth buffer, weighted by how squarely they face the camera
+    (their share of image area). Points outside the image count as hidden. The test works
+    at any tower size, down to rows thinner than a pixel, and uses the same depth
+    tolerance that gates the LED spots, so labels and LED pixels agree.
+
+    Args:
+        state: the tower.
+        camera: the camera (for a mirror pass: the mirrored camera).
+        depth: (H, W) depth buffer in metres as seen in the image; -inf where nothing of
+            this view may show (a mirror pass outside its wall).
+        flip: the image is the camera's view flipped left-right (mirror passes).
+    """
+    g = state.geometry
+    theta = (np.arange(_VIS_ANGLES) + 0.5) * (2.0 * math.pi / _VIS_ANGLES)
+    normal = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    surface = np.array([state.x, state.y]) + g.tower_radius_m * normal
+    to_eye = camera.position[:2] - surface
+    facing = (normal * to_eye).sum(axis=-1)
+    dist = np.linalg.norm(np.concatenate([to_eye, np.full((_VIS_ANGLES, 1), 0.0)], axis=1), axis=1)
+    weight = np.maximum(facing / np.maximum(dist, 1e-9), 0.0)
+    keep = weight > 0
+    theta, surface, weight = theta[keep], surface[keep], weight[keep]
+    frac = (np.arange(_VIS_HEIGHTS) + 0.5) / _VIS_HEIGHTS
+    z = np.array([g.row_z(r)[0] + frac * g.row_pitch_m for r in range(N_ROWS)])  # (8, heights)
+    pts = np.empty((N_ROWS, _VIS_HEIGHTS, len(theta), 3))
+    pts[..., 0] = surface[None, None, :, 0]
+    pts[..., 1] = surface[None, None, :, 1]
+    pts[..., 2] = z[:, :, None]
+    uv, zc = camera.project(pts)
+    h, w = depth.shape
+    u = w - uv[..., 0] if flip else uv[..., 0]
+    v = uv[..., 1]
+    inside = (zc > camera.near) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    ui = np.clip(u, 0, w - 1).astype(np.int64)
+    vi = np.clip(v, 0, h - 1).astype(np.int64)
+    seen = inside & (depth[vi, ui] >= zc - (g.tower_radius_m + 0.01))
+    wts = np.broadcast_to(weight, seen.shape)
+    return (wts * seen).sum(axis=(1, 2)) / wts.sum(axis=(1, 2))

@@ -79,11 +79,14 @@ class Pass:
         wall: the wall body whose pixels show it.
         camera: the mirrored camera (its image is flipped left-right before compositing).
         seg: (H, W) int32 segmentation of the flipped mirror view, -1 outside the wall's pixels.
+        depth: (H, W) float32 depth of the flipped mirror view (path length along the mirrored
+            optical axis), -inf outside the wall's pixels.
     """
 
     wall: int
     camera: Camera
     seg: np.ndarray = field(repr=False)
+    depth: np.ndarray = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -550,7 +553,14 @@ class World:
             on_wall = (body_ids == wall.body) & (seg >= 0) & (m_seg >= 0)
             refl = np.float32(self.lighting.reflectance)
             radiance[on_wall] += refl * (m_rad[on_wall] - radiance[on_wall])
-            passes.append(Pass(wall.body, mirror, np.where(on_wall, m_seg, -1).astype(np.int32)))
+            passes.append(
+                Pass(
+                    wall.body,
+                    mirror,
+                    np.where(on_wall, m_seg, -1).astype(np.int32),
+                    np.where(on_wall, m_depth[:, ::-1], -np.inf).astype(np.float32),
+                )
+            )
         out = develop(radiance, fx, rng)
         return Render(
             out,

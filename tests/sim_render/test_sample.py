@@ -1,0 +1,96 @@
+"""Tests for sim_render.sample: determinism, label validity, coverage of distances, JSON."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ledcomm.errors import ConfigError, StateError
+from ledcomm.frame import LedFrame
+from sim_render.config import PRESETS, RenderConfig
+from sim_render.labels import ObjectLabel, TowerLabel
+from sim_render.sample import Sample, render_sample
+
+
+@pytest.fixture(scope="module")
+def tiny() -> RenderConfig:
+    return RenderConfig.from_dict({"name": "tiny", "camera": {"width": 128, "height": 96}}, base=PRESETS["hard"])
+
+
+@pytest.fixture(scope="module")
+def samples(tiny: RenderConfig) -> list[Sample]:
+    return [render_sample(seed, tiny) for seed in range(24)]
+
+
+class TestDeterminism:
+    def test_same_seed_same_bytes(self, tiny: RenderConfig) -> None:
+        a = render_sample(7, tiny)
+        render_sample(8, tiny)  # the shared world must not carry state from one sample to the next
+        b = render_sample(7, tiny)
+        assert a.image.tobytes() == b.image.tobytes()
+        assert a.to_json() == b.to_json()
+
+    def test_other_seed_other_image(self, tiny: RenderConfig) -> None:
+        assert render_sample(1, tiny).image.tobytes() != render_sample(2, tiny).image.tobytes()
+
+
+class TestLabels:
+    def test_shapes(self, samples: list[Sample], tiny: RenderConfig) -> None:
+        for s in samples:
+            assert s.image.shape == (96, 128, 3) and s.image.dtype == np.uint8
+            for o in s.objects:
+                x0, y0, x1, y1 = o.box
+                assert 0 <= x0 < x1 <= 128 and 0 <= y0 < y1 <= 96
+
+    def test_towers_consistent(self, samples: list[Sample]) -> None:
+        towers = [t for s in samples for t in s.towers]
+        assert len(towers) > 20
+        for t in towers:
+            for row, sym, vis in zip(t.rows, t.frame.symbols, t.row_visibility, strict=True):
+                assert row == -1 or (row == sym and vis >= 0.5)
+            assert t.conditions["occlusion"] == pytest.approx(1.0 - float(np.mean(t.row_visibility)))
+
+    def test_distances_span_near_and_far(self, samples: list[Sample]) -> None:
+        dist = [t.conditions["distance_m"] for s in samples for t in s.towers if not t.reflected]
+        assert min(dist) < 0.3 and max(dist) > 1.5
+
+    def test_messages_and_raw_frames(self, samples: list[Sample]) -> None:
+        towers = [t for s in samples for t in s.towers]
+        assert any(t.message is not None for t in towers) and any(t.message is None for t in towers)
+
+    def test_reflections_flagged(self, samples: list[Sample]) -> None:
+        reflected = [o for s in samples for o in s.objects if o.reflected]
+        assert reflected, "the hard preset shows reflections in 24 samples"
+        for s in samples:
+            assert s.conditions["reflection"] == any(o.reflected for o in s.objects) or not s.conditions["reflection"]
+
+    def test_json(self, samples: list[Sample]) -> None:
+        text = json.dumps([s.to_json() for s in samples])
+        back = json.loads(text)
+        assert back[0]["width"] == 128 and "conditions" in back[0]
+
+
+class TestValidation:
+    def test_object_label_class(self) -> None:
+        with pytest.raises(StateError, match=r"ObjectLabel\.cls must be an int in 0\.\.4, got 7"):
+            ObjectLabel(7, (0, 0, 1, 1))
+
+    def test_object_label_box(self) -> None:
+        with pytest.raises(StateError, match=r"x0 <= x1"):
+            ObjectLabel(0, (5, 0, 1, 1))
+
+    def test_tower_label_rows(self) -> None:
+        with pytest.raises(StateError, match=r"rows must be 8 labels in -1\.\.5"):
+            TowerLabel((0, 0, 1, 1), (6,) * 8, (1.0,) * 8, LedFrame((0,) * 8), None, 10.0, False, 0, {})
+
+    def test_tower_label_conditions(self) -> None:
+        with pytest.raises(StateError, match=r"conditions lacks \['distance_m'"):
+            TowerLabel((0, 0, 1, 1), (0,) * 8, (1.0,) * 8, LedFrame((0,) * 8), None, 10.0, False, 0, {})
+
+    def test_sample_image(self) -> None:
+        with pytest.raises(ConfigError, match=r"Sample\.image must be uint8 \(H, W, 3\)"):
+            Sample(np.zeros((4, 4), np.uint8), (), (), {})
+
+    def test_render_sample_needs_config(self) -> None:
+        with pytest.raises(ConfigError, match="render_sample takes a RenderConfig, got str"):
+            render_sample(0, "nominal")  # type: ignore[arg-type]
