@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.fuzzify import Readings, fuzzify
+from agent.fuzzify import Readings
 from agent.state import FuzzyState
 from detectors.types import Observation
 from firmware.behaviours import Behaviour, encircle_point, patrol_waypoints, wheel_speeds, wrap
@@ -45,6 +45,9 @@ REQUESTS: frozenset[SignalType] = frozenset(
     }
 )
 """State signals a neighbour weighs with r(B): each asks, openly or not, for a hand."""
+
+STALL_S = 3.0
+"""Seconds without 5 cm of progress after which a moving robot backs off sideways."""
 
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
 GRAIN_RADIUS_GUESS_M = 0.15
@@ -151,6 +154,8 @@ class Runtime:
         self.call_since: float | None = None
         self.help_since: float | None = None
         self.last_percept = Percept()
+        self.progress: tuple[float, float, float] | None = None
+        self.escape_until = -1.0
 
     # -- the loop --------------------------------------------------------------------------
 
@@ -190,7 +195,7 @@ class Runtime:
             self._set(Behaviour.PATROL, t, events)
         if self.policy == "empathetic":
             self._read_arguments(robots, pose, t, events)
-        own = fuzzify(self._readings(robots, rats, battery, t))
+        own = self.agent.observe(self._readings(robots, rats, battery, t))
         decision, signals = self._decide(own, robots, t, events)
         self._choose(t, battery, rats, robots, percept, pose, decision, signals, events)
         message = self._message(own, t)
@@ -199,6 +204,7 @@ class Runtime:
             events.append({"event": "signal", "message": str(message)})
             self.shown = message
         wheels = self._drive(pose, seen, rats)
+        wheels = self._unstick(pose, wheels, t, events)
         self.hw.drive.set_wheel_speeds(*wheels)
         return TickRecord(t, self.task.behaviour, message, own, decision, signals, wheels, events)
 
@@ -210,7 +216,8 @@ class Runtime:
         out = []
         for o in percept.observations:
             a = yaw + o.bearing_rad
-            out.append(Seen(o, x + o.distance_m * math.cos(a), y + o.distance_m * math.sin(a)))
+            d = o.distance_m + (GRAIN_RADIUS_GUESS_M if o.kind == "grain" else 0.0)  # grain: surface → centre
+            out.append(Seen(o, x + d * math.cos(a), y + d * math.sin(a)))
         return out
 
     def _zones(self, t: float) -> set[int]:
@@ -306,7 +313,8 @@ class Runtime:
         if not free or self.request is not None:
             return None, ()
         signals = tuple(s.obs.message for s in requests)
-        decision = self.agent.decide(own, list(signals) if self.policy == "empathetic" else [])
+        decision = self.agent.decide(own, list(signals))
+        self.agent.record(own)
         events.append(
             {
                 "event": "decision",
@@ -368,10 +376,13 @@ class Runtime:
             events.append({"event": "behaviour", "from": self.task.behaviour.value, "to": behaviour.value})
         keep = {k: getattr(self.task, k) for k in ("target", "target_seen", "partner", "signal")}
         keep.update(task)
-        if behaviour != self.task.behaviour or task:
+        if behaviour != self.task.behaviour:
             self.task = _Task(behaviour, t, **keep)
-            if "target" in task:
-                self.task.target_seen = t
+        else:
+            for k, v in task.items():
+                setattr(self.task, k, v)
+        if "target" in task:
+            self.task.target_seen = t
 
     def _choose(self, t, battery, rats, robots, percept, pose, decision, signals, events) -> None:
         cfg, task = self.config, self.task
@@ -434,6 +445,11 @@ class Runtime:
             zone = self.arena.zone_at(rat.x, rat.y).id
             mine = zone in self._zones(t)
             if not chasing and not mine and empathetic:
+                if self._owner_chasing(robots, zone, rat):
+                    self.handover[zone] = t  # its owner has it: leave it and go on patrolling
+                    if task.behaviour == Behaviour.HANDOVER:
+                        self._set(Behaviour.PATROL, t, events, target=None)
+                    return
                 since = self.handover.setdefault(zone, t)
                 if t - since < cfg.handover_timeout_s:
                     if since == t:
@@ -544,8 +560,8 @@ class Runtime:
         for g in percept.grain:
             gx = x + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.cos(yaw + g.bearing_rad)
             gy = y + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.sin(yaw + g.bearing_rad)
-            if any(math.dist(p, (gx, gy)) < 0.5 for p in self.reported):
-                continue
+            if any(math.dist(p, (gx, gy)) < 0.5 for p in self.reported) or not self._mine(gx, gy, t):
+                continue  # known already, or another robot's area
             if g.anomaly >= cfg.grain_certain:
                 self._report((gx, gy), "certain", events)
                 self._announce(Message(SignalType.GRAIN_ANOMALY_CERTAIN, arg=self.zone_id), t)
@@ -625,6 +641,22 @@ class Runtime:
         else:
             goal = self._patrol_goal(me)
         return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)
+
+    def _unstick(self, pose, wheels: tuple[float, float], t: float, events: list[dict]) -> tuple[float, float]:
+        """Escape a dead end of the avoidance field: no progress for `STALL_S` → turn and drive aside."""
+        if self.escape_until > t:
+            return (-0.3 * self.config.max_speed_mps, 0.6 * self.config.max_speed_mps)
+        wants_to_move = abs(wheels[0] + wheels[1]) > 0.02 or self.task.behaviour not in (Behaviour.WAIT,)
+        if self.progress is None or math.dist(self.progress[:2], pose[:2]) > 0.05 or not wants_to_move:
+            self.progress = (pose[0], pose[1], t)
+            return wheels
+        if t - self.progress[2] > STALL_S and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
+            events.append({"event": "stalled", "behaviour": self.task.behaviour.value})
+            self.escape_until = t + 1.0
+            self.progress = (pose[0], pose[1], t)
+            if self.task.behaviour == Behaviour.PATROL:
+                self.waypoint += 1
+        return wheels
 
     @staticmethod
     def _stand_off(me: tuple[float, float], goal: tuple[float, float], d: float) -> tuple[float, float]:

@@ -1,0 +1,270 @@
+"""The episode runner: the 2-D world and N robot runtimes in lockstep at fixed time steps.
+
+Every camera frame (`camera_hz`), all robots perceive at once (batched in `camera` mode),
+then each runtime ticks and sets its wheels; the world then integrates
+`steps_per_frame` physics steps. Faults never stop the swarm: a robot whose perception
+throws ticks on its last percept, frames that fail to decode reach the robot as
+undecoded observations, and a robot whose battery runs empty goes dark; all are logged.
+
+Random streams (layout, physics, perception, agents) are spawned from the episode seed,
+so the same configuration and seed give the same metrics and event log.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.agent import Agent, AgentConfig
+from firmware.runtime import Runtime, TickRecord
+from ledcomm.channel import ChannelModel, default_model
+from ledcomm.errors import LedcommError
+from ledcomm.message import Message
+from swarm.backends import sim_hardware
+from swarm.config import EpisodeConfig
+from swarm.sensing import GeometricPerception, ReadStats
+from swarm.world import World2D
+
+TIMING_KEYS: tuple[str, ...] = ("physics", "perception", "render", "detect", "decode", "agent")
+
+
+@dataclass
+class Trajectories:
+    """Poses sampled at every camera frame.
+
+    Attributes:
+        t: (T,) seconds.
+        robots: (T, N, 3) x, y, yaw.
+        rats: (T, M, 2) x, y.
+        rat_active: (T, M) bool.
+        behaviours: T lists of N behaviour names.
+        shown: T lists of N messages (str) or None.
+    """
+
+    t: list[float] = field(default_factory=list)
+    robots: list[np.ndarray] = field(default_factory=list)
+    rats: list[np.ndarray] = field(default_factory=list)
+    rat_active: list[np.ndarray] = field(default_factory=list)
+    behaviours: list[list[str]] = field(default_factory=list)
+    shown: list[list[str | None]] = field(default_factory=list)
+    decoded: list[list[list[str]]] = field(default_factory=list)
+
+
+@dataclass
+class EpisodeResult:
+    """Everything an episode produced.
+
+    Attributes:
+        config: the configuration it ran.
+        metrics: the metrics dict (see `Episode.metrics`).
+        events: the event log, one dict per event, time-ordered.
+        trajectories: sampled poses.
+        world: the final world (grain, chargers, zones for plots).
+        frames: overhead video frames (uint8 (H, W, 3)) when recorded, else [].
+    """
+
+    config: EpisodeConfig
+    metrics: dict
+    events: list[dict]
+    trajectories: Trajectories
+    world: World2D
+    frames: list[np.ndarray] = field(default_factory=list)
+
+
+class Episode:
+    """One episode, ready to run.
+
+    Args:
+        config: the episode configuration (validated already).
+        perception: for `camera` mode, an object with `perceive(world, shown, neutralised, rng)
+            -> (percepts, stats)` and a `timing` dict; None builds the mode's stand-in.
+        recorder: optional callable `recorder(episode) -> np.ndarray | None` called every
+            frame to capture an overhead video frame.
+    """
+
+    def __init__(self, config: EpisodeConfig, perception=None, recorder=None) -> None:
+        self.config = config
+        seeds = np.random.SeedSequence(config.seed).spawn(4)
+        self.rng_layout, self.rng_physics, self.rng_perception, self.rng_agents = (
+            np.random.default_rng(s) for s in seeds
+        )
+        self.world = World2D(config.world, self.rng_layout)
+        n = config.world.robots
+        self.commands = np.zeros((n, 2))
+        empathy = config.policy == "empathetic"
+        self.runtimes = [
+            Runtime(
+                i,
+                sim_hardware(self.world, i, self.commands),
+                self.world.map,
+                self.world.zones[i],
+                config.runtime,
+                config.policy,
+                Agent(AgentConfig(capacity=max(6, config.runtime.memory), empathy=empathy)),
+            )
+            for i in range(n)
+        ]
+        if perception is None:
+            channel = None
+            if config.mode == "channel":
+                channel = ChannelModel.load(config.channel_path) if config.channel_path else default_model()
+            perception = GeometricPerception(self.world, config.mode, config.runtime.inspect_m, channel)
+        self.perception = perception
+        self.recorder = recorder
+        self.events: list[dict] = []
+        self.traj = Trajectories()
+        self.frames: list[np.ndarray] = []
+        self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
+        self.counts = {"shown": 0, "read": 0, "misread": 0, "undecoded": 0, "missed": 0, "faults": 0}
+        self.decisions = {"egoistic": 0, "empathetic": 0}
+        self.last: list[TickRecord | None] = [None] * n
+        self.shown: list[Message | None] = [None] * n
+        self.neutralised_by: set[int] = set()
+        self.time_to_goal: float | None = None
+
+    # -- running -------------------------------------------------------------------------
+
+    def log(self, event: str, t: float | None = None, **fields) -> None:
+        """Append one event (time defaults to the world's)."""
+        self.events.append({"t": round(self.world.time_s if t is None else t, 4), "event": event, **fields})
+
+    def run(self, progress: bool = False) -> EpisodeResult:
+        """Run to the goal or the duration; returns the result."""
+        cfg = self.config
+        frames = int(round(cfg.duration_s / cfg.frame_dt_s))
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=round(cfg.duration_s, 1), unit="sim s", desc=f"{cfg.policy} {cfg.mode}", leave=False)
+        wall0 = time.perf_counter()
+        for _ in range(frames):
+            self.frame()
+            if bar is not None:
+                bar.update(round(cfg.frame_dt_s, 4))
+            if self.time_to_goal is not None and cfg.stop_at_goal:
+                break
+        wall = time.perf_counter() - wall0
+        if bar is not None:
+            bar.close()
+        return EpisodeResult(cfg, self.metrics(wall), self.events, self.traj, self.world, self.frames)
+
+    def frame(self) -> None:
+        """One camera frame: perceive, tick every runtime, then the physics steps."""
+        cfg, w = self.config, self.world
+        t0 = time.perf_counter()
+        try:
+            percepts, stats = self.perception.perceive(self.shown, self.neutralised_by, self.rng_perception)
+        except LedcommError as err:  # a whole-batch failure: every robot ticks on its last percept
+            self.log("perception_error", error=str(err))
+            self.counts["faults"] += 1
+            percepts, stats = [None] * len(self.runtimes), ReadStats([])
+        for i, p in enumerate(percepts):
+            if isinstance(p, Exception):
+                self.log("perception_error", robot=i, error=str(p))
+                self.counts["faults"] += 1
+                percepts[i] = None
+        self.neutralised_by = set()
+        t1 = time.perf_counter()
+        self.timing["perception"] += t1 - t0
+        for extra in ("render", "detect", "decode"):
+            self.timing[extra] += getattr(self.perception, "timing", {}).pop(extra, 0.0)
+        self._count_reads(stats)
+        for i, rt in enumerate(self.runtimes):
+            record = rt.tick(percepts[i])
+            self.last[i] = record
+            if record.shown is not None and record.shown != self.shown[i]:
+                self.counts["shown"] += 1
+            self.shown[i] = record.shown
+            for ev in record.events:
+                name = ev.pop("event")
+                if name == "decision":
+                    self.decisions[ev["mode"]] += 1
+                self.log(name, t=record.t, robot=i, **ev)
+        t2 = time.perf_counter()
+        self.timing["agent"] += t2 - t1
+        self._sample()
+        if self.recorder is not None:
+            img = self.recorder(self)
+            if img is not None:
+                self.frames.append(img)
+        t3 = time.perf_counter()
+        charging = w.charging.copy()
+        for _ in range(cfg.steps_per_frame):
+            report = w.step(cfg.physics_dt_s, self.commands, self.rng_physics)
+            for rat, catchers in report.neutralised:
+                self.log("rat_neutralised", rat=rat, robots=list(catchers))
+                self.neutralised_by.update(catchers)
+            for r in report.depleted:
+                self.log("battery_empty", robot=r)
+            for g, kind in report.anomalies:
+                self.log("grain_anomaly", grain=g, kind=kind)
+            for r in np.flatnonzero(w.charging & ~charging):
+                self.log("charging", robot=int(r), battery=round(float(w.battery[r]), 4))
+            charging = w.charging.copy()
+            if self.time_to_goal is None and w.goal_reached:
+                self.time_to_goal = w.time_s
+                self.log("goal_reached")
+        self.timing["physics"] += time.perf_counter() - t3
+
+    def _count_reads(self, stats: ReadStats) -> None:
+        for _observer, shown, read, _error in stats.reads:
+            if read is None:
+                self.counts["undecoded" if _error != "tower not detected" else "missed"] += 1
+            elif read == shown:
+                self.counts["read"] += 1
+            else:
+                self.counts["misread"] += 1
+
+    def _sample(self) -> None:
+        w, tr = self.world, self.traj
+        tr.t.append(round(w.time_s, 4))
+        tr.robots.append(np.concatenate([w.robot_pos, w.robot_yaw[:, None]], axis=1).copy())
+        tr.rats.append(w.rat_pos.copy())
+        tr.rat_active.append(w.rat_active.copy())
+        tr.behaviours.append([rt.task.behaviour.value for rt in self.runtimes])
+        tr.shown.append([None if m is None else str(m) for m in self.shown])
+        tr.decoded.append(
+            [
+                [o.message.signal.cli_name for o in rt.last_percept.observations if o.message is not None]
+                for rt in self.runtimes
+            ]
+        )
+
+    def metrics(self, wall_s: float) -> dict:
+        """The episode's metrics (keys documented in `swarm.metrics.METRIC_KEYS`)."""
+        cfg, w = self.config, self.world
+        sim = float(w.time_s)
+        total = sum(self.timing.values()) or 1.0
+        return {
+            "scenario": cfg.name,
+            "seed": cfg.seed,
+            "policy": cfg.policy,
+            "mode": cfg.mode,
+            "robots": cfg.world.robots,
+            "rats": cfg.world.rats,
+            "goal_reached": self.time_to_goal is not None,
+            "time_to_goal_s": None if self.time_to_goal is None else round(self.time_to_goal, 4),
+            "duration_s": cfg.duration_s,
+            "rats_neutralised": int((~w.rat_active).sum()),
+            "grain_lost": round(float(w.grain_lost), 6),
+            "battery_depletions": int((~w.alive).sum()),
+            "messages_shown": self.counts["shown"],
+            "messages_read": self.counts["read"],
+            "messages_misread": self.counts["misread"],
+            "messages_undecoded": self.counts["undecoded"],
+            "towers_missed": self.counts["missed"],
+            "decisions": dict(self.decisions),
+            "faults": self.counts["faults"],
+            "sim_time_s": round(sim, 4),
+            "wall_time_s": round(wall_s, 4),
+            "real_time_factor": round(sim / wall_s, 3) if wall_s > 0 else None,
+            "time_share": {k: round(v / total, 4) for k, v in self.timing.items()},
+        }
+
+
+def run_episode(config: EpisodeConfig, *, progress: bool = False, perception=None, recorder=None) -> EpisodeResult:
+    """Build and run one episode."""
+    return Episode(config, perception, recorder).run(progress)
