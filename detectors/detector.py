@@ -251,8 +251,34 @@ def load_detector(path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = N
     raise WeightsError(f"detector weights {path}: expected a .pt (ultralytics) or .onnx file")
 
 
+def combined_data_yaml(folders: Sequence[Path], out: Path) -> Path:
+    """Write one ultralytics `data.yaml` whose splits list the image folders of several datasets.
+
+    Raises:
+        DatasetError: a folder is not a consistent YOLO dataset (see `datasets.yolo.check_yolo_folder`).
+    """
+    import yaml
+
+    from datasets.layout import DatasetLayout
+    from datasets.yolo import check_yolo_folder
+
+    layouts = []
+    for folder in folders:
+        check_yolo_folder(Path(folder))
+        layouts.append(DatasetLayout(Path(folder)))
+    text = yaml.safe_dump({
+        "path": str(layouts[0].root),
+        "train": [str(lay.images("train")) for lay in layouts],
+        "val": [str(lay.images("val")) for lay in layouts],
+        "names": dict(enumerate(CLASS_NAMES)),
+    }, sort_keys=False)
+    out = Path(out)
+    out.write_text(text)
+    return out
+
+
 def train_detector(
-    data: Path,
+    data: Path | Sequence[Path],
     out: Path,
     *,
     imgsz: int = DEFAULT_IMGSZ,
@@ -262,6 +288,7 @@ def train_detector(
     workers: int = 2,
     device: str | None = None,
     patience: int = 20,
+    time_hours: float | None = None,
 ) -> Path:
     """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights) fully offline.
 
@@ -269,12 +296,15 @@ def train_detector(
     checkpoint replaces `out` (atomically), so a failed run never overwrites good weights.
 
     Args:
-        data: dataset folder holding `data.yaml` (see `datasets.yolo.check_yolo_folder`).
+        data: dataset folder(s) holding `data.yaml` (see `datasets.yolo.check_yolo_folder`);
+            several folders (e.g. a nominal and a hard set) are trained on together.
         out: target `.pt` file.
         imgsz: training and inference size in pixels (multiple of 32).
         epochs: epochs (>= 1). batch: batch size. seed: training seed.
         workers: data-loader workers. device: `cpu`, `0`, ...; default: the GPU when present.
         patience: early-stopping patience in epochs.
+        time_hours: train for this long instead (ultralytics fits the epoch count and the
+            learning-rate schedule to the time after the first epoch); None: `epochs`.
 
     Returns:
         `out`.
@@ -283,16 +313,18 @@ def train_detector(
         DatasetError: the dataset is missing or malformed.
         ConfigError: bad imgsz / epochs.
     """
-    from datasets.yolo import check_yolo_folder
     from detectors.yolo_env import import_ultralytics
 
     if imgsz % 32 or not 32 <= imgsz <= 1280:
         raise ConfigError(f"imgsz {imgsz}: must be a multiple of 32 in 32..1280")
     if epochs < 1:
         raise ConfigError(f"epochs {epochs}: must be >= 1")
-    data = Path(data)
-    check_yolo_folder(data)
-    out = Path(out)
+    if time_hours is not None and not time_hours > 0:
+        raise ConfigError(f"time_hours {time_hours}: must be > 0")
+    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    if not folders:
+        raise DatasetError("train_detector needs at least one dataset folder")
+    out = Path(out).absolute()  # ultralytics puts a relative project under its own runs folder
     if out.suffix != ".pt":
         raise ConfigError(f"detector output {out}: must end in .pt (ultralytics format)")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -301,8 +333,9 @@ def train_detector(
 
     model = YOLO("yolo11n.yaml", task="detect")
     with tempfile.TemporaryDirectory(prefix=f".{out.stem}-train-", dir=out.parent) as tmp:
+        data_yaml = combined_data_yaml(folders, Path(tmp) / "data.yaml")
         model.train(
-            data=str(data / "data.yaml"),
+            data=str(data_yaml),
             epochs=epochs,
             imgsz=imgsz,
             batch=batch,
@@ -314,18 +347,19 @@ def train_detector(
             amp=False,
             plots=False,
             patience=patience,
+            time=time_hours,
             project=tmp,
             name="run",
             exist_ok=True,
             verbose=False,
         )
-        best = Path(tmp) / "run" / "weights" / "best.pt"
+        best = Path(model.trainer.best)
         if not best.is_file():
-            raise DatasetError(f"training on {data} produced no checkpoint")
+            raise DatasetError(f"training on {', '.join(map(str, folders))} produced no checkpoint")
         staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
         shutil.copyfile(best, staged)
         os.replace(staged, out)
-        results = Path(tmp) / "run" / "results.csv"
+        results = Path(model.trainer.save_dir) / "results.csv"
         if results.is_file():
             shutil.copyfile(results, out.with_suffix(".results.csv"))
     return out

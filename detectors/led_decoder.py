@@ -79,7 +79,7 @@ def prepare_crops(crops: np.ndarray, size: tuple[int, int] | None = None) -> np.
             return np.zeros((0, h, w, 3), np.uint8)
         return np.stack([_resize(c, size) for c in items])
     arr = np.asarray(crops)
-    if arr.ndim == 3:
+    if arr.ndim in (2, 3):
         return _resize(_check_one(arr, 0), size)[None]
     if arr.ndim != 4:
         raise ImageError(f"crops must be (H, W, 3) or (N, H, W, 3) uint8 RGB, got shape {arr.shape}")

@@ -88,6 +88,31 @@ def load_crops(root: Path, split: str) -> CropSet:
     )
 
 
+def concat_crops(sets: list[CropSet]) -> CropSet:
+    """One `CropSet` holding every crop of `sets`, in order.
+
+    Raises:
+        DatasetError: the sets hold crops of different sizes.
+    """
+    shapes = {s.images.shape[1:] for s in sets if len(s)}
+    if len(shapes) > 1:
+        raise DatasetError(f"datasets hold crops of different sizes {sorted(shapes)}")
+    return CropSet(
+        images=np.concatenate([s.images for s in sets]),
+        rows=np.concatenate([s.rows for s in sets]),
+        messages=[m for s in sets for m in s.messages],
+        heights_px=np.concatenate([s.heights_px for s in sets]),
+        names=[n for s in sets for n in s.names],
+        conditions=[c for s in sets for c in s.conditions],
+    )
+
+
+def load_crops_from(folders: Path | list[Path], split: str) -> CropSet:
+    """`load_crops` of one split over one or several dataset folders, concatenated."""
+    folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
+    return concat_crops([load_crops(Path(f), split) for f in folders])
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Decoder training settings.
@@ -195,11 +220,12 @@ def quick_scores(pred: np.ndarray, data: CropSet, min_height_px: float) -> dict:
     }
 
 
-def train_decoder(data: Path, out: Path, config: TrainConfig = TrainConfig(), progress: bool = True) -> TrainResult:
-    """Train a network decoder on `data/crops/train`, validating on `data/crops/val`.
+def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = TrainConfig(),
+                  progress: bool = True) -> TrainResult:
+    """Train a network decoder on `DIR/crops/train`, validating on `DIR/crops/val`.
 
     Args:
-        data: dataset folder (see DESIGN.md "On-disk formats").
+        data: dataset folder(s) (see DESIGN.md "On-disk formats"); several are trained on together.
         out: weights path (`.safetensors`; the JSON config goes beside it, and a training
             report `NAME.train.json`).
         config: training settings.
@@ -221,8 +247,9 @@ def train_decoder(data: Path, out: Path, config: TrainConfig = TrainConfig(), pr
     out = Path(out)
     if out.suffix != ".safetensors":
         out = out.with_name(out.name + ".safetensors")
-    train = load_crops(data, "train")
-    val = load_crops(data, "val")
+    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    train = load_crops_from(folders, "train")
+    val = load_crops_from(folders, "val")
     if len(train) == 0 or len(val) == 0:
         raise DatasetError(f"{data}: decoder training needs crops in both splits (train {len(train)}, val {len(val)})")
     torch.manual_seed(config.seed)
@@ -262,7 +289,7 @@ def train_decoder(data: Path, out: Path, config: TrainConfig = TrainConfig(), pr
                 loss.backward()
                 opt.step()
                 sched.step()
-                total += float(loss) * len(xb)
+                total += float(loss.detach()) * len(xb)
                 count += len(xb)
                 bar.update(1)
             net.eval()
@@ -287,8 +314,9 @@ def train_decoder(data: Path, out: Path, config: TrainConfig = TrainConfig(), pr
     load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
     os.replace(staging, out)
     os.replace(config_path(staging), config_path(out))
-    report = {"config": asdict(config), "data": str(Path(data).absolute()), "best_epoch": best_epoch,
-              "history": history, "dataset_seed": _dataset_seed(data), "train_crops": len(train), "val_crops": len(val)}
+    report = {"config": asdict(config), "data": [str(f.absolute()) for f in folders],
+              "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
+              "history": history, "train_crops": len(train), "val_crops": len(val)}
     _atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
     return TrainResult(out, best_epoch, history)
 

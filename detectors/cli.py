@@ -1,0 +1,255 @@
+"""CLI of the detectors package: `train-decoder`, `train-detector`, `evaluate`, and `decode` on images.
+
+Light at import (argparse only); torch, ultralytics and OpenCV are imported inside each command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ledcomm.errors import ConfigError
+
+CROP_MAX_ASPECT = 0.6
+"""An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
+
+
+def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    print(json.dumps(data) if getattr(args, "json", False) else text)
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") from None
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+        return value
+
+    return parse
+
+
+# ---- train-decoder ---------------------------------------------------------------------------
+
+
+def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of `ledcomm train-decoder`."""
+    p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
+                   help="dataset folder(s) (ledcomm render); several are trained on together")
+    p.add_argument("--out", type=Path, required=True, metavar="PATH",
+                   help="weights PATH.safetensors (config PATH.json and report PATH.train.json beside it)")
+    p.add_argument("--arch", choices=("cnn", "vgg16"), default="cnn", help="network (default cnn)")
+    p.add_argument("--epochs", type=_positive(int), default=30, help="most epochs (default 30; early stopping)")
+    p.add_argument("--batch-size", type=_positive(int), default=64, help="crops per step (default 64)")
+    p.add_argument("--lr", type=_positive(float), default=3e-3, help="peak learning rate (default 3e-3)")
+    p.add_argument("--patience", type=_positive(int), default=6, help="early-stopping patience, epochs (default 6)")
+    p.add_argument("--width", type=_positive(int), default=16, help="cnn first-stage channels (default 16)")
+    p.add_argument("--max-train-crops", type=_positive(int), default=None,
+                   help="train on at most this many crops (a reduced budget, e.g. for vgg16)")
+    p.add_argument("--no-augment", action="store_true", help="turn augmentation off")
+    p.add_argument("--device", default=None, help="cpu, cuda, ... (default: the GPU when present)")
+    p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
+
+
+def run_train_decoder(args: argparse.Namespace) -> int:
+    """`ledcomm train-decoder`."""
+    from detectors.train_decoder import TrainConfig, train_decoder
+
+    config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                         patience=args.patience, width=args.width, augment=not args.no_augment,
+                         max_train_crops=args.max_train_crops, seed=args.seed, device=args.device)
+    result = train_decoder(args.data, args.out, config)
+    data = {"weights": str(result.weights), "best_epoch": result.best_epoch, "best": result.best,
+            "epochs_run": len(result.history)}
+    if args.export == "onnx":
+        from detectors.network_decoder import export_onnx
+
+        data["onnx"] = str(export_onnx(result.weights))
+    best = result.best
+    text = (f"{result.weights}: best epoch {result.best_epoch}/{len(result.history)}, "
+            f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")
+    _emit(args, data, text + (f"\nONNX: {data['onnx']}" if "onnx" in data else ""))
+    return 0
+
+
+# ---- train-detector --------------------------------------------------------------------------
+
+
+def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of `ledcomm train-detector`."""
+    p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
+                   help="dataset folder(s) with data.yaml; several are trained on together")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="trained weights (ultralytics .pt)")
+    p.add_argument("--imgsz", type=_positive(int), default=320, help="image size, multiple of 32 (default 320)")
+    p.add_argument("--epochs", type=_positive(int), default=30, help="epochs (default 30)")
+    p.add_argument("--batch", type=_positive(int), default=32, help="batch size (default 32)")
+    p.add_argument("--workers", type=int, default=2, help="data-loader workers (default 2)")
+    p.add_argument("--patience", type=_positive(int), default=20, help="early-stopping patience (default 20)")
+    p.add_argument("--hours", type=_positive(float), default=None,
+                   help="train for this many hours instead of --epochs (the schedule fits the time)")
+    p.add_argument("--device", default=None, help="cpu, 0, ... (default: the GPU when present)")
+    p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
+
+
+def run_train_detector(args: argparse.Namespace) -> int:
+    """`ledcomm train-detector`."""
+    from detectors.detector import export_detector_onnx, train_detector
+
+    if args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
+                         seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,
+                         time_hours=args.hours)
+    data = {"weights": str(out)}
+    if args.export == "onnx":
+        data["onnx"] = str(export_detector_onnx(out, imgsz=args.imgsz))
+    _emit(args, data, "\n".join(f"{k}: {v}" for k, v in data.items()))
+    return 0
+
+
+# ---- evaluate ----------------------------------------------------------------------------------
+
+
+def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of `ledcomm evaluate`."""
+    p.add_argument("data", type=Path, metavar="DATA_DIR", help="dataset folder (ledcomm render)")
+    p.add_argument("--decoder", choices=("cnn", "vgg16", "classical"), default="cnn", help="decoder (default cnn)")
+    p.add_argument("--weights", type=Path, default=None, help="decoder weights (default: shipped)")
+    p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
+    p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
+    p.add_argument("--no-detector", action="store_true", help="score the decoder only")
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None or x != x else f"{100 * x:.2f} %"
+
+
+def _bin_label(b: dict) -> str:
+    lo, hi = b["height_px"]
+    return f"{lo:.0f}+" if hi is None else f"{lo:.0f}-{hi:.0f}"
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """`ledcomm evaluate`."""
+    from detectors.evaluate import evaluate
+
+    result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
+                      split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True)
+    d = result["decoder"]["details"]
+    lines = [
+        f"decoder {args.decoder} on {d['crops']} scored crops (tower >= {d['min_height_px']:.0f} px):",
+        f"  row accuracy          {_pct(d['row_accuracy']['value'])}  CI95 "
+        f"[{_pct(d['row_accuracy']['ci95'][0])}, {_pct(d['row_accuracy']['ci95'][1])}]",
+        f"  message accuracy      {_pct(d['message_accuracy']['value'])}  CI95 "
+        f"[{_pct(d['message_accuracy']['ci95'][0])}, {_pct(d['message_accuracy']['ci95'][1])}]"
+        f"  over {d['valid_message_crops']} valid-message crops",
+        f"  undetected errors     {_pct(d['undetected_error_rate']['value'])}  CI95 "
+        f"[{_pct(d['undetected_error_rate']['ci95'][0])}, {_pct(d['undetected_error_rate']['ci95'][1])}]",
+        "  size bins (tower px): " + "; ".join(
+            f"{_bin_label(b)} rows {_pct(b['row_accuracy']['value'])} (n={b['crops']})"
+            for b in result["decoder"]["size_bins"]
+        ),
+    ]
+    if "detector" in result:
+        det = result["detector"]
+        rf = det["reflection_fp"]
+        lines += [
+            f"detector on {det['images']} images: mAP50 {det['map50']:.3f}  per class "
+            + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3f}'}" for k, v in det["per_class_ap50"].items()),
+            f"  reflection false positives {_pct(rf['value'])}  CI95 [{_pct(rf['ci95'][0])}, {_pct(rf['ci95'][1])}]"
+            f"  ({rf['fooled']} of {rf['n']} reflected robots)",
+        ]
+    _emit(args, result, "\n".join(lines))
+    return 0
+
+
+# ---- decode on images --------------------------------------------------------------------------
+
+
+def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn", weights: Path | None = None,
+                 detector_weights: Path | None = None) -> dict:
+    """Read an image — a tower crop or a whole camera frame — and say what it shows.
+
+    A tall narrow image (width ≤ 0.6 × height) is a tower crop and goes to the decoder
+    alone; anything else is a camera frame and goes through the full `Perception`.
+
+    Args:
+        path: PNG / JPEG file.
+        annotate: write an annotated PNG here (RGB), or None.
+        decoder: `cnn`, `vgg16` or `classical`.
+        weights: decoder weights (default: shipped).
+        detector_weights: detector weights for camera frames (default: shipped).
+
+    Returns:
+        JSON-ready dict: `kind` (`crop` or `frame`), `towers` (per tower: `box`, `letters`,
+        `symbols`, `row_confidence`, `message` or null, `error` or null), `objects` (frames:
+        rats, grain, chargers, robots without a tower), and `text` (one human line per tower).
+
+    Raises:
+        ImageError: the file is not a readable RGB image.
+    """
+    from datasets.io import encode_png, read_png
+    from detectors.annotate import annotate_crop, annotate_frame
+    from detectors.shipped import load_decoder
+    from detectors.types import ImageError
+    from ledcomm.codec import decode
+    from ledcomm.errors import DecodeError
+
+    path = Path(path)
+    try:
+        image = read_png(path)
+    except OSError:
+        raise ImageError(f"{path}: not a readable image") from None
+    h, w = image.shape[:2]
+    dec = load_decoder(decoder, weights)
+    if w <= CROP_MAX_ASPECT * h:
+        out = dec.decode(image)
+        frame = out.frames[0]
+        try:
+            message, error = decode(frame), None
+        except DecodeError as err:
+            message, error = None, str(err)
+        tower = {"box": None, "letters": frame.letters, "symbols": list(frame.symbols),
+                 "row_confidence": [float(v) for v in out.row_confidence[0]],
+                 "message": None if message is None else message.to_json(), "error": error}
+        result = {"kind": "crop", "towers": [tower], "objects": [],
+                  "text": f"{frame.letters}  {message if message is not None else 'decode failed: ' + error}"}
+        if annotate is not None:
+            picture = annotate_crop(image, frame, str(message) if message is not None else f"failed: {error}")
+    else:
+        from detectors.perception import CameraModel, Perception
+
+        perception = Perception(detector=detector_weights, decoder=dec, camera=CameraModel(width=w, height=h))
+        observations = perception.perceive(image)[0]
+        towers, objects, text = [], [], []
+        for ob in observations:
+            if ob.kind == "robot" and ob.frame is not None:
+                towers.append({"box": list(ob.box), "letters": ob.frame.letters, "symbols": list(ob.frame.symbols),
+                               "row_confidence": list(ob.row_confidence or ()),
+                               "message": None if ob.message is None else ob.message.to_json(),
+                               "error": ob.decode_error, "bearing_rad": ob.bearing_rad, "distance_m": ob.distance_m,
+                               "confidence": ob.confidence})
+                text.append(f"robot at {ob.distance_m:.2f} m, bearing {ob.bearing_rad:+.2f} rad: {ob.frame.letters}  "
+                            + (str(ob.message) if ob.message is not None else f"decode failed: {ob.decode_error}"))
+            else:
+                objects.append({"kind": ob.kind, "box": None if ob.box is None else list(ob.box),
+                                "bearing_rad": ob.bearing_rad, "distance_m": ob.distance_m,
+                                "confidence": ob.confidence, "error": ob.decode_error})
+                text.append(f"{ob.kind} at {ob.distance_m:.2f} m, bearing {ob.bearing_rad:+.2f} rad"
+                            + (f" ({ob.decode_error})" if ob.decode_error else ""))
+        result = {"kind": "frame", "towers": towers, "objects": objects,
+                  "text": "\n".join(text) if text else "nothing detected"}
+        if annotate is not None:
+            picture = annotate_frame(image, observations)
+    if annotate is not None:
+        from datasets.io import atomic_write_bytes
+
+        annotate = Path(annotate)
+        annotate.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(annotate, encode_png(picture))
+        result["annotated"] = str(annotate)
+    return result
+

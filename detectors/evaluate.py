@@ -1,0 +1,155 @@
+"""`evaluate`: score a decoder and the detector on a dataset folder (see `detectors.scoring`).
+
+Decoder figures come from the dataset's tower crops (true boxes, the same crops the
+decoder trains on); detector figures from its full frames, YOLO labels and the
+reflections sidecar.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from detectors.scoring import ImageDetections, ImageTruth, map50, reflection_false_positives, score_rows_and_messages
+from ledcomm.errors import ConfigError, DatasetError
+from sim_render.classes import ROBOT
+
+SPLIT_CHOICES: tuple[str, ...] = ("all", "train", "val")
+MAP_CONF = 0.001
+"""Detections kept for mAP (low, as for any precision–recall curve)."""
+
+
+def _splits(split: str) -> tuple[str, ...]:
+    if split not in SPLIT_CHOICES:
+        raise ConfigError(f"split {split!r}; allowed: {', '.join(SPLIT_CHOICES)}")
+    return ("train", "val") if split == "all" else (split,)
+
+
+def read_yolo_labels(path: Path, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """YOLO label file → boxes (M, 4) xyxy pixels and classes (M,).
+
+    Raises:
+        DatasetError: missing file or a malformed line.
+    """
+    if not path.is_file():
+        raise DatasetError(f"{path}: label file missing")
+    boxes, classes = [], []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = line.split()
+        if not fields:
+            continue
+        try:
+            c, cx, cy, w, h = int(fields[0]), *(float(v) for v in fields[1:5])
+        except (ValueError, TypeError):
+            raise DatasetError(f"{path}:{number}: expected 'cls cx cy w h', got {line!r}") from None
+        boxes.append([(cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height])
+        classes.append(c)
+    return np.array(boxes, dtype=np.float64).reshape(-1, 4), np.array(classes, dtype=np.int64)
+
+
+def load_detection_truth(data: Path, split: str) -> tuple[list[Path], list[ImageTruth]]:
+    """Image paths and truths (real labels + reflected robots and towers) of one split.
+
+    Raises:
+        DatasetError: missing labels, images or reflections sidecar.
+    """
+    from datasets.layout import DatasetLayout
+    from datasets.records import reflection_records
+
+    layout = DatasetLayout(data)
+    paths, truths = [], []
+    for rec in reflection_records(layout.root, split):
+        image = layout.images(split) / rec["image"]
+        if not image.is_file():
+            raise DatasetError(f"{image}: image missing")
+        boxes, classes = read_yolo_labels(layout.labels(split) / (Path(rec["image"]).stem + ".txt"),
+                                          int(rec["width"]), int(rec["height"]))
+        robots = [o["box"] for o in rec["objects"] if int(o["cls"]) == ROBOT]
+        towers = [t["box"] for t in rec["towers"]]
+        truths.append(ImageTruth(boxes, classes, np.array(robots, np.float64).reshape(-1, 4),
+                                 np.array(towers, np.float64).reshape(-1, 4)))
+        paths.append(image)
+    return paths, truths
+
+
+def evaluate_detector(detector, data: Path, split: str = "all", progress: bool = True) -> dict:
+    """mAP50 (all classes and per class) and reflection false-positive rate of a detector on a dataset."""
+    from tqdm import tqdm
+
+    from datasets.io import read_png
+
+    dets, truths = [], []
+    for s in _splits(split):
+        paths, t = load_detection_truth(data, s)
+        truths += t
+        for p in tqdm(paths, desc=f"detector {s}", file=sys.stderr, disable=not progress, unit="img"):
+            boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
+            dets.append(ImageDetections(boxes, scores, classes))
+    if not truths:
+        raise DatasetError(f"{data}: no images to evaluate the detector on")
+    result = map50(dets, truths)
+    return {"map50": result["map50"], "per_class_ap50": result["per_class"],
+            "reflection_fp": reflection_false_positives(dets, truths), "images": len(truths)}
+
+
+def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0) -> dict:
+    """Row accuracy, message accuracy and undetected-error rate (with CIs and size bins) of a decoder."""
+    from detectors.train_decoder import load_crops
+
+    preds, rows, messages, heights = [], [], [], []
+    t0 = time.perf_counter()
+    n = 0
+    for s in _splits(split):
+        crops = load_crops(data, s)
+        if len(crops) == 0:
+            continue
+        preds.append(decoder.decode(crops.images).symbols)
+        rows.append(crops.rows)
+        messages += crops.messages
+        heights.append(crops.heights_px)
+        n += len(crops)
+    if not n:
+        raise DatasetError(f"{data}: no crops to evaluate the decoder on")
+    seconds = time.perf_counter() - t0
+    rng = np.random.default_rng(seed)
+    result = score_rows_and_messages(np.concatenate(preds), np.concatenate(rows), messages,
+                                     np.concatenate(heights), rng)
+    result["details"]["decoder"] = decoder.name
+    result["details"]["seconds_per_crop"] = seconds / n
+    return result
+
+
+def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, detector_weights: Path | None = None,
+             split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True) -> dict:
+    """Everything `ledcomm evaluate` reports.
+
+    Returns:
+        JSON-ready dict with `row_accuracy`, `message_accuracy`, `undetected_error_rate`,
+        `map50`, `reflection_fp_rate` at the top level (scored crops), details beside them.
+    """
+    from detectors.shipped import load_decoder, load_default_detector
+
+    data = Path(data)
+    if not (data / "manifest.json").is_file():
+        raise DatasetError(f"{data}: not a finished dataset folder (manifest.json missing)")
+    dec = load_decoder(decoder, weights)
+    out = evaluate_decoder(dec, data, split, seed)
+    result = {
+        "row_accuracy": out["row_accuracy"],
+        "message_accuracy": out["message_accuracy"],
+        "undetected_error_rate": out["undetected_error_rate"],
+        "map50": None,
+        "reflection_fp_rate": None,
+        "decoder": out,
+        "dataset": str(data.absolute()),
+        "split": split,
+    }
+    if with_detector:
+        det = evaluate_detector(load_default_detector(detector_weights), data, split, progress)
+        result["map50"] = det["map50"]
+        result["reflection_fp_rate"] = det["reflection_fp"]["value"]
+        result["detector"] = det
+    return result

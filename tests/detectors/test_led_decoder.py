@@ -1,0 +1,61 @@
+"""Tests of detectors/led_decoder.py: crop checks, resizing, DecoderOutput."""
+
+import numpy as np
+import pytest
+
+from detectors.led_decoder import DecoderOutput, prepare_crops
+from detectors.types import ImageError
+from ledcomm.errors import ConfigError
+
+
+class TestPrepareCrops:
+    def test_single_crop_gets_batch_axis(self):
+        out = prepare_crops(np.zeros((96, 32, 3), np.uint8))
+        assert out.shape == (1, 96, 32, 3) and out.dtype == np.uint8
+
+    def test_resizes_to_decoder_size(self):
+        out = prepare_crops(np.full((2, 48, 20, 3), 200, np.uint8), (96, 32))
+        assert out.shape == (2, 96, 32, 3) and int(out.max()) == 200
+
+    def test_list_of_sizes(self):
+        out = prepare_crops([np.zeros((50, 10, 3), np.uint8), np.zeros((200, 70, 3), np.uint8)], (96, 32))
+        assert out.shape == (2, 96, 32, 3)
+
+    def test_empty_batch(self):
+        assert prepare_crops(np.zeros((0, 96, 32, 3), np.uint8), (96, 32)).shape == (0, 96, 32, 3)
+
+    @pytest.mark.parametrize(
+        ("crops", "message"),
+        [
+            (np.zeros((96, 32, 3), np.float32), "uint8"),
+            (np.zeros((2, 96, 32, 3), np.float64), "dtype float64"),
+            (np.zeros((96, 32), np.uint8), "grayscale"),
+            (np.zeros((2, 96, 32, 1), np.uint8), "grayscale"),
+            (np.zeros((2, 96, 32, 4), np.uint8), "3 channels"),
+            (np.zeros((0, 32, 3), np.uint8), "empty"),
+            (np.zeros((2, 0, 32, 3), np.uint8), "empty"),
+            (np.zeros((1, 2, 96, 32, 3), np.uint8), "shape"),
+        ],
+    )
+    def test_bad_input(self, crops, message):
+        with pytest.raises(ImageError, match=message):
+            prepare_crops(crops, (96, 32))
+
+    def test_image_error_is_a_config_error(self):
+        assert issubclass(ImageError, ConfigError)
+
+
+class TestDecoderOutput:
+    def test_symbols_and_frames(self):
+        probs = np.zeros((2, 8, 7), np.float32)
+        probs[0, :, 2] = 1.0
+        probs[1, :, 6] = 0.9
+        probs[1, :, 0] = 0.1
+        out = DecoderOutput(probs)
+        assert out.symbols.tolist() == [[2] * 8, [6] * 8]
+        assert out.frames[1].has_off_rows and len(out) == 2
+        np.testing.assert_allclose(out.row_confidence[1], 0.9)
+
+    def test_bad_shape(self):
+        with pytest.raises(ImageError, match=r"\(N, 8, 7\)"):
+            DecoderOutput(np.zeros((2, 8, 6)))

@@ -1,0 +1,103 @@
+"""Tests of detectors/cnn.py, decoder_config.py and network_decoder.py: shapes, safetensors, ONNX."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from detectors.cnn import build_network
+from detectors.decoder_config import DecoderConfig, read_config
+from detectors.network_decoder import OnnxDecoder, TorchDecoder, export_onnx, load_network, save_network
+from ledcomm.errors import ConfigError, WeightsError
+
+
+@pytest.fixture(scope="module")
+def saved_cnn(tmp_path_factory):
+    torch.manual_seed(0)
+    return save_network(build_network(DecoderConfig()), tmp_path_factory.mktemp("cnn") / "cnn")
+
+
+class TestDecoderConfig:
+    def test_round_trip(self):
+        c = DecoderConfig(arch="vgg16", input_height=64, input_width=24)
+        assert DecoderConfig.from_json(c.to_json()) == c
+
+    @pytest.mark.parametrize(("kwargs", "message"), [
+        ({"arch": "resnet"}, "allowed: cnn, vgg16"),
+        ({"input_height": 90}, "multiple of 8"),
+        ({"input_width": 30}, "multiple of 4"),
+        ({"width": 2}, "width 2"),
+    ])
+    def test_invalid(self, kwargs, message):
+        with pytest.raises(ConfigError, match=message):
+            DecoderConfig(**kwargs)
+
+    def test_foreign_json(self):
+        with pytest.raises(WeightsError, match="not a ledcomm LED decoder config"):
+            DecoderConfig.from_json({"arch": "cnn"})
+
+
+class TestNetworks:
+    @pytest.mark.parametrize("arch", ["cnn", "vgg16"])
+    def test_logit_shape(self, arch):
+        net = build_network(DecoderConfig(arch=arch)).eval()
+        with torch.no_grad():
+            assert net(torch.zeros(2, 3, 96, 32)).shape == (2, 8, 7)
+
+    def test_cnn_is_small(self):
+        n = sum(p.numel() for p in build_network(DecoderConfig()).parameters())
+        assert n < 200_000
+
+
+class TestSafetensors:
+    def test_round_trip_same_outputs(self, saved_cnn):
+        x = np.random.default_rng(0).integers(0, 256, (3, 96, 32, 3), dtype=np.uint8)
+        a = TorchDecoder(load_network(saved_cnn)).predict_proba(x)
+        b = TorchDecoder.load(saved_cnn).predict_proba(x)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(a.sum(-1), 1.0, atol=1e-5)
+        assert read_config(saved_cnn).arch == "cnn"
+
+    def test_truncated_file(self, saved_cnn, tmp_path):
+        bad = tmp_path / "cut.safetensors"
+        bad.write_bytes(saved_cnn.read_bytes()[:1000])
+        (tmp_path / "cut.json").write_text(saved_cnn.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match="truncated or not safetensors"):
+            load_network(bad)
+
+    def test_foreign_file(self, tmp_path):
+        bad = tmp_path / "x.safetensors"
+        bad.write_bytes(b"PK\x03\x04 this is a zip, not safetensors")
+        (tmp_path / "x.json").write_text(json.dumps(DecoderConfig().to_json()))
+        with pytest.raises(WeightsError, match="truncated or not safetensors"):
+            load_network(bad)
+
+    def test_missing_config(self, saved_cnn, tmp_path):
+        lone = tmp_path / "lone.safetensors"
+        lone.write_bytes(saved_cnn.read_bytes())
+        with pytest.raises(WeightsError, match="config .* not found"):
+            load_network(lone)
+
+    def test_config_does_not_fit(self, saved_cnn, tmp_path):
+        w = tmp_path / "w.safetensors"
+        w.write_bytes(saved_cnn.read_bytes())
+        (tmp_path / "w.json").write_text(json.dumps(DecoderConfig(width=8).to_json()))
+        with pytest.raises(WeightsError, match="has shape"):
+            load_network(w)
+
+
+class TestOnnx:
+    def test_export_matches_torch(self, saved_cnn):
+        onnx_path = export_onnx(saved_cnn)
+        x = np.random.default_rng(1).integers(0, 256, (5, 96, 32, 3), dtype=np.uint8)
+        np.testing.assert_allclose(OnnxDecoder(onnx_path).logits(x), TorchDecoder.load(saved_cnn).logits(x),
+                                   atol=1e-4)
+        assert OnnxDecoder(onnx_path).decode(x[:1]).probs.shape == (1, 8, 7)
+
+    def test_bad_onnx(self, saved_cnn, tmp_path):
+        bad = tmp_path / "bad.onnx"
+        bad.write_bytes(b"not an onnx model")
+        (tmp_path / "bad.json").write_text(saved_cnn.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match="cannot be loaded"):
+            OnnxDecoder(bad)

@@ -1,0 +1,154 @@
+"""Tests of detectors/scoring.py: intervals, decoder figures, mAP50, reflection false positives."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from detectors.scoring import (
+    ImageDetections,
+    ImageTruth,
+    bootstrap_interval,
+    box_iou,
+    map50,
+    reflection_false_positives,
+    row_truth,
+    score_rows_and_messages,
+    wilson_interval,
+)
+from ledcomm.codec import encode, random_message
+from ledcomm.palette import NOT_VISIBLE
+from sim_render.classes import LED_TOWER, RAT, ROBOT
+
+
+def _messages(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return [random_message(rng) for _ in range(n)]
+
+
+class TestWilson:
+    def test_known_value(self):
+        lo, hi = wilson_interval(50, 100)
+        assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+
+    def test_empty(self):
+        assert wilson_interval(0, 0) == (0.0, 1.0)
+
+    @given(st.integers(0, 500), st.integers(1, 500))
+    def test_contains_estimate(self, k, n):
+        k = min(k, n)
+        lo, hi = wilson_interval(k, n)
+        assert 0.0 <= lo <= k / n + 1e-9 and k / n <= hi + 1e-9 and hi <= 1.0
+
+
+class TestBootstrap:
+    def test_interval_brackets_mean(self):
+        rng = np.random.default_rng(0)
+        x = rng.random((200, 8)) < 0.9
+        lo, hi = bootstrap_interval(x, np.random.default_rng(1))
+        assert lo < x.mean() < hi and hi - lo < 0.1
+
+
+class TestRowTruth:
+    def test_minus_one_is_not_visible(self):
+        assert row_truth([0, -1, 5]).tolist() == [0, NOT_VISIBLE, 5]
+
+
+class TestScoreRowsAndMessages:
+    def test_perfect(self):
+        msgs = _messages(20)
+        sym = np.array([encode(m).symbols for m in msgs])
+        out = score_rows_and_messages(sym, sym, msgs, np.full(20, 30.0), np.random.default_rng(0))
+        assert out["row_accuracy"] == 1.0 and out["message_accuracy"] == 1.0
+        assert out["undetected_error_rate"] == 0.0
+
+    def test_single_row_error_is_detected(self):
+        msgs = _messages(10)
+        truth = np.array([encode(m).symbols for m in msgs])
+        pred = truth.copy()
+        pred[:, 3] = (pred[:, 3] + 1) % 6
+        out = score_rows_and_messages(pred, truth, msgs, np.full(10, 30.0), np.random.default_rng(0))
+        assert out["row_accuracy"] == pytest.approx(7 / 8)
+        assert out["message_accuracy"] == 0.0 and out["undetected_error_rate"] == 0.0
+
+    def test_cancelling_double_error_is_undetected(self):
+        msgs = _messages(10)
+        truth = np.array([encode(m).symbols for m in msgs])
+        pred = truth.copy()
+        pred[:, 0] = (pred[:, 0] + 1) % 6
+        pred[:, 1] = (pred[:, 1] + 5) % 6  # sum unchanged mod 6: the check passes
+        out = score_rows_and_messages(pred, truth, msgs, np.full(10, 30.0), np.random.default_rng(0))
+        assert out["message_accuracy"] == 0.0
+        assert out["undetected_error_rate"] > 0.0
+
+    def test_small_towers_are_not_scored_but_binned(self):
+        msgs = _messages(4)
+        truth = np.array([encode(m).symbols for m in msgs])
+        pred = truth.copy()
+        pred[:2] = NOT_VISIBLE
+        out = score_rows_and_messages(pred, truth, msgs, np.array([10.0, 10.0, 50.0, 50.0]), np.random.default_rng(0))
+        assert out["row_accuracy"] == 1.0 and out["details"]["crops"] == 2
+        small = out["size_bins"][0]
+        assert small["crops"] == 2 and small["row_accuracy"]["value"] == 0.0
+
+    def test_no_message_crops_are_left_out_of_message_rates(self):
+        msgs = [None, None]
+        truth = np.full((2, 8), NOT_VISIBLE)
+        out = score_rows_and_messages(truth, truth, msgs, np.full(2, 30.0), np.random.default_rng(0))
+        assert out["row_accuracy"] == 1.0 and math.isnan(out["message_accuracy"])
+
+    def test_length_mismatch(self):
+        with pytest.raises(ValueError, match="same length"):
+            score_rows_and_messages(np.zeros((2, 8)), np.zeros((3, 8)), [None] * 2, np.ones(2),
+                                    np.random.default_rng(0))
+
+
+class TestBoxIou:
+    def test_values(self):
+        iou = box_iou([[0, 0, 10, 10]], [[0, 0, 10, 10], [5, 0, 15, 10], [20, 20, 30, 30]])
+        np.testing.assert_allclose(iou, [[1.0, 1 / 3, 0.0]])
+
+
+def _det(boxes, scores, classes):
+    return ImageDetections(np.array(boxes, float).reshape(-1, 4), np.array(scores, float), np.array(classes, int))
+
+
+def _truth(boxes, classes, robots=(), towers=()):
+    return ImageTruth(np.array(boxes, float).reshape(-1, 4), np.array(classes, int),
+                      np.array(robots, float).reshape(-1, 4), np.array(towers, float).reshape(-1, 4))
+
+
+class TestMap50:
+    def test_perfect_and_missing(self):
+        truth = [_truth([[0, 0, 10, 10], [20, 20, 40, 40]], [ROBOT, RAT])]
+        perfect = map50([_det([[0, 0, 10, 10], [20, 20, 40, 40]], [0.9, 0.8], [ROBOT, RAT])], truth)
+        assert perfect["map50"] == pytest.approx(1.0)
+        half = map50([_det([[0, 0, 10, 10]], [0.9], [ROBOT])], truth)
+        assert half["per_class"]["robot"] == pytest.approx(1.0) and half["per_class"]["rat"] == 0.0
+        assert half["map50"] == pytest.approx(0.5) and half["per_class"]["grain"] is None
+
+    def test_false_positive_ranked_first_lowers_ap(self):
+        truth = [_truth([[0, 0, 10, 10]], [ROBOT])]
+        out = map50([_det([[50, 50, 60, 60], [0, 0, 10, 10]], [0.9, 0.5], [ROBOT, ROBOT])], truth)
+        assert 0.4 < out["map50"] < 0.6
+
+
+class TestReflectionFalsePositives:
+    def test_counts_reflected_robot_detected_as_robot(self):
+        truth = [_truth([[0, 0, 10, 10]], [ROBOT], robots=[[50, 0, 60, 10], [80, 0, 90, 10]])]
+        out = reflection_false_positives([_det([[50, 0, 60, 10], [0, 0, 10, 10]], [0.9, 0.9], [ROBOT, ROBOT])], truth)
+        assert out["n"] == 2 and out["fooled"] == 1 and out["value"] == 0.5
+
+    def test_tower_of_reflection_counts_and_low_confidence_does_not(self):
+        truth = [_truth([], [], robots=[[50, 0, 60, 20]], towers=[[53, 0, 57, 8]])]
+        fooled = reflection_false_positives([_det([[53, 0, 57, 8]], [0.5], [LED_TOWER])], truth)
+        assert fooled["fooled"] == 1
+        weak = reflection_false_positives([_det([[53, 0, 57, 8]], [0.1], [LED_TOWER])], truth)
+        assert weak["fooled"] == 0
+
+    def test_detection_on_real_object_is_not_a_reflection_fp(self):
+        truth = [_truth([[50, 0, 60, 10]], [ROBOT], robots=[[50, 0, 60, 10]])]
+        out = reflection_false_positives([_det([[50, 0, 60, 10]], [0.9], [ROBOT])], truth)
+        assert out["fooled"] == 0
