@@ -9,9 +9,11 @@ registry `SIMILARITIES` satisfies the axioms of DESIGN.md (checked by
 * A ⊆ B ⊆ C ⊆ D ⇒ s(A, D) ≤ s(B, C);
 * s(1_X, 1_Xᶜ) = 0 and s(1_X, 1_X) = 1 for every crisp set X.
 
-The measures loop over the n components and work on (B, m) planes, so no (B, m, n)
-temporary is ever made; `similarity` and `agent.reward.reward` additionally split the
-queries into chunks whose working planes stay within a byte budget.
+No measure makes a (B, m, n) temporary: sums of |a_k − b_k|^p for p = 1, 2, ∞ run in
+scipy's `cdist` C loop, the others loop over the n components on (B, m) planes.
+`similarity` and `agent.reward.reward` also split the queries into chunks whose working
+planes stay within a byte budget. Each pair's terms are summed in one fixed order, so
+the axioms hold exactly in floating point, not just up to rounding.
 """
 
 from __future__ import annotations
@@ -32,12 +34,20 @@ CHUNK_BYTES = 1 << 20
 """Default budget for one (chunk, m) float64 working plane: 1 MiB, small enough for cache."""
 
 _PLANES = 3
-"""Working planes a measure holds at once (accumulators plus one scratch plane)."""
+"""Working (B, m) planes a measure holds at once (accumulators plus scratch planes)."""
 
 
 def _columns(b: np.ndarray) -> np.ndarray:
     # Column-major storage makes b[:, k] contiguous, which the component loops read.
     return np.asfortranarray(b)
+
+
+def _cdist(a: np.ndarray, b: np.ndarray, metric: str) -> np.ndarray:
+    # scipy's C loop sums each pair's terms in one fixed order, so the axioms hold
+    # exactly; imported here because scipy.spatial is slow to import
+    from scipy.spatial.distance import cdist
+
+    return cdist(a, b, metric)
 
 
 def source(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -50,13 +60,7 @@ def source(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Returns:
         float64 (B, m) in [0, 1].
     """
-    b = _columns(b)
-    acc = np.zeros((a.shape[0], b.shape[0]))
-    diff = np.empty_like(acc)
-    for k in range(a.shape[1]):
-        np.subtract.outer(a[:, k], b[:, k], out=diff)
-        np.square(diff, out=diff)
-        acc += diff
+    acc = _cdist(a, b, "sqeuclidean")
     acc /= a.shape[1]
     return np.subtract(1.0, acc, out=acc)
 
@@ -99,23 +103,35 @@ def minkowski(a: np.ndarray, b: np.ndarray, p: float = 2.0) -> np.ndarray:
         float64 (B, m) in [0, 1].
     """
     p = check_order(p)
-    b = _columns(b)
-    acc = np.zeros((a.shape[0], b.shape[0]))
-    diff = np.empty_like(acc)
-    for k in range(a.shape[1]):
-        np.subtract.outer(a[:, k], b[:, k], out=diff)
-        np.abs(diff, out=diff)
-        if np.isinf(p):
-            np.maximum(acc, diff, out=acc)
-            continue
-        if p != 1.0:
-            np.power(diff, p, out=diff)
-        acc += diff
+    if p in _MINKOWSKI_CDIST:
+        acc = _cdist(a, b, _MINKOWSKI_CDIST[p])
+    else:
+        b = _columns(b)
+        acc = np.zeros((a.shape[0], b.shape[0]))
+        diff, term = np.empty_like(acc), np.empty_like(acc)
+        whole = p.is_integer() and p <= _MAX_PRODUCT_POWER
+        for k in range(a.shape[1]):
+            np.subtract.outer(a[:, k], b[:, k], out=diff)
+            np.abs(diff, out=diff)
+            if whole:  # repeated products: 3x faster than pow, and just as monotone
+                np.copyto(term, diff)
+                for _ in range(int(p) - 1):
+                    term *= diff
+            else:
+                np.power(diff, p, out=term)
+            acc += term
     if not np.isinf(p):
         acc /= a.shape[1]
         if p != 1.0:
             np.power(acc, 1.0 / p, out=acc)
     return np.subtract(1.0, acc, out=acc)
+
+
+_MAX_PRODUCT_POWER = 8
+"""Integer orders up to this use repeated products instead of pow."""
+
+_MINKOWSKI_CDIST = {1.0: "cityblock", 2.0: "sqeuclidean", math.inf: "chebyshev"}
+"""Orders with a fast scipy metric: Σ|d|, Σ|d|², max |d| (the root is taken after)."""
 
 
 SIMILARITIES: dict[str, Callable[..., np.ndarray]] = {
@@ -180,7 +196,6 @@ def pairwise_chunks(
         fn: pairwise measure.
         max_bytes: budget of the working planes of one chunk.
     """
-    b = _columns(b)
     step = chunk_rows(b.shape[0], max_bytes)
     for start in range(0, a.shape[0], step):
         rows = slice(start, min(start + step, a.shape[0]))
