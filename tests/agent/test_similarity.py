@@ -34,24 +34,27 @@ def pair(measure: str, p: float, a: np.ndarray, b: np.ndarray) -> float:
 class TestAxioms:
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     @given(a=fuzzy_sets, b=fuzzy_sets)
+    @settings(deadline=None)  # the first call imports scipy.spatial
     def test_symmetry(self, measure, p, a, b):
         assert pair(measure, p, a, b) == pair(measure, p, b, a)
 
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     @given(sets=st.lists(fuzzy_sets, min_size=4, max_size=4))
-    @settings(max_examples=200)
+    @settings(max_examples=200, deadline=None)
     def test_inclusion_chain(self, measure, p, sets):
         a, b, c, d = np.sort(np.stack(sets), axis=0)  # a ⊆ b ⊆ c ⊆ d component-wise
         assert pair(measure, p, a, d) <= pair(measure, p, b, c)
 
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     @given(x=crisp_sets)
+    @settings(deadline=None)
     def test_crisp_complement_and_identity(self, measure, p, x):
         assert pair(measure, p, x, 1.0 - x) == 0.0
         assert pair(measure, p, x, x) == 1.0
 
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     @given(a=fuzzy_sets, b=fuzzy_sets)
+    @settings(deadline=None)
     def test_range(self, measure, p, a, b):
         assert 0.0 <= pair(measure, p, a, b) <= 1.0
 
