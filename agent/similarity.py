@@ -31,10 +31,17 @@ Measure = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """A pairwise similarity: (B, n) queries × (m, n) states → (B, m) in [0, 1]."""
 
 CHUNK_BYTES = 1 << 20
-"""Default budget for one (chunk, m) float64 working plane: 1 MiB, small enough for cache."""
+"""Default working-memory budget of one chunk of queries (all its (chunk, m) float64
+planes together): 1 MiB, small enough to stay in cache, which is faster than big chunks."""
 
 _PLANES = 3
 """Working (B, m) planes a measure holds at once (accumulators plus scratch planes)."""
+
+_MAX_PRODUCT_POWER = 8
+"""Integer orders up to this use repeated products instead of pow."""
+
+_MINKOWSKI_CDIST = {1.0: "cityblock", 2.0: "sqeuclidean", math.inf: "chebyshev"}
+"""Orders with a fast scipy metric: Σ|d|, Σ|d|², max |d| (the root is taken after)."""
 
 
 def _columns(b: np.ndarray) -> np.ndarray:
@@ -125,13 +132,6 @@ def minkowski(a: np.ndarray, b: np.ndarray, p: float = 2.0) -> np.ndarray:
         if p != 1.0:
             np.power(acc, 1.0 / p, out=acc)
     return np.subtract(1.0, acc, out=acc)
-
-
-_MAX_PRODUCT_POWER = 8
-"""Integer orders up to this use repeated products instead of pow."""
-
-_MINKOWSKI_CDIST = {1.0: "cityblock", 2.0: "sqeuclidean", math.inf: "chebyshev"}
-"""Orders with a fast scipy metric: Σ|d|, Σ|d|², max |d| (the root is taken after)."""
 
 
 SIMILARITIES: dict[str, Callable[..., np.ndarray]] = {
