@@ -114,7 +114,10 @@ class FuzzyState:
         values = np.empty(len(PARAMS))
         for i, name in enumerate(PARAMS):
             if name in mapping:
-                values[i] = float(mapping[name])
+                try:
+                    values[i] = float(mapping[name])
+                except (TypeError, ValueError):
+                    raise StateError(f"state {name}={mapping[name]!r}: must be a number in [0, 1]") from None
             elif default is None:
                 raise StateError(f"state parameter {name} is missing")
             else:

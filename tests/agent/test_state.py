@@ -61,6 +61,10 @@ class TestFuzzyState:
         clipped = FuzzyState.from_dict({"f": 1.5, "a": -0.2}, clip=True)
         assert (clipped.f, clipped.a) == (1.0, 0.0)
 
+    def test_non_number(self):
+        with pytest.raises(StateError, match=r"state c='high': must be a number in \[0, 1\]"):
+            FuzzyState.from_dict({"c": "high"})
+
     def test_clip_does_not_hide_nan(self):
         with pytest.raises(StateError, match="state n=nan"):
             FuzzyState.from_dict({"n": float("nan")}, clip=True)
