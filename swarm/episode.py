@@ -62,7 +62,6 @@ class EpisodeResult:
         events: the event log, one dict per event, time-ordered.
         trajectories: sampled poses.
         world: the final world (grain, chargers, zones for plots).
-        frames: overhead video frames (uint8 (H, W, 3)) when recorded, else [].
     """
 
     config: EpisodeConfig
@@ -70,7 +69,6 @@ class EpisodeResult:
     events: list[dict]
     trajectories: Trajectories
     world: World2D
-    frames: list[np.ndarray] = field(default_factory=list)
 
 
 class Episode:
@@ -80,8 +78,8 @@ class Episode:
         config: the episode configuration (validated already).
         perception: for `camera` mode, an object with `perceive(world, shown, neutralised, rng)
             -> (percepts, stats)` and a `timing` dict; None builds the mode's stand-in.
-        recorder: optional callable `recorder(episode) -> np.ndarray | None` called every
-            frame to capture an overhead video frame.
+        recorder: optional callable `recorder(episode)` called every frame (e.g. a
+            `swarm.scene.VideoRecorder`); its time is left out of the wall time.
     """
 
     def __init__(self, config: EpisodeConfig, perception=None, recorder=None) -> None:
@@ -106,16 +104,10 @@ class Episode:
             )
             for i in range(n)
         ]
-        if perception is None:
-            channel = None
-            if config.mode == "channel":
-                channel = ChannelModel.load(config.channel_path) if config.channel_path else default_model()
-            perception = GeometricPerception(self.world, config.mode, config.runtime.inspect_m, channel)
-        self.perception = perception
+        self.perception = perception if perception is not None else self._perception()
         self.recorder = recorder
         self.events: list[dict] = []
         self.traj = Trajectories()
-        self.frames: list[np.ndarray] = []
         self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
         self.counts = {"shown": 0, "read": 0, "misread": 0, "undecoded": 0, "missed": 0, "faults": 0}
         self.decisions = {"egoistic": 0, "empathetic": 0}
@@ -123,6 +115,31 @@ class Episode:
         self.shown: list[Message | None] = [None] * n
         self.neutralised_by: set[int] = set()
         self.time_to_goal: float | None = None
+        self.video_s = 0.0
+
+    def _perception(self):
+        """The mode's perception: rendered cameras + detectors, or a geometric stand-in."""
+        cfg = self.config
+        if cfg.mode == "camera":
+            from swarm.camera import CameraPerception
+
+            return CameraPerception(
+                self.world,
+                cfg.resolution,
+                cfg.runtime.inspect_m,
+                np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(5)[4]),
+                behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes],
+            )
+        channel = None
+        if cfg.mode == "channel":
+            channel = ChannelModel.load(cfg.channel_path) if cfg.channel_path else default_model()
+        return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
+
+    def close(self) -> None:
+        """Release what the perception holds (the pybullet scene in camera mode)."""
+        close = getattr(self.perception, "close", None)
+        if close is not None:
+            close()
 
     # -- running -------------------------------------------------------------------------
 
@@ -146,10 +163,10 @@ class Episode:
                 bar.update(round(cfg.frame_dt_s, 4))
             if self.time_to_goal is not None and cfg.stop_at_goal:
                 break
-        wall = time.perf_counter() - wall0
+        wall = time.perf_counter() - wall0 - self.video_s
         if bar is not None:
             bar.close()
-        return EpisodeResult(cfg, self.metrics(wall), self.events, self.traj, self.world, self.frames)
+        return EpisodeResult(cfg, self.metrics(wall), self.events, self.traj, self.world)
 
     def frame(self) -> None:
         """One camera frame: perceive, tick every runtime, then the physics steps."""
@@ -186,10 +203,9 @@ class Episode:
         t2 = time.perf_counter()
         self.timing["agent"] += t2 - t1
         self._sample()
-        if self.recorder is not None:
-            img = self.recorder(self)
-            if img is not None:
-                self.frames.append(img)
+        if self.recorder is not None:  # the video is not part of the simulation: its time is kept apart
+            self.recorder(self)
+            self.video_s += time.perf_counter() - t2
         t3 = time.perf_counter()
         charging = w.charging.copy()
         for _ in range(cfg.steps_per_frame):
@@ -266,5 +282,9 @@ class Episode:
 
 
 def run_episode(config: EpisodeConfig, *, progress: bool = False, perception=None, recorder=None) -> EpisodeResult:
-    """Build and run one episode."""
-    return Episode(config, perception, recorder).run(progress)
+    """Build and run one episode (and release its resources)."""
+    episode = Episode(config, perception, recorder)
+    try:
+        return episode.run(progress)
+    finally:
+        episode.close()

@@ -1,0 +1,179 @@
+"""`camera` perception: render every robot's camera, run the detectors on the batch, decode.
+
+Per camera frame: the pybullet scene is synced to the 2-D world, each live robot's camera
+is rendered (its turret stepping through `TURRET_DEG` while it patrols, straight ahead
+while it pursues), all frames go through `detectors.perception.Perception` in one batch
+(one YOLO call, one decoder call), and each robot's observations are turned from the
+camera frame into the robot frame. Observations of the other turret directions are kept
+for `MEMORY_S` so a robot's percept covers its ~240° view.
+
+Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
+stacks but do not grade their colour. Message reads are scored against the truth by
+matching each decoded tower to the true robot at the nearest bearing.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from detectors.types import Observation
+from firmware.percept import Percept
+from swarm.scene import RenderScene
+from swarm.sensing import ReadStats, grain_reading, visible_table
+from swarm.world import World2D
+
+TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
+"""Turret offsets a patrolling robot cycles through: 4 × 60° = 240°."""
+
+MEMORY_S = 1.05
+"""Observations from other turret directions are kept this long, seconds."""
+
+FORWARD = frozenset({"chase", "encircle", "help", "verify_grain", "search", "recharge"})
+"""Behaviours during which the turret looks straight ahead."""
+
+MATCH_RAD = math.radians(8.0)
+"""A decoded tower within this bearing of a true robot is scored against that robot's message."""
+
+
+class _Timed:
+    """Wraps a detector or decoder and adds its call time to a timing dict."""
+
+    def __init__(self, inner, method: str, timing: dict, key: str) -> None:
+        self._inner, self._method, self._timing, self._key = inner, method, timing, key
+
+    def __getattr__(self, name):
+        attr = getattr(self._inner, name)
+        if name != self._method:
+            return attr
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return attr(*args, **kwargs)
+            finally:
+                self._timing[self._key] = self._timing.get(self._key, 0.0) + time.perf_counter() - t0
+
+        return timed
+
+
+class CameraPerception:
+    """Rendered cameras + detectors for every robot of an episode.
+
+    Args:
+        world: the 2-D world.
+        resolution: (width, height) of each robot camera.
+        inspect_m: grain colour is read for certain within this surface distance.
+        rng: seeds the scene build.
+        behaviours: callable returning each robot's current behaviour name (turret control).
+        perception: a `detectors.perception.Perception` (None: shipped detector and CNN decoder).
+    """
+
+    def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
+                 behaviours=None, perception=None) -> None:
+        from detectors.perception import CameraModel, Perception
+
+        self.world = world
+        self.inspect_m = inspect_m
+        self.scene = RenderScene(world, resolution, rng)
+        self.behaviours = behaviours or (lambda: ["patrol"] * world.config.robots)
+        self.timing: dict[str, float] = {}
+        model = CameraModel(width=resolution[0], height=resolution[1], hfov_deg=self.scene.hfov_deg,
+                            mount_height_m=self.scene.camera_height_m, pitch_deg=0.0)
+        if perception is None:
+            perception = Perception(camera=model, tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
+        perception.detector = _Timed(perception.detector, "detect", self.timing, "detect")
+        perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
+        self.perception = perception
+        self.step = 0
+        n = world.config.robots
+        self.memory: list[dict[float, tuple[float, list[Observation]]]] = [{} for _ in range(n)]
+
+    def perceive(self, shown, neutralised: set[int], rng: np.random.Generator) -> tuple[list, ReadStats]:
+        """Percepts of all robots (a robot whose render or detection fails gets the exception instead)."""
+        from ledcomm.codec import encode
+
+        w = self.world
+        for i, msg in enumerate(shown):
+            self.scene.set_tower(i, None if msg is None else encode(msg))
+        self.scene.sync()
+        behaviours = self.behaviours()
+        t0 = time.perf_counter()
+        frames, owners, turrets, failed = [], [], [], {}
+        for i in range(w.config.robots):
+            if not w.alive[i]:
+                continue
+            if behaviours[i] in FORWARD:
+                turret = 0.0
+            else:
+                turret = math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
+            try:
+                frames.append(self.scene.robot_view(i, turret, rng))
+            except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
+                failed[i] = err
+                continue
+            owners.append(i)
+            turrets.append(turret)
+        self.timing["render"] = self.timing.get("render", 0.0) + time.perf_counter() - t0
+        self.step += 1
+        detected = self.perception.perceive(frames, stream_ids=owners) if frames else []
+        stats = ReadStats([])
+        grain = self._grain()
+        now = w.time_s
+        percepts: list = []
+        by_robot = dict(zip(owners, zip(detected, turrets, strict=True), strict=True))
+        for i in range(w.config.robots):
+            if i in failed:
+                percepts.append(failed[i])
+                continue
+            if i in by_robot:
+                obs, turret = by_robot[i]
+                turned = [replace(o, bearing_rad=_wrap(o.bearing_rad + turret)) for o in obs]
+                self._score(i, turned, shown, stats)
+                mem = self.memory[i]
+                if turret == 0.0:
+                    mem.clear()
+                mem[turret] = (now, turned)
+                for key in [k for k, (t, _) in mem.items() if now - t > MEMORY_S]:
+                    del mem[key]
+                merged = tuple(o for _, (_, lst) in sorted(mem.items()) for o in lst)
+            else:
+                merged = ()
+            percepts.append(Percept(merged, grain[i], i in neutralised))
+        return percepts, stats
+
+    def _grain(self) -> list[tuple]:
+        w = self.world
+        table = visible_table(w, w.config.fov_deg, w.config.range_m)
+        return [
+            tuple(grain_reading(w, j, b, d, self.inspect_m) for kind, j, b, d, _ in seen if kind == "grain")
+            for seen in table
+        ]
+
+    def _score(self, i: int, obs: list[Observation], shown, stats: ReadStats) -> None:
+        """Match decoded towers to the true robots by bearing and record what was read."""
+        w = self.world
+        others = [j for j in range(w.config.robots) if j != i and shown[j] is not None]
+        if not others:
+            return
+        rel = w.robot_pos[others] - w.robot_pos[i]
+        true_b = (np.arctan2(rel[:, 1], rel[:, 0]) - w.robot_yaw[i] + np.pi) % (2 * np.pi) - np.pi
+        for o in obs:
+            if o.kind != "robot" or (o.message is None and o.frame is None):
+                continue
+            diff = np.abs((true_b - o.bearing_rad + np.pi) % (2 * np.pi) - np.pi)
+            k = int(np.argmin(diff))
+            if diff[k] > MATCH_RAD:
+                continue
+            stats.reads.append((i, shown[others[k]], o.message, o.decode_error))
+
+    def close(self) -> None:
+        """Release the pybullet scene."""
+        self.scene.close()
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,85 @@
+"""`ledcomm run`: one warehouse episode per policy on the same seed, side by side.
+
+Light at import time: everything heavy is imported inside `run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+DEFAULT_MODE = "camera"
+"""The mode `ledcomm run` uses without `--mode` (camera in the loop, the shipped weights)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of `ledcomm run` (the lead adds --seed and --json)."""
+    parser.add_argument("--robots", type=int, default=None, help="number of robots (default 5)")
+    parser.add_argument("--rats", type=int, default=None, help="number of rats (default 4)")
+    parser.add_argument("--mode", choices=("camera", "channel", "oracle"), default=DEFAULT_MODE,
+                        help=f"perception mode (default {DEFAULT_MODE})")
+    parser.add_argument("--policy", choices=("both", "egoistic", "empathetic"), default="both",
+                        help="which policies to run on the same seed (default both)")
+    parser.add_argument("--scenario", default=None,
+                        help="a named scenario: solitary_pursuit, pursuit_handover, collaboration, "
+                             "grain_color_change, grain_color_uncertainty, weak_battery, zone_exchange")
+    parser.add_argument("--duration", type=float, default=None, help="simulated seconds at most (default 180)")
+    parser.add_argument("--camera-hz", type=float, default=None, help="camera / control rate, Hz (default 4)")
+    parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
+    parser.add_argument("--channel", default=None, help="channel.json for channel mode (default: built-in placeholder)")
+    parser.add_argument("--out", default=None, help="output folder (default runs/<time>/)")
+    parser.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
+
+
+def _resolution(text: str | None) -> tuple[int, int] | None:
+    from ledcomm.errors import ConfigError
+
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--resolution {text!r}: expected WIDTHxHEIGHT, e.g. 320x240") from None
+    return (w, h)
+
+
+def build_config(args: argparse.Namespace, policy: str):
+    """The `EpisodeConfig` the arguments ask for (validated: a bad value raises `ConfigError`)."""
+    from dataclasses import replace
+
+    from swarm.config import EpisodeConfig, with_overrides
+    from swarm.scenarios import scenario
+
+    base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
+    return with_overrides(
+        replace(base, policy=policy),
+        robots=args.robots,
+        rats=args.rats,
+        mode=args.mode,
+        seed=int(getattr(args, "seed", 0) or 0),
+        duration_s=args.duration,
+        camera_hz=args.camera_hz,
+        resolution=_resolution(args.resolution),
+        channel_path=args.channel,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the episode(s), print the table (or JSON), write the run folder."""
+    import json
+    import sys
+    import time
+    from pathlib import Path
+
+    from swarm.report import comparison_table, write_run
+
+    policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
+    configs = [build_config(args, p) for p in policies]  # every config validated before anything runs
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    results = write_run(configs, out, video=not args.no_video, progress=True)
+    metrics = [r.metrics for r in results]
+    if getattr(args, "json", False):
+        print(json.dumps(metrics[0] if len(metrics) == 1 else {"runs": metrics}))
+    else:
+        print(comparison_table(metrics))
+        print(f"wrote {out}/", file=sys.stderr)
+    return 0

@@ -1,0 +1,113 @@
+"""A run folder: `metrics.json`, `events.jsonl`, `trajectories.png`, `episode.mp4`, and the side-by-side table.
+
+Metric keys (one dict per episode):
+    scenario, seed, policy, mode, robots, rats, goal_reached, time_to_goal_s (null when not
+    reached: censored at duration_s), duration_s, rats_neutralised, grain_lost (grain units
+    eaten, one unit per full stack), battery_depletions, messages_shown (tower changes to a
+    new message), messages_read (towers in view decoded to the shown message),
+    messages_misread (decoded to another message: undetected errors), messages_undecoded
+    (read but failed to decode), towers_missed (in view, not detected), decisions
+    ({egoistic, empathetic}: decisions taken on incoming request signals), faults
+    (perception failures survived), sim_time_s, wall_time_s, real_time_factor, time_share
+    (share of wall time in physics, perception, render, detect, decode, agent).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from swarm.config import EpisodeConfig
+from swarm.episode import Episode, EpisodeResult
+
+METRIC_KEYS: tuple[str, ...] = (
+    "scenario", "seed", "policy", "mode", "robots", "rats", "goal_reached", "time_to_goal_s", "duration_s",
+    "rats_neutralised", "grain_lost", "battery_depletions", "messages_shown", "messages_read", "messages_misread",
+    "messages_undecoded", "towers_missed", "decisions", "faults", "sim_time_s", "wall_time_s", "real_time_factor",
+    "time_share",
+)
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def events_jsonl(results: Sequence[EpisodeResult]) -> str:
+    """Every episode's events, one JSON object per line, each tagged with its policy."""
+    lines = []
+    for r in results:
+        for ev in r.events:
+            lines.append(json.dumps({"policy": r.config.policy, **ev}, sort_keys=False))
+    return "\n".join(lines) + ("\n" if lines else "")
+
+
+def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool = True,
+              progress: bool = False, video_size: tuple[int, int] = (360, 360)) -> list[EpisodeResult]:
+    """Run each configuration and write the run folder.
+
+    The video shows the last configuration's episode (the empathetic one when both ran),
+    from the overhead camera, every second camera frame.
+    """
+    from swarm.plots import plot_trajectories
+    from swarm.scene import VideoRecorder
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    recorder = None
+    for k, cfg in enumerate(configs):
+        if video and k == len(configs) - 1:
+            recorder = VideoRecorder(size=video_size, every=2, seed=cfg.seed)
+        episode = Episode(cfg, recorder=recorder)
+        try:
+            results.append(episode.run(progress))
+        finally:
+            episode.close()
+    metrics = [r.metrics for r in results]
+    _atomic_text(out / "metrics.json", json.dumps(metrics[0] if len(metrics) == 1 else {"runs": metrics}, indent=2))
+    _atomic_text(out / "events.jsonl", events_jsonl(results))
+    plot_trajectories(results, out / "trajectories.png")
+    if recorder is not None:
+        if recorder.images:
+            recorder.save(out / "episode.mp4", fps=2.0 * results[-1].config.camera_hz / 2)
+        recorder.close()
+    return results
+
+
+def comparison_table(metrics: Sequence[dict]) -> str:
+    """A plain-text table, one column per episode."""
+    rows = [
+        ("policy", lambda m: m["policy"]),
+        ("mode", lambda m: m["mode"]),
+        ("robots / rats", lambda m: f"{m['robots']} / {m['rats']}"),
+        ("time to goal (s)", lambda m: f"{m['time_to_goal_s']:.1f}" if m["goal_reached"]
+         else f"not reached (> {m['duration_s']:.0f})"),
+        ("rats neutralised", lambda m: f"{m['rats_neutralised']} / {m['rats']}"),
+        ("grain lost", lambda m: f"{m['grain_lost']:.3f}"),
+        ("battery depletions", lambda m: str(m["battery_depletions"])),
+        ("decisions ego / emp", lambda m: f"{m['decisions']['egoistic']} / {m['decisions']['empathetic']}"),
+        ("messages shown", lambda m: str(m["messages_shown"])),
+        ("read right / misread", lambda m: f"{m['messages_read']} / {m['messages_misread']}"),
+        ("undecoded / missed", lambda m: f"{m['messages_undecoded']} / {m['towers_missed']}"),
+        ("real-time factor", lambda m: f"{m['real_time_factor']:.1f}x" if m["real_time_factor"] else "-"),
+    ]
+    cells = [[name] + [fn(m) for m in metrics] for name, fn in rows]
+    widths = [max(len(r[c]) for r in cells) for c in range(len(cells[0]))]
+    lines = []
+    for i, r in enumerate(cells):
+        lines.append("  ".join(v.ljust(widths[c]) for c, v in enumerate(r)).rstrip())
+        if i == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)

@@ -1,0 +1,231 @@
+"""The pybullet scene kept in step with the 2-D world: robot cameras, the overhead view, the video.
+
+`RenderScene` builds a `sim_render.World` with the 2-D world's arena, grain stacks,
+chargers, robots and rats, and copies poses and tower frames into it before each render.
+pybullet integrates nothing; it only draws.
+
+Robot cameras: the prototype's camera sits on a turret and covers ~240°. A render covers
+`hfov_deg` (60°, what the detectors were trained on), so the turret steps through
+`turret_deg` offsets, one per frame, while a robot patrols, and looks straight ahead while it
+chases, encircles, helps or verifies (see `swarm.camera`).
+
+sim_render's coordinates are centred on the arena; the 2-D world's start at a corner.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.palette import Symbol
+from swarm.world import World2D
+
+OFF = LedFrame((int(Symbol.OFF),) * N_ROWS)
+PANEL_W = 230
+"""Width of the video's side panel (behaviour, tower and decoded signals per robot), pixels."""
+_TAB10 = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
+          (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81))
+"""matplotlib's tab10 colours, so a robot has the same colour in the video and the trajectory plot."""
+
+
+class RenderScene:
+    """A sim_render world mirroring a `World2D`.
+
+    Args:
+        world: the 2-D world.
+        resolution: (width, height) of robot cameras, pixels.
+        rng: build-time draws (stack shapes, lighting) and nothing else.
+        preset: sim_render preset or YAML path for lighting and sensor effects.
+        hfov_deg: robot camera field of view, degrees.
+    """
+
+    def __init__(
+        self,
+        world: World2D,
+        resolution: tuple[int, int],
+        rng: np.random.Generator,
+        preset: str = "nominal",
+        hfov_deg: float = 60.0,
+    ) -> None:
+        from sim_render.config import GEOMETRIES, ArenaConfig, RenderConfig, load_config
+        from sim_render.world import World
+
+        base = load_config(preset)
+        c = world.config
+        arena = ArenaConfig(
+            width_m=c.width_m,
+            depth_m=c.height_m,
+            max_grain=len(world.grain),
+            n_chargers=len(world.chargers),
+            max_robots=c.robots,
+            max_rats=c.rats,
+        )
+        camera = base.camera.__class__(**{**base.camera.__dict__, "width": resolution[0], "height": resolution[1]})
+        render = RenderConfig(name=f"{base.name}+swarm", arena=arena, camera=camera, scene=base.scene,
+                              lighting=base.lighting, leds=base.leds, reflection=base.reflection, sensor=base.sensor)
+        self.world = world
+        self.hfov_deg = hfov_deg
+        self.geometry = GEOMETRIES["prototype1"]
+        self.sr = World(arena, render, rng)
+        self.ox, self.oy = c.width_m / 2, c.height_m / 2
+        # grain and chargers stand where the 2-D world put them
+        for body, (x, y, _r) in zip(self.sr.grain, world.grain, strict=True):
+            self.sr._place(body, x - self.ox, y - self.oy, 0.0, 0.006)  # noqa: SLF001 - no public mover yet
+        for body, (x, y) in zip(self.sr.chargers, world.chargers, strict=True):
+            yaw = math.atan2(self.oy - y, self.ox - x) + math.pi  # back plate against the wall
+            self.sr._place(body, x - self.ox, y - self.oy, yaw, 0.008)  # noqa: SLF001
+        self.robots = [self.sr.add_robot(self.geometry) for _ in range(c.robots)]
+        self.rats = [self.sr.add_rat() for _ in range(c.rats)]
+        self.frames: list[LedFrame] = [OFF] * c.robots
+
+    @property
+    def camera_height_m(self) -> float:
+        """Optical centre above the floor, metres."""
+        return self.geometry.height_m + 0.006
+
+    def set_tower(self, index: int, frame: LedFrame | None) -> None:
+        """What robot `index`'s tower shows (None: dark)."""
+        self.frames[index] = OFF if frame is None else frame
+
+    def sync(self) -> None:
+        """Copy every pose and tower frame from the 2-D world into pybullet."""
+        w = self.world
+        for i, body in enumerate(self.robots):
+            x, y = w.robot_pos[i]
+            self.sr.set_pose(body, float(x - self.ox), float(y - self.oy), float(w.robot_yaw[i]))
+            self.sr.set_frame(body, self.frames[i] if w.alive[i] else OFF)
+        for j, body in enumerate(self.rats):
+            if w.rat_active[j]:
+                x, y = w.rat_pos[j]
+                self.sr.set_pose(body, float(x - self.ox), float(y - self.oy), float(w.rat_yaw[j]))
+            else:
+                self.sr.hide(body)
+
+    def robot_view(self, index: int, turret_rad: float, rng: np.random.Generator) -> np.ndarray:
+        """Render robot `index`'s camera turned `turret_rad` from its heading: uint8 (H, W, 3)."""
+        body = self.robots[index]
+        self.sr.set_camera(body, yaw_offset=turret_rad, pitch=0.0, hfov_deg=self.hfov_deg)
+        return self.sr.render(self.sr.robot_camera(body), rng).rgb
+
+    def overhead(self, width: int, height: int, rng: np.random.Generator):
+        """The overhead camera's render (`sim_render.world.Render`)."""
+        return self.sr.render(self.sr.overhead_camera(width, height), rng)
+
+    def to_pixels(self, camera, points_xy: np.ndarray, z: float = 0.0) -> np.ndarray:
+        """2-D world points (K, 2) → pixel coordinates (K, 2) in `camera`'s image."""
+        pts = np.concatenate([points_xy - (self.ox, self.oy), np.full((len(points_xy), 1), z)], axis=1)
+        uv, _ = camera.project(pts)
+        return uv
+
+    def close(self) -> None:
+        """Release the pybullet client."""
+        self.sr.close()
+
+
+class VideoRecorder:
+    """Overhead video of an episode with each robot's tower, behaviour and decoded signals overlaid.
+
+    Call it once per camera frame (`Episode(recorder=...)`); `save(path)` writes MP4 (OpenCV)
+    or, for a `.gif` path, a GIF (imageio).
+
+    Args:
+        size: (width, height) of the video, pixels.
+        every: record every n-th frame.
+        scene: a `RenderScene` to reuse (camera mode), or None to build one lazily.
+        seed: seeds the overhead renders' sensor noise.
+    """
+
+    def __init__(self, size: tuple[int, int] = (480, 480), every: int = 1, scene: RenderScene | None = None,
+                 seed: int = 0) -> None:
+        self.size = size
+        self.every = max(1, int(every))
+        self.scene = scene
+        self.own_scene = scene is None
+        self.rng = np.random.default_rng(seed)
+        self.count = 0
+        self.images: list[np.ndarray] = []
+
+    def __call__(self, episode) -> np.ndarray | None:
+        import cv2
+
+        from ledcomm.codec import encode
+        from ledcomm.palette import PALETTE
+
+        self.count += 1
+        if (self.count - 1) % self.every:
+            return None
+        if self.scene is None:
+            build_rng = np.random.default_rng(episode.config.seed)
+            self.scene = RenderScene(episode.world, episode.config.resolution, build_rng)
+        scene = self.scene
+        for i, msg in enumerate(episode.shown):
+            scene.set_tower(i, None if msg is None else encode(msg))
+        scene.sync()
+        render = scene.overhead(*self.size, self.rng)
+        view = np.ascontiguousarray(render.rgb)
+        w = episode.world
+        uv = scene.to_pixels(render.camera, w.robot_pos, z=0.16)
+        panel = np.full((view.shape[0], PANEL_W, 3), 24, np.uint8)
+        font = cv2.FONT_HERSHEY_SIMPLEX
+        stamp = f"t={w.time_s:5.1f}s {episode.config.policy} {episode.config.mode} rats left {int(w.rat_active.sum())}"
+        cv2.putText(panel, stamp, (6, 16), font, 0.4, (255, 255, 0), 1, cv2.LINE_AA)
+        row_h = max(34, min(60, (view.shape[0] - 30) // max(1, len(episode.runtimes))))
+        for i, rt in enumerate(episode.runtimes):
+            colour = tuple(int(255 * c) for c in _TAB10[i % len(_TAB10)])
+            u, v = int(uv[i, 0]), int(uv[i, 1])
+            cv2.circle(view, (u, v), 13, colour, 2, cv2.LINE_AA)
+            cv2.putText(view, str(i), (u + 12, v - 10), font, 0.45, colour, 2, cv2.LINE_AA)
+            shown = episode.shown[i]
+            decoded = sorted({o.message.signal.cli_name for o in rt.last_percept.observations if o.message})
+            y0 = 34 + i * row_h
+            cv2.putText(panel, f"{i} {rt.task.behaviour.value}", (6, y0), font, 0.42, colour, 1, cv2.LINE_AA)
+            if shown is not None:  # the tower's 8 rows as colour swatches
+                for r, sym in enumerate(encode(shown).symbols):
+                    rgb = PALETTE[sym].camera_rgb
+                    cv2.rectangle(panel, (PANEL_W - 12, y0 - 12 + r * 3), (PANEL_W - 4, y0 - 10 + r * 3), rgb, -1)
+            text = "tower " + (shown.signal.cli_name if shown else "dark")
+            cv2.putText(panel, text[:34], (14, y0 + 12), font, 0.34, (220, 220, 220), 1, cv2.LINE_AA)
+            if decoded:
+                cv2.putText(panel, ("read " + ",".join(decoded))[:38], (14, y0 + 24), font, 0.32, (160, 200, 255), 1,
+                            cv2.LINE_AA)
+        img = np.concatenate([view, panel], axis=1)
+        self.images.append(img)
+        return None
+
+    def save(self, path: str | Path, fps: float = 8.0) -> Path:
+        """Write the recorded frames; MP4 through OpenCV, GIF through imageio (by suffix)."""
+        import os
+        import tempfile
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=path.suffix)
+        os.close(fd)
+        try:
+            if path.suffix.lower() == ".gif":
+                import imageio.v3 as iio
+
+                iio.imwrite(tmp, np.stack(self.images), duration=1000.0 / fps, loop=0)
+            else:
+                import cv2
+
+                h, w = self.images[0].shape[:2]
+                writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                for img in self.images:
+                    writer.write(img[:, :, ::-1])
+                writer.release()
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    def close(self) -> None:
+        """Release the scene if this recorder built it."""
+        if self.own_scene and self.scene is not None:
+            self.scene.close()
+            self.scene = None
