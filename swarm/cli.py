@@ -8,15 +8,16 @@ from __future__ import annotations
 import argparse
 
 DEFAULT_MODE = "camera"
-"""The mode `ledcomm run` uses without `--mode` (camera in the loop, the shipped weights)."""
+"""The mode `ledcomm run` uses without `--mode` (camera in the loop, the shipped weights);
+while the weights have not shipped yet it falls back to `oracle` and says so on stderr."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of `ledcomm run` (the lead adds --seed and --json)."""
     parser.add_argument("--robots", type=int, default=None, help="number of robots (default 5)")
     parser.add_argument("--rats", type=int, default=None, help="number of rats (default 4)")
-    parser.add_argument("--mode", choices=("camera", "channel", "oracle"), default=DEFAULT_MODE,
-                        help=f"perception mode (default {DEFAULT_MODE})")
+    parser.add_argument("--mode", choices=("camera", "channel", "oracle"), default=None,
+                        help=f"perception mode (default {DEFAULT_MODE}; oracle while no detector weights ship)")
     parser.add_argument("--policy", choices=("both", "egoistic", "empathetic"), default="both",
                         help="which policies to run on the same seed (default both)")
     parser.add_argument("--scenario", default=None,
@@ -50,11 +51,12 @@ def build_config(args: argparse.Namespace, policy: str):
     from swarm.scenarios import scenario
 
     base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
+    mode = args.mode or "oracle"
     return with_overrides(
         replace(base, policy=policy),
         robots=args.robots,
         rats=args.rats,
-        mode=args.mode,
+        mode=mode,
         seed=int(getattr(args, "seed", 0) or 0),
         duration_s=args.duration,
         camera_hz=args.camera_hz,
@@ -71,7 +73,12 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from swarm.report import comparison_table, write_run
+    from swarm.robot_sim import shipped_weights_present
 
+    if args.mode is None:
+        args.mode = DEFAULT_MODE if shipped_weights_present() else "oracle"
+        if args.mode != DEFAULT_MODE:
+            print("note: no shipped detector weights yet (detectors/weights/); running in oracle mode", file=sys.stderr)
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
     configs = [build_config(args, p) for p in policies]  # every config validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")

@@ -1,0 +1,76 @@
+"""The `sim` backend of `ledcomm robot`: one robot runtime, alone, against the simulated warehouse.
+
+Each frame the robot's perception runs (rendered camera + detectors in `camera` mode, the
+geometric stand-in otherwise), the firmware runtime ticks on it through the simulated
+devices, and the world integrates until the next frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from ledcomm.errors import ConfigError
+
+
+def shipped_weights_present() -> bool:
+    """True when the detectors' shipped detector and CNN decoder weights are on disk."""
+    from pathlib import Path
+
+    import detectors
+
+    weights = Path(detectors.__file__).resolve().parent / "weights"
+    has_detector = (weights / "yolo.pt").is_file() or (weights / "yolo.onnx").is_file()
+    has_decoder = (weights / "cnn.safetensors").is_file() or (weights / "cnn.onnx").is_file()
+    return has_detector and has_decoder
+
+
+def run_robot(args: argparse.Namespace) -> dict:
+    """Run one robot for `args.duration` simulated seconds; returns a summary."""
+    from swarm.config import EpisodeConfig, WorldConfig
+    from swarm.episode import Episode
+
+    mode = args.perception or ("camera" if shipped_weights_present() else "oracle")
+    if args.duration <= 0:
+        raise ConfigError(f"--duration {args.duration}: must be > 0 seconds")
+    config = EpisodeConfig(
+        world=WorldConfig(robots=1, rats=args.rats),
+        mode=mode,
+        policy=args.policy,
+        seed=int(getattr(args, "seed", 0) or 0),
+        duration_s=args.duration,
+        stop_at_goal=False,
+    )
+    episode = Episode(config)
+    robot = episode.runtimes[0]
+    steps = config.steps_per_frame
+    wall0 = time.perf_counter()
+    behaviours: dict[str, int] = {}
+    try:
+        for _ in range(int(round(config.duration_s / config.frame_dt_s))):
+            perception = episode.perception
+            percepts, _stats = perception.perceive(episode.shown, episode.neutralised_by, episode.rng_perception)
+            episode.neutralised_by = set()
+            percept = percepts[0] if not isinstance(percepts[0], Exception) else None
+            record = robot.tick(percept)
+            episode.shown[0] = record.shown
+            behaviours[record.behaviour.value] = behaviours.get(record.behaviour.value, 0) + 1
+            for _ in range(steps):
+                report = episode.world.step(config.physics_dt_s, episode.commands, episode.rng_physics)
+                for _rat, catchers in report.neutralised:
+                    episode.neutralised_by.update(catchers)
+    finally:
+        episode.close()
+    wall = time.perf_counter() - wall0
+    w = episode.world
+    return {
+        "backend": "sim",
+        "perception": mode,
+        "sim_time_s": round(float(w.time_s), 3),
+        "wall_time_s": round(wall, 3),
+        "rats_neutralised": int((~w.rat_active).sum()),
+        "battery": round(float(w.battery[0]), 4),
+        "final_pose": [round(float(v), 3) for v in (*w.robot_pos[0], w.robot_yaw[0])],
+        "ticks_per_behaviour": behaviours,
+        "tower": None if robot.shown is None else str(robot.shown),
+    }
