@@ -54,6 +54,19 @@ def _band(ax, x, series, colour, label, style="-"):
     ax.fill_between(x, lo, hi, color=colour, alpha=0.15, lw=0)
 
 
+def _log_axis(ax, x: np.ndarray) -> None:
+    """Log x axis ticked at the swept values (at most 7 of them), plain number labels."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    ax.set_xscale("log")
+    ticks = np.unique(x)
+    if len(ticks) > 7:
+        ticks = ticks[np.linspace(0, len(ticks) - 1, 7).round().astype(int)]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_locator(NullLocator())
+
+
 def _x(sweep: dict) -> np.ndarray:
     axis = sweep["axes"][0]
     return np.array([p["coords"][axis] for p in sweep["points"]], float)
@@ -93,7 +106,7 @@ def plot_factor(results: dict, name: str, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
         if sweep["log"][0] and (x > 0).all():
-            ax.set_xscale("log")
+            _log_axis(ax, x)
         ax.axvline(sweep["nominal"], color="0.6", lw=0.8, ls=":")
     axes[0].legend(fontsize=7)
     axes[-1].legend(fontsize=7)
@@ -227,7 +240,7 @@ def plot_overview(results: dict, path: Path) -> Path | None:
                 s = _series(pts, lambda m, d=d: m["end_to_end"]["decoders"][d]["message_success"])
                 ax.plot(x[order], s[0], "--", color=COLOURS.get(d, "k"), lw=1, label=f"{d} + detector")
         if sweep["log"][0] and (x > 0).all():
-            ax.set_xscale("log")
+            _log_axis(ax, x)
         ax.axvline(sweep["nominal"], color="0.6", lw=0.8, ls=":")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel(sweep["labels"][0], fontsize=7)
