@@ -138,6 +138,10 @@ def tower_view(state: TowerState, camera: Camera) -> TowerView | None:
     return TowerView(row_area, box, float(box[3] - box[1]))
 
 
+_PATCH = 3
+"""Half size of the fixed pixel patch that small LED spots are splatted into together."""
+
+
 def add_led_spots(
     radiance: np.ndarray, camera: Camera, depth: np.ndarray, states: list[TowerState], gain: float
 ) -> None:
@@ -145,39 +149,60 @@ def add_led_spots(
 
     Each live LED is a Gaussian splat whose footprint is the LED's projected size widened
     by the optics (`PSF_PX`), energy-preserving so that far LEDs get dimmer and smaller,
-    gated by the depth buffer so that whatever stands in front of an LED hides it.
+    gated by the depth buffer so that whatever stands in front of an LED hides it. Small
+    spots (the common case) are splatted in one vectorised pass; large ones one by one.
     """
+    if not states:
+        return
     h, w = depth.shape
-    f = camera.fx
     eye = camera.position
+    pos, wt, tol, led_r, colour = [], [], [], [], []
     for state in states:
         sym = np.array(state.frame.symbols)
-        if (sym == Symbol.OFF).all():
-            continue
-        pos, _ = state.led_geometry()
+        p, _ = state.led_geometry()
         weight = state.led_weights(eye)
         live = (sym != Symbol.OFF)[:, None] & ~state.dead & (weight > 0.02)
         if not live.any():
             continue
-        uv, z = camera.project(pos)
-        tol = state.geometry.tower_radius_m + 0.01
-        for r, k in zip(*np.nonzero(live), strict=True):
-            zk = z[r, k]
-            if zk <= camera.near:
-                continue
-            rho = 0.6 * f * state.geometry.led_radius_m / zk
-            rx, ry = rho * weight[r, k], rho
-            sx, sy = math.hypot(rx, PSF_PX), math.hypot(ry, PSF_PX)
-            amp = gain * weight[r, k] * (rx * ry) / (sx * sy)
-            u, v = uv[r, k]
-            x0, x1 = max(int(u - 3 * sx), 0), min(int(u + 3 * sx) + 2, w)
-            y0, y1 = max(int(v - 3 * sy), 0), min(int(v + 3 * sy) + 2, h)
-            if x0 >= x1 or y0 >= y1:
-                continue
-            gx = np.exp(-0.5 * ((np.arange(x0, x1) + 0.5 - u) / sx) ** 2)
-            gy = np.exp(-0.5 * ((np.arange(y0, y1) + 0.5 - v) / sy) ** 2)
-            spot = (gy[:, None] * gx[None, :]) * (depth[y0:y1, x0:x1] >= zk - tol)
-            radiance[y0:y1, x0:x1] += (amp * spot)[:, :, None] * LED_LINEAR[sym[r]]
+        rr, _kk = np.nonzero(live)
+        pos.append(p[live])
+        wt.append(weight[live])
+        tol.append(np.full(len(rr), state.geometry.tower_radius_m + 0.01))
+        led_r.append(np.full(len(rr), state.geometry.led_radius_m))
+        colour.append(LED_LINEAR[sym[rr]])
+    if not pos:
+        return
+    uv, z = camera.project(np.concatenate(pos))
+    wt_a, tol_a, colour_a = np.concatenate(wt), np.concatenate(tol), np.concatenate(colour)
+    front = z > camera.near
+    rho = 0.6 * camera.fx * np.concatenate(led_r) / np.where(front, z, 1.0)
+    sx, sy = np.hypot(rho * wt_a, PSF_PX), np.hypot(rho, PSF_PX)
+    amp = gain * wt_a * (rho * wt_a) * rho / (sx * sy)
+    u, v = uv[:, 0], uv[:, 1]
+    reach = 3.0 * np.maximum(sx, sy)
+    onscreen = front & (u + reach > 0) & (u - reach < w) & (v + reach > 0) & (v - reach < h)
+    small = onscreen & (reach <= _PATCH)
+    if small.any():
+        offs = np.arange(-_PATCH, _PATCH + 1)
+        cx, cy = np.floor(u[small]).astype(np.int64), np.floor(v[small]).astype(np.int64)
+        px = cx[:, None] + offs[None, :]
+        py = cy[:, None] + offs[None, :]
+        gx = np.exp(-0.5 * ((px + 0.5 - u[small, None]) / sx[small, None]) ** 2)
+        gy = np.exp(-0.5 * ((py + 0.5 - v[small, None]) / sy[small, None]) ** 2)
+        okx, oky = (px >= 0) & (px < w), (py >= 0) & (py < h)
+        pxc, pyc = np.clip(px, 0, w - 1), np.clip(py, 0, h - 1)
+        patch = gy[:, :, None] * gx[:, None, :] * (oky[:, :, None] & okx[:, None, :])
+        seen = depth[pyc[:, :, None], pxc[:, None, :]] >= (z[small] - tol_a[small])[:, None, None]
+        value = (patch * seen * amp[small, None, None])[..., None] * colour_a[small, None, None, :]
+        flat = (pyc[:, :, None] * w + pxc[:, None, :]).reshape(-1)
+        np.add.at(radiance.reshape(-1, 3), flat, value.reshape(-1, 3).astype(np.float32))
+    for i in np.nonzero(onscreen & ~small)[0]:
+        x0, x1 = max(int(u[i] - reach[i]), 0), min(int(u[i] + reach[i]) + 2, w)
+        y0, y1 = max(int(v[i] - reach[i]), 0), min(int(v[i] + reach[i]) + 2, h)
+        gx = np.exp(-0.5 * ((np.arange(x0, x1) + 0.5 - u[i]) / sx[i]) ** 2)
+        gy = np.exp(-0.5 * ((np.arange(y0, y1) + 0.5 - v[i]) / sy[i]) ** 2)
+        spot = (gy[:, None] * gx[None, :]) * (depth[y0:y1, x0:x1] >= z[i] - tol_a[i])
+        radiance[y0:y1, x0:x1] += (amp[i] * spot)[:, :, None].astype(np.float32) * colour_a[i]
 
 
 def add_row_glow(
@@ -189,17 +214,18 @@ def add_row_glow(
     angle to the nearest live LED of its row, so a dead LED leaves a dark arc.
     """
     by_body = {s.body: s for s in states}
-    body = seg & 0xFFFFFF
-    link = (seg >> 24) - 1
-    rows = (seg >= 0) & (link >= 0) & (link < N_ROWS) & np.isin(body, list(by_body))
-    if not rows.any():
+    link_field = seg >> 24  # link + 1; -1 where nothing was hit
+    ys, xs = np.nonzero((link_field >= 1) & (link_field <= N_ROWS))
+    if len(ys) == 0:
         return
-    ys, xs = np.nonzero(rows)
+    pix_seg = seg[ys, xs]
+    keep = np.isin(pix_seg & 0xFFFFFF, list(by_body))
+    ys, xs, pix_seg = ys[keep], xs[keep], pix_seg[keep]
     z = depth[ys, xs].astype(np.float64)
     k_inv = np.linalg.inv(camera.intrinsics)
     rays = np.stack([xs + 0.5, ys + 0.5, np.ones_like(z)], axis=-1) @ k_inv.T
     world = (rays * z[:, None]) @ camera.pose[:3, :3].T + camera.pose[:3, 3]
-    pix_body, pix_row = body[ys, xs], link[ys, xs]
+    pix_body, pix_row = pix_seg & 0xFFFFFF, (pix_seg >> 24) - 1
     for b, state in by_body.items():
         sel = pix_body == b
         if not sel.any():

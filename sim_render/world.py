@@ -10,6 +10,7 @@ needs to produce ground truth for exactly that image.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +31,8 @@ from sim_render.effects import (
     kelvin_rgb,
     linearise,
 )
+from sim_render.meshes import Mesh, ellipsoid, quad_uvs, quads, tapered_tube
+from sim_render.textures import concrete_floor, load_texture, painted_wall
 from sim_render.towers import TowerState, add_led_spots, add_row_glow
 
 PARKED_Z = -50.0
@@ -128,6 +131,24 @@ class Render:
         return out
 
 
+@dataclass
+class RenderTimings:
+    """Wall-clock seconds a world spent, cumulated over its renders (for benchmarks).
+
+    Attributes:
+        frames: calls of `render`.
+        total_s: time inside `render`, everything included.
+        raw_s: pybullet `getCameraImage` time of the main views.
+        mirror_renders: mirror views rendered; mirror_s: their `getCameraImage` time.
+    """
+
+    frames: int = 0
+    total_s: float = 0.0
+    raw_s: float = 0.0
+    mirror_renders: int = 0
+    mirror_s: float = 0.0
+
+
 class World:
     """A warehouse arena in its own pybullet DIRECT client.
 
@@ -150,6 +171,7 @@ class World:
         self.walls: list[Wall] = []
         self.grain: list[int] = []
         self.chargers: list[int] = []
+        self.timings = RenderTimings()
         self._build_arena(rng)
         self.lighting = draw_lighting(config, rng)
 
@@ -184,6 +206,16 @@ class World:
         )
         return body
 
+    def _textured(self, faces: list, texture: int) -> int:
+        """A static body of textured quads (see `meshes.quads`) at the world origin."""
+        vertices, indices, normals = quads(faces)
+        shape = self._shape(
+            pb.GEOM_MESH, (1.0, 1.0, 1.0), vertices=vertices, indices=indices, normals=normals, uvs=quad_uvs(faces)
+        )
+        body = self._static(shape, (0.0, 0.0, 0.0))
+        pb.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=self.client)
+        return body
+
     def _static(self, shape: int, position: tuple[float, float, float], cls: int | None = None) -> int:
         body = pb.createMultiBody(0, -1, shape, list(position), physicsClientId=self.client)
         if cls is not None:
@@ -193,18 +225,24 @@ class World:
     def _build_arena(self, rng: np.random.Generator) -> None:
         a = self.arena
         hw, hd, t, wh = a.width_m / 2.0, a.depth_m / 2.0, a.wall_thickness_m, a.wall_height_m
-        floor = self._shape(pb.GEOM_BOX, (0.55, 0.54, 0.5), halfExtents=[hw + t, hd + t, 0.01])
-        self.floor = self._static(floor, (0.0, 0.0, -0.01))
-        wall_colour = (0.78, 0.78, 0.74)
-        specs = [
-            ((hw + t / 2, 0.0), (t / 2, hd + t, wh / 2), (-1.0, 0.0), hw),
-            ((-hw - t / 2, 0.0), (t / 2, hd + t, wh / 2), (1.0, 0.0), hw),
-            ((0.0, hd + t / 2), (hw + t, t / 2, wh / 2), (0.0, -1.0), hd),
-            ((0.0, -hd - t / 2), (hw + t, t / 2, wh / 2), (0.0, 1.0), hd),
-        ]
-        for (x, y), half, (nx, ny), dist in specs:
-            shape = self._shape(pb.GEOM_BOX, wall_colour, halfExtents=list(half))
-            body = self._static(shape, (x, y, wh / 2))
+        full_uv = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+        fx, fy = hw + t, hd + t
+        floor_faces = [([(-fx, -fy, 0.0), (fx, -fy, 0.0), (fx, fy, 0.0), (-fx, fy, 0.0)], full_uv)]
+        tiles = max(2, round(max(a.width_m, a.depth_m) / 0.5))
+        self.floor = self._textured(floor_faces, load_texture(self.client, concrete_floor(rng, tiles=tiles)))
+        wall_tex = load_texture(self.client, painted_wall(rng, panels=max(1, round(max(a.width_m, a.depth_m)))))
+        band = [(0.0, 0.01), (1.0, 0.01), (1.0, 0.02), (0.0, 0.02)]  # the skirting's colour, for the top edge
+        for nx, ny, dist, half in ((-1.0, 0.0, hw, hd), (1.0, 0.0, hw, hd), (0.0, -1.0, hd, hw), (0.0, 1.0, hd, hw)):
+            n, along = np.array([nx, ny]), np.array([-ny, nx])
+            centre = -dist * n
+            a0, a1 = centre - half * along, centre + half * along
+            b0, b1 = centre - (half + t) * along - t * n, centre + (half + t) * along - t * n
+            c0, c1 = centre - (half + t) * along, centre + (half + t) * along
+            faces = [
+                ([(*a0, 0.0), (*a1, 0.0), (*a1, wh), (*a0, wh)], full_uv),
+                ([(*c0, wh), (*c1, wh), (*b1, wh), (*b0, wh)], band),
+            ]
+            body = self._textured(faces, wall_tex)
             self.walls.append(Wall(body, np.array([nx, ny, 0.0]), -dist))
         for _ in range(a.max_grain):
             self.grain.append(self._grain_stack(rng))
@@ -326,25 +364,36 @@ class World:
         self._hidden.add(body)
         return body
 
+    def _mesh(self, mesh: Mesh, colour: tuple[float, ...]) -> int:
+        vertices, indices, normals = mesh
+        return self._shape(pb.GEOM_MESH, colour, vertices=vertices, indices=indices, normals=normals)
+
     def add_rat(self) -> int:
-        """Build a rat (hidden until `set_pose`); returns its body id."""
+        """Build a rat (hidden until `set_pose`); returns its body id.
+
+        About 20 cm nose to tail tip: an elongated body, a pointed head, pink ears and a
+        long bare tail, in low-polygon meshes.
+        """
         fur = RAT_COLOURS[len(self._rats) % len(RAT_COLOURS)]
-        along_x = tuple(pb.getQuaternionFromEuler([0, math.pi / 2, 0]))
-        torso = self._shape(pb.GEOM_CAPSULE, fur, radius=0.028, length=0.07, visualFrameOrientation=along_x)
-        head = self._shape(pb.GEOM_SPHERE, fur, radius=0.022)
-        ear = self._shape(pb.GEOM_SPHERE, (0.75, 0.55, 0.55), radius=0.009)
-        tail = self._shape(pb.GEOM_CYLINDER, (0.7, 0.55, 0.52), radius=0.004, length=0.13)
-        tail_orn = tuple(pb.getQuaternionFromEuler([0, math.pi / 2 - 0.2, 0]))
+        skin = (0.78, 0.58, 0.56)
+        torso = self._mesh(ellipsoid(0.06, 0.032, 0.027), fur)
+        head = self._mesh(ellipsoid(0.034, 0.019, 0.017, 5, 8), fur)
+        ear = self._mesh(ellipsoid(0.004, 0.009, 0.01, 3, 6), skin)
+        eye = self._mesh(ellipsoid(0.004, 0.004, 0.004, 3, 5), (0.02, 0.02, 0.02))
+        tail = self._mesh(tapered_tube(0.14, 0.006, 0.0015), skin)
+        tail_orn = tuple(pb.getQuaternionFromEuler([0.0, -0.25, 0.0]))
         body = self._body(
             torso,
             [
-                (head, (0.07, 0.0, -0.004), _Q_IDENTITY),
-                (ear, (0.065, 0.016, 0.018), _Q_IDENTITY),
-                (ear, (0.065, -0.016, 0.018), _Q_IDENTITY),
-                (tail, (-0.115, 0.0, -0.015), tail_orn),
+                (head, (0.075, 0.0, 0.004), tuple(pb.getQuaternionFromEuler([0.0, 0.2, 0.0]))),
+                (ear, (0.058, 0.015, 0.026), _Q_IDENTITY),
+                (ear, (0.058, -0.015, 0.026), _Q_IDENTITY),
+                (eye, (0.085, 0.011, 0.012), _Q_IDENTITY),
+                (eye, (0.085, -0.011, 0.012), _Q_IDENTITY),
+                (tail, (-0.055, 0.0, -0.005), tail_orn),
             ],
         )
-        self._base_z[body] = 0.03
+        self._base_z[body] = 0.027
         self._rats.append(body)
         self.classes[body] = RAT
         self._hidden.add(body)
@@ -538,7 +587,9 @@ class World:
         """
         fx = effects if effects is not None else draw_frame_effects(self.config, self.lighting, camera.width, rng)
         states = self.tower_states()
+        start = time.perf_counter()
         rgb, depth, seg = self.raw_render(camera)
+        self.timings.raw_s += time.perf_counter() - start
         radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain)
         passes = []
         body_ids = seg & 0xFFFFFF
@@ -546,7 +597,10 @@ class World:
             mirror = camera.mirrored(wall.normal, wall.offset)
             pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
             pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
+            mirror_start = time.perf_counter()
             m_rgb, m_depth, m_seg = self.raw_render(mirror)
+            self.timings.mirror_s += time.perf_counter() - mirror_start
+            self.timings.mirror_renders += 1
             pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
             m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, fx.led_gain)[:, ::-1]
             m_seg = m_seg[:, ::-1]
@@ -562,6 +616,8 @@ class World:
                 )
             )
         out = develop(radiance, fx, rng)
+        self.timings.frames += 1
+        self.timings.total_s += time.perf_counter() - start
         return Render(
             out,
             depth,

@@ -1,0 +1,106 @@
+"""Benchmark of the labelled-sample generator against pybullet's raw render of the same scenes.
+
+For each preset, renders `--samples` seeds with `render_sample` (scene setup, main render,
+LED emission, mirror passes, sensor effects, ground truth) and reads, from the world's
+own timers in the same run, how long pybullet's `getCameraImage` took for the main views
+and for the mirror views. Reported:
+
+* `samples_per_s`: labelled images per second, everything included.
+* `raw_per_s`: main-view `getCameraImage` calls per second (same scenes, same run).
+* `overhead_x`: (total time - mirror render time) / main raw render time — the cost of
+  everything we add on top of pybullet's own render, mirrors excluded.
+* `mirror_renders_per_sample`, `mirror_share`: what the reflections cost on top.
+* `peak_rss_mb`: peak resident memory of the process.
+
+Usage: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_render.py [--samples 60] [--out PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import pybullet as pb
+
+from sim_render.config import RenderConfig, load_config
+from sim_render.sample import render_sample, shared_world
+
+
+def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, float]:
+    """Render `samples` seeds of `config` (after one warm-up) and return the figures."""
+    render_sample(first_seed - 1, config)  # build the world outside the timing
+    world = shared_world(config)
+    t0 = world.timings
+    before = (t0.frames, t0.raw_s, t0.mirror_s, t0.mirror_renders)
+    start = time.perf_counter()
+    towers = objects = 0
+    for seed in range(first_seed, first_seed + samples):
+        s = render_sample(seed, config)
+        towers += len(s.towers)
+        objects += len(s.objects)
+    total = time.perf_counter() - start
+    t = world.timings
+    raw = t.raw_s - before[1]
+    mirror = t.mirror_s - before[2]
+    return {
+        "samples": samples,
+        "width": config.camera.width,
+        "height": config.camera.height,
+        "total_s": total,
+        "samples_per_s": samples / total,
+        "ms_per_sample": 1000.0 * total / samples,
+        "raw_ms_per_render": 1000.0 * raw / samples,
+        "raw_per_s": samples / raw,
+        "overhead_x": (total - mirror) / raw,
+        "mirror_renders_per_sample": (t.mirror_renders - before[3]) / samples,
+        "mirror_ms_per_sample": 1000.0 * mirror / samples,
+        "mirror_share": mirror / total,
+        "towers_per_sample": towers / samples,
+        "objects_per_sample": objects / samples,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=60, help="samples per preset (default 60)")
+    parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
+    parser.add_argument("--seed", type=int, default=1000, help="first seed")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_render.json"))
+    args = parser.parse_args()
+
+    results: dict[str, object] = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+        "pybullet_api": pb.getAPIVersion(),
+        "renderer": "ER_TINY_RENDERER",
+        "presets": {},
+    }
+    for name in args.presets:
+        fig = bench(load_config(name), args.samples, args.seed)
+        results["presets"][name] = fig  # type: ignore[index]
+        print(
+            f"{name:8s} {fig['samples_per_s']:6.1f} samples/s ({fig['ms_per_sample']:.1f} ms)  "
+            f"raw getCameraImage {fig['raw_per_s']:6.1f}/s ({fig['raw_ms_per_render']:.1f} ms)  "
+            f"overhead {fig['overhead_x']:.2f}x without mirrors  "
+            f"mirrors {fig['mirror_renders_per_sample']:.2f}/sample = {fig['mirror_ms_per_sample']:.1f} ms "
+            f"({100 * fig['mirror_share']:.0f}% of total)"
+        )
+    results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"peak RSS {results['peak_rss_mb']:.0f} MB")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=args.out.parent, delete=False, suffix=".tmp") as fh:
+        json.dump(results, fh, indent=2)
+    os.replace(fh.name, args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
