@@ -1,0 +1,85 @@
+"""Tests for firmware/config.py: zones, the arena map and runtime settings."""
+
+import pytest
+
+from firmware.config import ArenaMap, RuntimeConfig, Zone, grid_zones
+from ledcomm.errors import ConfigError
+
+
+class TestZone:
+    def test_contains_and_centre(self):
+        z = Zone(3, 0.0, 0.0, 1.5, 3.0)
+        assert z.contains(0.0, 0.0) and not z.contains(1.5, 1.0)
+        assert z.centre == (0.75, 1.5)
+
+    def test_bad_corners(self):
+        with pytest.raises(ConfigError, match="zone 1: corners"):
+            Zone(1, 1.0, 0.0, 0.5, 1.0)
+
+    def test_bad_id(self):
+        with pytest.raises(ConfigError, match="zone.id=64"):
+            Zone(64, 0, 0, 1, 1)
+
+
+class TestGridZones:
+    @pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 10])
+    def test_cover_arena_exactly(self, n):
+        zones = grid_zones(3.0, 4.0, n)
+        assert len(zones) == n and [z.id for z in zones] == list(range(n))
+        area = sum((z.x1 - z.x0) * (z.y1 - z.y0) for z in zones)
+        assert area == pytest.approx(12.0)
+
+    def test_two_zones_left_right(self):
+        a, b = grid_zones(3.0, 3.0, 2)
+        assert (a.x0, a.x1, b.x0, b.x1) == (0.0, 1.5, 1.5, 3.0)
+
+    def test_too_many(self):
+        with pytest.raises(ConfigError, match="n=65 out of range 1..64"):
+            grid_zones(3, 3, 65)
+
+
+class TestArenaMap:
+    def test_zone_lookup(self):
+        m = ArenaMap(3.0, 3.0, grid_zones(3.0, 3.0, 2), ((1.5, 0.2),))
+        assert m.zone_at(0.2, 2.9).id == 0 and m.zone_at(2.9, 0.1).id == 1
+        assert m.zone_at(-1.0, 1.0).id == 0  # outside: nearest zone
+        assert m.adjacent(0, 1)
+
+    def test_unknown_zone(self):
+        m = ArenaMap(3.0, 3.0, grid_zones(3.0, 3.0, 2), ())
+        with pytest.raises(ConfigError, match="no zone with id 7"):
+            m.zone(7)
+
+    def test_charger_outside(self):
+        with pytest.raises(ConfigError, match=r"arena.chargers: \(5.0, 1.0\) lies outside"):
+            ArenaMap(3.0, 3.0, grid_zones(3.0, 3.0, 1), ((5.0, 1.0),))
+
+    def test_duplicate_ids(self):
+        z = Zone(0, 0, 0, 1, 1)
+        with pytest.raises(ConfigError, match="ids must be unique"):
+            ArenaMap(3.0, 3.0, (z, z), ())
+
+
+class TestRuntimeConfig:
+    def test_defaults_match_the_source_model(self):
+        c = RuntimeConfig()
+        assert c.max_speed_mps == 0.25 and c.catch_m == 0.25
+
+    @pytest.mark.parametrize(
+        ("field", "value", "message"),
+        [
+            ("max_speed_mps", 0.0, r"runtime.max_speed_mps=0.0 out of range \(0.0, 5.0\]"),
+            ("low_battery", 1.5, r"runtime.low_battery=1.5 out of range"),
+            ("critical_battery", 0.5, r"runtime.critical_battery=0.5 out of range \[0.0, 0.25\]"),
+            ("call_after_s", float("nan"), "runtime.call_after_s=nan"),
+            ("memory", "big", "runtime.memory must be a number"),
+        ],
+    )
+    def test_bad_values_name_the_field(self, field, value, message):
+        with pytest.raises(ConfigError, match=message):
+            RuntimeConfig(**{field: value})
+
+    def test_from_dict_rejects_unknown(self):
+        with pytest.raises(ConfigError, match="runtime: unknown key\\(s\\) speed"):
+            RuntimeConfig.from_dict({"speed": 1})
+        assert RuntimeConfig.from_dict({"call_after_s": 3.0}).call_after_s == 3.0
