@@ -22,6 +22,7 @@ from sim_render.camera import Camera
 from sim_render.classes import LED_TOWER
 from sim_render.labels import NOT_VISIBLE_LABEL, ObjectLabel, TowerLabel
 from sim_render.towers import TowerState, row_visibility, tower_view
+from sim_render.world import MAX_BODIES
 
 if TYPE_CHECKING:
     from sim_render.world import Render, World
@@ -32,22 +33,24 @@ MIN_OBJECT_PX = 4
 MIN_ROW_VISIBILITY = 0.5
 """A row under this visible share reads as not visible."""
 
-LINK_SLOTS = 64
-"""Label slots per body in the (body, link) label image; links beyond are merged into the last."""
+LINK_SLOTS = MAX_BODIES + 2
+"""Label slots per body in the packed (body, link) label image; `World` keeps ids below `MAX_BODIES`."""
 
 
 def _boxes(seg: np.ndarray) -> tuple[dict[tuple[int, int], tuple[int, int, int, int]], dict[tuple[int, int], int]]:
-    """Per (body, link): tight pixel box (x0, y0, x1, y1) and pixel count, in one pass each."""
-    valid = seg >= 0
-    body = np.where(valid, seg & 0xFFFFFF, -1)
-    link = np.minimum(np.where(valid, (seg >> 24), 0), LINK_SLOTS - 1)
-    lab = np.where(valid, (body + 1) * LINK_SLOTS + link, 0).astype(np.int32)
-    counts = np.bincount(lab.ravel())
+    """Per (body, link): tight pixel box (x0, y0, x1, y1) and pixel count, in one pass each.
+
+    Body ids below `LINK_SLOTS - 1` are packed with their link into one small label, so a
+    single `find_objects` and `bincount` cover every object (empty pixels get the last label).
+    """
+    lab = (seg & (LINK_SLOTS - 1)) * LINK_SLOTS + ((seg >> 24) & (LINK_SLOTS - 1)) + 1
+    counts = np.bincount(lab.ravel(), minlength=LINK_SLOTS * LINK_SLOTS + 1)
     boxes, sizes = {}, {}
-    for i, sl in enumerate(ndimage.find_objects(lab), start=1):
+    for i, sl in enumerate(ndimage.find_objects(lab, max_label=LINK_SLOTS * LINK_SLOTS - 1), start=1):
         if sl is None:
             continue
-        key = (i // LINK_SLOTS - 1, i % LINK_SLOTS - 1)
+        body, link = divmod(i - 1, LINK_SLOTS)
+        key = (body, link - 1)
         boxes[key] = (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)
         sizes[key] = int(counts[i])
     return boxes, sizes

@@ -175,6 +175,8 @@ class ArenaConfig(_Section):
         wall_height_m: height of the walls.
         wall_thickness_m: thickness of the walls.
         max_grain: grain stacks built (a scene shows `scene.n_grain` of them).
+            The bounds of `max_*` and `n_chargers` keep a world within pybullet's label
+            packing (`world.MAX_BODIES`) even with two robot presets pooled.
         grain_size_m: footprint edge of a grain stack, range.
         grain_height_m: height of a grain stack, range.
         n_chargers: charging stations along the walls.
@@ -199,12 +201,12 @@ class ArenaConfig(_Section):
         "depth_m": ("number", 0.5, 50.0),
         "wall_height_m": ("number", 0.05, 5.0),
         "wall_thickness_m": ("number", 0.005, 1.0),
-        "max_grain": ("int", 0, 64),
+        "max_grain": ("int", 0, 12),
         "grain_size_m": ("range", 0.02, 2.0),
         "grain_height_m": ("range", 0.02, 2.0),
-        "n_chargers": ("int", 0, 8),
-        "max_robots": ("int", 1, 64),
-        "max_rats": ("int", 0, 64),
+        "n_chargers": ("int", 0, 4),
+        "max_robots": ("int", 1, 15),
+        "max_rats": ("int", 0, 8),
     }
 
 

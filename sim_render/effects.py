@@ -23,6 +23,11 @@ REFERENCE_WIDTH = 320.0
 """Pixel sizes in the config (blur, bloom, defocus) are given at this image width."""
 
 _TO_LINEAR = ((np.arange(256, dtype=np.float64) / 255.0) ** GAMMA).astype(np.float32)
+_LEVELS = 1 << 16
+_TO_DISPLAY = np.round(255.0 * ((np.arange(_LEVELS) + 0.5) / (_LEVELS - 1)).clip(0, 1) ** (1.0 / GAMMA)).astype(
+    np.uint8
+)
+"""Linear signal quantised to 16 bits → 8-bit display value (gamma), one table lookup per pixel."""
 
 
 def uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
@@ -190,9 +195,12 @@ def draw_frame_effects(config: RenderConfig, lighting: Lighting, width: int, rng
     )  # fmt: skip
 
 
-def linearise(rgb: np.ndarray) -> np.ndarray:
-    """uint8 (H, W, 3) display RGB → float32 linear radiance in [0, 1]."""
-    return cv2.LUT(rgb, _TO_LINEAR)
+def linearise(rgb: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
+    """uint8 (H, W, 3) display RGB → float32 linear radiance, times a per-channel `scale` (3,)."""
+    if scale is None:
+        return cv2.LUT(rgb, _TO_LINEAR)
+    table = (_TO_LINEAR[:, None] * np.asarray(scale, np.float32)[None, :]).reshape(256, 1, 3)
+    return cv2.LUT(rgb, table)
 
 
 @lru_cache(maxsize=8)
@@ -248,12 +256,13 @@ def gaussian_noise(shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarr
 
 def _bloom(x: np.ndarray, strength: float, sigma: float) -> None:
     """Add a Gaussian halo of everything above full scale, in place, blurring only where it is."""
-    bright = cv2.compare(x.max(axis=2), 1.0, cv2.CMP_GT)
-    if not bright.any():
+    h, w = x.shape[:2]
+    bright = cv2.compare(x.reshape(h, w * 3), 1.0, cv2.CMP_GT)  # per channel, columns interleaved
+    if cv2.countNonZero(bright) == 0:
         return
     bx, by, bw, bh = cv2.boundingRect(bright)
+    bx, bw = bx // 3, bw // 3 + 2
     pad = int(math.ceil(3.0 * sigma)) + 1
-    h, w = x.shape[:2]
     x0, y0, x1, y1 = max(bx - pad, 0), max(by - pad, 0), min(bx + bw + pad, w), min(by + bh + pad, h)
     roi = x[y0:y1, x0:x1]
     glare = np.maximum(roi - 1.0, 0.0)
@@ -287,8 +296,8 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
         sigma = np.sqrt(x * np.float32(fx.shot_noise) + np.float32(fx.read_noise**2))
         x += sigma * gaussian_noise(x.shape, rng)
     np.clip(x, 0.0, 1.0, out=x)
-    cv2.pow(x, 1.0 / GAMMA, dst=x)
-    out = cv2.convertScaleAbs(x, alpha=255.0)
+    x *= np.float32(_LEVELS - 1)
+    out = _TO_DISPLAY[x.astype(np.uint16)]
     if fx.jpeg_quality > 0:
         ok, buf = cv2.imencode(".jpg", out[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality])
         if not ok:  # pragma: no cover - OpenCV always encodes a valid uint8 image

@@ -35,7 +35,7 @@ GLOW_HEIGHT = 0.3
 PSF_PX = 0.5
 """Optical point-spread sigma in pixels: an LED smaller than this spreads over it."""
 
-_SEGMENTS = 48
+_SEGMENTS = 32
 
 
 @dataclass(frozen=True)
@@ -95,47 +95,46 @@ class TowerState:
 
 @dataclass(frozen=True)
 class TowerView:
-    """Where a tower lands in an image, had nothing occluded it.
+    """Where a tower's 8 rows land in an image, had nothing occluded them.
 
     Attributes:
-        row_area_px: (8,) projected area of each row's camera-facing surface, pixels
-            (including any part outside the image).
-        box: (4,) xyxy extent of the 8 rows, unclipped.
-        height_px: vertical extent of the 8 rows in the full frame.
+        box: (4,) xyxy extent of the 8 rows' camera-facing surface, pixels, unclipped.
+        height_px: vertical extent of the 8 rows in the full frame, pixels.
     """
 
-    row_area_px: np.ndarray
     box: np.ndarray
     height_px: float
 
 
+_RING = np.stack([np.cos(np.arange(_SEGMENTS) * 2 * math.pi / _SEGMENTS),
+                  np.sin(np.arange(_SEGMENTS) * 2 * math.pi / _SEGMENTS)], axis=-1)  # fmt: skip
+
+
 def tower_view(state: TowerState, camera: Camera) -> TowerView | None:
-    """Project a tower's row surfaces; None when no part of it is in front of the camera."""
+    """Project a tower's row band; None when none of its camera-facing surface is in front of the camera.
+
+    The band's side surface projects inside the projections of its top and bottom rims
+    (each point lies on a vertical segment between them), so the camera-facing arcs of
+    the two rims give its extent.
+    """
     g = state.geometry
-    theta = np.linspace(0.0, 2.0 * math.pi, _SEGMENTS + 1)
-    rim_z = g.body_height_m + g.tower_height_m - g.row_pitch_m * np.arange(N_ROWS + 1)
-    ring = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * g.tower_radius_m
-    pts = np.empty((N_ROWS + 1, _SEGMENTS + 1, 3))
-    pts[..., 0] = state.x + ring[None, :, 0]
-    pts[..., 1] = state.y + ring[None, :, 1]
-    pts[..., 2] = rim_z[:, None]
-    uv, z = camera.project(pts)
-    mid = 0.5 * (theta[:-1] + theta[1:])
-    mid_pt = np.stack([state.x + g.tower_radius_m * np.cos(mid), state.y + g.tower_radius_m * np.sin(mid)], axis=-1)
-    eye = camera.position
-    facing = (np.cos(mid) * (eye[0] - mid_pt[:, 0]) + np.sin(mid) * (eye[1] - mid_pt[:, 1])) > 0.0
-    in_front = z > camera.near
-    ok = facing[None, :] & in_front[:-1, :-1] & in_front[:-1, 1:] & in_front[1:, :-1] & in_front[1:, 1:]
-    if not ok.any():
+    rim = np.array([state.x, state.y]) + g.tower_radius_m * _RING
+    to_eye = camera.position[:2] - rim
+    facing = (_RING * to_eye).sum(axis=1) >= 0.0
+    if not facing.any():
         return None
-    a, b, c, d = uv[:-1, :-1], uv[:-1, 1:], uv[1:, 1:], uv[1:, :-1]
-    quad = np.stack([a, b, c, d], axis=-2)
-    nxt = np.roll(quad, -1, axis=-2)
-    area = 0.5 * np.abs((quad[..., 0] * nxt[..., 1] - nxt[..., 0] * quad[..., 1]).sum(axis=-1))
-    row_area = np.where(ok, area, 0.0).sum(axis=1)
-    corners = quad[ok].reshape(-1, 2)
-    box = np.array([corners[:, 0].min(), corners[:, 1].min(), corners[:, 0].max(), corners[:, 1].max()])
-    return TowerView(row_area, box, float(box[3] - box[1]))
+    top = g.body_height_m + g.tower_height_m
+    arc = rim[facing]
+    pts = np.concatenate(
+        [np.column_stack([arc, np.full(len(arc), top)]), np.column_stack([arc, np.full(len(arc), g.body_height_m)])]
+    )
+    uv, z = camera.project(pts)
+    if not (z > camera.near).all():
+        if not (z > camera.near).any():
+            return None
+        uv = uv[z > camera.near]
+    box = np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()])
+    return TowerView(box, float(box[3] - box[1]))
 
 
 _PATCH = 3

@@ -35,6 +35,9 @@ from sim_render.meshes import Mesh, ellipsoid, quad_uvs, quads, tapered_tube
 from sim_render.textures import concrete_floor, load_texture, painted_wall
 from sim_render.towers import TowerState, add_led_spots, add_row_glow
 
+MAX_BODIES = 62
+"""Bodies (and links per body) a world may hold: ground truth packs (body, link) into small labels."""
+
 PARKED_Z = -50.0
 """Height at which hidden bodies wait (under the floor, out of every view)."""
 
@@ -204,6 +207,11 @@ class World:
             linkJointAxis=[[0, 0, 1]] * n,
             physicsClientId=self.client,
         )
+        return self._checked(body, n)
+
+    def _checked(self, body: int, links: int = 0) -> int:
+        if body >= MAX_BODIES or links >= MAX_BODIES:
+            raise ConfigError(f"a world holds at most {MAX_BODIES} bodies of at most {MAX_BODIES} links each")
         return body
 
     def _textured(self, faces: list, texture: int) -> int:
@@ -217,7 +225,7 @@ class World:
         return body
 
     def _static(self, shape: int, position: tuple[float, float, float], cls: int | None = None) -> int:
-        body = pb.createMultiBody(0, -1, shape, list(position), physicsClientId=self.client)
+        body = self._checked(pb.createMultiBody(0, -1, shape, list(position), physicsClientId=self.client))
         if cls is not None:
             self.classes[body] = cls
         return body
@@ -253,7 +261,7 @@ class World:
     def _grain_stack(self, rng: np.random.Generator) -> int:
         size = float(rng.uniform(*self.arena.grain_size_m))
         height = float(rng.uniform(*self.arena.grain_height_m))
-        layers = max(1, round(height / 0.07))
+        layers = min(max(1, round(height / 0.07)), 6)
         sack_h = height / layers
         parts = []
         for layer in range(layers):
@@ -429,6 +437,8 @@ class World:
 
     def hide(self, body: int) -> None:
         """Take a body out of the scene (parked under the floor) until its next pose."""
+        if body in self._hidden:
+            return
         self._place(body, 0.0, 0.0, 0.0, PARKED_Z)
         self._hidden.add(body)
         if body in self._robots:
@@ -536,9 +546,9 @@ class World:
     def _radiance(
         self, camera: Camera, rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, states: list[TowerState], gain: float
     ) -> np.ndarray:
-        radiance = linearise(rgb)
-        radiance[seg < 0] = BACKGROUND
-        radiance *= kelvin_rgb(self.lighting.colour_temp_k) * np.float32(self.lighting.ambient)
+        light = kelvin_rgb(self.lighting.colour_temp_k) * np.float32(self.lighting.ambient)
+        radiance = linearise(rgb, light)
+        np.copyto(radiance, BACKGROUND * light, where=(seg < 0)[:, :, None])
         add_row_glow(radiance, camera, depth, seg, states, gain)
         add_led_spots(radiance, camera, depth, states, gain)
         return radiance
