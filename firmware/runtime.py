@@ -181,6 +181,7 @@ class Runtime:
             self.hw.drive.set_wheel_speeds(0.0, 0.0)
             self.hw.tower.show(OFF_FRAME)
             self.shown = None
+            self.task = _Task(Behaviour.DEAD, t)
             return TickRecord(t, Behaviour.DEAD, None, None, events=[{"event": "battery_depleted"}])
         percept = self.last_percept if percept is None else percept
         self.last_percept = percept

@@ -1,0 +1,96 @@
+"""Tests for swarm/config.py: every invalid value fails before an episode starts, naming the field."""
+
+import pytest
+
+from firmware.config import RuntimeConfig
+from ledcomm.errors import ConfigError
+from swarm.config import (
+    Anomaly,
+    BatteryConfig,
+    EpisodeConfig,
+    Placement,
+    RatConfig,
+    WorldConfig,
+    with_overrides,
+)
+
+
+class TestWorldConfig:
+    def test_source_model_defaults(self):
+        w = WorldConfig()
+        assert (w.robots, w.rats, w.width_m, w.robot_speed_mps, w.rat.speed_mps) == (5, 4, 3.0, 0.25, 0.15)
+        assert (w.catch_m, w.catch_s, w.catch_pair_s) == (0.25, 2.0, 1.0)
+
+    def test_ten_robots_get_a_bigger_arena(self):
+        assert WorldConfig(robots=10).width_m == 4.0
+
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"robots": 0}, r"world.robots=0 out of range \[1, 64\]"),
+            ({"rats": -1}, r"world.rats=-1 out of range"),
+            ({"catch_pair_s": 3.0}, r"world.catch_pair_s=3.0 out of range \[0.0, 2.0\]"),
+            ({"fov_deg": 400}, r"world.fov_deg=400 out of range"),
+            ({"grain_radius_m": (0.3, 0.1)}, r"world.grain_radius_m=\(0.3, 0.1\): low must be <= high"),
+            ({"anomalies": (Anomaly(1.0, 7, "certain"),)}, r"anomaly.grain=7 out of range 0..2"),
+        ],
+    )
+    def test_bad_values(self, kwargs, message):
+        with pytest.raises(ConfigError, match=message):
+            WorldConfig(**kwargs)
+
+    def test_placement_counts(self):
+        with pytest.raises(ConfigError, match="placement.robots has 1 poses for world.robots=2"):
+            WorldConfig(robots=2, rats=0, placement=Placement(robots=((1, 1, 0),)))
+
+    def test_placement_outside(self):
+        with pytest.raises(ConfigError, match=r"placement.rats: \(9, 1\) lies outside the arena"):
+            WorldConfig(robots=1, rats=1, placement=Placement(robots=((1, 1, 0),), rats=((9, 1),)))
+
+
+class TestParts:
+    def test_rat(self):
+        with pytest.raises(ConfigError, match="rats.speed_mps=-1 out of range"):
+            RatConfig(speed_mps=-1)
+
+    def test_battery(self):
+        with pytest.raises(ConfigError, match=r"battery.initial=\(0.9, 0.1\): low must be <= high"):
+            BatteryConfig(initial=(0.9, 0.1))
+
+    def test_anomaly_kind(self):
+        with pytest.raises(ConfigError, match="anomaly.kind='mouldy' unknown; allowed: certain, subtle, false_alarm"):
+            Anomaly(1.0, 0, "mouldy")
+
+
+class TestEpisodeConfig:
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"mode": "dream"}, "episode.mode='dream' unknown; allowed: camera, channel, oracle"),
+            ({"policy": "lazy"}, "episode.policy='lazy' unknown; allowed: egoistic, empathetic"),
+            ({"seed": -3}, "episode.seed=-3 must be an integer >= 0"),
+            ({"duration_s": 0}, r"episode.duration_s=0 out of range"),
+            ({"camera_hz": 3.0}, "a camera frame must span a whole number of physics steps"),
+            ({"resolution": (8, 240)}, r"episode.resolution\[0\]=8 out of range"),
+        ],
+    )
+    def test_bad_values(self, kwargs, message):
+        with pytest.raises(ConfigError, match=message):
+            EpisodeConfig(**kwargs)
+
+    def test_frame_timing(self):
+        c = EpisodeConfig(camera_hz=4.0, physics_dt_s=0.05)
+        assert c.steps_per_frame == 5 and c.frame_dt_s == pytest.approx(0.25)
+
+    def test_runtime_follows_world(self):
+        c = EpisodeConfig(world=WorldConfig(robot_speed_mps=0.2, catch_m=0.3), runtime=RuntimeConfig())
+        assert (c.runtime.max_speed_mps, c.runtime.catch_m) == (0.2, 0.3)
+
+    def test_overrides(self):
+        c = with_overrides(EpisodeConfig(), robots=10, rats=4, mode="channel", seed=None)
+        assert (c.world.robots, c.world.width_m, c.mode, c.seed) == (10, 4.0, "channel", 0)
+
+    def test_overrides_refuse_scenario_counts(self):
+        fixed = EpisodeConfig(world=WorldConfig(robots=1, rats=0, placement=Placement(robots=((1, 1, 0),))))
+        with pytest.raises(ConfigError, match="drop --robots / --rats"):
+            with_overrides(fixed, robots=3)

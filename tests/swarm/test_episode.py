@@ -1,0 +1,111 @@
+"""Tests for swarm/episode.py: lockstep runner, metrics, determinism, faults."""
+
+import numpy as np
+import pytest
+
+from ledcomm.errors import ConfigError
+from swarm.config import EpisodeConfig, WorldConfig
+from swarm.episode import Episode, run_episode
+from swarm.report import METRIC_KEYS
+from swarm.sensing import GeometricPerception
+
+SMALL = EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=25.0)
+
+
+class TestRun:
+    def test_metrics_keys_and_types(self):
+        m = run_episode(SMALL).metrics
+        assert set(METRIC_KEYS) <= set(m)
+        assert m["robots"] == 3 and m["rats"] == 2 and m["mode"] == "oracle"
+        assert set(m["decisions"]) == {"egoistic", "empathetic"}
+        assert m["messages_shown"] > 0 and m["messages_read"] > 0 and m["messages_misread"] == 0
+        assert m["real_time_factor"] > 1.0 and m["sim_time_s"] <= 25.0
+
+    def test_goal_or_censored(self):
+        m = run_episode(SMALL).metrics
+        if m["goal_reached"]:
+            assert m["time_to_goal_s"] <= 25.0 and m["rats_neutralised"] == 2
+        else:
+            assert m["time_to_goal_s"] is None and m["sim_time_s"] == pytest.approx(25.0)
+
+    def test_censored_when_no_time(self):
+        m = run_episode(EpisodeConfig(world=WorldConfig(robots=2, rats=3), duration_s=1.0)).metrics
+        assert not m["goal_reached"] and m["time_to_goal_s"] is None
+
+    def test_warehouse_reaches_goal(self):
+        m = run_episode(EpisodeConfig(seed=1)).metrics
+        assert m["goal_reached"] and m["rats_neutralised"] == 4 and m["decisions"]["empathetic"] > 0
+
+    def test_events_are_time_ordered_and_logged(self):
+        r = run_episode(SMALL)
+        times = [e["t"] for e in r.events]
+        assert times == sorted(times)
+        names = {e["event"] for e in r.events}
+        assert {"signal", "behaviour", "rat_spotted"} <= names
+        decisions = [e for e in r.events if e["event"] == "decision"]
+        assert all("r_a" in e and "r_b" in e for e in decisions)
+
+
+class TestDeterminism:
+    @pytest.mark.parametrize("mode", ["oracle", "channel"])
+    def test_same_seed_same_metrics_and_log(self, mode):
+        cfg = EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=20.0, mode=mode, seed=7)
+        a, b = run_episode(cfg), run_episode(cfg)
+        strip = ("wall_time_s", "real_time_factor", "time_share")
+        assert {k: v for k, v in a.metrics.items() if k not in strip} == {
+            k: v for k, v in b.metrics.items() if k not in strip
+        }
+        assert a.events == b.events
+
+    def test_other_seed_differs(self):
+        a = run_episode(EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=10.0, seed=1))
+        b = run_episode(EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=10.0, seed=2))
+        assert a.events != b.events
+
+
+class _FlakyPerception(GeometricPerception):
+    """Real oracle perception whose robot 0 camera fails every third frame."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.calls = 0
+
+    def perceive(self, shown, neutralised, rng):
+        percepts, stats = super().perceive(shown, neutralised, rng)
+        self.calls += 1
+        if self.calls % 3 == 0:
+            percepts[0] = RuntimeError("camera cable loose")
+        return percepts, stats
+
+
+class TestFaults:
+    def test_perception_failure_is_logged_and_the_swarm_goes_on(self):
+        ep = Episode(SMALL)
+        ep.perception = _FlakyPerception(ep.world, "oracle", 0.2)
+        r = ep.run()
+        errors = [e for e in r.events if e["event"] == "perception_error"]
+        assert errors and errors[0]["robot"] == 0 and "camera cable loose" in errors[0]["error"]
+        assert r.metrics["faults"] == len(errors) and r.metrics["sim_time_s"] > 5.0
+
+    def test_undecodable_frames_are_counted_not_fatal(self):
+        cfg = EpisodeConfig(world=WorldConfig(robots=3, rats=2, width_m=4.0, height_m=4.0), mode="channel",
+                            duration_s=20.0, seed=3)
+        m = run_episode(cfg).metrics
+        assert m["messages_undecoded"] > 0 and m["faults"] == 0
+
+    def test_dead_robot_goes_dark_and_the_rest_continue(self):
+        cfg = EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=10.0, stop_at_goal=False)
+        ep = Episode(cfg)
+        ep.world.battery[0] = 0.0004
+        r = ep.run()
+        assert r.metrics["battery_depletions"] == 1
+        assert [e["robot"] for e in r.events if e["event"] == "battery_empty"] == [0]
+        assert r.trajectories.behaviours[-1][0] == "dead" and r.trajectories.shown[-1][0] is None
+        moved = np.abs(r.trajectories.robots[-1][1:, :2] - r.trajectories.robots[0][1:, :2]).sum()
+        assert moved > 0.5
+
+    def test_bad_channel_file_fails_before_start(self, tmp_path):
+        bad = tmp_path / "channel.json"
+        bad.write_text("{}")
+        with pytest.raises(ConfigError, match="channel model: 'format' must be"):
+            Episode(EpisodeConfig(mode="channel", channel_path=str(bad)))

@@ -1,0 +1,77 @@
+"""Tests for swarm/scenarios.py: each scripted scenario produces its story's events, in order."""
+
+from dataclasses import replace
+
+import pytest
+
+from ledcomm.errors import ConfigError
+from swarm.episode import run_episode
+from swarm.scenarios import SCENARIOS, Expect, check_events, grain_denied, scenario
+
+
+class TestCheckEvents:
+    EVENTS = [{"t": 0, "event": "a", "robot": 0}, {"t": 1, "event": "b", "robot": 1, "x": 2}, {"t": 2, "event": "c"}]
+
+    def test_ordered_subsequence(self):
+        assert check_events(self.EVENTS, [Expect("a"), Expect("c")]) == (True, "")
+        assert check_events(self.EVENTS, [Expect("b", 1, (("x", lambda v: v > 1),))])[0]
+
+    def test_reports_what_is_missing(self):
+        ok, msg = check_events(self.EVENTS, [Expect("c"), Expect("a", 0)])
+        assert not ok and msg.startswith("expected 'a by robot 0' after [c (t=2)]")
+
+    def test_field_mismatch(self):
+        assert not check_events(self.EVENTS, [Expect("b", 1, (("x", 3),))])[0]
+
+
+class TestRegistry:
+    def test_seven_named(self):
+        assert SCENARIOS == ("solitary_pursuit", "pursuit_handover", "collaboration", "grain_color_change",
+                             "grain_color_uncertainty", "weak_battery", "zone_exchange")
+
+    def test_unknown(self):
+        with pytest.raises(ConfigError, match="unknown scenario 'picnic'; allowed: solitary_pursuit"):
+            scenario("picnic")
+
+    def test_configs_are_named_and_oracle(self):
+        for name in SCENARIOS:
+            sc = scenario(name)
+            assert sc.config.name == name and sc.config.mode == "oracle" and sc.config.policy == "empathetic"
+            assert sc.story and sc.expected
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_oracle_sequence(name):
+    sc = scenario(name)
+    result = run_episode(sc.config)
+    ok, message = check_events(result.events, sc.expected)
+    assert ok, message
+    assert result.metrics["faults"] == 0
+
+
+def test_grain_doubt_denied_means_no_report():
+    sc = grain_denied()
+    result = run_episode(sc.config)
+    ok, message = check_events(result.events, sc.expected)
+    assert ok, message
+    assert not [e for e in result.events if e["event"] == "grain_report"]
+
+
+def test_grain_change_keeps_patrolling():
+    result = run_episode(scenario("grain_color_change").config)
+    report = next(e["t"] for e in result.events if e["event"] == "grain_report")
+    after = [b[0] for t, b in zip(result.trajectories.t, result.trajectories.behaviours, strict=True) if t > report]
+    assert after and set(after) == {"patrol"}
+
+
+def test_weak_battery_helper_patrols_both_zones():
+    result = run_episode(scenario("weak_battery").config)
+    grant = next(e["t"] for e in result.events if e["event"] == "recharge_grant")
+    xs = [r[1, 0] for t, r in zip(result.trajectories.t, result.trajectories.robots, strict=True) if t > grant]
+    assert min(xs) < 1.5 < max(xs)  # robot 1 crossed into robot 0's zone (x < 1.5) and back
+
+
+def test_scenarios_take_egoistic_policy_too():
+    sc = scenario("solitary_pursuit")
+    result = run_episode(replace(sc.config, policy="egoistic"))
+    assert check_events(result.events, sc.expected)[0]

@@ -1,0 +1,142 @@
+"""Tests for swarm/world.py: kinematics, collisions, catching, grain, batteries."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swarm.config import Anomaly, BatteryConfig, Placement, RatConfig, WorldConfig
+from swarm.world import NO_ANOMALY, World2D, charger_positions
+
+STILL_RAT = RatConfig(speed_mps=0.0, wander_rad_s=0.0, seek_grain=False)
+
+
+def world(robots=((1.0, 1.0, 0.0),), rats=(), grain=(), battery=None, **kw):
+    cfg = WorldConfig(robots=len(robots), rats=len(rats), slip_sigma=kw.pop("slip_sigma", 0.0),
+                      placement=Placement(robots=robots, rats=rats, grain=grain,
+                                          battery=battery or (1.0,) * len(robots)), **kw)
+    return World2D(cfg, np.random.default_rng(0))
+
+
+def run(w, wheels, seconds, dt=0.05, seed=1):
+    rng = np.random.default_rng(seed)
+    reports = [w.step(dt, np.asarray(wheels, float), rng) for _ in range(int(round(seconds / dt)))]
+    return reports
+
+
+class TestKinematics:
+    def test_straight_line(self):
+        w = world()
+        run(w, [[0.2, 0.2]], 2.0)
+        assert w.robot_pos[0] == pytest.approx([1.4, 1.0], abs=1e-9)
+
+    def test_turn_in_place(self):
+        w = world()
+        run(w, [[-0.06, 0.06]], 1.0)  # omega = 0.12 / 0.12 = 1 rad/s
+        assert w.robot_yaw[0] == pytest.approx(1.0) and w.robot_pos[0] == pytest.approx([1.0, 1.0])
+
+    def test_top_speed_is_enforced(self):
+        w = world()
+        run(w, [[5.0, 5.0]], 1.0)
+        assert w.robot_pos[0, 0] == pytest.approx(1.25)
+
+    def test_slip_noise_perturbs_but_is_seeded(self):
+        a, b = world(slip_sigma=0.1), world(slip_sigma=0.1)
+        run(a, [[0.2, 0.2]], 2.0, seed=4)
+        run(b, [[0.2, 0.2]], 2.0, seed=4)
+        assert np.array_equal(a.robot_pos, b.robot_pos) and a.robot_pos[0, 0] != pytest.approx(1.4, abs=1e-6)
+
+
+class TestCollisions:
+    def test_wall_stops_robot(self):
+        w = world()
+        run(w, [[0.25, 0.25]], 20.0)
+        assert w.robot_pos[0, 0] == pytest.approx(3.0 - w.config.robot_radius_m) and w.contact[0]
+
+    def test_grain_is_solid(self):
+        w = world(grain=((1.5, 1.0, 0.2),))
+        run(w, [[0.25, 0.25]], 6.0)
+        gap = math.dist(w.robot_pos[0], (1.5, 1.0)) - 0.2 - w.config.robot_radius_m
+        assert gap > -0.01 and w.contact[0]
+
+    def test_robots_do_not_overlap(self):
+        w = world(robots=((1.0, 1.0, 0.0), (1.5, 1.0, math.pi)))
+        run(w, [[0.2, 0.2], [0.2, 0.2]], 5.0)
+        assert math.dist(*w.robot_pos) >= 2 * w.config.robot_radius_m - 0.01
+
+
+class TestCatch:
+    def test_one_robot_needs_two_seconds(self):
+        w = world(rats=((1.2, 1.0),), rat=STILL_RAT)
+        reports = run(w, [[0.0, 0.0]], 2.2)
+        caught = [i for i, r in enumerate(reports) if r.neutralised]
+        assert caught and caught[0] * 0.05 == pytest.approx(1.95, abs=0.051)
+        assert reports[caught[0]].neutralised == [(0, (0,))] and w.goal_reached
+
+    def test_two_robots_need_one_second(self):
+        w = world(robots=((1.0, 1.0, 0.0), (1.4, 1.0, math.pi)), rats=((1.2, 1.0),), rat=STILL_RAT)
+        reports = run(w, [[0.0, 0.0]] * 2, 1.5)
+        caught = [i for i, r in enumerate(reports) if r.neutralised]
+        assert caught[0] * 0.05 == pytest.approx(0.95, abs=0.051)
+        assert reports[caught[0]].neutralised == [(0, (0, 1))]
+
+    def test_leaving_resets_the_hold(self):
+        w = world(rats=((1.2, 1.0),), rat=STILL_RAT)
+        run(w, [[0.0, 0.0]], 1.5)
+        run(w, [[-0.25, -0.25]], 1.0)  # back off
+        assert w.hold_s[0] == 0.0 and w.rat_active[0]
+
+
+class TestRats:
+    def test_flee_nearby_robot(self):
+        w = world(rats=((1.5, 1.0),), rat=RatConfig(wander_rad_s=0.0, seek_grain=False))
+        run(w, [[0.0, 0.0]], 2.0)
+        assert w.rat_pos[0, 0] > 1.7  # ran away along +x
+
+    def test_eat_grain(self):
+        w = world(robots=((0.3, 0.3, 0.0),), rats=((2.0, 2.0),), grain=((2.3, 2.0, 0.2),),
+                  rat=RatConfig(wander_rad_s=0.0, damage_per_s=0.1))
+        run(w, [[0.0, 0.0]], 10.0)
+        assert w.grain_lost > 0.1 and w.grain_amount[0] == pytest.approx(1.0 - w.grain_lost)
+
+
+class TestBattery:
+    def test_drains_faster_when_moving(self):
+        a, b = world(), world()
+        run(a, [[0.0, 0.0]], 10.0)
+        run(b, [[0.25, 0.25]], 10.0)
+        bc = BatteryConfig()
+        assert 1 - a.battery[0] == pytest.approx(10 * bc.idle_share / bc.runtime_s)
+        assert 1 - b.battery[0] == pytest.approx(10 / bc.runtime_s, rel=0.05)
+
+    def test_depletes_and_dies(self):
+        w = world(battery=(0.0005,))
+        reports = run(w, [[0.25, 0.25]], 2.0)
+        assert any(r.depleted == [0] for r in reports) and not w.alive[0]
+        x = w.robot_pos[0, 0]
+        run(w, [[0.25, 0.25]], 1.0)
+        assert w.robot_pos[0, 0] == x  # a dead robot does not move
+
+    def test_charges_on_a_charger(self):
+        cx, cy = charger_positions(3.0, 3.0, 1)[0]
+        w = world(robots=((cx, cy, 0.0),), battery=(0.5,), chargers=1)
+        run(w, [[0.0, 0.0]], 6.0)
+        assert w.charging[0] and w.battery[0] == pytest.approx(0.5 + 6.0 / 600.0)
+
+
+class TestAnomalies:
+    def test_scheduled(self):
+        w = world(grain=((1.5, 2.0, 0.2),), anomalies=(Anomaly(0.5, 0, "subtle"),))
+        assert w.anomaly[0] == NO_ANOMALY
+        reports = run(w, [[0.0, 0.0]], 1.0)
+        assert [r.anomalies for r in reports if r.anomalies] == [[(0, "subtle")]] and w.anomaly[0] == 1
+
+
+class TestLayout:
+    def test_random_layout_is_seeded_and_valid(self):
+        cfg = WorldConfig()
+        a, b = World2D(cfg, np.random.default_rng(3)), World2D(cfg, np.random.default_rng(3))
+        assert np.array_equal(a.robot_pos, b.robot_pos) and np.array_equal(a.grain, b.grain)
+        assert a.robot_pos.shape == (5, 2) and a.rat_pos.shape == (4, 2) and a.grain.shape == (3, 3)
+        for i, z in enumerate(a.zones):
+            assert a.map.zone(z).contains(*a.robot_pos[i])
