@@ -1,0 +1,94 @@
+"""Tests for swarm/cli.py (`ledcomm run`), swarm/report.py and swarm/plots.py: the run folder and its output."""
+
+import argparse
+import json
+
+import pytest
+
+from firmware import cli as robot_cli
+from ledcomm.errors import ConfigError
+from swarm import cli
+from swarm.report import METRIC_KEYS, comparison_table
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    return parser.parse_args(list(argv))
+
+
+class TestRun:
+    def test_json_both_policies_and_run_folder(self, tmp_path, capsys):
+        out = tmp_path / "run"
+        args = parse("--mode", "oracle", "--robots", "3", "--rats", "2", "--duration", "20", "--out", str(out),
+                     "--json", "--no-video", "--seed", "4")
+        assert cli.run(args) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert [r["policy"] for r in data["runs"]] == ["egoistic", "empathetic"]
+        for r in data["runs"]:
+            assert set(METRIC_KEYS) <= set(r) and r["seed"] == 4 and r["robots"] == 3
+        assert json.loads((out / "metrics.json").read_text()) == data
+        lines = (out / "events.jsonl").read_text().splitlines()
+        assert lines and {json.loads(x)["policy"] for x in lines} == {"egoistic", "empathetic"}
+        assert (out / "trajectories.png").read_bytes()[:4] == b"\x89PNG"
+
+    def test_single_policy_scenario_with_video(self, tmp_path, capsys):
+        out = tmp_path / "run"
+        args = parse("--mode", "oracle", "--scenario", "solitary_pursuit", "--policy", "empathetic",
+                     "--duration", "6", "--out", str(out), "--json")
+        assert cli.run(args) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert data["scenario"] == "solitary_pursuit" and data["policy"] == "empathetic"
+        assert (out / "episode.mp4").stat().st_size > 1000
+
+    def test_table(self, tmp_path, capsys):
+        args = parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "5", "--out",
+                     str(tmp_path), "--no-video")
+        assert cli.run(args) == 0
+        text = capsys.readouterr().out
+        assert "time to goal (s)" in text and "egoistic" in text and "empathetic" in text
+
+    def test_bad_config_fails_before_running(self, tmp_path):
+        with pytest.raises(ConfigError, match=r"world.robots=0 out of range"):
+            cli.run(parse("--robots", "0", "--mode", "oracle", "--out", str(tmp_path / "x")))
+        assert not (tmp_path / "x").exists()
+
+    def test_bad_resolution(self):
+        with pytest.raises(ConfigError, match="--resolution '320': expected WIDTHxHEIGHT"):
+            cli.build_config(parse("--resolution", "320"), "egoistic")
+
+    def test_scenario_counts_are_fixed(self):
+        with pytest.raises(ConfigError, match="drop --robots / --rats"):
+            cli.build_config(parse("--scenario", "weak_battery", "--robots", "4"), "egoistic")
+
+
+class TestTable:
+    def test_censored_goal_is_not_a_time(self):
+        m = {"policy": "egoistic", "mode": "oracle", "robots": 5, "rats": 4, "goal_reached": False,
+             "time_to_goal_s": None, "duration_s": 180.0, "rats_neutralised": 3, "grain_lost": 0.5,
+             "battery_depletions": 0, "decisions": {"egoistic": 3, "empathetic": 0}, "messages_shown": 4,
+             "messages_read": 9, "messages_misread": 0, "messages_undecoded": 1, "towers_missed": 0,
+             "real_time_factor": 50.0}
+        assert "not reached (> 180)" in comparison_table([m])
+
+
+class TestRobotCommand:
+    def test_sim_backend_json(self, capsys):
+        parser = argparse.ArgumentParser()
+        robot_cli.add_arguments(parser)
+        parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--json", action="store_true")
+        args = parser.parse_args(["--backend", "sim", "--perception", "oracle", "--duration", "15", "--json"])
+        assert robot_cli.run(args) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["backend"] == "sim" and out["sim_time_s"] == pytest.approx(15.0)
+        assert sum(out["ticks_per_behaviour"].values()) == 60 and out["tower"]
+
+    def test_bad_duration(self):
+        parser = argparse.ArgumentParser()
+        robot_cli.add_arguments(parser)
+        args = parser.parse_args(["--duration", "-1", "--perception", "oracle"])
+        with pytest.raises(ConfigError, match="--duration -1.0: must be > 0"):
+            robot_cli.run(args)
