@@ -362,18 +362,22 @@ class ReflectionConfig(_Section):
     Attributes:
         p_glossy: probability a scene's walls are glossy (reflect).
         reflectance: reflectance factor of glossy walls, range in [0, 1].
+        blur_px: blur of the mirror image (surface roughness), Gaussian sigma in pixels at
+            320 px width, range.
         min_wall_fraction: a wall's reflection is rendered only if it covers at least this
             share of the image and a robot or rat's mirror image falls on it.
     """
 
     p_glossy: float = 0.5
     reflectance: Range = (0.1, 0.35)
+    blur_px: Range = (0.5, 2.0)
     min_wall_fraction: float = 0.01
 
     _NAME = "reflection"
     _RULES = {
         "p_glossy": ("prob", 0, 1),
         "reflectance": ("range", 0.0, 1.0),
+        "blur_px": ("range", 0.0, 20.0),
         "min_wall_fraction": ("number", 0.0, 1.0),
     }
 

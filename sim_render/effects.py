@@ -79,6 +79,7 @@ class Lighting:
         diffuse: share of directional shading in [0, 1].
         shadow: whether cast shadows are rendered.
         reflectance: wall reflectance in [0, 1] (0: matte walls, no reflection renders).
+        reflection_blur_px: blur of the mirror image (rough finish), sigma in pixels at 320 px width.
     """
 
     ambient: float = 1.0
@@ -87,6 +88,7 @@ class Lighting:
     diffuse: float = 0.45
     shadow: bool = False
     reflectance: float = 0.0
+    reflection_blur_px: float = 0.0
 
     def to_conditions(self) -> dict[str, float | bool]:
         """The scalar draws, for labels."""
@@ -116,7 +118,8 @@ def draw_lighting(config: RenderConfig, rng: np.random.Generator) -> Lighting:
     shadow = bool(rng.random() < light.p_shadow)
     glossy = bool(rng.random() < config.reflection.p_glossy)
     reflectance = uniform(rng, config.reflection.reflectance) if glossy else 0.0
-    return Lighting(ambient, colour_temp, direction, diffuse, shadow, reflectance)
+    blur = uniform(rng, config.reflection.blur_px)
+    return Lighting(ambient, colour_temp, direction, diffuse, shadow, reflectance, blur)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import pybullet as pb
 
@@ -23,6 +24,7 @@ from sim_render.camera import Camera, depth_from_buffer, look_pose
 from sim_render.classes import CHARGER, GRAIN, RAT, ROBOT
 from sim_render.config import ArenaConfig, RenderConfig, RobotGeometry
 from sim_render.effects import (
+    REFERENCE_WIDTH,
     FrameEffects,
     Lighting,
     develop,
@@ -316,7 +318,7 @@ class World:
                 3: (along * hw, -hd + 0.16, math.pi / 2),
             }
             x, y, yaw = wall_pos[(side + i) % 4]
-            self._place(body, x, y, yaw, 0.008)
+            self.set_static_pose(body, x, y, yaw)
             self._static_discs.append((x, y, 0.2))
         for i, body in enumerate(self.grain):
             if i >= n_grain:
@@ -327,11 +329,18 @@ class World:
                 y = float(rng.uniform(-hd + 0.3, hd - 0.3))
                 if all(math.hypot(x - ox, y - oy) > 0.45 + r for ox, oy, r in self._static_discs):
                     break
-            self._place(body, x, y, float(rng.uniform(0, 2 * math.pi)), 0.006)
+            self.set_static_pose(body, x, y, float(rng.uniform(0, 2 * math.pi)))
             self._static_discs.append((x, y, 0.3))
             if grain_colours:
                 colour = GRAIN_COLOURS[int(rng.integers(len(GRAIN_COLOURS)))]
                 self.set_colour(body, colour, links=range(pb.getNumJoints(body, physicsClientId=self.client)))
+
+    def set_static_pose(self, body: int, x: float, y: float, yaw: float) -> None:
+        """Move a grain stack or charging station to (x, y) metres, heading `yaw` radians."""
+        if body not in self.grain and body not in self.chargers:
+            raise StateError(f"set_static_pose: body {body} is not a grain stack or charger of this world")
+        self._place(body, x, y, yaw, 0.006 if body in self.grain else 0.008)
+        self._hidden.discard(body)
 
     @property
     def obstacles(self) -> tuple[tuple[float, float, float], ...]:
@@ -613,6 +622,9 @@ class World:
             self.timings.mirror_renders += 1
             pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
             m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, fx.led_gain)[:, ::-1]
+            sigma = self.lighting.reflection_blur_px * camera.width / REFERENCE_WIDTH
+            if sigma >= 0.3:
+                m_rad = cv2.GaussianBlur(m_rad, (0, 0), sigma)
             m_seg = m_seg[:, ::-1]
             on_wall = (body_ids == wall.body) & (seg >= 0) & (m_seg >= 0)
             refl = np.float32(self.lighting.reflectance)

@@ -29,6 +29,7 @@ leds:
 reflection:
   p_glossy: 0.85
   reflectance: [0.3, 0.7]
+  blur_px: [0.0, 1.5]         # roughness of the wall finish
   min_wall_fraction: 0.01
 sensor:
   exposure: [0.5, 2.0]

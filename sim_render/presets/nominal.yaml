@@ -29,6 +29,7 @@ leds:
 reflection:
   p_glossy: 0.5
   reflectance: [0.1, 0.35]
+  blur_px: [0.5, 2.0]         # roughness of the wall finish
   min_wall_fraction: 0.01
 sensor:
   exposure: [0.8, 1.25]

@@ -9,6 +9,7 @@ from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from sim_render.config import PRESETS, RenderConfig
 from sim_render.labels import ObjectLabel, TowerLabel
+from sim_render import sample as sample_module
 from sim_render.sample import Sample, render_sample
 
 
@@ -29,6 +30,12 @@ class TestDeterminism:
         b = render_sample(7, tiny)
         assert a.image.tobytes() == b.image.tobytes()
         assert a.to_json() == b.to_json()
+
+    def test_fresh_world_same_bytes(self, tiny: RenderConfig) -> None:
+        a = render_sample(3, tiny)
+        sample_module._WORLDS.pop((tiny.arena, tiny.scene.geometries)).world.close()  # as in a new process
+        b = render_sample(3, tiny)
+        assert a.image.tobytes() == b.image.tobytes()
 
     def test_other_seed_other_image(self, tiny: RenderConfig) -> None:
         assert render_sample(1, tiny).image.tobytes() != render_sample(2, tiny).image.tobytes()

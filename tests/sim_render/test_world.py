@@ -179,6 +179,10 @@ class TestErrors:
         with pytest.raises(StateError, match="set_frame takes an LedFrame, got tuple"):
             scene.set_frame(scene.robots[1], (0,) * 8)
 
+    def test_static_pose_only_for_static_bodies(self, scene: World) -> None:
+        with pytest.raises(StateError, match="set_static_pose: body .* is not a grain stack or charger"):
+            scene.set_static_pose(scene.robots[1], 0.0, 0.0, 0.0)
+
     def test_dead_mask_shape(self, scene: World) -> None:
         with pytest.raises(StateError, match=r"mask must have shape \(8, 3\), got \(8,\)"):
             scene.set_dead_leds(scene.robots[1], np.zeros(8, bool))
