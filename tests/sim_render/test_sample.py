@@ -7,9 +7,9 @@ import pytest
 
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
+from sim_render import sample as sample_module
 from sim_render.config import PRESETS, RenderConfig
 from sim_render.labels import ObjectLabel, TowerLabel
-from sim_render import sample as sample_module
 from sim_render.sample import Sample, render_sample
 
 
