@@ -15,6 +15,7 @@ removed. A folder that holds a dataset of another spec is refused unless `overwr
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -97,8 +98,42 @@ class DatasetSpec:
         }))
 
 
+CONTENT_SOURCES: tuple[tuple[str, str], ...] = (
+    ("sim_render", "**/*.py"),
+    ("sim_render", "presets/*.yaml"),
+    ("ledcomm", "codec.py"),
+    ("ledcomm", "frame.py"),
+    ("ledcomm", "message.py"),
+    ("ledcomm", "palette.py"),
+    ("datasets", "crops.py"),
+    ("datasets", "io.py"),
+    ("datasets", "seeds.py"),
+    ("datasets", "writer.py"),
+    ("datasets", "yolo.py"),
+)
+"""Source files (package, glob) that decide a dataset's bytes; their digest is part of the spec."""
+
+
+def source_digest() -> str:
+    """SHA-256 over the sources in `CONTENT_SOURCES` (relative path + bytes, in path order).
+
+    Part of the spec, so a run is never resumed, nor a finished dataset taken as current, by a
+    generator whose renderer or writer has changed since, even within one ledcomm version.
+    """
+    top = Path(__file__).resolve().parent.parent  # our packages are siblings, in a checkout or installed
+    digest = hashlib.sha256()
+    for package, pattern in CONTENT_SOURCES:
+        folder = top / package
+        for path in sorted(folder.glob(pattern)):
+            if "__pycache__" in path.parts:
+                continue
+            digest.update(f"{package}/{path.relative_to(folder).as_posix()}\n".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def generator_versions() -> dict[str, str]:
-    """ledcomm's version and those of the libraries that change pixels."""
+    """ledcomm's version, the digest of the generator's sources and the versions of the libraries that change pixels."""
     from importlib.metadata import PackageNotFoundError, version
 
     import cv2
@@ -110,8 +145,8 @@ def generator_versions() -> dict[str, str]:
         pybullet = version("pybullet")
     except PackageNotFoundError:  # pragma: no cover - sim extra missing
         pybullet = "missing"
-    return {"ledcomm": ledcomm.__version__, "numpy": numpy.__version__, "opencv": cv2.__version__,
-            "pybullet": pybullet}
+    return {"ledcomm": ledcomm.__version__, "source_sha256": source_digest(), "numpy": numpy.__version__,
+            "opencv": cv2.__version__, "pybullet": pybullet}
 
 
 @dataclass(frozen=True)
@@ -253,9 +288,8 @@ def _peak_rss_mb() -> float:
 
 def _render_shard(job: _ShardJob) -> tuple[int, int, float]:
     """Render one shard, write its files and its marker. Returns (shard, samples, peak RSS MiB)."""
-    from sim_render.sample import render_sample
-
     from datasets.writer import write_sample
+    from sim_render.sample import render_sample
 
     layout = DatasetLayout(Path(job.root))
     spec = job.spec

@@ -1,9 +1,8 @@
 """One rendered `Sample` → its files in a dataset folder, and the record the card is built from.
 
-Per sample the writer makes the full frame PNG, its YOLO label file (real objects only,
-including a `led_tower` box for every real tower) and one crop PNG per real tower.
-Boxes without area (possible for a sliver clipped at the image border) get no label and
-no crop.
+Per sample the writer makes the full frame PNG, its YOLO label file (real objects only)
+and one crop PNG per real tower. A real tower's `led_tower` label is the same box its crop
+is cut from (see `yolo_boxes`). Boxes without area get no label and no crop.
 Reflected towers get no crop: a decoder is trained on what the robot should read, and a
 mirror image is what the detector must ignore. Their boxes and truth go to the
 reflections sidecar with the reflected objects, for the reflection false-positive metric.
@@ -33,18 +32,23 @@ def has_area(box) -> bool:
     return x2 > x1 and y2 > y1
 
 
-def yolo_boxes(sample) -> list[tuple[int, list[float]]]:
-    """The `(cls, box)` pairs that become YOLO labels: real objects with positive area, plus a
-    `led_tower` box per real tower when the renderer does not list towers among its objects."""
-    boxes = [(int(o.cls), _box(o.box)) for o in sample.objects if not o.reflected]
-    if not any(cls == LED_TOWER for cls, _ in boxes):
-        boxes += [(LED_TOWER, _box(t.box)) for t in sample.towers if not t.reflected]
-    return [(cls, box) for cls, box in boxes if has_area(box)]
-
-
 def cropped_towers(sample) -> list:
-    """The towers that get a crop: real (not reflected) ones whose box has positive area, in render order."""
-    return [t for t in sample.towers if not t.reflected and has_area(t.box)]
+    """The real (not reflected) towers that get a crop and a `led_tower` label, in render order:
+    those whose box has area and with some part of a row in view."""
+    return [t for t in sample.towers if not t.reflected and has_area(t.box) and max(t.row_visibility) > 0.0]
+
+
+def yolo_boxes(sample) -> list[tuple[int, list[float]]]:
+    """The `(cls, box)` pairs that become YOLO labels, in pixels.
+
+    Real objects with area, except that a real tower's label is its band box
+    (`TowerLabel.box`: the 8 rows, occluded parts included, clipped to the image) instead of
+    the tight box of its visible pixels: the crop is cut from that box, so a detector that
+    learns it gives the decoder at inference the same crop it was trained on.
+    """
+    boxes = [(int(o.cls), _box(o.box)) for o in sample.objects
+             if not o.reflected and int(o.cls) != LED_TOWER and has_area(o.box)]
+    return boxes + [(LED_TOWER, _box(t.box)) for t in cropped_towers(sample)]
 
 
 def write_sample(layout: DatasetLayout, index: int, seed: int, split: str, stem: str, sample,

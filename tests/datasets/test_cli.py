@@ -39,10 +39,12 @@ class TestRender:
         assert check_yolo_folder(out).images == summary["counts"]["images"]
         assert load_manifest(out)["spec"]["train_fraction"] == 0.6
 
-        code, text, _ = render(capsys, "--out", out, "--images", 5, "--seed", 2, "--preset", small_yaml)
+        code, text, _ = render(capsys, "--out", out, "--images", 5, "--seed", 2, "--preset", small_yaml,
+                               "--split", 0.6)
         assert code == 0 and "already complete" in text
 
-        code, _, err = render(capsys, "--out", out, "--images", 5, "--seed", 3, "--preset", small_yaml)
+        code, _, err = render(capsys, "--out", out, "--images", 5, "--seed", 3, "--preset", small_yaml,
+                              "--split", 0.6)
         assert code == 2 and "differs in: seed" in err and "--overwrite" in err and "Traceback" not in err
         verify_dataset(out)
 

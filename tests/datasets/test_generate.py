@@ -153,8 +153,9 @@ generate(DatasetSpec(**spec), sys.argv[2], workers=int(sys.argv[3]), shard_size=
 """
 
 
-def _start_and_kill(spec, out: Path, workers: int, min_markers: int) -> None:
-    """Run the generation of `spec` in a child process and SIGKILL it (its whole process group) mid-run."""
+def _start_and_kill(spec, out: Path, workers: int, min_markers: int, group: bool) -> None:
+    """Run the generation of `spec` in a child process and SIGKILL it mid-run: the whole process
+    group (`group`), or the main process alone, which orphans its workers."""
     fields = {"config": spec.config.to_dict(), "n_images": spec.n_images, "seed": spec.seed,
               "train_fraction": spec.train_fraction, "preset": spec.preset}
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
@@ -168,7 +169,10 @@ def _start_and_kill(spec, out: Path, workers: int, min_markers: int) -> None:
             break
         time.sleep(0.01)
     assert child.poll() is None, f"the child finished or failed before the kill: {child.stderr.read()!r}"
-    os.killpg(child.pid, signal.SIGKILL)
+    if group:
+        os.killpg(child.pid, signal.SIGKILL)
+    else:
+        os.kill(child.pid, signal.SIGKILL)
     child.wait()
     child.stderr.close()
 
@@ -176,7 +180,7 @@ def _start_and_kill(spec, out: Path, workers: int, min_markers: int) -> None:
 class TestResume:
     def test_sigkill_then_rerun_equals_uninterrupted(self, make_spec, dataset, tmp_path):
         out = tmp_path / "killed"
-        _start_and_kill(make_spec(), out, workers=1, min_markers=2)
+        _start_and_kill(make_spec(), out, workers=1, min_markers=2, group=True)
         layout = DatasetLayout(out)
         assert not layout.manifest.exists() and layout.work_spec.exists()
         markers = len(list(layout.work.glob("shard-*.json")))
@@ -186,10 +190,10 @@ class TestResume:
         verify_dataset(out)
         assert_same_dataset(dataset, out)
 
-    def test_sigkill_of_parallel_run_then_rerun_with_other_workers(self, make_spec, dataset, tmp_path):
+    def test_sigkill_of_parallel_main_process_then_rerun_with_other_workers(self, make_spec, dataset, tmp_path):
         out = tmp_path / "killed2"
-        _start_and_kill(make_spec(), out, workers=2, min_markers=1)
-        time.sleep(0.5)  # orphaned workers notice their parent is gone and stop
+        _start_and_kill(make_spec(), out, workers=2, min_markers=1, group=False)
+        time.sleep(1.0)  # orphaned workers notice their parent is gone and stop before their next sample
         result = generate(make_spec(), out, workers=1, shard_size=2)
         assert result.resumed
         assert not list(out.rglob("*.tmp"))

@@ -51,11 +51,15 @@ class TestWriteSample:
         for sample, record in items:
             lines = (layout.labels("train") / record["image"].replace(".png", ".txt")).read_text().splitlines()
             assert len(lines) == len(record["labels"]) == len(yolo_boxes(sample))
-            real = [o for o in sample.objects if not o.reflected and has_area(o.box)]
-            n_towers = sum(1 for c, _ in yolo_boxes(sample) if c == LED_TOWER)
-            assert len(lines) >= len(real) and n_towers >= len(cropped_towers(sample))
-            reflected = {tuple(o.box) for o in sample.objects if o.reflected}
-            assert not reflected & {tuple(b) for _, b in record["labels"]} - {tuple(o.box) for o in real}
+            classes = [int(line.split()[0]) for line in lines]
+            real = [o for o in sample.objects if not o.reflected and o.cls != LED_TOWER and has_area(o.box)]
+            assert sum(c != LED_TOWER for c in classes) == len(real)
+            # a real tower is labelled with the band box its crop is cut from
+            towers = [b for c, *b in record["labels"] if c == LED_TOWER]
+            assert towers == [list(t.box) for t in cropped_towers(sample)]
+            mirrored = {tuple(o.box) for o in sample.objects if o.reflected}
+            mirrored |= {tuple(t.box) for t in sample.towers if t.reflected}
+            assert not mirrored & {tuple(b) for _, *b in record["labels"]}
 
     def test_one_crop_per_real_tower(self, written):
         layout, items = written
