@@ -8,8 +8,9 @@ and for the mirror views. Reported:
 * `samples_per_s`: labelled images per second, everything included.
 * `raw_per_s`: main-view `getCameraImage` calls per second (same scenes, same run).
 * `overhead_x`: (total time - mirror render time) / main raw render time — the cost of
-  everything we add on top of pybullet's own render, mirrors excluded.
-* `mirror_renders_per_sample`, `mirror_share`: what the reflections cost on top.
+  everything we add on top of pybullet's own render, the mirror views' own renders excluded.
+* `overhead_without_reflections_x`: the same without the mirror views' compositing either.
+* `mirror_renders_per_sample`, `mirror_*_ms_per_sample`, `mirror_share`: what the reflections cost.
 * `peak_rss_mb`: peak resident memory of the process.
 
 Usage: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_render.py [--samples 60] [--out PATH]
@@ -37,7 +38,7 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
     render_sample(first_seed - 1, config)  # build the world outside the timing
     world = shared_world(config)
     t0 = world.timings
-    before = (t0.frames, t0.raw_s, t0.mirror_s, t0.mirror_renders)
+    before = (t0.frames, t0.raw_s, t0.mirror_s, t0.mirror_renders, t0.mirror_post_s)
     start = time.perf_counter()
     towers = objects = 0
     for seed in range(first_seed, first_seed + samples):
@@ -48,6 +49,7 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
     t = world.timings
     raw = t.raw_s - before[1]
     mirror = t.mirror_s - before[2]
+    mirror_post = t.mirror_post_s - before[4]
     return {
         "samples": samples,
         "width": config.camera.width,
@@ -58,9 +60,11 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
         "raw_ms_per_render": 1000.0 * raw / samples,
         "raw_per_s": samples / raw,
         "overhead_x": (total - mirror) / raw,
+        "overhead_without_reflections_x": (total - mirror - mirror_post) / raw,
         "mirror_renders_per_sample": (t.mirror_renders - before[3]) / samples,
         "mirror_ms_per_sample": 1000.0 * mirror / samples,
-        "mirror_share": mirror / total,
+        "mirror_post_ms_per_sample": 1000.0 * mirror_post / samples,
+        "mirror_share": (mirror + mirror_post) / total,
         "towers_per_sample": towers / samples,
         "objects_per_sample": objects / samples,
     }
@@ -89,8 +93,9 @@ def main() -> None:
         print(
             f"{name:8s} {fig['samples_per_s']:6.1f} samples/s ({fig['ms_per_sample']:.1f} ms)  "
             f"raw getCameraImage {fig['raw_per_s']:6.1f}/s ({fig['raw_ms_per_render']:.1f} ms)  "
-            f"overhead {fig['overhead_x']:.2f}x without mirrors  "
-            f"mirrors {fig['mirror_renders_per_sample']:.2f}/sample = {fig['mirror_ms_per_sample']:.1f} ms "
+            f"overhead {fig['overhead_x']:.2f}x ({fig['overhead_without_reflections_x']:.2f}x without any "
+            f"reflection work)  mirrors {fig['mirror_renders_per_sample']:.2f}/sample = "
+            f"{fig['mirror_ms_per_sample']:.1f} ms render + {fig['mirror_post_ms_per_sample']:.1f} ms compositing "
             f"({100 * fig['mirror_share']:.0f}% of total)"
         )
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

@@ -12,7 +12,6 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
 
 from ledcomm.codec import decode
 from ledcomm.errors import DecodeError
@@ -21,8 +20,8 @@ from ledcomm.palette import Symbol
 from sim_render.camera import Camera
 from sim_render.classes import LED_TOWER
 from sim_render.labels import NOT_VISIBLE_LABEL, ObjectLabel, TowerLabel
+from sim_render.segmentation import label_boxes
 from sim_render.towers import TowerState, row_visibility, tower_view
-from sim_render.world import MAX_BODIES
 
 if TYPE_CHECKING:
     from sim_render.world import Render, World
@@ -32,28 +31,6 @@ MIN_OBJECT_PX = 4
 
 MIN_ROW_VISIBILITY = 0.5
 """A row under this visible share reads as not visible."""
-
-LINK_SLOTS = MAX_BODIES + 2
-"""Label slots per body in the packed (body, link) label image; `World` keeps ids below `MAX_BODIES`."""
-
-
-def _boxes(seg: np.ndarray) -> tuple[dict[tuple[int, int], tuple[int, int, int, int]], dict[tuple[int, int], int]]:
-    """Per (body, link): tight pixel box (x0, y0, x1, y1) and pixel count, in one pass each.
-
-    Body ids below `LINK_SLOTS - 1` are packed with their link into one small label, so a
-    single `find_objects` and `bincount` cover every object (empty pixels get the last label).
-    """
-    lab = (seg & (LINK_SLOTS - 1)) * LINK_SLOTS + ((seg >> 24) & (LINK_SLOTS - 1)) + 1
-    counts = np.bincount(lab.ravel(), minlength=LINK_SLOTS * LINK_SLOTS + 1)
-    boxes, sizes = {}, {}
-    for i, sl in enumerate(ndimage.find_objects(lab, max_label=LINK_SLOTS * LINK_SLOTS - 1), start=1):
-        if sl is None:
-            continue
-        body, link = divmod(i - 1, LINK_SLOTS)
-        key = (body, link - 1)
-        boxes[key] = (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)
-        sizes[key] = int(counts[i])
-    return boxes, sizes
 
 
 def _union(boxes: list[tuple[int, int, int, int]]) -> tuple[float, float, float, float]:
@@ -146,12 +123,12 @@ def annotate(world: World, render: Render) -> tuple[tuple[ObjectLabel, ...], tup
         "led_gain": conditions["led_gain"],
         "jpeg_quality": conditions["jpeg_quality"],
     }
-    views = [(render.camera, render.seg, render.depth, False)]
-    views += [(p.camera, p.seg, p.depth, True) for p in render.passes]
+    views = [(render.camera, render.seg, render.depth, False, render.labels)]
+    views += [(p.camera, p.seg, p.depth, True, None) for p in render.passes]
     objects: list[ObjectLabel] = []
     towers: list[TowerLabel] = []
-    for camera, seg, depth, reflected in views:
-        boxes, sizes = _boxes(seg)
+    for camera, seg, depth, reflected, known in views:
+        boxes, sizes = known if known else label_boxes(seg)
         per_body: dict[int, list[tuple[int, int]]] = {}
         for body, link in boxes:
             per_body.setdefault(body, []).append((body, link))

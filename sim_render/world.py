@@ -34,11 +34,9 @@ from sim_render.effects import (
     linearise,
 )
 from sim_render.meshes import Mesh, ellipsoid, quad_uvs, quads, tapered_tube
+from sim_render.segmentation import MAX_BODIES, Boxes, label_boxes
 from sim_render.textures import concrete_floor, load_texture, painted_wall
 from sim_render.towers import TowerState, add_led_spots, add_row_glow
-
-MAX_BODIES = 62
-"""Bodies (and links per body) a world may hold: ground truth packs (body, link) into small labels."""
 
 PARKED_Z = -50.0
 """Height at which hidden bodies wait (under the floor, out of every view)."""
@@ -113,6 +111,8 @@ class Render:
         towers: snapshot of every shown tower at render time.
         passes: mirror views composited into the walls.
         raw_rgb: uint8 (H, W, 3) the renderer's own output before any effect.
+        labels: (boxes, pixel counts) per (body, link) of the main view, see
+            `segmentation.label_boxes`.
     """
 
     rgb: np.ndarray = field(repr=False)
@@ -126,6 +126,7 @@ class Render:
     towers: tuple[TowerState, ...] = field(repr=False)
     passes: tuple[Pass, ...] = field(repr=False)
     raw_rgb: np.ndarray = field(repr=False)
+    labels: tuple[Boxes, dict[tuple[int, int], int]] = field(repr=False, default=({}, {}))
 
     @property
     def conditions(self) -> dict[str, float | bool | int]:
@@ -145,6 +146,7 @@ class RenderTimings:
         total_s: time inside `render`, everything included.
         raw_s: pybullet `getCameraImage` time of the main views.
         mirror_renders: mirror views rendered; mirror_s: their `getCameraImage` time.
+        mirror_post_s: time spent compositing them (their LEDs, blur, blend).
     """
 
     frames: int = 0
@@ -152,6 +154,7 @@ class RenderTimings:
     raw_s: float = 0.0
     mirror_renders: int = 0
     mirror_s: float = 0.0
+    mirror_post_s: float = 0.0
 
 
 class World:
@@ -171,6 +174,7 @@ class World:
         self._rats: list[int] = []
         self._hidden: set[int] = set()
         self._base_z: dict[int, float] = {}
+        self._rat_poses: dict[int, tuple[float, float, float]] = {}
         self._static_discs: list[tuple[float, float, float]] = []
         self.classes: dict[int, int] = {}
         self.walls: list[Wall] = []
@@ -440,6 +444,8 @@ class World:
             raise StateError(f"set_pose: pose must be finite, got ({x}, {y}, {yaw})")
         self._place(body, x, y, yaw, self._base_z[body])
         self._hidden.discard(body)
+        if body in self._rat_poses or body in self._rats:
+            self._rat_poses[body] = (float(x), float(y), self._base_z[body])
         if body in self._robots:
             r = self._robots[body]
             r.x, r.y, r.yaw, r.hidden = float(x), float(y), float(yaw), False
@@ -562,36 +568,68 @@ class World:
         add_led_spots(radiance, camera, depth, states, gain)
         return radiance
 
-    def _mirror_walls(self, camera: Camera, seg: np.ndarray) -> list[Wall]:
+    def _mirror_walls(self, camera: Camera, boxes: Boxes, sizes: dict[tuple[int, int], int]) -> list[Wall]:
         """Walls worth a mirror render: glossy, big enough in view, and some robot or rat mirrored onto them."""
         if self.lighting.reflectance <= 0.0:
             return []
-        movers = [b for b in (*self._robots, *self._rats) if b not in self._hidden]
-        if not movers:
+        centres = [(r.x, r.y, 0.1) for r in self._robots.values() if not r.hidden]
+        centres += [pose for body, pose in self._rat_poses.items() if body not in self._hidden]
+        if not centres:
             return []
-        centres = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=self.client)[0] for b in movers])
-        body_ids = seg & 0xFFFFFF
-        min_px = self.config.reflection.min_wall_fraction * seg.size
+        points = np.array(centres)
+        min_px = max(self.config.reflection.min_wall_fraction * camera.width * camera.height, 1.0)
         chosen = []
         for wall in self.walls:
-            on_wall = (body_ids == wall.body) & (seg >= 0)
-            if on_wall.sum() < max(min_px, 1):
+            if sizes.get((wall.body, -1), 0) < min_px:
                 continue
-            ys, xs = np.nonzero(on_wall)
-            dist = centres @ wall.normal - wall.offset
-            mirrored = centres - 2.0 * dist[:, None] * wall.normal
-            uv, z = camera.project(mirrored)
+            x0, y0, x1, y1 = boxes[(wall.body, -1)]
+            dist = points @ wall.normal - wall.offset
+            uv, z = camera.project(points - 2.0 * dist[:, None] * wall.normal)
             margin = 0.2 * camera.fx / np.maximum(z, 1e-3)
             hit = (
                 (z > camera.near)
-                & (uv[:, 0] + margin >= xs.min())
-                & (uv[:, 0] - margin <= xs.max() + 1)
-                & (uv[:, 1] + margin >= ys.min())
-                & (uv[:, 1] - margin <= ys.max() + 1)
+                & (uv[:, 0] + margin >= x0)
+                & (uv[:, 0] - margin <= x1)
+                & (uv[:, 1] + margin >= y0)
+                & (uv[:, 1] - margin <= y1)
             )
             if hit.any():
                 chosen.append(wall)
         return chosen
+
+    def _composite(
+        self,
+        radiance: np.ndarray,
+        seg: np.ndarray,
+        box: tuple[int, int, int, int],
+        wall: Wall,
+        mirror: Camera,
+        m_rgb: np.ndarray,
+        m_depth: np.ndarray,
+        m_seg: np.ndarray,
+        states: list[TowerState],
+        gain: float,
+    ) -> Pass:
+        """Blend a wall's (flipped, blurred) mirror view into its pixels, in place; return the pass."""
+        h, w = seg.shape
+        x0, y0, x1, y1 = box
+        m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, gain)[:, ::-1]
+        sigma = self.lighting.reflection_blur_px * w / REFERENCE_WIDTH
+        pad = int(3 * sigma) + 1 if sigma >= 0.3 else 0
+        px0, py0, px1, py1 = max(x0 - pad, 0), max(y0 - pad, 0), min(x1 + pad, w), min(y1 + pad, h)
+        crop = np.ascontiguousarray(m_rad[py0:py1, px0:px1])
+        if pad:
+            crop = cv2.GaussianBlur(crop, (0, 0), sigma)
+        crop = crop[y0 - py0 : y1 - py0, x0 - px0 : x1 - px0]
+        m_seg_roi = m_seg[y0:y1, ::-1][:, x0:x1]
+        on = (seg[y0:y1, x0:x1] == wall.body) & (m_seg_roi >= 0)
+        roi = radiance[y0:y1, x0:x1]
+        roi[on] += np.float32(self.lighting.reflectance) * (crop[on] - roi[on])
+        pass_seg = np.full((h, w), -1, np.int32)
+        pass_depth = np.full((h, w), -np.inf, np.float32)
+        pass_seg[y0:y1, x0:x1] = np.where(on, m_seg_roi, -1)
+        pass_depth[y0:y1, x0:x1] = np.where(on, m_depth[y0:y1, ::-1][:, x0:x1], -np.inf)
+        return Pass(wall.body, mirror, pass_seg, pass_depth)
 
     def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
         """Render `camera` with LEDs, reflections and sensor effects.
@@ -611,8 +649,8 @@ class World:
         self.timings.raw_s += time.perf_counter() - start
         radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain)
         passes = []
-        body_ids = seg & 0xFFFFFF
-        for wall in self._mirror_walls(camera, seg):
+        boxes, sizes = label_boxes(seg)
+        for wall in self._mirror_walls(camera, boxes, sizes):
             mirror = camera.mirrored(wall.normal, wall.offset)
             pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
             pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
@@ -621,22 +659,10 @@ class World:
             self.timings.mirror_s += time.perf_counter() - mirror_start
             self.timings.mirror_renders += 1
             pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
-            m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, fx.led_gain)[:, ::-1]
-            sigma = self.lighting.reflection_blur_px * camera.width / REFERENCE_WIDTH
-            if sigma >= 0.3:
-                m_rad = cv2.GaussianBlur(m_rad, (0, 0), sigma)
-            m_seg = m_seg[:, ::-1]
-            on_wall = (body_ids == wall.body) & (seg >= 0) & (m_seg >= 0)
-            refl = np.float32(self.lighting.reflectance)
-            radiance[on_wall] += refl * (m_rad[on_wall] - radiance[on_wall])
-            passes.append(
-                Pass(
-                    wall.body,
-                    mirror,
-                    np.where(on_wall, m_seg, -1).astype(np.int32),
-                    np.where(on_wall, m_depth[:, ::-1], -np.inf).astype(np.float32),
-                )
-            )
+            post_start = time.perf_counter()
+            passes.append(self._composite(radiance, seg, boxes[(wall.body, -1)], wall, mirror, m_rgb, m_depth, m_seg,
+                                          states, fx.led_gain))  # fmt: skip
+            self.timings.mirror_post_s += time.perf_counter() - post_start
         out = develop(radiance, fx, rng)
         self.timings.frames += 1
         self.timings.total_s += time.perf_counter() - start
@@ -652,6 +678,7 @@ class World:
             tuple(states),
             tuple(passes),
             raw_rgb=rgb,
+            labels=(boxes, sizes),
         )
 
     def annotate(self, render: Render) -> tuple[tuple, tuple]:
