@@ -216,11 +216,29 @@ def resolve_detector(config: BenchConfig) -> tuple[Path | None, str]:
     return path, file_sha256(path)
 
 
+READER_SOURCES: tuple[str, ...] = ("bench.py", "bench_scene.py", "led_decoder.py", "classical.py", "cnn.py",
+                                   "network_decoder.py", "detector.py")
+"""detectors/ sources that decide what a bench point reads (the renderer's are in `source_sha256`)."""
+
+
+def reader_digest() -> str:
+    """SHA-256 over `READER_SOURCES` (name + bytes): stored points of older scene or decoder code are not reused."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    folder = Path(__file__).resolve().parent
+    for name in READER_SOURCES:
+        digest.update(f"detectors/{name}\n".encode())
+        digest.update((folder / name).read_bytes())
+    return digest.hexdigest()
+
+
 def generator_versions() -> dict[str, str]:
-    """Versions of what changes the bench's pixels and reads."""
+    """Versions of what changes the bench's pixels and reads (library versions and source digests)."""
     from datasets.generate import generator_versions as render_versions
 
     out = dict(render_versions())
+    out["reader_sha256"] = reader_digest()
     try:
         import torch
 

@@ -1,0 +1,244 @@
+"""Tests of detectors/bench.py and detectors/bench_cli.py: validation before work, a real small run, resume.
+
+The CNN benched here is trained in this module on bench renders (a few seconds), so the
+run exercises a real network decoder without shipped weights.
+"""
+
+import argparse
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from detectors.bench import BenchConfig, PointTask, point_identity, resolve_decoders, run_bench, run_point
+from detectors.bench_sweeps import NOMINAL
+from ledcomm.channel import ChannelModel, Conditions
+from ledcomm.errors import ConfigError, WeightsError
+
+
+def _crops(n: int, seed: int):
+    from datasets.crops import crop_tower
+    from detectors.bench_scene import BenchScene
+
+    rng = np.random.default_rng(seed)
+    images, rows = [], []
+    with BenchScene() as scene:
+        for _ in range(n):
+            s = scene.render(replace(NOMINAL, distance_m=float(rng.uniform(0.4, 1.2))), rng)
+            images.append(crop_tower(s.rgb, s.box))
+            rows.append(s.truth)
+    return np.stack(images), np.stack(rows)
+
+
+@pytest.fixture(scope="module")
+def tiny_cnn(tmp_path_factory):
+    """A width-8 cnn trained on 320 bench crops (0.4 to 1.2 m).
+
+    Returns (weights path, held-out row accuracy before training, after).
+    """
+    import torch
+
+    from detectors.cnn import build_network, crops_to_tensor
+    from detectors.decoder_config import DecoderConfig
+    from detectors.network_decoder import save_network
+
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    x_train, y_train = _crops(320, 1)
+    x_val, y_val = _crops(60, 2)
+    net = build_network(DecoderConfig(width=8))
+
+    def val_accuracy():
+        net.eval()
+        with torch.no_grad():
+            pred = net(crops_to_tensor(x_val)).argmax(-1).numpy()
+        net.train()
+        return float((pred == y_val).mean())
+
+    before = val_accuracy()
+    opt = torch.optim.AdamW(net.parameters(), lr=3e-3)
+    x, y = crops_to_tensor(x_train), torch.from_numpy(y_train)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(24):
+        perm = torch.randperm(len(x), generator=gen)
+        for b in range(0, len(x), 32):
+            idx = perm[b : b + 32]
+            loss = torch.nn.functional.cross_entropy(net(x[idx]).reshape(-1, 7), y[idx].reshape(-1))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    after = val_accuracy()
+    path = save_network(net.eval(), tmp_path_factory.mktemp("cnn") / "tiny.safetensors")
+    return path, before, after
+
+
+def test_tiny_cnn_learned(tiny_cnn):
+    _, before, after = tiny_cnn
+    assert after > 0.85 > before + 0.3
+
+
+class TestConfig:
+    @pytest.mark.parametrize(("kwargs", "error", "text"), [
+        ({"decoders": ("cnn", "yolo")}, ConfigError, "unknown decoder(s) yolo; allowed: cnn, vgg16, classical"),
+        ({"decoders": ()}, ConfigError, "give at least one decoder"),
+        ({"factors": ("distance", "fog")}, ConfigError, "unknown factor(s) fog"),
+        ({"samples": 0}, ConfigError, "samples: must be an integer >= 1, got 0"),
+        ({"workers": 0}, ConfigError, "workers: must be an integer >= 1"),
+        ({"fps": 0.0}, ConfigError, "fps: must be a number > 0"),
+        ({"weights": {"resnet": "x"}}, ConfigError, "weights: unknown decoder 'resnet'"),
+        ({"decoders": ("classical",), "weights": {"vgg16": "x"}}, ConfigError, "weights given for vgg16"),
+    ])
+    def test_bad_config(self, tmp_path, kwargs, error, text):
+        with pytest.raises(error) as err:
+            BenchConfig(out=tmp_path / "b", **kwargs)
+        assert text in str(err.value)
+
+    def test_default_decoders(self, tmp_path):
+        assert BenchConfig(out=tmp_path).decoder_names == ("cnn", "classical")
+        assert BenchConfig(out=tmp_path, weights={"vgg16": "v.safetensors"}).decoder_names == (
+            "cnn", "classical", "vgg16")
+        assert BenchConfig(out=tmp_path, quick=True).n_samples == 8
+        assert BenchConfig(out=tmp_path).n_samples == 100
+
+    @pytest.mark.parametrize(("kwargs", "text"), [
+        ({"decoders": ("vgg16",)}, "vgg16 has no shipped weights: pass --weights vgg16=PATH"),
+        ({"decoders": ("cnn",), "weights": {"cnn": "gone.safetensors"}}, "cnn weights gone.safetensors not found"),
+        ({"decoders": ("classical",), "detector": "missing.pt"}, "detector weights missing.pt not found"),
+        ({"decoders": ("classical",), "channel_decoder": "cnn", "end_to_end": False}, "channel decoder 'cnn' is not"),
+    ])
+    def test_missing_weights_before_any_work(self, tmp_path, kwargs, text):
+        out = tmp_path / "b"
+        with pytest.raises((WeightsError, ConfigError)) as err:
+            run_bench(BenchConfig(out=out, quick=True, progress=False, **kwargs))
+        assert text in str(err.value)
+        assert not out.exists()
+
+    def test_foreign_weights(self, tmp_path):
+        bad = tmp_path / "cnn.safetensors"
+        bad.write_bytes(b"not safetensors")
+        with pytest.raises(WeightsError):
+            resolve_decoders(BenchConfig(out=tmp_path, decoders=("cnn",), weights={"cnn": bad}))
+
+
+@pytest.fixture(scope="module")
+def small_run(tiny_cnn, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    config = BenchConfig(out=out, quick=True, decoders=("cnn", "classical"), weights={"cnn": tiny_cnn[0]},
+                         end_to_end=False, factors=("distance", "occlusion"), samples=10, progress=False)
+    return config, run_bench(config)
+
+
+class TestRunBench:
+    def test_outputs(self, small_run):
+        config, result = small_run
+        out = config.out
+        for name in ("results.json", "summary.md", "channel.json", "plots/factor_distance.png",
+                     "plots/factor_occlusion.png", "plots/temporal.png", "plots/overview.png", "plots/examples.png"):
+            assert (out / name).is_file(), name
+        assert len(list((out / "points").glob("*.json"))) == 4 + 3  # distance + occlusion points (nominal shared)
+        results = json.loads((out / "results.json").read_text())
+        assert results["config"]["samples"] == 10 and results["versions"]["pybullet"]
+        assert [p["coords"]["distance_m"] for p in results["sweeps"]["distance"]["points"]] == [0.2, 1.0, 3.0, 6.0]
+        assert "| distance (1) |" in (out / "summary.md").read_text()
+
+    def test_cnn_reads_near_and_fails_far(self, small_run):
+        points = small_run[1].results["sweeps"]["distance"]["points"]
+        row_error = {p["coords"]["distance_m"]: p["metrics"]["decoders"]["cnn"]["row_error_rate"]["value"]
+                     for p in points}
+        assert row_error[1.0] < 0.3
+        assert row_error[6.0] > row_error[1.0] + 0.3
+        lo, hi = points[1]["metrics"]["decoders"]["cnn"]["row_error_rate"]["ci95"]
+        assert lo <= row_error[1.0] <= hi
+        heights = [p["metrics"]["tower_height_px"] for p in points]
+        assert heights == sorted(heights, reverse=True)
+
+    def test_measured_occlusion(self, small_run):
+        points = small_run[1].results["sweeps"]["occlusion"]["points"]
+        measured = [p["metrics"]["occlusion"] for p in points]
+        assert measured[0] < 0.05 and measured == sorted(measured)
+        assert measured[-1] == pytest.approx(0.6, abs=0.2)
+
+    def test_channel_model_loads_and_checks(self, small_run):
+        config, result = small_run
+        model = ChannelModel.load(config.out / "channel.json")
+        assert not model.placeholder and "cnn" in model.source
+        assert set(model.axes) == {"distance_m", "occlusion"}
+        assert model.probabilities(Conditions(distance_m=6.0))[0] <= model.probabilities(Conditions())[0]
+        assert result.results["channel"]["check"]["passed"]
+
+    def test_temporal(self, small_run):
+        t = small_run[1].results["temporal"]
+        assert t["decoder"] == "cnn" and len(t["cells"]) == 4
+        near = next(c for c in t["cells"] if c["distance_m"] == 1.0 and c["speed_mps"] == 0.0)
+        assert near["filtered"]["trials"] == 2  # max(2, samples // 4)
+        assert len(near["filtered"]["p_read_within"]) == t["max_frames"]
+
+    def test_resume_skips_finished_points(self, tmp_path):
+        # back to back: the stored identity holds source digests, which other edits would change
+        config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), end_to_end=False,
+                             factors=("defocus",), samples=2, temporal=False, progress=False)
+        first = run_bench(config)
+        again = run_bench(config)
+        assert first.results["timing"]["points_rendered"] == 3
+        assert again.results["timing"]["points_rendered"] == 0
+        assert again.results["timing"]["points_reused"] == 3
+        assert again.results["sweeps"] == first.results["sweeps"]
+        changed = run_bench(replace(config, samples=3))
+        assert changed.results["timing"]["points_rendered"] == 3
+
+
+class TestRunPoint:
+    def test_deterministic_and_parallel(self, tiny_cnn, tmp_path):
+        config = BenchConfig(out=tmp_path / "w2", decoders=("cnn",), weights={"cnn": tiny_cnn[0]}, end_to_end=False,
+                             factors=("defocus",), quick=True, samples=3, workers=2, temporal=False, progress=False)
+        parallel = run_bench(config)
+        decoders = resolve_decoders(config)
+        point = replace(NOMINAL, defocus_px=4.0)
+        identity = point_identity(point, config, decoders, "", {})
+        doc = run_point(PointTask(point, identity, 3, 0, tuple(decoders), None, tmp_path / "w1"))
+        stored = next(p for p in parallel.results["sweeps"]["defocus"]["points"] if p["coords"]["defocus_px"] == 4.0)
+        saved = json.loads((tmp_path / "w2" / "points" / f"{stored['hash'][:24]}.json").read_text())
+        assert doc["samples"] == saved["samples"]
+
+
+class TestCli:
+    def _parse(self, argv):
+        from detectors import bench_cli
+
+        p = argparse.ArgumentParser()
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--json", action="store_true")
+        bench_cli.add_arguments(p)
+        return bench_cli.config_from_args(p.parse_args(argv))
+
+    def test_parse(self, tmp_path):
+        c = self._parse(["--out", str(tmp_path), "--quick", "--decoders", "cnn,vgg16", "--weights", "vgg16=v.st",
+                         "--factors", "distance,ambient", "--samples", "3", "--no-detector", "--seed", "4"])
+        assert c.decoders == ("cnn", "vgg16") and str(c.weights["vgg16"]) == "v.st"
+        assert c.factors == ("distance", "ambient") and c.samples == 3 and not c.end_to_end and c.seed == 4
+
+    def test_detector_flags_exclusive(self, tmp_path):
+        with pytest.raises(ConfigError, match="exclude each other"):
+            self._parse(["--out", str(tmp_path), "--detector", "y.pt", "--no-detector"])
+
+    @pytest.mark.parametrize(("argv", "text"), [
+        (["--decoders", "nope"], "unknown decoder(s) nope"),
+        (["--factors", "fog"], "unknown factor(s) fog"),
+        (["--decoders", "vgg16", "--no-detector"], "vgg16 has no shipped weights"),
+    ])
+    def test_user_errors_exit_2(self, tmp_path, capsys, argv, text):
+        from ledcomm.cli import main
+
+        assert main(["bench", "--out", str(tmp_path / "b"), *argv]) == 2
+        err = capsys.readouterr().err
+        assert text in err and "Traceback" not in err
+        assert not (tmp_path / "b").exists()
+
+    def test_bad_weights_item(self, tmp_path, capsys):
+        from ledcomm.cli import main
+
+        with pytest.raises(SystemExit) as exit_:
+            main(["bench", "--out", str(tmp_path), "--weights", "vgg16"])
+        assert exit_.value.code == 2
+        assert "expected NAME=PATH" in capsys.readouterr().err
