@@ -166,11 +166,23 @@ class Runtime:
         return self.tick(perceive(self.hw.camera.capture()))
 
     def tick(self, percept: Percept | None) -> TickRecord:
-        """One control tick.
+        """One control tick: `sense` then `act` on the fuzzified readings.
 
         Args:
             percept: this tick's perception, or None when perception failed (the last
                 percept is reused and the failure is on the caller's log).
+        """
+        readings = self.sense(percept)
+        if isinstance(readings, TickRecord):
+            return readings
+        return self.act(self.agent.observe(readings))
+
+    def sense(self, percept: Percept | None) -> Readings | TickRecord:
+        """First half of a tick: read the devices and the percept, return the raw `Readings`.
+
+        A lab that runs many robots fuzzifies all their readings in one vectorised call
+        (`agent.fuzzify.fuzzify_many`) and then calls `act` on each. A dead robot returns
+        its (final) `TickRecord` instead.
         """
         t = self.hw.clock.now()
         if self.dead:
@@ -196,7 +208,17 @@ class Runtime:
             self._set(Behaviour.PATROL, t, events)
         if self.policy == "empathetic":
             self._read_arguments(robots, pose, t, events)
-        own = self.agent.observe(self._readings(robots, rats, battery, t))
+        self._ctx = (t, battery, percept, pose, seen, robots, rats, events)
+        return self._readings(robots, rats, battery, t)
+
+    def act(self, own: FuzzyState) -> TickRecord:
+        """Second half of a tick: decide, choose the behaviour, drive, signal.
+
+        Args:
+            own: the fuzzified own state (from this tick's `sense` readings).
+        """
+        t, battery, percept, pose, seen, robots, rats, events = self._ctx
+        self.agent.observe(own)
         decision, signals = self._decide(own, robots, t, events)
         self._choose(t, battery, rats, robots, percept, pose, decision, signals, events)
         message = self._message(own, t)

@@ -114,6 +114,11 @@ class Conditions:
             object.__setattr__(self, name, v)
 
 
+def conditions_array(conditions) -> np.ndarray:
+    """`Conditions` objects → float64 (K, 6) in `CONDITION_AXES` order (for the vectorised calls)."""
+    return np.array([[getattr(c, name) for name in CONDITION_AXES] for c in conditions], dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class AxisCurve:
     """One condition's sweep: probabilities per bin.
@@ -211,38 +216,52 @@ class ChannelModel:
             raise ConfigError("channel model row_confusion rows must each sum to 1")
         object.__setattr__(self, "row_confusion", tuple(tuple(float(v) for v in r) for r in conf))
         object.__setattr__(self, "_conf", conf)
+        self._build_tables()
 
     # -- probabilities -------------------------------------------------------------------
 
     def probabilities(self, conditions: Conditions) -> tuple[float, float, float, float]:
         """P(correct), P(detected-wrong), P(undetected-wrong), P(missed) at `conditions` (sum 1)."""
-        p_detect = self.nominal_detect
-        p_correct = self.nominal_outcomes[0]
-        wrong_mass, undetected_mass = [], []
+        return tuple(float(v) for v in self.probabilities_many(conditions_array([conditions]))[0])
+
+    def probabilities_many(self, conditions: np.ndarray) -> np.ndarray:
+        """Vectorised `probabilities`: conditions (K, 6) in `CONDITION_AXES` order → (K, 4)."""
+        c = np.asarray(conditions, dtype=np.float64).reshape(-1, len(CONDITION_AXES))
+        k = len(c)
+        p_detect = np.full(k, self.nominal_detect)
+        p_correct = np.full(k, self.nominal_outcomes[0])
+        wrong = np.zeros(k)
+        undetected = np.zeros(k)
+        for name, t in self._tables.items():  # type: ignore[attr-defined]
+            i = np.clip(np.searchsorted(t["edges"], c[:, CONDITION_AXES.index(name)], side="right") - 1,
+                        0, len(t["detect_ratio"]) - 1)
+            p_detect = p_detect * t["detect_ratio"][i]
+            p_correct = p_correct * t["correct_ratio"][i]
+            wrong = wrong + t["wrong"][i]
+            undetected = undetected + t["undetected"][i]
+        p_detect = np.clip(p_detect, 0.0, 1.0)
+        p_correct = np.clip(p_correct, 0.0, 1.0)
+        dw, uw = self.nominal_outcomes[1:]
+        fallback = uw / (dw + uw) if dw + uw > 0 else 0.0
+        share = np.where(wrong > 0, undetected / np.where(wrong > 0, wrong, 1.0), fallback)
+        miss = 1.0 - p_correct
+        return np.stack([p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share,
+                         1.0 - p_detect], axis=1)
+
+    def _build_tables(self) -> None:
+        tables = {}
         for name, curve in self.axes.items():
-            i = curve.bin(getattr(conditions, name))
             i0 = curve.bin(getattr(self.nominal_conditions, name))
-            if curve.detect[i0] > 0:
-                p_detect *= curve.detect[i] / curve.detect[i0]
-            c, dw, uw = curve.outcomes[i]
-            if curve.outcomes[i0][0] > 0:
-                p_correct *= c / curve.outcomes[i0][0]
-            wrong_mass.append(dw + uw)
-            undetected_mass.append(uw)
-        p_detect = min(max(p_detect, 0.0), 1.0)
-        p_correct = min(max(p_correct, 0.0), 1.0)
-        if sum(wrong_mass) > 0:
-            share = sum(undetected_mass) / sum(wrong_mass)
-        else:
-            dw, uw = self.nominal_outcomes[1:]
-            share = uw / (dw + uw) if dw + uw > 0 else 0.0
-        wrong = 1.0 - p_correct
-        return (
-            p_detect * p_correct,
-            p_detect * wrong * (1.0 - share),
-            p_detect * wrong * share,
-            1.0 - p_detect,
-        )
+            detect = np.asarray(curve.detect, dtype=np.float64)
+            out = np.asarray(curve.outcomes, dtype=np.float64)
+            tables[name] = {
+                "edges": np.asarray(curve.edges, dtype=np.float64),
+                "detect_ratio": detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
+                "correct_ratio": out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out)),
+                "wrong": out[:, 1] + out[:, 2],
+                "undetected": out[:, 2],
+            }
+        object.__setattr__(self, "_tables", tables)
 
     # -- sampling ------------------------------------------------------------------------
 
@@ -258,8 +277,23 @@ class ChannelModel:
             the outcome and the frame read (None when MISSED). A DETECTED_WRONG frame always
             fails `ledcomm.decode`; an UNDETECTED_WRONG frame decodes to a different message.
         """
-        probs = self.probabilities(conditions)
-        outcome = Outcome(int(rng.choice(4, p=np.asarray(probs) / sum(probs))))
+        return self.sample_many(conditions_array([conditions]), [frame], rng)[0]
+
+    def sample_many(self, conditions: np.ndarray, frames, rng: np.random.Generator) -> list[ChannelSample]:
+        """Vectorised `sample`: conditions (K, 6) in `CONDITION_AXES` order and K frames → K samples.
+
+        One uniform draw per frame picks its outcome; wrong frames then draw their corruption.
+        """
+        probs = self.probabilities_many(conditions)
+        cum = np.cumsum(probs, axis=1)
+        u = rng.random(len(probs)) * cum[:, -1]
+        outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
+        out = []
+        for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
+            out.append(self._corrupt(Outcome(outcome), frame, rng))
+        return out
+
+    def _corrupt(self, outcome: Outcome, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
         if outcome == Outcome.MISSED:
             return ChannelSample(outcome, None)
         if outcome == Outcome.CORRECT:

@@ -69,11 +69,13 @@ class CameraPerception:
         inspect_m: grain colour is read for certain within this surface distance.
         rng: seeds the scene build.
         behaviours: callable returning each robot's current behaviour name (turret control).
-        perception: a `detectors.perception.Perception` (None: shipped detector and CNN decoder).
+        perception: a `detectors.perception.Perception` (None: build one from `detector` / `decoder`).
+        detector: YOLO weights path, or None for the shipped detector.
+        decoder: decoder name or weights path, or None for the shipped cnn.
     """
 
     def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
-                 behaviours=None, perception=None) -> None:
+                 behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None) -> None:
         from detectors.perception import CameraModel, Perception
 
         self.world = world
@@ -84,7 +86,8 @@ class CameraPerception:
         model = CameraModel(width=resolution[0], height=resolution[1], hfov_deg=self.scene.hfov_deg,
                             mount_height_m=self.scene.camera_height_m, pitch_deg=0.0)
         if perception is None:
-            perception = Perception(camera=model, tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
+            perception = Perception(detector=detector, decoder=decoder, camera=model,
+                                    tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
         perception.detector = _Timed(perception.detector, "detect", self.timing, "detect")
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception

@@ -246,6 +246,8 @@ class EpisodeConfig:
         stop_at_goal: end when every rat is neutralised.
         resolution: (width, height) of robot cameras in `camera` mode, pixels.
         channel_path: a measured `channel.json` for `channel` mode, or None for the placeholder model.
+        detector: YOLO weights for `camera` mode, or None for the shipped detector.
+        decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
     """
 
@@ -260,6 +262,8 @@ class EpisodeConfig:
     stop_at_goal: bool = True
     resolution: tuple[int, int] = (320, 240)
     channel_path: str | None = None
+    detector: str | None = None
+    decoder: str | None = None
     name: str = "warehouse"
 
     def __post_init__(self) -> None:

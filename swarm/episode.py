@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.agent import Agent, AgentConfig
+from agent.fuzzify import Readings, fuzzify_many
+from agent.state import FuzzyState
 from firmware.runtime import Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
 from ledcomm.errors import LedcommError
@@ -104,6 +106,7 @@ class Episode:
             )
             for i in range(n)
         ]
+        self.fuzzify_params = self.runtimes[0].agent.config.fuzzify
         self.perception = perception if perception is not None else self._perception()
         self.recorder = recorder
         self.events: list[dict] = []
@@ -129,6 +132,8 @@ class Episode:
                 cfg.runtime.inspect_m,
                 np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(5)[4]),
                 behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes],
+                detector=cfg.detector,
+                decoder=cfg.decoder,
             )
         channel = None
         if cfg.mode == "channel":
@@ -185,12 +190,19 @@ class Episode:
                 percepts[i] = None
         self.neutralised_by = set()
         t1 = time.perf_counter()
-        self.timing["perception"] += t1 - t0
+        inner = 0.0  # camera mode times its render / detect / decode parts itself
         for extra in ("render", "detect", "decode"):
-            self.timing[extra] += getattr(self.perception, "timing", {}).pop(extra, 0.0)
+            part = getattr(self.perception, "timing", {}).pop(extra, 0.0)
+            self.timing[extra] += part
+            inner += part
+        self.timing["perception"] += t1 - t0 - inner
         self._count_reads(stats)
-        for i, rt in enumerate(self.runtimes):
-            record = rt.tick(percepts[i])
+        readings = [rt.sense(percepts[i]) for i, rt in enumerate(self.runtimes)]
+        live = [i for i, r in enumerate(readings) if isinstance(r, Readings)]
+        states = fuzzify_many([readings[i] for i in live], self.fuzzify_params) if live else []
+        for k, i in enumerate(live):
+            readings[i] = self.runtimes[i].act(FuzzyState(states[k]))
+        for i, record in enumerate(readings):
             self.last[i] = record
             if record.shown is not None and record.shown != self.shown[i]:
                 self.counts["shown"] += 1

@@ -15,11 +15,11 @@ from ledcomm.errors import ConfigError
 
 def shipped_weights_present() -> bool:
     """True when the detectors' shipped detector and CNN decoder weights are on disk."""
+    import importlib.util
     from pathlib import Path
 
-    import detectors
-
-    weights = Path(detectors.__file__).resolve().parent / "weights"
+    spec = importlib.util.find_spec("detectors")
+    weights = Path(next(iter(spec.submodule_search_locations))) / "weights"
     has_detector = (weights / "yolo.pt").is_file() or (weights / "yolo.onnx").is_file()
     has_decoder = (weights / "cnn.safetensors").is_file() or (weights / "cnn.onnx").is_file()
     return has_detector and has_decoder

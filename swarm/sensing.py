@@ -22,7 +22,7 @@ import numpy as np
 
 from detectors.types import Observation
 from firmware.percept import GrainReading, Percept
-from ledcomm.channel import ChannelModel, Conditions, Outcome
+from ledcomm.channel import CONDITION_AXES, ChannelModel, Outcome
 from ledcomm.codec import decode, encode
 from ledcomm.errors import DecodeError
 from ledcomm.frame import LedFrame
@@ -44,58 +44,44 @@ class ReadStats:
 
 
 def visible_table(world: World2D, fov_deg: float, range_m: float) -> list[list[tuple[str, int, float, float, float]]]:
-    """What each robot's camera can see.
+    """What each robot's camera can see (all observers at once, in numpy).
 
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
-        things in view; dead robots see nothing.
+        things in view (distance to the surface for grain stacks); dead robots see nothing.
     """
     c = world.config
     n = len(world.robot_pos)
     act = np.flatnonzero(world.rat_active)
-    targets = [("robot", i, world.robot_pos[i], c.robot_radius_m) for i in range(n)]
-    targets += [("rat", int(i), world.rat_pos[i], c.rat.radius_m) for i in act]
-    targets += [("grain", i, world.grain[i, :2], world.grain[i, 2]) for i in range(len(world.grain))]
-    targets += [("charger", i, world.chargers[i], c.charger_radius_m) for i in range(len(world.chargers))]
-    if not targets:
+    kinds = ["robot"] * n + ["rat"] * len(act) + ["grain"] * len(world.grain) + ["charger"] * len(world.chargers)
+    index = [*range(n), *act.tolist(), *range(len(world.grain)), *range(len(world.chargers))]
+    if not kinds:
         return [[] for _ in range(n)]
-    tpos = np.array([t[2] for t in targets], dtype=float)
-    trad = np.array([t[3] for t in targets], dtype=float)
-    blocks = np.array([t[0] != "charger" for t in targets])  # chargers are floor pads
-    half_fov = math.radians(fov_deg) / 2
-    out: list[list[tuple[str, int, float, float, float]]] = []
-    for i in range(n):
-        if not world.alive[i]:
-            out.append([])
-            continue
-        eye = world.robot_pos[i]
-        rel = tpos - eye
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-        bearing = (np.arctan2(rel[:, 1], rel[:, 0]) - world.robot_yaw[i] + np.pi) % (2 * np.pi) - np.pi
-        cand = (dist <= range_m) & (np.abs(bearing) <= half_fov) & (dist > 1e-6)
-        cand[i] = False  # itself
-        idx = np.flatnonzero(cand)
-        if len(idx) == 0:
-            out.append([])
-            continue
-        # occlusion: distance from every blocker's centre to each ray, blockers in front only
-        occ_idx = np.flatnonzero(blocks & (np.arange(len(targets)) != i))
-        u = rel[idx] / dist[idx, None]  # (K, 2) ray directions
-        b = rel[occ_idx]  # (L, 2) blockers relative to the eye
-        along = u @ b.T  # (K, L)
-        perp = np.abs(u[:, 0:1] * b[None, :, 1] - u[:, 1:2] * b[None, :, 0])
-        in_front = (along > 0) & (along < dist[idx, None] - trad[idx, None])
-        not_self = occ_idx[None, :] != idx[:, None]
-        cover = np.clip((trad[occ_idx][None, :] - perp + trad[idx, None]) / (2 * trad[idx, None]), 0, 1)
-        cover = np.where(in_front & not_self, cover, 0.0).max(axis=1) if len(occ_idx) else np.zeros(len(idx))
-        seen = []
-        for k, j in enumerate(idx):
-            if cover[k] >= 0.5:
-                continue  # more than half hidden: not seen
-            kind, index = targets[j][0], targets[j][1]
-            surface = dist[j] - (trad[j] if kind == "grain" else 0.0)
-            seen.append((kind, int(index), float(bearing[j]), float(max(surface, 1e-3)), float(cover[k])))
-        out.append(seen)
+    tpos = np.concatenate([world.robot_pos, world.rat_pos[act], world.grain[:, :2], world.chargers]).reshape(-1, 2)
+    trad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m), world.grain[:, 2],
+                           np.full(len(world.chargers), c.charger_radius_m)])
+    n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
+    rel = tpos[None, :, :] - world.robot_pos[:, None, :]  # (N, T, 2)
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    bearing = (np.arctan2(rel[..., 1], rel[..., 0]) - world.robot_yaw[:, None] + np.pi) % (2 * np.pi) - np.pi
+    cand = (dist <= range_m) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
+    cand[np.arange(n), np.arange(n)] = False
+    # occlusion: how much of each target a blocker in front of it covers, seen along the ray
+    safe = np.where(dist > 1e-9, dist, 1.0)
+    u = rel / safe[..., None]  # (N, T, 2) ray directions
+    b = rel[:, :n_block, :]  # (N, L, 2) blockers relative to each eye
+    along = np.einsum("ntk,nlk->ntl", u, b)
+    perp = np.abs(u[..., 0:1] * b[:, None, :, 1] - u[..., 1:2] * b[:, None, :, 0])
+    in_front = (along > 0) & (along < (dist - trad[None, :])[..., None])
+    not_self = np.arange(n_block)[None, None, :] != np.arange(len(kinds))[None, :, None]
+    not_eye = np.arange(n_block)[None, None, :] != np.arange(n)[:, None, None]
+    cover = np.clip((trad[None, None, :n_block] - perp + trad[None, :, None]) / (2 * trad[None, :, None]), 0, 1)
+    cover = np.where(in_front & not_self & not_eye, cover, 0.0).max(axis=2) if n_block else np.zeros_like(dist)
+    surface = dist - np.where(np.array(kinds) == "grain", trad, 0.0)[None, :]
+    out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
+    for i, j in zip(*np.nonzero(cand & (cover < 0.5)), strict=True):
+        out[i].append((kinds[j], index[j], float(bearing[i, j]), max(float(surface[i, j]), 1e-3),
+                       float(cover[i, j])))
     return out
 
 
@@ -128,6 +114,9 @@ class GeometricPerception:
         self.mode = mode
         self.inspect_m = inspect_m
         self.channel = channel
+        self._frames: dict[Message, LedFrame] = {}
+        self._decoded: dict[tuple[int, ...], Message | str] = {}
+        self._last_shown: list[Message | None] = []
 
     def perceive(
         self, shown: list[Message | None], neutralised: set[int], rng: np.random.Generator
@@ -140,53 +129,92 @@ class GeometricPerception:
             rng: range / bearing noise and channel draws (`channel` mode).
         """
         w, c = self.world, self.world.config
+        self._last_shown = shown
         table = visible_table(w, c.fov_deg, c.range_m)
-        stats = ReadStats([])
-        percepts = []
         noisy = self.mode == "channel"
+        if noisy:
+            count = sum(len(seen) for seen in table)
+            dist_noise = 1.0 + 0.05 * rng.standard_normal(count)
+            bearing_noise = math.radians(1.0) * rng.standard_normal(count)
+        # robot observations: tower reads, drawn through the channel in one batch
+        reads = []  # (observer, position in obs list, target, bearing, dist, occlusion)
+        lists: list[list] = []
+        grains: list[list] = []
+        k = 0
         for i, seen in enumerate(table):
             obs, grain = [], []
             for kind, j, bearing, dist, occ in seen:
                 if noisy:
-                    dist = max(1e-3, dist * (1.0 + 0.05 * rng.standard_normal()))
-                    bearing = float((bearing + math.radians(1.0) * rng.standard_normal() + math.pi) % (2 * math.pi)
-                                    - math.pi)
+                    dist = max(1e-3, dist * float(dist_noise[k]))
+                    bearing = (bearing + float(bearing_noise[k]) + math.pi) % (2 * math.pi) - math.pi
+                k += 1
                 if kind == "grain":
                     grain.append(grain_reading(w, j, bearing, dist, self.inspect_m))
-                    obs.append(Observation("grain", bearing, max(dist, 1e-3)))
+                    obs.append(Observation("grain", bearing, dist))
                 elif kind == "robot":
-                    obs.append(self._robot(i, j, bearing, dist, occ, shown[j], stats, rng))
+                    reads.append((i, len(obs), j, bearing, dist, occ))
+                    obs.append(None)
                 else:
                     obs.append(Observation(kind, bearing, dist))
-            percepts.append(Percept(tuple(obs), tuple(grain), i in neutralised))
+            lists.append(obs)
+            grains.append(grain)
+        stats = ReadStats([])
+        lit = [r for r in reads if shown[r[2]] is not None]
+        samples = self._channel(lit, rng) if noisy else [None] * len(lit)
+        for (i, pos, j, bearing, dist, _occ), sample in zip(lit, samples, strict=True):
+            lists[i][pos] = self._robot_obs(i, j, bearing, dist, shown[j], sample, stats)
+        for i, pos, j, bearing, dist, _occ in reads:
+            if shown[j] is None:
+                lists[i][pos] = Observation("robot", bearing, dist, track_id=j, decode_error="tower dark")
+        percepts = [Percept(tuple(obs), tuple(g), i in neutralised) for i, (obs, g) in enumerate(zip(lists, grains,
+                                                                                                     strict=True))]
         return percepts, stats
 
-    def _robot(self, i, j, bearing, dist, occ, message, stats: ReadStats, rng) -> Observation:
-        if message is None:  # dark tower
-            return Observation("robot", bearing, dist, track_id=j, decode_error="tower dark")
-        frame: LedFrame | None = encode(message)
-        if self.mode == "channel":
-            w = self.world
-            elevation = math.degrees(math.atan2(w.config.tower_height_m - w.config.camera_height_m, dist))
+    def _channel(self, reads, rng: np.random.Generator):
+        w = self.world
+        if not reads:
+            return []
+        cond = np.empty((len(reads), len(CONDITION_AXES)))
+        for r, (_i, _pos, j, bearing, dist, occ) in enumerate(reads):
             x, y = w.robot_pos[j]
             near_wall = min(x, y, w.config.width_m - x, w.config.height_m - y) < 0.4
-            cond = Conditions(
-                distance_m=dist,
-                bearing_deg=math.degrees(bearing),
-                elevation_deg=max(-90.0, min(90.0, elevation)),
-                ambient=w.config.ambient,
-                occlusion=min(1.0, occ),
-                reflection=1.0 if near_wall else 0.0,
-            )
-            sample = self.channel.sample(cond, frame, rng)
-            if sample.outcome == Outcome.MISSED:
-                stats.reads.append((i, message, None, "tower not detected"))
-                return Observation("robot", bearing, dist, track_id=j, decode_error="tower not detected")
+            elevation = math.degrees(math.atan2(w.config.tower_height_m - w.config.camera_height_m, dist))
+            cond[r] = (dist, math.degrees(bearing), elevation, w.config.ambient, min(1.0, occ), float(near_wall))
+        frames = [self._encode(self._shown_of(j)) for _i, _pos, j, *_ in reads]
+        return self.channel.sample_many(cond, frames, rng)
+
+    def _shown_of(self, j: int) -> Message:
+        return self._last_shown[j]
+
+    def _encode(self, message: Message) -> LedFrame:
+        frame = self._frames.get(message)
+        if frame is None:
+            frame = self._frames[message] = encode(message)
+        return frame
+
+    def _decode(self, frame: LedFrame) -> Message | str:
+        hit = self._decoded.get(frame.symbols)
+        if hit is None:
+            if len(self._decoded) > 100_000:
+                self._decoded.clear()
+            try:
+                hit = decode(frame)
+            except DecodeError as err:
+                hit = str(err)
+            self._decoded[frame.symbols] = hit
+        return hit
+
+    def _robot_obs(self, i, j, bearing, dist, message, sample, stats: ReadStats) -> Observation:
+        if sample is None:
+            frame = self._encode(message)
+        elif sample.outcome == Outcome.MISSED:
+            stats.reads.append((i, message, None, "tower not detected"))
+            return Observation("robot", bearing, dist, track_id=j, decode_error="tower not detected")
+        else:
             frame = sample.frame
-        try:
-            read = decode(frame)
-        except DecodeError as err:
-            stats.reads.append((i, message, None, str(err)))
-            return Observation("robot", bearing, dist, frame=frame, decode_error=str(err), track_id=j)
+        read = self._decode(frame)
+        if isinstance(read, str):
+            stats.reads.append((i, message, None, read))
+            return Observation("robot", bearing, dist, frame=frame, decode_error=read, track_id=j)
         stats.reads.append((i, message, read, None))
         return Observation("robot", bearing, dist, message=read, frame=frame, track_id=j)

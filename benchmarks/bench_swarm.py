@@ -1,0 +1,95 @@
+"""Swarm episode speed: real-time factor (simulated s per wall s) per mode and robot count.
+
+Runs one episode per (mode, robots) on the same seed with `stop_at_goal=False` (fixed
+simulated time) and reports the real-time factor and the share of wall time spent in
+physics, perception (the geometric stand-in), rendering, detection, decoding and the
+agents (runtimes: fuzzify, decide, behaviours). Camera mode needs the shipped detector
+weights; it is skipped (and said so in the JSON) when they are missing.
+
+    OMP_NUM_THREADS=2 python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, int], camera_hz: float) -> dict:
+    from swarm.config import EpisodeConfig, WorldConfig
+    from swarm.episode import run_episode
+
+    cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
+                        duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz)
+    t0 = time.perf_counter()
+    m = run_episode(cfg).metrics
+    total = time.perf_counter() - t0
+    return {
+        "mode": mode,
+        "robots": robots,
+        "sim_s": m["sim_time_s"],
+        "wall_s": m["wall_time_s"],
+        "setup_s": round(total - m["wall_time_s"], 3),
+        "real_time_factor": m["real_time_factor"],
+        "time_share": m["time_share"],
+        "camera_hz": camera_hz,
+        "resolution": list(resolution) if mode == "camera" else None,
+        "messages_read": m["messages_read"],
+        "messages_misread": m["messages_misread"],
+        "messages_undecoded": m["messages_undecoded"],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="benchmarks/results/bench_swarm.json")
+    parser.add_argument("--robots", type=int, nargs="+", default=[5, 10])
+    parser.add_argument("--modes", nargs="+", default=["oracle", "channel", "camera"])
+    parser.add_argument("--sim-s", type=float, default=120.0, help="simulated seconds for oracle / channel")
+    parser.add_argument("--camera-sim-s", type=float, default=10.0, help="simulated seconds for camera mode")
+    parser.add_argument("--resolution", default="320x240")
+    parser.add_argument("--camera-hz", type=float, default=4.0)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    resolution = tuple(int(v) for v in args.resolution.split("x"))
+    from swarm.robot_sim import shipped_weights_present
+
+    rows, skipped = [], []
+    for mode in args.modes:
+        if mode == "camera" and not shipped_weights_present():
+            skipped.append({"mode": "camera", "reason": "no shipped detector / decoder weights in detectors/weights/"})
+            continue
+        for robots in args.robots:
+            sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
+            row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz)
+            rows.append(row)
+            shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
+            print(f"{mode:8s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "
+                  f"({row['sim_s']:.0f} sim s in {row['wall_s']:.2f} s; {shares})")
+    result = {
+        "benchmark": "bench_swarm",
+        "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
+                    "omp_num_threads": os.environ.get("OMP_NUM_THREADS")},
+        "rows": rows,
+        "skipped": skipped,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(result, fh, indent=2)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, out)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
