@@ -242,3 +242,20 @@ class TestCli:
             main(["bench", "--out", str(tmp_path), "--weights", "vgg16"])
         assert exit_.value.code == 2
         assert "expected NAME=PATH" in capsys.readouterr().err
+
+
+class TestEndToEnd:
+    def test_detector_path(self, tiny_detector, tmp_path):
+        # the session's barely trained YOLO (tests/detectors/conftest.py): real boxes or none, never a crash
+        _, onnx = tiny_detector
+        config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), detector=onnx,
+                             factors=("defocus",), samples=2, progress=False)
+        result = run_bench(config)
+        point = result.results["sweeps"]["defocus"]["points"][0]["metrics"]
+        recall = point["end_to_end"]["detection_recall"]
+        assert recall["n"] == point["in_view"] == 2 and 0.0 <= recall["value"] <= 1.0
+        success = point["end_to_end"]["decoders"]["classical"]["message_success"]["value"]
+        assert success <= recall["value"]
+        assert result.results["detector"]["sha256"] and result.results["temporal"]["end_to_end"]
+        model = ChannelModel.load(tmp_path / "channel.json")
+        assert "behind the detector" in model.source and 0.0 <= model.nominal_detect <= 1.0
