@@ -1,0 +1,94 @@
+"""Tests for swarm/camera.py and swarm/scene.py: the scenarios also run with rendered cameras in the loop.
+
+Camera mode uses the shipped detector weights when `detectors/weights/` has them; until
+then this module trains a tiny YOLO (one epoch on 40 real renders, as the detectors tests
+do) so the whole loop (render → YOLO → tower crops → decoder → decode → runtime) runs for
+real. Small resolution and a short horizon keep it fast.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from swarm.config import EpisodeConfig, WorldConfig
+from swarm.episode import Episode, run_episode
+from swarm.robot_sim import shipped_weights_present
+from swarm.scenarios import SCENARIOS, scenario
+from swarm.scene import RenderScene, VideoRecorder
+from swarm.world import World2D
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    """Path of YOLO weights for camera mode (None: the shipped ones)."""
+    if shipped_weights_present():
+        return None
+    from datasets.generate import DatasetSpec, generate
+    from detectors.detector import train_detector
+    from sim_render.config import load_config
+
+    root = tmp_path_factory.mktemp("swarm_camera")
+    spec = DatasetSpec(config=load_config("nominal"), n_images=40, seed=5, train_fraction=0.75, preset="nominal")
+    generate(spec, root / "data", workers=1)
+    return str(train_detector(root / "data", root / "yolo.pt", imgsz=64, epochs=1, batch=8, workers=0, device="cpu"))
+
+
+def camera(config: EpisodeConfig, detector, seconds: float = 2.0) -> EpisodeConfig:
+    decoder = None if detector is None else "classical"
+    return replace(config, mode="camera", resolution=(160, 120), duration_s=seconds, detector=detector,
+                   decoder=decoder)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_scenario_completes_in_camera_mode(name, detector):
+    result = run_episode(camera(scenario(name).config, detector))
+    m = result.metrics
+    assert m["mode"] == "camera" and m["faults"] == 0
+    assert m["goal_reached"] or m["sim_time_s"] == pytest.approx(2.0)
+    assert m["time_share"]["render"] > 0 and m["time_share"]["detect"] > 0
+    robots = {e["robot"] for e in result.events if e["event"] == "signal"}
+    assert robots == set(range(m["robots"]))  # every tower lit
+
+
+class TestScene:
+    def test_robot_view_is_an_image_and_seeded(self):
+        world = World2D(WorldConfig(robots=2, rats=1), np.random.default_rng(0))
+        a = RenderScene(world, (96, 72), np.random.default_rng(1))
+        b = RenderScene(world, (96, 72), np.random.default_rng(1))
+        try:
+            a.sync()
+            b.sync()
+            img_a = a.robot_view(0, 0.0, np.random.default_rng(2))
+            img_b = b.robot_view(0, 0.0, np.random.default_rng(2))
+            assert img_a.shape == (72, 96, 3) and img_a.dtype == np.uint8
+            assert np.array_equal(img_a, img_b)
+        finally:
+            a.close()
+            b.close()
+
+    def test_overhead_projects_robots_inside_the_image(self):
+        world = World2D(WorldConfig(robots=3, rats=0), np.random.default_rng(0))
+        scene = RenderScene(world, (96, 72), np.random.default_rng(1))
+        try:
+            scene.sync()
+            render = scene.overhead(128, 128, np.random.default_rng(0))
+            uv = scene.to_pixels(render.camera, world.robot_pos)
+            assert render.rgb.shape == (128, 128, 3)
+            assert ((uv > 0) & (uv < 128)).all()
+        finally:
+            scene.close()
+
+
+class TestVideo:
+    def test_records_overlaid_frames(self, tmp_path):
+        recorder = VideoRecorder(size=(96, 96), every=2)
+        ep = Episode(EpisodeConfig(world=WorldConfig(robots=2, rats=1), duration_s=2.0), recorder=recorder)
+        try:
+            ep.run()
+            assert len(recorder.images) == 4 and recorder.images[0].shape == (96, 96 + 230, 3)
+            assert recorder.save(tmp_path / "v.mp4").stat().st_size > 500
+            assert recorder.save(tmp_path / "v.gif").read_bytes()[:3] == b"GIF"
+        finally:
+            ep.close()
+            recorder.close()
