@@ -21,12 +21,14 @@ import time
 from pathlib import Path
 
 
-def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, int], camera_hz: float) -> dict:
+def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, int], camera_hz: float,
+        detector: str | None = None, decoder: str | None = None) -> dict:
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import run_episode
 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
-                        duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz)
+                        duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
+                        detector=detector, decoder=decoder)
     t0 = time.perf_counter()
     m = run_episode(cfg).metrics
     total = time.perf_counter() - t0
@@ -56,18 +58,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resolution", default="320x240")
     parser.add_argument("--camera-hz", type=float, default=4.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
+    parser.add_argument("--decoder", default=None, help="decoder name or weights (camera mode; default: shipped cnn)")
     args = parser.parse_args(argv)
     resolution = tuple(int(v) for v in args.resolution.split("x"))
     from swarm.robot_sim import shipped_weights_present
 
     rows, skipped = [], []
     for mode in args.modes:
-        if mode == "camera" and not shipped_weights_present():
+        if mode == "camera" and args.detector is None and not shipped_weights_present():
             skipped.append({"mode": "camera", "reason": "no shipped detector / decoder weights in detectors/weights/"})
             continue
         for robots in args.robots:
             sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
-            row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz)
+            row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder)
+            row["detector"] = args.detector or "shipped"
+            row["decoder"] = args.decoder or "shipped cnn"
             rows.append(row)
             shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
             print(f"{mode:8s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "

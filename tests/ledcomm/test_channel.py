@@ -140,3 +140,25 @@ class TestFile:
         data["axes"]["occlusion"]["edges"] = [0.0, 0.5, 0.4, 0.6, 1.0]
         with pytest.raises(ConfigError, match="axes.occlusion.edges"):
             ChannelModel.from_json(data)
+
+
+class TestVectorised:
+    def test_many_equals_one_by_one(self):
+        from ledcomm.channel import conditions_array
+
+        m = default_model()
+        conds = [Conditions(distance_m=d, bearing_deg=b, occlusion=o) for d, b, o in
+                 [(0.3, 0.0, 0.0), (2.2, 70.0, 0.2), (5.0, -150.0, 0.6), (1.0, 0.0, 0.0)]]
+        many = m.probabilities_many(conditions_array(conds))
+        for row, c in zip(many, conds, strict=True):
+            np.testing.assert_allclose(row, m.probabilities(c))
+
+    def test_sample_many_seeded(self):
+        from ledcomm.channel import conditions_array
+
+        m = default_model()
+        frames = [encode(random_message(np.random.default_rng(i))) for i in range(50)]
+        cond = conditions_array([Conditions(distance_m=3.0)] * 50)
+        a = m.sample_many(cond, frames, np.random.default_rng(2))
+        b = m.sample_many(cond, frames, np.random.default_rng(2))
+        assert a == b and len(a) == 50
