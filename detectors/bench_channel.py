@@ -18,9 +18,14 @@ reflection (the wall layout with a matte wall) and a reflection in view at
 `check_channel` samples the fitted model at every point it covers and tests that the
 message error rate it produces lies inside the 95 % interval measured there.
 
-Format note (for the owner of `ledcomm.channel`): the format holds everything this needs.
+Format notes (for the owner of `ledcomm.channel`): the format holds everything this needs.
 The model is fitted for one decoder (by default `cnn`) behind the detector; when the bench
 runs without a detector, P(detect) is 1 wherever the tower is in view (said in `source`).
+One limit of the multiplicative combination: an axis moves a probability by the ratio
+bin / nominal bin, so where the decoder never reads right at the nominal point
+(P(correct) = 0 there) no axis can raise it; the check then fails at the points where
+reading works, which is the honest answer for such a decoder. A future version could
+store per-axis probabilities and combine them as a product of the axes' own values.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ def _save(fig, path: Path) -> Path:
     from detectors.bench_store import atomic_write_bytes
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=110)
     _plt().close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 
@@ -85,7 +85,8 @@ def plot_factor(results: dict, name: str, path: Path) -> Path:
     pts = [sweep["points"][i] for i in order]
     x = x[order]
     e2e = results["config"]["end_to_end"]
-    fig, axes = plt.subplots(1, 4 if e2e else 3, figsize=(15 if e2e else 11.5, 3.2), sharex=True)
+    fig, axes = plt.subplots(1, 4 if e2e else 3, figsize=(15 if e2e else 11.5, 3.4), sharex=True,
+                             layout="constrained")
     panels = [("message error rate", "message_error_rate"), ("row symbol error rate", "row_error_rate"),
               ("undetected-error rate", "undetected_error_rate")]
     for ax, (title, key) in zip(axes, panels, strict=False):
@@ -123,7 +124,7 @@ def plot_heatmap(results: dict, name: str, path: Path) -> Path:
     ys = sorted({p["coords"][ax_y] for p in sweep["points"]})
     e2e = results["config"]["end_to_end"]
     decs = _decoders(results)
-    fig, axes = plt.subplots(1, len(decs), figsize=(4.2 * len(decs), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(decs), figsize=(4.2 * len(decs), 3.4), squeeze=False, layout="constrained")
     for ax, d in zip(axes[0], decs, strict=True):
         grid = np.full((len(ys), len(xs)), np.nan)
         for p in sweep["points"]:
@@ -150,7 +151,8 @@ def plot_temporal(temporal: dict, path: Path) -> Path:
     speeds = sorted({c["speed_mps"] for c in temporal["cells"]})
     distances = sorted({c["distance_m"] for c in temporal["cells"]})
     cmap = plt.get_cmap("plasma")
-    fig, axes = plt.subplots(1, len(speeds), figsize=(4.2 * len(speeds), 3.3), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(speeds), figsize=(4.2 * len(speeds), 3.4), squeeze=False, sharey=True,
+                             layout="constrained")
     n = np.arange(1, temporal["max_frames"] + 1)
     for ax, v in zip(axes[0], speeds, strict=True):
         for k, d in enumerate(distances):
@@ -206,7 +208,7 @@ def plot_examples(results: dict, out: Path, path: Path) -> Path | None:
         return None
     cols = 4
     nrow = math.ceil(len(rows) / cols)
-    fig, axes = plt.subplots(nrow, cols, figsize=(cols * 3.0, nrow * 1.9), squeeze=False)
+    fig, axes = plt.subplots(nrow, cols, figsize=(cols * 3.0, nrow * 1.9), squeeze=False, layout="constrained")
     for ax in axes.ravel():
         ax.axis("off")
     for ax, (title, img) in zip(axes.ravel(), rows, strict=False):
@@ -224,7 +226,8 @@ def plot_overview(results: dict, path: Path) -> Path | None:
         return None
     cols = min(5, len(factors))
     nrow = math.ceil(len(factors) / cols)
-    fig, axes = plt.subplots(nrow, cols, figsize=(cols * 3.1, nrow * 2.5), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(nrow, cols, figsize=(cols * 3.1, nrow * 2.6), squeeze=False, sharey=True,
+                             layout="constrained")
     for ax in axes.ravel()[len(factors):]:
         ax.axis("off")
     e2e = results["config"]["end_to_end"]
