@@ -29,6 +29,8 @@ class Camera:
         pose: (4, 4) float64 camera-to-world transform (OpenCV axes).
         near: near clipping distance in metres (> 0).
         far: far clipping distance in metres (> near).
+        focal_px: focal length in pixels; None derives it from `hfov_deg` and `width`.
+        principal: (cx, cy) principal point in pixels; None is the image centre.
     """
 
     width: int
@@ -37,6 +39,8 @@ class Camera:
     pose: np.ndarray = field(repr=False)
     near: float = 0.02
     far: float = 12.0
+    focal_px: float | None = None
+    principal: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
@@ -53,18 +57,31 @@ class Camera:
     @property
     def fx(self) -> float:
         """Focal length in pixels (square pixels: fx = fy)."""
+        if self.focal_px is not None:
+            return self.focal_px
         return 0.5 * self.width / math.tan(math.radians(self.hfov_deg) / 2.0)
 
     @property
+    def centre(self) -> tuple[float, float]:
+        """Principal point (cx, cy) in pixels."""
+        return self.principal if self.principal is not None else (self.width / 2.0, self.height / 2.0)
+
+    @property
     def vfov_deg(self) -> float:
-        """Vertical field of view in degrees."""
+        """Vertical field of view in degrees (of a centred image of this height)."""
         return math.degrees(2.0 * math.atan(0.5 * self.height / self.fx))
 
     @property
     def intrinsics(self) -> np.ndarray:
         """(3, 3) camera matrix K."""
         f = self.fx
-        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0.0, 0.0, 1.0]])
+        cx, cy = self.centre
+        return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+
+    def crop(self, x0: int, y0: int, x1: int, y1: int) -> Camera:
+        """The camera that renders only pixels [x0, x1) × [y0, y1) of this one, at the same scale."""
+        cx, cy = self.centre
+        return Camera(x1 - x0, y1 - y0, self.hfov_deg, self.pose, self.near, self.far, self.fx, (cx - x0, cy - y0))
 
     @property
     def position(self) -> np.ndarray:
@@ -84,16 +101,17 @@ class Camera:
 
     def projection_matrix(self) -> list[float]:
         """pybullet (OpenGL, column-major) projection matrix for this camera's intrinsics."""
-        t = math.tan(math.radians(self.vfov_deg) / 2.0)
-        aspect = self.width / self.height
+        w, h, f_px = self.width, self.height, self.fx
+        cx, cy = self.centre
         n, f = self.near, self.far
         proj = np.zeros((4, 4))
-        proj[0, 0] = 1.0 / (t * aspect)
-        proj[1, 1] = 1.0 / t
-        # The tiny renderer samples pixel centres half a pixel right of and above the ideal
-        # pinhole (measured); this shift puts its image on `intrinsics` exactly.
-        proj[0, 2] = 1.0 / self.width
-        proj[1, 2] = 1.0 / self.height
+        proj[0, 0] = 2.0 * f_px / w
+        proj[1, 1] = 2.0 * f_px / h
+        # Off-centre terms for the principal point, plus half a pixel: the tiny renderer
+        # samples pixel centres half a pixel right of and above the ideal pinhole
+        # (measured), and this shift puts its image on `intrinsics` exactly.
+        proj[0, 2] = 1.0 - 2.0 * cx / w + 1.0 / w
+        proj[1, 2] = 2.0 * cy / h - 1.0 + 1.0 / h
         proj[2, 2] = -(f + n) / (f - n)
         proj[2, 3] = -2.0 * f * n / (f - n)
         proj[3, 2] = -1.0
@@ -115,7 +133,8 @@ class Camera:
         z = pc[..., 2]
         safe = np.where(np.abs(z) < 1e-9, 1e-9, z)
         f = self.fx
-        uv = np.stack([f * pc[..., 0] / safe + self.width / 2.0, f * pc[..., 1] / safe + self.height / 2.0], axis=-1)
+        cx, cy = self.centre
+        uv = np.stack([f * pc[..., 0] / safe + cx, f * pc[..., 1] / safe + cy], axis=-1)
         return uv, z
 
     def mirrored(self, normal: np.ndarray, offset: float) -> Camera:
@@ -133,7 +152,8 @@ class Camera:
         pose[:3, :3] = r
         eye = self.pose[:3, 3]
         pose[:3, 3] = eye - 2.0 * (n @ eye - offset) * n
-        return Camera(self.width, self.height, self.hfov_deg, pose, self.near, self.far)
+        cx, cy = self.centre
+        return Camera(self.width, self.height, self.hfov_deg, pose, self.near, self.far, self.fx, (self.width - cx, cy))
 
 
 def look_pose(eye: np.ndarray, yaw: float, pitch: float) -> np.ndarray:

@@ -68,7 +68,7 @@ class _Section:
     """Shared validation for config sections: subclasses declare their rules in `_RULES`.
 
     `_RULES` maps a field name to (kind, low, high) with kind one of `range`, `int_range`,
-    `number`, `int`, `prob`.
+    `number`, `int`, `prob`, `bool`.
     """
 
     _NAME = ""
@@ -84,6 +84,10 @@ class _Section:
                 checked = _check_int_range(where, value, int(low), high)
             elif kind == "int":
                 checked = _check_int(where, value, int(low), high)
+            elif kind == "bool":
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{where}: expected true or false, got {value!r}")
+                checked = value
             elif kind == "prob":
                 checked = _check_number(where, value, 0.0, 1.0)
             else:
@@ -182,6 +186,8 @@ class ArenaConfig(_Section):
         n_chargers: charging stations along the walls.
         max_robots: robots built (a scene shows `scene.n_robots`).
         max_rats: rats built.
+        hall: surround the arena with a hall (walls and a lit ceiling beyond the arena
+            walls) instead of an empty background; costs render time.
     """
 
     width_m: float = 3.0
@@ -194,6 +200,7 @@ class ArenaConfig(_Section):
     n_chargers: int = 2
     max_robots: int = 8
     max_rats: int = 3
+    hall: bool = True
 
     _NAME = "arena"
     _RULES = {
@@ -207,6 +214,7 @@ class ArenaConfig(_Section):
         "n_chargers": ("int", 0, 4),
         "max_robots": ("int", 1, 15),
         "max_rats": ("int", 0, 8),
+        "hall": ("bool", 0, 1),
     }
 
 

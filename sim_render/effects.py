@@ -46,8 +46,9 @@ def log_uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
+@lru_cache(maxsize=256)
 def kelvin_rgb(kelvin: float) -> np.ndarray:
-    """Relative RGB of black-body light at `kelvin`, normalised so 5500 K is (1, 1, 1).
+    """Relative RGB (3,) of black-body light at `kelvin`, normalised so 5500 K is (1, 1, 1); read-only.
 
     Uses the usual piecewise fit of the Planckian locus in sRGB (good to a few percent
     over 1000..40000 K), which is all a room-light tint needs.
@@ -65,7 +66,9 @@ def kelvin_rgb(kelvin: float) -> np.ndarray:
             b = 138.5177312231 * math.log(t - 10) - 305.0447927307
         return (np.clip([r, g, b], 1.0, 255.0) / 255.0) ** GAMMA
 
-    return (raw(kelvin) / raw(5500.0)).astype(np.float32)
+    rgb = (raw(kelvin) / raw(5500.0)).astype(np.float32)
+    rgb.flags.writeable = False
+    return rgb
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 Mesh = tuple[list[tuple[float, float, float]], list[int], list[tuple[float, float, float]]]
 Face = tuple[list[tuple[float, float, float]], list[tuple[float, float]]]
 """A flat quad: 4 corners (counter-clockwise seen from the front) and their 4 texture uvs."""
@@ -56,26 +58,39 @@ def tapered_tube(length: float, r0: float, r1: float, sides: int = 5) -> Mesh:
     return verts, idx, normals
 
 
-def quads(faces: list[Face]) -> Mesh:
-    """Flat quads as one mesh (normals face the side the corners turn counter-clockwise)."""
+def quads(faces: list[Face], max_cell_m: float = 0.4) -> tuple[Mesh, list[tuple[float, float]]]:
+    """Flat quads as one mesh, each split into a grid of cells at most `max_cell_m` wide.
+
+    The tiny renderer scans every triangle's screen bounding box, so a wall or floor made
+    of two huge triangles costs whole-screen scans even where little of it shows; small
+    cells keep the scan to what is in view. Normals face the side from which the corners
+    turn counter-clockwise; corners and uvs are interpolated bilinearly.
+
+    Returns:
+        The mesh (vertices, indices, normals) and the vertices' texture uvs.
+    """
     verts: list[tuple[float, float, float]] = []
     idx: list[int] = []
     normals: list[tuple[float, float, float]] = []
-    for corners, _uvs in faces:
-        a, b, c = (tuple(map(float, p)) for p in corners[:3])
-        u = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
-        v = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
-        n = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-        length = math.sqrt(sum(x * x for x in n))
+    uvs: list[tuple[float, float]] = []
+    for corners, face_uvs in faces:
+        p = np.asarray(corners, dtype=np.float64)
+        t = np.asarray(face_uvs, dtype=np.float64)
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        n /= np.linalg.norm(n)
+        nu = max(1, math.ceil(np.linalg.norm(p[1] - p[0]) / max_cell_m))
+        nv = max(1, math.ceil(np.linalg.norm(p[3] - p[0]) / max_cell_m))
         start = len(verts)
-        verts += [tuple(map(float, p)) for p in corners]
-        normals += [(n[0] / length, n[1] / length, n[2] / length)] * 4
-        idx += [start, start + 1, start + 2, start, start + 2, start + 3]
-    return verts, idx, normals
-
-
-def quad_uvs(
-    faces: list[tuple[list[tuple[float, float, float]], list[tuple[float, float]]]],
-) -> list[tuple[float, float]]:
-    """The texture coordinates of `quads(faces)`, in vertex order."""
-    return [tuple(map(float, uv)) for _, uvs in faces for uv in uvs]
+        for j in range(nv + 1):
+            b = j / nv
+            for i in range(nu + 1):
+                a = i / nu
+                w = np.array([(1 - a) * (1 - b), a * (1 - b), a * b, (1 - a) * b])
+                verts.append(tuple((w @ p).tolist()))
+                uvs.append(tuple((w @ t).tolist()))
+                normals.append(tuple(n.tolist()))
+        for j in range(nv):
+            for i in range(nu):
+                k = start + j * (nu + 1) + i
+                idx += [k, k + 1, k + nu + 2, k, k + nu + 2, k + nu + 1]
+    return (verts, idx, normals), uvs

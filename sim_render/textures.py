@@ -57,6 +57,38 @@ def painted_wall(rng: np.random.Generator, width: int = 1024, height: int = 256,
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
+def hall_wall(rng: np.random.Generator, width: int = 1024, height: int = 256, bays: int = 8) -> np.ndarray:
+    """The warehouse hall around the arena: ribbed metal cladding over a block base, doors; uint8 RGB."""
+    tint = np.array([120.0, 124.0, 128.0], np.float32) + rng.uniform(-10, 10, 3).astype(np.float32)
+    x = np.arange(width, dtype=np.float32)
+    ribs = 10.0 * np.sin(x * (2.0 * np.pi / 12.0))[None, :]
+    grime = 12.0 * _smooth_noise(rng, (height, width), 20.0) + 3.0 * rng.standard_normal((height, width))
+    img = tint[None, None, :] + (ribs + grime)[:, :, None].astype(np.float32)
+    base = height * 2 // 5
+    img[-base:, :] = (
+        np.array([105.0, 102.0, 96.0], np.float32) + 8.0 * _smooth_noise(rng, (base, width), 2.0)[:, :, None]
+    )
+    img[-base::16, :] *= 0.75
+    step = width // bays
+    for k in range(bays):
+        img[:, k * step : k * step + 4] *= 0.5  # columns
+        if rng.random() < 0.35:
+            x0 = k * step + int(rng.integers(10, max(11, step - 60)))
+            img[height // 3 :, x0 : x0 + 50] = np.array([70.0, 80.0, 95.0], np.float32)  # a door
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def ceiling(rng: np.random.Generator, size: int = 512, lights: int = 4) -> np.ndarray:
+    """Dark hall ceiling with rows of light panels; uint8 (size, size, 3) RGB."""
+    img = np.full((size, size, 3), 55.0, np.float32) + (6.0 * _smooth_noise(rng, (size, size), 6.0))[:, :, None]
+    step = size // lights
+    for i in range(lights):
+        for j in range(lights):
+            cy, cx = i * step + step // 2, j * step + step // 2
+            img[cy - 6 : cy + 6, cx - step // 4 : cx + step // 4] = 250.0
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
 def load_texture(client: int, rgb: np.ndarray) -> int:
     """Load an RGB uint8 image into a pybullet client as a texture; returns its id."""
     with tempfile.TemporaryDirectory() as tmp:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -36,6 +37,14 @@ PSF_PX = 0.5
 """Optical point-spread sigma in pixels: an LED smaller than this spreads over it."""
 
 _SEGMENTS = 32
+
+
+@lru_cache(maxsize=16)
+def row_centres(geometry: RobotGeometry) -> np.ndarray:
+    """(8,) height of each row's centre above the floor, metres, top row first (read-only)."""
+    z = np.array([sum(geometry.row_z(r)) / 2.0 for r in range(N_ROWS)])
+    z.flags.writeable = False
+    return z
 
 
 @dataclass(frozen=True)
@@ -71,7 +80,7 @@ class TowerState:
         g = self.geometry
         angles = self.yaw + LED_ANGLES
         normal = np.stack([np.cos(angles), np.sin(angles), np.zeros(LEDS_PER_ROW)], axis=-1)
-        z = np.array([sum(g.row_z(r)) / 2.0 for r in range(N_ROWS)])
+        z = row_centres(g)
         pos = np.empty((N_ROWS, LEDS_PER_ROW, 3))
         pos[..., 0] = self.x + g.tower_radius_m * normal[None, :, 0]
         pos[..., 1] = self.y + g.tower_radius_m * normal[None, :, 1]
@@ -237,7 +246,7 @@ def add_row_glow(
         phi = np.arctan2(wp[:, 1] - state.y, wp[:, 0] - state.x) - state.yaw
         diff = np.abs((phi[:, None] - LED_ANGLES[None, :] + math.pi) % (2.0 * math.pi) - math.pi)
         diff = np.where(live[rr], diff, math.pi)
-        centre_z = np.array([sum(state.geometry.row_z(r)) / 2.0 for r in range(N_ROWS)])[rr]
+        centre_z = row_centres(state.geometry)[rr]
         dz = (wp[:, 2] - centre_z) / (GLOW_HEIGHT * state.geometry.row_pitch_m)
         glow = np.exp(-0.5 * ((diff.min(axis=1) / GLOW_SIGMA_RAD) ** 2 + dz**2)) * (gain * GLOW_LEVEL)
         radiance[ys[sel], xs[sel]] += glow[:, None].astype(np.float32) * LED_LINEAR[sym[rr]]
@@ -274,7 +283,7 @@ def row_visibility(state: TowerState, camera: Camera, depth: np.ndarray, flip: b
     keep = weight > 0
     theta, surface, weight = theta[keep], surface[keep], weight[keep]
     frac = (np.arange(_VIS_HEIGHTS) + 0.5) / _VIS_HEIGHTS
-    z = np.array([g.row_z(r)[0] + frac * g.row_pitch_m for r in range(N_ROWS)])  # (8, heights)
+    z = (row_centres(g) - 0.5 * g.row_pitch_m)[:, None] + frac[None, :] * g.row_pitch_m  # (8, heights)
     pts = np.empty((N_ROWS, _VIS_HEIGHTS, len(theta), 3))
     pts[..., 0] = surface[None, None, :, 0]
     pts[..., 1] = surface[None, None, :, 1]

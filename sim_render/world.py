@@ -33,9 +33,9 @@ from sim_render.effects import (
     kelvin_rgb,
     linearise,
 )
-from sim_render.meshes import Mesh, ellipsoid, quad_uvs, quads, tapered_tube
+from sim_render.meshes import Face, Mesh, ellipsoid, quads, tapered_tube
 from sim_render.segmentation import MAX_BODIES, Boxes, label_boxes
-from sim_render.textures import concrete_floor, load_texture, painted_wall
+from sim_render.textures import ceiling, concrete_floor, hall_wall, load_texture, painted_wall
 from sim_render.towers import TowerState, add_led_spots, add_row_glow
 
 PARKED_Z = -50.0
@@ -50,6 +50,25 @@ RAT_COLOURS = ((0.42, 0.37, 0.33), (0.55, 0.52, 0.5), (0.3, 0.26, 0.24))
 BACKGROUND = np.array([0.05, 0.05, 0.055], np.float32)
 """Linear radiance of the room beyond the walls (the renderer leaves it empty)."""
 _Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+HALL_MARGIN_M = 2.5
+"""Distance from the arena walls to the hall's walls."""
+
+HALL_HEIGHT_M = 3.0
+"""Height of the hall's ceiling."""
+
+
+def _SIDES(hw: float, hd: float) -> tuple[tuple[float, float, float, float], ...]:  # noqa: N802 - a table
+    """(normal x, normal y, distance from centre, half length) of the four sides, normals pointing inwards."""
+    return ((-1.0, 0.0, hw, hd), (1.0, 0.0, hw, hd), (0.0, -1.0, hd, hw), (0.0, 1.0, hd, hw))
+
+
+def _inner_face(n: np.ndarray, dist: float, half: float, z0: float, z1: float, uv: list) -> Face:
+    """The inward-facing quad of a side whose inward normal is `n`, `dist` from the centre."""
+    along = np.array([-n[1], n[0]])
+    a0, a1 = -dist * n - half * along, -dist * n + half * along
+    return ([(*a0, z0), (*a1, z0), (*a1, z1), (*a0, z1)], uv)
 
 
 @dataclass(frozen=True)
@@ -222,10 +241,8 @@ class World:
 
     def _textured(self, faces: list, texture: int) -> int:
         """A static body of textured quads (see `meshes.quads`) at the world origin."""
-        vertices, indices, normals = quads(faces)
-        shape = self._shape(
-            pb.GEOM_MESH, (1.0, 1.0, 1.0), vertices=vertices, indices=indices, normals=normals, uvs=quad_uvs(faces)
-        )
+        (vertices, indices, normals), uvs = quads(faces)
+        shape = self._shape(pb.GEOM_MESH, (1.0, 1.0, 1.0), vertices=vertices, indices=indices, normals=normals, uvs=uvs)
         body = self._static(shape, (0.0, 0.0, 0.0))
         pb.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=self.client)
         return body
@@ -246,23 +263,46 @@ class World:
         self.floor = self._textured(floor_faces, load_texture(self.client, concrete_floor(rng, tiles=tiles)))
         wall_tex = load_texture(self.client, painted_wall(rng, panels=max(1, round(max(a.width_m, a.depth_m)))))
         band = [(0.0, 0.01), (1.0, 0.01), (1.0, 0.02), (0.0, 0.02)]  # the skirting's colour, for the top edge
-        for nx, ny, dist, half in ((-1.0, 0.0, hw, hd), (1.0, 0.0, hw, hd), (0.0, -1.0, hd, hw), (0.0, 1.0, hd, hw)):
+        for nx, ny, dist, half in _SIDES(hw, hd):
             n, along = np.array([nx, ny]), np.array([-ny, nx])
             centre = -dist * n
-            a0, a1 = centre - half * along, centre + half * along
             b0, b1 = centre - (half + t) * along - t * n, centre + (half + t) * along - t * n
             c0, c1 = centre - (half + t) * along, centre + (half + t) * along
-            faces = [
-                ([(*a0, 0.0), (*a1, 0.0), (*a1, wh), (*a0, wh)], full_uv),
-                ([(*c0, wh), (*c1, wh), (*b1, wh), (*b0, wh)], band),
-            ]
+            faces = [_inner_face(n, dist, half, 0.0, wh, full_uv), ([(*c0, wh), (*c1, wh), (*b1, wh), (*b0, wh)], band)]
             body = self._textured(faces, wall_tex)
             self.walls.append(Wall(body, np.array([nx, ny, 0.0]), -dist))
+        if a.hall:
+            self._build_hall(rng, max(hw, hd) + HALL_MARGIN_M)
         for _ in range(a.max_grain):
             self.grain.append(self._grain_stack(rng))
         for _ in range(a.n_chargers):
             self.chargers.append(self._charger())
         self.place_static(rng, n_grain=a.max_grain)
+
+    def _build_hall(self, rng: np.random.Generator, half: float) -> None:
+        """The hall the arena stands in (scenery, no class): floor around the arena, walls, a lit ceiling.
+
+        Nothing of it lies behind the arena's floor or walls from inside the arena, so the
+        renderer does not rasterise it twice: the hall floor is a ring around the arena and
+        the hall walls start at the arena walls' height (their lower part is never in view).
+        """
+        a = self.arena
+        full_uv = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+        ax, ay = a.width_m / 2.0 + a.wall_thickness_m, a.depth_m / 2.0 + a.wall_thickness_m
+        z = -0.002
+        ring = [
+            ([(-half, -half, z), (half, -half, z), (half, -ay, z), (-half, -ay, z)], full_uv),
+            ([(-half, ay, z), (half, ay, z), (half, half, z), (-half, half, z)], full_uv),
+            ([(-half, -ay, z), (-ax, -ay, z), (-ax, ay, z), (-half, ay, z)], full_uv),
+            ([(ax, -ay, z), (half, -ay, z), (half, ay, z), (ax, ay, z)], full_uv),
+        ]
+        self._textured(ring, load_texture(self.client, concrete_floor(rng, size=512, tiles=8)))
+        walls = [_inner_face(np.array([nx, ny]), half, half, a.wall_height_m, HALL_HEIGHT_M, full_uv)
+                 for nx, ny, _, _ in _SIDES(half, half)]  # fmt: skip
+        self._textured(walls, load_texture(self.client, hall_wall(rng)))
+        top = HALL_HEIGHT_M
+        roof = [([(-half, -half, top), (-half, half, top), (half, half, top), (half, -half, top)], full_uv)]
+        self._textured(roof, load_texture(self.client, ceiling(rng)))
 
     def _grain_stack(self, rng: np.random.Generator) -> int:
         size = float(rng.uniform(*self.arena.grain_size_m))
@@ -597,38 +637,43 @@ class World:
                 chosen.append(wall)
         return chosen
 
-    def _composite(
-        self,
-        radiance: np.ndarray,
-        seg: np.ndarray,
-        box: tuple[int, int, int, int],
-        wall: Wall,
-        mirror: Camera,
-        m_rgb: np.ndarray,
-        m_depth: np.ndarray,
-        m_seg: np.ndarray,
-        states: list[TowerState],
-        gain: float,
-    ) -> Pass:
-        """Blend a wall's (flipped, blurred) mirror view into its pixels, in place; return the pass."""
+    def _mirror_pass(
+        self, camera: Camera, radiance: np.ndarray, seg: np.ndarray, box: tuple[int, int, int, int],
+        wall: Wall, states: list[TowerState], gain: float,
+    ) -> Pass:  # fmt: skip
+        """Render a wall's mirror view over the wall's pixels only and blend it in, in place.
+
+        The mirrored camera renders just the columns and rows that flip onto the wall's box
+        (padded for the blur of a rough finish), with the wall itself moved out of the way.
+        """
         h, w = seg.shape
         x0, y0, x1, y1 = box
-        m_rad = self._radiance(mirror, m_rgb, m_depth, m_seg, states, gain)[:, ::-1]
         sigma = self.lighting.reflection_blur_px * w / REFERENCE_WIDTH
         pad = int(3 * sigma) + 1 if sigma >= 0.3 else 0
         px0, py0, px1, py1 = max(x0 - pad, 0), max(y0 - pad, 0), min(x1 + pad, w), min(y1 + pad, h)
-        crop = np.ascontiguousarray(m_rad[py0:py1, px0:px1])
+        mirror = camera.mirrored(wall.normal, wall.offset)
+        view = mirror.crop(w - px1, py0, w - px0, py1)
+        pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
+        pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
+        start = time.perf_counter()
+        m_rgb, m_depth, m_seg = self.raw_render(view)
+        self.timings.mirror_s += time.perf_counter() - start
+        self.timings.mirror_renders += 1
+        pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
+        start = time.perf_counter()
+        m_rad = self._radiance(view, m_rgb, m_depth, m_seg, states, gain)[:, ::-1]
         if pad:
-            crop = cv2.GaussianBlur(crop, (0, 0), sigma)
-        crop = crop[y0 - py0 : y1 - py0, x0 - px0 : x1 - px0]
-        m_seg_roi = m_seg[y0:y1, ::-1][:, x0:x1]
-        on = (seg[y0:y1, x0:x1] == wall.body) & (m_seg_roi >= 0)
+            m_rad = cv2.GaussianBlur(m_rad, (0, 0), sigma)
+        inner = (slice(y0 - py0, y1 - py0), slice(x0 - px0, x1 - px0))
+        m_seg, m_depth = m_seg[:, ::-1][inner], m_depth[:, ::-1][inner]
+        on = (seg[y0:y1, x0:x1] == wall.body) & (m_seg >= 0)
         roi = radiance[y0:y1, x0:x1]
-        roi[on] += np.float32(self.lighting.reflectance) * (crop[on] - roi[on])
+        roi[on] += np.float32(self.lighting.reflectance) * (m_rad[inner][on] - roi[on])
         pass_seg = np.full((h, w), -1, np.int32)
         pass_depth = np.full((h, w), -np.inf, np.float32)
-        pass_seg[y0:y1, x0:x1] = np.where(on, m_seg_roi, -1)
-        pass_depth[y0:y1, x0:x1] = np.where(on, m_depth[y0:y1, ::-1][:, x0:x1], -np.inf)
+        pass_seg[y0:y1, x0:x1] = np.where(on, m_seg, -1)
+        pass_depth[y0:y1, x0:x1] = np.where(on, m_depth, -np.inf)
+        self.timings.mirror_post_s += time.perf_counter() - start
         return Pass(wall.body, mirror, pass_seg, pass_depth)
 
     def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
@@ -651,18 +696,7 @@ class World:
         passes = []
         boxes, sizes = label_boxes(seg)
         for wall in self._mirror_walls(camera, boxes, sizes):
-            mirror = camera.mirrored(wall.normal, wall.offset)
-            pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
-            pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
-            mirror_start = time.perf_counter()
-            m_rgb, m_depth, m_seg = self.raw_render(mirror)
-            self.timings.mirror_s += time.perf_counter() - mirror_start
-            self.timings.mirror_renders += 1
-            pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
-            post_start = time.perf_counter()
-            passes.append(self._composite(radiance, seg, boxes[(wall.body, -1)], wall, mirror, m_rgb, m_depth, m_seg,
-                                          states, fx.led_gain))  # fmt: skip
-            self.timings.mirror_post_s += time.perf_counter() - post_start
+            passes.append(self._mirror_pass(camera, radiance, seg, boxes[(wall.body, -1)], wall, states, fx.led_gain))
         out = develop(radiance, fx, rng)
         self.timings.frames += 1
         self.timings.total_s += time.perf_counter() - start

@@ -74,6 +74,10 @@ class TestValidation:
         with pytest.raises(ConfigError, match=r"sensor\.jpeg_quality: range \[50\.5, 60\.0\] must hold integers"):
             RenderConfig.from_dict({"sensor": {"jpeg_quality": [50.5, 60]}})
 
+    def test_bool_field(self) -> None:
+        with pytest.raises(ConfigError, match=r"arena\.hall: expected true or false, got 'yes'"):
+            RenderConfig.from_dict({"arena": {"hall": "yes"}})
+
     def test_bad_yaml_file(self, tmp_path: Path) -> None:
         path = tmp_path / "bad.yaml"
         path.write_text("- just\n- a list\n")
