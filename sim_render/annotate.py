@@ -20,7 +20,7 @@ from ledcomm.palette import Symbol
 from sim_render.camera import Camera
 from sim_render.classes import LED_TOWER
 from sim_render.labels import NOT_VISIBLE_LABEL, ObjectLabel, TowerLabel
-from sim_render.segmentation import label_boxes
+from sim_render.segmentation import Boxes, label_boxes
 from sim_render.towers import TowerState, row_visibility, tower_view
 
 if TYPE_CHECKING:
@@ -31,6 +31,13 @@ MIN_OBJECT_PX = 4
 
 MIN_ROW_VISIBILITY = 0.5
 """A row under this visible share reads as not visible."""
+
+
+def _pass_labels(seg: np.ndarray, box: tuple[int, int, int, int]) -> tuple[Boxes, dict[tuple[int, int], int]]:
+    """`label_boxes` of a mirror pass, computed on the wall's box only (the rest is empty)."""
+    x0, y0, x1, y1 = box
+    boxes, sizes = label_boxes(seg[y0:y1, x0:x1])
+    return {k: (a + x0, b + y0, c + x0, d + y0) for k, (a, b, c, d) in boxes.items()}, sizes
 
 
 def _union(boxes: list[tuple[int, int, int, int]]) -> tuple[float, float, float, float]:
@@ -123,12 +130,11 @@ def annotate(world: World, render: Render) -> tuple[tuple[ObjectLabel, ...], tup
         "led_gain": conditions["led_gain"],
         "jpeg_quality": conditions["jpeg_quality"],
     }
-    views = [(render.camera, render.seg, render.depth, False, render.labels)]
-    views += [(p.camera, p.seg, p.depth, True, None) for p in render.passes]
+    views = [(render.camera, render.depth, False, render.labels)]
+    views += [(p.camera, p.depth, True, _pass_labels(p.seg, p.box)) for p in render.passes]
     objects: list[ObjectLabel] = []
     towers: list[TowerLabel] = []
-    for camera, seg, depth, reflected, known in views:
-        boxes, sizes = known if known else label_boxes(seg)
+    for camera, depth, reflected, (boxes, sizes) in views:
         per_body: dict[int, list[tuple[int, int]]] = {}
         for body, link in boxes:
             per_body.setdefault(body, []).append((body, link))

@@ -2,7 +2,7 @@
 
 Direct objects get solid boxes in their class colour; reflected ones dashed grey boxes
 marked `R`. Each tower's box carries its 8 row labels as colour chips (top row first,
-a dash for not visible) and, beside it, its visible share.
+a dash for not visible) and, below it, its height in pixels and mean row visibility.
 """
 
 from __future__ import annotations
@@ -19,6 +19,9 @@ from sim_render.sample import Sample
 
 CLASS_COLOURS = ((255, 255, 255), (255, 80, 80), (255, 200, 60), (80, 255, 120), (80, 200, 255))
 """RGB box colour per class: robot, rat, grain, charger, led_tower."""
+
+MIN_CHIP_TOWER_PX = 24
+"""Towers drawn smaller than this (in the sheet) get their box only, no row chips or text."""
 
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
@@ -54,6 +57,8 @@ def draw_sample(sample: Sample, scale: int = 2) -> np.ndarray:
             _dashed_rect(img, (x0, y0), (x1 - 1, y1 - 1), colour)
         else:
             cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), colour, 1, cv2.LINE_AA)
+        if tower.height_px * scale < MIN_CHIP_TOWER_PX:
+            continue
         chip = 6
         cx = min(x1 + 2, img.shape[1] - chip - 1)
         for r, label in enumerate(tower.rows):

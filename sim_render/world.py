@@ -106,12 +106,14 @@ class Pass:
         seg: (H, W) int32 segmentation of the flipped mirror view, -1 outside the wall's pixels.
         depth: (H, W) float32 depth of the flipped mirror view (path length along the mirrored
             optical axis), -inf outside the wall's pixels.
+        box: (x0, y0, x1, y1) the wall's pixel box, outside which `seg` is all -1.
     """
 
     wall: int
     camera: Camera
     seg: np.ndarray = field(repr=False)
     depth: np.ndarray = field(repr=False)
+    box: tuple[int, int, int, int] = (0, 0, 0, 0)
 
 
 @dataclass(frozen=True)
@@ -674,7 +676,7 @@ class World:
         pass_seg[y0:y1, x0:x1] = np.where(on, m_seg, -1)
         pass_depth[y0:y1, x0:x1] = np.where(on, m_depth, -np.inf)
         self.timings.mirror_post_s += time.perf_counter() - start
-        return Pass(wall.body, mirror, pass_seg, pass_depth)
+        return Pass(wall.body, mirror, pass_seg, pass_depth, box)
 
     def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
         """Render `camera` with LEDs, reflections and sensor effects.

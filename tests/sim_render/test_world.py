@@ -158,6 +158,14 @@ class TestRender:
         assert a.rgb.tobytes() == b.rgb.tobytes()
         assert a.rgb.tobytes() != c.rgb.tobytes()
 
+    def test_crop_camera_renders_the_same_pixels(self, scene: World) -> None:
+        _ahead(scene, scene.robots[1], 0.5)
+        camera = scene.robot_camera(scene.robots[0])
+        rgb, _, seg = scene.raw_render(camera)
+        crop_rgb, _, crop_seg = scene.raw_render(camera.crop(30, 20, 110, 100))
+        np.testing.assert_array_equal(crop_seg, seg[20:100, 30:110])
+        np.testing.assert_array_equal(crop_rgb, rgb[20:100, 30:110])
+
     def test_overhead_sees_every_robot(self, scene: World) -> None:
         for i, body in enumerate(scene.robots[1:4]):
             scene.set_pose(body, -1.0 + i, 1.0 - i, 0.0)
