@@ -147,8 +147,8 @@ class RuntimeConfig:
         critical_battery: below this it goes to the charger whatever happens, (0, low_battery).
         full_battery: charging stops at this charge, (low_battery, 1].
         call_after_s: chasing this long without a catch → calls for help, seconds.
-        handover_timeout_s: a rat outside the own zone that nobody takes within this time
-            is chased by the robot that saw it, seconds.
+        handover_timeout_s: a rat outside the own zone, handed over to that zone's robot in
+            view, that nobody takes within this time is chased by the robot that saw it, seconds.
         announce_s: argument signals (zone hand-overs, grants, check results) are shown this long, seconds.
         wait_s: a request (recharge, grain check, zone exchange) waits this long for an answer, seconds.
         help_commit_s: a helper keeps helping at least this long unless the job ends, seconds.
@@ -171,7 +171,7 @@ class RuntimeConfig:
     critical_battery: float = 0.08
     full_battery: float = 0.95
     call_after_s: float = 6.0
-    handover_timeout_s: float = 8.0
+    handover_timeout_s: float = 5.0
     announce_s: float = 2.0
     wait_s: float = 20.0
     help_commit_s: float = 6.0

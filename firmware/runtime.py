@@ -36,15 +36,15 @@ POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
 
 REQUESTS: frozenset[SignalType] = frozenset(
     {
-        SignalType.CHASING,
-        SignalType.ENCIRCLING,
         SignalType.CALL_FOR_HELP,
         SignalType.LOW_BATTERY,
         SignalType.ZONE_EXCHANGE_REQUEST,
         SignalType.GRAIN_ANOMALY_UNCERTAIN,
     }
 )
-"""State signals a neighbour weighs with r(B): each asks, openly or not, for a hand."""
+"""State signals a neighbour weighs with r(B): each asks for a hand. The others (patrolling,
+chasing, encircling, helping, ...) only inform: a robot that chases without calling is
+left to it, so its neighbours keep patrolling their own zones."""
 
 STALL_S = 3.0
 """Seconds without 5 cm of progress after which a moving robot backs off sideways."""
@@ -327,6 +327,7 @@ class Runtime:
         requests = [
             s for s in robots
             if s.obs.message is not None and s.obs.message.signal in REQUESTS and not self._answered(s, t)
+            and not (s.obs.message.signal == SignalType.CALL_FOR_HELP and self._attended(s, robots))
         ]
         if not requests:
             return None, ()
@@ -351,6 +352,11 @@ class Runtime:
         if decision.mode == "empathetic":
             self._answer(requests[decision.chosen], t, events)
         return decision, signals
+
+    @staticmethod
+    def _attended(caller: Seen, robots: list[Seen]) -> bool:
+        """True when another robot already stands next to a caller (the pair can encircle)."""
+        return any(r is not caller and math.dist((r.x, r.y), (caller.x, caller.y)) < 0.5 for r in robots)
 
     def _answered(self, s: Seen, t: float) -> bool:
         """True for a request already answered (same signal, same place, lately) or moot."""
@@ -467,7 +473,8 @@ class Runtime:
                 rat = rats[0]
             zone = self.arena.zone_at(rat.x, rat.y).id
             mine = zone in self._zones(t)
-            if not chasing and not mine and empathetic:
+            owner_in_view = any(self.arena.zone_at(s.x, s.y).id == zone for s in robots)
+            if not chasing and not mine and empathetic and owner_in_view:
                 if self._owner_chasing(robots, zone, rat):
                     self.handover[zone] = t  # its owner has it: leave it and go on patrolling
                     if task.behaviour == Behaviour.HANDOVER:

@@ -135,7 +135,8 @@ class WorldConfig:
         catch_s: hold time for one robot, s.
         catch_pair_s: hold time with two or more robots within catch distance, s.
         fov_deg: camera field of view (prototype 1 turret: ~240°), degrees.
-        range_m: farthest a camera sees a robot or rat, m.
+        range_m: farthest a camera sees a robot's tower (and grain, chargers), m.
+        rat_range_m: farthest a camera spots a rat (small, low, often behind grain), m.
         camera_height_m: camera height above the floor, m.
         tower_height_m: height of the tower's middle row, m.
         ambient: room light relative to nominal, >= 0.
@@ -163,6 +164,7 @@ class WorldConfig:
     catch_pair_s: float = 1.0
     fov_deg: float = 240.0
     range_m: float = 3.5
+    rat_range_m: float = 1.5
     camera_height_m: float = 0.1
     tower_height_m: float = 0.11
     ambient: float = 1.0
@@ -199,6 +201,7 @@ class WorldConfig:
         check_range(o, "catch_pair_s", self.catch_pair_s, 0.0, self.catch_s)
         check_range(o, "fov_deg", self.fov_deg, 0.0, 360.0, open_lo=True)
         check_range(o, "range_m", self.range_m, 0.0, 100.0, open_lo=True)
+        check_range(o, "rat_range_m", self.rat_range_m, 0.0, self.range_m, open_lo=True)
         check_range(o, "camera_height_m", self.camera_height_m, 0.0, 2.0)
         check_range(o, "tower_height_m", self.tower_height_m, 0.0, 2.0)
         check_range(o, "ambient", self.ambient, 0.0, 100.0)

@@ -129,7 +129,7 @@ def _handover() -> Scenario:
     # robot 0 (left zone) sees a rat in robot 1's zone; a grain stack hides it from robot 1
     placement = Placement(
         robots=((1.0, 1.8, 0.0), (2.6, 0.6, math.pi)),
-        rats=((2.4, 2.6),),
+        rats=((2.2, 2.45),),
         grain=((2.5, 1.6, 0.2),),
         battery=(1.0, 1.0),
         rat_headings=(math.pi / 2,),

@@ -43,8 +43,11 @@ class ReadStats:
     reads: list[tuple[int, Message, Message | None, str | None]]
 
 
-def visible_table(world: World2D, fov_deg: float, range_m: float) -> list[list[tuple[str, int, float, float, float]]]:
+def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None
+                  ) -> list[list[tuple[str, int, float, float, float]]]:
     """What each robot's camera can see (all observers at once, in numpy).
+
+    Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
 
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
@@ -64,7 +67,9 @@ def visible_table(world: World2D, fov_deg: float, range_m: float) -> list[list[t
     rel = tpos[None, :, :] - world.robot_pos[:, None, :]  # (N, T, 2)
     dist = np.hypot(rel[..., 0], rel[..., 1])
     bearing = (np.arctan2(rel[..., 1], rel[..., 0]) - world.robot_yaw[:, None] + np.pi) % (2 * np.pi) - np.pi
-    cand = (dist <= range_m) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
+    reach = np.full(len(kinds), range_m)
+    reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
+    cand = (dist <= reach[None, :]) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
     cand[np.arange(n), np.arange(n)] = False
     # occlusion: how much of each target a blocker in front of it covers, seen along the ray
     safe = np.where(dist > 1e-9, dist, 1.0)
@@ -130,7 +135,7 @@ class GeometricPerception:
         """
         w, c = self.world, self.world.config
         self._last_shown = shown
-        table = visible_table(w, c.fov_deg, c.range_m)
+        table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m)
         noisy = self.mode == "channel"
         if noisy:
             count = sum(len(seen) for seen in table)

@@ -51,9 +51,14 @@ class TestTick:
 
     def test_hands_over_a_rat_in_another_zone(self):
         rt, _, hw, _ = robot()  # at (1.0, 1.5) in zone 0; a rat 1 m ahead is at x = 2.0, zone 1
-        rec = rt.tick(Percept((Observation("rat", 0.0, 1.0),)))
+        owner = Observation("robot", 0.5, 1.5, message=Message(SignalType.PATROLLING, (0.0,) * 9))
+        rec = rt.tick(Percept((Observation("rat", 0.0, 1.0), owner)))
         assert rec.behaviour == Behaviour.HANDOVER
         assert decode(hw.tower.frame) == Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=1)
+
+    def test_chases_itself_when_the_owner_is_not_in_view(self):
+        rt, *_ = robot()
+        assert rt.tick(Percept((Observation("rat", 0.0, 1.0),))).behaviour == Behaviour.CHASE
 
     def test_egoistic_chases_any_rat(self):
         rt, *_ = robot(policy="egoistic")
