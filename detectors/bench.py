@@ -297,6 +297,18 @@ def _worker_init() -> None:
         pass
 
 
+def _fooled(tower_boxes: np.ndarray, true_box: list[float] | None, reflected_box) -> bool:
+    """A led_tower detection sits on the target's mirror image (IoU >= 0.5) and not on the real tower (IoU < 0.5)."""
+    from detectors.scoring import box_iou
+
+    if not len(tower_boxes):
+        return False
+    on_mirror = box_iou(tower_boxes, np.array([reflected_box]))[:, 0] >= IOU_FOUND
+    if true_box is not None:
+        on_mirror &= box_iou(tower_boxes, np.array([true_box]))[:, 0] < IOU_FOUND
+    return bool(on_mirror.any())
+
+
 def run_point(task: PointTask) -> dict:
     """Render and read every sample of one point, write its file, return its document."""
     from datasets.crops import crop_tower
@@ -308,7 +320,7 @@ def run_point(task: PointTask) -> dict:
     state = _worker_state(task)
     scene = state["scene"]
     start = time.perf_counter()
-    records, crops, crop_owner, frames = [], [], [], []
+    records, crops, crop_owner, frames, reflected = [], [], [], [], []
     for i in range(task.samples):
         seed = sample_seed(task.seed, i)
         s = scene.render(task.point, np.random.default_rng(seed))
@@ -326,6 +338,7 @@ def run_point(task: PointTask) -> dict:
             crops.append(crop_tower(s.rgb, s.box))
             crop_owner.append(i)
         frames.append(s.rgb)
+        reflected.append(s.reflected_box)
     blank = row_string([6] * 8)
     for name, decoder in state["decoders"].items():
         symbols = decoder.decode(np.stack(crops)).symbols if crops else np.zeros((0, 8), np.int64)
@@ -341,17 +354,16 @@ def run_point(task: PointTask) -> dict:
             for j, (boxes, scores, classes) in enumerate(detector.detect_arrays(batch, conf=DETECTION_CONF)):
                 i = start_i + j
                 rec = records[i]
-                if not rec["in_view"]:
-                    continue
                 towers = classes == LED_TOWER
-                if not towers.any():
+                if reflected[i] is not None:
+                    rec["det"]["reflection_fp"] = _fooled(boxes[towers], rec["box"], reflected[i])
+                if not rec["in_view"] or not towers.any():
                     continue
                 iou = box_iou(boxes[towers], np.array([rec["box"]]))[:, 0]
                 k = int(np.argmax(iou))
                 if iou[k] >= IOU_FOUND:
                     box = boxes[towers][k]
-                    rec["det"] = {"found": True, "iou": round(float(iou[k]), 4),
-                                  "conf": round(float(scores[towers][k]), 4)}
+                    rec["det"].update(found=True, iou=round(float(iou[k]), 4), conf=round(float(scores[towers][k]), 4))
                     e2e_crops.append(crop_tower(frames[i], tuple(float(v) for v in box)))
                     e2e_owner.append(i)
         for name, decoder in state["decoders"].items():

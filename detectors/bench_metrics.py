@@ -129,8 +129,10 @@ def point_metrics(samples: Sequence[dict], decoders: Sequence[str], end_to_end: 
         JSON-ready dict: `samples`, `tower_height_px` (mean), `occlusion` (mean measured
         share hidden), `reflection_in_view` (share of samples), `decoders` with per decoder
         `row_error_rate`, `message_error_rate`, `undetected_error_rate` (true-box crops) and,
-        when `end_to_end`, `end_to_end` with `detection_recall` and per decoder
-        `message_success` and `undetected_error_rate` (over in-view samples).
+        when `end_to_end`, `end_to_end` with `detection_recall`,
+        `reflection_false_positive_rate` (a led_tower detection on the target's mirror image
+        and not on the real tower, over samples with the mirror image in view) and per
+        decoder `message_success` and `undetected_error_rate` (over in-view samples).
     """
     heights = np.array([s["height_px"] for s in samples], dtype=np.float64)
     out: dict = {
@@ -153,7 +155,12 @@ def point_metrics(samples: Sequence[dict], decoders: Sequence[str], end_to_end: 
         }
     if end_to_end:
         view = [s for s in samples if s["in_view"]]
-        e2e: dict = {"detection_recall": rate(sum(s["det"]["found"] for s in view), len(view)), "decoders": {}}
+        mirrored = [s for s in samples if "reflection_fp" in s["det"]]
+        e2e: dict = {
+            "detection_recall": rate(sum(s["det"]["found"] for s in view), len(view)),
+            "reflection_false_positive_rate": rate(sum(s["det"]["reflection_fp"] for s in mirrored), len(mirrored)),
+            "decoders": {},
+        }
         for name in decoders:
             o = frame_outcomes(samples, name, end_to_end=True)
             e2e["decoders"][name] = {

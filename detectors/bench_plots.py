@@ -100,6 +100,9 @@ def plot_factor(results: dict, name: str, path: Path) -> Path:
             _band(ax, x, _series(pts, lambda m, d=d: m["end_to_end"]["decoders"][d]["message_success"]),
                   COLOURS.get(d, "k"), f"{d} success")
         _band(ax, x, _series(pts, lambda m: m["end_to_end"]["detection_recall"]), "tab:green", "tower recall", "--")
+        if any(p["metrics"]["end_to_end"]["reflection_false_positive_rate"]["n"] for p in pts):
+            _band(ax, x, _series(pts, lambda m: m["end_to_end"]["reflection_false_positive_rate"]), "tab:red",
+                  "tower detected on the mirror image", ":")
         ax.set_title("end to end (detector + decoder)", fontsize=9)
         ax.set_ylim(-0.02, 1.02)
     for ax in axes:

@@ -155,6 +155,13 @@ def summary_markdown(results: dict) -> str:
                 cells.append(f"{_fmt(bp['below'])} / {_fmt(bp['above'])} ({_fmt(bp['at_nominal'], 2)})")
             lines.append(f"| {name} ({_fmt(sweep['nominal'])}) | " + " | ".join(cells) + " |")
         lines.append("")
+    refl = results["sweeps"].get("reflection")
+    if refl and cfg["end_to_end"]:
+        lines += ["Tower detections on the target's mirror image (reflection false positives, per sample with the "
+                  "mirror image in view): " + ", ".join(
+                      f"reflectance {p['coords']['reflectance']:g}: "
+                      f"{_fmt(p['metrics']['end_to_end']['reflection_false_positive_rate']['value'], 2)}"
+                      for p in refl["points"]), ""]
     ch = results.get("channel")
     if ch:
         check = ch["check"]

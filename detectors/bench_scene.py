@@ -67,7 +67,7 @@ class SceneSample:
         height_px: the tower's height in the frame, pixels (0 when not in view).
         occlusion: measured share of the tower hidden, [0, 1].
         reflection: True when the target's mirror image is in view.
-        reflected_box: box of the target's mirror image, or None.
+        reflected_box: box of the target's largest mirror image, or None.
     """
 
     rgb: np.ndarray
@@ -204,7 +204,8 @@ class BenchScene:
         render = world.render(camera, rng, effects=effects)
         _, towers = world.annotate(render)
         direct = next((t for t in towers if t.robot_index == self.target_index and not t.reflected), None)
-        mirror = next((t for t in towers if t.robot_index == self.target_index and t.reflected), None)
+        mirrors = [t for t in towers if t.robot_index == self.target_index and t.reflected]
+        mirror = max(mirrors, key=lambda t: t.height_px) if mirrors else None  # the near wall's, not a far one's
         if direct is None:
             truth = np.full(N_ROWS, NOT_VISIBLE, np.int64)
             return SceneSample(render.rgb, frame, None, truth, 0.0, 1.0, mirror is not None,

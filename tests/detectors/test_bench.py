@@ -249,9 +249,13 @@ class TestEndToEnd:
         # the session's barely trained YOLO (tests/detectors/conftest.py): real boxes or none, never a crash
         _, onnx = tiny_detector
         config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), detector=onnx,
-                             factors=("defocus",), samples=2, progress=False)
+                             factors=("reflection",), samples=2, progress=False)
         result = run_bench(config)
-        point = result.results["sweeps"]["defocus"]["points"][0]["metrics"]
+        points = result.results["sweeps"]["reflection"]["points"]
+        fp = [p["metrics"]["end_to_end"]["reflection_false_positive_rate"] for p in points]
+        assert [r["n"] for r in fp] == [0, 2, 2]  # the mirror image is in view only on a glossy wall
+        assert all(0.0 <= r["value"] <= 1.0 for r in fp[1:])
+        point = points[0]["metrics"]
         recall = point["end_to_end"]["detection_recall"]
         assert recall["n"] == point["in_view"] == 2 and 0.0 <= recall["value"] <= 1.0
         success = point["end_to_end"]["decoders"]["classical"]["message_success"]["value"]
