@@ -107,6 +107,7 @@ class Episode:
             for i in range(n)
         ]
         self.fuzzify_params = self.runtimes[0].agent.config.fuzzify
+        self.runtimes[0].agent.reward(FuzzyState.zeros())  # load the similarity code before the clock starts
         self.perception = perception if perception is not None else self._perception()
         self.recorder = recorder
         self.events: list[dict] = []

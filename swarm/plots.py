@@ -46,7 +46,7 @@ def plot_trajectories(results: EpisodeResult | Sequence[EpisodeResult], path: st
     for ax, result in zip(axes[0], results, strict=True):
         _panel(ax, result, marks)
     fig.tight_layout()
-    out = _atomic_save(fig, path)
+    out = _atomic_save(fig, path, bbox_inches="tight")
     plt.close(fig)
     return out
 
@@ -75,15 +75,14 @@ def _panel(ax, result: EpisodeResult, marks: int) -> None:
     for i in range(robots.shape[1]):
         ax.plot(robots[:, i, 0], robots[:, i, 1], "-", color=colours(i % 10), lw=1.4, label=f"robot {i}")
         ax.plot(robots[0, i, 0], robots[0, i, 1], "o", color=colours(i % 10), ms=5)
+    caught = ~w.rat_active  # the final world: which rats ended neutralised
     for j in range(rats.shape[1]):
         live = active[:, j] if active.size else np.ones(len(t), bool)
-        end = int(np.argmin(live)) if not live.all() else len(t)
-        end = max(end, 1)
-        ax.plot(rats[:end, j, 0], rats[:end, j, 1], ":", color="#8b4513", lw=1.6,
-                label="rats" if j == 0 else None)
-        if end < len(t):
-            ax.plot(rats[end - 1, j, 0], rats[end - 1, j, 1], "x", color="black", ms=9, mew=2,
-                    label="neutralised" if j == 0 or "neutralised" not in [h.get_label() for h in ax.lines] else None)
+        end = max(int(np.argmin(live)) if not live.all() else len(t), 1)
+        ax.plot(rats[:end, j, 0], rats[:end, j, 1], ":", color="#8b4513", lw=1.6, label="rats" if j == 0 else None)
+        if caught[j]:
+            x, y = w.rat_pos[j]
+            ax.plot(x, y, "x", color="black", ms=9, mew=2, label="neutralised" if j == int(np.argmax(caught)) else None)
     if len(t) > 1 and marks > 0:
         idx = np.linspace(0, len(t) - 1, marks + 1).round().astype(int)[1:]
         for k, i in enumerate(idx, start=1):
