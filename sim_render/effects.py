@@ -299,8 +299,11 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
         x *= 1.0 - np.float32(fx.vignetting) * _radius_squared(*x.shape[:2])
     if fx.read_noise > 0.0 or fx.shot_noise > 0.0:
         np.maximum(x, 0.0, out=x)
-        sigma = np.sqrt(x * np.float32(fx.shot_noise) + np.float32(fx.read_noise**2))
-        x += sigma * gaussian_noise(x.shape, rng)
+        shot, read2 = fx.shot_noise, fx.read_noise**2
+        sigma = cv2.multiply(x, (shot, shot, shot, 0.0))
+        cv2.add(sigma, (read2, read2, read2, 0.0), dst=sigma)
+        cv2.sqrt(sigma, dst=sigma)
+        cv2.accumulateProduct(sigma, gaussian_noise(x.shape, rng), x)
     np.clip(x, 0.0, 1.0, out=x)
     x *= np.float32(_LEVELS - 1)
     out = _TO_DISPLAY[x.astype(np.uint16)]

@@ -214,16 +214,41 @@ def add_led_spots(
 
 
 def add_row_glow(
-    radiance: np.ndarray, camera: Camera, depth: np.ndarray, seg: np.ndarray, states: list[TowerState], gain: float
+    radiance: np.ndarray,
+    camera: Camera,
+    depth: np.ndarray,
+    seg: np.ndarray,
+    states: list[TowerState],
+    gain: float,
+    boxes: dict[tuple[int, int], tuple[int, int, int, int]] | None = None,
 ) -> None:
     """Light the visible row surfaces next to live LEDs (the ring glows around each LED), in place.
 
     Every row pixel is back-projected to the tower surface; its glow falls off with the
     angle to the nearest live LED of its row, so a dead LED leaves a dark arc.
+
+    Args:
+        boxes: the frame's (body, link) pixel boxes if known (`segmentation.label_boxes`):
+            then only each tower's rows' box is scanned, not the whole frame.
     """
     by_body = {s.body: s for s in states}
-    link_field = seg >> 24  # link + 1; -1 where nothing was hit
-    ys, xs = np.nonzero((link_field >= 1) & (link_field <= N_ROWS))
+    if boxes is None:
+        windows = [(0, 0, seg.shape[1], seg.shape[0])]
+    else:
+        windows = []
+        for body in by_body:
+            rows = [boxes[(body, r)] for r in range(N_ROWS) if (body, r) in boxes]
+            if rows:
+                a = np.array(rows)
+                windows.append((a[:, 0].min(), a[:, 1].min(), a[:, 2].max(), a[:, 3].max()))
+    found = []
+    for x0, y0, x1, y1 in windows:
+        link_field = seg[y0:y1, x0:x1] >> 24  # link + 1; -1 where nothing was hit
+        wy, wx = np.nonzero((link_field >= 1) & (link_field <= N_ROWS))
+        found.append((wy + y0, wx + x0))
+    if not found:
+        return
+    ys, xs = np.concatenate([f[0] for f in found]), np.concatenate([f[1] for f in found])
     if len(ys) == 0:
         return
     pix_seg = seg[ys, xs]

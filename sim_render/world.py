@@ -601,12 +601,19 @@ class World:
         return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width)
 
     def _radiance(
-        self, camera: Camera, rgb: np.ndarray, depth: np.ndarray, seg: np.ndarray, states: list[TowerState], gain: float
+        self,
+        camera: Camera,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        seg: np.ndarray,
+        states: list[TowerState],
+        gain: float,
+        boxes: Boxes | None = None,
     ) -> np.ndarray:
         light = kelvin_rgb(self.lighting.colour_temp_k) * np.float32(self.lighting.ambient)
         radiance = linearise(rgb, light)
         np.copyto(radiance, BACKGROUND * light, where=(seg < 0)[:, :, None])
-        add_row_glow(radiance, camera, depth, seg, states, gain)
+        add_row_glow(radiance, camera, depth, seg, states, gain, boxes)
         add_led_spots(radiance, camera, depth, states, gain)
         return radiance
 
@@ -694,9 +701,9 @@ class World:
         start = time.perf_counter()
         rgb, depth, seg = self.raw_render(camera)
         self.timings.raw_s += time.perf_counter() - start
-        radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain)
-        passes = []
         boxes, sizes = label_boxes(seg)
+        radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain, boxes)
+        passes = []
         for wall in self._mirror_walls(camera, boxes, sizes):
             passes.append(self._mirror_pass(camera, radiance, seg, boxes[(wall.body, -1)], wall, states, fx.led_gain))
         out = develop(radiance, fx, rng)
