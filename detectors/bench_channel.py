@@ -241,12 +241,14 @@ class ChannelCheck:
 
 
 def sampled_error_rate(model: ChannelModel, conditions: Conditions, draws: int, rng: np.random.Generator) -> float:
-    """Share of `draws` random valid frames that the model does not deliver correctly (missed or misread)."""
-    frames = random_valid_frames(rng, draws)
-    wrong = 0
-    for f in frames:
-        wrong += model.sample(conditions, LedFrame(tuple(int(s) for s in f)), rng).outcome != Outcome.CORRECT
-    return wrong / draws
+    """Share of `draws` random valid frames that the model does not deliver correctly (missed or misread).
+
+    Draws through `ChannelModel.sample_many`, the path the swarm's `channel` mode takes.
+    """
+    frames = [LedFrame(tuple(int(s) for s in f)) for f in random_valid_frames(rng, draws)]
+    cond = np.tile([getattr(conditions, k) for k in CONDITION_AXES], (draws, 1))
+    samples = model.sample_many(cond, frames, rng)
+    return sum(s.outcome != Outcome.CORRECT for s in samples) / draws
 
 
 def check_channel(model: ChannelModel, entries: Sequence[SweepEntry], samples_of: Mapping[ScenePoint, list[dict]],
