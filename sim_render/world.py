@@ -165,7 +165,7 @@ class RenderTimings:
     Attributes:
         frames: calls of `render`.
         total_s: time inside `render`, everything included.
-        raw_s: pybullet `getCameraImage` time of the main views.
+        raw_s: pybullet `getCameraImage` time of the main views (the call alone).
         mirror_renders: mirror views rendered; mirror_s: their `getCameraImage` time.
         mirror_post_s: time spent compositing them (their LEDs, blur, blend).
     """
@@ -578,7 +578,12 @@ class World:
 
     def raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """pybullet's own image of `camera`: RGB uint8 (H, W, 3), depth metres, segmentation int32."""
+        return self._raw_render(camera)[:3]
+
+    def _raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """`raw_render` plus the seconds `getCameraImage` itself took."""
         light = self.lighting
+        start = time.perf_counter()
         amb = 1.0 - light.diffuse
         _, _, rgba, depth, seg = pb.getCameraImage(
             camera.width,
@@ -596,9 +601,10 @@ class World:
             shadow=int(light.shadow),
             physicsClientId=self.client,
         )
-        rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3])
+        seconds = time.perf_counter() - start
+        rgb = cv2.cvtColor(np.asarray(rgba, np.uint8).reshape(camera.height, camera.width, 4), cv2.COLOR_RGBA2RGB)
         depth = depth_from_buffer(np.asarray(depth).reshape(camera.height, camera.width), camera.near, camera.far)
-        return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width)
+        return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width), seconds
 
     def _radiance(
         self,
@@ -655,6 +661,7 @@ class World:
         The mirrored camera renders just the columns and rows that flip onto the wall's box
         (padded for the blur of a rough finish), with the wall itself moved out of the way.
         """
+        begin = time.perf_counter()
         h, w = seg.shape
         x0, y0, x1, y1 = box
         sigma = self.lighting.reflection_blur_px * w / REFERENCE_WIDTH
@@ -664,12 +671,10 @@ class World:
         view = mirror.crop(w - px1, py0, w - px0, py1)
         pos, orn = pb.getBasePositionAndOrientation(wall.body, physicsClientId=self.client)
         pb.resetBasePositionAndOrientation(wall.body, [0, 0, PARKED_Z], orn, physicsClientId=self.client)
-        start = time.perf_counter()
-        m_rgb, m_depth, m_seg = self.raw_render(view)
-        self.timings.mirror_s += time.perf_counter() - start
+        m_rgb, m_depth, m_seg, seconds = self._raw_render(view)
+        self.timings.mirror_s += seconds
         self.timings.mirror_renders += 1
         pb.resetBasePositionAndOrientation(wall.body, pos, orn, physicsClientId=self.client)
-        start = time.perf_counter()
         m_rad = self._radiance(view, m_rgb, m_depth, m_seg, states, gain)[:, ::-1]
         if pad:
             m_rad = cv2.GaussianBlur(m_rad, (0, 0), sigma)
@@ -682,7 +687,7 @@ class World:
         pass_depth = np.full((h, w), -np.inf, np.float32)
         pass_seg[y0:y1, x0:x1] = np.where(on, m_seg, -1)
         pass_depth[y0:y1, x0:x1] = np.where(on, m_depth, -np.inf)
-        self.timings.mirror_post_s += time.perf_counter() - start
+        self.timings.mirror_post_s += time.perf_counter() - begin - seconds
         return Pass(wall.body, mirror, pass_seg, pass_depth, box)
 
     def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
@@ -699,8 +704,8 @@ class World:
         fx = effects if effects is not None else draw_frame_effects(self.config, self.lighting, camera.width, rng)
         states = self.tower_states()
         start = time.perf_counter()
-        rgb, depth, seg = self.raw_render(camera)
-        self.timings.raw_s += time.perf_counter() - start
+        rgb, depth, seg, seconds = self._raw_render(camera)
+        self.timings.raw_s += seconds
         boxes, sizes = label_boxes(seg)
         radiance = self._radiance(camera, rgb, depth, seg, states, fx.led_gain, boxes)
         passes = []
