@@ -24,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sim: how the robot perceives (default camera with the shipped weights, else oracle)")
     parser.add_argument("--policy", choices=("egoistic", "empathetic"), default="empathetic",
                         help="decision policy (default empathetic)")
+    parser.add_argument("--detector", default=None, help="sim camera: YOLO weights (default: the shipped ones)")
+    parser.add_argument("--decoder", default=None, help="sim camera: decoder name or weights (default: shipped cnn)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -124,7 +124,7 @@ class CameraPerception:
         self.step += 1
         detected = self.perception.perceive(frames, stream_ids=owners) if frames else []
         stats = ReadStats([])
-        grain = self._grain()
+        grain = self.grain()
         now = w.time_s
         percepts: list = []
         by_robot = dict(zip(owners, zip(detected, turrets, strict=True), strict=True))
@@ -148,7 +148,8 @@ class CameraPerception:
             percepts.append(Percept(merged, grain[i], i in neutralised))
         return percepts, stats
 
-    def _grain(self) -> list[tuple]:
+    def grain(self) -> list[tuple]:
+        """Grain colour readings of every robot (geometric, see the module docstring)."""
         w = self.world
         table = visible_table(w, w.config.fov_deg, w.config.range_m)
         return [

@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera-hz", type=float, default=None, help="camera / control rate, Hz (default 4)")
     parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
     parser.add_argument("--channel", default=None, help="channel.json for channel mode (default: built-in placeholder)")
+    parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
+    parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--out", default=None, help="output folder (default runs/<time>/)")
     parser.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
 
@@ -62,6 +64,8 @@ def build_config(args: argparse.Namespace, policy: str):
         camera_hz=args.camera_hz,
         resolution=_resolution(args.resolution),
         channel_path=args.channel,
+        detector=args.detector,
+        decoder=args.decoder,
     )
 
 
@@ -76,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from swarm.robot_sim import shipped_weights_present
 
     if args.mode is None:
-        args.mode = DEFAULT_MODE if shipped_weights_present() else "oracle"
+        args.mode = DEFAULT_MODE if shipped_weights_present() or args.detector else "oracle"
         if args.mode != DEFAULT_MODE:
             print("note: no shipped detector weights yet (detectors/weights/); running in oracle mode", file=sys.stderr)
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)

@@ -25,6 +25,32 @@ def shipped_weights_present() -> bool:
     return has_detector and has_decoder
 
 
+def _camera_loop(episode):
+    """Give the robot a simulated camera and return its `perceive(image) -> Percept`."""
+    from dataclasses import replace
+
+    from firmware.percept import Percept
+    from ledcomm.codec import encode
+    from swarm.backends import SimCamera
+
+    cam = episode.perception  # a swarm.camera.CameraPerception: its scene and detectors
+    scene, rng = cam.scene, episode.rng_perception
+    robot = episode.runtimes[0]
+
+    def capture(index: int):
+        scene.set_tower(index, None if robot.shown is None else encode(robot.shown))
+        scene.sync()
+        return scene.robot_view(index, 0.0, rng)
+
+    robot.hw = replace(robot.hw, camera=SimCamera(capture, 0))
+
+    def perceive(image) -> Percept:
+        observations = cam.perception.perceive([image], stream_ids=[0])[0]
+        return Percept(tuple(observations), cam.grain()[0], 0 in episode.neutralised_by)
+
+    return perceive
+
+
 def run_robot(args: argparse.Namespace) -> dict:
     """Run one robot for `args.duration` simulated seconds; returns a summary."""
     from swarm.config import EpisodeConfig, WorldConfig
@@ -40,19 +66,25 @@ def run_robot(args: argparse.Namespace) -> dict:
         seed=int(getattr(args, "seed", 0) or 0),
         duration_s=args.duration,
         stop_at_goal=False,
+        detector=getattr(args, "detector", None),
+        decoder=getattr(args, "decoder", None),
     )
     episode = Episode(config)
     robot = episode.runtimes[0]
+    camera_loop = _camera_loop(episode) if mode == "camera" else None
     steps = config.steps_per_frame
     wall0 = time.perf_counter()
     behaviours: dict[str, int] = {}
     try:
         for _ in range(int(round(config.duration_s / config.frame_dt_s))):
-            perception = episode.perception
-            percepts, _stats = perception.perceive(episode.shown, episode.neutralised_by, episode.rng_perception)
+            if camera_loop is not None:  # the firmware's own loop: capture → perceive → tick
+                record = robot.step(camera_loop)
+            else:
+                perception = episode.perception
+                percepts, _ = perception.perceive(episode.shown, episode.neutralised_by, episode.rng_perception)
+                percept = percepts[0] if not isinstance(percepts[0], Exception) else None
+                record = robot.tick(percept)
             episode.neutralised_by = set()
-            percept = percepts[0] if not isinstance(percepts[0], Exception) else None
-            record = robot.tick(percept)
             episode.shown[0] = record.shown
             behaviours[record.behaviour.value] = behaviours.get(record.behaviour.value, 0) + 1
             for _ in range(steps):

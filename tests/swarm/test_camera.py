@@ -92,3 +92,21 @@ class TestVideo:
         finally:
             ep.close()
             recorder.close()
+
+
+def test_robot_command_runs_the_firmware_camera_loop(detector, capsys):
+    import argparse
+    import json
+
+    from firmware import cli as robot_cli
+
+    parser = argparse.ArgumentParser()
+    robot_cli.add_arguments(parser)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    argv = ["--perception", "camera", "--duration", "1", "--json"]
+    if detector is not None:
+        argv += ["--detector", detector, "--decoder", "classical"]
+    assert robot_cli.run(parser.parse_args(argv)) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["perception"] == "camera" and sum(out["ticks_per_behaviour"].values()) == 4
