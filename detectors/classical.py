@@ -1,19 +1,21 @@
 """Classical LED decoder (OpenCV, no learning beyond a few thresholds): the baseline the CNN must beat.
 
 Steps per crop:
-1. Rectify: find the tower's lit band — the rows of the crop where bright or strongly
-   coloured pixels sit — and resample it to 8 equal row bands (the tower is upright; the
-   crop geometry of `datasets.crops` centres it).
-2. Sample each band twice: the *core* (brightest pixels, often saturated to white, whose
-   hue survives only at the rim) and the *halo* (coloured pixels around it, where the hue
-   is reliable). Both are averaged in linear-ish RGB and turned into hue / saturation.
-3. Classify the hue against the palette's reference camera colours on the hue circle
-   (HSV), and call the row not visible when the band holds too few lit pixels.
-Probabilities come from a softmax over hue distances, with a not-visible score.
+1. Rectify: the crop geometry of `datasets.crops` centres the tower and scales it to a
+   known share of the crop width, so the 8-row band has an expected place; its top and
+   bottom are refined to where LED pixels start and end, then cut into 8 equal bands.
+2. Sample each band: the *halo* (bright, saturated pixels, where the hue is reliable)
+   and the *core* (pixels saturated to white in every channel, which carry no hue but
+   show that the row is lit).
+3. Classify the chroma-weighted circular mean hue of the halo against the palette's
+   reference camera colours (HSV hue circle); a band with too few halo or core pixels is
+   not visible.
+Probabilities come from a softmax over hue distances, with a not-visible share.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,61 +45,75 @@ class ClassicalConfig:
     """Thresholds of the classical decoder.
 
     Attributes:
-        lit_value: a pixel is lit when its max channel exceeds this (0..255).
-        colour_saturation: a lit pixel counts as halo (coloured) above this HSV saturation (0..1).
-        min_lit_fraction: a row band is visible when at least this share of its pixels are lit.
-        hue_temperature_deg: softness of the hue softmax, degrees.
-        core_weight: weight of the core colour against the halo colour (0..1).
-        column_fraction: central share of the crop width that is sampled (0..1].
+        lit_value: a pixel can be a LED pixel when its max channel exceeds this (0..255).
+        colour_saturation: ... and its HSV saturation exceeds this (0..1): the halo.
+        core_value: pixels brighter than this in every channel are the saturated core (0..255).
+        min_colour_fraction: a row is visible when at least this share of its band is halo or core.
+        hue_temperature_deg: softness of the hue softmax, degrees (> 0).
+        column_fraction: central share of the crop width that is sampled, (0, 1].
+        tower_aspect: height / width of the 8-row band (prototype 1: 0.08 / 0.044 m).
+        margin: crop margin of `datasets.crops` (share of the box added on each side).
+        refine_px: the band's top and bottom are searched within this many pixels of the expected place.
     """
 
     lit_value: float = 90.0
-    colour_saturation: float = 0.35
-    min_lit_fraction: float = 0.04
-    hue_temperature_deg: float = 12.0
-    core_weight: float = 0.3
-    column_fraction: float = 0.7
+    colour_saturation: float = 0.45
+    core_value: float = 235.0
+    min_colour_fraction: float = 0.2
+    hue_temperature_deg: float = 10.0
+    column_fraction: float = 0.5
+    tower_aspect: float = 1.6
+    margin: float = 0.2
+    refine_px: int = 3
 
     def __post_init__(self) -> None:
         checks = {
             "lit_value": 0 < self.lit_value < 255,
             "colour_saturation": 0 <= self.colour_saturation < 1,
-            "min_lit_fraction": 0 <= self.min_lit_fraction < 1,
+            "core_value": 0 < self.core_value <= 255,
+            "min_colour_fraction": 0 <= self.min_colour_fraction < 1,
             "hue_temperature_deg": self.hue_temperature_deg > 0,
-            "core_weight": 0 <= self.core_weight <= 1,
             "column_fraction": 0 < self.column_fraction <= 1,
+            "tower_aspect": self.tower_aspect > 0,
+            "margin": 0 <= self.margin <= 2,
+            "refine_px": 0 <= self.refine_px <= 32,
         }
         for name, ok in checks.items():
             if not ok:
                 raise ConfigError(f"classical decoder {name}={getattr(self, name)} out of range")
 
 
-def _lit_extent(lit_rows: np.ndarray, min_fraction: float) -> tuple[int, int] | None:
-    """First and last crop row (inclusive) whose share of lit pixels reaches `min_fraction`."""
-    idx = np.nonzero(lit_rows >= min_fraction)[0]
-    if idx.size == 0:
-        return None
-    return int(idx[0]), int(idx[-1])
-
-
 class ClassicalDecoder(LedDecoder):
-    """Rectify, sample core and halo per row, classify the hue; see the module docstring."""
+    """Rectify, sample halo and core per row, classify the hue; see the module docstring."""
 
     name = "classical"
 
-    def __init__(self, config: ClassicalConfig | None = None, tower_span: tuple[float, float] = (1 / 7, 6 / 7)) -> None:
-        """
-        Args:
-            config: thresholds.
-            tower_span: where the tower box sits in the crop height when nothing is lit
-                (fractions; default: the `datasets.crops` margin of 0.2 on each side).
-        """
+    def __init__(self, config: ClassicalConfig | None = None) -> None:
         self.config = config or ClassicalConfig()
-        self.tower_span = tower_span
         self.input_size = None
 
     def _predict(self, crops: np.ndarray) -> np.ndarray:
         return np.stack([self.decode_one(c) for c in crops]).astype(np.float32)
+
+    def band(self, shape: tuple[int, int], led: np.ndarray) -> tuple[float, float]:
+        """Top and bottom (crop pixels) of the 8-row band: the expected place from the crop
+        geometry (the tower is centred and fills `1 / (1 + 2 margin)` of the crop width),
+        refined to the rows where LED pixels start and end."""
+        cfg = self.config
+        h, w = shape
+        grow = 1.0 + 2.0 * cfg.margin
+        span = min(h / grow, cfg.tower_aspect * w / grow)
+        top, bottom = (h - span) / 2.0, (h + span) / 2.0
+        if cfg.refine_px == 0:
+            return top, bottom
+        rows = np.nonzero(led.mean(axis=1) >= cfg.min_colour_fraction)[0]
+        near_top = rows[np.abs(rows - top) <= cfg.refine_px]
+        near_bottom = rows[np.abs(rows + 1 - bottom) <= cfg.refine_px]
+        if near_top.size:
+            top = float(near_top.min())
+        if near_bottom.size:
+            bottom = float(near_bottom.max() + 1)
+        return top, bottom
 
     def decode_one(self, crop: np.ndarray) -> np.ndarray:
         """Probabilities (8, 7) for one crop (H, W, 3) uint8 RGB."""
@@ -108,48 +124,63 @@ class ClassicalDecoder(LedDecoder):
         value = img.max(axis=2)
         chroma = value - img.min(axis=2)
         saturation = np.where(value > 0, chroma / np.maximum(value, 1e-9), 0.0)
-        lit = value >= cfg.lit_value
-        extent = _lit_extent(lit.mean(axis=1), cfg.min_lit_fraction)
-        span = self.tower_span
-        top, bottom = (span[0] * h, span[1] * h) if extent is None else (extent[0], extent[1] + 1)
-        # the lit band spans the tower only when its end rows are lit; never rectify to less than 60 %
-        # of the expected tower height (one or two lit rows must not be stretched over all eight).
-        expected = (span[1] - span[0]) * h
-        if bottom - top < 0.6 * expected:
-            mid = (top + bottom) / 2
-            box_mid = (span[0] + span[1]) * h / 2
-            top, bottom = box_mid - expected / 2, box_mid + expected / 2
-            if not (top <= mid <= bottom):
-                top, bottom = mid - expected / 2, mid + expected / 2
+        halo = (value >= cfg.lit_value) & (saturation >= cfg.colour_saturation)
+        core = img.min(axis=2) >= cfg.core_value
+        top, bottom = self.band((h, w), halo | core)
+        hue = _hue_deg(img)
         edges = np.linspace(top, bottom, N_ROWS + 1)
         probs = np.zeros((N_ROWS, N_DATA_SYMBOLS + 1))
         for r in range(N_ROWS):
-            y0, y1 = int(np.floor(edges[r])), int(np.ceil(edges[r + 1]))
-            y0, y1 = max(0, y0), min(h, max(y1, y0 + 1))
-            band = img[y0:y1].reshape(-1, 3)
-            band_lit = lit[y0:y1].ravel()
-            band_sat = saturation[y0:y1].ravel()
-            if band.shape[0] == 0 or band_lit.mean() < cfg.min_lit_fraction:
+            y0 = max(0, int(round(edges[r])))
+            y1 = min(h, max(int(round(edges[r + 1])), y0 + 1))
+            band_halo, band_core = halo[y0:y1], core[y0:y1]
+            share = (band_halo | band_core).mean() if band_halo.size else 0.0
+            if share < cfg.min_colour_fraction or not band_halo.any():
                 probs[r, NOT_VISIBLE] = 1.0
                 continue
-            halo = band_lit & (band_sat >= cfg.colour_saturation)
-            halo_rgb = band[halo].mean(axis=0) if halo.any() else None
-            core = band_lit & ~halo
-            core_rgb = band[core].mean(axis=0) - band[core].min() if core.any() else None
-            if halo_rgb is None and core_rgb is None:
-                probs[r, NOT_VISIBLE] = 1.0
-                continue
-            weighted = ((halo_rgb, 1 - cfg.core_weight), (core_rgb, cfg.core_weight))
-            parts = [(x, wgt) for x, wgt in weighted if x is not None]
-            rgb = sum(x * wgt for x, wgt in parts) / sum(wgt for _, wgt in parts)
-            if rgb.max() - rgb.min() < 1e-6:
-                probs[r, NOT_VISIBLE] = 1.0
-                continue
-            hue = _hue_deg(rgb)
-            dist = np.abs((hue - REFERENCE_HUES_DEG + 180.0) % 360.0 - 180.0)
-            logits = -dist / cfg.hue_temperature_deg
-            visible = min(1.0, band_lit.mean() / max(cfg.min_lit_fraction * 2, 1e-9))
-            e = np.exp(logits - logits.max())
+            # circular mean of the halo hues, weighted by chroma (strong colour counts more)
+            weight = chroma[y0:y1][band_halo]
+            angle = np.radians(hue[y0:y1][band_halo])
+            mean = math.degrees(math.atan2((weight * np.sin(angle)).sum(), (weight * np.cos(angle)).sum())) % 360.0
+            dist = np.abs((mean - REFERENCE_HUES_DEG + 180.0) % 360.0 - 180.0)
+            e = np.exp(-(dist - dist.min()) / cfg.hue_temperature_deg)
+            visible = min(1.0, share / (2.0 * max(cfg.min_colour_fraction, 1e-9)))
             probs[r, :N_DATA_SYMBOLS] = visible * e / e.sum()
             probs[r, NOT_VISIBLE] = 1.0 - visible
         return probs
+
+
+TUNING_GRID: dict[str, tuple] = {
+    "tower_aspect": (1.45, 1.6),
+    "min_colour_fraction": (0.2, 0.3),
+    "lit_value": (90.0, 130.0),
+    "colour_saturation": (0.45, 0.6),
+    "column_fraction": (0.3, 0.5),
+}
+"""Thresholds `fit_thresholds` searches (every combination)."""
+
+
+def fit_thresholds(
+    crops: np.ndarray, rows: np.ndarray, grid: dict[str, tuple] | None = None
+) -> tuple[ClassicalConfig, float]:
+    """Pick the grid point with the best row accuracy on labelled crops (a calibration, not learning).
+
+    Args:
+        crops: uint8 (N, H, W, 3) RGB crops.
+        rows: int (N, 8) true row classes.
+        grid: {field: candidate values}; default `TUNING_GRID`.
+
+    Returns:
+        The best `ClassicalConfig` and its row accuracy on these crops.
+    """
+    import itertools
+
+    grid = TUNING_GRID if grid is None else grid
+    names = list(grid)
+    best, best_acc = ClassicalConfig(), -1.0
+    for values in itertools.product(*(grid[n] for n in names)):
+        config = ClassicalConfig(**dict(zip(names, values, strict=True)))
+        acc = float((ClassicalDecoder(config).decode(crops).symbols == rows).mean())
+        if acc > best_acc:
+            best, best_acc = config, acc
+    return best, best_acc

@@ -1,8 +1,7 @@
 """The network LED decoders in torch: the small `cnn` and the `vgg16` reference.
 
-Both end the same way: features (N, C, H', W') → one feature vector per LED row (the
-feature map is cut into 8 horizontal bands, each averaged and max-pooled across the
-band) → a 1-D convolution across rows for context → one linear head per row (7 classes).
+Both end the same way: a stride-8 feature map (N, C, H/8, W/8) → flattened → one shared
+fully connected feature vector → one linear head per row (8 heads of 7 classes).
 """
 
 from __future__ import annotations
@@ -21,50 +20,40 @@ def _conv(cin: int, cout: int, stride: int) -> nn.Sequential:
     )
 
 
-def _band_tables(cells: int, rows: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
-    """Cut `cells` feature rows into `rows` equal bands (fractional at the edges when they do not divide).
-
-    Returns:
-        weights: (rows, cells), each band's share of each cell, rows summing to 1 (for the band mean).
-        mask: (rows, cells), 0 where a cell overlaps the band and -inf elsewhere (for the band max).
-    """
-    edges = [r * cells / rows for r in range(rows + 1)]
-    overlap = [[max(0.0, min(edges[r + 1], i + 1) - max(edges[r], i)) for i in range(cells)] for r in range(rows)]
-    weights = torch.tensor(overlap, device=device)
-    weights = weights / weights.sum(dim=1, keepdim=True)
-    mask = torch.where(weights > 1e-6, 0.0, float("-inf"))
-    return weights, mask
-
-
 class RowHeads(nn.Module):
-    """Feature map (N, C, H', W') → logits (N, rows, classes), one linear head per row."""
+    """Feature map (N, C, H', W') → logits (N, rows, classes): one shared feature vector, one head per row.
 
-    def __init__(self, channels: int, rows: int, classes: int, hidden: int = 64) -> None:
+    The tower does not fill the crop evenly (its place depends on the box's aspect ratio
+    and on clipping at the frame edge), so rows are not tied to fixed bands of the
+    feature map: a fully connected layer sees every position and each row's head reads
+    the row it needs from the shared vector.
+    """
+
+    def __init__(self, in_features: int, rows: int, classes: int, hidden: int = 128, dropout: float = 0.2) -> None:
         super().__init__()
-        self.rows = rows
-        self.context = nn.Sequential(nn.Conv1d(2 * channels, hidden, 3, padding=1), nn.ReLU(inplace=True))
+        self.rows, self.classes = rows, classes
+        self.shared = nn.Sequential(nn.Flatten(), nn.Dropout(dropout), nn.Linear(in_features, hidden),
+                                    nn.ReLU(inplace=True))
         self.weight = nn.Parameter(torch.randn(rows, hidden, classes) * hidden**-0.5)
         self.bias = nn.Parameter(torch.zeros(rows, classes))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        weights, mask = _band_tables(x.shape[2], self.rows, x.device)
-        mean = x.mean(dim=3) @ weights.T  # (N, C, rows)
-        peak = (x.amax(dim=3).unsqueeze(2) + mask).amax(dim=3)  # (N, C, rows)
-        per_row = torch.cat([mean, peak], dim=1)  # (N, 2C, rows)
-        feats = self.context(per_row)  # (N, hidden, rows)
-        return torch.einsum("nfr,rfc->nrc", feats, self.weight) + self.bias
+        feats = self.shared(x)  # (N, hidden)
+        return torch.einsum("nf,rfc->nrc", feats, self.weight) + self.bias
 
 
 class CnnDecoderNet(nn.Module):
-    """Small decoder: 5 conv stages (stride 1, 2, 1, 2, 1), ~22 M multiply-adds at 96×32, width 16."""
+    """Small decoder: 6 conv stages (stride 1, 2, 1, 2, 1, 2), ~24 M multiply-adds at 96×32, width 16."""
 
     def __init__(self, config: DecoderConfig) -> None:
         super().__init__()
         w = config.width
         self.trunk = nn.Sequential(
-            _conv(3, w, 1), _conv(w, 2 * w, 2), _conv(2 * w, 2 * w, 1), _conv(2 * w, 4 * w, 2), _conv(4 * w, 4 * w, 1)
+            _conv(3, w, 1), _conv(w, 2 * w, 2), _conv(2 * w, 2 * w, 1), _conv(2 * w, 4 * w, 2), _conv(4 * w, 4 * w, 1),
+            _conv(4 * w, 4 * w, 2),
         )
-        self.heads = RowHeads(4 * w, config.rows, config.classes)
+        cells = (config.input_height // 8) * (config.input_width // 8)
+        self.heads = RowHeads(4 * w * cells, config.rows, config.classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.heads(self.trunk(x))
@@ -80,8 +69,9 @@ class Vgg16DecoderNet(nn.Module):
         layers = list(vgg16(weights=None).features)
         pools = [i for i, m in enumerate(layers) if isinstance(m, nn.MaxPool2d)]
         keep = [m for i, m in enumerate(layers) if i not in pools[-2:]]
-        self.features = nn.Sequential(*keep)
-        self.heads = RowHeads(512, config.rows, config.classes, hidden=128)
+        self.features = nn.Sequential(*keep, nn.Conv2d(512, 64, 1), nn.ReLU(inplace=True))
+        cells = (config.input_height // 8) * (config.input_width // 8)
+        self.heads = RowHeads(64 * cells, config.rows, config.classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.heads(self.features(x))

@@ -26,7 +26,7 @@ class DecoderConfig:
         arch: `cnn` (small default) or `vgg16` (reference).
         input_height: crop height in pixels the network takes; a multiple of 8 in 32..512
             (default: `datasets.crops.DEFAULT_GEOMETRY`, 96).
-        input_width: crop width in pixels; a multiple of 4 in 8..512 (default 32).
+        input_width: crop width in pixels; a multiple of 8 in 8..512 (default 32).
         width: channels of the first `cnn` stage (doubles twice); ignored by `vgg16`. 4..128.
         rows: LED rows (8). classes: classes per row (7).
     """
@@ -43,8 +43,8 @@ class DecoderConfig:
             raise ConfigError(f"decoder arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
         if not (32 <= self.input_height <= 512 and self.input_height % 8 == 0):
             raise ConfigError(f"input_height {self.input_height}: must be a multiple of 8 in 32..512")
-        if not (8 <= self.input_width <= 512 and self.input_width % 4 == 0):
-            raise ConfigError(f"input_width {self.input_width}: must be a multiple of 4 in 8..512")
+        if not (8 <= self.input_width <= 512 and self.input_width % 8 == 0):
+            raise ConfigError(f"input_width {self.input_width}: must be a multiple of 8 in 8..512")
         if not 4 <= self.width <= 128:
             raise ConfigError(f"width {self.width}: must be in 4..128")
         if self.rows != N_ROWS or self.classes != N_CLASSES:

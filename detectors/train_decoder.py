@@ -200,7 +200,7 @@ def augment_batch(x, generator):
     theta[:, 0, 2] = 0.08 * (2 * rand(n) - 1)
     theta[:, 1, 2] = 0.04 * (2 * rand(n) - 1)
     grid = F.affine_grid(theta, list(x.shape), align_corners=False)
-    return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False).clamp_(0, 255)
 
 
 def quick_scores(pred: np.ndarray, data: CropSet, min_height_px: float) -> dict:

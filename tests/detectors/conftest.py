@@ -17,12 +17,12 @@ def dataset(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def tiny_decoder(dataset, tmp_path_factory):
-    """A cnn decoder trained for a few epochs on `dataset` (TrainResult)."""
+    """A cnn decoder trained (no augmentation, 25 epochs) on `dataset` until it fits it (TrainResult)."""
     from detectors.train_decoder import TrainConfig, train_decoder
 
     out = tmp_path_factory.mktemp("decoder") / "cnn.safetensors"
-    return train_decoder(dataset, out, TrainConfig(epochs=6, batch_size=16, lr=5e-3, patience=6, seed=3),
-                         progress=False)
+    config = TrainConfig(epochs=25, batch_size=16, lr=5e-3, patience=25, seed=3, augment=False)
+    return train_decoder(dataset, out, config, progress=False)
 
 
 @pytest.fixture(scope="session")

@@ -20,13 +20,13 @@ def saved_cnn(tmp_path_factory):
 
 class TestDecoderConfig:
     def test_round_trip(self):
-        c = DecoderConfig(arch="vgg16", input_height=64, input_width=24)
+        c = DecoderConfig(arch="vgg16", input_height=64, input_width=24 + 8)
         assert DecoderConfig.from_json(c.to_json()) == c
 
     @pytest.mark.parametrize(("kwargs", "message"), [
         ({"arch": "resnet"}, "allowed: cnn, vgg16"),
         ({"input_height": 90}, "multiple of 8"),
-        ({"input_width": 30}, "multiple of 4"),
+        ({"input_width": 30}, "multiple of 8"),
         ({"width": 2}, "width 2"),
     ])
     def test_invalid(self, kwargs, message):
@@ -47,7 +47,7 @@ class TestNetworks:
 
     def test_cnn_is_small(self):
         n = sum(p.numel() for p in build_network(DecoderConfig()).parameters())
-        assert n < 200_000
+        assert n < 1_500_000
 
 
 class TestSafetensors:

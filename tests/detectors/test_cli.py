@@ -1,0 +1,63 @@
+"""Tests of detectors/cli.py through the `ledcomm` entry point: train-decoder, evaluate, decode on images."""
+
+import json
+
+import numpy as np
+
+from datasets.io import read_png, write_png
+from detectors.cli import decode_image
+from ledcomm.cli import main
+
+
+class TestTrainDecoderCommand:
+    def test_trains_and_exports(self, dataset, tmp_path, capsys):
+        out = tmp_path / "cnn.safetensors"
+        code = main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", "--export", "onnx",
+                     "--json"])
+        assert code == 0
+        result = json.loads(capsys.readouterr().out)
+        assert out.is_file() and (tmp_path / "cnn.onnx").is_file() and result["epochs_run"] == 1
+
+    def test_user_error_exit_2(self, tmp_path, capsys):
+        code = main(["train-decoder", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
+        assert code == 2 and "not found" in capsys.readouterr().err
+
+
+class TestEvaluateCommand:
+    def test_json_keys(self, dataset, tiny_decoder, tiny_detector, capsys):
+        code = main(["evaluate", str(dataset), "--weights", str(tiny_decoder.weights), "--detector-weights",
+                     str(tiny_detector[1]), "--json"])
+        assert code == 0
+        result = json.loads(capsys.readouterr().out)
+        for key in ("row_accuracy", "message_accuracy", "undetected_error_rate", "map50", "reflection_fp_rate"):
+            assert key in result
+
+    def test_vgg16_without_weights(self, dataset, capsys):
+        assert main(["evaluate", str(dataset), "--decoder", "vgg16", "--no-detector"]) == 2
+        assert "vgg16 is not shipped" in capsys.readouterr().err
+
+
+class TestDecodeImage:
+    def test_crop(self, dataset, tiny_decoder, tmp_path):
+        crop = next((dataset / "crops" / "train").glob("*.png"))
+        out = decode_image(crop, annotate=tmp_path / "a.png", weights=tiny_decoder.weights)
+        assert out["kind"] == "crop" and len(out["towers"]) == 1 and len(out["towers"][0]["symbols"]) == 8
+        assert read_png(tmp_path / "a.png").shape[0] > 96
+
+    def test_frame(self, dataset, tiny_decoder, tiny_detector, tmp_path):
+        frame = next((dataset / "images" / "train").glob("*.png"))
+        out = decode_image(frame, annotate=tmp_path / "f.png", weights=tiny_decoder.weights,
+                           detector_weights=tiny_detector[1])
+        assert out["kind"] == "frame" and isinstance(out["text"], str)
+        assert read_png(tmp_path / "f.png").shape == (480, 640, 3)
+
+    def test_unreadable(self, tmp_path, capsys):
+        bad = tmp_path / "x.png"
+        bad.write_bytes(b"not a png")
+        assert main(["decode", str(bad)]) == 2
+        assert "not a readable image" in capsys.readouterr().err
+
+    def test_grayscale_png_is_read_as_rgb(self, tmp_path, tiny_decoder):
+        path = tmp_path / "g.png"
+        write_png(path, np.repeat(np.full((96, 32, 1), 90, np.uint8), 3, axis=2))
+        assert decode_image(path, weights=tiny_decoder.weights)["kind"] == "crop"

@@ -1,0 +1,107 @@
+"""Tests of detectors/detector.py and yolo_env.py: offline YOLO training, ONNX export, pre/post-processing."""
+
+import os
+
+import numpy as np
+import pytest
+
+from detectors.detector import OnnxDetector, letterbox, load_detector, nms, postprocess, prepare_frames, train_detector
+from detectors.types import Detection, ImageError
+from detectors.yolo_env import configure_offline
+from ledcomm.errors import ConfigError, DatasetError, WeightsError
+
+
+class TestOfflineEnv:
+    def test_sets_offline_variables_and_font(self, tmp_path):
+        old = os.environ.get("YOLO_CONFIG_DIR")
+        try:
+            folder = configure_offline(tmp_path / "yolo")
+            assert os.environ["YOLO_OFFLINE"] == "true" and os.environ["YOLO_AUTOINSTALL"] == "false"
+            assert (folder / "Ultralytics" / "Arial.ttf").stat().st_size > 100_000
+        finally:
+            if old is None:
+                os.environ.pop("YOLO_CONFIG_DIR", None)
+            else:
+                os.environ["YOLO_CONFIG_DIR"] = old
+
+
+class TestPrepareFrames:
+    @pytest.mark.parametrize(("frame", "message"), [
+        (np.zeros((240, 320), np.uint8), "grayscale"),
+        (np.zeros((240, 320, 1), np.uint8), "grayscale"),
+        (np.zeros((240, 320, 3), np.float32), "uint8"),
+        (np.zeros((240, 320, 4), np.uint8), r"\(H, W, 3\)"),
+        (np.zeros((0, 320, 3), np.uint8), "empty"),
+    ])
+    def test_bad(self, frame, message):
+        with pytest.raises(ImageError, match=message):
+            prepare_frames(frame)
+
+    def test_batch(self):
+        assert len(prepare_frames(np.zeros((3, 24, 32, 3), np.uint8))) == 3
+
+
+class TestLetterboxAndNms:
+    def test_letterbox_pads_to_square(self):
+        img, scale, pad = letterbox(np.zeros((240, 320, 3), np.uint8), 320)
+        assert img.shape == (320, 320, 3) and scale == 1.0 and pad == (0, 40)
+        assert img[0, 0, 0] == 114 and img[100, 100, 0] == 0
+
+    def test_nms_keeps_best_of_overlapping(self):
+        boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [50, 50, 60, 60]], float)
+        assert nms(boxes, np.array([0.5, 0.9, 0.7]), 0.5).tolist() == [1, 2]
+
+    def test_postprocess_maps_back_to_frame(self):
+        raw = np.zeros((4 + 5, 2), np.float32)
+        raw[:4, 0] = [160, 100, 20, 40]  # cx, cy, w, h in letterboxed pixels
+        raw[4 + 2, 0] = 0.8  # class 2
+        boxes, scores, classes = postprocess(raw, 0.25, 1.0, (0, 40), (240, 320))
+        np.testing.assert_allclose(boxes, [[150, 40, 170, 80]])
+        assert classes.tolist() == [2] and scores[0] == pytest.approx(0.8)
+
+
+class TestTrainDetector:
+    def test_tiny_training_runs_offline_and_exports(self, tiny_detector, dataset):
+        from datasets.io import read_png
+
+        pt, onnx_path = tiny_detector
+        assert pt.stat().st_size > 1_000_000 and onnx_path.stat().st_size > 1_000_000
+        frame = read_png(next((dataset / "images" / "val").glob("*.png")))
+        dets = OnnxDetector(onnx_path).detect(frame, conf=0.0)[0]
+        assert all(isinstance(d, Detection) for d in dets)
+        torch_dets = load_detector(pt, imgsz=64).detect(frame, conf=0.0)[0]
+        assert all(isinstance(d, Detection) for d in torch_dets)
+
+    def test_failed_training_keeps_weights(self, tmp_path):
+        out = tmp_path / "yolo.pt"
+        out.write_bytes(b"good weights")
+        (tmp_path / "broken").mkdir()
+        with pytest.raises(DatasetError, match="data.yaml"):
+            train_detector(tmp_path / "broken", out, imgsz=64, epochs=1)
+        assert out.read_bytes() == b"good weights"
+
+    def test_bad_arguments(self, tmp_path):
+        with pytest.raises(ConfigError, match="imgsz 100"):
+            train_detector(tmp_path, tmp_path / "y.pt", imgsz=100)
+        with pytest.raises(ConfigError, match=r"must end in \.pt"):
+            train_detector(tmp_path, tmp_path / "y.onnx", imgsz=64)
+
+
+class TestLoadDetector:
+    def test_truncated_pt(self, tiny_detector, tmp_path):
+        bad = tmp_path / "cut.pt"
+        bad.write_bytes(tiny_detector[0].read_bytes()[:5000])
+        with pytest.raises(WeightsError, match="truncated or not an ultralytics checkpoint"):
+            load_detector(bad)
+
+    def test_foreign_onnx(self, tmp_path):
+        bad = tmp_path / "x.onnx"
+        bad.write_bytes(b"garbage")
+        with pytest.raises(WeightsError, match="cannot be loaded"):
+            load_detector(bad)
+
+    def test_unknown_suffix_and_missing(self, tmp_path):
+        with pytest.raises(WeightsError, match="expected a .pt"):
+            load_detector(tmp_path / "w.bin")
+        with pytest.raises(WeightsError, match="not found"):
+            load_detector(tmp_path / "none.pt")

@@ -1,0 +1,49 @@
+"""Tests of detectors/evaluate.py: the evaluate figures on a real dataset, and bad datasets."""
+
+import shutil
+
+import pytest
+
+from detectors.evaluate import evaluate, evaluate_decoder, read_yolo_labels
+from detectors.shipped import load_decoder
+from ledcomm.errors import ConfigError, DatasetError
+
+TOP_KEYS = ("row_accuracy", "message_accuracy", "undetected_error_rate", "map50", "reflection_fp_rate")
+
+
+class TestEvaluate:
+    def test_all_figures(self, dataset, tiny_decoder, tiny_detector):
+        out = evaluate(dataset, decoder="cnn", weights=tiny_decoder.weights, detector_weights=tiny_detector[1],
+                       progress=False)
+        assert all(k in out for k in TOP_KEYS)
+        assert 0.0 <= out["row_accuracy"] <= 1.0 and 0.0 <= out["map50"] <= 1.0
+        assert 0.0 <= out["reflection_fp_rate"] <= 1.0
+        d = out["decoder"]["details"]
+        assert d["row_accuracy"]["ci95"][0] <= d["row_accuracy"]["value"] <= d["row_accuracy"]["ci95"][1]
+        assert len(out["decoder"]["size_bins"]) == 5
+        assert set(out["detector"]["per_class_ap50"]) == {"robot", "rat", "grain", "charger", "led_tower"}
+
+    def test_classical_decoder_only(self, dataset):
+        out = evaluate(dataset, decoder="classical", with_detector=False, progress=False)
+        assert out["map50"] is None and out["row_accuracy"] > 0.3
+
+    def test_missing_label_file(self, dataset, tiny_detector, tmp_path):
+        broken = tmp_path / "broken"
+        shutil.copytree(dataset, broken)
+        next((broken / "labels" / "val").glob("*.txt")).unlink()
+        with pytest.raises(DatasetError, match="label file missing"):
+            evaluate(broken, decoder="classical", detector_weights=tiny_detector[1], progress=False)
+
+    def test_not_a_dataset(self, tmp_path):
+        with pytest.raises(DatasetError, match="manifest.json missing"):
+            evaluate(tmp_path, decoder="classical")
+
+    def test_bad_split(self, dataset):
+        with pytest.raises(ConfigError, match="split 'test'"):
+            evaluate_decoder(load_decoder("classical"), dataset, split="test")
+
+    def test_malformed_label(self, tmp_path):
+        path = tmp_path / "a.txt"
+        path.write_text("0 0.5 0.5\n")
+        with pytest.raises(DatasetError, match="a.txt:1"):
+            read_yolo_labels(path, 320, 240)

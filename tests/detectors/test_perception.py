@@ -1,0 +1,96 @@
+"""Tests of detectors/perception.py: camera geometry, the temporal filter, the pipeline on real renders."""
+
+import math
+
+import numpy as np
+import pytest
+
+from detectors.perception import CameraModel, Perception, TemporalFilter
+from detectors.types import ImageError, Observation
+from ledcomm.errors import ConfigError
+
+
+class TestCameraModel:
+    def test_bearing_sign_and_edge(self):
+        cam = CameraModel(width=320, height=240, hfov_deg=60.0)
+        assert cam.bearing(160.0) == 0.0
+        assert cam.bearing(0.0) == pytest.approx(math.radians(30.0))
+        assert cam.bearing(320.0) == pytest.approx(-math.radians(30.0))
+
+    def test_distance_from_height(self):
+        cam = CameraModel(width=320, height=240, hfov_deg=60.0)
+        px = cam.fx * 0.08 / 2.0  # an 8 cm tower 2 m ahead
+        assert cam.distance_from_height((150, 100, 170, 100 + px), 0.08) == pytest.approx(2.0, rel=1e-3)
+
+    def test_distance_on_floor(self):
+        cam = CameraModel(width=320, height=240, hfov_deg=60.0, mount_height_m=0.15)
+        v = 120 + cam.fx * 0.15 / 1.5  # a floor point 1.5 m ahead
+        assert cam.distance_on_floor((150, 100, 170, v)) == pytest.approx(1.5, rel=1e-3)
+        assert math.isnan(cam.distance_on_floor((150, 10, 170, 100)))  # above the horizon
+
+    def test_invalid(self):
+        with pytest.raises(ConfigError, match="hfov_deg"):
+            CameraModel(hfov_deg=180.0)
+
+
+def _probs(symbols, p=0.9):
+    out = np.full((8, 7), (1 - p) / 6)
+    out[np.arange(8), symbols] = p
+    return out
+
+
+class TestTemporalFilter:
+    def test_vote_fixes_one_bad_frame(self):
+        filt = TemporalFilter(k=3)
+        good = [0, 1, 2, 3, 4, 5, 0, 1]
+        bad = [0, 1, 2, 3, 4, 5, 0, 2]
+        box = (10.0, 10.0, 20.0, 40.0)
+        for _ in range(2):
+            filt.update([box], [_probs(good)])
+        ids, voted = filt.update([(11.0, 10.0, 21.0, 40.0)], [_probs(bad, 0.6)])
+        assert voted[0].argmax(-1).tolist() == good and ids == [0]
+
+    def test_separate_tracks_and_expiry(self):
+        filt = TemporalFilter(k=3, max_missed=1)
+        a, b = (0.0, 0.0, 10.0, 30.0), (100.0, 0.0, 110.0, 30.0)
+        ids, _ = filt.update([a, b], [_probs([0] * 8), _probs([1] * 8)])
+        assert ids == [0, 1]
+        filt.update([], [])
+        filt.update([], [])
+        ids, _ = filt.update([a], [_probs([0] * 8)])
+        assert ids == [2]  # the old track expired
+
+    def test_k1_passes_through(self):
+        p = _probs([3] * 8, 0.5)
+        _, voted = TemporalFilter(k=1).update([(0.0, 0.0, 5.0, 5.0)], [p])
+        np.testing.assert_allclose(voted[0], p, rtol=1e-5)
+
+    def test_invalid(self):
+        with pytest.raises(ConfigError, match="k 0"):
+            TemporalFilter(k=0)
+
+
+class TestPerception:
+    def test_observations_on_real_frames(self, dataset, tiny_detector, tiny_decoder):
+        from datasets.io import read_png
+
+        frames = [read_png(p) for p in sorted((dataset / "images" / "train").glob("*.png"))[:3]]
+        perception = Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights, conf=0.01, temporal_k=3)
+        out = perception.perceive(frames)
+        assert len(out) == 3
+        assert all(isinstance(o, Observation) for obs in out for o in obs)
+        for obs in out:
+            for o in obs:
+                assert o.distance_m > 0 and -math.pi <= o.bearing_rad <= math.pi
+                if o.kind == "robot" and o.frame is not None:
+                    assert (o.message is None) == (o.decode_error is not None)
+                    assert len(o.row_confidence) == 8
+
+    def test_bad_frames(self, tiny_detector, tiny_decoder):
+        perception = Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights)
+        with pytest.raises(ImageError, match="grayscale"):
+            perception.perceive(np.zeros((240, 320), np.uint8))
+        with pytest.raises(ImageError, match="uint8"):
+            perception.perceive(np.zeros((240, 320, 3), np.float32))
+        with pytest.raises(ConfigError, match="stream_ids"):
+            perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=[0, 1])

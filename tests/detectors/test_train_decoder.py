@@ -1,0 +1,62 @@
+"""Tests of detectors/train_decoder.py: tiny real training learns, is seeded, and never overwrites good weights."""
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from detectors.network_decoder import TorchDecoder, load_network
+from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
+from ledcomm.errors import ConfigError, DatasetError
+
+
+class TestTrainDecoder:
+    def test_learning_happened(self, tiny_decoder, dataset):
+        history = tiny_decoder.history
+        assert history[-1]["train_loss"] < history[0]["train_loss"]
+        crops = load_crops(dataset, "train")
+        pred = TorchDecoder.load(tiny_decoder.weights).decode(crops.images).symbols
+        assert (pred == crops.rows).mean() > 0.6  # chance is 1/7, the most common class 0.27
+        assert tiny_decoder.weights.with_suffix(".json").is_file()
+        assert tiny_decoder.weights.with_suffix(".train.json").is_file()
+
+    def test_seeded(self, dataset, tmp_path):
+        config = TrainConfig(epochs=1, batch_size=16, seed=11)
+        a = train_decoder(dataset, tmp_path / "a", config, progress=False)
+        b = train_decoder(dataset, tmp_path / "b", config, progress=False)
+        sa, sb = load_network(a.weights).state_dict(), load_network(b.weights).state_dict()
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+
+    def test_failed_run_keeps_good_weights(self, tiny_decoder, dataset, tmp_path):
+        good = tmp_path / "good.safetensors"
+        shutil.copyfile(tiny_decoder.weights, good)
+        shutil.copyfile(tiny_decoder.weights.with_suffix(".json"), good.with_suffix(".json"))
+        before = good.read_bytes()
+        broken = tmp_path / "broken"
+        shutil.copytree(dataset, broken)
+        (broken / "crops" / "val.jsonl").write_text("{not json\n")
+        with pytest.raises(DatasetError, match="not valid JSON"):
+            train_decoder(broken, good, TrainConfig(epochs=1), progress=False)
+        assert good.read_bytes() == before
+
+    def test_missing_crop_image(self, dataset, tmp_path):
+        broken = tmp_path / "broken"
+        shutil.copytree(dataset, broken)
+        next((broken / "crops" / "train").glob("*.png")).unlink()
+        with pytest.raises(DatasetError, match="crop image missing"):
+            load_crops(broken, "train")
+
+    def test_invalid_config(self):
+        with pytest.raises(ConfigError, match="epochs must be >= 1"):
+            TrainConfig(epochs=0)
+
+
+class TestAugment:
+    def test_shape_range_and_seed(self):
+        x = torch.rand(4, 3, 96, 32) * 255
+        a = augment_batch(x, torch.Generator().manual_seed(0))
+        b = augment_batch(x, torch.Generator().manual_seed(0))
+        assert a.shape == x.shape and torch.equal(a, b)
+        assert float(a.min()) >= 0.0 and float(a.max()) <= 255.0
+        assert not np.allclose(a.numpy(), x.numpy())
