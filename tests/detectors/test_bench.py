@@ -235,6 +235,17 @@ class TestCli:
         assert text in err and "Traceback" not in err
         assert not (tmp_path / "b").exists()
 
+    def test_json_run(self, tmp_path, capsys):
+        from ledcomm.cli import main
+
+        argv = ["bench", "--out", str(tmp_path), "--quick", "--decoders", "classical", "--no-detector",
+                "--no-temporal", "--factors", "jpeg", "--samples", "1", "--json"]
+        assert main(argv) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert data["timing"]["points_rendered"] == 3 and data["summary"].endswith("summary.md")
+        assert isinstance(data["channel_check_passed"], bool)
+        assert str(tmp_path / "channel.json") in data["files"]
+
     def test_bad_weights_item(self, tmp_path, capsys):
         from ledcomm.cli import main
 
