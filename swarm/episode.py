@@ -51,7 +51,6 @@ class Trajectories:
     rat_active: list[np.ndarray] = field(default_factory=list)
     behaviours: list[list[str]] = field(default_factory=list)
     shown: list[list[str | None]] = field(default_factory=list)
-    decoded: list[list[list[str]]] = field(default_factory=list)
 
 
 @dataclass
@@ -140,6 +139,12 @@ class Episode:
         if cfg.mode == "channel":
             channel = ChannelModel.load(cfg.channel_path) if cfg.channel_path else default_model()
         return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
+
+    def _channel_source(self) -> str | None:
+        """Where channel mode's model came from (says "placeholder" for the built-in guess)."""
+        if self.config.mode != "channel":
+            return None
+        return self.config.channel_path or "built-in placeholder (not measured)"
 
     def close(self) -> None:
         """Release what the perception holds (the pybullet scene in camera mode)."""
@@ -255,12 +260,6 @@ class Episode:
         tr.rat_active.append(w.rat_active.copy())
         tr.behaviours.append([rt.task.behaviour.value for rt in self.runtimes])
         tr.shown.append([None if m is None else str(m) for m in self.shown])
-        tr.decoded.append(
-            [
-                [o.message.signal.cli_name for o in rt.last_percept.observations if o.message is not None]
-                for rt in self.runtimes
-            ]
-        )
 
     def metrics(self, wall_s: float) -> dict:
         """The episode's metrics (keys documented in `swarm.metrics.METRIC_KEYS`)."""
@@ -287,6 +286,7 @@ class Episode:
             "towers_missed": self.counts["missed"],
             "decisions": dict(self.decisions),
             "faults": self.counts["faults"],
+            "channel_model": self._channel_source(),
             "sim_time_s": round(sim, 4),
             "wall_time_s": round(wall_s, 4),
             "real_time_factor": round(sim / wall_s, 3) if wall_s > 0 else None,
