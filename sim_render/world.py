@@ -20,6 +20,7 @@ import pybullet as pb
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import Symbol
+from sim_render.annotate import annotate
 from sim_render.camera import Camera, depth_from_buffer, look_pose
 from sim_render.classes import CHARGER, GRAIN, RAT, ROBOT
 from sim_render.config import ArenaConfig, RenderConfig, RobotGeometry
@@ -33,6 +34,7 @@ from sim_render.effects import (
     kelvin_rgb,
     linearise,
 )
+from sim_render.labels import ObjectLabel, TowerLabel
 from sim_render.meshes import Face, Mesh, ellipsoid, quads, tapered_tube
 from sim_render.segmentation import MAX_BODIES, Boxes, label_boxes
 from sim_render.textures import ceiling, concrete_floor, hall_wall, load_texture, painted_wall
@@ -48,7 +50,7 @@ SHELL_COLOURS = ((0.86, 0.86, 0.84), (0.62, 0.63, 0.65), (0.28, 0.29, 0.31), (0.
 GRAIN_COLOURS = ((0.86, 0.72, 0.45), (0.9, 0.76, 0.25), (0.88, 0.86, 0.8), (0.56, 0.41, 0.26), (0.5, 0.56, 0.32))
 RAT_COLOURS = ((0.42, 0.37, 0.33), (0.55, 0.52, 0.5), (0.3, 0.26, 0.24))
 BACKGROUND = np.array([0.05, 0.05, 0.055], np.float32)
-"""Linear radiance of the room beyond the walls (the renderer leaves it empty)."""
+"""Linear radiance where the renderer hit nothing (beyond the walls when `arena.hall` is off)."""
 _Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
@@ -59,7 +61,7 @@ HALL_HEIGHT_M = 3.0
 """Height of the hall's ceiling."""
 
 
-def _SIDES(hw: float, hd: float) -> tuple[tuple[float, float, float, float], ...]:  # noqa: N802 - a table
+def _sides(hw: float, hd: float) -> tuple[tuple[float, float, float, float], ...]:
     """(normal x, normal y, distance from centre, half length) of the four sides, normals pointing inwards."""
     return ((-1.0, 0.0, hw, hd), (1.0, 0.0, hw, hd), (0.0, -1.0, hd, hw), (0.0, 1.0, hd, hw))
 
@@ -147,7 +149,7 @@ class Render:
     towers: tuple[TowerState, ...] = field(repr=False)
     passes: tuple[Pass, ...] = field(repr=False)
     raw_rgb: np.ndarray = field(repr=False)
-    labels: tuple[Boxes, dict[tuple[int, int], int]] = field(repr=False, default=({}, {}))
+    labels: tuple[Boxes, dict[tuple[int, int], int]] = field(repr=False, default_factory=lambda: ({}, {}))
 
     @property
     def conditions(self) -> dict[str, float | bool | int]:
@@ -265,7 +267,7 @@ class World:
         self.floor = self._textured(floor_faces, load_texture(self.client, concrete_floor(rng, tiles=tiles)))
         wall_tex = load_texture(self.client, painted_wall(rng, panels=max(1, round(max(a.width_m, a.depth_m)))))
         band = [(0.0, 0.01), (1.0, 0.01), (1.0, 0.02), (0.0, 0.02)]  # the skirting's colour, for the top edge
-        for nx, ny, dist, half in _SIDES(hw, hd):
+        for nx, ny, dist, half in _sides(hw, hd):
             n, along = np.array([nx, ny]), np.array([-ny, nx])
             centre = -dist * n
             b0, b1 = centre - (half + t) * along - t * n, centre + (half + t) * along - t * n
@@ -300,7 +302,7 @@ class World:
         ]
         self._textured(ring, load_texture(self.client, concrete_floor(rng, size=512, tiles=8)))
         walls = [_inner_face(np.array([nx, ny]), half, half, a.wall_height_m, HALL_HEIGHT_M, full_uv)
-                 for nx, ny, _, _ in _SIDES(half, half)]  # fmt: skip
+                 for nx, ny, _, _ in _sides(half, half)]  # fmt: skip
         self._textured(walls, load_texture(self.client, hall_wall(rng)))
         top = HALL_HEIGHT_M
         roof = [([(-half, -half, top), (-half, half, top), (half, half, top), (half, -half, top)], full_uv)]
@@ -729,10 +731,8 @@ class World:
             labels=(boxes, sizes),
         )
 
-    def annotate(self, render: Render) -> tuple[tuple, tuple]:
+    def annotate(self, render: Render) -> tuple[tuple[ObjectLabel, ...], tuple[TowerLabel, ...]]:
         """Ground truth of a render: (objects, towers) as `ObjectLabel`s and `TowerLabel`s."""
-        from sim_render.annotate import annotate
-
         return annotate(self, render)
 
     def close(self) -> None:
