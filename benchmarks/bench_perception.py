@@ -1,12 +1,20 @@
-"""Perception latency beside render time: per-crop decoder latency (batch 1 and 32) for each decoder,
-YOLO latency per frame (ultralytics .pt and ONNX Runtime) at the chosen imgsz, and end-to-end
-`Perception` time per robot-frame (one frame, and 8 robots' frames batched), each next to the render
-time of the same frames, all measured side by side in one run.
+"""Perception latency beside render time, and the gain of the temporal filter.
+
+Latency: per-crop decoder latency (batch 1 and 32) for each decoder, YOLO latency per frame
+(ultralytics .pt and ONNX Runtime) at the chosen imgsz, and end-to-end `Perception` time per
+robot-frame (one frame, and 8 robots' frames batched), each next to the render time of the same
+frames, all measured side by side in one run. Timings are medians over repeats, in milliseconds.
+
+Temporal filter (`--temporal-trials N`): N sequences per distance of `SEQ_FRAMES` frames of one
+neighbour showing one message while it drifts across the view (fresh sensor noise and nuisances
+each frame, rendered by `detectors.bench_scene.BenchScene`), read from its true box by the shipped
+cnn; message accuracy and undetected-error rate per frame, single frame vs. the vote over the
+last `FILTER_K` frames (frames from the K-th on, so every vote has K frames).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_perception.py [--frames 16] [--repeats 5] \
-        [--vgg16 PATH.safetensors] [--out benchmarks/results/perception.json]
+        [--vgg16 PATH.safetensors] [--temporal-trials 20] [--out benchmarks/results/perception.json]
 
-Uses the shipped weights (detectors/weights/). Timings are medians over repeats, in milliseconds.
+Uses the shipped weights (detectors/weights/).
 """
 
 from __future__ import annotations
@@ -32,12 +40,68 @@ def _median_ms(fn, repeats: int) -> float:
     return 1000.0 * statistics.median(times)
 
 
+SEQ_FRAMES = 10
+FILTER_K = 5
+TEMPORAL_DISTANCES_M = (1.0, 2.0, 3.0)
+DRIFT_M_PER_FRAME = 0.01
+
+
+def temporal_gain(decoder, trials: int, seed: int) -> dict:
+    """Per-frame message accuracy and undetected errors, single frame vs. `TemporalFilter` vote."""
+    from dataclasses import replace
+
+    from datasets.crops import crop_tower
+    from detectors.bench_scene import BenchScene
+    from detectors.bench_sweeps import NOMINAL
+    from detectors.perception import TemporalFilter
+    from ledcomm.codec import decode, encode, random_message
+    from ledcomm.errors import DecodeError
+
+    def read(probs, message):
+        try:
+            got = decode(tuple(int(v) for v in probs.argmax(axis=-1)))
+        except DecodeError:
+            return "failed"
+        return "correct" if got == message else "wrong"
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    with BenchScene() as scene:
+        for distance in TEMPORAL_DISTANCES_M:
+            point = replace(NOMINAL, distance_m=distance, read_noise=0.02, blur_px=2.0, jpeg_quality=60)
+            counts = {k: {"correct": 0, "wrong": 0, "failed": 0} for k in ("single", "voted")}
+            for _ in range(trials):
+                message = random_message(rng)
+                frame = encode(message)
+                heading = float(rng.uniform(0, 2 * np.pi))
+                filt = TemporalFilter(k=FILTER_K)
+                for n in range(SEQ_FRAMES):
+                    s = scene.render(point, rng, frame=frame, heading=heading, lateral_m=DRIFT_M_PER_FRAME * n)
+                    if s.box is None:
+                        filt.update([], [])
+                        continue
+                    probs = decoder.predict_proba(crop_tower(s.rgb, s.box))[0]
+                    _, voted = filt.update([s.box], [probs])
+                    if n >= FILTER_K - 1:
+                        counts["single"][read(probs, message)] += 1
+                        counts["voted"][read(voted[0], message)] += 1
+            row = {}
+            for name, c in counts.items():
+                total = sum(c.values())
+                row[name] = {"frames": total, "message_accuracy": c["correct"] / total if total else None,
+                             "undetected_error_rate": c["wrong"] / total if total else None}
+            out[f"{distance:g} m"] = row
+    return {"frames_per_sequence": SEQ_FRAMES, "k": FILTER_K, "trials_per_distance": trials,
+            "conditions": "nominal bench point, read_noise 0.02, blur 2 px, JPEG 60, true boxes", "distances": out}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=16, help="rendered frames (nominal preset, 320x240)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=4242)
     parser.add_argument("--vgg16", type=Path, default=None, help="vgg16 weights to include (not shipped)")
+    parser.add_argument("--temporal-trials", type=int, default=0, help="sequences per distance for the filter gain")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/perception.json"))
     args = parser.parse_args()
 
@@ -94,6 +158,8 @@ def main() -> None:
                 "ms_per_robot_frame": single, "ms_per_robot_frame_8_batched": batched,
                 "render_ms_per_frame": render, "ratio_to_render": single / render,
             }
+    if args.temporal_trials > 0:
+        results["temporal_filter"] = temporal_gain(decoders["cnn (onnx)"], args.temporal_trials, args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))

@@ -92,6 +92,7 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
                    help="train for this many hours instead of --epochs (the schedule fits the time)")
     p.add_argument("--device", default=None, help="cpu, 0, ... (default: the GPU when present)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
+    p.add_argument("--half-onnx", action="store_true", help="store the ONNX weights as float16 (half the size)")
 
 
 def run_train_detector(args: argparse.Namespace) -> int:
@@ -105,7 +106,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
                          time_hours=args.hours)
     data = {"weights": str(out)}
     if args.export == "onnx":
-        data["onnx"] = str(export_detector_onnx(out, imgsz=args.imgsz))
+        data["onnx"] = str(export_detector_onnx(out, imgsz=args.imgsz, half_weights=args.half_onnx))
     _emit(args, data, "\n".join(f"{k}: {v}" for k, v in data.items()))
     return 0
 

@@ -365,12 +365,47 @@ def train_detector(
     return out
 
 
+def store_weights_half(path: Path) -> None:
+    """Rewrite an ONNX model in place with its float weights stored as float16 (half the file).
+
+    Each large float32 initializer becomes a float16 initializer followed by a `Cast` back
+    to float32, so the graph still computes in float32 (ONNX Runtime folds the casts when
+    it loads the model); only the stored precision drops (relative error ~5e-4).
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    model = onnx.load(str(path))
+    graph = model.graph
+    inits, casts = [], []
+    for init in graph.initializer:
+        if init.data_type == TensorProto.FLOAT and int(np.prod(init.dims)) >= 64:
+            half = numpy_helper.from_array(numpy_helper.to_array(init).astype(np.float16), init.name + "__fp16")
+            inits.append(half)
+            casts.append(helper.make_node("Cast", [half.name], [init.name], to=TensorProto.FLOAT))
+        else:
+            inits.append(init)
+    del graph.initializer[:]
+    graph.initializer.extend(inits)
+    nodes = list(graph.node)
+    del graph.node[:]
+    graph.node.extend(casts + nodes)
+    onnx.checker.check_model(model)
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}")
+    onnx.save(model, str(tmp))
+    os.replace(tmp, path)
+
+
 def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT_IMGSZ, atol: float = 1e-3,
-                         check_frames: Sequence[np.ndarray] | None = None) -> Path:
+                         check_frames: Sequence[np.ndarray] | None = None, half_weights: bool = False) -> Path:
     """Export an ultralytics checkpoint to ONNX (fixed imgsz) and check it matches torch.
 
     The check feeds the same letterboxed frames to the torch network and to ONNX Runtime and
     compares the raw head outputs (boxes in pixels, class scores).
+
+    Args:
+        half_weights: store the weights as float16 (see `store_weights_half`; ~5 MB instead
+            of ~10 MB for yolo11n); the tolerance is then 10 × `atol`.
 
     Raises:
         WeightsError: outputs differ by more than `atol` (scores) / `atol × imgsz` (box pixels).
@@ -390,6 +425,9 @@ def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT
         out.parent.mkdir(parents=True, exist_ok=True)
         staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
         shutil.copyfile(exported, staged)
+        if half_weights:
+            store_weights_half(staged)
+            atol *= 10
         os.replace(staged, out)
     onnx_det = OnnxDetector(out)
     if check_frames is None:

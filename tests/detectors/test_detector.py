@@ -5,7 +5,16 @@ import os
 import numpy as np
 import pytest
 
-from detectors.detector import OnnxDetector, letterbox, load_detector, nms, postprocess, prepare_frames, train_detector
+from detectors.detector import (
+    OnnxDetector,
+    export_detector_onnx,
+    letterbox,
+    load_detector,
+    nms,
+    postprocess,
+    prepare_frames,
+    train_detector,
+)
 from detectors.types import Detection, ImageError
 from detectors.yolo_env import configure_offline
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
@@ -71,6 +80,11 @@ class TestTrainDetector:
         assert all(isinstance(d, Detection) for d in dets)
         torch_dets = load_detector(pt, imgsz=64).detect(frame, conf=0.0)[0]
         assert all(isinstance(d, Detection) for d in torch_dets)
+
+    def test_half_weights_onnx_is_smaller_and_checked(self, tiny_detector, tmp_path):
+        out = export_detector_onnx(tiny_detector[0], tmp_path / "half.onnx", imgsz=64, half_weights=True)
+        assert out.stat().st_size < 0.6 * tiny_detector[1].stat().st_size
+        assert OnnxDetector(out).imgsz == 64
 
     def test_failed_training_keeps_weights(self, tmp_path):
         out = tmp_path / "yolo.pt"
