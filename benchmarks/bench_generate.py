@@ -2,11 +2,15 @@
 scaling from 1 to 2 worker processes (efficiency = speed-up / workers), peak memory per worker,
 and the share of time spent rendering vs. writing files. All runs side by side in one process.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_generate.py [--images 96] \
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_generate.py [--images 160] \
         [--out benchmarks/results/bench_generate.json]
 
 A run with K workers includes starting its K spawned processes (each imports pybullet and
-builds its world once), as a user of `ledcomm render --workers K` pays it.
+builds its world once), as a user of `ledcomm render --workers K` pays it. Besides wall-clock
+efficiency (which needs K idle cores) it reports CPU efficiency, CPU seconds of the 1-worker
+run / CPU seconds of the K-worker run (this process and its children): the share of the work
+that parallelism does not add, independent of what else loads the machine. The 1-minute
+load average before each run says how busy the machine was.
 """
 
 from __future__ import annotations
@@ -41,9 +45,15 @@ def _render_only(config: RenderConfig, n: int, seed: int) -> float:
     return time.perf_counter() - t
 
 
+def _cpu_seconds() -> float:
+    """User + system CPU seconds of this process and of its reaped children."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--images", type=int, default=96, help="images per run")
+    parser.add_argument("--images", type=int, default=160, help="images per run")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
@@ -65,10 +75,12 @@ def main() -> None:
             row["render_only_images_per_s"] = round(args.images / render_s, 2)
             for k in args.workers:
                 out = scratch / f"{preset}-k{k}"
-                t = time.perf_counter()
+                load = os.getloadavg()[0]
+                cpu, t = _cpu_seconds(), time.perf_counter()
                 result = generate(spec, out, workers=k)
-                seconds = time.perf_counter() - t
-                row["runs"][str(k)] = {"seconds": round(seconds, 3),
+                seconds, cpu = time.perf_counter() - t, _cpu_seconds() - cpu
+                row["runs"][str(k)] = {"seconds": round(seconds, 3), "cpu_seconds": round(cpu, 3),
+                                       "load_avg_1min_before": round(load, 2),
                                        "images_per_s": round(args.images / seconds, 2),
                                        "peak_worker_rss_mb": round(result.peak_worker_rss_mb, 1),
                                        "crops": sum(result.counts["crops"].values()),
@@ -83,10 +95,13 @@ def main() -> None:
                         speedup = row["runs"][str(k)]["images_per_s"] / one["images_per_s"]
                         row["runs"][str(k)]["speedup"] = round(speedup, 3)
                         row["runs"][str(k)]["efficiency"] = round(speedup / k, 3)
+                        row["runs"][str(k)]["cpu_efficiency"] = round(one["cpu_seconds"] /
+                                                                      row["runs"][str(k)]["cpu_seconds"], 3)
             results["presets"][preset] = row
             print(f"{preset}: render only {row['render_only_images_per_s']} img/s; " + "; ".join(
                 f"K={k}: {r['images_per_s']} img/s, peak RSS {r['peak_worker_rss_mb']} MiB"
-                + (f", efficiency {r['efficiency']}" if "efficiency" in r else "")
+                + (f", efficiency {r['efficiency']} (CPU {r['cpu_efficiency']})" if "efficiency" in r else "")
+                + f", load {r['load_avg_1min_before']}"
                 for k, r in row["runs"].items()))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
