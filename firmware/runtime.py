@@ -48,6 +48,8 @@ left to it, so its neighbours keep patrolling their own zones."""
 
 STALL_S = 3.0
 """Seconds without 5 cm of progress after which a moving robot backs off sideways."""
+BUMP_S = 1.0
+"""The same while its contact sensor reports a touch."""
 
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
 GRAIN_RADIUS_GUESS_M = 0.15
@@ -673,15 +675,17 @@ class Runtime:
         return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)
 
     def _unstick(self, pose, wheels: tuple[float, float], t: float, events: list[dict]) -> tuple[float, float]:
-        """Escape a dead end of the avoidance field: no progress for `STALL_S` → turn and drive aside."""
+        """Escape a dead end: no 5 cm of progress for `STALL_S` (`BUMP_S` while the bumper
+        touches something) → back off turning for a second."""
         if self.escape_until > t:
             return (-0.3 * self.config.max_speed_mps, 0.6 * self.config.max_speed_mps)
-        wants_to_move = abs(wheels[0] + wheels[1]) > 0.02 or self.task.behaviour not in (Behaviour.WAIT,)
+        wants_to_move = self.task.behaviour not in (Behaviour.WAIT, Behaviour.DEAD)  # zero wheels may be a dead end
         if self.progress is None or math.dist(self.progress[:2], pose[:2]) > 0.05 or not wants_to_move:
             self.progress = (pose[0], pose[1], t)
             return wheels
-        if t - self.progress[2] > STALL_S and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
-            events.append({"event": "stalled", "behaviour": self.task.behaviour.value})
+        limit = BUMP_S if self.hw.contact.touching() else STALL_S
+        if t - self.progress[2] > limit and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
+            events.append({"event": "stalled", "behaviour": self.task.behaviour.value, "bumped": limit == BUMP_S})
             self.escape_until = t + 1.0
             self.progress = (pose[0], pose[1], t)
             if self.task.behaviour == Behaviour.PATROL:
