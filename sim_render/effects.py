@@ -214,7 +214,7 @@ def _radius_squared(height: int, width: int) -> np.ndarray:
     y = (np.arange(height, dtype=np.float32) + 0.5 - height / 2.0) / (height / 2.0)
     x = (np.arange(width, dtype=np.float32) + 0.5 - width / 2.0) / (width / 2.0)
     r2 = (x[None, :] ** 2 + y[:, None] ** 2) / 2.0
-    return r2[:, :, None].astype(np.float32)
+    return np.ascontiguousarray(np.repeat(r2[:, :, None], 3, axis=2).astype(np.float32))
 
 
 def motion_kernel(length: float, angle: float) -> np.ndarray:
@@ -296,7 +296,9 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
     if fx.defocus_px >= 0.3:
         x = cv2.GaussianBlur(x, (0, 0), fx.defocus_px)
     if fx.vignetting > 0.0:
-        x *= 1.0 - np.float32(fx.vignetting) * _radius_squared(*x.shape[:2])
+        falloff = _radius_squared(*x.shape[:2]) * np.float32(-fx.vignetting)
+        falloff += 1.0
+        cv2.multiply(x, falloff, dst=x)
     if fx.read_noise > 0.0 or fx.shot_noise > 0.0:
         np.maximum(x, 0.0, out=x)
         shot, read2 = fx.shot_noise, fx.read_noise**2
@@ -308,8 +310,10 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
     x *= np.float32(_LEVELS - 1)
     out = _TO_DISPLAY[x.astype(np.uint16)]
     if fx.jpeg_quality > 0:
-        ok, buf = cv2.imencode(".jpg", out[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality])
+        ok, buf = cv2.imencode(
+            ".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality]
+        )
         if not ok:  # pragma: no cover - OpenCV always encodes a valid uint8 image
             raise RuntimeError("JPEG encoding failed")
-        out = np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1])
+        out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     return out
