@@ -266,26 +266,41 @@ _STATE: dict = {}
 """Per-process cache: the bench scene, loaded decoders and detector (built on first use)."""
 
 
-def _worker_state(task: PointTask) -> dict:
+def worker_state(decoders: Sequence[DecoderSpec], detector: Path | None) -> dict:
+    """This process's bench scene, decoders and detector, built on first use and kept for later tasks."""
     from detectors.bench_scene import BenchScene
     from detectors.shipped import load_decoder
 
-    key = (tuple((d.name, str(d.weights)) for d in task.decoders), str(task.detector))
+    key = (tuple((d.name, str(d.weights)) for d in decoders), str(detector))
     if _STATE.get("key") != key:
         if "scene" not in _STATE:
             _STATE["scene"] = BenchScene()
-        _STATE["decoders"] = {d.name: load_decoder(d.name, weights=d.weights) for d in task.decoders}
-        if task.detector is not None:
+        _STATE["decoders"] = {d.name: load_decoder(d.name, weights=d.weights) for d in decoders}
+        if detector is not None:
             from detectors.detector import load_detector
 
-            _STATE["detector"] = load_detector(task.detector)
+            _STATE["detector"] = load_detector(detector)
         else:
             _STATE["detector"] = None
         _STATE["key"] = key
     return _STATE
 
 
-def _worker_init() -> None:
+def run_tasks(tasks: Sequence, fn, workers: int, desc: str, progress: bool):
+    """Yield `fn(task)` for every task, in this process (workers = 1) or a spawn pool, with a progress bar."""
+    if not tasks:
+        return
+    if workers == 1:
+        worker_init()
+        yield from _progress((fn(t) for t in tasks), len(tasks), desc, progress)
+        return
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(processes=min(workers, len(tasks)), initializer=worker_init) as pool:
+        yield from _progress(pool.imap_unordered(fn, tasks, chunksize=1), len(tasks), desc, progress)
+
+
+def worker_init() -> None:
+    """One thread per process for OpenCV and torch (points run in parallel instead)."""
     import cv2
 
     cv2.setNumThreads(1)
@@ -317,7 +332,7 @@ def run_point(task: PointTask) -> dict:
     from detectors.scoring import box_iou
     from sim_render.classes import LED_TOWER
 
-    state = _worker_state(task)
+    state = worker_state(task.decoders, task.detector)
     scene = state["scene"]
     start = time.perf_counter()
     records, crops, crop_owner, frames, reflected = [], [], [], [], []
@@ -422,18 +437,8 @@ def render_points(points: Sequence[ScenePoint], config: BenchConfig, decoders: S
         else:
             tasks.append(PointTask(p, identity, config.n_samples, config.seed, tuple(decoders), detector, config.out))
     start = time.perf_counter()
-    if tasks:
-        if config.workers == 1:
-            _worker_init()
-            results = (run_point(t) for t in tasks)
-            for doc in _progress(results, len(tasks), "bench points", config.progress):
-                docs[ScenePoint.from_json(doc["identity"]["point"])] = doc
-        else:
-            context = multiprocessing.get_context("spawn")
-            with context.Pool(processes=min(config.workers, len(tasks)), initializer=_worker_init) as pool:
-                results = pool.imap_unordered(run_point, tasks, chunksize=1)
-                for doc in _progress(results, len(tasks), "bench points", config.progress):
-                    docs[ScenePoint.from_json(doc["identity"]["point"])] = doc
+    for doc in run_tasks(tasks, run_point, config.workers, "bench points", config.progress):
+        docs[ScenePoint.from_json(doc["identity"]["point"])] = doc
     wall = time.perf_counter() - start
     rendered = [docs[t.point] for t in tasks]
     point_seconds = [d["seconds"] for d in rendered]
@@ -488,7 +493,7 @@ def run_bench(config: BenchConfig) -> BenchResult:
     if config.temporal:
         from detectors.bench_temporal import run_temporal
 
-        temporal = run_temporal(config, decoders, detector)
+        temporal = run_temporal(config, decoders, detector, detector_sha)
     timing["total_seconds"] = time.perf_counter() - started
     results, files = write_outputs(config, entries, docs, decoders, detector, detector_sha, timing, temporal)
     return BenchResult(config.out, results, tuple(files))

@@ -77,20 +77,21 @@ def atomic_write_bytes(path: Path, data: bytes) -> Path:
 
 
 class PointStore:
-    """The `points/` folder of a bench output directory.
+    """One folder of finished units of a bench output directory (`points/`, or `temporal/` for its cells).
 
     Args:
         out: the bench output directory (created when missing).
+        folder: the sub-folder.
 
     Raises:
         ConfigError: `out` exists and is not a directory.
     """
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, folder: str = "points") -> None:
         out = Path(out)
         if out.exists() and not out.is_dir():
             raise ConfigError(f"out: {out} exists and is not a directory")
-        self.root = out / "points"
+        self.root = out / folder
 
     def path(self, digest: str) -> Path:
         """File of the point with identity hash `digest`."""

@@ -21,21 +21,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from detectors.bench_sweeps import NOMINAL, focal_px
 
-DISTANCES = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
+DISTANCES = (0.5, 1.0, 2.0, 3.0, 4.0)
 QUICK_DISTANCES = (1.0, 4.0)
 SPEEDS = (0.0, 0.25, 0.5)
 QUICK_SPEEDS = (0.0, 0.5)
-MAX_FRAMES = 15
+MAX_FRAMES = 12
 QUICK_MAX_FRAMES = 6
 FILTER_K = 5
 EXPOSURE_MS = 10.0
 LATENCY_S = 0.5
+TRIALS_PER_SAMPLES = 4
+"""A cell runs `samples // 4` trials (at least 2)."""
+TRIAL_SEED_OFFSET = 1_000_000
+"""Trial `t` draws from `sample_seed(seed, 1_000_000 + t)`: streams apart from the sweep samples'."""
 
 
 def _first_correct(reads: Sequence[bool]) -> int | None:
@@ -116,57 +121,87 @@ def summarise(frames: Sequence[int | None], max_frames: int, fps: float) -> dict
     }
 
 
-def run_temporal(config, decoders, detector) -> dict:
-    """The temporal sweep of a bench run (see the module docstring).
+@dataclass(frozen=True)
+class CellTask:
+    """One (distance, speed) cell of the temporal sweep (picklable: sent to worker processes)."""
+
+    distance_m: float
+    speed_mps: float
+    trials: int
+    max_frames: int
+    fps: float
+    seed: int
+    decoder: object
+    detector: Path | None
+    identity: dict
+    out: Path
+
+
+def run_cell(task: CellTask) -> dict:
+    """Run every trial of one cell, write its file, return its document."""
+    import time
+
+    from datasets.seeds import sample_seed
+    from detectors.bench import worker_state
+    from detectors.bench_store import PointStore
+
+    state = worker_state((task.decoder,), task.detector)
+    decoder = state["decoders"][task.decoder.name]
+    start = time.perf_counter()
+    blur = task.speed_mps * EXPOSURE_MS * 1e-3 * focal_px() / task.distance_m
+    point = replace(NOMINAL, distance_m=task.distance_m, blur_px=round(blur, 4))
+    filtered, single = [], []
+    for t in range(task.trials):
+        rng = np.random.default_rng(sample_seed(task.seed, TRIAL_SEED_OFFSET + t))
+        f, s = run_trial(state["scene"], decoder, state["detector"], point, task.fps, task.max_frames,
+                         task.speed_mps, rng)
+        filtered.append(f)
+        single.append(s)
+    cell = {"distance_m": task.distance_m, "speed_mps": task.speed_mps, "blur_px": blur,
+            "filtered": summarise(filtered, task.max_frames, task.fps),
+            "single_frame": summarise(single, task.max_frames, task.fps),
+            "frames": {"filtered": filtered, "single_frame": single}}
+    return PointStore(task.out, "temporal").save(task.identity, [cell], time.perf_counter() - start)
+
+
+def run_temporal(config, decoders, detector, detector_sha: str = "") -> dict:
+    """The temporal sweep of a bench run (see the module docstring); cells run in parallel and resume.
 
     Args:
-        config: the `BenchConfig` (quick, samples, seed, fps, progress).
+        config: the `BenchConfig` (quick, samples, seed, fps, workers, progress).
         decoders: the `DecoderSpec`s; the channel decoder is the one timed.
-        detector: detector weights, or None for true boxes.
+        detector: detector weights, or None for true boxes; detector_sha: their hash.
 
     Returns:
         JSON-ready dict: settings and one cell per (distance, speed).
     """
-    from datasets.seeds import sample_seed
-    from detectors.bench import _worker_init
-    from detectors.bench_scene import BenchScene
-    from detectors.shipped import load_decoder
+    from detectors.bench import generator_versions, run_tasks
+    from detectors.bench_store import PointStore, identity_hash
 
-    _worker_init()
     spec = next(d for d in decoders if d.name == config.channel_name)
-    decoder = load_decoder(spec.name, weights=spec.weights)
-    det = None
-    if detector is not None:
-        from detectors.detector import load_detector
-
-        det = load_detector(detector)
     distances = QUICK_DISTANCES if config.quick else DISTANCES
     speeds = QUICK_SPEEDS if config.quick else SPEEDS
     max_frames = QUICK_MAX_FRAMES if config.quick else MAX_FRAMES
-    trials = max(2, config.n_samples // 4)
-    cells = []
-    grid = [(d, v) for d in distances for v in speeds]
-    iterator = grid
-    if config.progress:
-        import sys
-
-        from tqdm import tqdm
-
-        iterator = tqdm(grid, desc="temporal cells", file=sys.stderr, unit="cell", dynamic_ncols=True)
-    with BenchScene() as scene:
-        for d, v in iterator:
-            blur = v * EXPOSURE_MS * 1e-3 * focal_px() / d
-            point = replace(NOMINAL, distance_m=d, blur_px=round(blur, 4))
-            filtered, single = [], []
-            for t in range(trials):
-                rng = np.random.default_rng(sample_seed(config.seed, 1_000_000 + t))
-                f, s = run_trial(scene, decoder, det, point, config.fps, max_frames, v, rng)
-                filtered.append(f)
-                single.append(s)
-            cells.append({"distance_m": d, "speed_mps": v, "blur_px": blur,
-                          "filtered": summarise(filtered, max_frames, config.fps),
-                          "single_frame": summarise(single, max_frames, config.fps),
-                          "frames": {"filtered": filtered, "single_frame": single}})
+    trials = max(2, config.n_samples // TRIALS_PER_SAMPLES)
+    store = PointStore(config.out, "temporal")
+    store.remove_temp_files()
+    versions = generator_versions()
+    docs, tasks = {}, []
+    for d in distances:
+        for v in speeds:
+            identity = {"temporal": 1, "distance_m": d, "speed_mps": v, "trials": trials, "max_frames": max_frames,
+                        "fps": config.fps, "filter_k": FILTER_K, "exposure_ms": EXPOSURE_MS, "seed": config.seed,
+                        "decoder": {"name": spec.name, "sha256": spec.sha256}, "detector": detector_sha or None,
+                        "versions": versions}
+            doc = store.load(identity_hash(identity))
+            if doc is not None:
+                docs[(d, v)] = doc
+            else:
+                tasks.append(CellTask(d, v, trials, max_frames, config.fps, config.seed, spec, detector, identity,
+                                      config.out))
+    for doc in run_tasks(tasks, run_cell, config.workers, "temporal cells", config.progress):
+        docs[(doc["identity"]["distance_m"], doc["identity"]["speed_mps"])] = doc
+    cells = [docs[(d, v)]["samples"][0] for d in distances for v in speeds]
     return {"decoder": spec.name, "end_to_end": detector is not None, "fps": config.fps, "filter_k": FILTER_K,
             "exposure_ms": EXPOSURE_MS, "max_frames": max_frames, "trials": trials, "latency_s": LATENCY_S,
-            "cells": cells}
+            "cells": cells, "cells_rendered": len(tasks)}

@@ -177,14 +177,16 @@ class TestRunBench:
     def test_resume_skips_finished_points(self, tmp_path):
         # back to back: the stored identity holds source digests, which other edits would change
         config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), end_to_end=False,
-                             factors=("defocus",), samples=2, temporal=False, progress=False)
+                             factors=("defocus",), samples=2, progress=False)
         first = run_bench(config)
         again = run_bench(config)
         assert first.results["timing"]["points_rendered"] == 3
         assert again.results["timing"]["points_rendered"] == 0
+        assert (first.results["temporal"]["cells_rendered"], again.results["temporal"]["cells_rendered"]) == (4, 0)
+        assert again.results["temporal"]["cells"] == first.results["temporal"]["cells"]
         assert again.results["timing"]["points_reused"] == 3
         assert again.results["sweeps"] == first.results["sweeps"]
-        changed = run_bench(replace(config, samples=3))
+        changed = run_bench(replace(config, samples=3, temporal=False))
         assert changed.results["timing"]["points_rendered"] == 3
 
 
