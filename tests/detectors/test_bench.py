@@ -186,6 +186,13 @@ class TestRunBench:
         assert again.results["temporal"]["cells"] == first.results["temporal"]["cells"]
         assert again.results["timing"]["points_reused"] == 3
         assert again.results["sweeps"] == first.results["sweeps"]
+        # an interrupted run: one point never written, a temporary file left behind
+        victim = sorted((tmp_path / "points").glob("*.json"))[0]
+        victim.rename(victim.with_name(f".{victim.name}.123.tmp"))
+        resumed = run_bench(replace(config, temporal=False))
+        assert resumed.results["timing"]["points_rendered"] == 1
+        assert resumed.results["sweeps"] == first.results["sweeps"]
+        assert not list((tmp_path / "points").glob(".*"))
         changed = run_bench(replace(config, samples=3, temporal=False))
         assert changed.results["timing"]["points_rendered"] == 3
 
