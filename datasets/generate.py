@@ -24,14 +24,15 @@ import shutil
 import sys
 import time
 from collections.abc import Iterator
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
-from datasets.io import atomic_write_json, atomic_write_text, dump_json_line, remove_temp_files
+from datasets.io import AtomicTextFile, atomic_write_json, atomic_write_text, dump_json_line, remove_temp_files
 from datasets.layout import DATASET_ENTRIES, SPLITS, DatasetLayout, index_digits
-from datasets.manifest import FORMAT_VERSION, build_manifest, load_manifest
+from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest
 from datasets.seeds import sample_seed, split_of
 from datasets.yolo import data_yaml_text
 from ledcomm.errors import ConfigError, DatasetError
@@ -346,21 +347,26 @@ def _run_shards(jobs: list[_ShardJob], workers: int) -> Iterator[tuple[int, int,
 
 
 def _assemble(layout: DatasetLayout, spec: DatasetSpec, shard_size: int, run: dict) -> dict:
-    records: list[dict] = []
-    for shard in range(spec.n_shards(shard_size)):
-        shard_records = _load_shard(layout, spec, shard, shard_size)
-        if shard_records is None:  # pragma: no cover - every shard was just checked
-            raise DatasetError(f"{layout.shard_record(shard)}: missing shard record")
-        records += shard_records
-    extra: dict[str, str] = {}
-    for split in SPLITS:
-        mine = [r for r in records if r["split"] == split]
-        crops = "".join(dump_json_line(c) for r in mine for c in r["crops"])
-        reflections = "".join(dump_json_line(r["reflections"]) for r in mine)
-        for path, text in ((layout.crops_jsonl(split), crops), (layout.reflections_jsonl(split), reflections)):
-            extra[layout.relative(path)] = atomic_write_text(path, text)
+    """Stream the shard records into the JSONL files and the card; write data.yaml and the card last."""
+    builder = CardBuilder()
+    with ExitStack() as stack:
+        outputs = {}
+        for split in SPLITS:
+            outputs[split] = (stack.enter_context(AtomicTextFile(layout.crops_jsonl(split))),
+                              stack.enter_context(AtomicTextFile(layout.reflections_jsonl(split))))
+        for shard in range(spec.n_shards(shard_size)):
+            records = _load_shard(layout, spec, shard, shard_size)
+            if records is None:  # pragma: no cover - every shard was just checked
+                raise DatasetError(f"{layout.shard_record(shard)}: missing shard record")
+            for record in records:
+                builder.add(record)
+                crops, reflections = outputs[record["split"]]
+                for line in record["crops"]:
+                    crops.write(dump_json_line(line))
+                reflections.write(dump_json_line(record["reflections"]))
+    extra = {layout.relative(f.path): f.sha256 for pair in outputs.values() for f in pair}
     atomic_write_text(layout.data_yaml, data_yaml_text(layout.root))
-    manifest = build_manifest(spec.identity(), spec.preset, records, extra, run)
+    manifest = builder.card(spec.identity(), spec.preset, extra, run)
     atomic_write_json(layout.manifest, manifest)
     shutil.rmtree(layout.work, ignore_errors=True)
     return manifest

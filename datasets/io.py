@@ -48,6 +48,37 @@ def atomic_write_bytes(path: Path, data: bytes) -> str:
     return sha256_bytes(data)
 
 
+class AtomicTextFile:
+    """A UTF-8 text file written piece by piece that appears at `path` only when closed cleanly.
+
+    Use as a context manager; `sha256` holds the file's hash after a clean exit. On an
+    exception the temporary file is removed and `path` keeps what it held before.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}{TEMP_SUFFIX}")
+        self.sha256 = ""
+        self._digest = hashlib.sha256()
+
+    def __enter__(self) -> AtomicTextFile:
+        self._file = open(self.tmp, "wb")  # noqa: SIM115 - closed in __exit__
+        return self
+
+    def write(self, text: str) -> None:
+        data = text.encode("utf-8")
+        self._digest.update(data)
+        self._file.write(data)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._file.close()
+        if exc_type is not None:
+            self.tmp.unlink(missing_ok=True)
+            return
+        os.replace(self.tmp, self.path)
+        self.sha256 = self._digest.hexdigest()
+
+
 def atomic_write_text(path: Path, text: str) -> str:
     """Write UTF-8 `text` to `path` atomically; returns its SHA-256."""
     return atomic_write_bytes(path, text.encode("utf-8"))

@@ -39,80 +39,99 @@ HISTOGRAM_BINS = 10
 REQUIRED_KEYS: tuple[str, ...] = ("format", "format_version", "spec", "counts", "files", "run")
 
 
-def _numeric_histograms(rows: list[dict]) -> dict[str, dict]:
-    """`{key: {"edges": [...], "counts": [...]}}` for every key whose values are all numbers."""
-    values: dict[str, list[float]] = {}
-    for row in rows:
+class _Numbers:
+    """Values per key of rows of conditions, for histograms of the keys every row holds as a number."""
+
+    def __init__(self) -> None:
+        self.rows = 0
+        self.values: dict[str, list[float]] = {}
+
+    def add(self, row: dict) -> None:
+        self.rows += 1
         for key, v in row.items():
             if isinstance(v, (int, float)):
-                values.setdefault(key, []).append(float(v))
-    out = {}
-    for key in sorted(values):
-        if len(values[key]) != len(rows):
-            continue
-        counts, edges = np.histogram(np.asarray(values[key]), bins=HISTOGRAM_BINS)
-        out[key] = {"edges": [float(e) for e in edges], "counts": [int(c) for c in counts]}
-    return out
+                self.values.setdefault(key, []).append(float(v))
+
+    def histograms(self) -> dict[str, dict]:
+        """`{key: {"edges": [...], "counts": [...]}}`, `HISTOGRAM_BINS` equal bins over each key's range."""
+        out = {}
+        for key in sorted(self.values):
+            if len(self.values[key]) != self.rows:
+                continue
+            counts, edges = np.histogram(np.asarray(self.values[key]), bins=HISTOGRAM_BINS)
+            out[key] = {"edges": [float(e) for e in edges], "counts": [int(c) for c in counts]}
+        return out
 
 
-def build_manifest(spec: dict, preset: str, records: list[dict], extra_files: dict[str, str], run: dict) -> dict:
-    """The dataset card for a finished dataset.
+class CardBuilder:
+    """Builds the dataset card from the per-sample records, one at a time (memory stays small).
 
-    Args:
-        spec: the content-determining identity (see module docstring).
-        preset: where the configuration came from.
-        records: the per-sample records of `datasets.writer.write_sample`, in index order.
-        extra_files: {relative path: sha256} of files assembled at the end (the JSONL files).
-        run: the run fields.
+    Add the records of `datasets.writer.write_sample` in index order, then call `card`.
     """
-    images = Counter(r["split"] for r in records)
-    labels = {s: Counter() for s in SPLITS}
-    reflected = Counter()
-    crops = {s: 0 for s in SPLITS}
-    scored = {s: 0 for s in SPLITS}
-    valid = {s: 0 for s in SPLITS}
-    reflected_towers = 0
-    row_symbols = Counter()
-    crop_conditions, image_conditions = [], []
-    files: dict[str, str] = dict(extra_files)
-    for r in records:
-        files.update(r["files"])
-        labels[r["split"]].update(CLASS_NAMES[int(b[0])] for b in r["labels"])
-        reflected.update(o["name"] for o in r["reflections"]["objects"])
-        reflected_towers += len(r["reflections"]["towers"])
-        image_conditions.append(r["reflections"]["conditions"])
-        for c in r["crops"]:
-            crops[r["split"]] += 1
-            scored[r["split"]] += c["height_px"] >= SCORED_MIN_HEIGHT_PX
-            valid[r["split"]] += c["valid_message"]
-            row_symbols.update(NOT_VISIBLE if s < 0 else s for s in c["rows"])
-            crop_conditions.append({"height_px": c["height_px"], **c["conditions"]})
-    symbol_names = [PALETTE[s].name for s in range(N_DATA_SYMBOLS)] + ["not_visible"]
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "spec": spec,
-        "preset": preset,
-        "classes": list(CLASS_NAMES),
-        "counts": {
-            "images": {s: images[s] for s in SPLITS},
-            "labels": {s: sum(labels[s].values()) for s in SPLITS},
-            "crops": crops,
-            "crops_scored": scored,
-            "crops_valid_message": valid,
-            "reflected_objects": sum(reflected.values()),
-            "reflected_towers": reflected_towers,
-        },
-        "histograms": {
-            "labels": {s: {name: labels[s][name] for name in CLASS_NAMES} for s in SPLITS},
-            "reflected_objects": {name: reflected[name] for name in CLASS_NAMES},
-            "crop_rows": {name: row_symbols[i] for i, name in enumerate(symbol_names)},
-            "crop_conditions": _numeric_histograms(crop_conditions),
-            "image_conditions": _numeric_histograms(image_conditions),
-        },
-        "files": dict(sorted(files.items())),
-        "run": run,
-    }
+
+    def __init__(self) -> None:
+        self.images = Counter()
+        self.labels = {s: Counter() for s in SPLITS}
+        self.reflected = Counter()
+        self.crops = {s: 0 for s in SPLITS}
+        self.scored = {s: 0 for s in SPLITS}
+        self.valid = {s: 0 for s in SPLITS}
+        self.reflected_towers = 0
+        self.row_symbols = Counter()
+        self.crop_conditions, self.image_conditions = _Numbers(), _Numbers()
+        self.files: dict[str, str] = {}
+
+    def add(self, record: dict) -> None:
+        split = record["split"]
+        self.images[split] += 1
+        self.files.update(record["files"])
+        self.labels[split].update(CLASS_NAMES[int(b[0])] for b in record["labels"])
+        self.reflected.update(o["name"] for o in record["reflections"]["objects"])
+        self.reflected_towers += len(record["reflections"]["towers"])
+        self.image_conditions.add(record["reflections"]["conditions"])
+        for c in record["crops"]:
+            self.crops[split] += 1
+            self.scored[split] += c["height_px"] >= SCORED_MIN_HEIGHT_PX
+            self.valid[split] += c["valid_message"]
+            self.row_symbols.update(NOT_VISIBLE if s < 0 else s for s in c["rows"])
+            self.crop_conditions.add({"height_px": c["height_px"], **c["conditions"]})
+
+    def card(self, spec: dict, preset: str, extra_files: dict[str, str], run: dict) -> dict:
+        """The dataset card.
+
+        Args:
+            spec: the content-determining identity (see module docstring).
+            preset: where the configuration came from.
+            extra_files: {relative path: sha256} of files assembled at the end (the JSONL files).
+            run: the run fields.
+        """
+        symbol_names = [PALETTE[s].name for s in range(N_DATA_SYMBOLS)] + ["not_visible"]
+        files = {**self.files, **extra_files}
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "spec": spec,
+            "preset": preset,
+            "classes": list(CLASS_NAMES),
+            "counts": {
+                "images": {s: self.images[s] for s in SPLITS},
+                "labels": {s: sum(self.labels[s].values()) for s in SPLITS},
+                "crops": dict(self.crops),
+                "crops_scored": dict(self.scored),
+                "crops_valid_message": dict(self.valid),
+                "reflected_objects": sum(self.reflected.values()),
+                "reflected_towers": self.reflected_towers,
+            },
+            "histograms": {
+                "labels": {s: {name: self.labels[s][name] for name in CLASS_NAMES} for s in SPLITS},
+                "reflected_objects": {name: self.reflected[name] for name in CLASS_NAMES},
+                "crop_rows": {name: self.row_symbols[i] for i, name in enumerate(symbol_names)},
+                "crop_conditions": self.crop_conditions.histograms(),
+                "image_conditions": self.image_conditions.histograms(),
+            },
+            "files": dict(sorted(files.items())),
+            "run": run,
+        }
 
 
 def load_manifest(root: Path) -> dict:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from datasets.io import (
+    AtomicTextFile,
     atomic_write_bytes,
     dump_json_line,
     encode_png,
@@ -38,6 +39,18 @@ class TestAtomicWrite:
         with pytest.raises(TypeError):
             atomic_write_bytes(path, "not bytes")  # type: ignore[arg-type]
         assert path.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
+
+    def test_streamed_text_file(self, tmp_path):
+        path = tmp_path / "a.jsonl"
+        path.write_text("old\n")
+        with pytest.raises(RuntimeError), AtomicTextFile(path) as f:
+            f.write("new, half written")
+            raise RuntimeError("killed")
+        assert path.read_text() == "old\n" and len(list(tmp_path.iterdir())) == 1
+        with AtomicTextFile(path) as f:
+            f.write("a\n")
+            f.write("b\n")
+        assert path.read_text() == "a\nb\n" and f.sha256 == sha256_file(path)
 
     def test_remove_temp_files(self, tmp_path):
         (tmp_path / ".x.png.123.tmp").write_bytes(b"partial")
