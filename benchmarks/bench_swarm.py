@@ -1,7 +1,8 @@
 """Swarm episode speed: real-time factor (simulated s per wall s) per mode and robot count.
 
 Runs one episode per (mode, robots) on the same seed with `stop_at_goal=False` (fixed
-simulated time) and reports the real-time factor and the share of wall time spent in
+simulated time) and reports the real-time factor (per wall second, and per CPU second of
+this process, which a busy shared machine distorts less) and the share of wall time spent in
 physics, perception (the geometric stand-in), rendering, detection, decoding and the
 agents (runtimes: fuzzify, decide, behaviours). Camera mode needs the shipped detector
 weights; it is skipped (and said so in the JSON) when they are missing.
@@ -29,9 +30,9 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
                         duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
                         detector=detector, decoder=decoder)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     m = run_episode(cfg).metrics
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {
         "mode": mode,
         "robots": robots,
@@ -39,6 +40,8 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
         "wall_s": m["wall_time_s"],
         "setup_s": round(total - m["wall_time_s"], 3),
         "real_time_factor": m["real_time_factor"],
+        "cpu_s": round(cpu, 3),
+        "real_time_factor_cpu": round(m["sim_time_s"] / cpu, 3) if cpu > 0 else None,
         "time_share": m["time_share"],
         "camera_hz": camera_hz,
         "resolution": list(resolution) if mode == "camera" else None,
@@ -77,12 +80,13 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
             print(f"{mode:8s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "
-                  f"({row['sim_s']:.0f} sim s in {row['wall_s']:.2f} s; {shares})")
+                  f"({row['real_time_factor_cpu']:.1f}x per CPU s; {row['sim_s']:.0f} sim s in {row['wall_s']:.2f} s; "
+                  f"{shares})")
     result = {
         "benchmark": "bench_swarm",
         "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
-                    "omp_num_threads": os.environ.get("OMP_NUM_THREADS")},
+                    "omp_num_threads": os.environ.get("OMP_NUM_THREADS"), "load_average": os.getloadavg()},
         "rows": rows,
         "skipped": skipped,
     }
