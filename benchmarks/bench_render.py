@@ -3,10 +3,12 @@
 For each preset, renders `--samples` seeds with `render_sample` (scene setup, main render,
 LED emission, mirror passes, sensor effects, ground truth) and reads, from the world's
 own timers in the same run, how long pybullet's `getCameraImage` took for the main views
-and for the mirror views. Reported:
+and for the mirror views. Times are process CPU seconds (the ratios then hold on a busy,
+shared machine); `samples_per_s` is wall-clock. Reported:
 
-* `samples_per_s`: labelled images per second, everything included.
-* `raw_per_s`: main-view `getCameraImage` calls per second (same scenes, same run).
+* `samples_per_s` (wall clock) and `samples_per_cpu_s`: labelled images per second, all included.
+* `ms_per_sample`: CPU milliseconds per labelled image.
+* `raw_per_s`: main-view `getCameraImage` calls per CPU second (same scenes, same run).
 * `overhead_x`: (total time - mirror render time) / main raw render time — the cost of
   everything we add on top of pybullet's own render, the mirror views' own renders excluded.
 * `overhead_without_reflections_x`: the same without the mirror views' compositing either.
@@ -39,13 +41,14 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
     world = shared_world(config)
     t0 = world.timings
     before = (t0.frames, t0.raw_s, t0.mirror_s, t0.mirror_renders, t0.mirror_post_s)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     towers = objects = 0
     for seed in range(first_seed, first_seed + samples):
         s = render_sample(seed, config)
         towers += len(s.towers)
         objects += len(s.objects)
-    total = time.perf_counter() - start
+    wall = time.perf_counter() - start
+    total = time.process_time() - cpu_start
     t = world.timings
     raw = t.raw_s - before[1]
     mirror = t.mirror_s - before[2]
@@ -54,8 +57,10 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
         "samples": samples,
         "width": config.camera.width,
         "height": config.camera.height,
-        "total_s": total,
-        "samples_per_s": samples / total,
+        "wall_s": wall,
+        "cpu_s": total,
+        "samples_per_s": samples / wall,
+        "samples_per_cpu_s": samples / total,
         "ms_per_sample": 1000.0 * total / samples,
         "raw_ms_per_render": 1000.0 * raw / samples,
         "raw_per_s": samples / raw,
@@ -91,7 +96,8 @@ def main() -> None:
         fig = bench(load_config(name), args.samples, args.seed)
         results["presets"][name] = fig  # type: ignore[index]
         print(
-            f"{name:8s} {fig['samples_per_s']:6.1f} samples/s ({fig['ms_per_sample']:.1f} ms)  "
+            f"{name:8s} {fig['samples_per_s']:6.1f} samples/s wall, {fig['samples_per_cpu_s']:6.1f}/CPU s "
+            f"({fig['ms_per_sample']:.1f} ms)  "
             f"raw getCameraImage {fig['raw_per_s']:6.1f}/s ({fig['raw_ms_per_render']:.1f} ms)  "
             f"overhead {fig['overhead_x']:.2f}x ({fig['overhead_without_reflections_x']:.2f}x without any "
             f"reflection work)  mirrors {fig['mirror_renders_per_sample']:.2f}/sample = "

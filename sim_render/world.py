@@ -162,7 +162,10 @@ class Render:
 
 @dataclass
 class RenderTimings:
-    """Wall-clock seconds a world spent, cumulated over its renders (for benchmarks).
+    """CPU seconds a world spent, cumulated over its renders (for benchmarks).
+
+    Process CPU time rather than wall-clock time, so that ratios between the parts hold on
+    a machine shared with other work.
 
     Attributes:
         frames: calls of `render`.
@@ -309,21 +312,30 @@ class World:
         self._textured(roof, load_texture(self.client, ceiling(rng)))
 
     def _grain_stack(self, rng: np.random.Generator) -> int:
+        """A pallet (link 0) stacked with sacks in layers (the base: one shape array, one colour)."""
         size = float(rng.uniform(*self.arena.grain_size_m))
         height = float(rng.uniform(*self.arena.grain_height_m))
         layers = min(max(1, round(height / 0.07)), 6)
         sack_h = height / layers
-        parts = []
+        halves, positions, orientations = [], [], []
         for layer in range(layers):
             shrink = 1.0 - 0.12 * layer
             for dx, dy in ((-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)):
-                half = [size * 0.26 * shrink, size * 0.26 * shrink, sack_h * 0.48]
-                shape = self._shape(pb.GEOM_BOX, GRAIN_COLOURS[0], halfExtents=half)
+                halves.append([size * 0.26 * shrink, size * 0.26 * shrink, sack_h * 0.48])
                 jitter = rng.uniform(-0.02, 0.02, size=2) * size
-                pos = (dx * size * shrink + jitter[0], dy * size * shrink + jitter[1], sack_h * (layer + 0.5))
-                parts.append((shape, pos, tuple(pb.getQuaternionFromEuler([0, 0, float(rng.uniform(-0.15, 0.15))]))))
-        base = self._shape(pb.GEOM_BOX, (0.45, 0.33, 0.2), halfExtents=[size * 0.55, size * 0.55, 0.006])
-        body = self._body(base, parts)
+                positions.append(
+                    [dx * size * shrink + jitter[0], dy * size * shrink + jitter[1], sack_h * (layer + 0.5)]
+                )
+                orientations.append(list(pb.getQuaternionFromEuler([0, 0, float(rng.uniform(-0.15, 0.15))])))
+        sacks = pb.createVisualShapeArray(
+            shapeTypes=[pb.GEOM_BOX] * len(halves),
+            halfExtents=halves,
+            visualFramePositions=positions,
+            visualFrameOrientations=orientations,
+            physicsClientId=self.client,
+        )
+        pallet = self._shape(pb.GEOM_BOX, (0.45, 0.33, 0.2), halfExtents=[size * 0.55, size * 0.55, 0.006])
+        body = self._body(sacks, [(pallet, (0.0, 0.0, 0.0), _Q_IDENTITY)])
         self.classes[body] = GRAIN
         return body
 
@@ -381,7 +393,7 @@ class World:
             self._static_discs.append((x, y, 0.3))
             if grain_colours:
                 colour = GRAIN_COLOURS[int(rng.integers(len(GRAIN_COLOURS)))]
-                self.set_colour(body, colour, links=range(pb.getNumJoints(body, physicsClientId=self.client)))
+                self.set_colour(body, colour)
 
     def set_static_pose(self, body: int, x: float, y: float, yaw: float) -> None:
         """Move a grain stack or charging station to (x, y) metres, heading `yaw` radians."""
@@ -583,9 +595,9 @@ class World:
         return self._raw_render(camera)[:3]
 
     def _raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """`raw_render` plus the seconds `getCameraImage` itself took."""
+        """`raw_render` plus the CPU seconds `getCameraImage` itself took."""
         light = self.lighting
-        start = time.perf_counter()
+        start = time.process_time()
         amb = 1.0 - light.diffuse
         _, _, rgba, depth, seg = pb.getCameraImage(
             camera.width,
@@ -603,7 +615,7 @@ class World:
             shadow=int(light.shadow),
             physicsClientId=self.client,
         )
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         rgb = cv2.cvtColor(np.asarray(rgba, np.uint8).reshape(camera.height, camera.width, 4), cv2.COLOR_RGBA2RGB)
         depth = depth_from_buffer(np.asarray(depth).reshape(camera.height, camera.width), camera.near, camera.far)
         return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width), seconds
@@ -663,7 +675,7 @@ class World:
         The mirrored camera renders just the columns and rows that flip onto the wall's box
         (padded for the blur of a rough finish), with the wall itself moved out of the way.
         """
-        begin = time.perf_counter()
+        begin = time.process_time()
         h, w = seg.shape
         x0, y0, x1, y1 = box
         sigma = self.lighting.reflection_blur_px * w / REFERENCE_WIDTH
@@ -689,7 +701,7 @@ class World:
         pass_depth = np.full((h, w), -np.inf, np.float32)
         pass_seg[y0:y1, x0:x1] = np.where(on, m_seg, -1)
         pass_depth[y0:y1, x0:x1] = np.where(on, m_depth, -np.inf)
-        self.timings.mirror_post_s += time.perf_counter() - begin - seconds
+        self.timings.mirror_post_s += time.process_time() - begin - seconds
         return Pass(wall.body, mirror, pass_seg, pass_depth, box)
 
     def render(self, camera: Camera, rng: np.random.Generator, effects: FrameEffects | None = None) -> Render:
@@ -705,7 +717,7 @@ class World:
         """
         fx = effects if effects is not None else draw_frame_effects(self.config, self.lighting, camera.width, rng)
         states = self.tower_states()
-        start = time.perf_counter()
+        start = time.process_time()
         rgb, depth, seg, seconds = self._raw_render(camera)
         self.timings.raw_s += seconds
         boxes, sizes = label_boxes(seg)
@@ -715,7 +727,7 @@ class World:
             passes.append(self._mirror_pass(camera, radiance, seg, boxes[(wall.body, -1)], wall, states, fx.led_gain))
         out = develop(radiance, fx, rng)
         self.timings.frames += 1
-        self.timings.total_s += time.perf_counter() - start
+        self.timings.total_s += time.process_time() - start
         return Render(
             out,
             depth,
