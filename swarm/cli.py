@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"perception mode (default {DEFAULT_MODE}; oracle while no detector weights ship)")
     parser.add_argument("--policy", choices=("both", "egoistic", "empathetic"), default="both",
                         help="which policies to run on the same seed (default both)")
+    parser.add_argument("--config", default=None, help="episode configuration YAML (flags override it)")
     parser.add_argument("--scenario", default=None,
                         help="a named scenario: solitary_pursuit, pursuit_handover, collaboration, "
                              "grain_color_change, grain_color_uncertainty, weak_battery, zone_exchange")
@@ -49,16 +50,21 @@ def build_config(args: argparse.Namespace, policy: str):
     """The `EpisodeConfig` the arguments ask for (validated: a bad value raises `ConfigError`)."""
     from dataclasses import replace
 
-    from swarm.config import EpisodeConfig, with_overrides
+    from ledcomm.errors import ConfigError
+    from swarm.config import EpisodeConfig, load_episode_config, with_overrides
     from swarm.scenarios import scenario
 
-    base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
-    mode = args.mode or "oracle"
+    if args.scenario and args.config:
+        raise ConfigError("--scenario and --config: give one of them")
+    if args.config:
+        base = load_episode_config(args.config)
+    else:
+        base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
     return with_overrides(
         replace(base, policy=policy),
         robots=args.robots,
         rats=args.rats,
-        mode=mode,
+        mode=args.mode,
         seed=int(getattr(args, "seed", 0) or 0),
         duration_s=args.duration,
         camera_hz=args.camera_hz,
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from swarm.report import comparison_table, write_run
     from swarm.robot_sim import shipped_weights_present
 
-    if args.mode is None:
+    if args.mode is None and not args.config:  # a config file keeps its own mode
         args.mode = DEFAULT_MODE if shipped_weights_present() or args.detector else "oracle"
         if args.mode != DEFAULT_MODE:
             print("note: no shipped detector weights yet (detectors/weights/); running in oracle mode", file=sys.stderr)

@@ -336,3 +336,56 @@ def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
 def angle(value: float) -> float:
     """Radians wrapped to [-π, π)."""
     return (value + math.pi) % (2 * math.pi) - math.pi
+
+
+def _tuples(value):
+    """YAML lists → tuples, recursively (the frozen configs hold tuples)."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def episode_from_dict(data: dict) -> EpisodeConfig:
+    """Build an `EpisodeConfig` from a (YAML) mapping; nested `world` (with `rat`, `battery`,
+    `placement`, `anomalies`) and `runtime` sections; missing keys keep their defaults.
+
+    Raises:
+        ConfigError: unknown keys (named, with the allowed ones) or invalid values.
+    """
+    from firmware.config import build
+
+    if not isinstance(data, dict):
+        raise ConfigError(f"episode config: expected a mapping, got {type(data).__name__}")
+    data = {k: _tuples(v) for k, v in data.items()}
+    world = dict(data.pop("world", None) or {})
+    if not isinstance(world, dict):
+        raise ConfigError("episode config: 'world' must be a mapping")
+    for key, cls in (("rat", RatConfig), ("battery", BatteryConfig)):
+        if key in world:
+            world[key] = build(cls, {k: _tuples(v) for k, v in dict(world[key]).items()}, f"world.{key}")
+    if world.get("placement") is not None:
+        world["placement"] = build(Placement, {k: _tuples(v) for k, v in dict(world["placement"]).items()},
+                                   "world.placement")
+    if "anomalies" in world:
+        world["anomalies"] = tuple(build(Anomaly, dict(a), "world.anomalies[]") for a in world["anomalies"])
+    world = {k: _tuples(v) for k, v in world.items()}
+    runtime = build(RuntimeConfig, dict(data.pop("runtime", None) or {}), "runtime")
+    return build(EpisodeConfig, {**data, "world": build(WorldConfig, world, "world"), "runtime": runtime}, "episode")
+
+
+def load_episode_config(path) -> EpisodeConfig:
+    """Read an episode configuration from a YAML file (`yaml.safe_load`).
+
+    Raises:
+        ConfigError: unreadable file, invalid YAML, or an invalid configuration.
+    """
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ConfigError(f"episode config {path}: cannot read ({err.strerror})") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"episode config {path}: not valid YAML ({err})") from None
+    return episode_from_dict(data or {})

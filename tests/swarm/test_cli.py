@@ -55,6 +55,14 @@ class TestRun:
             cli.run(parse("--robots", "0", "--mode", "oracle", "--out", str(tmp_path / "x")))
         assert not (tmp_path / "x").exists()
 
+    def test_config_file_keeps_its_mode(self, tmp_path):
+        path = tmp_path / "e.yaml"
+        path.write_text("mode: channel\nduration_s: 12\nworld: {robots: 2, rats: 1}\n")
+        cfg = cli.build_config(parse("--config", str(path), "--seed", "3"), "empathetic")
+        assert (cfg.mode, cfg.duration_s, cfg.world.robots, cfg.seed) == ("channel", 12, 2, 3)
+        with pytest.raises(ConfigError, match="give one of them"):
+            cli.build_config(parse("--config", str(path), "--scenario", "weak_battery"), "egoistic")
+
     def test_bad_resolution(self):
         with pytest.raises(ConfigError, match="--resolution '320': expected WIDTHxHEIGHT"):
             cli.build_config(parse("--resolution", "320"), "egoistic")

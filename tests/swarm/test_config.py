@@ -94,3 +94,43 @@ class TestEpisodeConfig:
         fixed = EpisodeConfig(world=WorldConfig(robots=1, rats=0, placement=Placement(robots=((1, 1, 0),))))
         with pytest.raises(ConfigError, match="drop --robots / --rats"):
             with_overrides(fixed, robots=3)
+
+
+class TestYaml:
+    def test_load_nested(self, tmp_path):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text(
+            "duration_s: 30\nmode: channel\nresolution: [160, 120]\n"
+            "world:\n  robots: 3\n  rats: 2\n  rat: {speed_mps: 0.12}\n  battery: {initial: [0.5, 0.9]}\n"
+            "  anomalies:\n    - {t_s: 3, grain: 0, kind: subtle}\nruntime:\n  call_after_s: 4\n"
+        )
+        c = load_episode_config(path)
+        assert (c.mode, c.resolution, c.world.robots, c.world.rat.speed_mps) == ("channel", (160, 120), 3, 0.12)
+        assert c.world.battery.initial == (0.5, 0.9) and c.world.anomalies[0].kind == "subtle"
+        assert c.runtime.call_after_s == 4
+
+    def test_unknown_key_named(self, tmp_path):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text("world:\n  robots: 3\n  rat: {sped: 1}\n")
+        with pytest.raises(ConfigError, match=r"world.rat: unknown key\(s\) sped; allowed: "):
+            load_episode_config(path)
+
+    def test_bad_value_named(self, tmp_path):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text("world:\n  catch_m: -1\n")
+        with pytest.raises(ConfigError, match=r"world.catch_m=-1 out of range"):
+            load_episode_config(path)
+
+    def test_not_yaml(self, tmp_path):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text("world: [unclosed\n")
+        with pytest.raises(ConfigError, match="not valid YAML"):
+            load_episode_config(path)
