@@ -373,13 +373,17 @@ class ReflectionConfig(_Section):
         blur_px: blur of the mirror image (surface roughness), Gaussian sigma in pixels at
             320 px width, range.
         min_wall_fraction: a wall's reflection is rendered only if it covers at least this
-            share of the image and a robot or rat's mirror image falls on it.
+            share of the image.
+        only_with_movers: render a wall's reflection only when a robot's or rat's mirror
+            image falls on it (faster, but then a visible reflection always holds a mover,
+            a shortcut a detector could learn; off by default).
     """
 
     p_glossy: float = 0.5
     reflectance: Range = (0.1, 0.35)
     blur_px: Range = (0.5, 2.0)
     min_wall_fraction: float = 0.01
+    only_with_movers: bool = False
 
     _NAME = "reflection"
     _RULES = {
@@ -387,6 +391,7 @@ class ReflectionConfig(_Section):
         "reflectance": ("range", 0.0, 1.0),
         "blur_px": ("range", 0.0, 20.0),
         "min_wall_fraction": ("number", 0.0, 1.0),
+        "only_with_movers": ("bool", 0, 1),
     }
 
 

@@ -638,19 +638,21 @@ class World:
         return radiance
 
     def _mirror_walls(self, camera: Camera, boxes: Boxes, sizes: dict[tuple[int, int], int]) -> list[Wall]:
-        """Walls worth a mirror render: glossy, big enough in view, and some robot or rat mirrored onto them."""
+        """Walls worth a mirror render: glossy and big enough in view (and, if so configured,
+        with some robot or rat mirrored onto them)."""
         if self.lighting.reflectance <= 0.0:
             return []
+        min_px = max(self.config.reflection.min_wall_fraction * camera.width * camera.height, 1.0)
+        in_view = [wall for wall in self.walls if sizes.get((wall.body, -1), 0) >= min_px]
+        if not self.config.reflection.only_with_movers:
+            return in_view
         centres = [(r.x, r.y, 0.1) for r in self._robots.values() if not r.hidden]
         centres += [pose for body, pose in self._rat_poses.items() if body not in self._hidden]
         if not centres:
             return []
         points = np.array(centres)
-        min_px = max(self.config.reflection.min_wall_fraction * camera.width * camera.height, 1.0)
         chosen = []
-        for wall in self.walls:
-            if sizes.get((wall.body, -1), 0) < min_px:
-                continue
+        for wall in in_view:
             x0, y0, x1, y1 = boxes[(wall.body, -1)]
             dist = points @ wall.normal - wall.offset
             uv, z = camera.project(points - 2.0 * dist[:, None] * wall.normal)
