@@ -8,6 +8,7 @@ import pytest
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from sim_render import sample as sample_module
+from sim_render.check import check_sample
 from sim_render.config import PRESETS, RenderConfig
 from sim_render.labels import ObjectLabel, TowerLabel
 from sim_render.sample import Sample, render_sample
@@ -75,6 +76,22 @@ class TestLabels:
         text = json.dumps([s.to_json() for s in samples])
         back = json.loads(text)
         assert back[0]["width"] == 128 and "conditions" in back[0]
+
+
+class TestCheckSample:
+    def test_rendered_samples_pass(self, samples: list[Sample]) -> None:
+        for s in samples:
+            check_sample(s)
+
+    def test_broken_row_label_is_caught(self, samples: list[Sample]) -> None:
+        s = next(s for s in samples if s.towers)
+        t = s.towers[0]
+        frame = LedFrame((6,) + t.frame.symbols[1:])  # row 0 off, yet labelled red below
+        bad = TowerLabel(t.box, (0,) + t.rows[1:], t.row_visibility, frame, None, t.height_px, t.reflected,
+                         t.robot_index, t.conditions)  # fmt: skip
+        broken = Sample(s.image, s.objects, (bad,), s.conditions, s.seed)
+        with pytest.raises(StateError, match=r"towers\[0\]\.rows\[0\] = 0, but the row shows 6"):
+            check_sample(broken)
 
 
 class TestValidation:
