@@ -45,6 +45,24 @@ def _render_only(config: RenderConfig, n: int, seed: int) -> float:
     return time.perf_counter() - t
 
 
+def _render_one(config: RenderConfig) -> int:
+    from sim_render.sample import render_sample
+
+    return render_sample(sample_seed(0, 0), config).image.size
+
+
+def _worker_startup_cpu(config: RenderConfig, seconds_per_image: float) -> float:
+    """CPU seconds a fresh spawned worker spends before its first image is done, less one image's share."""
+    import multiprocessing
+
+    before = _cpu_seconds()
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        pool.apply(_render_one, (config,))
+        pool.close()
+        pool.join()
+    return _cpu_seconds() - before - seconds_per_image
+
+
 def _cpu_seconds() -> float:
     """User + system CPU seconds of this process and of its reaped children."""
     own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -90,6 +108,13 @@ def main() -> None:
             if one:
                 # share of a 1-worker run not spent in render_sample: PNG encoding, crops, labels, card
                 row["write_overhead_share"] = round(1.0 - render_s / one["seconds"], 3)
+                startup = _worker_startup_cpu(config, one["cpu_seconds"] / args.images)
+                row["worker_startup_cpu_s"] = round(startup, 3)
+                # CPU efficiency K workers would reach on a 2000-image dataset, when the only overhead is startup
+                row["projected_cpu_efficiency_2000_images"] = {
+                    str(k): round(one["cpu_seconds"] / args.images * 2000 /
+                                  (one["cpu_seconds"] / args.images * 2000 + k * startup), 3)
+                    for k in args.workers if k > 1}
                 for k in args.workers:
                     if k > 1:
                         speedup = row["runs"][str(k)]["images_per_s"] / one["images_per_s"]
@@ -98,7 +123,8 @@ def main() -> None:
                         row["runs"][str(k)]["cpu_efficiency"] = round(one["cpu_seconds"] /
                                                                       row["runs"][str(k)]["cpu_seconds"], 3)
             results["presets"][preset] = row
-            print(f"{preset}: render only {row['render_only_images_per_s']} img/s; " + "; ".join(
+            print(f"{preset}: render only {row['render_only_images_per_s']} img/s; "
+                  f"worker startup {row.get('worker_startup_cpu_s')} CPU s; " + "; ".join(
                 f"K={k}: {r['images_per_s']} img/s, peak RSS {r['peak_worker_rss_mb']} MiB"
                 + (f", efficiency {r['efficiency']} (CPU {r['cpu_efficiency']})" if "efficiency" in r else "")
                 + f", load {r['load_avg_1min_before']}"
