@@ -174,7 +174,7 @@ def fit_channel(entries: Sequence[SweepEntry], samples_of: Mapping[ScenePoint, l
     conf[empty] = np.eye(N_CLASSES)[empty]
     totals[empty] = 1.0
     return ChannelModel(
-        nominal_conditions=Conditions(),
+        nominal_conditions=point_conditions(NOMINAL, samples_of[NOMINAL]),
         nominal_detect=nominal_detect,
         nominal_outcomes=nominal_outcomes,
         axes={a: axes[a] for a in CONDITION_AXES if a in axes},

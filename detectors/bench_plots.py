@@ -132,8 +132,11 @@ def plot_heatmap(results: dict, name: str, path: Path) -> Path:
         grid = np.full((len(ys), len(xs)), np.nan)
         for p in sweep["points"]:
             m = p["metrics"]
-            v = (m["end_to_end"]["decoders"][d]["message_success"]["value"] if e2e
-                 else 1.0 - (m["decoders"][d]["message_error_rate"]["value"] or math.nan))
+            if e2e:
+                v = m["end_to_end"]["decoders"][d]["message_success"]["value"]
+            else:
+                err = m["decoders"][d]["message_error_rate"]["value"]
+                v = None if err is None else 1.0 - err
             grid[ys.index(p["coords"][ax_y]), xs.index(p["coords"][ax_x])] = np.nan if v is None else v
         im = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="viridis", aspect="auto")
         for (i, j), v in np.ndenumerate(grid):

@@ -40,8 +40,10 @@ WALL_GAP_M = 0.05
 WALL_CAMERA_OFFSET_M = 0.25
 """`wall` layout: how much further from the wall the camera stands than the target."""
 
-OCCLUDER_FRACTION = 0.85
-"""`occluder` layout: the occluder stands at this share of the camera-to-target distance."""
+OCCLUDER_GAP_M = 0.2
+"""`occluder` layout: the occluder stands this far in front of the target, along the line of sight. From a
+prototype-1 camera (16 cm up) its tower, not its body, is then what crosses the lines of sight to all 8 rows
+for any distance >= 0.5 m."""
 
 AUTO_EXPOSURE = 0.7
 """Share of the room-light change the camera's auto-exposure compensates (as the nominal preset)."""
@@ -146,7 +148,7 @@ class BenchScene:
     def _occluder_xy(self, point: ScenePoint, eye: np.ndarray, target: np.ndarray, direction: float) -> np.ndarray:
         """Occluder centre: along the line of sight, shifted right so its tower hides `point.occlusion` of the width."""
         g = self.geometry
-        f = OCCLUDER_FRACTION
+        f = 1.0 - OCCLUDER_GAP_M / point.distance_m
         offset = g.tower_radius_m + f * g.tower_radius_m * (1.0 - 2.0 * point.occlusion)
         right = np.array([math.sin(direction), -math.cos(direction)])
         return eye[:2] + f * (target - eye[:2]) + offset * right

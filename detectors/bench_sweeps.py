@@ -33,7 +33,8 @@ class ScenePoint:
 
     Attributes:
         layout: `open`, `wall` or `occluder` (see the module docstring).
-        distance_m: camera to the target tower's axis, horizontal, metres, in [0.05, 20].
+        distance_m: camera to the target tower's axis, horizontal, metres, in [0.05, 20]
+            (`occluder` layout: at least 0.5).
         bearing_deg: target off the optical axis, degrees, positive to the left, in [-80, 80].
         elevation_deg: target tower centre above (+) / below (-) the optical axis, degrees, in [-60, 60].
         ambient: room light relative to nominal, in [0.001, 100].
@@ -52,7 +53,7 @@ class ScenePoint:
     """
 
     layout: str = "open"
-    distance_m: float = 1.0
+    distance_m: float = 0.5
     bearing_deg: float = 0.0
     elevation_deg: float = 0.0
     ambient: float = 1.0
@@ -101,6 +102,8 @@ class ScenePoint:
             raise ConfigError("scene point reflectance > 0 needs layout 'wall'")
         if self.occlusion > 0 and self.layout != "occluder":
             raise ConfigError("scene point occlusion > 0 needs layout 'occluder'")
+        if self.layout == "occluder" and self.distance_m < 0.5:
+            raise ConfigError(f"scene point distance_m={self.distance_m}: the occluder layout needs at least 0.5 m")
 
     @property
     def height(self) -> int:
@@ -126,7 +129,9 @@ class ScenePoint:
 
 
 NOMINAL = ScenePoint()
-"""The centre of every one-factor sweep: 1 m, on axis, office light, mild sensor effects."""
+"""The centre of every one-factor sweep: 0.5 m (tower 45 px tall at 320 px), on axis, office light, mild sensor
+effects. Chosen inside the working range (at 1 m the tower is 23 px tall and reading is already marginal) so that
+each sweep shows how its factor degrades a well-read tower."""
 
 SHOT_PER_READ = 0.3
 """Shot-noise gain per unit of read-noise sigma: one `read_noise` knob moves both."""
@@ -242,7 +247,7 @@ FACTORS: dict[str, Factor] = {
     f.name: f
     for f in (
         Factor("distance", "distance_m", (0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0),
-               (0.2, 1.0, 3.0, 6.0), "distance (m)", log=True, channel_axis="distance_m",
+               (0.2, 0.5, 1.0, 2.0, 4.0), "distance (m)", log=True, channel_axis="distance_m",
                help="camera to target, 0.1 m to where decoding fails"),
         Factor("bearing", "bearing_deg", (0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 28.0), (0.0, 15.0, 28.0),
                "bearing off the optical axis (deg)", channel_axis="bearing_deg",
@@ -289,7 +294,7 @@ GRIDS: dict[str, Grid] = {
              help="message success over distance x ambient light (the heat map)"),
         Grid("speed_x_exposure", "speed_mps", "exposure_ms", (0.0, 0.1, 0.25, 0.5, 1.0), (2.0, 8.0, 16.0, 33.0),
              (0.0, 0.5, 1.0), (8.0, 33.0), "relative speed (m/s)", "exposure time (ms)",
-             help="motion blur from robot speed x exposure time, target at 1 m"),
+             help="motion blur from robot speed x exposure time, target at the nominal distance"),
     )
 }
 """Two-factor grids, by command-line name (they are selected with `--factors` too)."""

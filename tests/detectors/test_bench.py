@@ -136,20 +136,20 @@ class TestRunBench:
         for name in ("results.json", "summary.md", "channel.json", "plots/factor_distance.png",
                      "plots/factor_occlusion.png", "plots/temporal.png", "plots/overview.png", "plots/examples.png"):
             assert (out / name).is_file(), name
-        assert len(list((out / "points").glob("*.json"))) == 4 + 3  # distance + occlusion points (nominal shared)
+        assert len(list((out / "points").glob("*.json"))) == 5 + 3  # distance + occlusion (its own layout) points
         results = json.loads((out / "results.json").read_text())
         assert results["config"]["samples"] == 10 and results["versions"]["pybullet"]
-        assert [p["coords"]["distance_m"] for p in results["sweeps"]["distance"]["points"]] == [0.2, 1.0, 3.0, 6.0]
-        assert "| distance (1) |" in (out / "summary.md").read_text()
+        assert [p["coords"]["distance_m"] for p in results["sweeps"]["distance"]["points"]] == [0.2, 0.5, 1.0, 2.0, 4.0]
+        assert "| distance (0.5) |" in (out / "summary.md").read_text()
 
     def test_cnn_reads_near_and_fails_far(self, small_run):
         points = small_run[1].results["sweeps"]["distance"]["points"]
         row_error = {p["coords"]["distance_m"]: p["metrics"]["decoders"]["cnn"]["row_error_rate"]["value"]
                      for p in points}
-        assert row_error[1.0] < 0.3
-        assert row_error[6.0] > row_error[1.0] + 0.3
+        assert row_error[0.5] < 0.2
+        assert row_error[4.0] > row_error[0.5] + 0.3
         lo, hi = points[1]["metrics"]["decoders"]["cnn"]["row_error_rate"]["ci95"]
-        assert lo <= row_error[1.0] <= hi
+        assert lo <= row_error[0.5] <= hi
         heights = [p["metrics"]["tower_height_px"] for p in points]
         assert heights == sorted(heights, reverse=True)
 
@@ -164,7 +164,7 @@ class TestRunBench:
         model = ChannelModel.load(config.out / "channel.json")
         assert not model.placeholder and "cnn" in model.source
         assert set(model.axes) == {"distance_m", "occlusion"}
-        assert model.probabilities(Conditions(distance_m=6.0))[0] <= model.probabilities(Conditions())[0]
+        assert model.probabilities(Conditions(distance_m=4.0))[0] <= model.probabilities(model.nominal_conditions)[0]
         assert result.results["channel"]["check"]["passed"]
 
     def test_temporal(self, small_run):

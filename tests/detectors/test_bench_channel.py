@@ -55,8 +55,8 @@ def bench(rng):
     entries = plan_sweeps(SWEEPS, quick=True)
     samples = {}
     for p in distinct_points(entries):
-        badness = (abs(np.log(p.distance_m)) / 2 + p.bearing_deg / 40 + p.occlusion + abs(np.log(p.ambient)) / 4
-                   + p.reflectance / 2)
+        badness = (abs(np.log(p.distance_m / NOMINAL.distance_m)) / 2 + p.bearing_deg / 40 + p.occlusion
+                   + abs(np.log(p.ambient)) / 4 + p.reflectance / 2)
         p_found = float(np.clip(1.0 - badness / 2, 0.1, 1.0))
         p_correct = float(np.clip(0.95 - badness, 0.0, 1.0))
         samples[p] = _records(p, 40, p_found, p_correct, 0.05, rng)
@@ -93,7 +93,8 @@ class TestFit:
         model = fit_channel(*bench, "d", True, "test")
         assert model.probabilities(Conditions(bearing_deg=-28.0)) == pytest.approx(
             model.probabilities(Conditions(bearing_deg=28.0)))
-        assert model.probabilities(Conditions(bearing_deg=28.0))[0] < model.probabilities(Conditions())[0]
+        assert model.nominal_conditions == point_conditions(NOMINAL, bench[1][NOMINAL])
+        assert model.probabilities(Conditions(bearing_deg=28.0))[0] < model.probabilities(model.nominal_conditions)[0]
 
     def test_reflection_bins(self, bench):
         entries, samples = bench
@@ -129,7 +130,7 @@ class TestCheck:
         assert check.passed
         assert check.covered >= 10
         grid = [r for r in check.rows if not r.covered]
-        assert len(grid) == 9  # the quick distance x ambient cells, none of them a one-factor point
+        assert len(grid) == 6  # quick distance x ambient cells off the one-factor sweeps (0.5 m is nominal)
         doc = check.to_json()
         assert doc["passed"] and doc["covered_within"] == doc["covered_points"]
 

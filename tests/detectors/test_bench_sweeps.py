@@ -21,11 +21,10 @@ from ledcomm.errors import ConfigError
 
 
 class TestScenePoint:
-    def test_nominal_matches_channel_nominal(self):
-        c = Conditions()
-        assert (NOMINAL.distance_m, NOMINAL.bearing_deg, NOMINAL.elevation_deg, NOMINAL.ambient) == (
-            c.distance_m, c.bearing_deg, c.elevation_deg, c.ambient)
+    def test_nominal_is_a_clean_view(self):
         assert NOMINAL.layout == "open" and NOMINAL.reflectance == 0 and NOMINAL.occlusion == 0
+        assert NOMINAL.bearing_deg == NOMINAL.elevation_deg == 0 and NOMINAL.ambient == 1.0
+        Conditions(distance_m=NOMINAL.distance_m)  # a valid channel condition
 
     def test_height_is_four_thirds(self):
         assert ScenePoint(width=640).height == 480
@@ -108,7 +107,7 @@ class TestPlan:
     def test_motion_grid_renders_blur(self):
         e = next(e for e in plan_sweeps(["speed_x_exposure"], quick=False)
                  if e.coords == {"speed_mps": 1.0, "exposure_ms": 33.0})
-        assert e.point.blur_px == pytest.approx(1.0 * 0.033 * focal_px() / 1.0, abs=1e-3)
+        assert e.point.blur_px == pytest.approx(1.0 * 0.033 * focal_px() / NOMINAL.distance_m, abs=1e-3)
 
     def test_blur_formula(self):
         assert focal_px(320, 60.0) == pytest.approx(160 / math.tan(math.radians(30)))
