@@ -216,36 +216,39 @@ class World2D:
         self.rat_pos += step
 
     def _collide(self) -> None:
-        """Push overlapping circles apart (movers only; grain is static) and keep all inside the walls."""
+        """Push overlapping circles apart (movers only; grain is static) and keep all inside the walls.
+
+        One relaxation pass per physics step: at these speeds a body moves a few centimetres a
+        step, so overlaps stay small and one pass resolves them.
+        """
         c = self.config
         n = len(self.robot_pos)
         act = np.flatnonzero(self.rat_active)
         pos = np.concatenate([self.robot_pos, self.rat_pos[act]])
         rad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m)])
-        touching = np.zeros(len(pos), dtype=bool)
-        for _ in range(2):
-            d = pos[:, None, :] - pos[None, :, :]
-            dist = np.hypot(d[..., 0], d[..., 1])
-            np.fill_diagonal(dist, np.inf)
-            overlap = rad[:, None] + rad[None, :] - dist
-            hit = overlap > 0
-            touching |= (overlap > -0.005).any(axis=1)
-            if hit.any():
-                push = (d / np.maximum(dist, 1e-9)[..., None] * (0.5 * np.where(hit, overlap, 0.0))[..., None])
-                pos += push.sum(axis=1)
-            if len(self.grain):
-                dg = pos[:, None, :] - self.grain[None, :, :2]
-                gd = np.hypot(dg[..., 0], dg[..., 1])
-                gover = rad[:, None] + self.grain[None, :, 2] - gd
-                touching |= (gover > -0.005).any(axis=1)
-                ghit = gover > 0
-                if ghit.any():
-                    pos += (dg / np.maximum(gd, 1e-9)[..., None] * np.where(ghit, gover, 0.0)[..., None]).sum(axis=1)
+        d = pos[:, None, :] - pos[None, :, :]
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+        np.fill_diagonal(dist, np.inf)
+        overlap = rad[:, None] + rad[None, :] - dist
+        touching = (overlap > -0.005).any(axis=1)
+        hit = overlap > 0
+        if hit.any():
+            share = np.divide(0.5 * overlap, np.maximum(dist, 1e-9), out=np.zeros_like(dist), where=hit)
+            pos += np.einsum("ijk,ij->ik", d, share)
+        if len(self.grain):
+            dg = pos[:, None, :] - self.grain[None, :, :2]
+            gd = np.sqrt(np.einsum("ijk,ijk->ij", dg, dg))
+            gover = rad[:, None] + self.grain[None, :, 2] - gd
+            touching |= (gover > -0.005).any(axis=1)
+            ghit = gover > 0
+            if ghit.any():
+                share = np.divide(gover, np.maximum(gd, 1e-9), out=np.zeros_like(gd), where=ghit)
+                pos += np.einsum("ijk,ij->ik", dg, share)
         lo, hi_x, hi_y = rad, c.width_m - rad, c.height_m - rad
         touching |= (pos[:, 0] <= lo + 0.005) | (pos[:, 0] >= hi_x - 0.005) | (pos[:, 1] <= lo + 0.005)
         touching |= pos[:, 1] >= hi_y - 0.005
-        pos[:, 0] = np.clip(pos[:, 0], lo, hi_x)
-        pos[:, 1] = np.clip(pos[:, 1], lo, hi_y)
+        np.clip(pos[:, 0], lo, hi_x, out=pos[:, 0])
+        np.clip(pos[:, 1], lo, hi_y, out=pos[:, 1])
         self.robot_pos = pos[:n]
         self.rat_pos[act] = pos[n:]
         self.contact = touching[:n]
