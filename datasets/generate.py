@@ -28,6 +28,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from datasets.io import AtomicTextFile, atomic_write_json, atomic_write_text, dump_json_line, remove_temp_files
@@ -36,6 +37,9 @@ from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest
 from datasets.seeds import sample_seed, split_of
 from datasets.yolo import data_yaml_text
 from ledcomm.errors import ConfigError, DatasetError
+
+if TYPE_CHECKING:
+    from sim_render.config import RenderConfig
 
 SHARD_SIZE = 16
 """Default samples per shard: the unit of parallel work and of resumption."""
@@ -54,7 +58,7 @@ class DatasetSpec:
         preset: where the config came from (a preset name or a YAML path); informative only.
     """
 
-    config: object
+    config: RenderConfig
     n_images: int
     seed: int = 0
     train_fraction: float = 0.9
