@@ -81,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
         result = generate(spec, args.out, workers=args.workers, overwrite=args.overwrite,
                           progress=sys.stderr.isatty())
         summary.update(result.to_json())
+        empty = [split for split, n in result.counts["images"].items() if n == 0]
+        if empty:
+            summary["warnings"] = [f"no {split} images: YOLO training needs both splits (raise --images or "
+                                   f"move --split away from {args.split})" for split in empty]
     if args.preview is not None:
         n = PREVIEW_SAMPLES if args.images is None else min(PREVIEW_SAMPLES, args.images)
         summary["preview"] = str(write_preview(config, args.seed, args.preview, n_samples=n))
@@ -89,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
     else:
         print(_text(summary))
+        for warning in summary.get("warnings", []):
+            print(f"ledcomm render: warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -59,6 +59,12 @@ class TestRender:
         a, b = load_manifest(dataset), load_manifest(out)
         assert a["spec"] == b["spec"] and a["files"] == b["files"]
 
+    def test_warns_about_an_empty_split(self, capsys, tmp_path, small_yaml):
+        code, text, err = render(capsys, "--out", tmp_path / "ds", "--images", 2, "--split", 1.0,
+                                 "--preset", small_yaml)
+        assert code == 0 and "images train 2, val 0" in text
+        assert "warning: no val images: YOLO training needs both splits" in err
+
     def test_preview_alone(self, capsys, tmp_path, small_yaml):
         sheet = tmp_path / "sheet.png"
         code, text, _ = render(capsys, "--preview", sheet, "--preset", small_yaml, "--images", 4, "--json")
