@@ -92,49 +92,43 @@ def wheel_speeds(
         (left, right) wheel speeds, metres per second, each within ± top speed.
     """
     x, y, yaw = pose
-    pull = np.zeros(2)
+    # plain floats: a handful of obstacles per tick, where numpy's per-call cost would dominate
+    px = py = 0.0
     dist_goal = 0.0
     if goal is not None:
-        delta = np.array([goal[0] - x, goal[1] - y])
-        dist_goal = float(np.hypot(*delta))
+        gx, gy = goal[0] - x, goal[1] - y
+        dist_goal = math.hypot(gx, gy)
         if dist_goal > arrive_m:
-            pull = delta / dist_goal
-    push = np.zeros(2)
-    reach = config.radius_m + config.clearance_m + 0.15  # repulsion starts this far from a surface
-    # walls: distance from the body surface to each side
-    for gap, normal in (
-        (x - config.radius_m, (1.0, 0.0)),
-        (arena.width_m - x - config.radius_m, (-1.0, 0.0)),
-        (y - config.radius_m, (0.0, 1.0)),
-        (arena.height_m - y - config.radius_m, (0.0, -1.0)),
-    ):
-        if gap < reach - config.radius_m:
-            push += np.asarray(normal) * (1.0 - max(gap, 0.0) / (reach - config.radius_m)) * 1.5
-    if len(obstacles):
-        d = obstacles[:, :2] - (x, y)
-        centre = np.hypot(d[:, 0], d[:, 1])
-        gap = centre - obstacles[:, 2] - config.radius_m
-        close = (gap < reach - config.radius_m) & (centre > 1e-9)
-        if close.any():
-            w = 1.0 - np.maximum(gap[close], 0.0) / (reach - config.radius_m)
-            away = -d[close] / centre[close, None]
-            push += (away * (w * 1.5)[:, None]).sum(axis=0)
-            # slide round an obstacle in the way instead of stalling in front of it
-            if goal is not None and dist_goal > arrive_m:
-                tangent = np.array([-pull[1], pull[0]])
-                for a, ww in zip(away, w, strict=True):
-                    if float(np.dot(-a, pull)) > 0.3:
-                        side = 1.0 if float(np.dot(tangent, -a)) < 0 else -1.0
-                        push += tangent * side * ww
-    heading = pull + push
-    norm = float(np.hypot(*heading))
+            px, py = gx / dist_goal, gy / dist_goal
+    r = config.radius_m
+    band = config.clearance_m + 0.15  # repulsion starts this far from a surface
+    qx = qy = 0.0
+    for gap, nx, ny in ((x - r, 1.0, 0.0), (arena.width_m - x - r, -1.0, 0.0), (y - r, 0.0, 1.0),
+                        (arena.height_m - y - r, 0.0, -1.0)):
+        if gap < band:
+            w = (1.0 - max(gap, 0.0) / band) * 1.5
+            qx, qy = qx + nx * w, qy + ny * w
+    tx, ty = -py, px  # tangent: slide round an obstacle in the way instead of stalling in front of it
+    for ox, oy, orad in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
+        dx, dy = ox - x, oy - y
+        centre = math.hypot(dx, dy)
+        gap = centre - orad - r
+        if gap >= band or centre <= 1e-9:
+            continue
+        w = 1.0 - max(gap, 0.0) / band
+        ax, ay = -dx / centre, -dy / centre
+        qx, qy = qx + ax * w * 1.5, qy + ay * w * 1.5
+        if goal is not None and dist_goal > arrive_m and -(ax * px + ay * py) > 0.3:
+            side = 1.0 if (tx * -ax + ty * -ay) < 0 else -1.0
+            qx, qy = qx + tx * side * w, qy + ty * side * w
+    hx, hy = px + qx, py + qy
+    norm = math.hypot(hx, hy)
     if norm < 1e-6:
         return (0.0, 0.0)
-    want = math.atan2(heading[1], heading[0])
-    err = wrap(want - yaw)
+    err = wrap(math.atan2(hy, hx) - yaw)
     v_max = config.max_speed_mps * speed
     slow = min(1.0, dist_goal / 0.3) if goal is not None else 0.5
-    v = v_max * max(0.0, math.cos(err)) * max(slow, 0.3 if norm > 0 else 0.0) * min(1.0, norm)
+    v = v_max * max(0.0, math.cos(err)) * max(slow, 0.3) * min(1.0, norm)
     omega = 3.0 * err
     half = 0.5 * config.wheel_base_m
     left, right = v - omega * half, v + omega * half
