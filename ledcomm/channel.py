@@ -114,6 +114,12 @@ class Conditions:
             object.__setattr__(self, name, v)
 
 
+def _draw(weights: np.ndarray, rng: np.random.Generator) -> int:
+    """One index drawn with probability proportional to `weights` (>= 0, not all 0)."""
+    cum = np.cumsum(weights)
+    return min(int(np.searchsorted(cum, rng.random() * cum[-1], side="right")), len(cum) - 1)
+
+
 def conditions_array(conditions) -> np.ndarray:
     """`Conditions` objects → float64 (K, 6) in `CONDITION_AXES` order (for the vectorised calls)."""
     return np.array([[getattr(c, name) for name in CONDITION_AXES] for c in conditions], dtype=np.float64)
@@ -312,7 +318,7 @@ class ChannelModel:
         if p.sum() <= 0:
             p = np.ones(N_CLASSES)
             p[shown] = 0.0
-        return int(rng.choice(N_CLASSES, p=p / p.sum()))
+        return _draw(p, rng)
 
     def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
         err = 1.0 - np.diag(self._conf)[symbols]  # type: ignore[attr-defined]
@@ -321,7 +327,7 @@ class ChannelModel:
     def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One row read wrong (always caught by the check), drawn from the row confusions."""
         out = symbols.copy()
-        row = int(rng.choice(N_ROWS, p=self._row_weights(symbols)))
+        row = _draw(self._row_weights(symbols), rng)
         out[row] = self._wrong_symbol(int(symbols[row]), rng)
         return out
 
@@ -331,12 +337,12 @@ class ChannelModel:
             return None
         weights = self._row_weights(symbols)
         for _ in range(64):
-            i = int(rng.choice(N_ROWS, p=weights))
+            i = _draw(weights, rng)
             new = self._wrong_symbol(int(symbols[i]), rng)
             if new >= N_DATA_SYMBOLS:
                 continue
             delta = (new - int(symbols[i])) % N_DATA_SYMBOLS
-            j = int(rng.choice([r for r in range(N_ROWS) if r != i]))
+            j = (i + 1 + int(rng.integers(N_ROWS - 1))) % N_ROWS  # any other row
             out = symbols.copy()
             out[i] = new
             last = N_ROWS - 1

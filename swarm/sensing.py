@@ -22,7 +22,7 @@ import numpy as np
 
 from detectors.types import Observation
 from firmware.percept import GrainReading, Percept
-from ledcomm.channel import CONDITION_AXES, ChannelModel, Outcome
+from ledcomm.channel import ChannelModel, Outcome
 from ledcomm.codec import decode, encode
 from ledcomm.errors import DecodeError
 from ledcomm.frame import LedFrame
@@ -176,20 +176,23 @@ class GeometricPerception:
         return percepts, stats
 
     def _channel(self, reads, rng: np.random.Generator):
-        w = self.world
+        """Draw every tower read of this frame through the channel model in one call."""
+        w, c = self.world, self.world.config
         if not reads:
             return []
-        cond = np.empty((len(reads), len(CONDITION_AXES)))
-        for r, (_i, _pos, j, bearing, dist, occ) in enumerate(reads):
-            x, y = w.robot_pos[j]
-            near_wall = min(x, y, w.config.width_m - x, w.config.height_m - y) < 0.4
-            elevation = math.degrees(math.atan2(w.config.tower_height_m - w.config.camera_height_m, dist))
-            cond[r] = (dist, math.degrees(bearing), elevation, w.config.ambient, min(1.0, occ), float(near_wall))
-        frames = [self._encode(self._shown_of(j)) for _i, _pos, j, *_ in reads]
+        _, _, j, bearing, dist, occ = (np.array(col) for col in zip(*reads, strict=True))
+        x, y = w.robot_pos[j, 0], w.robot_pos[j, 1]
+        near_wall = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4
+        cond = np.stack([
+            dist,
+            np.degrees(bearing),
+            np.degrees(np.arctan2(c.tower_height_m - c.camera_height_m, dist)),
+            np.full(len(reads), c.ambient),
+            np.minimum(occ, 1.0),
+            near_wall.astype(float),
+        ], axis=1)
+        frames = [self._encode(self._last_shown[k]) for k in j.tolist()]
         return self.channel.sample_many(cond, frames, rng)
-
-    def _shown_of(self, j: int) -> Message:
-        return self._last_shown[j]
 
     def _encode(self, message: Message) -> LedFrame:
         frame = self._frames.get(message)
