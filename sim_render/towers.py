@@ -231,50 +231,42 @@ def add_row_glow(
         boxes: the frame's (body, link) pixel boxes if known (`segmentation.label_boxes`):
             then only each tower's rows' box is scanned, not the whole frame.
     """
-    by_body = {s.body: s for s in states}
-    if boxes is None:
-        windows = [(0, 0, seg.shape[1], seg.shape[0])]
-    else:
-        windows = []
-        for body in by_body:
-            rows = [boxes[(body, r)] for r in range(N_ROWS) if (body, r) in boxes]
-            if rows:
-                a = np.array(rows)
-                windows.append((a[:, 0].min(), a[:, 1].min(), a[:, 2].max(), a[:, 3].max()))
-    found = []
-    for x0, y0, x1, y1 in windows:
-        link_field = seg[y0:y1, x0:x1] >> 24  # link + 1; -1 where nothing was hit
-        wy, wx = np.nonzero((link_field >= 1) & (link_field <= N_ROWS))
-        found.append((wy + y0, wx + x0))
-    if not found:
-        return
-    ys, xs = np.concatenate([f[0] for f in found]), np.concatenate([f[1] for f in found])
-    if len(ys) == 0:
-        return
-    pix_seg = seg[ys, xs]
-    keep = np.isin(pix_seg & 0xFFFFFF, list(by_body))
-    ys, xs, pix_seg = ys[keep], xs[keep], pix_seg[keep]
-    z = depth[ys, xs].astype(np.float64)
-    k_inv = np.linalg.inv(camera.intrinsics)
-    rays = np.stack([xs + 0.5, ys + 0.5, np.ones_like(z)], axis=-1) @ k_inv.T
-    world = (rays * z[:, None]) @ camera.pose[:3, :3].T + camera.pose[:3, 3]
-    pix_body, pix_row = pix_seg & 0xFFFFFF, (pix_seg >> 24) - 1
-    for b, state in by_body.items():
-        sel = pix_body == b
-        if not sel.any():
-            continue
+    h, w = seg.shape
+    pixel_to_ray = (camera.pose[:3, :3] @ np.linalg.inv(camera.intrinsics)).T
+    eye = camera.pose[:3, 3]
+    spacing = 2.0 * math.pi / LEDS_PER_ROW
+    for state in states:
         sym = np.array(state.frame.symbols)
         live = (sym != Symbol.OFF)[:, None] & ~state.dead
         if not live.any():
             continue
-        wp, rr = world[sel], pix_row[sel]
+        if boxes is None:
+            x0, y0, x1, y1 = 0, 0, w, h
+        else:
+            rows = [boxes[(state.body, r)] for r in range(N_ROWS) if (state.body, r) in boxes]
+            if not rows:
+                continue
+            a = np.array(rows)
+            x0, y0, x1, y1 = a[:, 0].min(), a[:, 1].min(), a[:, 2].max(), a[:, 3].max()
+        sub = seg[y0:y1, x0:x1]
+        link_field = sub >> 24  # link + 1; -1 where nothing was hit
+        ys, xs = np.nonzero((link_field >= 1) & (link_field <= N_ROWS) & ((sub & 0xFFFFFF) == state.body))
+        if len(ys) == 0:
+            continue
+        ys, xs = ys + y0, xs + x0
+        rr = (seg[ys, xs] >> 24) - 1
+        z = depth[ys, xs].astype(np.float64)
+        wp = (np.stack([xs + 0.5, ys + 0.5, np.ones_like(z)], axis=-1) @ pixel_to_ray) * z[:, None] + eye
         phi = np.arctan2(wp[:, 1] - state.y, wp[:, 0] - state.x) - state.yaw
-        diff = np.abs((phi[:, None] - LED_ANGLES[None, :] + math.pi) % (2.0 * math.pi) - math.pi)
-        diff = np.where(live[rr], diff, math.pi)
-        centre_z = row_centres(state.geometry)[rr]
-        dz = (wp[:, 2] - centre_z) / (GLOW_HEIGHT * state.geometry.row_pitch_m)
-        glow = np.exp(-0.5 * ((diff.min(axis=1) / GLOW_SIGMA_RAD) ** 2 + dz**2)) * (gain * GLOW_LEVEL)
-        radiance[ys[sel], xs[sel]] += glow[:, None].astype(np.float32) * LED_LINEAR[sym[rr]]
+        if state.dead.any():
+            diff = np.abs((phi[:, None] - LED_ANGLES[None, :] + math.pi) % (2.0 * math.pi) - math.pi)
+            nearest = np.where(live[rr], diff, math.pi).min(axis=1)
+        else:  # every LED of a lit row is live: the nearest is within half the spacing
+            nearest = np.abs((phi + spacing / 2.0) % spacing - spacing / 2.0)
+        dz = (wp[:, 2] - row_centres(state.geometry)[rr]) / (GLOW_HEIGHT * state.geometry.row_pitch_m)
+        glow = np.exp(-0.5 * ((nearest / GLOW_SIGMA_RAD) ** 2 + dz**2)) * (gain * GLOW_LEVEL)
+        glow *= live[rr, 0] | live[rr, 1] | live[rr, 2]
+        radiance[ys, xs] += glow[:, None].astype(np.float32) * LED_LINEAR[sym[rr]]
 
 
 _VIS_ANGLES = 36
