@@ -94,7 +94,8 @@ def _in(*values) -> Callable[[object], bool]:
 CHASE = _in("chase", "encircle")
 
 
-def _two_zones(placement: Placement, duration: float, **world) -> EpisodeConfig:
+def _episode(placement: Placement, duration: float, **world) -> EpisodeConfig:
+    """An oracle, empathetic episode over a fixed layout (one zone per robot)."""
     return EpisodeConfig(
         world=WorldConfig(robots=len(placement.robots), rats=len(placement.rats), placement=placement, **world),
         duration_s=duration,
@@ -111,7 +112,7 @@ def _solitary() -> Scenario:
         battery=(1.0,),
         rat_headings=(math.pi / 2,),
     )
-    cfg = _two_zones(placement, 90.0)
+    cfg = _episode(placement, 90.0)
     return Scenario(
         "solitary_pursuit",
         ("robot 1 patrols", "robot 1 notices a rat", "robot 1 chases it", "robot 1 catches it"),
@@ -134,7 +135,7 @@ def _handover() -> Scenario:
         battery=(1.0, 1.0),
         rat_headings=(math.pi / 2,),
     )
-    cfg = _two_zones(placement, 90.0, rat=RatConfig(seek_grain=False))
+    cfg = _episode(placement, 90.0, rat=RatConfig(seek_grain=False))
     return Scenario(
         "pursuit_handover",
         (
@@ -164,7 +165,7 @@ def _collaboration() -> Scenario:
         battery=(1.0, 1.0),
         rat_headings=(0.0,),
     )
-    cfg = _two_zones(placement, 90.0, rat=RatConfig(seek_grain=False, flee_m=0.9))
+    cfg = _episode(placement, 90.0, rat=RatConfig(seek_grain=False, flee_m=0.9))
     return Scenario(
         "collaboration",
         (
@@ -189,7 +190,7 @@ def _collaboration() -> Scenario:
 
 def _grain_change() -> Scenario:
     placement = Placement(robots=((0.4, 0.4, math.pi / 4),), grain=((1.5, 1.5, 0.2),), battery=(1.0,))
-    cfg = _two_zones(placement, 40.0, anomalies=(Anomaly(5.0, 0, "certain"),))
+    cfg = _episode(placement, 40.0, anomalies=(Anomaly(5.0, 0, "certain"),))
     return Scenario(
         "grain_color_change",
         ("robot 1 patrols", "robot 1 notices the grain colour is off", "robot 1 records a report",
@@ -208,7 +209,7 @@ def _grain_uncertain(kind: str = "subtle") -> Scenario:
         grain=((0.75, 1.5, 0.15),),
         battery=(1.0, 1.0),
     )
-    cfg = _two_zones(placement, 90.0, anomalies=(Anomaly(2.0, 0, kind),))
+    cfg = _episode(placement, 90.0, anomalies=(Anomaly(2.0, 0, kind),))
     confirmed = kind == "subtle"
     tail = (
         (Expect("grain_check_result", 0, (("confirmed", True),)), Expect("grain_report", 0, (("how", "confirmed"),)))
@@ -244,7 +245,7 @@ def _weak_battery() -> Scenario:
         grain=((1.5, 0.9, 0.15),),
         battery=(0.2, 1.0),
     )
-    cfg = _two_zones(placement, 90.0, battery=BatteryConfig(charge_s=60.0))
+    cfg = _episode(placement, 90.0, battery=BatteryConfig(charge_s=60.0))
     return Scenario(
         "weak_battery",
         (
@@ -273,7 +274,7 @@ def _zone_exchange() -> Scenario:
         grain=((1.5, 1.5, 0.15),),
         battery=(1.0, 1.0),
     )
-    cfg = _two_zones(placement, 120.0)
+    cfg = _episode(placement, 120.0)
     cfg = replace(cfg, runtime=RuntimeConfig(exchange_after_passes=1))
     return Scenario(
         "zone_exchange",
