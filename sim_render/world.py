@@ -200,6 +200,7 @@ class World:
         self._rats: list[int] = []
         self._hidden: set[int] = set()
         self._base_z: dict[int, float] = {}
+        self._colours: dict[int, dict[int, list[float]]] = {}
         self._rat_poses: dict[int, tuple[float, float, float]] = {}
         self._static_discs: list[tuple[float, float, float]] = []
         self.classes: dict[int, int] = {}
@@ -239,7 +240,24 @@ class World:
             linkJointAxis=[[0, 0, 1]] * n,
             physicsClientId=self.client,
         )
-        return self._checked(body, n)
+        self._checked(body, n)
+        self._colours[body] = {int(d[1]): list(d[7]) for d in pb.getVisualShapeData(body, physicsClientId=self.client)}
+        self._conceal(body)
+        return body
+
+    def _conceal(self, body: int) -> None:
+        """Mark a parked body hidden and make it transparent: the renderer then skips it cheaply."""
+        for link, rgba in self._colours[body].items():
+            pb.changeVisualShape(body, link, rgbaColor=[*rgba[:3], 0.0], physicsClientId=self.client)
+        self._hidden.add(body)
+
+    def _reveal(self, body: int) -> None:
+        """Give a body that is being shown its colours back."""
+        if body not in self._hidden:
+            return
+        for link, rgba in self._colours[body].items():
+            pb.changeVisualShape(body, link, rgbaColor=rgba, physicsClientId=self.client)
+        self._hidden.discard(body)
 
     def _checked(self, body: int, links: int = 0) -> int:
         if body >= MAX_BODIES or links >= MAX_BODIES:
@@ -400,7 +418,7 @@ class World:
         if body not in self.grain and body not in self.chargers:
             raise StateError(f"set_static_pose: body {body} is not a grain stack or charger of this world")
         self._place(body, x, y, yaw, 0.006 if body in self.grain else 0.008)
-        self._hidden.discard(body)
+        self._reveal(body)
 
     @property
     def obstacles(self) -> tuple[tuple[float, float, float], ...]:
@@ -438,7 +456,6 @@ class World:
         self._robots[body] = _Robot(body, len(self._robots), g)
         self._base_z[body] = base_z
         self.classes[body] = ROBOT
-        self._hidden.add(body)
         return body
 
     def _mesh(self, mesh: Mesh, colour: tuple[float, ...]) -> int:
@@ -473,7 +490,6 @@ class World:
         self._base_z[body] = 0.027
         self._rats.append(body)
         self.classes[body] = RAT
-        self._hidden.add(body)
         return body
 
     # ---- state ----------------------------------------------------------------------
@@ -499,7 +515,7 @@ class World:
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             raise StateError(f"set_pose: pose must be finite, got ({x}, {y}, {yaw})")
         self._place(body, x, y, yaw, self._base_z[body])
-        self._hidden.discard(body)
+        self._reveal(body)
         if body in self._rat_poses or body in self._rats:
             self._rat_poses[body] = (float(x), float(y), self._base_z[body])
         if body in self._robots:
@@ -507,11 +523,11 @@ class World:
             r.x, r.y, r.yaw, r.hidden = float(x), float(y), float(yaw), False
 
     def hide(self, body: int) -> None:
-        """Take a body out of the scene (parked under the floor) until its next pose."""
+        """Take a body out of the scene (parked under the floor, transparent) until its next pose."""
         if body in self._hidden:
             return
         self._place(body, 0.0, 0.0, 0.0, PARKED_Z)
-        self._hidden.add(body)
+        self._conceal(body)
         if body in self._robots:
             self._robots[body].hidden = True
 
@@ -534,7 +550,10 @@ class World:
         """Recolour a body's base (and the given links), RGB in [0, 1]."""
         rgba = [*colour, 1.0]
         for link in (-1, *links):
-            pb.changeVisualShape(body, link, rgbaColor=rgba, physicsClientId=self.client)
+            if body in self._colours:
+                self._colours[body][link] = rgba
+            if body not in self._hidden:
+                pb.changeVisualShape(body, link, rgbaColor=rgba, physicsClientId=self.client)
 
     def set_config(self, config: RenderConfig) -> None:
         """Use another render configuration (cameras, effects); the arena stays as built."""
