@@ -2,7 +2,9 @@
 
 `load_decoder("cnn")` gives the shipped CNN (torch when torch is installed, else ONNX
 Runtime), `load_decoder("vgg16", weights=PATH)` a VGG16 reference (never shipped),
-`load_decoder("classical")` the OpenCV baseline (with the shipped tuned thresholds).
+`load_decoder("classical")` the OpenCV baseline (its default thresholds are the ones
+`detectors.classical.fit_thresholds` picked on training crops; a JSON of other thresholds
+may be given as its weights).
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ from ledcomm.errors import ConfigError, WeightsError
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CNN_WEIGHTS = WEIGHTS_DIR / "cnn.safetensors"
 CNN_ONNX = WEIGHTS_DIR / "cnn.onnx"
-CLASSICAL_CONFIG = WEIGHTS_DIR / "classical.json"
 DETECTOR_PT = WEIGHTS_DIR / "yolo.pt"
 DETECTOR_ONNX = WEIGHTS_DIR / "yolo.onnx"
 
@@ -34,7 +35,8 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
     Args:
         name: `cnn`, `vgg16` or `classical`.
         weights: `.safetensors` (torch), `.onnx` (ONNX Runtime) or, for `classical`, a JSON
-            of `ClassicalConfig` thresholds; None: the shipped file (vgg16 has none).
+            `{"thresholds": {...}}` of `ClassicalConfig` fields; None: the shipped file (vgg16
+            has none) or, for `classical`, the default thresholds.
         runtime: `torch`, `onnx`, or `auto` (torch when installed) — for the shipped cnn.
 
     Raises:
@@ -47,11 +49,11 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
     if name == "classical":
         from detectors.classical import ClassicalConfig, ClassicalDecoder
 
-        path = Path(weights) if weights is not None else CLASSICAL_CONFIG
-        if not path.is_file():
-            if weights is not None:
-                raise WeightsError(f"classical decoder thresholds {path} not found")
+        if weights is None:
             return ClassicalDecoder()
+        path = Path(weights)
+        if not path.is_file():
+            raise WeightsError(f"classical decoder thresholds {path} not found")
         try:
             return ClassicalDecoder(ClassicalConfig(**json.loads(path.read_text())["thresholds"]))
         except (json.JSONDecodeError, KeyError, TypeError, ConfigError) as err:

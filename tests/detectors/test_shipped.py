@@ -1,0 +1,42 @@
+"""Tests of detectors/shipped.py: decoders by name, and the errors for bad names and weights."""
+
+import json
+
+import pytest
+
+from detectors.classical import ClassicalDecoder
+from detectors.shipped import load_decoder
+from ledcomm.errors import ConfigError, WeightsError
+
+
+class TestLoadDecoder:
+    def test_classical_default_and_json(self, tmp_path):
+        assert isinstance(load_decoder("classical"), ClassicalDecoder)
+        path = tmp_path / "t.json"
+        path.write_text(json.dumps({"thresholds": {"lit_value": 70.0}}))
+        assert load_decoder("classical", path).config.lit_value == 70.0
+
+    def test_bad_classical_json(self, tmp_path):
+        path = tmp_path / "t.json"
+        path.write_text(json.dumps({"thresholds": {"lit_value": 999.0}}))
+        with pytest.raises(WeightsError, match="not valid"):
+            load_decoder("classical", path)
+
+    def test_trained_weights_by_name(self, tiny_decoder):
+        assert load_decoder("cnn", tiny_decoder.weights).name == "cnn"
+        with pytest.raises(WeightsError, match="hold a cnn network, not vgg16"):
+            load_decoder("vgg16", tiny_decoder.weights)
+
+    def test_unknown_name_and_runtime(self):
+        with pytest.raises(ConfigError, match="allowed: cnn, vgg16, classical"):
+            load_decoder("resnet")
+        with pytest.raises(ConfigError, match="runtime 'tpu'"):
+            load_decoder("cnn", runtime="tpu")
+
+    def test_vgg16_is_not_shipped(self):
+        with pytest.raises(WeightsError, match="vgg16 is not shipped"):
+            load_decoder("vgg16")
+
+    def test_wrong_suffix(self, tmp_path):
+        with pytest.raises(WeightsError, match="expected .safetensors or .onnx"):
+            load_decoder("cnn", tmp_path / "w.pt")
