@@ -122,7 +122,11 @@ class CameraPerception:
             turrets.append(turret)
         self.timing["render"] = self.timing.get("render", 0.0) + time.perf_counter() - t0
         self.step += 1
-        detected = self.perception.perceive(frames, stream_ids=owners) if frames else []
+        try:
+            detected = self.perception.perceive(frames, stream_ids=owners) if frames else []
+        except Exception as err:  # noqa: BLE001 - a failing detector batch must not stop the swarm
+            failed.update({i: err for i in owners})
+            detected, owners, turrets = [], [], []
         stats = ReadStats([])
         grain = self.grain()
         now = w.time_s

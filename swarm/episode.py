@@ -22,7 +22,6 @@ from agent.fuzzify import Readings, fuzzify_many
 from agent.state import FuzzyState
 from firmware.runtime import Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
-from ledcomm.errors import LedcommError
 from ledcomm.message import Message
 from swarm.backends import sim_hardware
 from swarm.config import EpisodeConfig
@@ -185,7 +184,7 @@ class Episode:
         t0 = time.perf_counter()
         try:
             percepts, stats = self.perception.perceive(self.shown, self.neutralised_by, self.rng_perception)
-        except LedcommError as err:  # a whole-batch failure: every robot ticks on its last percept
+        except Exception as err:  # noqa: BLE001 - a whole-batch failure: every robot ticks on its last percept
             self.log("perception_error", error=str(err))
             self.counts["faults"] += 1
             percepts, stats = [None] * len(self.runtimes), ReadStats([])

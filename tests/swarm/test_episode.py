@@ -78,7 +78,30 @@ class _FlakyPerception(GeometricPerception):
         return percepts, stats
 
 
+class _BrokenBatch(GeometricPerception):
+    """Real oracle perception whose whole batch fails every other frame."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.calls = 0
+
+    def perceive(self, shown, neutralised, rng):
+        self.calls += 1
+        if self.calls % 2 == 0:
+            raise MemoryError("detector out of memory")
+        return super().perceive(shown, neutralised, rng)
+
+
 class TestFaults:
+    def test_whole_batch_failure_is_logged_and_the_swarm_goes_on(self):
+        ep = Episode(SMALL)
+        ep.perception = _BrokenBatch(ep.world, "oracle", 0.2)
+        r = ep.run()
+        errors = [e for e in r.events if e["event"] == "perception_error"]
+        assert errors and "robot" not in errors[0] and "out of memory" in errors[0]["error"]
+        assert r.metrics["sim_time_s"] > 5.0
+
+
     def test_perception_failure_is_logged_and_the_swarm_goes_on(self):
         ep = Episode(SMALL)
         ep.perception = _FlakyPerception(ep.world, "oracle", 0.2)
