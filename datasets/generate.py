@@ -217,18 +217,43 @@ def _clear(layout: DatasetLayout) -> None:
             path.unlink()
 
 
+def _lock(layout: DatasetLayout):
+    """Create the folder if needed and take its writer lock (`.ledcomm-lock`, an flock held until closed).
+
+    Raises:
+        DatasetError: the path is a file, the folder cannot be written, or another process
+            is writing this dataset right now.
+    """
+    import fcntl
+
+    root = layout.root
+    if root.exists() and not root.is_dir():
+        raise DatasetError(f"{root}: exists and is not a folder")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        handle = open(layout.lock, "a+b")  # noqa: SIM115 - held for the whole run, closed by the caller
+    except OSError as err:
+        raise DatasetError(f"{root}: cannot write the output folder ({err.strerror or err})") from None
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise DatasetError(f"{root} is being written by another ledcomm render right now; "
+                           "wait for it to finish or choose another folder") from None
+    return handle
+
+
 def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
     """Decide what to do with the folder; returns `"fresh"`, `"resume"` or `"complete"`.
 
-    Nothing is deleted or written unless the folder is ours to (re)use.
+    Nothing is deleted or written unless the folder is ours to (re)use. The folder exists
+    and is locked (see `_lock`).
 
     Raises:
         DatasetError: the folder holds another dataset (without `overwrite`), a corrupt card,
             foreign dataset files, or cannot be written.
     """
     root = layout.root
-    if root.exists() and not root.is_dir():
-        raise DatasetError(f"{root}: exists and is not a folder")
     hint = "; pass --overwrite to replace it"
     state = "fresh"
     if layout.manifest.exists():
@@ -258,10 +283,9 @@ def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
             raise DatasetError(f"{root} holds dataset files but no dataset card{hint}")
         state = "overwrite"
 
-    if root.is_dir() and not os.access(root, os.W_OK | os.X_OK):
+    if not os.access(root, os.W_OK | os.X_OK):
         raise DatasetError(f"{root}: output folder is not writable")
     try:
-        root.mkdir(parents=True, exist_ok=True)
         if state == "overwrite":
             _clear(layout)
             state = "fresh"
@@ -409,6 +433,13 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
     started_utc = datetime.now(UTC).isoformat(timespec="seconds")
     layout = DatasetLayout(Path(out))
     identity = spec.identity()
+    with _lock(layout):
+        return _generate_locked(spec, layout, identity, workers, overwrite, progress, shard_size, started,
+                                started_utc)
+
+
+def _generate_locked(spec: DatasetSpec, layout: DatasetLayout, identity: dict, workers: int, overwrite: bool,
+                     progress: bool, shard_size: int, started: float, started_utc: str) -> GenerateResult:
     state = _prepare(layout, identity, overwrite)
     if state == "complete":
         manifest = load_manifest(layout.root)

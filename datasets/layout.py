@@ -11,6 +11,7 @@ DIR/crops/{train,val}.jsonl       one JSON line per crop (truth and conditions)
 DIR/reflections/{train,val}.jsonl one JSON line per image: reflected objects and towers
 DIR/manifest.json                 the dataset card, written last: its presence means "complete"
 DIR/.ledcomm-work/                resume state while a run is in progress (removed at the end)
+DIR/.ledcomm-lock                 empty; a writer holds an flock on it (not part of the dataset)
 ```
 """
 
@@ -27,6 +28,8 @@ MIN_INDEX_DIGITS = 6
 """Image names are zero-padded sample indices, at least this many digits."""
 
 WORK_DIR_NAME = ".ledcomm-work"
+LOCK_NAME = ".ledcomm-lock"
+"""Empty file a writer holds an flock on, so two runs never write one folder at once; kept (hidden)."""
 
 DATASET_ENTRIES: tuple[str, ...] = (
     "data.yaml",
@@ -65,6 +68,10 @@ class DatasetLayout:
     @property
     def manifest(self) -> Path:
         return self.root / "manifest.json"
+
+    @property
+    def lock(self) -> Path:
+        return self.root / LOCK_NAME
 
     @property
     def work(self) -> Path:

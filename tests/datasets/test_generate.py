@@ -128,6 +128,18 @@ class TestGenerate:
         with pytest.raises(DatasetError, match="holds dataset files but no dataset card"):
             generate(make_spec(n_images=2), tmp_path / "ds")
 
+    def test_one_writer_at_a_time(self, make_spec, tmp_path):
+        import fcntl
+
+        out = tmp_path / "ds"
+        out.mkdir()
+        with open(out / ".ledcomm-lock", "a+b") as held:
+            fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            with pytest.raises(DatasetError, match="is being written by another ledcomm render right now"):
+                generate(make_spec(n_images=2), out)
+            assert [p.name for p in out.iterdir()] == [".ledcomm-lock"]
+        assert generate(make_spec(n_images=2), out).rendered == 2
+
     def test_unwritable_output(self, make_spec, tmp_path):
         (tmp_path / "file").write_text("x")
         with pytest.raises(DatasetError, match="exists and is not a folder"):

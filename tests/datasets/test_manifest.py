@@ -36,7 +36,7 @@ class TestCard:
     def test_file_table_covers_every_file(self, dataset):
         card = load_manifest(dataset)
         on_disk = {p.relative_to(dataset).as_posix() for p in dataset.rglob("*") if p.is_file()}
-        assert on_disk - set(card["files"]) == {"data.yaml", "manifest.json"}
+        assert on_disk - set(card["files"]) == {"data.yaml", "manifest.json", ".ledcomm-lock"}
 
 
 class TestLoadManifest:

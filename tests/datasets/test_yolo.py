@@ -2,6 +2,8 @@
 
 import pytest
 import yaml
+from hypothesis import given
+from hypothesis import strategies as st
 
 from datasets.yolo import check_yolo_folder, data_yaml_text, yolo_line
 from ledcomm.errors import DatasetError
@@ -33,6 +35,20 @@ class TestYoloLine:
     def test_invalid(self, cls, box, text):
         with pytest.raises(DatasetError, match=text):
             yolo_line(cls, box, 320, 240)
+
+
+    @given(st.integers(1, 2000), st.integers(1, 2000), st.data())
+    def test_round_trip_to_pixels(self, width, height, data):
+        x1 = data.draw(st.floats(0, width - 1))
+        y1 = data.draw(st.floats(0, height - 1))
+        x2 = data.draw(st.floats(x1 + 0.5, width).filter(lambda v: v > x1))
+        y2 = data.draw(st.floats(y1 + 0.5, height).filter(lambda v: v > y1))
+        cls, cx, cy, w, h = yolo_line(2, (x1, y1, x2, y2), width, height).split()
+        assert cls == "2"
+        cx, cy, w, h = float(cx) * width, float(cy) * height, float(w) * width, float(h) * height
+        tol = 1e-6 * max(width, height)
+        assert abs(cx - w / 2 - x1) <= tol and abs(cx + w / 2 - x2) <= tol
+        assert abs(cy - h / 2 - y1) <= tol and abs(cy + h / 2 - y2) <= tol
 
 
 class TestDataYaml:
