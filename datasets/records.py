@@ -5,9 +5,11 @@ A crop line holds: `crop`, `image`, `tower` (index among the image's real towers
 colour, -1 not visible), `row_visibility` (8 floats in [0, 1]), `frame` (the 8 symbols
 the tower showed, 6 = off), `valid_message`, `message` (`Message.to_json()` or null),
 `height_px`, `reflected` (always false: reflected towers get no crop) and `conditions`.
-A reflection line holds per image: `image`, `width`, `height`, `objects` (reflected
-objects: `cls`, `name`, `box`), `towers` (reflected towers, as in a crop line) and the
-scene `conditions`.
+The `conditions` hold at least distance_m, bearing_rad, elevation_rad, ambient, reflection,
+blur_px, noise, occlusion and exposure (see `sim_render.labels.TOWER_CONDITIONS`).
+A reflection line holds per image (every image has one): `image`, `width`, `height`,
+`objects` (reflected objects: `cls`, `name`, `box`, `reflected`), `towers` (reflected
+towers, with the keys of a crop line's tower) and the scene `conditions`.
 """
 
 from __future__ import annotations

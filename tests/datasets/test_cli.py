@@ -81,6 +81,7 @@ class TestRender:
         (["--out", "{tmp}/ds", "--images", "2", "--split", "0"], r"--split: the train fraction must be in (0, 1]"),
         (["--out", "{tmp}/ds", "--images", "2", "--preset", "nope"], "unknown render preset 'nope'"),
         (["--out", "{tmp}/ds", "--images", "2", "--preset", "{tmp}/inverted.yaml"], "is inverted"),
+        (["--out", "{tmp}/ds", "--images", "2", "--preset", "{tmp}/negative.yaml"], "sensor.blur_px: range [-1.0"),
         (["--out", "{tmp}/file/ds", "--images", "2"], "cannot write the output folder"),
         (["--preview", "{tmp}/sheet.jpg"], "must be a .png file"),
         (["--preview", "{tmp}/missing/sheet.png"], "does not exist or is not writable"),
@@ -89,6 +90,7 @@ class TestRender:
         (tmp_path / "file").write_text("x")
         (tmp_path / "inverted.yaml").write_text(yaml.safe_dump({"preset": "nominal",
                                                                 "lighting": {"ambient": [1.2, 0.5]}}))
+        (tmp_path / "negative.yaml").write_text(yaml.safe_dump({"preset": "nominal", "sensor": {"blur_px": [-1, 2]}}))
         code, out, err = render(capsys, *[a.format(tmp=tmp_path) for a in argv])
         assert code == 2 and out == ""
         assert message in err and err.count("\n") == 1 and "Traceback" not in err
