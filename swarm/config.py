@@ -8,7 +8,6 @@ catch within 0.25 m for 2 s (1 s with two robots).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 from firmware.config import RuntimeConfig, check_range
@@ -331,11 +330,6 @@ def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
             kw |= {"width_m": None, "height_m": None}
         world = replace(world, **kw)
     return replace(config, world=world, **episode_changes)
-
-
-def angle(value: float) -> float:
-    """Radians wrapped to [-π, π)."""
-    return (value + math.pi) % (2 * math.pi) - math.pi
 
 
 def _tuples(value):
