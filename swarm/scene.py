@@ -134,7 +134,7 @@ class VideoRecorder:
     Args:
         size: (width, height) of the video, pixels.
         every: record every n-th frame.
-        scene: a `RenderScene` to reuse (camera mode), or None to build one lazily.
+        scene: a `RenderScene` to reuse, or None: the episode's camera scene, else a new one.
         seed: seeds the overhead renders' sensor noise.
     """
 
@@ -157,9 +157,11 @@ class VideoRecorder:
         self.count += 1
         if (self.count - 1) % self.every:
             return None
-        if self.scene is None:
+        if self.scene is None:  # camera mode already keeps a scene in step with the world: share it
+            shared = getattr(episode.perception, "scene", None)
+            self.own_scene = shared is None
             build_rng = np.random.default_rng(episode.config.seed)
-            self.scene = RenderScene(episode.world, episode.config.resolution, build_rng)
+            self.scene = shared or RenderScene(episode.world, episode.config.resolution, build_rng)
         scene = self.scene
         for i, msg in enumerate(episode.shown):
             scene.set_tower(i, None if msg is None else encode(msg))
