@@ -15,7 +15,9 @@ shared machine); `samples_per_s` is wall-clock. Reported:
 * `mirror_renders_per_sample`, `mirror_*_ms_per_sample`, `mirror_share`: what the reflections cost.
 * `peak_rss_mb`: peak resident memory of the process.
 
-Usage: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_render.py [--samples 60] [--out PATH]
+Each figure is the median over `--repeats` interleaved runs (the per-run ratios are kept).
+
+Usage: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_render.py [--samples 60] [--repeats 3] [--out PATH]
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import json
 import os
 import platform
 import resource
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -80,6 +83,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=60, help="samples per preset (default 60)")
     parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
     parser.add_argument("--seed", type=int, default=1000, help="first seed")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per preset; figures are their medians")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_render.json"))
     args = parser.parse_args()
 
@@ -92,8 +96,15 @@ def main() -> None:
         "renderer": "ER_TINY_RENDERER",
         "presets": {},
     }
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in args.presets}
+    for _ in range(args.repeats):  # interleaved, so that a busy spell hits every preset alike
+        for name in args.presets:
+            runs[name].append(bench(load_config(name), args.samples, args.seed))
     for name in args.presets:
-        fig = bench(load_config(name), args.samples, args.seed)
+        fig = {key: float(statistics.median(r[key] for r in runs[name])) for key in runs[name][0]}
+        fig["repeats"] = args.repeats
+        fig["overhead_x_runs"] = [r["overhead_x"] for r in runs[name]]
+        fig["overhead_without_reflections_x_runs"] = [r["overhead_without_reflections_x"] for r in runs[name]]
         results["presets"][name] = fig  # type: ignore[index]
         print(
             f"{name:8s} {fig['samples_per_s']:6.1f} samples/s wall, {fig['samples_per_cpu_s']:6.1f}/CPU s "

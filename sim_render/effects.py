@@ -299,8 +299,7 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
         falloff = _radius_squared(*x.shape[:2]) * np.float32(-fx.vignetting)
         falloff += 1.0
         cv2.multiply(x, falloff, dst=x)
-    if fx.read_noise > 0.0 or fx.shot_noise > 0.0:
-        np.maximum(x, 0.0, out=x)
+    if fx.read_noise > 0.0 or fx.shot_noise > 0.0:  # x >= 0 here: radiance and every kernel are non-negative
         shot, read2 = fx.shot_noise, fx.read_noise**2
         sigma = cv2.multiply(x, (shot, shot, shot, 0.0))
         cv2.add(sigma, (read2, read2, read2, 0.0), dst=sigma)

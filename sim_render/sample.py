@@ -169,16 +169,16 @@ def render_sample(seed: int, config: RenderConfig) -> Sample:
     scene, cam_cfg = config.scene, config.camera
     world.set_lighting(draw_lighting(config, rng))
     world.place_static(rng, _draw_count(rng, scene.n_grain, config.arena.max_grain))
-    for bodies in pool.robots.values():
-        for b in bodies:
-            world.hide(b)
-    for b in pool.rats:
-        world.hide(b)
+    # Bodies of the previous sample stay where they are until the end, when whatever this
+    # sample did not show is hidden: a body shown twice in a row is not hidden and re-shown.
+    shown: set[int] = set()
     free = {name: list(bodies) for name, bodies in pool.robots.items()}
     names = scene.geometries
 
     def take(name: str) -> tuple[int, RobotGeometry]:
-        return free[name].pop(), GEOMETRIES[name]
+        body = free[name].pop()
+        shown.add(body)
+        return body, GEOMETRIES[name]
 
     placer = _Placer(world)
     overhead = bool(rng.random() < scene.p_overhead)
@@ -234,6 +234,7 @@ def render_sample(seed: int, config: RenderConfig) -> Sample:
         if place is None:
             place = placer.random(rng, r)
         if place is None:
+            shown.discard(body)
             continue
         placer.add(*place, r)
         _show_robot(world, body, *place, config, rng)
@@ -249,6 +250,10 @@ def render_sample(seed: int, config: RenderConfig) -> Sample:
         if place is not None:
             placer.add(*place, 0.09)
             world.set_pose(rat, *place, float(rng.uniform(-math.pi, math.pi)))
+            shown.add(rat)
+    for body in (*(b for bodies in pool.robots.values() for b in bodies), *pool.rats):
+        if body not in shown:
+            world.hide(body)
 
     render = world.render(camera, rng)
     objects, towers = world.annotate(render)
