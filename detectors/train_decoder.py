@@ -129,6 +129,8 @@ class TrainConfig:
         max_train_crops: use at most this many training crops (a reduced budget, e.g. for vgg16); None: all.
         seed: seeds torch and the data order.
         device: `cpu`, `cuda`, ...; None picks the GPU when present.
+        init: start from these weights (`.safetensors` of the same arch and input size)
+            instead of a fresh network: a warm start for a further schedule.
     """
 
     arch: str = "cnn"
@@ -142,6 +144,7 @@ class TrainConfig:
     max_train_crops: int | None = None
     seed: int = 0
     device: str | None = None
+    init: Path | None = None
 
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
@@ -260,7 +263,13 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     h, w = train.images.shape[1:3]
     net_config = DecoderConfig(arch=config.arch, input_height=h, input_width=w, width=config.width)
     device = config.device or ("cuda" if torch.cuda.is_available() else "cpu")
-    net = build_network(net_config).to(device)
+    if config.init is not None:
+        net = load_network(Path(config.init))
+        if net.config != net_config:
+            raise ConfigError(f"--init {config.init}: a {net.config} network, but the data needs {net_config}")
+        net = net.train().to(device)
+    else:
+        net = build_network(net_config).to(device)
     images = torch.from_numpy(train.images)
     labels = torch.from_numpy(train.rows)
     loader = torch.utils.data.DataLoader(
@@ -314,7 +323,8 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
     os.replace(staging, out)
     os.replace(config_path(staging), config_path(out))
-    report = {"config": asdict(config), "data": [str(f.absolute()) for f in folders],
+    settings = {**asdict(config), "init": None if config.init is None else str(config.init)}
+    report = {"config": settings, "data": [str(f.absolute()) for f in folders],
               "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
               "history": history, "train_crops": len(train), "val_crops": len(val)}
     _atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())

@@ -28,6 +28,21 @@ class TestTrainDecoder:
         sa, sb = load_network(a.weights).state_dict(), load_network(b.weights).state_dict()
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
 
+    def test_warm_start(self, tiny_decoder, dataset, tmp_path):
+        fresh = train_decoder(dataset, tmp_path / "fresh", TrainConfig(epochs=1, augment=False), progress=False)
+        warm = train_decoder(dataset, tmp_path / "warm", TrainConfig(epochs=1, augment=False,
+                                                                     init=tiny_decoder.weights), progress=False)
+        assert warm.history[0]["train_loss"] < 0.5 * fresh.history[0]["train_loss"]
+
+    def test_warm_start_needs_same_network(self, tiny_decoder, dataset, tmp_path):
+        from detectors.cnn import build_network
+        from detectors.decoder_config import DecoderConfig
+        from detectors.network_decoder import save_network
+
+        other = save_network(build_network(DecoderConfig(width=8)), tmp_path / "narrow")
+        with pytest.raises(ConfigError, match="--init"):
+            train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=other), progress=False)
+
     def test_failed_run_keeps_good_weights(self, tiny_decoder, dataset, tmp_path):
         good = tmp_path / "good.safetensors"
         shutil.copyfile(tiny_decoder.weights, good)
