@@ -2,8 +2,8 @@
 
 Each process keeps one `World` per arena and reuses it: a sample repositions, recolours
 and re-lights the bodies it needs and parks the rest, so nothing is rebuilt per image.
-The result depends only on (seed, config): every draw comes from `default_rng(seed)`
-and every body a sample can show is reset by it.
+The result depends only on (seed, config): every draw comes from `default_rng(seed)`,
+every body a sample shows is posed, coloured and lit by it, and every other one is hidden.
 """
 
 from __future__ import annotations
