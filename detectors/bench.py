@@ -167,7 +167,7 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
     Raises:
         WeightsError: missing or bad weights (vgg16 without `--weights vgg16=PATH`, shipped cnn absent).
     """
-    from detectors.shipped import CLASSICAL_CONFIG, CNN_WEIGHTS, load_decoder
+    from detectors.shipped import CNN_WEIGHTS, load_decoder
 
     specs = []
     for name in config.decoder_names:
@@ -179,8 +179,6 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
                 raise WeightsError(f"shipped cnn weights {CNN_WEIGHTS} not found: pass --weights cnn=PATH or "
                                    "bench other decoders (--decoders classical)")
             weights = CNN_WEIGHTS
-        if weights is None and name == "classical" and CLASSICAL_CONFIG.is_file():
-            weights = CLASSICAL_CONFIG
         if weights is not None and not Path(weights).is_file():
             raise WeightsError(f"{name} weights {weights} not found")
         load_decoder(name, weights=weights)
