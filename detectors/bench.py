@@ -32,8 +32,8 @@ from detectors.bench_store import PointStore, file_sha256, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
 from ledcomm.errors import ConfigError, WeightsError
 
-BENCH_VERSION = 1
-"""Bumped whenever scene construction or per-sample records change (invalidates stored points)."""
+BENCH_VERSION = 2
+"""Bumped whenever `run_point`'s per-sample records change (invalidates stored points)."""
 
 QUICK_SAMPLES = 8
 FULL_SAMPLES = 100
@@ -214,9 +214,10 @@ def resolve_detector(config: BenchConfig) -> tuple[Path | None, str]:
     return path, file_sha256(path)
 
 
-READER_SOURCES: tuple[str, ...] = ("bench.py", "bench_scene.py", "led_decoder.py", "classical.py", "cnn.py",
-                                   "network_decoder.py", "detector.py")
-"""detectors/ sources that decide what a bench point reads (the renderer's are in `source_sha256`)."""
+READER_SOURCES: tuple[str, ...] = ("bench_scene.py", "led_decoder.py", "classical.py", "cnn.py", "network_decoder.py",
+                                   "detector.py")
+"""detectors/ sources that decide what a bench point reads (the renderer's are in `source_sha256`; this module's
+`run_point` is covered by `BENCH_VERSION`, so that editing the report code here keeps stored points)."""
 
 
 def reader_digest() -> str:
@@ -438,13 +439,13 @@ def render_points(points: Sequence[ScenePoint], config: BenchConfig, decoders: S
     for doc in run_tasks(tasks, run_point, config.workers, "bench points", config.progress):
         docs[ScenePoint.from_json(doc["identity"]["point"])] = doc
     wall = time.perf_counter() - start
-    rendered = [docs[t.point] for t in tasks]
-    point_seconds = [d["seconds"] for d in rendered]
+    point_seconds = [docs[p]["seconds"] for p in points]  # as stored: a resumed run keeps the cost of each point
     timing = {
         "points": len(points), "points_rendered": len(tasks), "points_reused": len(points) - len(tasks),
         "wall_seconds": wall, "workers": config.workers,
-        "mean_point_seconds": float(np.mean(point_seconds)) if point_seconds else None,
-        "mean_sample_seconds": float(np.mean(point_seconds) / config.n_samples) if point_seconds else None,
+        "sum_point_seconds": float(np.sum(point_seconds)),
+        "mean_point_seconds": float(np.mean(point_seconds)),
+        "mean_sample_seconds": float(np.mean(point_seconds) / config.n_samples),
     }  # fmt: skip
     return docs, timing
 

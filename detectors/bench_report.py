@@ -196,9 +196,11 @@ def summary_markdown(results: dict) -> str:
     lines += [
         "## Cost",
         "",
-        f"{tm['points']} points ({tm['points_rendered']} rendered, {tm['points_reused']} reused), "
-        f"{tm['workers']} worker(s), {_fmt(tm['total_seconds'], 4)} s in all; "
-        f"{_fmt(tm['mean_point_seconds'])} s per point, {_fmt(tm['mean_sample_seconds'])} s per sample.",
+        f"{tm['points']} points ({tm['points_rendered']} rendered by this call, {tm['points_reused']} reused), "
+        f"{tm['workers']} worker(s), this call {_fmt(tm['total_seconds'], 4)} s. Rendering and reading cost, "
+        f"summed over every point as stored: {_fmt(tm['sum_point_seconds'], 4)} s of one worker, "
+        f"{_fmt(tm['mean_point_seconds'])} s per point, {_fmt(tm['mean_sample_seconds'])} s per sample"
+        + (f"; temporal sweep {_fmt(t['sum_cell_seconds'], 4)} s of one worker." if t else "."),
         "",
         "Files: `results.json` (every point, every figure, CIs), `channel.json`, `plots/`.",
         "",
@@ -218,9 +220,11 @@ def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoin
     out = config.out
     files: list[Path] = []
     channel_name = config.channel_name
+    sha = next(d.sha256 for d in decoders if d.name == channel_name)
     source = (f"ledcomm bench ({'quick' if config.quick else 'full'}, {config.n_samples} samples/point, seed "
-              f"{config.seed}); decoder {channel_name}"
-              f"{' behind the detector' if config.end_to_end else ' on true boxes (no detector: P(detect)=1 in view)'}"
+              f"{config.seed}); decoder {channel_name}{f' (weights sha256 {sha[:16]})' if sha else ''}"
+              f"{f' behind the detector (sha256 {detector_sha[:16]})' if config.end_to_end else ''}"
+              f"{'' if config.end_to_end else ' on true boxes (no detector: P(detect)=1 in view)'}"
               f"; versions {generator_versions()}")
     model = fit_channel(entries, samples_of, channel_name, config.end_to_end, source)
     files.append(model.save(out / "channel.json"))

@@ -28,7 +28,7 @@ import numpy as np
 
 from detectors.bench_sweeps import NOMINAL, focal_px
 
-DISTANCES = (0.5, 1.0, 2.0, 3.0, 4.0)
+DISTANCES = (0.5, 1.0, 1.25, 1.5, 2.0, 3.0)
 QUICK_DISTANCES = (1.0, 4.0)
 SPEEDS = (0.0, 0.25, 0.5)
 QUICK_SPEEDS = (0.0, 0.5)
@@ -204,4 +204,5 @@ def run_temporal(config, decoders, detector, detector_sha: str = "") -> dict:
     cells = [docs[(d, v)]["samples"][0] for d in distances for v in speeds]
     return {"decoder": spec.name, "end_to_end": detector is not None, "fps": config.fps, "filter_k": FILTER_K,
             "exposure_ms": EXPOSURE_MS, "max_frames": max_frames, "trials": trials, "latency_s": LATENCY_S,
-            "cells": cells, "cells_rendered": len(tasks)}
+            "cells": cells, "cells_rendered": len(tasks),
+            "sum_cell_seconds": float(sum(docs[(d, v)]["seconds"] for d in distances for v in speeds))}
