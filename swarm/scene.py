@@ -73,10 +73,10 @@ class RenderScene:
         self.ox, self.oy = c.width_m / 2, c.height_m / 2
         # grain and chargers stand where the 2-D world put them
         for body, (x, y, _r) in zip(self.sr.grain, world.grain, strict=True):
-            self.sr._place(body, x - self.ox, y - self.oy, 0.0, 0.006)  # noqa: SLF001 - no public mover yet
+            self.sr.set_static_pose(body, x - self.ox, y - self.oy, 0.0)
         for body, (x, y) in zip(self.sr.chargers, world.chargers, strict=True):
             yaw = math.atan2(self.oy - y, self.ox - x) + math.pi  # back plate against the wall
-            self.sr._place(body, x - self.ox, y - self.oy, yaw, 0.008)  # noqa: SLF001
+            self.sr.set_static_pose(body, x - self.ox, y - self.oy, yaw)
         self.robots = [self.sr.add_robot(self.geometry) for _ in range(c.robots)]
         self.rats = [self.sr.add_rat() for _ in range(c.rats)]
         self.frames: list[LedFrame] = [OFF] * c.robots
