@@ -42,7 +42,7 @@ def _median_ms(fn, repeats: int) -> float:
 
 SEQ_FRAMES = 10
 FILTER_K = 5
-TEMPORAL_DISTANCES_M = (1.0, 2.0, 3.0)
+TEMPORAL_DISTANCES_M = (0.5, 1.0, 1.5)
 DRIFT_M_PER_FRAME = 0.01
 
 
