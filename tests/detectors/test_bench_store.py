@@ -69,3 +69,16 @@ class TestPointStore:
         with pytest.raises(ValueError):
             atomic_write_json(tmp_path / "r.json", {"v": float("nan")})
         assert not list(tmp_path.iterdir())
+
+
+class TestAtomicWrites:
+    def test_files_get_the_umask_mode(self, tmp_path):
+        import os
+
+        mask = os.umask(0o022)
+        try:
+            p = atomic_write_json(tmp_path / "r.json", {"v": 1})
+        finally:
+            os.umask(mask)
+        assert p.stat().st_mode & 0o777 == 0o644
+        assert json.loads(p.read_text()) == {"v": 1}
