@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds at most (default 180)")
     parser.add_argument("--camera-hz", type=float, default=None, help="camera / control rate, Hz (default 4)")
     parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
-    parser.add_argument("--channel", default=None, help="channel.json for channel mode (default: built-in placeholder)")
+    parser.add_argument("--channel", default=None,
+                        help="channel.json for channel mode (default: the shipped one measured by ledcomm bench)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--out", default=None, help="output folder (default runs/<time>/)")

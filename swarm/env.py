@@ -23,9 +23,9 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from firmware.behaviours import patrol_waypoints, wheel_speeds
-from ledcomm.channel import default_model
 from ledcomm.errors import ConfigError
 from swarm.config import EpisodeConfig, WorldConfig
+from swarm.episode import load_channel
 from swarm.sensing import GeometricPerception
 from swarm.world import World2D
 
@@ -83,7 +83,7 @@ class WarehouseEnv(ParallelEnv):
         seeds = np.random.SeedSequence(cfg.seed).spawn(3)
         self.rng_physics, self.rng_perception = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
         self.world = World2D(cfg.world, np.random.default_rng(seeds[0]))
-        channel = default_model() if cfg.mode == "channel" else None
+        channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
         self.perception = GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
         self.agents = list(self.possible_agents)
         self.steps = 0

@@ -20,6 +20,7 @@ import numpy as np
 from agent.agent import Agent, AgentConfig
 from agent.fuzzify import Readings, fuzzify_many
 from agent.state import FuzzyState
+from detectors.shipped import WEIGHTS_DIR
 from firmware.runtime import Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
 from ledcomm.message import Message
@@ -29,6 +30,23 @@ from swarm.sensing import GeometricPerception, ReadStats
 from swarm.world import World2D
 
 TIMING_KEYS: tuple[str, ...] = ("physics", "perception", "render", "detect", "decode", "agent")
+
+SHIPPED_CHANNEL = WEIGHTS_DIR / "channel.json"
+"""The channel model `ledcomm bench` measured with the shipped decoder."""
+
+
+def load_channel(path: str | None) -> tuple[ChannelModel, str]:
+    """Channel mode's model and where it came from.
+
+    Args:
+        path: a `channel.json`; None takes the shipped measured model, or the built-in
+            placeholder when no measured model ships.
+    """
+    if path:
+        return ChannelModel.load(path), str(path)
+    if SHIPPED_CHANNEL.is_file():
+        return ChannelModel.load(SHIPPED_CHANNEL), f"shipped {SHIPPED_CHANNEL.name} (measured by ledcomm bench)"
+    return default_model(), "built-in placeholder (not measured)"
 
 
 @dataclass
@@ -134,16 +152,14 @@ class Episode:
                 detector=cfg.detector,
                 decoder=cfg.decoder,
             )
-        channel = None
-        if cfg.mode == "channel":
-            channel = ChannelModel.load(cfg.channel_path) if cfg.channel_path else default_model()
+        channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
         return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
 
     def _channel_source(self) -> str | None:
         """Where channel mode's model came from (says "placeholder" for the built-in guess)."""
         if self.config.mode != "channel":
             return None
-        return self.config.channel_path or "built-in placeholder (not measured)"
+        return load_channel(self.config.channel_path)[1]
 
     def close(self) -> None:
         """Release what the perception holds (the pybullet scene in camera mode)."""
