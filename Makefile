@@ -12,7 +12,7 @@ export YOLO_AUTOINSTALL := false
 export YOLO_CONFIG_DIR := $(CURDIR)/.yolo
 export MPLBACKEND := Agg
 
-.PHONY: run test lint install weights bench clean
+.PHONY: run test lint install weights bench benchmarks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,15 +24,43 @@ $(STAMP): $(BIN)/python pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# The main job: 5 robots, 4 rats, camera mode with the shipped weights, egoistic vs empathetic
+# on the same seed; writes runs/<time>/ (metrics.json, events.jsonl, trajectories.png, episode.mp4).
 run: $(STAMP)
-	$(BIN)/ledcomm encode --signal call_for_help --state a=0.5,n=1,t=0.5,c=1,d=0.5,f=0.5
-	$(BIN)/ledcomm decode $$($(BIN)/ledcomm encode --signal call_for_help --state a=0.5,n=1,t=0.5,c=1,d=0.5,f=0.5 | head -n 1)
+	$(BIN)/ledcomm run
+
+# Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
+weights: $(STAMP)
+	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
+	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
+	$(BIN)/ledcomm render --out data/train_nominal2 --images 1500 --seed 1003 --preset nominal
+	$(BIN)/ledcomm render --out data/train_hard2    --images 1500 --seed 1004 --preset hard
+	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard --out detectors/weights/yolo.pt \
+	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard --out data/weights/cnn_stage1.safetensors \
+	    --epochs 30 --seed 0
+	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
+	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage1.safetensors \
+	    --epochs 15 --lr 1.5e-3 --seed 1 --export onnx
+
+# The published robustness figures and the shipped channel model (about half an hour here).
+bench: $(STAMP)
+	$(BIN)/ledcomm bench --out runs/bench_full --decoders cnn,classical --no-detector --samples 80 --workers 2
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
 test: lint
 	$(BIN)/pytest
+
+# Speed figures of BENCHMARKS.md.
+benchmarks: $(STAMP)
+	$(BIN)/python benchmarks/bench_codec.py
+	$(BIN)/python benchmarks/bench_reward.py
+	$(BIN)/python benchmarks/bench_render.py --samples 100 --repeats 3
+	$(BIN)/python benchmarks/bench_generate.py
+	$(BIN)/python benchmarks/bench_perception.py
+	$(BIN)/python benchmarks/bench_swarm.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
