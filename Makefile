@@ -43,9 +43,10 @@ weights: $(STAMP)
 	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage1.safetensors \
 	    --epochs 15 --lr 1.5e-3 --seed 1 --export onnx
 
-# The published robustness figures and the shipped channel model (about half an hour here).
+# The published robustness figures and the shipped channel model (about 10 minutes on 2 cores).
 bench: $(STAMP)
-	$(BIN)/ledcomm bench --out runs/bench_full --decoders cnn,classical --no-detector --samples 80 --workers 2
+	$(BIN)/ledcomm bench --out runs/bench_shipped --no-detector --samples 80 --workers 2
+	cp runs/bench_shipped/channel.json detectors/weights/channel.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
