@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from datasets.io import sha256_file
 from detectors.bench_metrics import row_string
-from detectors.bench_store import PointStore, file_sha256, identity_hash
+from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
 from ledcomm.errors import ConfigError, WeightsError
 
@@ -183,7 +184,7 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
             raise WeightsError(f"{name} weights {weights} not found")
         load_decoder(name, weights=weights)
         specs.append(DecoderSpec(name, None if weights is None else Path(weights),
-                                 "" if weights is None else file_sha256(Path(weights))))
+                                 "" if weights is None else sha256_file(Path(weights))))
     if config.channel_name not in config.decoder_names:
         raise ConfigError(f"channel decoder {config.channel_name!r} is not benched ({', '.join(config.decoder_names)})")
     return specs
@@ -211,7 +212,7 @@ def resolve_detector(config: BenchConfig) -> tuple[Path | None, str]:
     from detectors.detector import load_detector
 
     load_detector(path)
-    return path, file_sha256(path)
+    return path, sha256_file(path)
 
 
 READER_SOURCES: tuple[str, ...] = ("bench_scene.py", "led_decoder.py", "classical.py", "cnn.py", "network_decoder.py",

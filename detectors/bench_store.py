@@ -32,15 +32,6 @@ def identity_hash(identity: dict) -> str:
     return hashlib.sha256(canonical_json(identity).encode()).hexdigest()
 
 
-def file_sha256(path: Path) -> str:
-    """sha256 hex digest of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _file_mode() -> int:
     """Mode of a new regular file under the current umask (mkstemp's files are 0600)."""
     mask = os.umask(0)

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from detectors.bench_store import PointStore, atomic_write_json, canonical_json, file_sha256, identity_hash
+from detectors.bench_store import PointStore, atomic_write_json, canonical_json, identity_hash
 from ledcomm.errors import ConfigError
 
 
@@ -16,11 +16,6 @@ class TestHash:
     def test_nan_refused(self):
         with pytest.raises(ValueError):
             canonical_json({"a": float("nan")})
-
-    def test_file_sha(self, tmp_path):
-        p = tmp_path / "x.bin"
-        p.write_bytes(b"abc")
-        assert file_sha256(p) == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
 
 
 class TestPointStore:
