@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from detectors.onnx_session import open_session
 from detectors.types import Detection, ImageError
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
 from sim_render.classes import CLASS_NAMES
@@ -196,19 +197,8 @@ class OnnxDetector(Detector):
     """YOLO exported to ONNX, run by ONNX Runtime with our own letterbox and NMS (no torch)."""
 
     def __init__(self, path: Path, threads: int | None = None) -> None:
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise WeightsError(f"ONNX detector {path} not found")
-        options = ort.SessionOptions()
-        if threads is not None:
-            options.intra_op_num_threads = threads
-            options.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as err:  # onnxruntime raises its own untyped errors for bad files
-            raise WeightsError(f"ONNX detector {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+        self.session = open_session(path, "ONNX detector", threads)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         self.imgsz = int(inp.shape[2])

@@ -15,6 +15,7 @@ import numpy as np
 
 from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder
+from detectors.onnx_session import open_session
 from ledcomm.errors import WeightsError
 
 
@@ -132,20 +133,9 @@ class OnnxDecoder(LedDecoder):
     """A network decoder run by ONNX Runtime: what the robot uses (no torch)."""
 
     def __init__(self, path: Path, threads: int | None = None) -> None:
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise WeightsError(f"ONNX decoder {path} not found")
+        self.session = open_session(path, "ONNX decoder", threads)
         config = read_config(path)
-        options = ort.SessionOptions()
-        if threads is not None:
-            options.intra_op_num_threads = threads
-            options.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as err:  # onnxruntime raises its own untyped errors for bad files
-            raise WeightsError(f"ONNX decoder {path} cannot be loaded: {str(err).splitlines()[0]}") from None
         self.input_name = self.session.get_inputs()[0].name
         self.name = config.arch
         self.input_size = config.input_size
