@@ -328,8 +328,8 @@ def run_point(task: PointTask) -> dict:
     """Render and read every sample of one point, write its file, return its document."""
     from datasets.crops import crop_tower
     from datasets.seeds import sample_seed
-    from detectors.bench_store import atomic_write_bytes
     from detectors.scoring import box_iou
+    from ledcomm.atomic import atomic_write_bytes
     from sim_render.classes import LED_TOWER
 
     state = worker_state(task.decoders, task.detector)

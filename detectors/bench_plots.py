@@ -30,7 +30,7 @@ def _plt():
 def _save(fig, path: Path) -> Path:
     import io
 
-    from detectors.bench_store import atomic_write_bytes
+    from ledcomm.atomic import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -17,8 +17,9 @@ import numpy as np
 
 from detectors.bench_channel import check_channel, fit_channel
 from detectors.bench_metrics import point_metrics
-from detectors.bench_store import atomic_write_json, atomic_write_text, identity_hash
+from detectors.bench_store import atomic_write_json, identity_hash
 from detectors.bench_sweeps import FACTORS, GRIDS, ScenePoint, SweepEntry
+from ledcomm.atomic import atomic_write_text
 
 RESULTS_FORMAT = "ledcomm.bench.results"
 RESULTS_VERSION = 1

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
+from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError
 
 POINT_FORMAT = "ledcomm.bench.point"
@@ -32,37 +31,10 @@ def identity_hash(identity: dict) -> str:
     return hashlib.sha256(canonical_json(identity).encode()).hexdigest()
 
 
-def _file_mode() -> int:
-    """Mode of a new regular file under the current umask (mkstemp's files are 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    """Write `text` to `path` through a temporary file in the same folder and `os.replace`."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def atomic_write_json(path: Path, data, indent: int | None = 1) -> Path:
     """Write JSON atomically (NaN written as null is not allowed: callers pass finite numbers or None)."""
     return atomic_write_text(path, json.dumps(data, indent=indent, allow_nan=False) + "\n")
 
-
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write bytes atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 class PointStore:

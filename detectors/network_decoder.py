@@ -16,6 +16,7 @@ import numpy as np
 from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder
 from detectors.onnx_session import open_session
+from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import WeightsError
 
 
@@ -25,17 +26,9 @@ def _softmax(logits: np.ndarray) -> np.ndarray:
     return (e / e.sum(axis=-1, keepdims=True)).astype(np.float32)
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def write_config(weights: Path, config: DecoderConfig) -> None:
     """Write the JSON config beside `weights` (atomically)."""
-    _atomic_write_bytes(config_path(weights), (json.dumps(config.to_json(), indent=2) + "\n").encode())
+    atomic_write_bytes(config_path(weights), (json.dumps(config.to_json(), indent=2) + "\n").encode())
 
 
 def save_network(net, path: Path) -> Path:
@@ -54,7 +47,7 @@ def save_network(net, path: Path) -> Path:
     if path.suffix != ".safetensors":
         path = path.with_name(path.name + ".safetensors")
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    _atomic_write_bytes(path, save(state, metadata={"format": "ledcomm-led-decoder", "arch": net.config.arch}))
+    atomic_write_bytes(path, save(state, metadata={"format": "ledcomm-led-decoder", "arch": net.config.arch}))
     write_config(path, net.config)
     return path
 

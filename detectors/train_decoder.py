@@ -244,8 +244,9 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     from tqdm import tqdm
 
     from detectors.cnn import build_network, crops_to_tensor
-    from detectors.network_decoder import _atomic_write_bytes, load_network, save_network
+    from detectors.network_decoder import load_network, save_network
     from detectors.scoring import SCORED_MIN_HEIGHT_PX
+    from ledcomm.atomic import atomic_write_bytes
 
     out = Path(out)
     if out.suffix != ".safetensors":
@@ -327,7 +328,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     report = {"config": settings, "data": [str(f.absolute()) for f in folders],
               "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
               "history": history, "train_crops": len(train), "val_crops": len(val)}
-    _atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
+    atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
     return TrainResult(out, best_epoch, history)
 
 

@@ -49,14 +49,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError
 from ledcomm.frame import N_ROWS, LedFrame
@@ -441,18 +440,7 @@ class ChannelModel:
 
     def save(self, path: str | Path) -> Path:
         """Write the model atomically (temp file in the same folder, then `os.replace`)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                json.dump(self.to_json(), fh, indent=2)
-                fh.write("\n")
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write_text(path, json.dumps(self.to_json(), indent=2) + "\n")
 
 
 def _curve(edges: list[float], detect: list[float], correct: list[float], undetected_share: float) -> AxisCurve:

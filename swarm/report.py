@@ -16,11 +16,10 @@ Metric keys (one dict per episode):
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from ledcomm.atomic import atomic_write_text
 from swarm.config import EpisodeConfig
 from swarm.episode import Episode, EpisodeResult
 
@@ -30,19 +29,6 @@ METRIC_KEYS: tuple[str, ...] = (
     "messages_undecoded", "towers_missed", "decisions", "faults", "channel_model", "sim_time_s", "wall_time_s",
     "real_time_factor", "time_share",
 )
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def events_jsonl(results: Sequence[EpisodeResult]) -> str:
@@ -77,8 +63,9 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
         finally:
             episode.close()
     metrics = [r.metrics for r in results]
-    _atomic_text(out / "metrics.json", json.dumps(metrics[0] if len(metrics) == 1 else {"runs": metrics}, indent=2))
-    _atomic_text(out / "events.jsonl", events_jsonl(results))
+    summary = metrics[0] if len(metrics) == 1 else {"runs": metrics}
+    atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "events.jsonl", events_jsonl(results))
     plot_trajectories(results, out / "trajectories.png")
     if recorder is not None:
         if recorder.images:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_path
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import Symbol
 from swarm.world import World2D
@@ -199,14 +200,8 @@ class VideoRecorder:
 
     def save(self, path: str | Path, fps: float = 8.0) -> Path:
         """Write the recorded frames; MP4 through OpenCV, GIF through imageio (by suffix)."""
-        import os
-        import tempfile
-
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=path.suffix)
-        os.close(fd)
-        try:
+        with atomic_path(path, suffix=f".tmp{path.suffix}") as tmp:
             if path.suffix.lower() == ".gif":
                 import imageio.v3 as iio
 
@@ -215,15 +210,10 @@ class VideoRecorder:
                 import cv2
 
                 h, w = self.images[0].shape[:2]
-                writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
                 for img in self.images:
                     writer.write(img[:, :, ::-1])
                 writer.release()
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         return path
 
     def close(self) -> None:

@@ -1,0 +1,38 @@
+"""Tests of ledcomm/atomic.py: atomic replace, cleanup on failure, file mode."""
+
+import os
+
+import pytest
+
+from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+
+
+class TestAtomicWrite:
+    def test_writes_and_replaces(self, tmp_path):
+        path = tmp_path / "sub" / "a.json"
+        atomic_write_text(path, "old")
+        atomic_write_bytes(path, b"new")
+        assert path.read_bytes() == b"new"
+        assert sorted(p.name for p in path.parent.iterdir()) == ["a.json"]
+
+    def test_failure_keeps_old_file_and_leaves_no_temp(self, tmp_path):
+        path = tmp_path / "a.png"
+        path.write_bytes(b"good")
+        with pytest.raises(RuntimeError, match="boom"), atomic_path(path, suffix=".tmp.png") as tmp:
+            assert tmp.name.endswith(".tmp.png") and tmp.parent == tmp_path
+            tmp.write_bytes(b"half")
+            raise RuntimeError("boom")
+        assert path.read_bytes() == b"good"
+        assert [p.name for p in tmp_path.iterdir()] == ["a.png"]
+
+    def test_mode_follows_umask(self, tmp_path):
+        old = os.umask(0o022)
+        try:
+            path = atomic_write_text(tmp_path / "m.txt", "x")
+        finally:
+            os.umask(old)
+        assert path.stat().st_mode & 0o777 == 0o644
+
+    def test_rejects_text_as_bytes(self, tmp_path):
+        with pytest.raises(TypeError, match="takes bytes, got str"):
+            atomic_write_bytes(tmp_path / "x", "text")
