@@ -10,6 +10,12 @@ in the LED halo, then widened or heightened — never squeezed — to the output
 Parts outside the frame are filled with `pad_value`. The region is then resized to
 `width × height` (area averaging when shrinking, bilinear when enlarging). Boxes are
 given in pixels of the full frame, `(x1, y1, x2, y2)`, x2/y2 exclusive.
+
+A tower cut by the frame edge has a clipped box (true boxes and detections alike), which
+would centre the crop on the visible part and shift every row. So a box that touches the
+frame on one axis only is first completed past that edge to the tower's known aspect
+(`tower_aspect`, width / height of the 8-row band): the rows keep their places in the crop
+and the part outside the frame is padding, which the decoder reads as "not visible".
 """
 
 from __future__ import annotations
@@ -31,12 +37,16 @@ class CropGeometry:
         height: crop height in pixels (>= 8); 8 rows, so at least one pixel a row.
         margin: fraction of the box height / width added on each side, in [0, 2].
         pad_value: grey level 0..255 that fills parts of the region outside the frame.
+        tower_aspect: width / height of the 8-row band as the camera sees it, used to
+            complete boxes cut by the frame edge (0.56 is the median over `nominal`
+            renders, 5–95 % range 0.50–0.65); None: crop clipped boxes as they are.
     """
 
     width: int = 32
     height: int = 96
     margin: float = 0.2
     pad_value: int = 0
+    tower_aspect: float | None = 0.56
 
     def __post_init__(self) -> None:
         for name, low in (("width", 4), ("height", 8)):
@@ -48,6 +58,9 @@ class CropGeometry:
         pv = self.pad_value
         if isinstance(pv, bool) or not isinstance(pv, (int, np.integer)) or not 0 <= pv <= 255:
             raise ConfigError(f"crop pad_value must be an int in 0..255, got {pv!r}")
+        ta = self.tower_aspect
+        if ta is not None and not (isinstance(ta, (int, float)) and not isinstance(ta, bool) and 0.05 <= ta <= 20.0):
+            raise ConfigError(f"crop tower_aspect must be None or a number in [0.05, 20], got {ta!r}")
 
     def to_dict(self) -> dict:
         """JSON-ready dict (stored in the dataset card, so a decoder knows its input)."""
@@ -60,14 +73,45 @@ class CropGeometry:
         Raises:
             ConfigError: unknown keys or invalid values.
         """
-        unknown = sorted(set(data) - {"width", "height", "margin", "pad_value"})
+        unknown = sorted(set(data) - {"width", "height", "margin", "pad_value", "tower_aspect"})
         if unknown:
-            allowed = "width, height, margin, pad_value"
+            allowed = "width, height, margin, pad_value, tower_aspect"
             raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: {allowed}")
         return cls(**data)
 
 
 DEFAULT_GEOMETRY = CropGeometry()
+
+EDGE_TOLERANCE_PX = 2.0
+"""A box side within this many pixels of the frame edge counts as cut by it."""
+
+
+def complete_clipped_box(box, frame_width: int, frame_height: int, aspect: float) -> tuple[float, float, float, float]:
+    """Extend a tower box cut by the frame edge to the full tower, past the frame.
+
+    A box touching the top or bottom edge (but neither side) gets the height its width
+    implies (`width / aspect`), grown away from the edge it touches; one touching the left
+    or right edge (but neither top nor bottom) likewise gets the width its height implies.
+    A box cut on both axes, or on neither, or already at least that tall / wide, is kept.
+
+    Args:
+        box: `(x1, y1, x2, y2)` in pixels of the full frame.
+        frame_width, frame_height: the frame's size in pixels.
+        aspect: width / height of the whole tower.
+    """
+    x1, y1, x2, y2 = (float(v) for v in box)
+    tol = EDGE_TOLERANCE_PX
+    top, bottom = y1 <= tol, y2 >= frame_height - tol
+    left, right = x1 <= tol, x2 >= frame_width - tol
+    if (top or bottom) and not (left or right) and not (top and bottom):
+        full = (x2 - x1) / aspect
+        if full > y2 - y1:
+            y1, y2 = (y2 - full, y2) if top else (y1, y1 + full)
+    elif (left or right) and not (top or bottom) and not (left and right):
+        full = (y2 - y1) * aspect
+        if full > x2 - x1:
+            x1, x2 = (x2 - full, x2) if left else (x1, x1 + full)
+    return x1, y1, x2, y2
 
 
 def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, int, int, int]:
@@ -101,8 +145,9 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
 
     Args:
         image: uint8 array (H, W, 3), RGB, the full camera frame.
-        box: `(x1, y1, x2, y2)` of the tower in pixels of `image` (true box or a detection).
-        geometry: output size, margin and padding.
+        box: `(x1, y1, x2, y2)` of the tower in pixels of `image` (true box or a detection);
+            completed first when the frame edge cuts it (see `complete_clipped_box`).
+        geometry: output size, margin, padding and tower aspect.
 
     Returns:
         uint8 array (geometry.height, geometry.width, 3), RGB.
@@ -115,8 +160,11 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
     image = np.asarray(image)
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
-    rx1, ry1, rx2, ry2 = crop_region(box, geometry)
     height, width = image.shape[:2]
+    if geometry.tower_aspect is not None:
+        crop_region(box, geometry)  # the box check, with its message, before completing
+        box = complete_clipped_box(box, width, height, geometry.tower_aspect)
+    rx1, ry1, rx2, ry2 = crop_region(box, geometry)
     region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
     sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)
     if sx1 < sx2 and sy1 < sy2:

@@ -96,6 +96,8 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default=None, help="cpu, 0, ... (default: the GPU when present)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
     p.add_argument("--half-onnx", action="store_true", help="store the ONNX weights as float16 (half the size)")
+    p.add_argument("--init", type=Path, default=None, metavar="FILE.pt",
+                   help="continue from the weights of an earlier train-detector run (a second stage)")
 
 
 def run_train_detector(args: argparse.Namespace) -> int:
@@ -106,7 +108,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
                          seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,
-                         time_hours=args.hours)
+                         time_hours=args.hours, init=args.init)
     data = {"weights": str(out)}
     if args.export == "onnx":
         data["onnx"] = str(export_detector_onnx(out, imgsz=args.imgsz, half_weights=args.half_onnx))
@@ -125,6 +127,9 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
+    p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
+                   help="rows read with less confidence count as not visible when messages are decoded "
+                        "(default 0.5, as the perception pipeline; 0 keeps every row)")
 
 
 def _pct(x) -> str:
@@ -141,7 +146,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from detectors.evaluate import evaluate
 
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
-                      split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True)
+                      split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,
+                      min_row_confidence=args.min_row_confidence)
     d = result["decoder"]["details"]
     lines = [
         f"decoder {args.decoder} on {d['crops']} scored crops (tower >= {d['min_height_px']:.0f} px):",
@@ -149,9 +155,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
         f"[{_pct(d['row_accuracy']['ci95'][0])}, {_pct(d['row_accuracy']['ci95'][1])}]",
         f"  message accuracy      {_pct(d['message_accuracy']['value'])}  CI95 "
         f"[{_pct(d['message_accuracy']['ci95'][0])}, {_pct(d['message_accuracy']['ci95'][1])}]"
-        f"  over {d['valid_message_crops']} valid-message crops",
+        f"  over {d['valid_message_crops']} crops showing a whole valid message",
         f"  undetected errors     {_pct(d['undetected_error_rate']['value'])}  CI95 "
         f"[{_pct(d['undetected_error_rate']['ci95'][0])}, {_pct(d['undetected_error_rate']['ci95'][1])}]",
+        f"  wrong message passing the check, per scored crop "
+        f"{_pct(d['wrong_message_passing_check_per_crop']['value'])}; "
+        f"{d['valid_message_partly_hidden_crops']} more crops show a valid message only in part (not scored as messages)",
         "  size bins (tower px): " + "; ".join(
             f"{_bin_label(b)} rows {_pct(b['row_accuracy']['value'])} (n={b['crops']})"
             for b in result["decoder"]["size_bins"]

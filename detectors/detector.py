@@ -279,8 +279,9 @@ def train_detector(
     device: str | None = None,
     patience: int = 20,
     time_hours: float | None = None,
+    init: Path | None = None,
 ) -> Path:
-    """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights) fully offline.
+    """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights), or continue an earlier stage, offline.
 
     Training runs in a temporary folder beside `out`; only a finished run's best
     checkpoint replaces `out` (atomically), so a failed run never overwrites good weights.
@@ -295,6 +296,10 @@ def train_detector(
         patience: early-stopping patience in epochs.
         time_hours: train for this long instead (ultralytics fits the epoch count and the
             learning-rate schedule to the time after the first epoch); None: `epochs`.
+        init: a checkpoint of an earlier run of this function to continue from (a second
+            training stage, without warm-up: ultralytics' warm-up starts the biases at a
+            learning rate of 0.1, which would undo the earlier stage); None: random weights
+            from `yolo11n.yaml`. It is an ultralytics pickle, so only a path the user names.
 
     Returns:
         `out`.
@@ -321,6 +326,7 @@ def train_detector(
     import_ultralytics()
     from ultralytics import YOLO
 
+    start = str(_check_pt(Path(init))) if init is not None else False  # ultralytics' `pretrained`: weights or none
     model = YOLO("yolo11n.yaml", task="detect")
     with tempfile.TemporaryDirectory(prefix=f".{out.stem}-train-", dir=out.parent) as tmp:
         data_yaml = combined_data_yaml(folders, Path(tmp) / "data.yaml")
@@ -333,11 +339,12 @@ def train_detector(
             workers=workers,
             seed=seed,
             deterministic=True,
-            pretrained=False,
+            pretrained=start,
             amp=False,
             plots=False,
             patience=patience,
             time=time_hours,
+            **({"warmup_epochs": 0.0, "warmup_bias_lr": 0.0} if init is not None else {}),
             project=tmp,
             name="run",
             exist_ok=True,

@@ -95,18 +95,30 @@ def evaluate_detector(detector, data: Path, split: str = "all", progress: bool =
             "reflection_fp": reflection_false_positives(dets, truths), "images": len(truths)}
 
 
-def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0) -> dict:
-    """Row accuracy, message accuracy and undetected-error rate (with CIs and size bins) of a decoder."""
+def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
+                     min_row_confidence: float | None = None) -> dict:
+    """Row accuracy, message accuracy and undetected-error rate (with CIs and size bins) of a decoder.
+
+    Rows are scored as the decoder reads them; messages as the pipeline decodes them, with
+    rows under `min_row_confidence` (default `MIN_ROW_CONFIDENCE`) set to not visible.
+    """
+    from detectors.led_decoder import MIN_ROW_CONFIDENCE
     from detectors.train_decoder import load_crops
 
-    preds, rows, messages, heights = [], [], [], []
+    threshold = MIN_ROW_CONFIDENCE if min_row_confidence is None else min_row_confidence
+    if not 0.0 <= threshold <= 1.0:
+        raise ConfigError(f"min_row_confidence {threshold} out of [0, 1]")
+
+    preds, reads, rows, messages, heights = [], [], [], [], []
     t0 = time.perf_counter()
     n = 0
     for s in _splits(split):
         crops = load_crops(data, s)
         if len(crops) == 0:
             continue
-        preds.append(decoder.decode(crops.images).symbols)
+        out = decoder.decode(crops.images)
+        preds.append(out.symbols)
+        reads.append(out.read(threshold))
         rows.append(crops.rows)
         messages += crops.messages
         heights.append(crops.heights_px)
@@ -116,14 +128,16 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0) -> 
     seconds = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     result = score_rows_and_messages(np.concatenate(preds), np.concatenate(rows), messages,
-                                     np.concatenate(heights), rng)
+                                     np.concatenate(heights), rng, decode_symbols=np.concatenate(reads))
     result["details"]["decoder"] = decoder.name
+    result["details"]["min_row_confidence"] = threshold
     result["details"]["seconds_per_crop"] = seconds / n
     return result
 
 
 def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, detector_weights: Path | None = None,
-             split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True) -> dict:
+             split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True,
+             min_row_confidence: float | None = None) -> dict:
     """Everything `ledcomm evaluate` reports.
 
     Returns:
@@ -136,7 +150,7 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
     if not (data / "manifest.json").is_file():
         raise DatasetError(f"{data}: not a finished dataset folder (manifest.json missing)")
     dec = load_decoder(decoder, weights)
-    out = evaluate_decoder(dec, data, split, seed)
+    out = evaluate_decoder(dec, data, split, seed, min_row_confidence)
     result = {
         "row_accuracy": out["row_accuracy"],
         "message_accuracy": out["message_accuracy"],

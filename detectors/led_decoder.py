@@ -14,7 +14,16 @@ import numpy as np
 
 from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
-from ledcomm.palette import N_CLASSES
+from ledcomm.palette import N_CLASSES, NOT_VISIBLE
+
+MIN_ROW_CONFIDENCE = 0.5
+"""Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`).
+
+An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
+message that passes the check symbol. 0.5 was chosen on the validation splits of the
+shipped decoder's training sets (seeds 1001-1004), where it removed all 3 such reads and
+cost 0.4 % of the messages; the evaluation renders were not used to choose it.
+"""
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
 
@@ -44,6 +53,11 @@ class DecoderOutput:
     def row_confidence(self) -> np.ndarray:
         """float32 (N, 8): the probability of the chosen class of each row."""
         return self.probs.max(axis=-1)
+
+    def read(self, min_confidence: float = MIN_ROW_CONFIDENCE) -> np.ndarray:
+        """int64 (N, 8): the symbols a frame is decoded from: `symbols`, with rows whose
+        confidence is under `min_confidence` set to not visible (0 keeps every row)."""
+        return np.where(self.row_confidence < min_confidence, NOT_VISIBLE, self.symbols)
 
     @property
     def frames(self) -> list[LedFrame]:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from detectors.led_decoder import LedDecoder
+from detectors.led_decoder import MIN_ROW_CONFIDENCE, DecoderOutput, LedDecoder
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Observation
 from ledcomm.codec import decode
@@ -211,11 +211,14 @@ class Perception:
         conf: detection confidence threshold, in [0, 1].
         temporal_k: frames the per-neighbour filter votes over (1: no filter).
         min_tower_px: towers shorter than this (pixels) are reported without being decoded.
+        min_row_confidence: rows read with less confidence count as not visible, so the
+            frame fails to decode rather than risk a wrong message (see `MIN_ROW_CONFIDENCE`).
     """
 
     def __init__(self, detector=None, decoder: LedDecoder | str | Path | None = None,
                  camera: CameraModel = CameraModel(), tower_height_m: float = 0.08, conf: float = 0.25,
-                 temporal_k: int = 1, min_tower_px: float = 6.0) -> None:
+                 temporal_k: int = 1, min_tower_px: float = 6.0,
+                 min_row_confidence: float = MIN_ROW_CONFIDENCE) -> None:
         from datasets.crops import DEFAULT_GEOMETRY
         from detectors.shipped import load_decoder, load_default_detector
 
@@ -223,6 +226,8 @@ class Perception:
             raise ConfigError(f"perception conf {conf} out of [0, 1]")
         if not tower_height_m > 0:
             raise ConfigError(f"tower_height_m {tower_height_m} must be > 0")
+        if not 0.0 <= min_row_confidence <= 1.0:
+            raise ConfigError(f"perception min_row_confidence {min_row_confidence} out of [0, 1]")
         if detector is None or isinstance(detector, (str, Path)):
             detector = load_default_detector(None if detector is None else Path(detector))
         if decoder is None:
@@ -239,6 +244,7 @@ class Perception:
         self.conf = conf
         self.temporal_k = temporal_k
         self.min_tower_px = min_tower_px
+        self.min_row_confidence = min_row_confidence
         self.geometry = DEFAULT_GEOMETRY
         self._filters: dict[int, TemporalFilter] = {}
 
@@ -304,7 +310,7 @@ class Perception:
             distance = cam.distance_from_height(t.box, self.tower_height_m)
             message = frame = error = conf_rows = None
             if t.probs.size:
-                symbols = t.probs.argmax(axis=1)
+                symbols = DecoderOutput(t.probs[None]).read(self.min_row_confidence)[0]
                 frame = LedFrame(tuple(int(s) for s in symbols))
                 conf_rows = tuple(float(v) for v in t.probs.max(axis=1))
                 try:

@@ -92,6 +92,21 @@ def _rate(k: int, n: int) -> Rate:
     return Rate(k / n if n else float("nan"), lo, hi, n)
 
 
+def message_in_view(truth_rows: np.ndarray, true_messages: Sequence[Message | None]) -> np.ndarray:
+    """Per crop: does it show a valid message, i.e. the tower shows one and all 8 rows are in view.
+
+    A crop whose tower is cut by the frame edge or hidden in part shows only part of its
+    message, which no decoder can read; message figures are taken over the other crops.
+
+    Args:
+        truth_rows: int (N, 8) true row classes (0..6, see `row_truth`).
+        true_messages: N true messages, None where the tower shows no valid message.
+    """
+    truth = np.asarray(truth_rows, dtype=np.int64).reshape(-1, N_ROWS)
+    valid = np.array([m is not None for m in true_messages], dtype=bool).reshape(-1)
+    return valid & (truth != NOT_VISIBLE).all(axis=1)
+
+
 def decode_outcomes(pred_symbols: np.ndarray, true_messages: Sequence[Message | None]) -> tuple[np.ndarray, np.ndarray]:
     """Per crop: did decoding give the true message, and did it give a wrong one that passed the check.
 
@@ -117,20 +132,25 @@ def score_rows_and_messages(
     heights_px: np.ndarray,
     rng: np.random.Generator,
     min_height_px: float = SCORED_MIN_HEIGHT_PX,
+    decode_symbols: np.ndarray | None = None,
 ) -> dict:
     """Decoder figures over the scored crops, and per size bin.
 
     Args:
         pred_symbols: int (N, 8) predicted row classes (0..6).
         truth_rows: int (N, 8) true row classes (0..6, see `row_truth`).
-        true_messages: N true messages, None for crops that show no valid message.
+        true_messages: N true messages, None for towers that show no valid message.
         heights_px: float (N,) tower heights in the full frame, pixels.
         rng: generator for the bootstrap.
         min_height_px: scored-crop threshold.
+        decode_symbols: int (N, 8) the symbols messages are decoded from, when they differ
+            from `pred_symbols` (unsure rows set to not visible, `DecoderOutput.read`);
+            None: `pred_symbols`.
 
     Returns:
-        JSON-ready dict: `row_accuracy`, `message_accuracy`, `undetected_error_rate` (floats,
-        scored crops), `details` with CIs and counts, `size_bins` with the same per bin,
+        JSON-ready dict: `row_accuracy` (floats, scored crops), `message_accuracy` and
+        `undetected_error_rate` (scored crops that show a valid message, see
+        `message_in_view`), `details` with CIs and counts, `size_bins` with the same per bin,
         and `per_row_class_confusion` (7×7 counts, truth × prediction) over scored crops.
     """
     pred = np.asarray(pred_symbols, dtype=np.int64).reshape(-1, N_ROWS)
@@ -139,7 +159,8 @@ def score_rows_and_messages(
     if not (len(pred) == len(truth) == len(true_messages) == len(heights)):
         raise ValueError("pred_symbols, truth_rows, true_messages and heights_px must have the same length")
     valid = np.array([m is not None for m in true_messages], dtype=bool)
-    correct, undetected = decode_outcomes(pred, true_messages)
+    in_view = message_in_view(truth, true_messages)
+    correct, undetected = decode_outcomes(pred if decode_symbols is None else decode_symbols, true_messages)
     row_ok = pred == truth
 
     def summary(mask: np.ndarray) -> dict:
@@ -147,10 +168,11 @@ def score_rows_and_messages(
         n_rows = int(rows.size)
         row_acc = float(rows.mean()) if n_rows else float("nan")
         row_ci = bootstrap_interval(rows, rng) if n_rows else (0.0, 1.0)
-        vm = mask & valid
+        vm = mask & in_view
         msg = _rate(int(correct[vm].sum()), int(vm.sum()))
         und = _rate(int(undetected[vm].sum()), int(vm.sum()))
         und_all = _rate(int(undetected[mask].sum()), int(mask.sum()))
+        partly = mask & valid & ~in_view
         return {
             "crops": int(mask.sum()),
             "valid_message_crops": int(vm.sum()),
@@ -158,6 +180,8 @@ def score_rows_and_messages(
             "message_accuracy": msg.to_json(),
             "undetected_error_rate": und.to_json(),
             "wrong_message_passing_check_per_crop": und_all.to_json(),
+            "valid_message_partly_hidden_crops": int(partly.sum()),
+            "message_accuracy_partly_hidden": _rate(int(correct[partly].sum()), int(partly.sum())).to_json(),
         }
 
     scored = heights >= min_height_px

@@ -208,13 +208,13 @@ def augment_batch(x, generator):
 
 def quick_scores(pred: np.ndarray, data: CropSet, min_height_px: float) -> dict:
     """Validation figures without intervals: row and message accuracy over scored crops."""
-    from detectors.scoring import decode_outcomes
+    from detectors.scoring import decode_outcomes, message_in_view
 
     scored = data.heights_px >= min_height_px
     if not scored.any():  # a tiny set may hold no scored crop; then score everything
         scored = np.ones(len(data), dtype=bool)
     correct, undetected = decode_outcomes(pred, data.messages)
-    valid = np.array([m is not None for m in data.messages]) & scored
+    valid = message_in_view(data.rows, data.messages) & scored
     return {
         "row_accuracy": float((pred[scored] == data.rows[scored]).mean()),
         "message_accuracy": float(correct[valid].mean()) if valid.any() else float("nan"),

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from datasets.crops import DEFAULT_GEOMETRY, CropGeometry, crop_region, crop_tower
+from datasets.crops import DEFAULT_GEOMETRY, CropGeometry, complete_clipped_box, crop_region, crop_tower
 from ledcomm.errors import ConfigError
 
 
@@ -26,6 +26,7 @@ class TestCropGeometry:
         ({"height": 5}, "crop height must be an int >= 8"),
         ({"margin": -0.1}, "crop margin must be in [0, 2]"),
         ({"pad_value": 300}, "crop pad_value must be an int in 0..255"),
+        ({"tower_aspect": 0.0}, "crop tower_aspect must be None or a number in [0.05, 20]"),
     ])
     def test_invalid(self, kwargs, text):
         with pytest.raises(ConfigError, match=text.replace("[", r"\[").replace("]", r"\]")):
@@ -97,4 +98,33 @@ class TestCropTower:
             crop_tower(np.zeros((10, 10, 3), np.float32), (1, 1, 5, 5))
 
     def test_default_geometry_is_the_documented_one(self):
-        assert DEFAULT_GEOMETRY == CropGeometry(32, 96, 0.2, 0)
+        assert DEFAULT_GEOMETRY == CropGeometry(32, 96, 0.2, 0, 0.56)
+
+    def test_tower_cut_by_the_frame_keeps_its_rows_in_place(self):
+        # a tower 40 wide, 80 tall (aspect 0.5) at the bottom edge of a 240-row frame: only
+        # its top 50 rows are in view; its crop must equal the unclipped tower's crop with
+        # the out-of-frame part padded
+        g = CropGeometry(tower_aspect=0.5)
+        frame = _frame()
+        tall = np.zeros((400, 320, 3), np.uint8)
+        tall[:240] = frame
+        full = crop_tower(tall, (100, 190, 140, 270), g)  # the whole tower; rows below 240 are black
+        cut = crop_tower(frame, (100, 190, 140, 240), g)  # what a label or a detector gives
+        assert np.array_equal(cut, full)
+        naive = crop_tower(frame, (100, 190, 140, 240), CropGeometry(tower_aspect=None))
+        assert not np.array_equal(naive, full)
+
+
+class TestCompleteClippedBox:
+    @pytest.mark.parametrize("box, expected", [
+        ((100, 190, 140, 240), (100, 190, 140, 270)),   # bottom edge: grown down to 40 / 0.5
+        ((100, 0, 140, 30), (100, -50, 140, 30)),       # top edge: grown up
+        ((0, 50, 20, 130), (-20, 50, 20, 130)),         # left edge: grown left to 80 * 0.5
+        ((300, 50, 320, 130), (300, 50, 340, 130)),     # right edge: grown right
+        ((100, 50, 140, 130), (100, 50, 140, 130)),     # inside the frame: kept
+        ((0, 0, 20, 30), (0, 0, 20, 30)),               # a corner (both axes cut): kept
+        ((100, 0, 140, 240), (100, 0, 140, 240)),       # top and bottom: kept
+        ((100, 150, 140, 240), (100, 150, 140, 240)),   # already as tall as its width implies
+    ])
+    def test_cases(self, box, expected):
+        assert complete_clipped_box(box, 320, 240, 0.5) == pytest.approx(expected)

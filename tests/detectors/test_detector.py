@@ -86,6 +86,28 @@ class TestTrainDetector:
         assert out.stat().st_size < 0.6 * tiny_detector[1].stat().st_size
         assert OnnxDetector(out).imgsz == 64
 
+    def test_second_stage_continues_the_first(self, tiny_detector, dataset, tmp_path):
+        import torch
+        from ultralytics import YOLO
+
+        def weights(model, keys=None):
+            state = model.model.state_dict()
+            return torch.cat([state[k].flatten().float() for k in keys or state if k.endswith(".weight")])
+
+        pt = tiny_detector[0]
+        # another seed than the first stage's, so a run that ignored `init` would start elsewhere
+        out = train_detector(dataset, tmp_path / "stage2.pt", imgsz=64, epochs=1, batch=8, workers=0, device="cpu",
+                             init=pt, seed=5)
+        torch.manual_seed(123)
+        random = YOLO("yolo11n.yaml")  # 80 classes: compare the layers of equal shape
+        ours = YOLO(str(pt)).model.state_dict()
+        keys = [k for k, v in random.model.state_dict().items() if k in ours and ours[k].shape == v.shape]
+        first, second, fresh = weights(YOLO(str(pt)), keys), weights(YOLO(str(out)), keys), weights(random, keys)
+        # a few steps from the first stage's weights stay near them; a fresh network is far away
+        assert (second - first).norm() < 0.5 * (fresh - first).norm()
+        with pytest.raises(WeightsError, match="not found"):
+            train_detector(dataset, tmp_path / "x.pt", imgsz=64, epochs=1, init=tmp_path / "missing.pt")
+
     def test_failed_training_keeps_weights(self, tmp_path):
         out = tmp_path / "yolo.pt"
         out.write_bytes(b"good weights")

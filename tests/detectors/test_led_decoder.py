@@ -56,6 +56,15 @@ class TestDecoderOutput:
         assert out.frames[1].has_off_rows and len(out) == 2
         np.testing.assert_allclose(out.row_confidence[1], 0.9)
 
+    def test_read_sets_unsure_rows_to_not_visible(self):
+        probs = np.full((1, 8, 7), 0.02, np.float32)
+        probs[0, :, 3] = 0.88
+        probs[0, 5] = [0.4, 0.35, 0.05, 0.05, 0.05, 0.05, 0.05]  # row 5: an unsure red
+        out = DecoderOutput(probs)
+        assert out.symbols[0].tolist() == [3, 3, 3, 3, 3, 0, 3, 3]
+        assert out.read()[0].tolist() == [3, 3, 3, 3, 3, 6, 3, 3]
+        assert out.read(0.0)[0].tolist() == out.symbols[0].tolist()
+
     def test_bad_shape(self):
         with pytest.raises(ImageError, match=r"\(N, 8, 7\)"):
             DecoderOutput(np.zeros((2, 8, 6)))

@@ -94,3 +94,5 @@ class TestPerception:
             perception.perceive(np.zeros((240, 320, 3), np.float32))
         with pytest.raises(ConfigError, match="stream_ids"):
             perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=[0, 1])
+        with pytest.raises(ConfigError, match="min_row_confidence 1.5"):
+            Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights, min_row_confidence=1.5)

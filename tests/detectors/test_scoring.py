@@ -99,6 +99,32 @@ class TestScoreRowsAndMessages:
         out = score_rows_and_messages(truth, truth, msgs, np.full(2, 30.0), np.random.default_rng(0))
         assert out["row_accuracy"] == 1.0 and math.isnan(out["message_accuracy"])
 
+    def test_partly_hidden_messages_are_left_out_of_message_rates(self):
+        # two towers show valid messages; the second has a row cut off by the frame edge, so
+        # its crop cannot show the message: it counts for rows but not for messages
+        msgs = _messages(2)
+        truth = np.array([encode(m).symbols for m in msgs])
+        truth[1, 7] = NOT_VISIBLE
+        out = score_rows_and_messages(truth, truth, msgs, np.full(2, 30.0), np.random.default_rng(0))
+        assert out["row_accuracy"] == 1.0 and out["message_accuracy"] == 1.0
+        assert out["details"]["valid_message_crops"] == 1
+        assert out["details"]["valid_message_partly_hidden_crops"] == 1
+        assert out["details"]["message_accuracy_partly_hidden"]["value"] == 0.0
+
+    def test_messages_use_the_decode_symbols(self):
+        msgs = _messages(10)
+        truth = np.array([encode(m).symbols for m in msgs])
+        pred = truth.copy()
+        pred[:, 0] = (pred[:, 0] + 1) % 6
+        pred[:, 1] = (pred[:, 1] + 5) % 6  # a cancelling double error: passes the check
+        unsure = pred.copy()
+        unsure[:, 1] = NOT_VISIBLE  # the second wrong row was unsure: the frame is rejected
+        plain = score_rows_and_messages(pred, truth, msgs, np.full(10, 30.0), np.random.default_rng(0))
+        out = score_rows_and_messages(pred, truth, msgs, np.full(10, 30.0), np.random.default_rng(0),
+                                      decode_symbols=unsure)
+        assert out["row_accuracy"] == plain["row_accuracy"] == pytest.approx(6 / 8)
+        assert plain["undetected_error_rate"] > 0.0 and out["undetected_error_rate"] == 0.0
+
     def test_length_mismatch(self):
         with pytest.raises(ValueError, match="same length"):
             score_rows_and_messages(np.zeros((2, 8)), np.zeros((3, 8)), [None] * 2, np.ones(2),

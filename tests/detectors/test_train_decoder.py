@@ -14,10 +14,14 @@ from ledcomm.errors import ConfigError, DatasetError
 class TestTrainDecoder:
     def test_learning_happened(self, tiny_decoder, dataset):
         history = tiny_decoder.history
-        assert history[-1]["train_loss"] < history[0]["train_loss"]
-        crops = load_crops(dataset, "train")
-        pred = TorchDecoder.load(tiny_decoder.weights).decode(crops.images).symbols
-        assert (pred == crops.rows).mean() > 0.6  # chance is 1/7, the most common class 0.27
+        assert history[-1]["train_loss"] < 0.1 * history[0]["train_loss"]  # it fits the training crops
+        best = history[tiny_decoder.best_epoch - 1]
+        assert best["row_accuracy"] > 1 / 7 + 0.1  # held-out rows beat chance (7 classes)
+        # the saved checkpoint is the best epoch's: it scores the recorded validation accuracy again
+        val = load_crops(dataset, "val")
+        pred = TorchDecoder.load(tiny_decoder.weights).decode(val.images).symbols
+        scored = val.heights_px >= 24 if (val.heights_px >= 24).any() else np.ones(len(val), bool)
+        assert (pred[scored] == val.rows[scored]).mean() == pytest.approx(best["row_accuracy"], abs=1e-6)
         assert tiny_decoder.weights.with_suffix(".json").is_file()
         assert tiny_decoder.weights.with_suffix(".train.json").is_file()
 
