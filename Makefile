@@ -30,18 +30,31 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
+# Two detector stages (the second continues the first, without warm-up) and five decoder stages.
 weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
 	$(BIN)/ledcomm render --out data/train_nominal2 --images 1500 --seed 1003 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard2    --images 1500 --seed 1004 --preset hard
-	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard --out detectors/weights/yolo.pt \
-	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0 --export onnx --half-onnx
+	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard --out data/weights/yolo_stage1.pt \
+	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
+	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
+	    --out detectors/weights/yolo.pt --init data/weights/yolo_stage1.pt \
+	    --imgsz 320 --hours 1.25 --batch 16 --workers 2 --seed 1 --export onnx --half-onnx
 	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard --out data/weights/cnn_stage1.safetensors \
 	    --epochs 30 --seed 0
 	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage1.safetensors \
-	    --epochs 15 --lr 1.5e-3 --seed 1 --export onnx
+	    --out data/weights/cnn_stage2.safetensors --init data/weights/cnn_stage1.safetensors \
+	    --epochs 15 --lr 1.5e-3 --seed 1
+	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
+	    --out data/weights/cnn_stage3a.safetensors --init data/weights/cnn_stage2.safetensors \
+	    --epochs 30 --lr 2e-3 --patience 8 --seed 2
+	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
+	    --out data/weights/cnn_stage3.safetensors --init data/weights/cnn_stage3a.safetensors \
+	    --epochs 30 --lr 1e-3 --patience 30 --seed 2
+	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
+	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage3.safetensors \
+	    --epochs 30 --lr 1e-3 --patience 30 --seed 3 --export onnx
 
 # The published robustness figures and the shipped channel model (about 10 minutes on 2 cores).
 bench: $(STAMP)

@@ -160,7 +160,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         f"[{_pct(d['undetected_error_rate']['ci95'][0])}, {_pct(d['undetected_error_rate']['ci95'][1])}]",
         f"  wrong message passing the check, per scored crop "
         f"{_pct(d['wrong_message_passing_check_per_crop']['value'])}; "
-        f"{d['valid_message_partly_hidden_crops']} more crops show a valid message only in part (not scored as messages)",
+        f"{d['valid_message_partly_hidden_crops']} more crops show a valid message only in part "
+        "(not scored as messages)",
         "  size bins (tower px): " + "; ".join(
             f"{_bin_label(b)} rows {_pct(b['row_accuracy']['value'])} (n={b['crops']})"
             for b in result["decoder"]["size_bins"]

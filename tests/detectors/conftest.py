@@ -17,7 +17,7 @@ def dataset(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def tiny_decoder(dataset, tmp_path_factory):
-    """A cnn decoder trained (no augmentation, 25 epochs) on `dataset`; the best validation epoch is kept (TrainResult)."""
+    """A cnn decoder trained (no augmentation, 25 epochs) on `dataset`; the best validation epoch (TrainResult)."""
     from detectors.train_decoder import TrainConfig, train_decoder
 
     out = tmp_path_factory.mktemp("decoder") / "cnn.safetensors"
