@@ -220,8 +220,10 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
     h, w = image.shape[:2]
     dec = load_decoder(decoder, weights)
     if w <= CROP_MAX_ASPECT * h:
+        from ledcomm.frame import LedFrame
+
         out = dec.decode(image)
-        frame = out.frames[0]
+        frame = LedFrame(tuple(int(s) for s in out.read()[0]))  # unsure rows read as not visible, as in Perception
         try:
             message, error = decode(frame), None
         except DecodeError as err:
