@@ -70,9 +70,13 @@ class CropGeometry:
     def from_dict(cls, data: dict) -> CropGeometry:
         """Inverse of `to_dict`.
 
+        A dict without `tower_aspect` describes crops cut before boxes were completed at
+        the frame edge, so it reads as `tower_aspect=None`.
+
         Raises:
             ConfigError: unknown keys or invalid values.
         """
+        data = {"tower_aspect": None, **data}
         unknown = sorted(set(data) - {"width", "height", "margin", "pad_value", "tower_aspect"})
         if unknown:
             allowed = "width, height, margin, pad_value, tower_aspect"

@@ -32,6 +32,9 @@ class TestCropGeometry:
         with pytest.raises(ConfigError, match=text.replace("[", r"\[").replace("]", r"\]")):
             CropGeometry(**kwargs)
 
+    def test_card_from_before_box_completion(self):
+        assert CropGeometry.from_dict({"width": 32, "height": 96, "margin": 0.2, "pad_value": 0}).tower_aspect is None
+
     def test_unknown_key(self):
         with pytest.raises(ConfigError, match="unknown crop geometry key"):
             CropGeometry.from_dict({"width": 32, "depth": 3})
