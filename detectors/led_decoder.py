@@ -22,7 +22,7 @@ MIN_ROW_CONFIDENCE = 0.5
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
 message that passes the check symbol. 0.5 was chosen on the validation splits of the
 shipped decoder's training sets (seeds 1001-1004), where it removed all 3 such reads and
-cost 0.4 % of the messages; the evaluation renders were not used to choose it.
+cost 1 of 187 messages there; the evaluation renders were not used to choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
