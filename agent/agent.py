@@ -14,7 +14,6 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from agent.decision import Decision, check_rule, decide, signal_states
 from agent.fuzzify import FuzzifyParams, Readings, fuzzify
@@ -25,6 +24,7 @@ from agent.similarity import check_order, get_measure
 from agent.state import FuzzyState
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import Message, SignalType
+from ledcomm.yamlfile import load_yaml_mapping
 
 
 @dataclass(frozen=True)
@@ -117,14 +117,7 @@ class AgentConfig:
         Raises:
             ConfigError: unreadable file, not a mapping, or bad values.
         """
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"agent config {path}: cannot read ({exc})") from None
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"agent config {path}: must be a mapping of settings")
-        return cls.from_dict(data)
+        return cls.from_dict(load_yaml_mapping(path, "agent config"))
 
     def to_dict(self) -> dict:
         """JSON / YAML-ready dict (inverse of `from_dict`)."""

@@ -15,6 +15,7 @@ import yaml
 
 from datasets.layout import LABEL_SUFFIX, SPLITS
 from ledcomm.errors import DatasetError
+from ledcomm.yamlfile import load_yaml_mapping
 from sim_render.classes import CLASS_NAMES
 
 YOLO_IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"})
@@ -71,12 +72,7 @@ def _load_data_yaml(root: Path) -> dict:
     path = root / "data.yaml"
     if not path.is_file():
         raise DatasetError(f"{path}: missing (not a YOLO dataset folder)")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise DatasetError(f"{path}: not valid YAML ({err.__class__.__name__})") from None
-    if not isinstance(data, dict):
-        raise DatasetError(f"{path}: expected a mapping, got {type(data).__name__}")
+    data = load_yaml_mapping(path, "YOLO dataset file", error=DatasetError)
     if "download" in data:
         raise DatasetError(f"{path}: has a 'download' key; datasets must never download")
     if not isinstance(data.get("path"), str) or not Path(data["path"]).is_absolute():

@@ -15,9 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ledcomm.errors import ConfigError
+from ledcomm.yamlfile import load_yaml_mapping
 
 Range = tuple[float, float]
 
@@ -521,18 +520,6 @@ class RenderConfig:
         return cls(**kwargs)
 
 
-def _load_yaml(path: Path) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ConfigError(f"cannot read render config {path}: {err.strerror}") from None
-    except yaml.YAMLError as err:
-        raise ConfigError(f"render config {path} is not valid YAML: {err}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"render config {path} must hold a mapping, got {type(data).__name__}")
-    return data
-
-
 def preset_names() -> tuple[str, ...]:
     """Names of the shipped presets (files `sim_render/presets/*.yaml`)."""
     return tuple(sorted(p.stem for p in PRESET_DIR.glob("*.yaml")))
@@ -555,7 +542,7 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
     path = Path(text)
     if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
         raise ConfigError(f"unknown render preset {text!r}; allowed: {', '.join(preset_names())} or a .yaml file")
-    data = _load_yaml(path)
+    data = load_yaml_mapping(path, "render config")
     base = None
     if "preset" in data:
         if data["preset"] not in PRESETS:
@@ -567,7 +554,7 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
 def _load_presets() -> dict[str, RenderConfig]:
     presets = {}
     for name in preset_names():
-        data = _load_yaml(PRESET_DIR / f"{name}.yaml")
+        data = load_yaml_mapping(PRESET_DIR / f"{name}.yaml", "render preset")
         data.setdefault("name", name)
         presets[name] = RenderConfig.from_dict(data)
     return presets

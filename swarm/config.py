@@ -371,15 +371,6 @@ def load_episode_config(path) -> EpisodeConfig:
     Raises:
         ConfigError: unreadable file, invalid YAML, or an invalid configuration.
     """
-    from pathlib import Path
+    from ledcomm.yamlfile import load_yaml_mapping
 
-    import yaml
-
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ConfigError(f"episode config {path}: cannot read ({err.strerror})") from None
-    except yaml.YAMLError as err:
-        raise ConfigError(f"episode config {path}: not valid YAML ({err})") from None
-    return episode_from_dict(data or {})
+    return episode_from_dict(load_yaml_mapping(path, "episode config", empty_ok=True))

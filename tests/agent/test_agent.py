@@ -43,7 +43,7 @@ class TestAgentConfig:
         config = AgentConfig.from_yaml(path)
         assert config.rule == "best" and config.goal_weights == (1.0, 0.0, -0.5, 0.0)
         path.write_text("- 1\n- 2\n")
-        with pytest.raises(ConfigError, match="must be a mapping"):
+        with pytest.raises(ConfigError, match="must hold a mapping"):
             AgentConfig.from_yaml(path)
         with pytest.raises(ConfigError, match="cannot read"):
             AgentConfig.from_yaml(tmp_path / "missing.yaml")
