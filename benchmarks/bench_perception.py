@@ -53,14 +53,14 @@ def temporal_gain(decoder, trials: int, seed: int) -> dict:
     from datasets.crops import crop_tower
     from detectors.bench_scene import BenchScene
     from detectors.bench_sweeps import NOMINAL
-    from detectors.led_decoder import DecoderOutput
+    from detectors.led_decoder import read_symbols
     from detectors.perception import TemporalFilter
     from ledcomm.codec import decode, encode, random_message
     from ledcomm.errors import DecodeError
 
     def read(probs, message):  # as the pipeline decodes: unsure rows count as not visible
         try:
-            got = decode(tuple(int(v) for v in DecoderOutput(probs[None]).read()[0]))
+            got = decode(tuple(int(v) for v in read_symbols(probs)))
         except DecodeError:
             return "failed"
         return "correct" if got == message else "wrong"

@@ -118,12 +118,8 @@ def complete_clipped_box(box, frame_width: int, frame_height: int, aspect: float
     return x1, y1, x2, y2
 
 
-def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, int, int, int]:
-    """The integer source region `(x1, y1, x2, y2)` that `crop_tower` resamples; may extend past the frame.
-
-    Args:
-        box: `(x1, y1, x2, y2)` in pixels, finite, x1 < x2, y1 < y2.
-        geometry: output size and margin.
+def check_box(box) -> tuple[float, float, float, float]:
+    """A tower box as 4 floats `(x1, y1, x2, y2)`.
 
     Raises:
         ConfigError: the box is not 4 finite numbers with positive width and height.
@@ -134,6 +130,20 @@ def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, in
         raise ConfigError(f"tower box must be 4 numbers (x1, y1, x2, y2), got {box!r}") from None
     if not all(math.isfinite(v) for v in (x1, y1, x2, y2)) or not (x1 < x2 and y1 < y2):
         raise ConfigError(f"tower box must be finite with x1 < x2 and y1 < y2, got {box!r}")
+    return x1, y1, x2, y2
+
+
+def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, int, int, int]:
+    """The integer source region `(x1, y1, x2, y2)` that `crop_tower` resamples; may extend past the frame.
+
+    Args:
+        box: `(x1, y1, x2, y2)` in pixels, finite, x1 < x2, y1 < y2.
+        geometry: output size and margin.
+
+    Raises:
+        ConfigError: the box is not 4 finite numbers with positive width and height.
+    """
+    x1, y1, x2, y2 = check_box(box)
     grow = 1.0 + 2.0 * geometry.margin
     aspect = geometry.width / geometry.height
     h = max((y2 - y1) * grow, (x2 - x1) * grow / aspect)
@@ -166,8 +176,7 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
         raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
     height, width = image.shape[:2]
     if geometry.tower_aspect is not None:
-        crop_region(box, geometry)  # the box check, with its message, before completing
-        box = complete_clipped_box(box, width, height, geometry.tower_aspect)
+        box = complete_clipped_box(check_box(box), width, height, geometry.tower_aspect)
     rx1, ry1, rx2, ry2 = crop_region(box, geometry)
     region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
     sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)

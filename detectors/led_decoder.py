@@ -28,6 +28,13 @@ cost 1 of 187 messages there; the evaluation renders were not used to choose it.
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
 
 
+def read_symbols(probs: np.ndarray, min_confidence: float = MIN_ROW_CONFIDENCE) -> np.ndarray:
+    """int64 (..., 8): per row the most likely class of `probs` (..., 8, 7), or not visible
+    where its probability is under `min_confidence` (0 keeps every row)."""
+    probs = np.asarray(probs)
+    return np.where(probs.max(axis=-1) < min_confidence, NOT_VISIBLE, probs.argmax(axis=-1)).astype(np.int64)
+
+
 @dataclass(frozen=True)
 class DecoderOutput:
     """What a decoder read from a batch of crops.
@@ -55,9 +62,8 @@ class DecoderOutput:
         return self.probs.max(axis=-1)
 
     def read(self, min_confidence: float = MIN_ROW_CONFIDENCE) -> np.ndarray:
-        """int64 (N, 8): the symbols a frame is decoded from: `symbols`, with rows whose
-        confidence is under `min_confidence` set to not visible (0 keeps every row)."""
-        return np.where(self.row_confidence < min_confidence, NOT_VISIBLE, self.symbols)
+        """int64 (N, 8): the symbols a frame is decoded from (see `read_symbols`)."""
+        return read_symbols(self.probs, min_confidence)
 
     @property
     def frames(self) -> list[LedFrame]:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from detectors.led_decoder import MIN_ROW_CONFIDENCE, DecoderOutput, LedDecoder
+from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Observation
 from ledcomm.codec import decode
@@ -310,7 +310,7 @@ class Perception:
             distance = cam.distance_from_height(t.box, self.tower_height_m)
             message = frame = error = conf_rows = None
             if t.probs.size:
-                symbols = DecoderOutput(t.probs[None]).read(self.min_row_confidence)[0]
+                symbols = read_symbols(t.probs, self.min_row_confidence)
                 frame = LedFrame(tuple(int(s) for s in symbols))
                 conf_rows = tuple(float(v) for v in t.probs.max(axis=1))
                 try:
