@@ -54,6 +54,8 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
                    help="warm start from these weights (same arch and crop size)")
     p.add_argument("--device", default=None, help="cpu, cuda, ... (default: the GPU when present)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
+    p.add_argument("--half-onnx", action="store_true",
+                   help="store the ONNX weights as float16 (half the size; checked to pick the same rows)")
 
 
 def run_train_decoder(args: argparse.Namespace) -> int:
@@ -70,7 +72,7 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     if args.export == "onnx":
         from detectors.network_decoder import export_onnx
 
-        data["onnx"] = str(export_onnx(result.weights))
+        data["onnx"] = str(export_onnx(result.weights, half_weights=args.half_onnx))
     best = result.best
     text = (f"{result.weights}: best epoch {result.best_epoch}/{len(result.history)}, "
             f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")

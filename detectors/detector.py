@@ -8,6 +8,7 @@ shipped path or a path the user names; weights that travel should be `.onnx`.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 import zipfile
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from detectors.onnx_session import open_session
+from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
 from sim_render.classes import CLASS_NAMES
@@ -131,18 +132,27 @@ class UltralyticsDetector(Detector):
         return out
 
 
-def letterbox(frame: np.ndarray, imgsz: int) -> tuple[np.ndarray, float, tuple[float, float]]:
-    """Resize keeping the aspect ratio and pad (grey 114) to imgsz × imgsz, as ultralytics does.
+def letterbox(frame: np.ndarray, imgsz: int, stride: int | None = None
+              ) -> tuple[np.ndarray, float, tuple[float, float]]:
+    """Resize keeping the aspect ratio and pad (grey 114), as ultralytics does.
+
+    Args:
+        imgsz: the longer side after resizing.
+        stride: None pads to imgsz × imgsz; a stride pads only up to a multiple of it (the
+            "minimal rectangle" ultralytics uses for `.pt` models: 320×240 → 320×256).
 
     Returns:
-        image (imgsz, imgsz, 3) uint8, scale (new / old), (pad_x, pad_y) in pixels.
+        the padded image uint8, scale (new / old), (pad_x, pad_y) in pixels.
     """
     import cv2
 
     h, w = frame.shape[:2]
     r = min(imgsz / h, imgsz / w)
     nw, nh = round(w * r), round(h * r)
-    dw, dh = (imgsz - nw) / 2, (imgsz - nh) / 2
+    dw, dh = imgsz - nw, imgsz - nh
+    if stride:
+        dw, dh = dw % stride, dh % stride
+    dw, dh = dw / 2, dh / 2
     img = cv2.resize(frame, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nw, nh) != (w, h) else frame
     top, bottom = round(dh - 0.1), round(dh + 0.1)
     left, right = round(dw - 0.1), round(dw + 0.1)
@@ -194,22 +204,37 @@ def postprocess(raw: np.ndarray, conf: float, scale: float, pad: tuple[float, fl
 
 
 class OnnxDetector(Detector):
-    """YOLO exported to ONNX, run by ONNX Runtime with our own letterbox and NMS (no torch)."""
+    """YOLO exported to ONNX, run by ONNX Runtime with our own letterbox and NMS (no torch).
+
+    An export with free height and width (`export_detector_onnx` writes those) gets each
+    frame padded only to the next multiple of the stride, as ultralytics does for `.pt`
+    models (320×240 runs at 320×256, a fifth less work than 320×320); a fixed-size export
+    gets square frames.
+    """
 
     def __init__(self, path: Path, threads: int | None = None) -> None:
         path = Path(path)
         self.session = open_session(path, "ONNX detector", threads)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
-        self.imgsz = int(inp.shape[2])
+        meta = self.session.get_modelmeta().custom_metadata_map
+        if isinstance(inp.shape[2], int):
+            self.imgsz, self.stride = int(inp.shape[2]), None
+        else:
+            self.imgsz = _meta_int(meta.get("imgsz"), DEFAULT_IMGSZ)
+            self.stride = _meta_int(meta.get("stride"), 32)
         out_shape = self.session.get_outputs()[0].shape
         if len(out_shape) != 3 or out_shape[1] != 4 + len(CLASS_NAMES):
             raise WeightsError(f"ONNX detector {path} output {out_shape} is not a {len(CLASS_NAMES)}-class YOLO head")
         self.path = path
 
+    def letterbox(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
+        """The frame as this network takes it (see the class docstring), scale and pad."""
+        return letterbox(frame, self.imgsz, self.stride)
+
     def raw(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
         """Head output (4 + classes, anchors) for one frame, with its letterbox scale and pad."""
-        img, scale, pad = letterbox(frame, self.imgsz)
+        img, scale, pad = self.letterbox(frame)
         x = np.ascontiguousarray(img.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
         return self.session.run(None, {self.input_name: x})[0][0], scale, pad
 
@@ -219,6 +244,12 @@ class OnnxDetector(Detector):
             raw, scale, pad = self.raw(f)
             out.append(postprocess(raw, conf, scale, pad, f.shape[:2]))
         return out
+
+
+def _meta_int(text: str | None, default: int) -> int:
+    """The first number of an ultralytics metadata value ("32", "[320, 320]"), or `default`."""
+    digits = re.findall(r"\d+", text or "")
+    return int(digits[0]) if digits else default
 
 
 def _default_device() -> str:
@@ -362,40 +393,9 @@ def train_detector(
     return out
 
 
-def store_weights_half(path: Path) -> None:
-    """Rewrite an ONNX model in place with its float weights stored as float16 (half the file).
-
-    Each large float32 initializer becomes a float16 initializer followed by a `Cast` back
-    to float32, so the graph still computes in float32 (ONNX Runtime folds the casts when
-    it loads the model); only the stored precision drops (relative error ~5e-4).
-    """
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
-    model = onnx.load(str(path))
-    graph = model.graph
-    inits, casts = [], []
-    for init in graph.initializer:
-        if init.data_type == TensorProto.FLOAT and int(np.prod(init.dims)) >= 64:
-            half = numpy_helper.from_array(numpy_helper.to_array(init).astype(np.float16), init.name + "__fp16")
-            inits.append(half)
-            casts.append(helper.make_node("Cast", [half.name], [init.name], to=TensorProto.FLOAT))
-        else:
-            inits.append(init)
-    del graph.initializer[:]
-    graph.initializer.extend(inits)
-    nodes = list(graph.node)
-    del graph.node[:]
-    graph.node.extend(casts + nodes)
-    onnx.checker.check_model(model)
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}")
-    onnx.save(model, str(tmp))
-    os.replace(tmp, path)
-
-
 def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT_IMGSZ, atol: float = 1e-3,
                          check_frames: Sequence[np.ndarray] | None = None, half_weights: bool = False) -> Path:
-    """Export an ultralytics checkpoint to ONNX (fixed imgsz) and check it matches torch.
+    """Export an ultralytics checkpoint to ONNX (free frame size, longer side `imgsz`) and check it matches torch.
 
     The check feeds the same letterboxed frames to the torch network and to ONNX Runtime and
     compares the raw head outputs (boxes in pixels, class scores).
@@ -417,7 +417,7 @@ def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT
         from ultralytics import YOLO
 
         exported = YOLO(str(staged_pt), task="detect").export(
-            format="onnx", imgsz=imgsz, dynamic=False, simplify=True, opset=17, device="cpu", verbose=False
+            format="onnx", imgsz=imgsz, dynamic=True, simplify=True, opset=17, device="cpu", verbose=False
         )
         out.parent.mkdir(parents=True, exist_ok=True)
         staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
@@ -433,7 +433,7 @@ def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT
     net = det.model.model.float().eval()
     for frame in check_frames:
         raw, _, _ = onnx_det.raw(frame)
-        img, _, _ = letterbox(frame, imgsz)
+        img, _, _ = onnx_det.letterbox(frame)
         x = torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)[None])).float() / 255.0
         with torch.inference_mode():
             ref = net(x)

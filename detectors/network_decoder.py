@@ -15,9 +15,12 @@ import numpy as np
 
 from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder
-from detectors.onnx_session import open_session
+from detectors.onnx_session import open_session, store_weights_half
 from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import WeightsError
+
+HALF_LOGIT_ATOL = 0.05
+"""Largest logit difference allowed between torch and a float16-stored ONNX export."""
 
 
 def _softmax(logits: np.ndarray) -> np.ndarray:
@@ -144,7 +147,8 @@ class OnnxDecoder(LedDecoder):
 
 
 def export_onnx(
-    weights: Path, out: Path | None = None, check_crops: np.ndarray | None = None, atol: float = 1e-4
+    weights: Path, out: Path | None = None, check_crops: np.ndarray | None = None, atol: float = 1e-4,
+    half_weights: bool = False,
 ) -> Path:
     """Export a safetensors decoder to ONNX (dynamic batch) and check it matches torch.
 
@@ -153,6 +157,9 @@ def export_onnx(
         out: target `.onnx` (default: beside the weights); its config JSON is written beside it.
         check_crops: uint8 (N, H, W, 3) crops to compare on; default: 16 seeded random crops.
         atol: largest allowed absolute difference of logits.
+        half_weights: store the weights as float16 (`onnx_session.store_weights_half`, half
+            the file); the logits must then agree within `HALF_LOGIT_ATOL` and every row's
+            class must be the same as torch's.
 
     Returns:
         The ONNX path.
@@ -180,13 +187,21 @@ def export_onnx(
             opset_version=17,
             dynamo=False,
         )
-    os.replace(tmp, out)
-    write_config(out, net.config)
+    if half_weights:
+        store_weights_half(tmp)
+        atol = max(atol, HALF_LOGIT_ATOL)
     if check_crops is None:
         check_crops = np.random.default_rng(0).integers(0, 256, size=(16, h, w, 3), dtype=np.uint8)
-    ref = TorchDecoder(net).logits(check_crops)
-    got = OnnxDecoder(out).logits(check_crops)
+    write_config(tmp, net.config)
+    try:
+        ref = TorchDecoder(net).logits(check_crops)
+        got = OnnxDecoder(tmp).logits(check_crops)
+    finally:
+        config_path(tmp).unlink()
     diff = float(np.abs(ref - got).max())
-    if diff > atol:
-        raise WeightsError(f"ONNX export {out} differs from torch by {diff:.2e} (> {atol:.0e})")
+    if diff > atol or (half_weights and (ref.argmax(-1) != got.argmax(-1)).any()):
+        tmp.unlink()
+        raise WeightsError(f"ONNX export of {weights} differs from torch by {diff:.2e} (> {atol:.0e})")
+    os.replace(tmp, out)
+    write_config(out, net.config)
     return out

@@ -1,8 +1,11 @@
-"""One way to open an ONNX Runtime session on the CPU, for every network we run without torch."""
+"""ONNX helpers shared by the detector and the decoder: one way to open a CPU session, half-size weights."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+import numpy as np
 
 from ledcomm.errors import WeightsError
 
@@ -31,3 +34,34 @@ def open_session(path: Path, what: str, threads: int | None = None):
         return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     except Exception as err:  # onnxruntime raises its own untyped errors for bad files
         raise WeightsError(f"{what} {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+
+
+def store_weights_half(path: Path) -> None:
+    """Rewrite an ONNX model in place with its float weights stored as float16 (half the file).
+
+    Each large float32 initializer becomes a float16 initializer followed by a `Cast` back
+    to float32, so the graph still computes in float32 (ONNX Runtime folds the casts when
+    it loads the model); only the stored precision drops (relative error ~5e-4).
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    model = onnx.load(str(path))
+    graph = model.graph
+    inits, casts = [], []
+    for init in graph.initializer:
+        if init.data_type == TensorProto.FLOAT and int(np.prod(init.dims)) >= 64:
+            half = numpy_helper.from_array(numpy_helper.to_array(init).astype(np.float16), init.name + "__fp16")
+            inits.append(half)
+            casts.append(helper.make_node("Cast", [half.name], [init.name], to=TensorProto.FLOAT))
+        else:
+            inits.append(init)
+    del graph.initializer[:]
+    graph.initializer.extend(inits)
+    nodes = list(graph.node)
+    del graph.node[:]
+    graph.node.extend(casts + nodes)
+    onnx.checker.check_model(model)
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}")
+    onnx.save(model, str(tmp))
+    os.replace(tmp, path)

@@ -29,6 +29,12 @@ def _has_torch() -> bool:
     return importlib.util.find_spec("torch") is not None
 
 
+def _has_cuda() -> bool:
+    import torch
+
+    return torch.cuda.is_available()
+
+
 def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = "auto") -> LedDecoder:
     """Build a decoder by name.
 
@@ -80,7 +86,11 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
 
 
 def load_default_detector(weights: Path | None = None, runtime: str = "auto"):
-    """The shipped YOLO detector (or `weights`): ultralytics `.pt` with torch, else the `.onnx`.
+    """The shipped YOLO detector (or `weights`).
+
+    `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
+    a 320×240 frame in about two thirds of the CPU time ultralytics needs, BENCHMARKS.md) and
+    the ultralytics `.pt` where a CUDA GPU is present or no `.onnx` ships.
 
     Raises:
         WeightsError: missing or bad weights.
@@ -90,6 +100,9 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto"):
     if runtime not in RUNTIMES:
         raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
     if weights is None:
-        use_torch = runtime == "torch" or (runtime == "auto" and _has_torch() and DETECTOR_PT.is_file())
+        if runtime == "auto":
+            use_torch = _has_torch() and DETECTOR_PT.is_file() and (not DETECTOR_ONNX.is_file() or _has_cuda())
+        else:
+            use_torch = runtime == "torch"
         weights = DETECTOR_PT if use_torch else DETECTOR_ONNX
     return load_detector(Path(weights))

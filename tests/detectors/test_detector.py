@@ -56,6 +56,12 @@ class TestLetterboxAndNms:
         assert img.shape == (320, 320, 3) and scale == 1.0 and pad == (0, 40)
         assert img[0, 0, 0] == 114 and img[100, 100, 0] == 0
 
+    def test_letterbox_with_stride_pads_to_the_next_multiple(self):
+        img, scale, pad = letterbox(np.zeros((240, 320, 3), np.uint8), 320, stride=32)
+        assert img.shape == (256, 320, 3) and scale == 1.0 and pad == (0, 8)
+        img, scale, pad = letterbox(np.zeros((480, 640, 3), np.uint8), 320, stride=32)
+        assert img.shape == (256, 320, 3) and scale == 0.5 and pad == (0, 8)
+
     def test_nms_keeps_best_of_overlapping(self):
         boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [50, 50, 60, 60]], float)
         assert nms(boxes, np.array([0.5, 0.9, 0.7]), 0.5).tolist() == [1, 2]
@@ -80,6 +86,21 @@ class TestTrainDetector:
         assert all(isinstance(d, Detection) for d in dets)
         torch_dets = load_detector(pt, imgsz=64).detect(frame, conf=0.0)[0]
         assert all(isinstance(d, Detection) for d in torch_dets)
+
+    def test_onnx_runs_the_frame_as_ultralytics_does(self, tiny_detector, dataset):
+        """Free-size export: a wide frame is padded only to the stride, like ultralytics' `.pt` path."""
+        from datasets.io import read_png
+
+        pt, onnx_path = tiny_detector
+        det = OnnxDetector(onnx_path)
+        frame = read_png(next((dataset / "images" / "val").glob("*.png")))
+        wide = np.ascontiguousarray(frame[: frame.shape[0] // 2])  # 2.7:1 → 64×24, runs at 64×32
+        assert det.stride == 32 and det.letterbox(wide)[0].shape[:2] == (32, 64)
+        ours = sorted((d.confidence for d in det.detect(wide, conf=0.0)[0]), reverse=True)
+        theirs = sorted((d.confidence for d in load_detector(pt, imgsz=64).detect(wide, conf=0.0)[0]), reverse=True)
+        k = min(len(ours), len(theirs), 20)
+        assert k >= 5
+        np.testing.assert_allclose(ours[:k], theirs[:k], rtol=1e-3, atol=1e-6)
 
     def test_half_weights_onnx_is_smaller_and_checked(self, tiny_detector, tmp_path):
         out = export_detector_onnx(tiny_detector[0], tmp_path / "half.onnx", imgsz=64, half_weights=True)

@@ -95,6 +95,21 @@ class TestOnnx:
                                    atol=1e-4)
         assert OnnxDecoder(onnx_path).decode(x[:1]).probs.shape == (1, 8, 7)
 
+    def test_half_weights_export_is_smaller_and_reads_the_same_rows(self, saved_cnn, tmp_path):
+        full = export_onnx(saved_cnn, tmp_path / "full.onnx")
+        half = export_onnx(saved_cnn, tmp_path / "half.onnx", half_weights=True)
+        assert half.stat().st_size < 0.6 * full.stat().st_size
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["full.json", "full.onnx", "half.json", "half.onnx"]
+        x = np.random.default_rng(2).integers(0, 256, (16, 96, 32, 3), dtype=np.uint8)
+        ref, got = TorchDecoder.load(saved_cnn).logits(x), OnnxDecoder(half).logits(x)
+        assert 0 < np.abs(ref - got).max() < 0.05
+        assert (ref.argmax(-1) == got.argmax(-1)).all()
+
+    def test_failed_export_check_leaves_nothing(self, saved_cnn, tmp_path):
+        with pytest.raises(WeightsError, match="differs from torch"):
+            export_onnx(saved_cnn, tmp_path / "x.onnx", atol=-1.0)
+        assert list(tmp_path.iterdir()) == []
+
     def test_bad_onnx(self, saved_cnn, tmp_path):
         bad = tmp_path / "bad.onnx"
         bad.write_bytes(b"not an onnx model")
