@@ -54,7 +54,7 @@ weights: $(STAMP)
 	    --epochs 30 --lr 1e-3 --patience 30 --seed 2
 	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
 	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage3.safetensors \
-	    --epochs 30 --lr 1e-3 --patience 30 --seed 3 --export onnx
+	    --epochs 30 --lr 1e-3 --patience 30 --seed 3 --export onnx --half-onnx
 
 # The published robustness figures and the shipped channel model (about 10 minutes on 2 cores).
 bench: $(STAMP)

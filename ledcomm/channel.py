@@ -113,11 +113,10 @@ class Conditions:
             object.__setattr__(self, name, v)
 
 
-def _draw(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One index per row of `weights` (K, n), drawn with probability proportional to the row (>= 0, not all 0)."""
-    cum = np.cumsum(weights, axis=1)
-    u = rng.random(len(cum)) * cum[:, -1]
-    return np.minimum((cum <= u[:, None]).sum(axis=1), cum.shape[1] - 1)
+def _draw(weights: np.ndarray, rng: np.random.Generator) -> int:
+    """One index drawn with probability proportional to `weights` (>= 0, not all 0)."""
+    cum = np.cumsum(weights)
+    return min(int(np.searchsorted(cum, rng.random() * cum[-1], side="right")), len(cum) - 1)
 
 
 def conditions_array(conditions) -> np.ndarray:
@@ -294,58 +293,51 @@ class ChannelModel:
         cum = np.cumsum(probs, axis=1)
         u = rng.random(len(probs)) * cum[:, -1]
         outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
-        out: list[ChannelSample | None] = []
-        detected_wrong = []  # indices whose frames get one caught row error, drawn together below
-        for k, (outcome, frame) in enumerate(zip(outcomes.tolist(), frames, strict=True)):
-            sample = None
-            if outcome == Outcome.MISSED:
-                sample = ChannelSample(Outcome.MISSED, None)
-            elif outcome == Outcome.CORRECT:
-                sample = ChannelSample(Outcome.CORRECT, frame)
-            elif outcome == Outcome.UNDETECTED_WRONG:
-                bad = self._undetected_error(np.array(frame.symbols, dtype=np.int64), rng)
-                if bad is not None:  # None: the frame was no message (off rows), nothing valid to confuse it with
-                    sample = ChannelSample(Outcome.UNDETECTED_WRONG, LedFrame(tuple(bad.tolist())))
-            if sample is None:
-                detected_wrong.append(k)
-            out.append(sample)
-        if detected_wrong:
-            symbols = np.array([frames[k].symbols for k in detected_wrong], dtype=np.int64)
-            for k, row in zip(detected_wrong, self._detected_errors(symbols, rng).tolist(), strict=True):
-                out[k] = ChannelSample(Outcome.DETECTED_WRONG, LedFrame(tuple(row)))
-        return out  # type: ignore[return-value]
+        out = []
+        for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
+            out.append(self._corrupt(Outcome(outcome), frame, rng))
+        return out
 
-    def _wrong_symbols(self, shown: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """A misread symbol for each shown symbol (K,), drawn from the row confusions without the right one."""
+    def _corrupt(self, outcome: Outcome, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
+        if outcome == Outcome.MISSED:
+            return ChannelSample(outcome, None)
+        if outcome == Outcome.CORRECT:
+            return ChannelSample(outcome, frame)
+        symbols = np.array(frame.symbols, dtype=np.int64)
+        if outcome == Outcome.DETECTED_WRONG:
+            return ChannelSample(outcome, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+        bad = self._undetected_error(symbols, rng)
+        if bad is None:  # frame was no message (off rows): no valid neighbour to confuse it with
+            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+        return ChannelSample(outcome, LedFrame(tuple(bad.tolist())))
+
+    def _wrong_symbol(self, shown: int, rng: np.random.Generator) -> int:
         p = self._conf[shown].copy()  # type: ignore[attr-defined]
-        p[np.arange(len(shown)), shown] = 0.0
-        empty = p.sum(axis=1) <= 0
-        p[empty] = 1.0
-        p[np.flatnonzero(empty), shown[empty]] = 0.0
+        p[shown] = 0.0
+        if p.sum() <= 0:
+            p = np.ones(N_CLASSES)
+            p[shown] = 0.0
         return _draw(p, rng)
 
     def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
-        """How likely each row (..., 8) is the one read wrong: its error rate in the confusions, normalised."""
         err = 1.0 - np.diag(self._conf)[symbols]  # type: ignore[attr-defined]
-        total = err.sum(axis=-1, keepdims=True)
-        return np.where(total > 0, err / np.where(total > 0, total, 1.0), 1.0 / symbols.shape[-1])
+        return err / err.sum() if err.sum() > 0 else np.full(len(symbols), 1.0 / len(symbols))
 
-    def _detected_errors(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One row of each frame (K, 8) read wrong (always caught by the check), drawn from the row confusions."""
+    def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One row read wrong (always caught by the check), drawn from the row confusions."""
         out = symbols.copy()
-        idx = np.arange(len(symbols))
-        rows = _draw(self._row_weights(symbols), rng)
-        out[idx, rows] = self._wrong_symbols(symbols[idx, rows], rng)
+        row = _draw(self._row_weights(symbols), rng)
+        out[row] = self._wrong_symbol(int(symbols[row]), rng)
         return out
 
     def _undetected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
         """Two rows read wrong so that the check still holds and the code is a used one."""
         if (symbols >= N_DATA_SYMBOLS).any():
             return None
-        weights = self._row_weights(symbols)[None]
+        weights = self._row_weights(symbols)
         for _ in range(64):
-            i = int(_draw(weights, rng)[0])
-            new = int(self._wrong_symbols(symbols[i:i + 1], rng)[0])
+            i = _draw(weights, rng)
+            new = self._wrong_symbol(int(symbols[i]), rng)
             if new >= N_DATA_SYMBOLS:
                 continue
             delta = (new - int(symbols[i])) % N_DATA_SYMBOLS
