@@ -40,3 +40,26 @@ class TestLoadDecoder:
     def test_wrong_suffix(self, tmp_path):
         with pytest.raises(WeightsError, match="expected .safetensors or .onnx"):
             load_decoder("cnn", tmp_path / "w.pt")
+
+
+class TestLoadDefaultDetector:
+    def test_auto_takes_the_onnx_export_on_a_cpu(self):
+        import torch
+
+        from detectors.detector import OnnxDetector, UltralyticsDetector
+        from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT, load_default_detector
+
+        det = load_default_detector()
+        if torch.cuda.is_available():
+            assert isinstance(det, UltralyticsDetector) and det.path == DETECTOR_PT
+        else:
+            assert isinstance(det, OnnxDetector) and det.path == DETECTOR_ONNX
+            assert det.stride == 32  # the shipped export has a free frame size: 320×240 runs at 320×256
+        assert isinstance(load_default_detector(runtime="torch"), UltralyticsDetector)
+        assert isinstance(load_default_detector(runtime="onnx"), OnnxDetector)
+
+    def test_unknown_runtime(self):
+        from detectors.shipped import load_default_detector
+
+        with pytest.raises(ConfigError, match="runtime 'tpu'"):
+            load_default_detector(runtime="tpu")
