@@ -22,7 +22,7 @@ import numpy as np
 
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
-from detectors.types import OBSERVATION_KINDS, Observation
+from detectors.types import OBSERVATION_KINDS, Detection, Observation
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, DecodeError
 from ledcomm.frame import LedFrame
@@ -252,13 +252,20 @@ class Perception:
         """Forget every temporal track (e.g. between episodes)."""
         self._filters.clear()
 
-    def perceive(self, frames, stream_ids: list[int] | None = None) -> list[list[Observation]]:
+    def detect(self, frames) -> list[list[Detection]]:
+        """The detector's boxes for each frame, at this pipeline's confidence threshold."""
+        return self.detector.detect(frames, conf=self.conf)
+
+    def perceive(self, frames, stream_ids: list[int] | None = None,
+                 detections: list[list[Detection]] | None = None) -> list[list[Observation]]:
         """Observations for each frame.
 
         Args:
             frames: uint8 RGB (H, W, 3), (N, H, W, 3), or a list of frames (one per robot).
             stream_ids: which camera each frame comes from (for the temporal filter);
                 default 0..N-1.
+            detections: `detect(frames)` already run (e.g. frame by frame while the next
+                frame renders); None runs it here.
 
         Returns:
             one list of `Observation`s per frame.
@@ -271,7 +278,10 @@ class Perception:
             stream_ids = list(range(len(frames)))
         if len(stream_ids) != len(frames):
             raise ConfigError(f"stream_ids has {len(stream_ids)} entries for {len(frames)} frames")
-        detections = self.detector.detect(frames, conf=self.conf)
+        if detections is None:
+            detections = self.detect(frames)
+        elif len(detections) != len(frames):
+            raise ConfigError(f"detections has {len(detections)} entries for {len(frames)} frames")
         per_frame_towers: list[list[_Tower]] = []
         crops, owners = [], []
         for f, (frame, dets) in enumerate(zip(frames, detections, strict=True)):

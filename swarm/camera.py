@@ -1,11 +1,14 @@
-"""`camera` perception: render every robot's camera, run the detectors on the batch, decode.
+"""`camera` perception: render every robot's camera, run the detectors, decode.
 
 Per camera frame: the pybullet scene is synced to the 2-D world, each live robot's camera
 is rendered (its turret stepping through `TURRET_DEG` while it patrols, straight ahead
-while it pursues), all frames go through `detectors.perception.Perception` in one batch
-(one YOLO call, one decoder call), and each robot's observations are turned from the
-camera frame into the robot frame. Observations of the other turret directions are kept
-for `MEMORY_S` so a robot's percept covers its ~240° view.
+while it pursues). Each frame goes to the detector on a worker thread as soon as it is
+rendered, so YOLO on one robot's frame runs while the next one renders (pybullet and ONNX
+Runtime both let go of the GIL; the results are the same as one after the other). The
+towers of all frames are then decoded in one batch by `detectors.perception.Perception`,
+and each robot's observations are turned from the camera frame into the robot frame.
+Observations of the other turret directions are kept for `MEMORY_S` so a robot's percept
+covers its ~240° view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
 stacks but do not grade their colour. Message reads are scored against the truth by
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -88,9 +92,9 @@ class CameraPerception:
         if perception is None:
             perception = Perception(detector=detector, decoder=decoder, camera=model,
                                     tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
-        perception.detector = _Timed(perception.detector, "detect", self.timing, "detect")
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
         self.step = 0
         n = world.config.robots
         self.memory: list[dict[float, tuple[float, list[Observation]]]] = [{} for _ in range(n)]
@@ -105,7 +109,7 @@ class CameraPerception:
         self.scene.sync()
         behaviours = self.behaviours()
         t0 = time.perf_counter()
-        frames, owners, turrets, failed = [], [], [], {}
+        frames, owners, turrets, pending, failed = [], [], [], [], {}
         for i in range(w.config.robots):
             if not w.alive[i]:
                 continue
@@ -114,17 +118,30 @@ class CameraPerception:
             else:
                 turret = math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
             try:
-                frames.append(self.scene.robot_view(i, turret, rng))
+                frame = self.scene.robot_view(i, turret, rng)
             except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
                 failed[i] = err
                 continue
+            frames.append(frame)
             owners.append(i)
             turrets.append(turret)
-        self.timing["render"] = self.timing.get("render", 0.0) + time.perf_counter() - t0
+            pending.append(self.pool.submit(self.perception.detect, [frame]))
+        t1 = time.perf_counter()
+        self.timing["render"] = self.timing.get("render", 0.0) + t1 - t0
         self.step += 1
+        detections, kept = [], []
+        for k, job in enumerate(pending):
+            try:
+                detections.append(job.result()[0])
+                kept.append(k)
+            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
+                failed[owners[k]] = err
+        # only the detection time not hidden behind rendering: the shares of an episode add up to its wall time
+        self.timing["detect"] = self.timing.get("detect", 0.0) + time.perf_counter() - t1
+        frames, owners, turrets = ([xs[k] for k in kept] for xs in (frames, owners, turrets))
         try:
-            detected = self.perception.perceive(frames, stream_ids=owners) if frames else []
-        except Exception as err:  # noqa: BLE001 - a failing detector batch must not stop the swarm
+            detected = self.perception.perceive(frames, stream_ids=owners, detections=detections) if frames else []
+        except Exception as err:  # noqa: BLE001 - a failing decoder batch must not stop the swarm
             failed.update({i: err for i in owners})
             detected, owners, turrets = [], [], []
         stats = ReadStats([])
@@ -179,7 +196,8 @@ class CameraPerception:
             stats.reads.append((i, shown[others[k]], o.message, o.decode_error))
 
     def close(self) -> None:
-        """Release the pybullet scene."""
+        """Release the pybullet scene and the detection thread."""
+        self.pool.shutdown(wait=True)
         self.scene.close()
 
 

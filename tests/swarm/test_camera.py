@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ledcomm.errors import ConfigError
 from swarm.config import EpisodeConfig, WorldConfig
 from swarm.episode import Episode, run_episode
 from swarm.robot_sim import shipped_weights_present
@@ -110,3 +111,56 @@ def test_robot_command_runs_the_firmware_camera_loop(detector, capsys):
     assert robot_cli.run(parser.parse_args(argv)) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["perception"] == "camera" and sum(out["ticks_per_behaviour"].values()) == 4
+
+
+class _FailsEveryThirdFrame:
+    """A real detector that throws on every third frame it is given."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.calls = inner, 0
+
+    def detect(self, frames, conf=0.25):
+        self.calls += 1
+        if self.calls % 3 == 0:
+            raise RuntimeError("lens fogged")
+        return self.inner.detect(frames, conf)
+
+
+class TestPipelinedDetection:
+    def config(self, detector) -> EpisodeConfig:
+        return camera(EpisodeConfig(world=WorldConfig(robots=3, rats=1), seed=4), detector, seconds=1.5)
+
+    def test_same_seed_same_episode(self, detector):
+        a, b = run_episode(self.config(detector)), run_episode(self.config(detector))
+        assert a.events == b.events
+        assert {k: v for k, v in a.metrics.items() if k not in ("wall_time_s", "real_time_factor", "time_share")} == {
+            k: v for k, v in b.metrics.items() if k not in ("wall_time_s", "real_time_factor", "time_share")}
+
+    def test_detections_handed_in_give_the_same_observations(self, detector):
+        """What the pipeline does (detect frame by frame on a thread, then perceive) equals one batch call."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        ep = Episode(self.config(detector))
+        try:
+            ep.frame()
+            cam = ep.perception
+            frames = [cam.scene.robot_view(i, 0.0, np.random.default_rng(i)) for i in range(3)]
+            with ThreadPoolExecutor(1) as pool:
+                detections = [job.result()[0] for job in [pool.submit(cam.perception.detect, [f]) for f in frames]]
+            assert cam.perception.perceive(frames, detections=detections) == cam.perception.perceive(frames)
+            with pytest.raises(ConfigError, match="detections has 1 entries for 3 frames"):
+                cam.perception.perceive(frames, detections=detections[:1])
+        finally:
+            ep.close()
+
+    def test_a_frame_the_detector_fails_on_costs_one_robot_its_percept(self, detector):
+        ep = Episode(self.config(detector))
+        try:
+            ep.perception.perception.detector = _FailsEveryThirdFrame(ep.perception.perception.detector)
+            r = ep.run()
+        finally:
+            ep.close()
+        errors = [e for e in r.events if e["event"] == "perception_error"]
+        assert errors and all("lens fogged" in e["error"] and e["robot"] in (0, 1, 2) for e in errors)
+        assert r.metrics["faults"] == len(errors) and r.metrics["sim_time_s"] == pytest.approx(1.5)
+        assert r.metrics["messages_read"] + r.metrics["messages_undecoded"] + r.metrics["messages_misread"] > 0
