@@ -247,9 +247,9 @@ class OnnxDetector(Detector):
 
 
 def _meta_int(text: str | None, default: int) -> int:
-    """The first number of an ultralytics metadata value ("32", "[320, 320]"), or `default`."""
-    digits = re.findall(r"\d+", text or "")
-    return int(digits[0]) if digits else default
+    """The largest number of an ultralytics metadata value ("32", "[256, 320]"), or `default`."""
+    numbers = [int(v) for v in re.findall(r"\d+", text or "")]
+    return max(numbers) if numbers else default
 
 
 def _default_device() -> str:
