@@ -258,15 +258,19 @@ def _default_device() -> str:
     return "0" if torch.cuda.is_available() else "cpu"
 
 
-def load_detector(path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None) -> Detector:
+def load_detector(path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None,
+                  threads: int | None = None) -> Detector:
     """A detector from `.pt` (ultralytics, torch) or `.onnx` (ONNX Runtime).
+
+    Args:
+        threads: ONNX Runtime intra-op threads (None: its default, one per core).
 
     Raises:
         WeightsError: unknown suffix, missing, truncated or foreign file.
     """
     path = Path(path)
     if path.suffix == ".onnx":
-        return OnnxDetector(path)
+        return OnnxDetector(path, threads)
     if path.suffix == ".pt":
         return UltralyticsDetector(path, imgsz=imgsz, device=device)
     raise WeightsError(f"detector weights {path}: expected a .pt (ultralytics) or .onnx file")

@@ -85,12 +85,15 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
     return decoder
 
 
-def load_default_detector(weights: Path | None = None, runtime: str = "auto"):
+def load_default_detector(weights: Path | None = None, runtime: str = "auto", threads: int | None = None):
     """The shipped YOLO detector (or `weights`).
 
     `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
     a 320×240 frame in about two thirds of the CPU time ultralytics needs, BENCHMARKS.md) and
     the ultralytics `.pt` where a CUDA GPU is present or no `.onnx` ships.
+
+    Args:
+        threads: ONNX Runtime intra-op threads (None: one per core).
 
     Raises:
         WeightsError: missing or bad weights.
@@ -105,4 +108,4 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto"):
         else:
             use_torch = runtime == "torch"
         weights = DETECTOR_PT if use_torch else DETECTOR_ONNX
-    return load_detector(Path(weights))
+    return load_detector(Path(weights), threads=threads)

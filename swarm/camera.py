@@ -21,6 +21,7 @@ import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -38,6 +39,9 @@ MEMORY_S = 1.05
 
 FORWARD = frozenset({"chase", "encircle", "help", "verify_grain", "search", "recharge"})
 """Behaviours during which the turret looks straight ahead."""
+
+DETECT_THREADS: int | None = 1
+"""ONNX Runtime threads of the detector here: one, since rendering keeps the other core busy."""
 
 MATCH_RAD = math.radians(8.0)
 """A decoded tower within this bearing of a true robot is scored against that robot's message."""
@@ -81,6 +85,7 @@ class CameraPerception:
     def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
                  behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None) -> None:
         from detectors.perception import CameraModel, Perception
+        from detectors.shipped import load_default_detector
 
         self.world = world
         self.inspect_m = inspect_m
@@ -90,7 +95,8 @@ class CameraPerception:
         model = CameraModel(width=resolution[0], height=resolution[1], hfov_deg=self.scene.hfov_deg,
                             mount_height_m=self.scene.camera_height_m, pitch_deg=0.0)
         if perception is None:
-            perception = Perception(detector=detector, decoder=decoder, camera=model,
+            yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS)
+            perception = Perception(detector=yolo, decoder=decoder, camera=model,
                                     tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
