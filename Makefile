@@ -30,31 +30,36 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Two detector stages (the second continues the first, without warm-up) and five decoder stages.
+# Three detector stages (each continues the last, without warm-up) and seven decoder stages.
+SETS2 = data/train_nominal data/train_hard
+SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
+SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
 weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
 	$(BIN)/ledcomm render --out data/train_nominal2 --images 1500 --seed 1003 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard2    --images 1500 --seed 1004 --preset hard
-	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard --out data/weights/yolo_stage1.pt \
+	$(BIN)/ledcomm render --out data/train_nominal3 --images 1500 --seed 1005 --preset nominal
+	$(BIN)/ledcomm render --out data/train_hard3    --images 2500 --seed 1006 --preset hard
+	$(BIN)/ledcomm train-detector --data $(SETS2) --out data/weights/yolo_stage1.pt \
 	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
-	$(BIN)/ledcomm train-detector --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out detectors/weights/yolo.pt --init data/weights/yolo_stage1.pt \
-	    --imgsz 320 --hours 1.25 --batch 16 --workers 2 --seed 1 --export onnx --half-onnx
-	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard --out data/weights/cnn_stage1.safetensors \
-	    --epochs 30 --seed 0
-	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out data/weights/cnn_stage2.safetensors --init data/weights/cnn_stage1.safetensors \
-	    --epochs 15 --lr 1.5e-3 --seed 1
-	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out data/weights/cnn_stage3a.safetensors --init data/weights/cnn_stage2.safetensors \
-	    --epochs 30 --lr 2e-3 --patience 8 --seed 2
-	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out data/weights/cnn_stage3.safetensors --init data/weights/cnn_stage3a.safetensors \
-	    --epochs 30 --lr 1e-3 --patience 30 --seed 2
-	$(BIN)/ledcomm train-decoder --data data/train_nominal data/train_hard data/train_nominal2 data/train_hard2 \
-	    --out detectors/weights/cnn.safetensors --init data/weights/cnn_stage3.safetensors \
-	    --epochs 30 --lr 1e-3 --patience 30 --seed 3 --export onnx --half-onnx
+	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage2.pt --init data/weights/yolo_stage1.pt \
+	    --imgsz 320 --hours 1.25 --batch 16 --workers 2 --seed 1
+	$(BIN)/ledcomm train-detector --data $(SETS4) --out detectors/weights/yolo.pt --init data/weights/yolo_stage2.pt \
+	    --imgsz 320 --hours 1.7 --batch 16 --workers 2 --seed 2 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data $(SETS2) --out data/weights/cnn_stage1.safetensors --epochs 30 --seed 0
+	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage2.safetensors \
+	    --init data/weights/cnn_stage1.safetensors --epochs 15 --lr 1.5e-3 --seed 1
+	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage3a.safetensors \
+	    --init data/weights/cnn_stage2.safetensors --epochs 30 --lr 2e-3 --patience 8 --seed 2
+	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage3.safetensors \
+	    --init data/weights/cnn_stage3a.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 2
+	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage4.safetensors \
+	    --init data/weights/cnn_stage3.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 3
+	$(BIN)/ledcomm train-decoder --data $(SETS6) --out data/weights/cnn_stage5.safetensors \
+	    --init data/weights/cnn_stage4.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 4
+	$(BIN)/ledcomm train-decoder --data $(SETS6) --out detectors/weights/cnn.safetensors \
+	    --init data/weights/cnn_stage5.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 5 --export onnx --half-onnx
 
 # The published robustness figures and the shipped channel model (about 10 minutes on 2 cores).
 bench: $(STAMP)
