@@ -89,8 +89,8 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
     """The shipped YOLO detector (or `weights`).
 
     `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
-    a 320×240 frame in about two thirds of the CPU time ultralytics needs, BENCHMARKS.md) and
-    the ultralytics `.pt` where a CUDA GPU is present or no `.onnx` ships.
+    a 320×240 frame in about a third of the time of ultralytics' `.pt` path: 14 vs 40 ms on
+    one thread, BENCHMARKS.md) and the `.pt` where a CUDA GPU is present or no `.onnx` ships.
 
     Args:
         threads: ONNX Runtime intra-op threads (None: one per core).
