@@ -143,7 +143,12 @@ def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, in
     Raises:
         ConfigError: the box is not 4 finite numbers with positive width and height.
     """
-    x1, y1, x2, y2 = check_box(box)
+    return _region(check_box(box), geometry)
+
+
+def _region(box: tuple[float, float, float, float], geometry: CropGeometry) -> tuple[int, int, int, int]:
+    """`crop_region` of a box `check_box` has passed."""
+    x1, y1, x2, y2 = box
     grow = 1.0 + 2.0 * geometry.margin
     aspect = geometry.width / geometry.height
     h = max((y2 - y1) * grow, (x2 - x1) * grow / aspect)
@@ -175,9 +180,10 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
     height, width = image.shape[:2]
+    box = check_box(box)
     if geometry.tower_aspect is not None:
-        box = complete_clipped_box(check_box(box), width, height, geometry.tower_aspect)
-    rx1, ry1, rx2, ry2 = crop_region(box, geometry)
+        box = complete_clipped_box(box, width, height, geometry.tower_aspect)
+    rx1, ry1, rx2, ry2 = _region(box, geometry)
     region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
     sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)
     if sx1 < sx2 and sy1 < sy2:
