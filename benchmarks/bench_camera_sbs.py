@@ -3,8 +3,8 @@
 Runs the same camera-mode episode (seed 0, 10 simulated seconds, 320×240 at 4 Hz, 4 rats) for
 5 and 10 robots, alternating between the checkouts for `--repeats` rounds, and reports the best
 real-time factor of each (the machine is shared: the best of a few runs is the least disturbed).
-This checkout also runs with ONNX Runtime on its default thread count instead of
-`swarm.camera.DETECT_THREADS`. Each checkout uses its own shipped weights.
+This checkout runs twice: with its default render workers and with none (`render_workers=0`,
+everything in one process). Each checkout uses its own shipped weights.
 
     git worktree add /tmp/ledcomm_prev <commit>
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_camera_sbs.py --baseline /tmp/ledcomm_prev
@@ -21,15 +21,14 @@ from pathlib import Path
 
 EPISODE = """
 import json, sys
-import swarm.camera as camera
-if sys.argv[2] != "-" and hasattr(camera, "DETECT_THREADS"):
-    camera.DETECT_THREADS = None if sys.argv[2] == "default" else int(sys.argv[2])
 from swarm.config import EpisodeConfig, WorldConfig
 from swarm.episode import run_episode
+extra = {} if sys.argv[2] == "-" else {"render_workers": int(sys.argv[2])}
 cfg = EpisodeConfig(world=WorldConfig(robots=int(sys.argv[1]), rats=4), mode="camera", seed=0, duration_s=10,
-                    stop_at_goal=False)
+                    stop_at_goal=False, **extra)
 m = run_episode(cfg).metrics
-print(json.dumps({"rtf": m["real_time_factor"], "share": m["time_share"], "reads": m["messages_read"]}))
+print(json.dumps({"rtf": m["real_time_factor"], "share": m["time_share"], "reads": m["messages_read"],
+                  "workers": getattr(cfg, "workers", 0)}))
 """
 
 
@@ -40,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="benchmarks/results/bench_camera_sbs.json")
     args = parser.parse_args(argv)
     here = Path(__file__).resolve().parent.parent
-    variants = [("baseline", args.baseline, "-"), ("this", here, "-"), ("this, ORT default threads", here, "default")]
+    variants = [("baseline", args.baseline, "-"), ("this", here, "-"), ("this, no render workers", here, "0")]
     runs: dict[str, list[dict]] = {}
     for rep in range(args.repeats):
         for robots in (5, 10):

@@ -1,10 +1,12 @@
 """Swarm episode speed: real-time factor (simulated s per wall s) per mode and robot count.
 
-Runs one episode per (mode, robots) on the same seed with `stop_at_goal=False` (fixed
-simulated time) and reports the real-time factor (per wall second, and per CPU second of
-this process, which a busy shared machine distorts less) and the share of wall time spent in
-physics, perception (the geometric stand-in), rendering, detection, decoding and the
-agents (runtimes: fuzzify, decide, behaviours). Camera mode needs the shipped detector
+Runs one episode per (mode, robots[, render workers]) on the same seed with
+`stop_at_goal=False` (fixed simulated time) and reports the real-time factor (per wall
+second, and per CPU second of this process and its render workers, which a busy shared
+machine distorts less) and the share of wall time spent in physics, perception (the
+geometric stand-in), rendering, detection, decoding and the agents (runtimes: fuzzify,
+decide, behaviours). `--render-workers 0 2` measures camera mode in one process and in two
+render processes side by side. Camera mode needs the shipped detector
 weights; it is skipped (and said so in the JSON) when they are missing.
 
     OMP_NUM_THREADS=2 python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json
@@ -22,17 +24,25 @@ import time
 from pathlib import Path
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its finished children (camera mode's render workers)."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
 def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, int], camera_hz: float,
-        detector: str | None = None, decoder: str | None = None) -> dict:
+        detector: str | None = None, decoder: str | None = None, render_workers: int | None = None) -> dict:
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import run_episode
 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
                         duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
-                        detector=detector, decoder=decoder)
-    t0, c0 = time.perf_counter(), time.process_time()
+                        detector=detector, decoder=decoder, render_workers=render_workers)
+    t0, c0 = time.perf_counter(), _cpu_s()
     m = run_episode(cfg).metrics
-    total, cpu = time.perf_counter() - t0, time.process_time() - c0
+    total, cpu = time.perf_counter() - t0, _cpu_s() - c0
     return {
         "mode": mode,
         "robots": robots,
@@ -45,6 +55,7 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
         "time_share": m["time_share"],
         "camera_hz": camera_hz,
         "resolution": list(resolution) if mode == "camera" else None,
+        "render_workers": cfg.workers if mode == "camera" else None,
         "messages_read": m["messages_read"],
         "messages_misread": m["messages_misread"],
         "messages_undecoded": m["messages_undecoded"],
@@ -63,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
     parser.add_argument("--decoder", default=None, help="decoder name or weights (camera mode; default: shipped cnn)")
+    parser.add_argument("--render-workers", type=int, nargs="+", default=[None],
+                        help="camera mode render processes, each measured (default: the machine's choice)")
     args = parser.parse_args(argv)
     resolution = tuple(int(v) for v in args.resolution.split("x"))
     from swarm.robot_sim import shipped_weights_present
@@ -73,15 +86,18 @@ def main(argv: list[str] | None = None) -> int:
             skipped.append({"mode": "camera", "reason": "no shipped detector / decoder weights in detectors/weights/"})
             continue
         for robots in args.robots:
-            sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
-            row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder)
-            row["detector"] = args.detector or "shipped"
-            row["decoder"] = args.decoder or "shipped cnn"
-            rows.append(row)
-            shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
-            print(f"{mode:8s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "
-                  f"({row['real_time_factor_cpu']:.1f}x per CPU s; {row['sim_s']:.0f} sim s in {row['wall_s']:.2f} s; "
-                  f"{shares})")
+            for workers in (args.render_workers if mode == "camera" else [None]):
+                sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
+                row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder,
+                          workers)
+                row["detector"] = args.detector or "shipped"
+                row["decoder"] = args.decoder or "shipped cnn"
+                rows.append(row)
+                shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
+                label = f"{mode} ({row['render_workers']} workers)" if mode == "camera" else mode
+                print(f"{label:20s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "
+                      f"({row['real_time_factor_cpu']:.1f}x per CPU s; {row['sim_s']:.0f} sim s in "
+                      f"{row['wall_s']:.2f} s; {shares})")
     result = {
         "benchmark": "bench_swarm",
         "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),

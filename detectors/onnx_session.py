@@ -27,6 +27,8 @@ def open_session(path: Path, what: str, threads: int | None = None):
     if not path.is_file():
         raise WeightsError(f"{what} {path} not found")
     options = ort.SessionOptions()
+    # idle threads sleep instead of spinning: they would take the core from the renderer (or another session)
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     if threads is not None:
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1

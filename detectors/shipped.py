@@ -1,7 +1,8 @@
 """The shipped default weights (`detectors/weights/`) and the one place decoders are built by name.
 
-`load_decoder("cnn")` gives the shipped CNN (torch when torch is installed, else ONNX
-Runtime), `load_decoder("vgg16", weights=PATH)` a VGG16 reference (never shipped),
+`load_decoder("cnn")` gives the shipped CNN (ONNX Runtime on a CPU; torch where a CUDA GPU
+is present or no `.onnx` ships: the same rule picks the detector's runtime),
+`load_decoder("vgg16", weights=PATH)` a VGG16 reference (never shipped),
 `load_decoder("classical")` the OpenCV baseline (its default thresholds are the ones
 `detectors.classical.fit_thresholds` picked on training crops; a JSON of other thresholds
 may be given as its weights).
@@ -35,6 +36,11 @@ def _has_cuda() -> bool:
     return torch.cuda.is_available()
 
 
+def _auto_uses_torch(torch_file: Path, onnx_file: Path) -> bool:
+    """`auto`'s choice between a network's torch and ONNX files: ONNX on a CPU, torch with CUDA or no ONNX."""
+    return _has_torch() and torch_file.is_file() and (not onnx_file.is_file() or _has_cuda())
+
+
 def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = "auto") -> LedDecoder:
     """Build a decoder by name.
 
@@ -43,7 +49,8 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
         weights: `.safetensors` (torch), `.onnx` (ONNX Runtime) or, for `classical`, a JSON
             `{"thresholds": {...}}` of `ClassicalConfig` fields; None: the shipped file (vgg16
             has none) or, for `classical`, the default thresholds.
-        runtime: `torch`, `onnx`, or `auto` (torch when installed) — for the shipped cnn.
+        runtime: `torch`, `onnx`, or `auto` (ONNX Runtime on a CPU: 0.32 vs 1.00 ms a crop at
+            batch 32, BENCHMARKS.md; torch with CUDA) — for the shipped cnn.
 
     Raises:
         ConfigError: unknown name or runtime. WeightsError: missing or bad weights.
@@ -67,7 +74,10 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
     if weights is None:
         if name == "vgg16":
             raise WeightsError("vgg16 is not shipped (too large): pass its weights (--weights PATH.safetensors)")
-        use_torch = runtime == "torch" or (runtime == "auto" and _has_torch())
+        if runtime == "auto":
+            use_torch = _auto_uses_torch(CNN_WEIGHTS, CNN_ONNX)
+        else:
+            use_torch = runtime == "torch"
         weights = CNN_WEIGHTS if use_torch else CNN_ONNX
     weights = Path(weights)
     if weights.suffix == ".onnx":
@@ -104,7 +114,7 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
         raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
     if weights is None:
         if runtime == "auto":
-            use_torch = _has_torch() and DETECTOR_PT.is_file() and (not DETECTOR_ONNX.is_file() or _has_cuda())
+            use_torch = _auto_uses_torch(DETECTOR_PT, DETECTOR_ONNX)
         else:
             use_torch = runtime == "torch"
         weights = DETECTOR_PT if use_torch else DETECTOR_ONNX

@@ -2,13 +2,15 @@
 
 Per camera frame: the pybullet scene is synced to the 2-D world, each live robot's camera
 is rendered (its turret stepping through `TURRET_DEG` while it patrols, straight ahead
-while it pursues). Each frame goes to the detector on a worker thread as soon as it is
-rendered, so YOLO on one robot's frame runs while the next one renders (pybullet and ONNX
-Runtime both let go of the GIL; the results are the same as one after the other). The
-towers of all frames are then decoded in one batch by `detectors.perception.Perception`,
-and each robot's observations are turned from the camera frame into the robot frame.
-Observations of the other turret directions are kept for `MEMORY_S` so a robot's percept
-covers its ~240° view.
+while it pursues) and the detector finds its boxes. With `workers` > 0 the views are shared
+out over worker processes (`swarm.render_pool`: pybullet holds the GIL while it draws, so
+one process renders on one core). With none, they render here and each frame goes to the
+detector on a worker thread as soon as it is rendered, so YOLO on one robot's frame runs
+while the next one renders (ONNX Runtime lets go of the GIL). Each view draws its noise
+from its own seed, so the result is the same either way. The towers of all frames are then
+decoded in one batch by `detectors.perception.Perception`, and each robot's observations
+are turned from the camera frame into the robot frame. Observations of the other turret
+directions are kept for `MEMORY_S` so a robot's percept covers its ~240° view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
 stacks but do not grade their colour. Message reads are scored against the truth by
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -27,7 +30,8 @@ import numpy as np
 
 from detectors.types import Observation
 from firmware.percept import Percept
-from swarm.scene import RenderScene
+from swarm.render_pool import RenderPool, View, ViewResult, generator_from_state
+from swarm.scene import RenderScene, camera_model, robot_geometry
 from swarm.sensing import ReadStats, grain_reading, visible_table
 from swarm.world import World2D
 
@@ -80,42 +84,57 @@ class CameraPerception:
         perception: a `detectors.perception.Perception` (None: build one from `detector` / `decoder`).
         detector: YOLO weights path, or None for the shipped detector.
         decoder: decoder name or weights path, or None for the shipped cnn.
+        workers: render processes (0: render in this process). A given `perception`'s
+            detector runs only here, so it needs 0.
     """
 
     def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
-                 behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None) -> None:
-        from detectors.perception import CameraModel, Perception
+                 behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None,
+                 workers: int = 0) -> None:
+        from detectors.perception import Perception
         from detectors.shipped import load_default_detector
 
+        if perception is not None and workers:
+            raise ValueError("a given perception's detector runs in this process: workers must be 0")
         self.world = world
         self.inspect_m = inspect_m
-        self.scene = RenderScene(world, resolution, rng)
+        self.resolution = resolution
+        self._build_state = rng.bit_generator.state  # every scene (here and in workers) is built from this
+        self._scene: RenderScene | None = None
         self.behaviours = behaviours or (lambda: ["patrol"] * world.config.robots)
         self.timing: dict[str, float] = {}
-        model = CameraModel(width=resolution[0], height=resolution[1], hfov_deg=self.scene.hfov_deg,
-                            mount_height_m=self.scene.camera_height_m, pitch_deg=0.0)
+        if not workers:
+            self.scene  # noqa: B018 - built now, not in the first frame's time
         if perception is None:
             yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS)
-            perception = Perception(detector=yolo, decoder=decoder, camera=model,
-                                    tower_height_m=self.scene.geometry.tower_height_m, temporal_k=1)
+            perception = Perception(detector=yolo, decoder=decoder, camera=camera_model(resolution),
+                                    tower_height_m=robot_geometry().tower_height_m, temporal_k=1)
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
+        self.threads = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
+        self.pool = (RenderPool(world, resolution, self._build_state, detector, perception.conf, workers,
+                                threads=DETECT_THREADS or 1) if workers else None)
+        self.pool_error: Exception | None = None
         self.step = 0
         n = world.config.robots
         self.memory: list[dict[float, tuple[float, list[Observation]]]] = [{} for _ in range(n)]
+
+    @property
+    def scene(self) -> RenderScene:
+        """The scene in this process (with workers, built when first asked for: video, fallback)."""
+        if self._scene is None:
+            self._scene = RenderScene(self.world, self.resolution, generator_from_state(self._build_state))
+        return self._scene
 
     def perceive(self, shown, neutralised: set[int], rng: np.random.Generator) -> tuple[list, ReadStats]:
         """Percepts of all robots (a robot whose render or detection fails gets the exception instead)."""
         from ledcomm.codec import encode
 
         w = self.world
-        for i, msg in enumerate(shown):
-            self.scene.set_tower(i, None if msg is None else encode(msg))
-        self.scene.sync()
+        towers = [None if msg is None else encode(msg) for msg in shown]
         behaviours = self.behaviours()
-        t0 = time.perf_counter()
-        frames, owners, turrets, pending, failed = [], [], [], [], {}
+        seeds = rng.integers(0, 2**63, size=w.config.robots)
+        views = []
         for i in range(w.config.robots):
             if not w.alive[i]:
                 continue
@@ -123,45 +142,50 @@ class CameraPerception:
                 turret = 0.0
             else:
                 turret = math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
-            try:
-                frame = self.scene.robot_view(i, turret, rng)
-            except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
-                failed[i] = err
-                continue
-            frames.append(frame)
-            owners.append(i)
-            turrets.append(turret)
-            pending.append(self.pool.submit(self.perception.detect, [frame]))
-        t1 = time.perf_counter()
-        self.timing["render"] = self.timing.get("render", 0.0) + t1 - t0
+            views.append(View(i, turret, int(seeds[i])))
         self.step += 1
-        detections, kept = [], []
-        for k, job in enumerate(pending):
+        results = None
+        if self.pool is not None:
+            t0 = time.perf_counter()
             try:
-                detections.append(job.result()[0])
-                kept.append(k)
-            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
-                failed[owners[k]] = err
-        # only the detection time not hidden behind rendering: the shares of an episode add up to its wall time
-        self.timing["detect"] = self.timing.get("detect", 0.0) + time.perf_counter() - t1
-        frames, owners, turrets = ([xs[k] for k in kept] for xs in (frames, owners, turrets))
+                self.pool.submit(towers, views)
+                grain = self.grain()  # while the workers render
+                t1 = time.perf_counter()
+                results = self.pool.collect()
+            except RuntimeError as err:  # a dead worker: go on rendering here
+                warnings.warn(f"camera mode: {err}; rendering in the main process from now on", stacklevel=2)
+                self.pool_error, self.pool = err, None
+            else:
+                # the wait split in the workers' proportions: the shares of an episode add up to its wall time
+                wait = time.perf_counter() - t1
+                r_s, d_s = sum(r.render_s for r in results), sum(r.detect_s for r in results)
+                share = r_s / (r_s + d_s) if r_s + d_s > 0 else 1.0
+                self.timing["render"] = self.timing.get("render", 0.0) + wait * share + (t1 - t0)
+                self.timing["detect"] = self.timing.get("detect", 0.0) + wait * (1.0 - share)
+        if results is None:
+            results = self._render_here(towers, views)
+            grain = self.grain()
+        failed = {r.index: r.error for r in results if r.error is not None}
+        kept = [r for r in results if r.error is None]
+        frames, owners = [r.frame for r in kept], [r.index for r in kept]
+        turret_of = {v.index: v.turret_rad for v in views}
         try:
-            detected = self.perception.perceive(frames, stream_ids=owners, detections=detections) if frames else []
+            detected = (self.perception.perceive(frames, stream_ids=owners, detections=[r.detections for r in kept])
+                        if frames else [])
         except Exception as err:  # noqa: BLE001 - a failing decoder batch must not stop the swarm
             failed.update({i: err for i in owners})
-            detected, owners, turrets = [], [], []
+            detected, owners = [], []
         stats = ReadStats([])
-        grain = self.grain()
         now = w.time_s
         percepts: list = []
-        by_robot = dict(zip(owners, zip(detected, turrets, strict=True), strict=True))
+        by_robot = dict(zip(owners, detected, strict=True))
         for i in range(w.config.robots):
             if i in failed:
                 percepts.append(failed[i])
                 continue
             if i in by_robot:
-                obs, turret = by_robot[i]
-                turned = [replace(o, bearing_rad=_wrap(o.bearing_rad + turret)) for o in obs]
+                turret = turret_of[i]
+                turned = [replace(o, bearing_rad=_wrap(o.bearing_rad + turret)) for o in by_robot[i]]
                 self._score(i, turned, shown, stats)
                 mem = self.memory[i]
                 if turret == 0.0:
@@ -174,6 +198,37 @@ class CameraPerception:
                 merged = ()
             percepts.append(Percept(merged, grain[i], i in neutralised))
         return percepts, stats
+
+    def _render_here(self, towers: list, views) -> list:
+        """Render `views` in this process, each frame detected on the worker thread while the next renders."""
+        scene = self.scene
+        for i, frame in enumerate(towers):
+            scene.set_tower(i, frame)
+        scene.sync()
+        t0 = time.perf_counter()
+        rendered, pending = [], []
+        for v in views:
+            t = time.perf_counter()
+            try:
+                frame = scene.robot_view(v.index, v.turret_rad, np.random.default_rng(v.seed))
+            except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
+                rendered.append(ViewResult(v.index, None, None, err, time.perf_counter() - t, 0.0))
+                pending.append(None)
+                continue
+            rendered.append(ViewResult(v.index, frame, None, None, time.perf_counter() - t, 0.0))
+            pending.append(self.threads.submit(self.perception.detect, [frame]))
+        t1 = time.perf_counter()
+        self.timing["render"] = self.timing.get("render", 0.0) + t1 - t0
+        for r, job in zip(rendered, pending, strict=True):
+            if job is None:
+                continue
+            try:
+                r.detections = job.result()[0]
+            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
+                r.error = err
+        # only the detection time not hidden behind rendering: the shares of an episode add up to its wall time
+        self.timing["detect"] = self.timing.get("detect", 0.0) + time.perf_counter() - t1
+        return rendered
 
     def grain(self) -> list[tuple]:
         """Grain colour readings of every robot (geometric, see the module docstring)."""
@@ -202,9 +257,12 @@ class CameraPerception:
             stats.reads.append((i, shown[others[k]], o.message, o.decode_error))
 
     def close(self) -> None:
-        """Release the pybullet scene and the detection thread."""
-        self.pool.shutdown(wait=True)
-        self.scene.close()
+        """Release the pybullet scene, the render workers and the detection thread."""
+        self.threads.shutdown(wait=True)
+        if self.pool is not None:
+            self.pool.close()
+        if self._scene is not None:
+            self._scene.close()
 
 
 def _wrap(angle: float) -> float:

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="channel.json for channel mode (default: the shipped one measured by ledcomm bench)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
+    parser.add_argument("--render-workers", type=int, default=None,
+                        help="camera mode: processes rendering the robots' views (default: one per core, "
+                             "at most 8; 0 renders in the main process). Speed only: results are the same")
     parser.add_argument("--out", default=None, help="output folder (default runs/<time>/)")
     parser.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
 
@@ -73,6 +76,7 @@ def build_config(args: argparse.Namespace, policy: str):
         channel_path=args.channel,
         detector=args.detector,
         decoder=args.decoder,
+        render_workers=getattr(args, "render_workers", None),
     )
 
 

@@ -8,6 +8,7 @@ catch within 0.25 m for 2 s (1 s with two robots).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 
 from firmware.config import RuntimeConfig, check_range
@@ -15,6 +16,8 @@ from ledcomm.errors import ConfigError
 
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
+MAX_RENDER_WORKERS = 8
+"""Most render processes `camera` mode starts (each holds a pybullet scene and a detector)."""
 ANOMALY_KINDS: tuple[str, ...] = ("certain", "subtle", "false_alarm")
 """Grain colour anomalies: plainly discoloured; discoloured but only a close look tells;
 looks odd from afar but is fine on a close look."""
@@ -251,6 +254,9 @@ class EpisodeConfig:
         detector: YOLO weights for `camera` mode, or None for the shipped detector.
         decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
+        render_workers: processes rendering `camera` mode's views (0: in the episode's own
+            process; None: one per core, up to `MAX_RENDER_WORKERS` and the robot count, none on one
+            core or for one robot). Changes the speed, never the result.
     """
 
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -267,6 +273,7 @@ class EpisodeConfig:
     detector: str | None = None
     decoder: str | None = None
     name: str = "warehouse"
+    render_workers: int | None = None
 
     def __post_init__(self) -> None:
         o = "episode"
@@ -285,6 +292,10 @@ class EpisodeConfig:
                 f"episode.camera_hz={self.camera_hz} with physics_dt_s={self.physics_dt_s}: "
                 "a camera frame must span a whole number of physics steps"
             )
+        if self.render_workers is not None:
+            if isinstance(self.render_workers, bool) or not isinstance(self.render_workers, int):
+                raise ConfigError(f"episode.render_workers={self.render_workers!r} must be an integer or null")
+            check_range(o, "render_workers", self.render_workers, 0, MAX_RENDER_WORKERS)
         w, h = self.resolution
         check_range(o, "resolution[0]", w, 16, 4096)
         check_range(o, "resolution[1]", h, 16, 4096)
@@ -308,6 +319,14 @@ class EpisodeConfig:
     def steps_per_frame(self) -> int:
         """Physics steps per camera frame."""
         return round(1.0 / (self.camera_hz * self.physics_dt_s))
+
+    @property
+    def workers(self) -> int:
+        """Render processes `camera` mode starts (`render_workers`, with None resolved for this machine)."""
+        if self.render_workers is not None:
+            return self.render_workers
+        n = min(os.cpu_count() or 1, MAX_RENDER_WORKERS, self.world.robots)
+        return n if n >= 2 else 0  # one worker would only add the hand-over to the same work
 
     @property
     def frame_dt_s(self) -> float:

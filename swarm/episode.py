@@ -151,6 +151,7 @@ class Episode:
                 behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes],
                 detector=cfg.detector,
                 decoder=cfg.decoder,
+                workers=cfg.workers,
             )
         channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
         return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)

@@ -68,6 +68,7 @@ def run_robot(args: argparse.Namespace) -> dict:
         stop_at_goal=False,
         detector=getattr(args, "detector", None),
         decoder=getattr(args, "decoder", None),
+        render_workers=0,  # the firmware's loop renders its one camera itself
     )
     episode = Episode(config)
     robot = episode.runtimes[0]

@@ -30,6 +30,27 @@ PANEL_W = 230
 _TAB10 = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
           (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81))
 """matplotlib's tab10 colours, so a robot has the same colour in the video and the trajectory plot."""
+HFOV_DEG = 60.0
+"""Robot camera field of view, degrees (what the detectors were trained on)."""
+ROBOT_GEOMETRY = "prototype1"
+"""The robots' body and tower geometry (`sim_render.config.GEOMETRIES`)."""
+CAMERA_ABOVE_BODY_M = 0.006
+"""The camera's optical centre above the robot body's top, metres."""
+
+
+def robot_geometry():
+    """The robots' `sim_render` geometry (tower height, body height, ...)."""
+    from sim_render.config import GEOMETRIES
+
+    return GEOMETRIES[ROBOT_GEOMETRY]
+
+
+def camera_model(resolution: tuple[int, int], hfov_deg: float = HFOV_DEG):
+    """What the detectors know of a robot camera at `resolution` (`detectors.perception.CameraModel`)."""
+    from detectors.perception import CameraModel
+
+    return CameraModel(width=resolution[0], height=resolution[1], hfov_deg=hfov_deg,
+                       mount_height_m=robot_geometry().height_m + CAMERA_ABOVE_BODY_M, pitch_deg=0.0)
 
 
 class RenderScene:
@@ -49,9 +70,9 @@ class RenderScene:
         resolution: tuple[int, int],
         rng: np.random.Generator,
         preset: str = "nominal",
-        hfov_deg: float = 60.0,
+        hfov_deg: float = HFOV_DEG,
     ) -> None:
-        from sim_render.config import GEOMETRIES, ArenaConfig, RenderConfig, load_config
+        from sim_render.config import ArenaConfig, RenderConfig, load_config
         from sim_render.world import World
 
         base = load_config(preset)
@@ -69,7 +90,7 @@ class RenderScene:
                               lighting=base.lighting, leds=base.leds, reflection=base.reflection, sensor=base.sensor)
         self.world = world
         self.hfov_deg = hfov_deg
-        self.geometry = GEOMETRIES["prototype1"]
+        self.geometry = robot_geometry()
         self.sr = World(arena, render, rng)
         self.ox, self.oy = c.width_m / 2, c.height_m / 2
         # grain and chargers stand where the 2-D world put them
@@ -85,7 +106,7 @@ class RenderScene:
     @property
     def camera_height_m(self) -> float:
         """Optical centre above the floor, metres."""
-        return self.geometry.height_m + 0.006
+        return self.geometry.height_m + CAMERA_ABOVE_BODY_M
 
     def set_tower(self, index: int, frame: LedFrame | None) -> None:
         """What robot `index`'s tower shows (None: dark)."""

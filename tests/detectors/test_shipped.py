@@ -37,6 +37,16 @@ class TestLoadDecoder:
         with pytest.raises(WeightsError, match="vgg16 is not shipped"):
             load_decoder("vgg16")
 
+    def test_auto_takes_the_onnx_cnn_on_a_cpu(self):
+        import torch
+
+        from detectors.network_decoder import OnnxDecoder, TorchDecoder
+
+        dec = load_decoder("cnn")
+        assert isinstance(dec, TorchDecoder if torch.cuda.is_available() else OnnxDecoder)
+        assert isinstance(load_decoder("cnn", runtime="torch"), TorchDecoder)
+        assert isinstance(load_decoder("cnn", runtime="onnx"), OnnxDecoder)
+
     def test_wrong_suffix(self, tmp_path):
         with pytest.raises(WeightsError, match="expected .safetensors or .onnx"):
             load_decoder("cnn", tmp_path / "w.pt")

@@ -154,7 +154,7 @@ class TestPipelinedDetection:
             ep.close()
 
     def test_a_frame_the_detector_fails_on_costs_one_robot_its_percept(self, detector):
-        ep = Episode(self.config(detector))
+        ep = Episode(replace(self.config(detector), render_workers=0))  # the detector swapped in runs here
         try:
             ep.perception.perception.detector = _FailsEveryThirdFrame(ep.perception.perception.detector)
             r = ep.run()
@@ -164,3 +164,71 @@ class TestPipelinedDetection:
         assert errors and all("lens fogged" in e["error"] and e["robot"] in (0, 1, 2) for e in errors)
         assert r.metrics["faults"] == len(errors) and r.metrics["sim_time_s"] == pytest.approx(1.5)
         assert r.metrics["messages_read"] + r.metrics["messages_undecoded"] + r.metrics["messages_misread"] > 0
+
+
+class TestRenderPool:
+    """Views rendered and detected in worker processes (swarm/render_pool.py)."""
+
+    def config(self, detector, workers: int) -> EpisodeConfig:
+        return replace(camera(EpisodeConfig(world=WorldConfig(robots=3, rats=1), seed=6), detector, seconds=1.5),
+                       render_workers=workers)
+
+    def test_workers_give_the_same_episode_as_one_process(self, detector):
+        here, pooled = (run_episode(self.config(detector, w)) for w in (0, 2))
+        assert pooled.events == here.events
+        skip = ("wall_time_s", "real_time_factor", "time_share")
+        assert {k: v for k, v in pooled.metrics.items() if k not in skip} == {
+            k: v for k, v in here.metrics.items() if k not in skip}
+        assert here.metrics["messages_read"] + here.metrics["messages_undecoded"] > 0  # towers were seen
+
+    def test_a_dead_worker_hands_rendering_back_to_the_main_process(self, detector):
+        ep = Episode(self.config(detector, 2))
+        try:
+            cam = ep.perception
+            assert cam.pool is not None and cam.pool.workers == 2
+            cam.pool.procs[1].kill()
+            cam.pool.procs[1].wait()
+            with pytest.warns(UserWarning, match="a render worker died"):
+                r = ep.run()
+            assert cam.pool is None and "render worker died" in str(cam.pool_error)
+        finally:
+            ep.close()
+        assert r.metrics["faults"] == 0 and r.metrics["sim_time_s"] == pytest.approx(1.5)
+
+    def test_a_failing_view_costs_only_itself(self):
+        from swarm.render_pool import View, render_views
+
+        world = World2D(WorldConfig(robots=3, rats=0), np.random.default_rng(0))
+        scene = RenderScene(world, (64, 48), np.random.default_rng(1))
+
+        calls = []
+
+        def detect(frames):  # fails on the second view
+            calls.append(len(frames))
+            if len(calls) == 2:
+                raise ValueError("sensor glitch")
+            return [[]]
+
+        try:
+            scene.sync()
+            out = render_views(scene, detect, [View(0, 0.0, 1), View(1, 0.5, 2), View(2, 0.0, 3)])
+        finally:
+            scene.close()
+        assert [r.index for r in out] == [0, 1, 2]
+        assert isinstance(out[1].error, ValueError) and out[0].error is None and out[2].error is None
+        assert out[0].frame.shape == (48, 64, 3) and out[0].detections == [] and out[1].detections is None
+        again = RenderScene(world, (64, 48), np.random.default_rng(1))
+        try:
+            again.sync()
+            assert np.array_equal(again.robot_view(2, 0.0, np.random.default_rng(3)), out[2].frame)  # seeded per view
+        finally:
+            again.close()
+
+    def test_a_given_perception_cannot_run_in_workers(self, detector):
+        from detectors.perception import Perception
+        from swarm.camera import CameraPerception
+
+        world = World2D(WorldConfig(robots=2, rats=0), np.random.default_rng(0))
+        with pytest.raises(ValueError, match="workers must be 0"):
+            CameraPerception(world, (64, 48), 0.5, np.random.default_rng(0),
+                             perception=Perception(decoder="classical"), workers=2)

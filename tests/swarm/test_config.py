@@ -72,6 +72,8 @@ class TestEpisodeConfig:
             ({"duration_s": 0}, r"episode.duration_s=0 out of range"),
             ({"camera_hz": 3.0}, "a camera frame must span a whole number of physics steps"),
             ({"resolution": (8, 240)}, r"episode.resolution\[0\]=8 out of range"),
+            ({"render_workers": -1}, r"episode.render_workers=-1 out of range"),
+            ({"render_workers": 2.5}, r"episode.render_workers=2.5 must be an integer or null"),
         ],
     )
     def test_bad_values(self, kwargs, message):
@@ -81,6 +83,17 @@ class TestEpisodeConfig:
     def test_frame_timing(self):
         c = EpisodeConfig(camera_hz=4.0, physics_dt_s=0.05)
         assert c.steps_per_frame == 5 and c.frame_dt_s == pytest.approx(0.25)
+
+    def test_render_workers_resolved_for_the_machine(self, monkeypatch):
+        import os
+
+        assert EpisodeConfig(render_workers=3).workers == 3
+        monkeypatch.setattr(os, "cpu_count", lambda: 16)
+        assert EpisodeConfig(world=WorldConfig(robots=10)).workers == 8  # capped
+        assert EpisodeConfig(world=WorldConfig(robots=5)).workers == 5  # no idle worker
+        assert EpisodeConfig(world=WorldConfig(robots=1)).workers == 0  # one view a frame: no hand-over
+        monkeypatch.setattr(os, "cpu_count", lambda: 1)
+        assert EpisodeConfig(world=WorldConfig(robots=10)).workers == 0
 
     def test_runtime_follows_world(self):
         c = EpisodeConfig(world=WorldConfig(robot_speed_mps=0.2, catch_m=0.3), runtime=RuntimeConfig())

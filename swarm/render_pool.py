@@ -1,0 +1,239 @@
+"""Robot cameras rendered and detected in worker processes, so both cores render.
+
+pybullet holds the GIL while it draws (two threads with a scene each render no faster than
+one), so `camera` mode on one process spends most of its time on one core. A `RenderPool`
+starts `workers` processes; each builds the same `RenderScene` (from a copy of the build
+generator, so every scene is the same) and loads the detector. Per camera frame the episode
+sends each worker the poses and tower frames (a few hundred bytes) and a share of the
+views — (robot, turret angle, seed of the view's draws) — and gets back each view's frame
+and boxes. A view's pixels depend only on the world state and its seed, never on which
+process drew it, so an episode gives the same result with any number of workers.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+import numpy as np
+
+from swarm.world import World2D
+
+STATE_FIELDS = ("robot_pos", "robot_yaw", "alive", "rat_pos", "rat_active", "rat_yaw")
+"""The `World2D` arrays a scene sync reads."""
+
+START_TIMEOUT_S = 120.0
+"""A worker that has not built its scene and loaded the detector by then has failed."""
+
+
+@dataclass(frozen=True)
+class View:
+    """One camera view to render: robot `index`, turret offset `turret_rad`, draws from `seed`."""
+
+    index: int
+    turret_rad: float
+    seed: int
+
+
+@dataclass
+class ViewResult:
+    """A rendered view: its frame and boxes, or the error that cost it."""
+
+    index: int
+    frame: np.ndarray | None
+    detections: list | None
+    error: Exception | None
+    render_s: float
+    detect_s: float
+
+
+def render_views(scene, detect, views: list[View]) -> list[ViewResult]:
+    """Render and detect `views` one by one on a synced `scene` (a failing view costs only itself)."""
+    out = []
+    for v in views:
+        t0 = time.perf_counter()
+        try:
+            frame = scene.robot_view(v.index, v.turret_rad, np.random.default_rng(v.seed))
+        except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
+            out.append(ViewResult(v.index, None, None, err, time.perf_counter() - t0, 0.0))
+            continue
+        t1 = time.perf_counter()
+        try:
+            boxes, error = detect([frame])[0], None
+        except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
+            boxes, error = None, err
+        out.append(ViewResult(v.index, frame, boxes, error, t1 - t0, time.perf_counter() - t1))
+    return out
+
+
+def _portable(err: Exception) -> RuntimeError:
+    """A worker's error as the parent gets it: a RuntimeError naming the original type and text."""
+    return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+def serve(fd: int) -> None:
+    """A worker process on socket `fd`: build the scene and detector, then answer render requests until told to stop."""
+    import cv2
+
+    from detectors.shipped import load_default_detector
+    from swarm.scene import RenderScene
+
+    cv2.setNumThreads(1)
+    conn = Connection(fd)
+    world, resolution, build_state, detector, conf, threads = conn.recv()
+    try:
+        scene = RenderScene(world, tuple(resolution), generator_from_state(build_state))
+        yolo = load_default_detector(None if detector is None else Path(detector), threads=threads)
+    except Exception as err:  # noqa: BLE001 - reported to the parent, which raises it
+        conn.send(("error", _portable(err)))
+        return
+    conn.send(("ready", None))
+
+    def detect(frames):
+        return yolo.detect(frames, conf=conf)
+
+    while True:
+        try:
+            msg = conn.recv()
+        except EOFError:  # the parent is gone
+            break
+        if msg is None:
+            break
+        state, towers, views = msg
+        for name, value in zip(STATE_FIELDS, state, strict=True):
+            setattr(world, name, value)
+        for i, frame in enumerate(towers):
+            scene.set_tower(i, frame)
+        scene.sync()
+        results = render_views(scene, detect, views)
+        for r in results:
+            if r.error is not None:
+                r.error = _portable(r.error)  # the parent need not import what raised it
+        conn.send(results)
+    scene.close()
+
+
+def generator_from_state(state: dict) -> np.random.Generator:
+    """A new generator in `state` (a `bit_generator.state` dict): a copy that does not advance the original."""
+    bit = getattr(np.random, state["bit_generator"])()
+    bit.state = state
+    return np.random.Generator(bit)
+
+
+class RenderPool:
+    """Worker processes that render robot cameras and run the detector on them.
+
+    Args:
+        world: the 2-D world (copied into each worker; its state is sent every frame).
+        resolution: (width, height) of robot cameras.
+        build_state: the scene-build generator's `bit_generator.state` (each worker builds from a copy).
+        detector: YOLO weights path, or None for the shipped detector.
+        conf: detector confidence threshold.
+        workers: number of processes (>= 1).
+        threads: ONNX Runtime threads per worker.
+
+    Raises:
+        RuntimeError: a worker failed to start (its error is chained).
+    """
+
+    def __init__(self, world: World2D, resolution: tuple[int, int], build_state: dict,
+                 detector: str | None, conf: float, workers: int, threads: int = 1) -> None:
+        if workers < 1:
+            raise ValueError(f"workers={workers}: at least one")
+        self.world = world
+        self._pending = 0
+        self.conns: list[Connection] = []
+        self.procs: list[subprocess.Popen] = []
+        # a fresh interpreter per worker (not multiprocessing's spawn, which re-runs the caller's main script)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        try:
+            for _ in range(workers):
+                ours, theirs = socket.socketpair()
+                code = f"from swarm.render_pool import serve; serve({theirs.fileno()})"
+                proc = subprocess.Popen([sys.executable, "-c", code],
+                                        pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL,
+                                        stdout=subprocess.DEVNULL, env=env)
+                theirs.close()
+                conn = Connection(ours.detach())
+                self.conns.append(conn)
+                self.procs.append(proc)
+                conn.send((world, resolution, build_state, detector, conf, threads))
+            for conn in self.conns:
+                if not conn.poll(START_TIMEOUT_S):
+                    raise RuntimeError(f"a render worker did not start within {START_TIMEOUT_S:.0f} s")
+                kind, err = conn.recv()
+                if kind == "error":
+                    raise RuntimeError(f"a render worker failed to start: {err}") from err
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def workers(self) -> int:
+        """Number of worker processes."""
+        return len(self.conns)
+
+    def submit(self, towers: list, views: list[View]) -> None:
+        """Start rendering and detecting `views` of the world's current state (`collect` gets them).
+
+        Args:
+            towers: each robot's tower frame (`LedFrame`, or None for dark).
+            views: the views to draw, shared out over the workers.
+
+        Raises:
+            RuntimeError: a worker died (the pool is unusable afterwards).
+        """
+        state = tuple(getattr(self.world, name) for name in STATE_FIELDS)
+        self._pending = len(views)
+        try:
+            for k, conn in enumerate(self.conns):
+                conn.send((state, towers, views[k::self.workers]))
+        except OSError as err:  # BrokenPipeError and the like
+            self._died(err)
+
+    def collect(self) -> list[ViewResult]:
+        """The results of the last `submit`, in the order of its views.
+
+        Raises:
+            RuntimeError: a worker died (the pool is unusable afterwards).
+        """
+        try:
+            answers = [conn.recv() for conn in self.conns]
+        except (EOFError, OSError) as err:
+            self._died(err)
+        out: list = [None] * self._pending
+        for k, answer in enumerate(answers):
+            out[k::self.workers] = answer
+        return out
+
+    def render(self, towers: list, views: list[View]) -> list[ViewResult]:
+        """`submit` then `collect`."""
+        self.submit(towers, views)
+        return self.collect()
+
+    def _died(self, err: Exception):
+        self.close()
+        raise RuntimeError(f"a render worker died: {err!r}") from err
+
+    def close(self) -> None:
+        """Stop the workers."""
+        for conn in self.conns:
+            try:
+                conn.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for conn in self.conns:
+            conn.close()
+        self.conns, self.procs = [], []
