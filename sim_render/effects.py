@@ -307,7 +307,7 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
         cv2.accumulateProduct(sigma, gaussian_noise(x.shape, rng), x)
     np.clip(x, 0.0, 1.0, out=x)
     x *= np.float32(_LEVELS - 1)
-    out = _TO_DISPLAY[x.astype(np.uint16)]
+    out = _TO_DISPLAY.take(x.astype(np.uint16))  # take: the same as indexing, faster
     if fx.jpeg_quality > 0:
         ok, buf = cv2.imencode(
             ".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality]

@@ -87,9 +87,13 @@ class TowerState:
         pos[..., 2] = z[:, None]
         return pos, np.broadcast_to(normal, (N_ROWS, LEDS_PER_ROW, 3))
 
-    def led_weights(self, eye: np.ndarray) -> np.ndarray:
-        """(8, 3) how much of each LED faces a viewer at `eye` (cosine, 0 when facing away)."""
-        pos, normal = self.led_geometry()
+    def led_weights(self, eye: np.ndarray, geometry: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """(8, 3) how much of each LED faces a viewer at `eye` (cosine, 0 when facing away).
+
+        Args:
+            geometry: `led_geometry()` if already computed.
+        """
+        pos, normal = geometry if geometry is not None else self.led_geometry()
         view = eye - pos
         view /= np.linalg.norm(view, axis=-1, keepdims=True)
         return np.maximum((view * normal).sum(axis=-1), 0.0)
@@ -167,9 +171,13 @@ def add_led_spots(
     pos, wt, tol, led_r, colour = [], [], [], [], []
     for state in states:
         sym = np.array(state.frame.symbols)
-        p, _ = state.led_geometry()
-        weight = state.led_weights(eye)
-        live = (sym != Symbol.OFF)[:, None] & ~state.dead & (weight > 0.02)
+        lit = (sym != Symbol.OFF)[:, None] & ~state.dead
+        if not lit.any():
+            continue
+        geometry = state.led_geometry()
+        p = geometry[0]
+        weight = state.led_weights(eye, geometry)
+        live = lit & (weight > 0.02)
         if not live.any():
             continue
         rr, _kk = np.nonzero(live)

@@ -151,7 +151,7 @@ class RenderPool:
         self.conns: list[Connection] = []
         self.procs: list[subprocess.Popen] = []
         # a fresh interpreter per worker (not multiprocessing's spawn, which re-runs the caller's main script)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p or os.getcwd() for p in sys.path)}
         try:
             for _ in range(workers):
                 ours, theirs = socket.socketpair()
