@@ -31,6 +31,9 @@ STATE_FIELDS = ("robot_pos", "robot_yaw", "alive", "rat_pos", "rat_active", "rat
 START_TIMEOUT_S = 120.0
 """A worker that has not built its scene and loaded the detector by then has failed."""
 
+FRAME_TIMEOUT_S = 120.0
+"""A worker that has not answered a frame's views by then is taken for hung (a view takes ~50 ms)."""
+
 
 @dataclass(frozen=True)
 class View:
@@ -203,9 +206,13 @@ class RenderPool:
         Raises:
             RuntimeError: a worker died (the pool is unusable afterwards).
         """
+        answers = []
         try:
-            answers = [conn.recv() for conn in self.conns]
-        except (EOFError, OSError) as err:
+            for k, conn in enumerate(self.conns):
+                if not conn.poll(FRAME_TIMEOUT_S):
+                    raise TimeoutError(f"worker {k} sent nothing for {FRAME_TIMEOUT_S:.0f} s")
+                answers.append(conn.recv())
+        except (EOFError, OSError) as err:  # TimeoutError is an OSError
             self._died(err)
         out: list = [None] * self._pending
         for k, answer in enumerate(answers):
@@ -218,11 +225,11 @@ class RenderPool:
         return self.collect()
 
     def _died(self, err: Exception):
-        self.close()
+        self.close(wait_s=0.0)
         raise RuntimeError(f"a render worker died: {err!r}") from err
 
-    def close(self) -> None:
-        """Stop the workers."""
+    def close(self, wait_s: float = 10.0) -> None:
+        """Stop the workers (those not gone within `wait_s` seconds are killed)."""
         for conn in self.conns:
             try:
                 conn.send(None)
@@ -230,7 +237,7 @@ class RenderPool:
                 pass
         for proc in self.procs:
             try:
-                proc.wait(timeout=10)
+                proc.wait(timeout=wait_s)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()

@@ -195,6 +195,24 @@ class TestRenderPool:
             ep.close()
         assert r.metrics["faults"] == 0 and r.metrics["sim_time_s"] == pytest.approx(1.5)
 
+    def test_a_hung_worker_is_given_up_after_the_frame_timeout(self, detector, monkeypatch):
+        import signal
+
+        import swarm.render_pool as render_pool
+
+        monkeypatch.setattr(render_pool, "FRAME_TIMEOUT_S", 2.0)
+        ep = Episode(replace(self.config(detector, 2), duration_s=0.5))
+        try:
+            cam = ep.perception
+            hung = cam.pool.procs[0]
+            hung.send_signal(signal.SIGSTOP)
+            with pytest.warns(UserWarning, match="sent nothing for 2 s"):
+                r = ep.run()
+            assert hung.poll() is not None  # killed, not left behind
+        finally:
+            ep.close()
+        assert cam.pool is None and r.metrics["faults"] == 0 and r.metrics["sim_time_s"] == pytest.approx(0.5)
+
     def test_a_failing_view_costs_only_itself(self):
         from swarm.render_pool import View, render_views
 
