@@ -186,7 +186,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn", weights: Path | None = None,
-                 detector_weights: Path | None = None) -> dict:
+                 detector_weights: Path | None = None, hfov_deg: float | None = None,
+                 camera_height_m: float | None = None, pitch_deg: float | None = None) -> dict:
     """Read an image — a tower crop or a whole camera frame — and say what it shows.
 
     A tall narrow image (width ≤ 0.6 × height) is a tower crop and goes to the decoder
@@ -198,6 +199,9 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
         decoder: `cnn`, `vgg16` or `classical`.
         weights: decoder weights (default: shipped).
         detector_weights: detector weights for camera frames (default: shipped).
+        hfov_deg, camera_height_m, pitch_deg: the camera that took a frame (default: the
+            robot camera, `detectors.perception.CameraModel`); bearings use the field of
+            view, floor distances of rats, grain and chargers the height and pitch.
 
     Returns:
         JSON-ready dict: `kind` (`crop` or `frame`), `towers` (per tower: `box`, `letters`,
@@ -240,7 +244,9 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
     else:
         from detectors.perception import CameraModel, Perception
 
-        perception = Perception(detector=detector_weights, decoder=dec, camera=CameraModel(width=w, height=h))
+        given = {"hfov_deg": hfov_deg, "mount_height_m": camera_height_m, "pitch_deg": pitch_deg}
+        camera = CameraModel(width=w, height=h, **{k: v for k, v in given.items() if v is not None})
+        perception = Perception(detector=detector_weights, decoder=dec, camera=camera)
         observations = perception.perceive(image)[0]
         towers, objects, text = [], [], []
         for ob in observations:

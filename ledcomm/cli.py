@@ -194,6 +194,13 @@ def add_decode_arguments(p: argparse.ArgumentParser) -> None:
                    help="for images: write the image with boxes and what was read")
     p.add_argument("--decoder", default="cnn", choices=("cnn", "vgg16", "classical"), help="for images (default cnn)")
     p.add_argument("--weights", type=Path, default=None, help="for images: decoder weights (default: shipped)")
+    p.add_argument("--hfov", type=float, default=None, metavar="DEG",
+                   help="for camera frames: horizontal field of view (default 60, the robot camera)")
+    p.add_argument("--camera-height", type=float, default=None, metavar="M",
+                   help="for camera frames: optical centre above the floor, metres (default 0.154, the robot "
+                        "camera); floor distances of rats, grain and chargers scale with it")
+    p.add_argument("--pitch", type=float, default=None, metavar="DEG",
+                   help="for camera frames: camera tilt, positive up (default 0)")
 
 
 def run_decode(args: argparse.Namespace) -> int:
@@ -204,7 +211,8 @@ def run_decode(args: argparse.Namespace) -> int:
             raise UsageError(f"image {path} does not exist")
         from detectors.cli import decode_image
 
-        result = decode_image(path, annotate=args.annotate, decoder=args.decoder, weights=args.weights)
+        result = decode_image(path, annotate=args.annotate, decoder=args.decoder, weights=args.weights,
+                              hfov_deg=args.hfov, camera_height_m=args.camera_height, pitch_deg=args.pitch)
         _emit(args, result, result.get("text", json.dumps(result)))
         return EXIT_OK
     from ledcomm.codec import decode

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from datasets.io import read_png, write_png
 from detectors.cli import decode_image
@@ -50,6 +51,25 @@ class TestDecodeImage:
                            detector_weights=tiny_detector[1])
         assert out["kind"] == "frame" and isinstance(out["text"], str)
         assert read_png(tmp_path / "f.png").shape == (480, 640, 3)
+
+    def test_camera_options_scale_floor_distances(self, dataset, tiny_decoder):
+        """Floor distances (rats, grain, chargers) are proportional to the camera height at zero pitch."""
+        frames = sorted((dataset / "images" / "train").glob("*.png"))
+        low = high = None
+        for frame in frames:  # the first frame where the shipped detector finds an object on the floor
+            low = decode_image(frame, weights=tiny_decoder.weights)
+            if low["objects"]:
+                high = decode_image(frame, weights=tiny_decoder.weights, camera_height_m=2 * 0.154)
+                break
+        assert low["objects"], "the shipped detector found nothing in the test frames"
+        for a, b in zip(low["objects"], high["objects"], strict=True):
+            assert b["bearing_rad"] == pytest.approx(a["bearing_rad"])
+            assert b["distance_m"] == pytest.approx(2 * a["distance_m"], rel=1e-6)
+
+    def test_bad_camera_option(self, dataset, capsys):
+        frame = next((dataset / "images" / "train").glob("*.png"))
+        assert main(["decode", str(frame), "--pitch", "75"]) == 2
+        assert "pitch_deg 75.0 out of [-60, 60]" in capsys.readouterr().err
 
     def test_unreadable(self, tmp_path, capsys):
         bad = tmp_path / "x.png"
