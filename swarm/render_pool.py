@@ -82,11 +82,14 @@ def _portable(err: Exception) -> RuntimeError:
 
 def serve(fd: int) -> None:
     """A worker process on socket `fd`: build the scene and detector, then answer render requests until told to stop."""
+    import signal
+
     import cv2
 
     from detectors.shipped import load_default_detector
     from swarm.scene import RenderScene
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it closes the pool
     cv2.setNumThreads(1)
     conn = Connection(fd)
     world, resolution, build_state, detector, conf, threads = conn.recv()
