@@ -30,7 +30,7 @@ import numpy as np
 
 from detectors.types import Observation
 from firmware.percept import Percept
-from swarm.render_pool import RenderPool, View, ViewResult, generator_from_state
+from swarm.render_pool import RenderPool, View, generator_from_state, render_views, show
 from swarm.scene import RenderScene, camera_model, robot_geometry
 from swarm.sensing import ReadStats, grain_reading, visible_table
 from swarm.world import World2D
@@ -201,34 +201,12 @@ class CameraPerception:
 
     def _render_here(self, towers: list, views) -> list:
         """Render `views` in this process, each frame detected on the worker thread while the next renders."""
-        scene = self.scene
-        for i, frame in enumerate(towers):
-            scene.set_tower(i, frame)
-        scene.sync()
-        t0 = time.perf_counter()
-        rendered, pending = [], []
-        for v in views:
-            t = time.perf_counter()
-            try:
-                frame = scene.robot_view(v.index, v.turret_rad, np.random.default_rng(v.seed))
-            except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
-                rendered.append(ViewResult(v.index, None, None, err, time.perf_counter() - t, 0.0))
-                pending.append(None)
-                continue
-            rendered.append(ViewResult(v.index, frame, None, None, time.perf_counter() - t, 0.0))
-            pending.append(self.threads.submit(self.perception.detect, [frame]))
-        t1 = time.perf_counter()
-        self.timing["render"] = self.timing.get("render", 0.0) + t1 - t0
-        for r, job in zip(rendered, pending, strict=True):
-            if job is None:
-                continue
-            try:
-                r.detections = job.result()[0]
-            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
-                r.error = err
+        show(self.scene, towers)
+        results = render_views(self.scene, self.perception.detect, views, executor=self.threads)
+        self.timing["render"] = self.timing.get("render", 0.0) + sum(r.render_s for r in results)
         # only the detection time not hidden behind rendering: the shares of an episode add up to its wall time
-        self.timing["detect"] = self.timing.get("detect", 0.0) + time.perf_counter() - t1
-        return rendered
+        self.timing["detect"] = self.timing.get("detect", 0.0) + sum(r.detect_s for r in results)
+        return results
 
     def grain(self) -> list[tuple]:
         """Grain colour readings of every robot (geometric, see the module docstring)."""

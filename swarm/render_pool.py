@@ -56,22 +56,44 @@ class ViewResult:
     detect_s: float
 
 
-def render_views(scene, detect, views: list[View]) -> list[ViewResult]:
-    """Render and detect `views` one by one on a synced `scene` (a failing view costs only itself)."""
-    out = []
+def show(scene, towers: list) -> None:
+    """Put `towers` (each robot's `LedFrame` or None) on `scene` and sync it to its world."""
+    for i, frame in enumerate(towers):
+        scene.set_tower(i, frame)
+    scene.sync()
+
+
+def render_views(scene, detect, views: list[View], executor=None) -> list[ViewResult]:
+    """Render and detect `views` one by one on a synced `scene` (a failing view costs only itself).
+
+    Args:
+        scene: a `swarm.scene.RenderScene`.
+        detect: frames → boxes per frame (a detector's `detect`).
+        views: what to draw.
+        executor: if given, each frame is detected on it while the next one renders (ONNX
+            Runtime lets go of the GIL; pybullet does not); `detect_s` is then only the wait
+            for the boxes after the last render, the part not hidden behind rendering.
+    """
+    out, jobs = [], []
     for v in views:
         t0 = time.perf_counter()
         try:
             frame = scene.robot_view(v.index, v.turret_rad, np.random.default_rng(v.seed))
         except Exception as err:  # noqa: BLE001 - a robot's camera fault must not stop the swarm
             out.append(ViewResult(v.index, None, None, err, time.perf_counter() - t0, 0.0))
+            jobs.append(None)
             continue
-        t1 = time.perf_counter()
+        out.append(ViewResult(v.index, frame, None, None, time.perf_counter() - t0, 0.0))
+        jobs.append(None if executor is None else executor.submit(detect, [frame]))
+    for r, job in zip(out, jobs, strict=True):
+        if r.frame is None:
+            continue
+        t0 = time.perf_counter()
         try:
-            boxes, error = detect([frame])[0], None
+            r.detections = (detect([r.frame]) if job is None else job.result())[0]
         except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
-            boxes, error = None, err
-        out.append(ViewResult(v.index, frame, boxes, error, t1 - t0, time.perf_counter() - t1))
+            r.error = err
+        r.detect_s = time.perf_counter() - t0
     return out
 
 
@@ -114,9 +136,7 @@ def serve(fd: int) -> None:
         state, towers, views = msg
         for name, value in zip(STATE_FIELDS, state, strict=True):
             setattr(world, name, value)
-        for i, frame in enumerate(towers):
-            scene.set_tower(i, frame)
-        scene.sync()
+        show(scene, towers)
         results = render_views(scene, detect, views)
         for r in results:
             if r.error is not None:

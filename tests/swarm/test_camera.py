@@ -213,7 +213,10 @@ class TestRenderPool:
             ep.close()
         assert cam.pool is None and r.metrics["faults"] == 0 and r.metrics["sim_time_s"] == pytest.approx(0.5)
 
-    def test_a_failing_view_costs_only_itself(self):
+    @pytest.mark.parametrize("overlapped", [False, True])
+    def test_a_failing_view_costs_only_itself(self, overlapped):
+        from concurrent.futures import ThreadPoolExecutor
+
         from swarm.render_pool import View, render_views
 
         world = World2D(WorldConfig(robots=3, rats=0), np.random.default_rng(0))
@@ -229,7 +232,9 @@ class TestRenderPool:
 
         try:
             scene.sync()
-            out = render_views(scene, detect, [View(0, 0.0, 1), View(1, 0.5, 2), View(2, 0.0, 3)])
+            with ThreadPoolExecutor(1) as executor:
+                out = render_views(scene, detect, [View(0, 0.0, 1), View(1, 0.5, 2), View(2, 0.0, 3)],
+                                   executor=executor if overlapped else None)
         finally:
             scene.close()
         assert [r.index for r in out] == [0, 1, 2]
