@@ -100,11 +100,10 @@ class CameraPerception:
         self.inspect_m = inspect_m
         self.resolution = resolution
         self._build_state = rng.bit_generator.state  # every scene (here and in workers) is built from this
-        self._scene: RenderScene | None = None
+        # in this process at once without workers; with them only if asked for (video, fallback)
+        self._scene = None if workers else RenderScene(world, resolution, generator_from_state(self._build_state))
         self.behaviours = behaviours or (lambda: ["patrol"] * world.config.robots)
         self.timing: dict[str, float] = {}
-        if not workers:
-            self.scene  # noqa: B018 - built now, not in the first frame's time
         if perception is None:
             yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS)
             perception = Perception(detector=yolo, decoder=decoder, camera=camera_model(resolution),
