@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 from firmware.config import RuntimeConfig, check_range
 from ledcomm.errors import ConfigError
@@ -255,8 +256,9 @@ class EpisodeConfig:
         decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
         render_workers: processes rendering `camera` mode's views (0: in the episode's own
-            process; None: one per core, up to `MAX_RENDER_WORKERS` and the robot count, none on one
-            core or for one robot). Changes the speed, never the result.
+            process; None: one per available core (`available_cores`), up to `MAX_RENDER_WORKERS`
+            and the robot count, none on one core or for one robot). Changes the speed, never
+            the result.
     """
 
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -325,13 +327,25 @@ class EpisodeConfig:
         """Render processes `camera` mode starts (`render_workers`, with None resolved for this machine)."""
         if self.render_workers is not None:
             return self.render_workers
-        n = min(os.cpu_count() or 1, MAX_RENDER_WORKERS, self.world.robots)
+        n = min(available_cores(), MAX_RENDER_WORKERS, self.world.robots)
         return n if n >= 2 else 0  # one worker would only add the hand-over to the same work
 
     @property
     def frame_dt_s(self) -> float:
         """Seconds between camera frames (= control ticks)."""
         return self.steps_per_frame * self.physics_dt_s
+
+
+def available_cores() -> int:
+    """CPU cores this process may use: its affinity set, capped by a cgroup CPU quota (containers)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text().split()[:2]
+        if quota != "max":
+            cores = min(cores, max(1, int(int(quota) / int(period))))
+    except (OSError, ValueError):
+        pass
+    return max(1, cores)
 
 
 def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:

@@ -1,5 +1,7 @@
 """Tests for swarm/config.py: every invalid value fails before an episode starts, naming the field."""
 
+import os
+
 import pytest
 
 from firmware.config import RuntimeConfig
@@ -85,14 +87,15 @@ class TestEpisodeConfig:
         assert c.steps_per_frame == 5 and c.frame_dt_s == pytest.approx(0.25)
 
     def test_render_workers_resolved_for_the_machine(self, monkeypatch):
-        import os
+        import swarm.config
 
+        assert 1 <= swarm.config.available_cores() <= (os.cpu_count() or 1)
         assert EpisodeConfig(render_workers=3).workers == 3
-        monkeypatch.setattr(os, "cpu_count", lambda: 16)
+        monkeypatch.setattr(swarm.config, "available_cores", lambda: 16)
         assert EpisodeConfig(world=WorldConfig(robots=10)).workers == 8  # capped
         assert EpisodeConfig(world=WorldConfig(robots=5)).workers == 5  # no idle worker
         assert EpisodeConfig(world=WorldConfig(robots=1)).workers == 0  # one view a frame: no hand-over
-        monkeypatch.setattr(os, "cpu_count", lambda: 1)
+        monkeypatch.setattr(swarm.config, "available_cores", lambda: 1)
         assert EpisodeConfig(world=WorldConfig(robots=10)).workers == 0
 
     def test_runtime_follows_world(self):
