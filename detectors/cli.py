@@ -37,6 +37,8 @@ def _positive(kind):
 
 def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm train-decoder`."""
+    p.epilog = ("A killed run resumes after its last finished epoch when the same command is run again "
+                "(the state is kept in .NAME.resume.safetensors beside --out), and ends with the same weights.")
     p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
                    help="dataset folder(s) (ledcomm render); several are trained on together")
     p.add_argument("--out", type=Path, required=True, metavar="PATH",

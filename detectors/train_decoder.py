@@ -6,15 +6,23 @@ scored crops), a tqdm bar on stderr, early stopping, and the best checkpoint kep
 safetensors + JSON. The checkpoint is written to a staging name while training runs and
 moved over `out` only when training ends normally, so a failed run never replaces good
 weights.
+
+A killed run resumes: after every epoch the network, optimizer, random-generator states
+and history go to `.NAME.resume.safetensors` beside `out` (tensors in safetensors, the rest
+as JSON metadata: nothing is unpickled). The same command with the same settings and data
+continues after the last finished epoch and ends with the same weights as a run never
+interrupted; other settings or data start afresh.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
 import sys
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -282,11 +290,24 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.lr, total_steps=steps, pct_start=0.15)
     loss_fn = torch.nn.CrossEntropyLoss()
     staging = out.with_name(f".{out.stem}.partial.safetensors")
+    resume_path = out.with_name(f".{out.stem}.resume.safetensors")
+    settings = {**asdict(config), "init": None if config.init is None else str(config.init)}
+    run = [settings, [str(f.absolute()) for f in folders], len(train), len(val), asdict(net_config)]
+    fingerprint = hashlib.sha256(json.dumps(run).encode()).hexdigest()
     history: list[dict] = []
-    best_epoch, best_key, stale = 0, (-math.inf, -math.inf), 0
-    bar = tqdm(total=steps, desc=f"train-decoder {config.arch}", file=sys.stderr, disable=not progress, unit="step")
+    best_epoch, best_key, stale, done = 0, (-math.inf, -math.inf), 0, 0
+    state = _read_resume(resume_path, fingerprint, staging)
+    if state is not None:
+        done, history, best_epoch, stale = state["epoch"], state["history"], state["best_epoch"], state["stale"]
+        best_key = tuple(state["best_key"])
+        _restore(state, net, opt, sched, generator, done * len(loader))
+        print(f"train-decoder: resuming after epoch {done} of {config.epochs} ({resume_path})", file=sys.stderr)
+    bar = tqdm(total=steps, initial=done * len(loader), desc=f"train-decoder {config.arch}", file=sys.stderr,
+               disable=not progress, unit="step")
     try:
-        for epoch in range(1, config.epochs + 1):
+        for epoch in range(done + 1, config.epochs + 1):
+            if stale >= config.patience:  # resumed after the epoch that stopped it
+                break
             net.train()
             t0, total, count = time.perf_counter(), 0.0, 0
             for xb, yb in loader:
@@ -317,19 +338,87 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                 net.to(device)
             else:
                 stale += 1
-                if stale >= config.patience:
-                    break
+            _write_resume(resume_path, fingerprint, net, opt, generator, {
+                "epoch": epoch, "history": history, "best_epoch": best_epoch, "best_key": list(best_key),
+                "stale": stale})
+            if stale >= config.patience:
+                break
     finally:
         bar.close()
     load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
     os.replace(staging, out)
     os.replace(config_path(staging), config_path(out))
-    settings = {**asdict(config), "init": None if config.init is None else str(config.init)}
+    resume_path.unlink(missing_ok=True)
     report = {"config": settings, "data": [str(f.absolute()) for f in folders],
               "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
               "history": history, "train_crops": len(train), "val_crops": len(val)}
     atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
     return TrainResult(out, best_epoch, history)
+
+
+RESUME_FORMAT = "ledcomm-decoder-resume-1"
+
+
+def _write_resume(path: Path, fingerprint: str, net, opt, generator, progress: dict) -> None:
+    """Everything needed to go on after this epoch, as safetensors (tensors) + JSON metadata."""
+    import torch
+    from safetensors.torch import save
+
+    from ledcomm.atomic import atomic_write_bytes
+
+    tensors = {f"net.{k}": v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    opt_state = opt.state_dict()
+    for pid, entries in opt_state["state"].items():
+        for name, value in entries.items():
+            tensors[f"opt.{pid}.{name}"] = torch.as_tensor(value).detach().cpu().contiguous()
+    tensors["rng.generator"] = generator.get_state()
+    tensors["rng.torch"] = torch.get_rng_state()
+    meta = {"format": RESUME_FORMAT, "fingerprint": fingerprint,
+            "progress": json.dumps(progress), "param_groups": json.dumps(opt_state["param_groups"])}
+    atomic_write_bytes(path, save(tensors, metadata=meta))
+
+
+def _read_resume(path: Path, fingerprint: str, staging: Path) -> dict | None:
+    """The resume state at `path` if it belongs to this run (same settings and data), else None."""
+    from safetensors import SafetensorError, safe_open
+    from safetensors.torch import load
+
+    if not path.is_file():
+        return None
+    try:
+        with safe_open(str(path), framework="pt") as fh:
+            meta = fh.metadata() or {}
+        if meta.get("format") != RESUME_FORMAT or meta.get("fingerprint") != fingerprint:
+            print(f"train-decoder: {path} is from other settings or data: starting afresh", file=sys.stderr)
+            return None
+        progress = json.loads(meta["progress"])
+        if progress["best_epoch"] and not staging.is_file():
+            print(f"train-decoder: {path} has no best checkpoint beside it: starting afresh", file=sys.stderr)
+            return None
+        return {**progress, "param_groups": json.loads(meta["param_groups"]), "tensors": load(path.read_bytes())}
+    except (SafetensorError, OSError, ValueError, KeyError) as err:
+        print(f"train-decoder: {path} cannot be read ({err}): starting afresh", file=sys.stderr)
+        return None
+
+
+def _restore(state: dict, net, opt, sched, generator, steps_done: int) -> None:
+    """Put the network, optimizer, schedule and generators back where the resumed run left them."""
+    import torch
+
+    tensors = state["tensors"]
+    net.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("net.")})
+    with warnings.catch_warnings():  # stepping the schedule without optimizer steps is the point here
+        warnings.simplefilter("ignore", UserWarning)
+        for _ in range(steps_done):
+            sched.step()
+    opt_state: dict = {"state": {}, "param_groups": state["param_groups"]}
+    for key, value in tensors.items():
+        if key.startswith("opt."):
+            _, pid, name = key.split(".", 2)
+            opt_state["state"].setdefault(int(pid), {})[name] = value
+    opt.load_state_dict(opt_state)
+    generator.set_state(tensors["rng.generator"])
+    torch.set_rng_state(tensors["rng.torch"])
 
 
 def _predict(net, data: CropSet, device: str, loss_fn, batch: int = 512) -> tuple[np.ndarray, float]:

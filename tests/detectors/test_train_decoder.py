@@ -59,6 +59,48 @@ class TestTrainDecoder:
             train_decoder(broken, good, TrainConfig(epochs=1), progress=False)
         assert good.read_bytes() == before
 
+    def _killed_in_epoch(self, monkeypatch, epoch: int) -> None:
+        """Make the next training run die (KeyboardInterrupt) while validating epoch `epoch`."""
+        import detectors.train_decoder as td
+
+        real, calls = td._predict, []
+
+        def dying(*args, **kwargs):
+            calls.append(1)
+            if len(calls) == epoch:
+                raise KeyboardInterrupt
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(td, "_predict", dying)
+
+    def test_killed_run_resumes_to_the_same_weights(self, dataset, tmp_path, monkeypatch, capsys):
+        config = TrainConfig(epochs=3, batch_size=16, seed=5, patience=3)
+        whole = train_decoder(dataset, tmp_path / "whole", config, progress=False)
+        out = tmp_path / "resumed.safetensors"
+        with monkeypatch.context() as m:
+            self._killed_in_epoch(m, 2)
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, config, progress=False)
+        resume = tmp_path / ".resumed.resume.safetensors"
+        assert resume.is_file() and not out.exists()
+        resumed = train_decoder(dataset, out, config, progress=False)
+        assert "resuming after epoch 1 of 3" in capsys.readouterr().err
+        sa, sb = load_network(whole.weights).state_dict(), load_network(resumed.weights).state_dict()
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+        strip = [{k: v for k, v in h.items() if k != "seconds"} for h in whole.history]
+        assert [{k: v for k, v in h.items() if k != "seconds"} for h in resumed.history] == strip
+        assert resumed.best_epoch == whole.best_epoch and not resume.exists()
+
+    def test_resume_state_of_other_settings_is_not_used(self, dataset, tmp_path, monkeypatch, capsys):
+        out = tmp_path / "w.safetensors"
+        with monkeypatch.context() as m:
+            self._killed_in_epoch(m, 2)
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, TrainConfig(epochs=2, batch_size=16, seed=1), progress=False)
+        result = train_decoder(dataset, out, TrainConfig(epochs=2, batch_size=16, seed=2), progress=False)
+        assert "from other settings or data: starting afresh" in capsys.readouterr().err
+        assert [h["epoch"] for h in result.history] == [1, 2]
+
     def test_missing_crop_image(self, dataset, tmp_path):
         broken = tmp_path / "broken"
         shutil.copytree(dataset, broken)
