@@ -7,6 +7,7 @@ shipped path or a path the user names; weights that travel should be `.onnx`.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -20,6 +21,7 @@ import numpy as np
 
 from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
+from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
 from sim_render.classes import CLASS_NAMES
 
@@ -318,8 +320,10 @@ def train_detector(
 ) -> Path:
     """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights), or continue an earlier stage, offline.
 
-    Training runs in a temporary folder beside `out`; only a finished run's best
+    Training runs in a folder beside `out` (`.NAME-train/`); only a finished run's best
     checkpoint replaces `out` (atomically), so a failed run never overwrites good weights.
+    A killed run resumes from its last epoch when called again with the same settings
+    (other settings start afresh); the folder is removed when the run has finished.
 
     Args:
         data: dataset folder(s) holding `data.yaml` (see `datasets.yolo.check_yolo_folder`);
@@ -362,9 +366,19 @@ def train_detector(
     from ultralytics import YOLO
 
     start = str(_check_pt(Path(init))) if init is not None else False  # ultralytics' `pretrained`: weights or none
-    model = YOLO("yolo11n.yaml", task="detect")
-    with tempfile.TemporaryDirectory(prefix=f".{out.stem}-train-", dir=out.parent) as tmp:
-        data_yaml = combined_data_yaml(folders, Path(tmp) / "data.yaml")
+    settings = {"data": [str(f.absolute()) for f in folders], "imgsz": imgsz, "epochs": epochs, "batch": batch,
+                "seed": seed, "patience": patience, "time_hours": time_hours, "init": start or None}
+    work = out.with_name(f".{out.stem}-train")
+    last = work / "run" / "weights" / "last.pt"
+    model = None
+    if last.is_file() and _read_json(work / "settings.json") == settings:
+        model = _resume(last, device or _default_device(), workers)
+    if model is None:
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir(parents=True)
+        atomic_write_bytes(work / "settings.json", json.dumps(settings).encode())
+        data_yaml = combined_data_yaml(folders, work / "data.yaml")
+        model = YOLO("yolo11n.yaml", task="detect")
         model.train(
             data=str(data_yaml),
             epochs=epochs,
@@ -380,21 +394,53 @@ def train_detector(
             patience=patience,
             time=time_hours,
             **({"warmup_epochs": 0.0, "warmup_bias_lr": 0.0} if init is not None else {}),
-            project=tmp,
+            project=str(work),
             name="run",
             exist_ok=True,
             verbose=False,
         )
-        best = Path(model.trainer.best)
-        if not best.is_file():
-            raise DatasetError(f"training on {', '.join(map(str, folders))} produced no checkpoint")
-        staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
-        shutil.copyfile(best, staged)
-        os.replace(staged, out)
-        results = Path(model.trainer.save_dir) / "results.csv"
-        if results.is_file():
-            shutil.copyfile(results, out.with_suffix(".results.csv"))
+    best = work / "run" / "weights" / "best.pt"
+    if not best.is_file():
+        raise DatasetError(f"training on {', '.join(map(str, folders))} produced no checkpoint")
+    staged = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    shutil.copyfile(best, staged)
+    os.replace(staged, out)
+    results = work / "run" / "results.csv"
+    if results.is_file():
+        shutil.copyfile(results, out.with_suffix(".results.csv"))
+    shutil.rmtree(work, ignore_errors=True)
     return out
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _resume(last: Path, device: str, workers: int):
+    """Go on with a killed `train_detector` run from its `last.pt`; the model, or None if nothing is left to resume.
+
+    ultralytics' own resume, with `time` cleared: a run that trained for `--hours` had its
+    epoch count (and learning-rate schedule) fitted to the time after its first epoch, and
+    its checkpoint holds that count, so the rest of the run goes by epochs, on the same
+    schedule. (Resuming by time would count only the resumed epochs and stop early.) The
+    checkpoint is this function's own file in the run folder beside `out`.
+    """
+    import sys
+
+    from ultralytics import YOLO
+
+    print(f"train-detector: resuming {last}", file=sys.stderr)
+    model = YOLO(str(last))
+    try:
+        model.train(resume=True, time=None, device=device, workers=workers)
+    except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable
+        print(f"train-detector: nothing to resume ({err}); taking the run's best checkpoint", file=sys.stderr)
+        if not (last.parent / "best.pt").is_file():
+            return None
+    return model
 
 
 def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT_IMGSZ, atol: float = 1e-3,

@@ -129,6 +129,42 @@ class TestTrainDetector:
         with pytest.raises(WeightsError, match="not found"):
             train_detector(dataset, tmp_path / "x.pt", imgsz=64, epochs=1, init=tmp_path / "missing.pt")
 
+    def test_killed_run_resumes_from_its_last_epoch(self, dataset, tmp_path, monkeypatch, capsys):
+        import csv
+
+        from ultralytics.engine.trainer import BaseTrainer
+
+        real, saves = BaseTrainer.save_model, []
+
+        def dies_after_first_epoch(trainer):
+            real(trainer)
+            saves.append(trainer.epoch)
+            raise KeyboardInterrupt
+
+        out = tmp_path / "yolo.pt"
+        kwargs = dict(imgsz=64, epochs=2, batch=8, workers=0, device="cpu", seed=3)
+        with monkeypatch.context() as m:
+            m.setattr(BaseTrainer, "save_model", dies_after_first_epoch)
+            with pytest.raises(KeyboardInterrupt):
+                train_detector(dataset, out, **kwargs)
+        work = tmp_path / ".yolo-train"
+        assert saves == [0] and (work / "run" / "weights" / "last.pt").is_file() and not out.exists()
+        assert train_detector(dataset, out, **kwargs) == out.absolute()
+        assert "resuming" in capsys.readouterr().err
+        with out.with_suffix(".results.csv").open() as fh:
+            epochs = [int(float(row["epoch"])) for row in csv.DictReader(fh, skipinitialspace=True)]
+        assert epochs == [1, 2]  # epoch 1 from the killed run, epoch 2 from the resumed one
+        assert not work.exists()  # a finished run leaves only its weights and history
+        assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
+
+    def test_run_folder_of_other_settings_is_not_resumed(self, dataset, tmp_path, capsys):
+        work = tmp_path / ".yolo-train"
+        (work / "run" / "weights").mkdir(parents=True)
+        (work / "run" / "weights" / "last.pt").write_bytes(b"never unpickled")
+        (work / "settings.json").write_text('{"seed": 99}')
+        out = train_detector(dataset, tmp_path / "yolo.pt", imgsz=64, epochs=1, batch=8, workers=0, device="cpu")
+        assert out.is_file() and "resuming" not in capsys.readouterr().err and not work.exists()
+
     def test_failed_training_keeps_weights(self, tmp_path):
         out = tmp_path / "yolo.pt"
         out.write_bytes(b"good weights")
