@@ -88,8 +88,8 @@ def run_train_decoder(args: argparse.Namespace) -> int:
 def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm train-detector`."""
     p.epilog = ("A killed run resumes from its last epoch when the same command is run again (its folder "
-                ".NAME-train/ beside --out is kept until the run finishes); a --hours run goes on by the "
-                "epoch count it had fitted to the time.")
+                ".NAME-train/ beside --out is kept until the run finishes); a --hours run fits its epochs "
+                "to the whole time budget again, so the run as a whole trains for about the time asked for.")
     p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
                    help="dataset folder(s) with data.yaml; several are trained on together")
     p.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="trained weights (ultralytics .pt)")

@@ -422,11 +422,10 @@ def _read_json(path: Path):
 def _resume(last: Path, device: str, workers: int):
     """Go on with a killed `train_detector` run from its `last.pt`; the model, or None if nothing is left to resume.
 
-    ultralytics' own resume, with `time` cleared: a run that trained for `--hours` had its
-    epoch count (and learning-rate schedule) fitted to the time after its first epoch, and
-    its checkpoint holds that count, so the rest of the run goes by epochs, on the same
-    schedule. (Resuming by time would count only the resumed epochs and stop early.) The
-    checkpoint is this function's own file in the run folder beside `out`.
+    ultralytics' own resume. A run that trains for `time_hours` fits its total epoch count
+    (and the learning-rate schedule) to the whole budget again after the first resumed
+    epoch, from the resumed epochs' mean time, so the run as a whole takes about the time
+    asked for. The checkpoint is this function's own file in the run folder beside `out`.
     """
     import sys
 
@@ -435,7 +434,7 @@ def _resume(last: Path, device: str, workers: int):
     print(f"train-detector: resuming {last}", file=sys.stderr)
     model = YOLO(str(last))
     try:
-        model.train(resume=True, time=None, device=device, workers=workers)
+        model.train(resume=True, device=device, workers=workers)
     except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable
         print(f"train-detector: nothing to resume ({err}); taking the run's best checkpoint", file=sys.stderr)
         if not (last.parent / "best.pt").is_file():
