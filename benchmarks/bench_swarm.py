@@ -1,13 +1,14 @@
 """Swarm episode speed: real-time factor (simulated s per wall s) per mode and robot count.
 
 Runs one episode per (mode, robots[, render workers]) on the same seed with
-`stop_at_goal=False` (fixed simulated time) and reports the real-time factor (per wall
-second, and per CPU second of this process and its render workers, which a busy shared
-machine distorts less) and the share of wall time spent in physics, perception (the
-geometric stand-in), rendering, detection, decoding and the agents (runtimes: fuzzify,
-decide, behaviours). `--render-workers 0 2` measures camera mode in one process and in two
-render processes side by side. Camera mode needs the shipped detector
-weights; it is skipped (and said so in the JSON) when they are missing.
+`stop_at_goal=False` (fixed simulated time) and reports the real-time factor — per wall
+second, and per CPU second of this process and its render workers (their start-up
+included, which weighs on short camera runs), a figure a busy shared machine distorts
+less — and the share of wall time spent in physics, perception (the geometric stand-in),
+rendering, detection, decoding and the agents (runtimes: fuzzify, decide, behaviours).
+`--render-workers 0 2` measures camera mode in one process and in two render processes
+side by side. Camera mode needs the shipped detector weights; it is skipped (and said so
+in the JSON) when they are missing.
 
     OMP_NUM_THREADS=2 python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json
 """
