@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -501,8 +500,6 @@ def run_bench(config: BenchConfig) -> BenchResult:
 
 def default_workers() -> int:
     """A sensible `--workers` default: the CPUs this process may use, at most 4."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(4, n))
+    from ledcomm.cores import available_cores
+
+    return min(4, available_cores())

@@ -8,11 +8,10 @@ catch within 0.25 m for 2 s (1 s with two robots).
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 from firmware.config import RuntimeConfig, check_range
+from ledcomm.cores import available_cores
 from ledcomm.errors import ConfigError
 
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
@@ -334,18 +333,6 @@ class EpisodeConfig:
     def frame_dt_s(self) -> float:
         """Seconds between camera frames (= control ticks)."""
         return self.steps_per_frame * self.physics_dt_s
-
-
-def available_cores() -> int:
-    """CPU cores this process may use: its affinity set, capped by a cgroup CPU quota (containers)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    try:
-        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text().split()[:2]
-        if quota != "max":
-            cores = min(cores, max(1, int(int(quota) / int(period))))
-    except (OSError, ValueError):
-        pass
-    return max(1, cores)
 
 
 def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:

@@ -1,0 +1,21 @@
+"""How many CPU cores this process may use: the one count behind every default worker number."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+CGROUP_CPU_MAX = Path("/sys/fs/cgroup/cpu.max")
+"""cgroup v2 CPU quota ("QUOTA PERIOD" or "max PERIOD"), where containers cap the cores."""
+
+
+def available_cores() -> int:
+    """CPU cores this process may use: its affinity set, capped by a cgroup CPU quota (containers); at least 1."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        quota, period = CGROUP_CPU_MAX.read_text().split()[:2]
+        if quota != "max":
+            cores = min(cores, max(1, int(int(quota) / int(period))))
+    except (OSError, ValueError):
+        pass
+    return max(1, cores)
