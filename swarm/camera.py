@@ -101,7 +101,7 @@ class CameraPerception:
         self.resolution = resolution
         self._build_state = rng.bit_generator.state  # every scene (here and in workers) is built from this
         # in this process at once without workers; with them only if asked for (video, fallback)
-        self._scene = None if workers else RenderScene(world, resolution, generator_from_state(self._build_state))
+        self._scene = None if workers else self._new_scene()
         self.behaviours = behaviours or (lambda: ["patrol"] * world.config.robots)
         self.timing: dict[str, float] = {}
         if perception is None:
@@ -122,8 +122,11 @@ class CameraPerception:
     def scene(self) -> RenderScene:
         """The scene in this process (with workers, built when first asked for: video, fallback)."""
         if self._scene is None:
-            self._scene = RenderScene(self.world, self.resolution, generator_from_state(self._build_state))
+            self._scene = self._new_scene()
         return self._scene
+
+    def _new_scene(self) -> RenderScene:
+        return RenderScene(self.world, self.resolution, generator_from_state(self._build_state))
 
     def perceive(self, shown, neutralised: set[int], rng: np.random.Generator) -> tuple[list, ReadStats]:
         """Percepts of all robots (a robot whose render or detection fails gets the exception instead)."""

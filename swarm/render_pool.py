@@ -242,11 +242,6 @@ class RenderPool:
             out[k::self.workers] = answer
         return out
 
-    def render(self, towers: list, views: list[View]) -> list[ViewResult]:
-        """`submit` then `collect`."""
-        self.submit(towers, views)
-        return self.collect()
-
     def _died(self, err: Exception):
         self.close(wait_s=0.0)
         raise RuntimeError(f"a render worker died: {err!r}") from err

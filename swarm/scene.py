@@ -103,11 +103,6 @@ class RenderScene:
         self.rats = [self.sr.add_rat() for _ in range(c.rats)]
         self.frames: list[LedFrame] = [OFF] * c.robots
 
-    @property
-    def camera_height_m(self) -> float:
-        """Optical centre above the floor, metres."""
-        return self.geometry.height_m + CAMERA_ABOVE_BODY_M
-
     def set_tower(self, index: int, frame: LedFrame | None) -> None:
         """What robot `index`'s tower shows (None: dark)."""
         self.frames[index] = OFF if frame is None else frame
