@@ -21,7 +21,6 @@ import numpy as np
 
 from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
-from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
 from sim_render.classes import CLASS_NAMES
 
@@ -347,6 +346,7 @@ def train_detector(
         DatasetError: the dataset is missing or malformed.
         ConfigError: bad imgsz / epochs.
     """
+    from datasets.io import atomic_write_json
     from detectors.yolo_env import import_ultralytics
 
     if imgsz % 32 or not 32 <= imgsz <= 1280:
@@ -376,7 +376,7 @@ def train_detector(
     if model is None:
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir(parents=True)
-        atomic_write_bytes(work / "settings.json", json.dumps(settings).encode())
+        atomic_write_json(work / "settings.json", settings)
         data_yaml = combined_data_yaml(folders, work / "data.yaml")
         model = YOLO("yolo11n.yaml", task="detect")
         model.train(
