@@ -30,10 +30,21 @@ def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise error(f"{what} {path}: cannot read ({err.strerror})") from None
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise error(f"{what} {path}: not valid YAML ({err})") from None
+    except yaml.YAMLError as err:
+        raise error(f"{what} {path}: not valid YAML ({_one_line(err)})") from None
     if data is None and empty_ok:
         return {}
     if not isinstance(data, dict):
         raise error(f"{what} {path}: must hold a mapping, got {type(data).__name__}")
     return data
+
+
+def _one_line(err: yaml.YAMLError) -> str:
+    """A YAML error as one line: the problem and where it is (yaml's own text spans several lines)."""
+    problem = getattr(err, "problem", None) or getattr(err, "context", None)
+    mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+    if problem is None:
+        return " ".join(str(err).split())
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else problem

@@ -14,7 +14,10 @@ directions are kept for `MEMORY_S` so a robot's percept covers its ~240° view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
 stacks but do not grade their colour. Message reads are scored against the truth by
-matching each decoded tower to the true robot at the nearest bearing.
+matching each decoded tower to the true robot at the nearest bearing; a lit tower the view
+holds by the geometric test of the other modes (within `range_m`, in the camera's
+`HFOV_DEG`, under half hidden) that no detection matched counts as missed, so the read
+rates of `camera` and `channel` mode are per tower in view in both.
 """
 
 from __future__ import annotations
@@ -31,8 +34,8 @@ import numpy as np
 from detectors.types import Observation
 from firmware.percept import Percept
 from swarm.render_pool import RenderPool, View, generator_from_state, render_views, show
-from swarm.scene import RenderScene, camera_model, robot_geometry
-from swarm.sensing import ReadStats, grain_reading, visible_table
+from swarm.scene import HFOV_DEG, RenderScene, camera_model, robot_geometry
+from swarm.sensing import MISSED, ReadStats, grain_reading, visible_table
 from swarm.world import World2D
 
 TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
@@ -181,6 +184,10 @@ class CameraPerception:
         now = w.time_s
         percepts: list = []
         by_robot = dict(zip(owners, detected, strict=True))
+        heading = w.robot_yaw.copy()
+        for v in views:
+            heading[v.index] += v.turret_rad
+        in_view = visible_table(w, HFOV_DEG, w.config.range_m, heading=heading)
         for i in range(w.config.robots):
             if i in failed:
                 percepts.append(failed[i])
@@ -188,7 +195,8 @@ class CameraPerception:
             if i in by_robot:
                 turret = turret_of[i]
                 turned = [replace(o, bearing_rad=_wrap(o.bearing_rad + turret)) for o in by_robot[i]]
-                self._score(i, turned, shown, stats)
+                towers = [j for kind, j, *_ in in_view[i] if kind == "robot" and shown[j] is not None]
+                self._score(i, turned, shown, towers, stats)
                 mem = self.memory[i]
                 if turret == 0.0:
                     mem.clear()
@@ -219,14 +227,19 @@ class CameraPerception:
             for seen in table
         ]
 
-    def _score(self, i: int, obs: list[Observation], shown, stats: ReadStats) -> None:
-        """Match decoded towers to the true robots by bearing and record what was read."""
+    def _score(self, i: int, obs: list[Observation], shown, in_view: list[int], stats: ReadStats) -> None:
+        """Match decoded towers to the true robots by bearing and record what was read.
+
+        `in_view`: the lit towers robot `i`'s view holds (geometric test); those no detection
+        matched are recorded as missed.
+        """
         w = self.world
         others = [j for j in range(w.config.robots) if j != i and shown[j] is not None]
         if not others:
             return
         rel = w.robot_pos[others] - w.robot_pos[i]
         true_b = (np.arctan2(rel[:, 1], rel[:, 0]) - w.robot_yaw[i] + np.pi) % (2 * np.pi) - np.pi
+        matched = set()
         for o in obs:
             if o.kind != "robot" or (o.message is None and o.frame is None):
                 continue
@@ -234,7 +247,11 @@ class CameraPerception:
             k = int(np.argmin(diff))
             if diff[k] > MATCH_RAD:
                 continue
+            matched.add(others[k])
             stats.reads.append((i, shown[others[k]], o.message, o.decode_error))
+        for j in in_view:
+            if j not in matched:
+                stats.reads.append((i, shown[j], None, MISSED))
 
     def close(self) -> None:
         """Release the pybullet scene, the render workers and the detection thread."""

@@ -26,7 +26,7 @@ from ledcomm.channel import ChannelModel, default_model
 from ledcomm.message import Message
 from swarm.backends import sim_hardware
 from swarm.config import EpisodeConfig
-from swarm.sensing import GeometricPerception, ReadStats
+from swarm.sensing import MISSED, GeometricPerception, ReadStats
 from swarm.world import World2D
 
 TIMING_KEYS: tuple[str, ...] = ("physics", "perception", "render", "detect", "decode", "agent")
@@ -260,9 +260,9 @@ class Episode:
         self.timing["physics"] += time.perf_counter() - t3
 
     def _count_reads(self, stats: ReadStats) -> None:
-        for _observer, shown, read, _error in stats.reads:
+        for _observer, shown, read, error in stats.reads:
             if read is None:
-                self.counts["undecoded" if _error != "tower not detected" else "missed"] += 1
+                self.counts["missed" if error == MISSED else "undecoded"] += 1
             elif read == shown:
                 self.counts["read"] += 1
             else:

@@ -12,7 +12,8 @@ from swarm.config import ANOMALY_KINDS
 from swarm.episode import EpisodeResult
 
 
-def _atomic_save(fig, path: Path, **kwargs) -> Path:
+def save_figure(fig, path: Path, **kwargs) -> Path:
+    """`fig.savefig` to `path` atomically (a temp file beside it, then renamed)."""
     path = Path(path)
     with atomic_path(path, suffix=f".tmp{path.suffix}") as tmp:
         fig.savefig(tmp, **kwargs)
@@ -37,7 +38,7 @@ def plot_trajectories(results: EpisodeResult | Sequence[EpisodeResult], path: st
     for ax, result in zip(axes[0], results, strict=True):
         _panel(ax, result, marks)
     fig.tight_layout()
-    out = _atomic_save(fig, path, bbox_inches="tight")
+    out = save_figure(fig, path, bbox_inches="tight")
     plt.close(fig)
     return out
 

@@ -35,19 +35,27 @@ COLOUR_RANGE_M = 1.2
 
 KINDS = ("robot", "rat", "grain", "charger")
 
+MISSED = "tower not detected"
+"""The read error of a lit tower in view that perception did not find (counted as `towers_missed`)."""
+
 
 @dataclass
 class ReadStats:
-    """Tower reads of one perception call: (observer, shown, read) for every robot in view with a lit tower."""
+    """Tower reads of one perception call: (observer, shown, read, error) for every robot in view with a lit tower.
+
+    `read` is None when the tower failed to decode (`error` says why) or was not found (`error` is `MISSED`).
+    """
 
     reads: list[tuple[int, Message, Message | None, str | None]]
 
 
-def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None
-                  ) -> list[list[tuple[str, int, float, float, float]]]:
+def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
+                  heading: np.ndarray | None = None) -> list[list[tuple[str, int, float, float, float]]]:
     """What each robot's camera can see (all observers at once, in numpy).
 
     Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
+    `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
+    yaw); bearings are relative to it.
 
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
@@ -66,7 +74,8 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
     rel = tpos[None, :, :] - world.robot_pos[:, None, :]  # (N, T, 2)
     dist = np.hypot(rel[..., 0], rel[..., 1])
-    bearing = (np.arctan2(rel[..., 1], rel[..., 0]) - world.robot_yaw[:, None] + np.pi) % (2 * np.pi) - np.pi
+    yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
+    bearing = (np.arctan2(rel[..., 1], rel[..., 0]) - yaw[:, None] + np.pi) % (2 * np.pi) - np.pi
     reach = np.full(len(kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     cand = (dist <= reach[None, :]) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
@@ -216,8 +225,8 @@ class GeometricPerception:
         if sample is None:
             frame = self._encode(message)
         elif sample.outcome == Outcome.MISSED:
-            stats.reads.append((i, message, None, "tower not detected"))
-            return Observation("robot", bearing, dist, track_id=j, decode_error="tower not detected")
+            stats.reads.append((i, message, None, MISSED))
+            return Observation("robot", bearing, dist, track_id=j, decode_error=MISSED)
         else:
             frame = sample.frame
         read = self._decode(frame)

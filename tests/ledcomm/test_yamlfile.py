@@ -21,7 +21,15 @@ def test_reads_a_mapping(tmp_path):
 def test_bad_files(tmp_path, text, match):
     path = tmp_path / "c.yaml"
     path.write_text(text)
-    with pytest.raises(ConfigError, match=match):
+    with pytest.raises(ConfigError, match=match) as err:
+        load_yaml_mapping(path, "test config")
+    assert "\n" not in str(err.value)  # a one-line error
+
+
+def test_a_yaml_error_says_where(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("robots: 3\nrats: [1\n")
+    with pytest.raises(ConfigError, match=r"not valid YAML \(expected ',' or '\]'.* at line 3, column 1\)$"):
         load_yaml_mapping(path, "test config")
 
 

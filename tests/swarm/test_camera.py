@@ -166,6 +166,40 @@ class TestPipelinedDetection:
         assert r.metrics["messages_read"] + r.metrics["messages_undecoded"] + r.metrics["messages_misread"] > 0
 
 
+class _Blind:
+    """A detector that finds nothing."""
+
+    def detect(self, frames, conf=0.25):
+        return [[] for _ in frames]
+
+
+def test_towers_in_view_that_no_detection_found_count_as_missed(detector):
+    """Camera mode's read counts are per tower in view, as channel mode's are: a blind camera misses them all."""
+    from swarm.sensing import MISSED
+
+    cfg = replace(camera(EpisodeConfig(world=WorldConfig(robots=4, rats=1), seed=4), detector, seconds=2.0),
+                  render_workers=0)
+    first = {}
+    for name in ("seeing", "blind"):
+        ep = Episode(cfg)
+        try:
+            ep.frame()  # towers light up
+            if name == "blind":
+                ep.perception.perception.detector = _Blind()
+            _, stats = ep.perception.perceive(ep.shown, set(), np.random.default_rng(0))
+            first[name] = stats.reads
+            if name == "blind":
+                metrics = ep.run().metrics
+        finally:
+            ep.close()
+    seen = {(i, str(shown)) for i, shown, _, _ in first["seeing"]}
+    assert first["blind"] and all(read is None and error == MISSED for _, _, read, error in first["blind"])
+    assert {(i, str(shown)) for i, shown, _, _ in first["blind"]} <= seen  # the same towers were in view
+    assert sum(error == MISSED for *_, error in first["seeing"]) < len(first["blind"])  # the detector found some
+    assert metrics["messages_read"] == metrics["messages_misread"] == metrics["messages_undecoded"] == 0
+    assert metrics["towers_missed"] > len(first["blind"])
+
+
 class TestRenderPool:
     """Views rendered and detected in worker processes (swarm/render_pool.py)."""
 

@@ -33,6 +33,12 @@ class TestVisibility:
         assert visible_table(w, 240.0, 3.5)[0] == []
         assert visible_table(w, 360.0, 3.5)[0][0][:2] == ("robot", 1)
 
+    def test_heading_turns_the_camera(self):
+        w = world(((1.0, 1.0, 0.0), (0.3, 1.0, 0.0), (2.0, 1.0, 0.0)))
+        assert [j for _, j, *_ in visible_table(w, 60.0, 3.5)[0]] == [2]
+        behind = visible_table(w, 60.0, 3.5, heading=w.robot_yaw + math.pi)[0]
+        assert [(j, round(b, 6)) for _, j, b, *_ in behind] == [(1, 0.0)]
+
     def test_out_of_range(self):
         w = world(((0.2, 0.2, math.pi / 4), (2.8, 2.8, 0.0)))
         assert visible_table(w, 240.0, 3.0)[0] == []
