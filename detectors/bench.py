@@ -32,8 +32,10 @@ from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
 from ledcomm.errors import ConfigError, WeightsError
 
-BENCH_VERSION = 2
-"""Bumped whenever `run_point`'s per-sample records change (invalidates stored points)."""
+BENCH_VERSION = 3
+"""Bumped whenever `run_point`'s per-sample records change (invalidates stored points).
+3: rows are read as `Perception` reads them (`DecoderOutput.read`: a row under `MIN_ROW_CONFIDENCE` is
+not visible), so the channel model measures the rule the camera loop decodes with."""
 
 QUICK_SAMPLES = 8
 FULL_SAMPLES = 100
@@ -355,7 +357,7 @@ def run_point(task: PointTask) -> dict:
         reflected.append(s.reflected_box)
     blank = row_string([6] * 8)
     for name, decoder in state["decoders"].items():
-        symbols = decoder.decode(np.stack(crops)).symbols if crops else np.zeros((0, 8), np.int64)
+        symbols = decoder.decode(np.stack(crops)).read() if crops else np.zeros((0, 8), np.int64)
         for r in records:
             r["pred"][name] = blank
         for i, sym in zip(crop_owner, symbols, strict=True):
@@ -381,7 +383,7 @@ def run_point(task: PointTask) -> dict:
                     e2e_crops.append(crop_tower(frames[i], tuple(float(v) for v in box)))
                     e2e_owner.append(i)
         for name, decoder in state["decoders"].items():
-            symbols = decoder.decode(np.stack(e2e_crops)).symbols if e2e_crops else np.zeros((0, 8), np.int64)
+            symbols = decoder.decode(np.stack(e2e_crops)).read() if e2e_crops else np.zeros((0, 8), np.int64)
             for i, sym in zip(e2e_owner, symbols, strict=True):
                 records[i]["e2e"][name] = row_string(sym)
     seconds = time.perf_counter() - start

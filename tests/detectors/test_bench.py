@@ -210,6 +210,21 @@ class TestRunPoint:
         saved = json.loads((tmp_path / "w2" / "points" / f"{stored['hash'][:24]}.json").read_text())
         assert doc["samples"] == saved["samples"]
 
+    def test_rows_are_read_as_perception_reads_them(self, tiny_cnn, tmp_path, monkeypatch):
+        """A row under MIN_ROW_CONFIDENCE reads as not visible, as in the camera loop (not its argmax)."""
+        from detectors import bench
+
+        config = BenchConfig(out=tmp_path / "w", decoders=("cnn",), weights={"cnn": tiny_cnn[0]}, end_to_end=False,
+                             factors=("defocus",), quick=True, samples=2, workers=1, temporal=False, progress=False)
+        decoders = resolve_decoders(config)
+        bench.worker_state(decoders, None)
+        unsure = bench._STATE["decoders"]["cnn"]
+        monkeypatch.setattr(unsure, "predict_proba", lambda crops: np.full((len(crops), 8, 7), 1 / 7, np.float32))
+        identity = point_identity(NOMINAL, config, decoders, "", {})
+        doc = run_point(PointTask(NOMINAL, identity, 2, 0, tuple(decoders), None, tmp_path / "w1"))
+        seen = [r for r in doc["samples"] if r["in_view"]]
+        assert seen and all(r["pred"]["cnn"] == "66666666" for r in seen)  # 6: not visible
+
 
 class TestCli:
     def _parse(self, argv):
