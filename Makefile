@@ -74,7 +74,7 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/pytest
 
-# Speed figures of BENCHMARKS.md.
+# The figures of BENCHMARKS.md: speed, and channel / oracle vs camera mode on the same seeds.
 benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_codec.py
 	$(BIN)/python benchmarks/bench_reward.py
@@ -82,6 +82,7 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_generate.py
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_swarm.py
+	$(BIN)/python benchmarks/bench_modes.py --plot docs/images/mode_gap.png
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

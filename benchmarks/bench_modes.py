@@ -1,0 +1,95 @@
+"""Channel and oracle mode against camera mode on the same seeds: how far the fast modes' results differ.
+
+Runs the default warehouse (5 robots, 4 rats, until the goal or `--duration`) for every
+seed and policy in each mode, then pairs episodes by (seed, policy) and reports, per
+figure (`swarm.mode_gap.FIGURES`), both modes' means and the mean paired difference with
+a 95 % bootstrap interval over the pairs. The read rates are per tower in view, so they
+also check the channel model (`detectors/weights/channel.json`, measured by `ledcomm
+bench`) against the detector and decoder it stands in for. Oracle variants with camera
+mode's narrower view and a shorter rat range (`VARIANTS`) show where the rest of the gap
+comes from. Writes the JSON (every episode's metrics and the gaps) and a scatter plot, one
+point per episode pair.
+
+    OMP_NUM_THREADS=2 python benchmarks/bench_modes.py --seeds 8 --out benchmarks/results/bench_modes.json \\
+        --plot docs/images/mode_gap.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+VARIANTS: dict[str, dict] = {
+    "oracle_view60": {"fov_deg": 60.0},
+    "oracle_rats0.8m": {"rat_range_m": 0.8},
+    "oracle_view60_rats0.8m": {"fov_deg": 60.0, "rat_range_m": 0.8},
+}
+"""Oracle mode with camera mode's narrower view (one 60° camera view per frame instead of the 240°
+the turret sweeps) and / or a shorter rat range: which of the two makes camera mode's swarms slower."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=8, help="episodes per mode and policy: seeds 0..N-1 (default 8)")
+    parser.add_argument("--modes", nargs="+", default=["camera", "channel", "oracle"],
+                        help="modes to run; the first is the base the others are compared with")
+    parser.add_argument("--policies", nargs="+", default=["egoistic", "empathetic"])
+    parser.add_argument("--robots", type=int, default=5)
+    parser.add_argument("--rats", type=int, default=4)
+    parser.add_argument("--duration", type=float, default=180.0, help="simulated seconds at most (default 180)")
+    parser.add_argument("--no-variants", action="store_true",
+                        help="skip the oracle variants with camera mode's narrower view (60°) and rat range (0.8 m)")
+    parser.add_argument("--out", default="benchmarks/results/bench_modes.json")
+    parser.add_argument("--plot", default="benchmarks/results/bench_modes.png")
+    args = parser.parse_args(argv)
+
+    from tqdm import tqdm
+
+    from swarm.config import EpisodeConfig, with_overrides
+    from swarm.episode import run_episode
+    from swarm.mode_gap import gap_table, paired_gaps, plot_gaps
+
+    modes = [(mode, mode, {}) for mode in args.modes]
+    if not args.no_variants:
+        modes += [(label, "oracle", world) for label, world in VARIANTS.items()]
+    jobs = [(m, seed, policy) for m in modes for seed in range(args.seeds) for policy in args.policies]
+    runs = []
+    t0 = time.perf_counter()
+    for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
+        cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode, seed=seed,
+                             duration_s=args.duration)
+        cfg = replace(cfg, world=replace(cfg.world, **world))
+        runs.append(run_episode(cfg).metrics | {"mode": label})
+    base = args.modes[0]
+    gaps = {label: paired_gaps(runs, label, base) for label, _, _ in modes[1:]}
+    for mode, g in gaps.items():
+        print(f"\n{mode} vs {base} mode, {args.seeds} seeds x {len(args.policies)} policies "
+              f"({args.robots} robots, {args.rats} rats):")
+        print(gap_table(g, mode, base))
+    result = {
+        "benchmark": "bench_modes",
+        "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
+        "wall_s": round(time.perf_counter() - t0, 1),
+        "base": base,
+        "gaps": gaps,
+        "runs": runs,
+    }
+    from ledcomm.atomic import atomic_write_text
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, json.dumps(result, indent=2))
+    plot_gaps(runs, args.plot, modes=args.modes[1:], base=base)  # the variants are in the JSON and the tables
+    print(f"wrote {out} and {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
