@@ -47,48 +47,65 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the oracle variants with camera mode's narrower view (60°) and rat range (0.8 m)")
     parser.add_argument("--out", default="benchmarks/results/bench_modes.json")
     parser.add_argument("--plot", default="benchmarks/results/bench_modes.png")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: report and plot the episodes stored in --out by an earlier run")
     args = parser.parse_args(argv)
 
     from tqdm import tqdm
 
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
-    from swarm.mode_gap import gap_table, paired_gaps, plot_gaps
+    from swarm.mode_gap import plot_gaps
 
-    modes = [(mode, mode, {}) for mode in args.modes]
-    if not args.no_variants:
-        modes += [(label, "oracle", world) for label, world in VARIANTS.items()]
-    jobs = [(m, seed, policy) for m in modes for seed in range(args.seeds) for policy in args.policies]
-    runs = []
-    t0 = time.perf_counter()
-    for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
-        cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode, seed=seed,
-                             duration_s=args.duration)
-        cfg = replace(cfg, world=replace(cfg.world, **world))
-        runs.append(run_episode(cfg).metrics | {"mode": label})
-    base = args.modes[0]
-    gaps = {label: paired_gaps(runs, label, base) for label, _, _ in modes[1:]}
-    for mode, g in gaps.items():
-        print(f"\n{mode} vs {base} mode, {args.seeds} seeds x {len(args.policies)} policies "
-              f"({args.robots} robots, {args.rats} rats):")
-        print(gap_table(g, mode, base))
-    result = {
-        "benchmark": "bench_modes",
-        "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
-        "wall_s": round(time.perf_counter() - t0, 1),
-        "base": base,
-        "gaps": gaps,
-        "runs": runs,
-    }
+    command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
+    out = Path(args.out)
+    if args.report_only:
+        stored = json.loads(out.read_text())
+        result = report(stored["runs"], stored["base"], list(stored["gaps"]))
+        result |= {k: stored[k] for k in ("command", "machine", "wall_s")} | {"settings": stored.get("settings")}
+    else:
+        modes = [(mode, mode, {}) for mode in args.modes]
+        if not args.no_variants:
+            modes += [(label, "oracle", world) for label, world in VARIANTS.items()]
+        jobs = [(m, seed, policy) for m in modes for seed in range(args.seeds) for policy in args.policies]
+        runs = []
+        t0 = time.perf_counter()
+        for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
+            cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode,
+                                 seed=seed, duration_s=args.duration)
+            cfg = replace(cfg, world=replace(cfg.world, **world))
+            runs.append(run_episode(cfg).metrics | {"mode": label})
+        result = report(runs, args.modes[0], [label for label, _, _ in modes[1:]])
+        result |= {"command": command, "wall_s": round(time.perf_counter() - t0, 1),
+                   "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                               "platform": platform.platform()},
+                   "settings": {"seeds": args.seeds, "policies": args.policies, "robots": args.robots,
+                                "rats": args.rats, "duration_s": args.duration}}
     from ledcomm.atomic import atomic_write_text
 
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, json.dumps(result, indent=2))
-    plot_gaps(runs, args.plot, modes=args.modes[1:], base=base)  # the variants are in the JSON and the tables
+    atomic_write_text(out, json.dumps({"benchmark": "bench_modes", **result}, indent=2))
+    plot_gaps(result["runs"], args.plot, modes=[m for m in args.modes[1:] if m in result["gaps"]], base=result["base"])
     print(f"wrote {out} and {args.plot}")
     return 0
+
+
+def report(runs: list[dict], base: str, others: list[str]) -> dict:
+    """Print the gap tables and the policy effects; the JSON-ready result (without run details)."""
+    from swarm.mode_gap import gap_table, paired_gaps, policy_effects
+
+    gaps = {label: paired_gaps(runs, label, base) for label in others}
+    for label, g in gaps.items():
+        pairs = g["time_to_goal_s"]["pairs"]
+        print(f"\n{label} vs {base} mode ({pairs} episode pairs, same seed and policy):")
+        print(gap_table(g, label, base))
+    effects = policy_effects(runs)
+    print("\nempathetic - egoistic on the same seed (mean, 95 % CI over seeds):")
+    for label, figures in effects.items():
+        cells = [f"{name} {f['difference']:+.3f} [{f['ci95'][0]:+.3f}, {f['ci95'][1]:+.3f}]"
+                 for name, f in figures.items() if f["difference"] is not None]
+        print(f"  {label:24s} " + "; ".join(cells))
+    return {"base": base, "gaps": gaps, "policy_effects": effects, "runs": runs}
 
 
 if __name__ == "__main__":

@@ -94,6 +94,31 @@ def paired_gaps(runs: Sequence[dict], mode: str, base: str = "camera", rng: np.r
     return out
 
 
+def policy_effects(runs: Sequence[dict], figures: Sequence[str] = ("time_to_goal_s", "grain_lost"),
+                   rng: np.random.Generator | None = None, n_boot: int = 2000) -> dict[str, dict[str, dict]]:
+    """Per mode and figure: empathetic − egoistic on the same seed, mean and 95 % bootstrap CI over seeds.
+
+    What a study with a fast mode wants to carry over to camera mode is the policies'
+    difference more than either policy's absolute figures.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    by: dict[str, dict[tuple, dict]] = {}
+    for m in runs:
+        by.setdefault(m["mode"], {})[(m["seed"], m["policy"])] = episode_figures(m)
+    out: dict[str, dict[str, dict]] = {}
+    for mode, eps in by.items():
+        seeds = sorted({s for s, p in eps if p == "empathetic"} & {s for s, p in eps if p == "egoistic"})
+        out[mode] = {}
+        for name in figures:
+            diff = np.array([eps[(s, "empathetic")][name] - eps[(s, "egoistic")][name] for s in seeds])
+            if not len(diff):
+                out[mode][name] = {"seeds": 0, "difference": None, "ci95": None}
+                continue
+            lo, hi = bootstrap_interval(diff[:, None], rng, n_boot=n_boot)
+            out[mode][name] = {"seeds": len(diff), "difference": float(diff.mean()), "ci95": [lo, hi]}
+    return out
+
+
 def gap_table(gaps: dict[str, dict], mode: str, base: str = "camera") -> str:
     """A plain-text table of `paired_gaps`."""
     head = ("figure", "pairs", base, mode, f"{mode} - {base}", "95 % CI")

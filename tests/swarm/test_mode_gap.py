@@ -5,7 +5,7 @@ import pytest
 
 from swarm.config import EpisodeConfig, with_overrides
 from swarm.episode import run_episode
-from swarm.mode_gap import FIGURES, episode_figures, gap_table, paired_gaps, plot_gaps
+from swarm.mode_gap import FIGURES, episode_figures, gap_table, paired_gaps, plot_gaps, policy_effects
 
 
 def metrics(mode, seed, policy="empathetic", t=20.0, read=8, misread=1, undecoded=1, missed=0, **kw):
@@ -49,3 +49,11 @@ def test_real_episodes_channel_vs_oracle(tmp_path):
     assert lo <= g["read_rate"]["difference"] <= hi
     out = plot_gaps(runs, tmp_path / "gap.png", modes=("channel",), base="oracle")
     assert out.stat().st_size > 10_000
+
+
+def test_policy_effects_pair_the_policies_on_each_seed():
+    runs = [metrics("channel", s, "egoistic", t=10.0 + s) for s in range(3)]
+    runs += [metrics("channel", s, "empathetic", t=13.0 + s) for s in range(3)]
+    runs.append(metrics("channel", 7, "empathetic", t=99.0))  # no egoistic episode on seed 7: left out
+    e = policy_effects(runs)["channel"]["time_to_goal_s"]
+    assert e["seeds"] == 3 and e["difference"] == pytest.approx(3.0) and e["ci95"] == pytest.approx([3.0, 3.0])
