@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the oracle variants with camera mode's narrower view (60°) and rat range (0.8 m)")
     parser.add_argument("--out", default="benchmarks/results/bench_modes.json")
     parser.add_argument("--plot", default="benchmarks/results/bench_modes.png")
+    parser.add_argument("--reuse", nargs="+", default=[], metavar="MODE",
+                        help="take these modes' episodes from --out (a run with the same settings) instead of "
+                             "running them again, e.g. --reuse camera after a change to channel mode only")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: report and plot the episodes stored in --out by an earlier run")
     args = parser.parse_args(argv)
@@ -67,20 +70,31 @@ def main(argv: list[str] | None = None) -> int:
         modes = [(mode, mode, {}) for mode in args.modes]
         if not args.no_variants:
             modes += [(label, "oracle", world) for label, world in VARIANTS.items()]
-        jobs = [(m, seed, policy) for m in modes for seed in range(args.seeds) for policy in args.policies]
+        settings = {"seeds": args.seeds, "policies": args.policies, "robots": args.robots, "rats": args.rats,
+                    "duration_s": args.duration}
         runs = []
+        if args.reuse:
+            stored = json.loads(out.read_text())
+            if stored.get("settings") != settings:
+                parser.error(f"--reuse: {out} was run with {stored.get('settings')}, not {settings}")
+            runs = [m for m in stored["runs"] if m["mode"] in args.reuse]
+            if {m["mode"] for m in runs} != set(args.reuse):
+                parser.error(f"--reuse: {out} has no episodes of {sorted(set(args.reuse) - {m['mode'] for m in runs})}")
+        jobs = [(m, seed, policy) for m in modes if m[0] not in args.reuse
+                for seed in range(args.seeds) for policy in args.policies]
         t0 = time.perf_counter()
         for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
             cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode,
                                  seed=seed, duration_s=args.duration)
             cfg = replace(cfg, world=replace(cfg.world, **world))
             runs.append(run_episode(cfg).metrics | {"mode": label})
+        order = {label: k for k, (label, _, _) in enumerate(modes)}
+        runs.sort(key=lambda m: order[m["mode"]])
         result = report(runs, args.modes[0], [label for label, _, _ in modes[1:]])
         result |= {"command": command, "wall_s": round(time.perf_counter() - t0, 1),
                    "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                "platform": platform.platform()},
-                   "settings": {"seeds": args.seeds, "policies": args.policies, "robots": args.robots,
-                                "rats": args.rats, "duration_s": args.duration}}
+                   "settings": settings}
     from ledcomm.atomic import atomic_write_text
 
     out.parent.mkdir(parents=True, exist_ok=True)

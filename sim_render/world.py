@@ -48,6 +48,8 @@ ROW_COLOUR = (0.16, 0.16, 0.17)
 
 SHELL_COLOURS = ((0.86, 0.86, 0.84), (0.62, 0.63, 0.65), (0.28, 0.29, 0.31), (0.35, 0.45, 0.62), (0.8, 0.55, 0.25))
 GRAIN_COLOURS = ((0.86, 0.72, 0.45), (0.9, 0.76, 0.25), (0.88, 0.86, 0.8), (0.56, 0.41, 0.26), (0.5, 0.56, 0.32))
+RAT_HEIGHT_M = 0.054
+"""Floor to the top of a rat's back, metres (its torso is an ellipsoid of half this height, resting on the floor)."""
 RAT_COLOURS = ((0.42, 0.37, 0.33), (0.55, 0.52, 0.5), (0.3, 0.26, 0.24))
 BACKGROUND = np.array([0.05, 0.05, 0.055], np.float32)
 """Linear radiance where the renderer hit nothing (beyond the walls when `arena.hall` is off)."""
@@ -470,7 +472,7 @@ class World:
         """
         fur = RAT_COLOURS[len(self._rats) % len(RAT_COLOURS)]
         skin = (0.78, 0.58, 0.56)
-        torso = self._mesh(ellipsoid(0.06, 0.032, 0.027), fur)
+        torso = self._mesh(ellipsoid(0.06, 0.032, RAT_HEIGHT_M / 2), fur)
         head = self._mesh(ellipsoid(0.034, 0.019, 0.017, 5, 8), fur)
         ear = self._mesh(ellipsoid(0.004, 0.009, 0.01, 3, 6), skin)
         eye = self._mesh(ellipsoid(0.004, 0.004, 0.004, 3, 5), (0.02, 0.02, 0.02))
@@ -487,7 +489,7 @@ class World:
                 (tail, (-0.055, 0.0, -0.005), tail_orn),
             ],
         )
-        self._base_z[body] = 0.027
+        self._base_z[body] = RAT_HEIGHT_M / 2
         self._rats.append(body)
         self.classes[body] = RAT
         return body

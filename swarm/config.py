@@ -139,6 +139,10 @@ class WorldConfig:
         fov_deg: camera field of view (prototype 1 turret: ~240°), degrees.
         range_m: farthest a camera sees a robot's tower (and grain, chargers), m.
         rat_range_m: farthest a camera spots a rat (small, low, often behind grain), m.
+        rat_near_m: in `channel` mode, nearest a camera sees a rat, from the robot's centre, m:
+            closer, the rat's back is below the bottom of the picture (the rendered camera
+            sits 16 cm up with a 47° vertical view; `swarm.scene.rat_blind_m` derives it). The
+            cameras of `camera` mode have this blind zone by themselves; `oracle` sees every rat.
         camera_height_m: camera height above the floor, m.
         tower_height_m: height of the tower's middle row, m.
         ambient: room light relative to nominal, >= 0.
@@ -167,6 +171,7 @@ class WorldConfig:
     fov_deg: float = 240.0
     range_m: float = 3.5
     rat_range_m: float = 1.5
+    rat_near_m: float = 0.27
     camera_height_m: float = 0.1
     tower_height_m: float = 0.11
     ambient: float = 1.0
@@ -204,6 +209,7 @@ class WorldConfig:
         check_range(o, "fov_deg", self.fov_deg, 0.0, 360.0, open_lo=True)
         check_range(o, "range_m", self.range_m, 0.0, 100.0, open_lo=True)
         check_range(o, "rat_range_m", self.rat_range_m, 0.0, self.range_m, open_lo=True)
+        check_range(o, "rat_near_m", self.rat_near_m, 0.0, self.rat_range_m)
         check_range(o, "camera_height_m", self.camera_height_m, 0.0, 2.0)
         check_range(o, "tower_height_m", self.tower_height_m, 0.0, 2.0)
         check_range(o, "ambient", self.ambient, 0.0, 100.0)

@@ -3,9 +3,10 @@
 Both modes share one geometric visibility test: a thing is in view when it lies within
 the camera's range and field of view and the ray from the camera to its centre passes no
 other body (robots, rats, grain stacks). `oracle` then reports ground truth: exact
-bearings and distances, every tower read right. `channel` adds range and bearing noise
-and reads each tower through a `ChannelModel` (detection, correct / detected-wrong /
-undetected-wrong, corrupted frames), then decodes what it read with `ledcomm.decode`.
+bearings and distances, every tower read right. `channel` adds range and bearing noise,
+the camera's blind zone below its picture (no rat nearer than `rat_near_m`), and reads each
+tower through a `ChannelModel` (detection, correct / detected-wrong / undetected-wrong,
+corrupted frames), then decodes what it read with `ledcomm.decode`.
 
 Grain colour is read geometrically in every mode (the detectors find grain stacks but do
 not grade their colour): within `COLOUR_RANGE_M` a plain anomaly reads 1; a subtle one or
@@ -50,10 +51,12 @@ class ReadStats:
 
 
 def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
-                  heading: np.ndarray | None = None) -> list[list[tuple[str, int, float, float, float]]]:
+                  heading: np.ndarray | None = None, rat_near_m: float = 0.0
+                  ) -> list[list[tuple[str, int, float, float, float]]]:
     """What each robot's camera can see (all observers at once, in numpy).
 
-    Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
+    Rats are seen from `rat_near_m` up to `rat_range_m` (default: `range_m`), everything else
+    up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
     yaw); bearings are relative to it.
 
@@ -79,6 +82,8 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     reach = np.full(len(kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     cand = (dist <= reach[None, :]) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
+    if rat_near_m > 0:
+        cand[:, n:n + len(act)] &= dist[:, n:n + len(act)] >= rat_near_m
     cand[np.arange(n), np.arange(n)] = False
     # occlusion: how much of each target a blocker in front of it covers, seen along the ray
     safe = np.where(dist > 1e-9, dist, 1.0)
@@ -144,8 +149,8 @@ class GeometricPerception:
         """
         w, c = self.world, self.world.config
         self._last_shown = shown
-        table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m)
         noisy = self.mode == "channel"
+        table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m, rat_near_m=c.rat_near_m if noisy else 0.0)
         if noisy:
             count = sum(len(seen) for seen in table)
             dist_noise = 1.0 + 0.05 * rng.standard_normal(count)

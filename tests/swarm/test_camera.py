@@ -52,6 +52,13 @@ def test_scenario_completes_in_camera_mode(name, detector):
     assert robots == set(range(m["robots"]))  # every tower lit
 
 
+def test_channel_modes_blind_zone_is_the_rendered_cameras():
+    """`WorldConfig.rat_near_m` follows from the camera `camera` mode renders and the rat's height."""
+    from swarm.scene import rat_blind_m
+
+    assert WorldConfig().rat_near_m == pytest.approx(rat_blind_m(), abs=0.005)
+
+
 class TestScene:
     def test_robot_view_is_an_image_and_seeded(self):
         world = World2D(WorldConfig(robots=2, rats=1), np.random.default_rng(0))

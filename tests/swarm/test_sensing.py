@@ -90,6 +90,16 @@ class TestChannel:
         assert sum(outcomes.values()) == 600  # both see each other every frame
         assert outcomes["ok"] > 300 and outcomes["undecoded"] > 20 and outcomes["missed"] > 10
 
+    @pytest.mark.parametrize(("ahead", "channel_sees"), [(0.2, False), (0.4, True)])
+    def test_a_rat_below_the_picture_is_not_seen(self, ahead, channel_sees):
+        """Channel mode's cameras have the rendered camera's blind zone; the oracle sees every rat."""
+        w = world(((1.0, 1.0, 0.0),), rats=((1.0 + ahead, 1.0),))
+        assert w.config.rat_near_m == pytest.approx(0.27)
+        rng = np.random.default_rng(0)
+        kinds = {mode: [o.kind for o in GeometricPerception(w, mode, 0.2, default_model()).perceive(
+            [MSG], set(), rng)[0][0].observations] for mode in ("channel", "oracle")}
+        assert kinds["oracle"] == ["rat"] and kinds["channel"] == (["rat"] if channel_sees else [])
+
     def test_seeded(self):
         w = world(((0.2, 0.2, math.pi / 4), (2.6, 2.6, 0.0)))
         p = GeometricPerception(w, "channel", 0.2, default_model())
