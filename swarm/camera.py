@@ -1,7 +1,7 @@
 """`camera` perception: render every robot's camera, run the detectors, decode.
 
 Per camera frame: the pybullet scene is synced to the 2-D world, each live robot's camera
-is rendered (its turret stepping through `TURRET_DEG` while it patrols, straight ahead
+is rendered (its turret stepping through `swarm.views.TURRET_DEG` while it patrols, straight ahead
 while it pursues) and the detector finds its boxes. With `workers` > 0 the views are shared
 out over worker processes (`swarm.render_pool`: pybullet holds the GIL while it draws, so
 one process renders on one core). With none, they render here and each frame goes to the
@@ -10,7 +10,7 @@ while the next one renders (ONNX Runtime lets go of the GIL). Each view draws it
 from its own seed, so the result is the same either way. The towers of all frames are then
 decoded in one batch by `detectors.perception.Perception`, and each robot's observations
 are turned from the camera frame into the robot frame. Observations of the other turret
-directions are kept for `MEMORY_S` so a robot's percept covers its ~240° view.
+directions are kept for `swarm.views.MEMORY_S` so a robot's percept covers its ~240° view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
 stacks but do not grade their colour. Message reads are scored against the truth by
@@ -36,16 +36,8 @@ from firmware.percept import Percept
 from swarm.render_pool import RenderPool, View, generator_from_state, render_views, show
 from swarm.scene import HFOV_DEG, RenderScene, camera_model, robot_geometry
 from swarm.sensing import MISSED, ReadStats, grain_reading, visible_table
+from swarm.views import ViewSchedule, wrap
 from swarm.world import World2D
-
-TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
-"""Turret offsets a patrolling robot cycles through: 4 × 60° = 240°."""
-
-MEMORY_S = 1.05
-"""Observations from other turret directions are kept this long, seconds."""
-
-FORWARD = frozenset({"chase", "encircle", "help", "verify_grain", "search", "recharge"})
-"""Behaviours during which the turret looks straight ahead."""
 
 DETECT_THREADS: int | None = 1
 """ONNX Runtime threads of the detector here: one, since rendering keeps the other core busy."""
@@ -117,9 +109,7 @@ class CameraPerception:
         self.pool = (RenderPool(world, resolution, self._build_state, detector, perception.conf, workers,
                                 threads=DETECT_THREADS or 1) if workers else None)
         self.pool_error: Exception | None = None
-        self.step = 0
-        n = world.config.robots
-        self.memory: list[dict[float, tuple[float, list[Observation]]]] = [{} for _ in range(n)]
+        self.schedule = ViewSchedule(world.config.robots)
 
     @property
     def scene(self) -> RenderScene:
@@ -139,16 +129,8 @@ class CameraPerception:
         towers = [None if msg is None else encode(msg) for msg in shown]
         behaviours = self.behaviours()
         seeds = rng.integers(0, 2**63, size=w.config.robots)
-        views = []
-        for i in range(w.config.robots):
-            if not w.alive[i]:
-                continue
-            if behaviours[i] in FORWARD:
-                turret = 0.0
-            else:
-                turret = math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
-            views.append(View(i, turret, int(seeds[i])))
-        self.step += 1
+        turrets = self.schedule.turrets(behaviours)
+        views = [View(i, turrets[i], int(seeds[i])) for i in range(w.config.robots) if w.alive[i]]
         results = None
         if self.pool is not None:
             t0 = time.perf_counter()
@@ -194,16 +176,10 @@ class CameraPerception:
                 continue
             if i in by_robot:
                 turret = turret_of[i]
-                turned = [replace(o, bearing_rad=_wrap(o.bearing_rad + turret)) for o in by_robot[i]]
+                turned = [replace(o, bearing_rad=wrap(o.bearing_rad + turret)) for o in by_robot[i]]
                 towers = [j for kind, j, *_ in in_view[i] if kind == "robot" and shown[j] is not None]
                 self._score(i, turned, shown, towers, stats)
-                mem = self.memory[i]
-                if turret == 0.0:
-                    mem.clear()
-                mem[turret] = (now, turned)
-                for key in [k for k, (t, _) in mem.items() if now - t > MEMORY_S]:
-                    del mem[key]
-                merged = tuple(o for _, (_, lst) in sorted(mem.items()) for o in lst)
+                merged = self.schedule.remember(i, turret, now, turned)
             else:
                 merged = ()
             percepts.append(Percept(merged, grain[i], i in neutralised))
@@ -260,7 +236,3 @@ class CameraPerception:
             self.pool.close()
         if self._scene is not None:
             self._scene.close()
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi

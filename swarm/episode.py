@@ -153,8 +153,10 @@ class Episode:
                 decoder=cfg.decoder,
                 workers=cfg.workers,
             )
-        channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
-        return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
+        if cfg.mode == "oracle":
+            return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m)
+        return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, load_channel(cfg.channel_path)[0],
+                                   behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes])
 
     def _channel_source(self) -> str | None:
         """Where channel mode's model came from (says "placeholder" for the built-in guess)."""

@@ -2,7 +2,9 @@
 
 Both modes share one geometric visibility test: a thing is in view when it lies within
 the camera's range and field of view and the ray from the camera to its centre passes no
-other body (robots, rats, grain stacks). `oracle` then reports ground truth: exact
+other body (robots, rats, grain stacks). In an episode, `channel` mode applies it to the
+views camera mode renders (one 60° turret direction a frame, `swarm.views`); `oracle` to
+the whole `fov_deg` every frame. `oracle` then reports ground truth: exact
 bearings and distances, every tower read right. `channel` adds range and bearing noise,
 the camera's blind zone below its picture (no rat nearer than `rat_near_m`), and reads each
 tower through a `ChannelModel` (detection, correct / detected-wrong / undetected-wrong,
@@ -17,6 +19,7 @@ stack's surface, where it reads the truth (1 or 0).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +32,8 @@ from ledcomm.errors import DecodeError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
+from swarm.scene import HFOV_DEG
+from swarm.views import ViewSchedule, wrap
 from swarm.world import NO_ANOMALY, World2D
 
 COLOUR_RANGE_M = 1.2
@@ -126,13 +131,20 @@ class GeometricPerception:
         mode: "oracle" or "channel".
         inspect_m: surface distance within which grain colour is read for certain.
         channel: the channel model (`channel` mode only).
+        behaviours: a callable giving every robot's current behaviour name; with it each robot
+            sees one camera view a frame on camera mode's turret schedule and remembers the
+            other directions (`swarm.views`), as the cameras of `camera` mode do; without it,
+            everything within `fov_deg` every frame (the oracle, the PettingZoo env).
     """
 
-    def __init__(self, world: World2D, mode: str, inspect_m: float, channel: ChannelModel | None = None) -> None:
+    def __init__(self, world: World2D, mode: str, inspect_m: float, channel: ChannelModel | None = None,
+                 behaviours: Callable[[], Sequence[str]] | None = None) -> None:
         self.world = world
         self.mode = mode
         self.inspect_m = inspect_m
         self.channel = channel
+        self.behaviours = behaviours
+        self.schedule = ViewSchedule(world.config.robots) if behaviours is not None else None
         self._frames: dict[Message, LedFrame] = {}
         self._decoded: dict[tuple[int, ...], Message | str] = {}
         self._last_shown: list[Message | None] = []
@@ -150,7 +162,15 @@ class GeometricPerception:
         w, c = self.world, self.world.config
         self._last_shown = shown
         noisy = self.mode == "channel"
-        table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m, rat_near_m=c.rat_near_m if noisy else 0.0)
+        near = c.rat_near_m if noisy else 0.0
+        if self.schedule is None:
+            turrets = [0.0] * c.robots
+            table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m, rat_near_m=near)
+        else:  # one camera view a robot, on camera mode's schedule; grain colour read over the whole turret sweep
+            turrets = self.schedule.turrets(self.behaviours())
+            table = visible_table(w, HFOV_DEG, c.range_m, c.rat_range_m, heading=w.robot_yaw + np.array(turrets),
+                                  rat_near_m=near)
+            sweep = visible_table(w, c.fov_deg, c.range_m)
         if noisy:
             count = sum(len(seen) for seen in table)
             dist_noise = 1.0 + 0.05 * rng.standard_normal(count)
@@ -165,28 +185,35 @@ class GeometricPerception:
             for kind, j, bearing, dist, occ in seen:
                 if noisy:
                     dist = max(1e-3, dist * float(dist_noise[k]))
-                    bearing = (bearing + float(bearing_noise[k]) + math.pi) % (2 * math.pi) - math.pi
+                    bearing = wrap(bearing + float(bearing_noise[k]))
                 k += 1
+                turned = wrap(bearing + turrets[i])  # the camera's bearing in the robot's frame
                 if kind == "grain":
-                    grain.append(grain_reading(w, j, bearing, dist, self.inspect_m))
-                    obs.append(Observation("grain", bearing, dist))
+                    if self.schedule is None:
+                        grain.append(grain_reading(w, j, turned, dist, self.inspect_m))
+                    obs.append(Observation("grain", turned, dist))
                 elif kind == "robot":
-                    reads.append((i, len(obs), j, bearing, dist, occ))
+                    reads.append((i, len(obs), j, bearing, dist, occ, turned))
                     obs.append(None)
                 else:
-                    obs.append(Observation(kind, bearing, dist))
+                    obs.append(Observation(kind, turned, dist))
+            if self.schedule is not None:
+                grain = [grain_reading(w, j, b, d, self.inspect_m) for kind, j, b, d, _ in sweep[i] if kind == "grain"]
             lists.append(obs)
             grains.append(grain)
         stats = ReadStats([])
         lit = [r for r in reads if shown[r[2]] is not None]
         samples = self._channel(lit, rng) if noisy else [None] * len(lit)
-        for (i, pos, j, bearing, dist, _occ), sample in zip(lit, samples, strict=True):
-            lists[i][pos] = self._robot_obs(i, j, bearing, dist, shown[j], sample, stats)
-        for i, pos, j, bearing, dist, _occ in reads:
+        for (i, pos, j, _bearing, dist, _occ, turned), sample in zip(lit, samples, strict=True):
+            lists[i][pos] = self._robot_obs(i, j, turned, dist, shown[j], sample, stats)
+        for i, pos, j, _bearing, dist, _occ, turned in reads:
             if shown[j] is None:
-                lists[i][pos] = Observation("robot", bearing, dist, track_id=j, decode_error="tower dark")
-        percepts = [Percept(tuple(obs), tuple(g), i in neutralised) for i, (obs, g) in enumerate(zip(lists, grains,
-                                                                                                     strict=True))]
+                lists[i][pos] = Observation("robot", turned, dist, track_id=j, decode_error="tower dark")
+        percepts = []
+        for i, (obs, g) in enumerate(zip(lists, grains, strict=True)):
+            if self.schedule is not None and w.alive[i]:
+                obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
+            percepts.append(Percept(tuple(obs), tuple(g), i in neutralised))
         return percepts, stats
 
     def _channel(self, reads, rng: np.random.Generator):
@@ -194,7 +221,7 @@ class GeometricPerception:
         w, c = self.world, self.world.config
         if not reads:
             return []
-        _, _, j, bearing, dist, occ = (np.array(col) for col in zip(*reads, strict=True))
+        _, _, j, bearing, dist, occ, _ = (np.array(col) for col in zip(*reads, strict=True))
         x, y = w.robot_pos[j, 0], w.robot_pos[j, 1]
         near_wall = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4
         cond = np.stack([
