@@ -63,9 +63,10 @@ weights: $(STAMP)
 	$(BIN)/ledcomm train-decoder --data $(SETS6) --out detectors/weights/cnn.safetensors \
 	    --init data/weights/cnn_stage5.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 5 --export onnx --half-onnx
 
-# The published robustness figures and the shipped channel model (about 10 minutes on 2 cores).
+# The published robustness figures and the shipped channel model: the shipped decoder behind the
+# shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).
 bench: $(STAMP)
-	$(BIN)/ledcomm bench --out runs/bench_shipped --no-detector --samples 80 --workers 2
+	$(BIN)/ledcomm bench --out runs/bench_shipped --samples 80 --workers 2
 	cp runs/bench_shipped/channel.json detectors/weights/channel.json
 
 lint: $(STAMP)
