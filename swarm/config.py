@@ -143,8 +143,8 @@ class WorldConfig:
             closer, the rat's back is below the bottom of the picture (the rendered camera
             sits 16 cm up with a 47° vertical view; `swarm.scene.rat_blind_m` derives it). The
             cameras of `camera` mode have this blind zone by themselves; `oracle` sees every rat.
-        camera_height_m: camera height above the floor, m.
-        tower_height_m: height of the tower's middle row, m.
+        camera_height_m: camera height above the floor, m (the rendered robot's: 16 cm).
+        tower_height_m: height of the tower's middle row, m (the rendered robot's: 11 cm).
         ambient: room light relative to nominal, >= 0.
         anomaly_rate_per_s: chance per second per stack that a random anomaly appears.
         anomalies: scheduled anomalies.
@@ -172,7 +172,7 @@ class WorldConfig:
     range_m: float = 3.5
     rat_range_m: float = 1.5
     rat_near_m: float = 0.27
-    camera_height_m: float = 0.1
+    camera_height_m: float = 0.16
     tower_height_m: float = 0.11
     ambient: float = 1.0
     anomaly_rate_per_s: float = 0.0

@@ -59,6 +59,15 @@ def test_channel_modes_blind_zone_is_the_rendered_cameras():
     assert WorldConfig().rat_near_m == pytest.approx(rat_blind_m(), abs=0.005)
 
 
+def test_channel_modes_camera_and_tower_heights_are_the_rendered_robots():
+    """Channel mode's elevation condition uses the heights `camera` mode renders."""
+    from swarm.scene import camera_model, robot_geometry
+
+    g, w = robot_geometry(), WorldConfig()
+    assert w.camera_height_m == pytest.approx(camera_model((320, 240)).mount_height_m)
+    assert w.tower_height_m == pytest.approx(g.body_height_m + g.tower_height_m / 2)
+
+
 class TestScene:
     def test_robot_view_is_an_image_and_seeded(self):
         world = World2D(WorldConfig(robots=2, rats=1), np.random.default_rng(0))
