@@ -5,10 +5,10 @@ seed and policy in each mode, then pairs episodes by (seed, policy) and reports,
 figure (`swarm.mode_gap.FIGURES`), both modes' means and the mean paired difference with
 a 95 % bootstrap interval over the pairs. The read rates are per tower in view, so they
 also check the channel model (`detectors/weights/channel.json`, measured by `ledcomm
-bench`) against the detector and decoder it stands in for. Oracle variants with camera
-mode's narrower view and a shorter rat range (`VARIANTS`) show where the rest of the gap
-comes from. Writes the JSON (every episode's metrics and the gaps) and a scatter plot, one
-point per episode pair.
+bench`) against the detector and decoder it stands in for. Oracle variants with a
+narrower view and a shorter rat range (`VARIANTS`) stay as references. Also reported:
+empathetic − egoistic on the same seed in each mode. Writes the JSON (every episode's
+metrics, the gaps, the policy effects) and a scatter plot, one point per episode pair.
 
     OMP_NUM_THREADS=2 python benchmarks/bench_modes.py --seeds 8 --out benchmarks/results/bench_modes.json \\
         --plot docs/images/mode_gap.png
@@ -30,8 +30,9 @@ VARIANTS: dict[str, dict] = {
     "oracle_rats0.8m": {"rat_range_m": 0.8},
     "oracle_view60_rats0.8m": {"fov_deg": 60.0, "rat_range_m": 0.8},
 }
-"""Oracle mode with camera mode's narrower view (one 60° camera view per frame instead of the 240°
-the turret sweeps) and / or a shorter rat range: which of the two makes camera mode's swarms slower."""
+"""Oracle mode with one fixed 60° view instead of 240°, and / or rats seen to 0.8 m instead of 1.5 m.
+They were tried as explanations of camera mode's slower swarms and explain little (the camera's
+blind zone does, BENCHMARKS.md); they stay as references for what the view alone does."""
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -55,6 +55,29 @@ def episode_figures(metrics: dict) -> dict[str, float | None]:
     return out
 
 
+def figures_by_mode(runs: Sequence[dict]) -> dict[str, dict[tuple, dict]]:
+    """`episode_figures` of every episode, by mode and (seed, policy).
+
+    Raises:
+        ValueError: a (seed, policy) appears twice in one mode.
+    """
+    out: dict[str, dict[tuple, dict]] = {}
+    for m in runs:
+        eps = out.setdefault(m["mode"], {})
+        key = (m["seed"], m["policy"])
+        if key in eps:
+            raise ValueError(f"{m['mode']} mode has two episodes for seed {key[0]}, policy {key[1]}")
+        eps[key] = episode_figures(m)
+    return out
+
+
+def _pairs(by_mode: dict[str, dict[tuple, dict]], base: str, mode: str, name: str) -> np.ndarray:
+    """(K, 2) float: `name` of `base` and `mode` for every (seed, policy) both ran and both have a value for."""
+    a, b = by_mode.get(base, {}), by_mode.get(mode, {})
+    pairs = [(a[k][name], b[k][name]) for k in sorted(set(a) & set(b))]
+    return np.array([p for p in pairs if None not in p], dtype=np.float64).reshape(-1, 2)
+
+
 def paired_gaps(runs: Sequence[dict], mode: str, base: str = "camera", rng: np.random.Generator | None = None,
                 n_boot: int = 2000) -> dict[str, dict]:
     """Per figure: both modes' means over the paired episodes and `mode` − `base` with a 95 % bootstrap CI.
@@ -72,18 +95,10 @@ def paired_gaps(runs: Sequence[dict], mode: str, base: str = "camera", rng: np.r
         ValueError: a (seed, policy) appears twice in one mode.
     """
     rng = np.random.default_rng(0) if rng is None else rng
-    by_mode: dict[str, dict[tuple, dict]] = {base: {}, mode: {}}
-    for m in runs:
-        if m["mode"] in by_mode:
-            key = (m["seed"], m["policy"])
-            if key in by_mode[m["mode"]]:
-                raise ValueError(f"{m['mode']} mode has two episodes for seed {key[0]}, policy {key[1]}")
-            by_mode[m["mode"]][key] = episode_figures(m)
-    keys = sorted(set(by_mode[base]) & set(by_mode[mode]))
+    by_mode = figures_by_mode(runs)
     out = {}
     for name in FIGURES:
-        pairs = [(by_mode[base][k][name], by_mode[mode][k][name]) for k in keys]
-        pairs = np.array([p for p in pairs if None not in p], dtype=np.float64).reshape(-1, 2)
+        pairs = _pairs(by_mode, base, mode, name)
         if not len(pairs):
             out[name] = {"pairs": 0, base: None, mode: None, "difference": None, "ci95": None}
             continue
@@ -102,11 +117,8 @@ def policy_effects(runs: Sequence[dict], figures: Sequence[str] = ("time_to_goal
     difference more than either policy's absolute figures.
     """
     rng = np.random.default_rng(0) if rng is None else rng
-    by: dict[str, dict[tuple, dict]] = {}
-    for m in runs:
-        by.setdefault(m["mode"], {})[(m["seed"], m["policy"])] = episode_figures(m)
     out: dict[str, dict[str, dict]] = {}
-    for mode, eps in by.items():
+    for mode, eps in figures_by_mode(runs).items():
         seeds = sorted({s for s, p in eps if p == "empathetic"} & {s for s, p in eps if p == "egoistic"})
         out[mode] = {}
         for name in figures:
@@ -149,15 +161,11 @@ def plot_gaps(runs: Sequence[dict], path, modes: Sequence[str] = ("channel", "or
 
     fig, axes = plt.subplots(1, len(figures), figsize=(3.2 * len(figures), 3.4))
     axes = np.atleast_1d(axes)
-    values = {m["mode"]: {} for m in runs}
-    for m in runs:
-        values[m["mode"]][(m["seed"], m["policy"])] = episode_figures(m)
+    by_mode = figures_by_mode(runs)
     for ax, name in zip(axes, figures, strict=True):
         lo, hi = np.inf, -np.inf
         for mode, marker in zip(modes, ("o", "s", "^"), strict=False):
-            keys = sorted(set(values.get(base, {})) & set(values.get(mode, {})))
-            pts = [(values[base][k][name], values[mode][k][name]) for k in keys]
-            pts = np.array([p for p in pts if None not in p], dtype=np.float64).reshape(-1, 2)
+            pts = _pairs(by_mode, base, mode, name)
             if len(pts):
                 ax.scatter(pts[:, 0], pts[:, 1], marker=marker, alpha=0.7, label=mode)
                 lo, hi = min(lo, pts.min()), max(hi, pts.max())
