@@ -68,6 +68,7 @@ weights: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/ledcomm bench --out runs/bench_shipped --samples 80 --workers 2
 	cp runs/bench_shipped/channel.json detectors/weights/channel.json
+	cp runs/bench_shipped/plots/overview.png docs/images/robustness.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
