@@ -30,7 +30,7 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Four detector stages (each continues the last, without warm-up) and seven decoder stages.
+# Five detector stages (each continues the last, without warm-up) and seven decoder stages.
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
@@ -47,8 +47,10 @@ weights: $(STAMP)
 	    --imgsz 320 --hours 1.25 --batch 16 --workers 2 --seed 1
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage3.pt --init data/weights/yolo_stage2.pt \
 	    --imgsz 320 --hours 1.7 --batch 16 --workers 2 --seed 2
-	$(BIN)/ledcomm train-detector --data $(SETS6) --out detectors/weights/yolo.pt --init data/weights/yolo_stage3.pt \
-	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 3 --export onnx --half-onnx
+	$(BIN)/ledcomm train-detector --data $(SETS6) --out data/weights/yolo_stage4.pt --init data/weights/yolo_stage3.pt \
+	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 3
+	$(BIN)/ledcomm train-detector --data $(SETS6) --out detectors/weights/yolo.pt --init data/weights/yolo_stage4.pt \
+	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 4 --export onnx --half-onnx
 	$(BIN)/ledcomm train-decoder --data $(SETS2) --out data/weights/cnn_stage1.safetensors --epochs 30 --seed 0
 	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage2.safetensors \
 	    --init data/weights/cnn_stage1.safetensors --epochs 15 --lr 1.5e-3 --seed 1
