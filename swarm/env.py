@@ -3,8 +3,9 @@
 One env step is one camera frame: every robot acts, then the world integrates
 `steps_per_frame` physics steps. Perception is the geometric `oracle` or `channel`
 stand-in, over the whole `fov_deg` every step (an episode's channel mode follows camera
-mode's turret schedule, which needs the firmware's behaviours; here actions choose them). Actions are either a behaviour choice (`action_type="behaviour"`: patrol own
-zone, chase the nearest rat, approach the nearest robot, go to a charger, stop), turned
+mode's turret schedule, which needs the firmware's behaviours; here actions choose them).
+Actions are either a behaviour choice (`action_type="behaviour"`: patrol own zone, chase the
+nearest rat, approach the nearest robot, go to a charger, stop), turned
 into wheel speeds by the firmware's controllers, or wheel speeds directly
 (`action_type="wheels"`, each in [-1, 1] × top speed). The team shares one reward: +1 per
 rat neutralised, −1 per grain unit lost, −1 per battery that runs empty.
