@@ -57,15 +57,16 @@ def rat_blind_m(resolution: tuple[int, int] = (320, 240)) -> float:
     """How close to a robot's centre a rat straight ahead drops out of its camera's picture, metres.
 
     The back of a rat (`sim_render.world.RAT_HEIGHT_M` up) leaves the bottom of the picture when
-    it is nearer than the camera's height above it over the tangent of half the vertical view
-    (less the downward pitch); the eye sits `tower_radius_m` + 6 mm ahead of the centre. This is
+    it is nearer than the camera's height above it over the tangent of the bottom edge's angle
+    below the horizon (half the vertical view, plus any downward tilt); the eye sits
+    `tower_radius_m` + 6 mm ahead of the centre. This is
     the blind zone `channel` mode gives its cameras (`WorldConfig.rat_near_m`).
     """
     from sim_render.world import RAT_HEIGHT_M
 
     cam = camera_model(resolution)
     half_v = math.atan(math.tan(math.radians(cam.hfov_deg) / 2) * resolution[1] / resolution[0])
-    below = half_v + math.radians(cam.pitch_deg)  # the bottom edge's angle below the horizon
+    below = half_v - math.radians(cam.pitch_deg)  # the bottom edge's angle below the horizon (pitch > 0: up)
     return (cam.mount_height_m - RAT_HEIGHT_M) / math.tan(below) + robot_geometry().tower_radius_m + 0.006
 
 
