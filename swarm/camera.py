@@ -35,7 +35,7 @@ from detectors.types import Observation
 from firmware.percept import Percept
 from swarm.render_pool import RenderPool, View, generator_from_state, render_views, show
 from swarm.scene import HFOV_DEG, RenderScene, camera_model, robot_geometry
-from swarm.sensing import MISSED, ReadStats, grain_reading, visible_table
+from swarm.sensing import MISSED, ReadStats, sweep_grain_readings, visible_table
 from swarm.views import ViewSchedule, wrap
 from swarm.world import World2D
 
@@ -196,12 +196,7 @@ class CameraPerception:
 
     def grain(self) -> list[tuple]:
         """Grain colour readings of every robot (geometric, see the module docstring)."""
-        w = self.world
-        table = visible_table(w, w.config.fov_deg, w.config.range_m)
-        return [
-            tuple(grain_reading(w, j, b, d, self.inspect_m) for kind, j, b, d, _ in seen if kind == "grain")
-            for seen in table
-        ]
+        return sweep_grain_readings(self.world, self.inspect_m)
 
     def _score(self, i: int, obs: list[Observation], shown, in_view: list[int], stats: ReadStats) -> None:
         """Match decoded towers to the true robots by bearing and record what was read.

@@ -123,6 +123,17 @@ def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, 
     return GrainReading(bearing, surface_m, value)
 
 
+def sweep_grain_readings(world: World2D, inspect_m: float) -> list[tuple[GrainReading, ...]]:
+    """Every robot's colour readings of the grain stacks within its whole turret sweep (`fov_deg`), exact.
+
+    What a camera robot grades while its turret steps through the sweep (`camera` mode, and
+    `channel` mode on the turret schedule).
+    """
+    c = world.config
+    return [tuple(grain_reading(world, j, b, d, inspect_m) for kind, j, b, d, _ in seen if kind == "grain")
+            for seen in visible_table(world, c.fov_deg, c.range_m)]
+
+
 class GeometricPerception:
     """`oracle` and `channel` perception for every robot at once.
 
@@ -170,7 +181,7 @@ class GeometricPerception:
             turrets = self.schedule.turrets(self.behaviours())
             table = visible_table(w, HFOV_DEG, c.range_m, c.rat_range_m, heading=w.robot_yaw + np.array(turrets),
                                   rat_near_m=near)
-            sweep = visible_table(w, c.fov_deg, c.range_m)
+            sweep = sweep_grain_readings(w, self.inspect_m)
         if noisy:
             count = sum(len(seen) for seen in table)
             dist_noise = 1.0 + 0.05 * rng.standard_normal(count)
@@ -197,10 +208,8 @@ class GeometricPerception:
                     obs.append(None)
                 else:
                     obs.append(Observation(kind, turned, dist))
-            if self.schedule is not None:
-                grain = [grain_reading(w, j, b, d, self.inspect_m) for kind, j, b, d, _ in sweep[i] if kind == "grain"]
             lists.append(obs)
-            grains.append(grain)
+            grains.append(tuple(grain) if self.schedule is None else sweep[i])
         stats = ReadStats([])
         lit = [r for r in reads if shown[r[2]] is not None]
         samples = self._channel(lit, rng) if noisy else [None] * len(lit)
@@ -213,7 +222,7 @@ class GeometricPerception:
         for i, (obs, g) in enumerate(zip(lists, grains, strict=True)):
             if self.schedule is not None and w.alive[i]:
                 obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
-            percepts.append(Percept(tuple(obs), tuple(g), i in neutralised))
+            percepts.append(Percept(tuple(obs), g, i in neutralised))
         return percepts, stats
 
     def _channel(self, reads, rng: np.random.Generator):
