@@ -166,10 +166,7 @@ class CameraPerception:
         now = w.time_s
         percepts: list = []
         by_robot = dict(zip(owners, detected, strict=True))
-        heading = w.robot_yaw.copy()
-        for v in views:
-            heading[v.index] += v.turret_rad
-        in_view = visible_table(w, HFOV_DEG, w.config.range_m, heading=heading)
+        in_view = visible_table(w, HFOV_DEG, w.config.range_m, heading=w.robot_yaw + np.array(turrets))
         for i in range(w.config.robots):
             if i in failed:
                 percepts.append(failed[i])

@@ -148,7 +148,7 @@ class Episode:
                 cfg.resolution,
                 cfg.runtime.inspect_m,
                 np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(5)[4]),
-                behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes],
+                behaviours=self.behaviours,
                 detector=cfg.detector,
                 decoder=cfg.decoder,
                 workers=cfg.workers,
@@ -156,7 +156,11 @@ class Episode:
         if cfg.mode == "oracle":
             return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m)
         return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, load_channel(cfg.channel_path)[0],
-                                   behaviours=lambda: [rt.task.behaviour.value for rt in self.runtimes])
+                                   behaviours=self.behaviours)
+
+    def behaviours(self) -> list[str]:
+        """Every robot's current behaviour name (the turret schedule of camera and channel mode follows it)."""
+        return [rt.task.behaviour.value for rt in self.runtimes]
 
     def _channel_source(self) -> str | None:
         """Where channel mode's model came from (says "placeholder" for the built-in guess)."""
@@ -276,7 +280,7 @@ class Episode:
         tr.robots.append(np.concatenate([w.robot_pos, w.robot_yaw[:, None]], axis=1).copy())
         tr.rats.append(w.rat_pos.copy())
         tr.rat_active.append(w.rat_active.copy())
-        tr.behaviours.append([rt.task.behaviour.value for rt in self.runtimes])
+        tr.behaviours.append(self.behaviours())
         tr.shown.append([None if m is None else str(m) for m in self.shown])
 
     def metrics(self, wall_s: float) -> dict:
