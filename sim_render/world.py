@@ -48,6 +48,8 @@ ROW_COLOUR = (0.16, 0.16, 0.17)
 
 SHELL_COLOURS = ((0.86, 0.86, 0.84), (0.62, 0.63, 0.65), (0.28, 0.29, 0.31), (0.35, 0.45, 0.62), (0.8, 0.55, 0.25))
 GRAIN_COLOURS = ((0.86, 0.72, 0.45), (0.9, 0.76, 0.25), (0.88, 0.86, 0.8), (0.56, 0.41, 0.26), (0.5, 0.56, 0.32))
+CAMERA_MOUNT_M = 0.006
+"""A robot camera's optical centre sits this far outside the tower: ahead of its surface and above its cap."""
 RAT_HEIGHT_M = 0.054
 """Floor to the top of a rat's back, metres (its torso is an ellipsoid of half this height, resting on the floor)."""
 RAT_COLOURS = ((0.42, 0.37, 0.33), (0.55, 0.52, 0.5), (0.3, 0.26, 0.24))
@@ -582,8 +584,8 @@ class World:
         r = self._robots[robot]
         g = r.geometry
         yaw = r.yaw + r.camera_yaw
-        reach = g.tower_radius_m + 0.006
-        eye = np.array([r.x + reach * math.cos(yaw), r.y + reach * math.sin(yaw), g.height_m + 0.006 + lift])
+        reach = g.tower_radius_m + CAMERA_MOUNT_M
+        eye = np.array([r.x + reach * math.cos(yaw), r.y + reach * math.sin(yaw), g.height_m + CAMERA_MOUNT_M + lift])
         c = self.config.camera
         return Camera(c.width, c.height, r.camera_hfov, look_pose(eye, yaw, r.camera_pitch), c.near_m, c.far_m)
 

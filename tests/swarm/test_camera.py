@@ -61,8 +61,10 @@ def test_channel_modes_blind_zone_is_the_rendered_cameras():
 
 def test_channel_modes_camera_and_tower_heights_are_the_rendered_robots():
     """Channel mode's elevation condition uses the heights `camera` mode renders."""
-    from swarm.scene import camera_model, robot_geometry
+    from sim_render.world import CAMERA_MOUNT_M
+    from swarm.scene import CAMERA_ABOVE_BODY_M, camera_model, robot_geometry
 
+    assert CAMERA_ABOVE_BODY_M == CAMERA_MOUNT_M
     g, w = robot_geometry(), WorldConfig()
     assert w.camera_height_m == pytest.approx(camera_model((320, 240)).mount_height_m)
     assert w.tower_height_m == pytest.approx(g.body_height_m + g.tower_height_m / 2)
