@@ -12,7 +12,7 @@ export YOLO_AUTOINSTALL := false
 export YOLO_CONFIG_DIR := $(CURDIR)/.yolo
 export MPLBACKEND := Agg
 
-.PHONY: run test lint install weights bench benchmarks clean
+.PHONY: run test lint install weights bench sightings benchmarks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -71,6 +71,11 @@ bench: $(STAMP)
 	$(BIN)/ledcomm bench --out runs/bench_shipped --samples 80 --workers 2
 	cp runs/bench_shipped/channel.json detectors/weights/channel.json
 	cp runs/bench_shipped/plots/overview.png docs/images/robustness.png
+
+# Channel mode's rat sightings: how often camera mode's shipped detector spots a rat in view, by
+# distance, over 8 camera episodes (seeds 100-107, not bench_modes' 0-7; about 5 minutes on 2 cores).
+sightings: $(STAMP)
+	$(BIN)/python -m swarm.sightings --out detectors/weights/rat_sightings.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -60,6 +60,7 @@ from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
+from ledcomm.yamlfile import load_json_mapping
 
 FORMAT = "ledcomm.channel"
 VERSION = 1
@@ -427,15 +428,7 @@ class ChannelModel:
         Raises:
             ConfigError: the file is missing, not JSON, or not a valid model.
         """
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as err:
-            raise ConfigError(f"channel model {path}: cannot read ({err.strerror})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise ConfigError(f"channel model {path}: not JSON ({err.msg}, line {err.lineno})") from None
+        data = load_json_mapping(path, "channel model")
         return cls.from_json(data)
 
     def save(self, path: str | Path) -> Path:

@@ -1,11 +1,14 @@
-"""Reading a YAML file that holds a mapping: `yaml.safe_load`, with one-line errors naming the file.
+"""Reading a YAML or JSON file that holds a mapping, with one-line errors naming the file.
 
 Every configuration file ledcomm reads (render presets, episode and agent configurations,
-YOLO `data.yaml`) comes through `load_yaml_mapping`, so they fail the same way.
+YOLO `data.yaml`) comes through `load_yaml_mapping` (`yaml.safe_load`), and every measured
+model file (`channel.json`, `rat_sightings.json`) through `load_json_mapping`, so they fail
+the same way.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import yaml
@@ -38,6 +41,31 @@ def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
         return {}
     if not isinstance(data, dict):
         raise error(f"{what} {path}: must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def load_json_mapping(path, what: str, *, error: type[LedcommError] = ConfigError) -> dict:
+    """The mapping (JSON object) a JSON file holds.
+
+    Args:
+        path: the file.
+        what: what the file is, for messages ("channel model", ...).
+        error: the error class raised.
+
+    Raises:
+        `error`: the file cannot be read, is not valid JSON, or does not hold an object.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise error(f"{what} {path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise error(f"{what} {path}: not JSON ({err})") from None
+    except json.JSONDecodeError as err:
+        raise error(f"{what} {path}: not JSON ({err.msg}, line {err.lineno})") from None
+    if not isinstance(data, dict):
+        raise error(f"{what} {path}: must hold a JSON object, got {type(data).__name__}")
     return data
 
 

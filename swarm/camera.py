@@ -17,7 +17,8 @@ stacks but do not grade their colour. Message reads are scored against the truth
 matching each decoded tower to the true robot at the nearest bearing; a lit tower the view
 holds by the geometric test of the other modes (within `range_m`, in the camera's
 `HFOV_DEG`, under half hidden) that no detection matched counts as missed, so the read
-rates of `camera` and `channel` mode are per tower in view in both.
+rates of `camera` and `channel` mode are per tower in view in both. Rats are counted the
+same way (`spot_rats`): what `swarm.sightings` measures channel mode's rat sightings from.
 """
 
 from __future__ import annotations
@@ -44,6 +45,28 @@ DETECT_THREADS: int | None = 1
 
 MATCH_RAD = math.radians(8.0)
 """A decoded tower within this bearing of a true robot is scored against that robot's message."""
+
+
+def spot_rats(observer: int, in_view: list[tuple], detections, stats: ReadStats) -> None:
+    """Record which rats of one view its rat detections found (`ReadStats.rats`, `rats_unmatched`).
+
+    Nearest rats first, each takes the unused rat detection nearest its bearing within
+    `MATCH_RAD`; detections left over count as unmatched.
+
+    Args:
+        observer: the robot whose view it is.
+        in_view: the view's `visible_table` entries (camera-frame bearings).
+        detections: the view's observations (camera-frame bearings).
+    """
+    free = [o for o in detections if o.kind == "rat"]
+    for _kind, rat, bearing, dist, _occ in sorted((e for e in in_view if e[0] == "rat"), key=lambda e: e[3]):
+        diff = [abs(wrap(o.bearing_rad - bearing)) for o in free]
+        k = int(np.argmin(diff)) if diff else -1
+        estimated = None
+        if k >= 0 and diff[k] <= MATCH_RAD:
+            estimated = free.pop(k).distance_m
+        stats.rats.append((observer, rat, dist, bearing, estimated))
+    stats.rats_unmatched += len(free)
 
 
 class _Timed:
@@ -176,6 +199,7 @@ class CameraPerception:
                 turned = [replace(o, bearing_rad=wrap(o.bearing_rad + turret)) for o in by_robot[i]]
                 towers = [j for kind, j, *_ in in_view[i] if kind == "robot" and shown[j] is not None]
                 self._score(i, turned, shown, towers, stats)
+                spot_rats(i, in_view[i], by_robot[i], stats)
                 merged = self.schedule.remember(i, turret, now, turned)
             else:
                 merged = ()

@@ -138,11 +138,13 @@ class WorldConfig:
         catch_pair_s: hold time with two or more robots within catch distance, s.
         fov_deg: camera field of view (prototype 1 turret: ~240°), degrees.
         range_m: farthest a camera sees a robot's tower (and grain, chargers), m.
-        rat_range_m: farthest a camera spots a rat (small, low, often behind grain), m.
-        rat_near_m: in `channel` mode, nearest a camera sees a rat, from the robot's centre, m:
-            closer, the rat's back is below the bottom of the picture (the rendered camera
-            sits 16 cm up with a 47° vertical view; `swarm.scene.rat_blind_m` derives it). The
-            cameras of `camera` mode have this blind zone by themselves; `oracle` sees every rat.
+        rat_range_m: farthest `oracle` mode sees a rat (small, low, often behind grain), m; also
+            `channel` mode's when no measured rat sightings curve is given (`swarm.sightings`).
+        rat_near_m: nearest `channel` mode sees a rat, from the robot's centre, m, when no
+            measured rat sightings curve is given: closer, the rat's back is below the bottom of
+            the picture (the rendered camera sits 16 cm up with a 47° vertical view;
+            `swarm.scene.rat_blind_m` derives it). The cameras of `camera` mode have this blind
+            zone by themselves; `oracle` sees every rat.
         camera_height_m: camera height above the floor, m (the rendered robot's: 16 cm).
         tower_height_m: height of the tower's middle row, m (the rendered robot's: 11 cm).
         ambient: room light relative to nominal, >= 0.
@@ -257,6 +259,8 @@ class EpisodeConfig:
         stop_at_goal: end when every rat is neutralised.
         resolution: (width, height) of robot cameras in `camera` mode, pixels.
         channel_path: a measured `channel.json` for `channel` mode, or None for the placeholder model.
+        sightings_path: a measured `rat_sightings.json` for `channel` mode, or None for the shipped
+            one (`swarm.sightings`; the geometric rule of `rat_near_m` and `rat_range_m` when none ships).
         detector: YOLO weights for `camera` mode, or None for the shipped detector.
         decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
@@ -277,6 +281,7 @@ class EpisodeConfig:
     stop_at_goal: bool = True
     resolution: tuple[int, int] = (320, 240)
     channel_path: str | None = None
+    sightings_path: str | None = None
     detector: str | None = None
     decoder: str | None = None
     name: str = "warehouse"

@@ -25,14 +25,18 @@ from firmware.runtime import Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
 from ledcomm.message import Message
 from swarm.backends import sim_hardware
-from swarm.config import EpisodeConfig
+from swarm.config import EpisodeConfig, WorldConfig
 from swarm.sensing import MISSED, GeometricPerception, ReadStats
+from swarm.sightings import RatSightings, SightingCounts
 from swarm.world import World2D
 
 TIMING_KEYS: tuple[str, ...] = ("physics", "perception", "render", "detect", "decode", "agent")
 
 SHIPPED_CHANNEL = WEIGHTS_DIR / "channel.json"
 """The channel model `ledcomm bench` measured with the shipped decoder."""
+
+SHIPPED_SIGHTINGS = WEIGHTS_DIR / "rat_sightings.json"
+"""The rat sightings curve `python -m swarm.sightings` measured in camera mode with the shipped weights."""
 
 
 def load_channel(path: str | None) -> tuple[ChannelModel, str]:
@@ -47,6 +51,20 @@ def load_channel(path: str | None) -> tuple[ChannelModel, str]:
     if SHIPPED_CHANNEL.is_file():
         return ChannelModel.load(SHIPPED_CHANNEL), f"shipped {SHIPPED_CHANNEL.name} (measured by ledcomm bench)"
     return default_model(), "built-in placeholder (not measured)"
+
+
+def load_sightings(path: str | None, world: WorldConfig) -> RatSightings:
+    """Channel mode's rat sightings curve (its `source` says where it came from).
+
+    Args:
+        path: a `rat_sightings.json`; None takes the shipped measured curve, or the geometric
+            rule of `world.rat_near_m` and `world.rat_range_m` when none ships.
+    """
+    if path:
+        return RatSightings.load(path)
+    if SHIPPED_SIGHTINGS.is_file():
+        return RatSightings.load(SHIPPED_SIGHTINGS)
+    return RatSightings.geometric(world.rat_near_m, world.rat_range_m)
 
 
 @dataclass
@@ -131,6 +149,7 @@ class Episode:
         self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
         self.counts = {"shown": 0, "read": 0, "misread": 0, "undecoded": 0, "missed": 0, "faults": 0}
         self.decisions = {"egoistic": 0, "empathetic": 0}
+        self.rat_counts = SightingCounts()
         self.last: list[TickRecord | None] = [None] * n
         self.shown: list[Message | None] = [None] * n
         self.neutralised_by: set[int] = set()
@@ -156,7 +175,7 @@ class Episode:
         if cfg.mode == "oracle":
             return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m)
         return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, load_channel(cfg.channel_path)[0],
-                                   behaviours=self.behaviours)
+                                   behaviours=self.behaviours, sightings=load_sightings(cfg.sightings_path, cfg.world))
 
     def behaviours(self) -> list[str]:
         """Every robot's current behaviour name (the turret schedule of camera and channel mode follows it)."""
@@ -167,6 +186,12 @@ class Episode:
         if self.config.mode != "channel":
             return None
         return load_channel(self.config.channel_path)[1]
+
+    def _sightings_source(self) -> str | None:
+        """Where channel mode's rat sightings curve came from."""
+        if self.config.mode != "channel":
+            return None
+        return self.perception.sightings.source
 
     def close(self) -> None:
         """Release what the perception holds (the pybullet scene in camera mode)."""
@@ -266,6 +291,7 @@ class Episode:
         self.timing["physics"] += time.perf_counter() - t3
 
     def _count_reads(self, stats: ReadStats) -> None:
+        self.rat_counts.add(stats.rats, stats.rats_unmatched)
         for _observer, shown, read, error in stats.reads:
             if read is None:
                 self.counts["missed" if error == MISSED else "undecoded"] += 1
@@ -284,7 +310,7 @@ class Episode:
         tr.shown.append([None if m is None else str(m) for m in self.shown])
 
     def metrics(self, wall_s: float) -> dict:
-        """The episode's metrics (keys documented in `swarm.metrics.METRIC_KEYS`)."""
+        """The episode's metrics (keys documented in `swarm.report.METRIC_KEYS`)."""
         cfg, w = self.config, self.world
         sim = float(w.time_s)
         total = sum(self.timing.values()) or 1.0
@@ -309,6 +335,8 @@ class Episode:
             "decisions": dict(self.decisions),
             "faults": self.counts["faults"],
             "channel_model": self._channel_source(),
+            "rat_sightings": self.rat_counts.to_json(),
+            "rat_sightings_model": self._sightings_source(),
             "sim_time_s": round(sim, 4),
             "wall_time_s": round(wall_s, 4),
             "real_time_factor": round(sim / wall_s, 3) if wall_s > 0 else None,

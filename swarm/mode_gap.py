@@ -8,7 +8,8 @@ in both modes and the mean paired difference with a bootstrap interval over the 
 
 Read rates are per tower in view (a lit tower that passes the geometric visibility test,
 or any tower a camera decoded): read right, misread (decoded to another message), failed
-the check, missed (not found). Time to goal is censored at the episode's duration when
+the check, missed (not found). Rats spotted is per rat in view (`swarm.sightings`; None in
+episodes stored before it was counted). Time to goal is censored at the episode's duration when
 the goal was not reached.
 """
 
@@ -19,10 +20,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from detectors.scoring import bootstrap_interval
+from swarm.sightings import SightingCounts
 
 FIGURES: tuple[str, ...] = (
     "goal_reached", "time_to_goal_s", "grain_lost", "battery_depletions", "read_rate", "misread_rate",
-    "undecoded_rate", "missed_rate", "empathetic_decisions", "egoistic_decisions",
+    "undecoded_rate", "missed_rate", "rats_spotted", "rats_unmatched", "empathetic_decisions", "egoistic_decisions",
 )
 """The compared figures, in report order."""
 
@@ -30,7 +32,8 @@ LABELS = {
     "goal_reached": "goal reached (share)", "time_to_goal_s": "time to goal (s, censored)", "grain_lost": "grain lost",
     "battery_depletions": "battery depletions", "read_rate": "read right (per tower in view)",
     "misread_rate": "misread (per tower in view)", "undecoded_rate": "failed the check (per tower in view)",
-    "missed_rate": "missed (per tower in view)", "empathetic_decisions": "empathetic decisions",
+    "missed_rate": "missed (per tower in view)", "rats_spotted": "rats spotted (per rat in view)",
+    "rats_unmatched": "rat detections matching no rat in view", "empathetic_decisions": "empathetic decisions",
     "egoistic_decisions": "egoistic decisions",
 }
 
@@ -52,6 +55,10 @@ def episode_figures(metrics: dict) -> dict[str, float | None]:
     }
     for name, key in _READS.items():
         out[name] = metrics[key] / towers if towers else None
+    rats = metrics.get("rat_sightings")
+    counts = SightingCounts.total([rats]) if rats else None
+    out["rats_spotted"] = None if counts is None else counts.rate()
+    out["rats_unmatched"] = None if counts is None else float(counts.unmatched)
     return out
 
 

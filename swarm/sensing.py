@@ -5,8 +5,10 @@ the camera's range and field of view and the ray from the camera to its centre p
 other body (robots, rats, grain stacks). In an episode, `channel` mode applies it to the
 views camera mode renders (one 60° turret direction a frame, `swarm.views`); `oracle` to
 the whole `fov_deg` every frame. `oracle` then reports ground truth: exact
-bearings and distances, every tower read right. `channel` adds range and bearing noise,
-the camera's blind zone below its picture (no rat nearer than `rat_near_m`), and reads each
+bearings and distances, every rat within `rat_range_m`, every tower read right. `channel`
+adds range and bearing noise, spots each rat in view with the probability a
+`swarm.sightings.RatSightings` table gives at its distance and bearing (measured in camera
+mode: the detector's misses, its reach and the camera's blind zone below its picture), and reads each
 tower through a `ChannelModel` (detection, correct / detected-wrong / undetected-wrong,
 corrupted frames), then decodes what it read with `ledcomm.decode`.
 
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,6 +35,7 @@ from ledcomm.frame import LedFrame
 from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
 from swarm.scene import HFOV_DEG
+from swarm.sightings import RatSightings
 from swarm.views import ViewSchedule, wrap
 from swarm.world import NO_ANOMALY, World2D
 
@@ -47,21 +50,26 @@ MISSED = "tower not detected"
 
 @dataclass
 class ReadStats:
-    """Tower reads of one perception call: (observer, shown, read, error) for every robot in view with a lit tower.
+    """What one perception call saw, for the episode's metrics.
 
-    `read` is None when the tower failed to decode (`error` says why) or was not found (`error` is `MISSED`).
+    Attributes:
+        reads: (observer, shown, read, error) for every robot in view with a lit tower; `read`
+            is None when the tower failed to decode (`error` says why) or was not found (`error` is `MISSED`).
+        rats: (observer, rat, distance_m, bearing_rad from the camera's axis, estimated distance_m or None
+            when not spotted) for every rat in view (`swarm.sightings`).
+        rats_unmatched: rat detections that matched no rat in view.
     """
 
     reads: list[tuple[int, Message, Message | None, str | None]]
+    rats: list[tuple[int, int, float, float, float | None]] = field(default_factory=list)
+    rats_unmatched: int = 0
 
 
 def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
-                  heading: np.ndarray | None = None, rat_near_m: float = 0.0
-                  ) -> list[list[tuple[str, int, float, float, float]]]:
+                  heading: np.ndarray | None = None) -> list[list[tuple[str, int, float, float, float]]]:
     """What each robot's camera can see (all observers at once, in numpy).
 
-    Rats are seen from `rat_near_m` up to `rat_range_m` (default: `range_m`), everything else
-    up to `range_m`.
+    Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
     yaw); bearings are relative to it.
 
@@ -87,8 +95,6 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     reach = np.full(len(kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     cand = (dist <= reach[None, :]) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
-    if rat_near_m > 0:
-        cand[:, n:n + len(act)] &= dist[:, n:n + len(act)] >= rat_near_m
     cand[np.arange(n), np.arange(n)] = False
     # occlusion: how much of each target a blocker in front of it covers, seen along the ray
     safe = np.where(dist > 1e-9, dist, 1.0)
@@ -142,6 +148,8 @@ class GeometricPerception:
         mode: "oracle" or "channel".
         inspect_m: surface distance within which grain colour is read for certain.
         channel: the channel model (`channel` mode only).
+        sightings: `channel` mode's rat sightings curve (default: `RatSightings.geometric` of the
+            world's `rat_near_m` and `rat_range_m`).
         behaviours: a callable giving every robot's current behaviour name; with it each robot
             sees one camera view a frame on camera mode's turret schedule and remembers the
             other directions (`swarm.views`), as the cameras of `camera` mode do; without it,
@@ -149,11 +157,15 @@ class GeometricPerception:
     """
 
     def __init__(self, world: World2D, mode: str, inspect_m: float, channel: ChannelModel | None = None,
-                 behaviours: Callable[[], Sequence[str]] | None = None) -> None:
+                 behaviours: Callable[[], Sequence[str]] | None = None, sightings: RatSightings | None = None) -> None:
+        c = world.config
         self.world = world
         self.mode = mode
         self.inspect_m = inspect_m
         self.channel = channel
+        self.sightings = sightings or RatSightings.geometric(c.rat_near_m, c.rat_range_m)
+        self._spots: dict[tuple[int, int], tuple[int, bool]] = {}  # (observer, rat) -> (frame, spotted)
+        self._frame = 0
         self.behaviours = behaviours
         self.schedule = ViewSchedule(world.config.robots) if behaviours is not None else None
         self._frames: dict[Message, LedFrame] = {}
@@ -173,19 +185,24 @@ class GeometricPerception:
         w, c = self.world, self.world.config
         self._last_shown = shown
         noisy = self.mode == "channel"
-        near = c.rat_near_m if noisy else 0.0
+        rat_reach = min(self.sightings.reach_m, c.range_m) if noisy else c.rat_range_m
         if self.schedule is None:
             turrets = [0.0] * c.robots
-            table = visible_table(w, c.fov_deg, c.range_m, c.rat_range_m, rat_near_m=near)
+            table = visible_table(w, c.fov_deg, c.range_m, rat_reach)
         else:  # one camera view a robot, on camera mode's schedule; grain colour read over the whole turret sweep
             turrets = self.schedule.turrets(self.behaviours())
-            table = visible_table(w, HFOV_DEG, c.range_m, c.rat_range_m, heading=w.robot_yaw + np.array(turrets),
-                                  rat_near_m=near)
+            table = visible_table(w, HFOV_DEG, c.range_m, rat_reach, heading=w.robot_yaw + np.array(turrets))
             sweep = sweep_grain_readings(w, self.inspect_m)
+        stats = ReadStats([])
         if noisy:
-            count = sum(len(seen) for seen in table)
-            dist_noise = 1.0 + 0.05 * rng.standard_normal(count)
-            bearing_noise = math.radians(1.0) * rng.standard_normal(count)
+            table = self._sight_rats(table, rng, stats)
+            entries = [(kind, d) for seen in table for kind, _j, _b, d, _o in seen]
+            z = rng.standard_normal(len(entries))
+            rat = np.array([kind == "rat" for kind, _ in entries], dtype=bool)
+            true_m = np.array([d for _, d in entries], dtype=np.float64)
+            # rats: as far as the camera would judge them (swarm.sightings); the rest 5 % off
+            noisy_m = np.where(rat, self.sightings.estimate_distance(true_m, z), true_m * (1.0 + 0.05 * z))
+            bearing_noise = math.radians(1.0) * rng.standard_normal(len(entries))
         # robot observations: tower reads, drawn through the channel in one batch
         reads = []  # (observer, position in obs list, target, bearing, dist, occlusion)
         lists: list[list] = []
@@ -195,7 +212,9 @@ class GeometricPerception:
             obs, grain = [], []
             for kind, j, bearing, dist, occ in seen:
                 if noisy:
-                    dist = max(1e-3, dist * float(dist_noise[k]))
+                    if kind == "rat":  # a rat spotted: recorded with the distance it is taken for
+                        stats.rats.append((i, j, dist, bearing, max(1e-3, float(noisy_m[k]))))
+                    dist = max(1e-3, float(noisy_m[k]))
                     bearing = wrap(bearing + float(bearing_noise[k]))
                 k += 1
                 turned = wrap(bearing + turrets[i])  # the camera's bearing in the robot's frame
@@ -210,7 +229,9 @@ class GeometricPerception:
                     obs.append(Observation(kind, turned, dist))
             lists.append(obs)
             grains.append(tuple(grain) if self.schedule is None else sweep[i])
-        stats = ReadStats([])
+        if not noisy:
+            stats.rats.extend((i, j, d, b, d) for i, seen in enumerate(table) for kind, j, b, d, _o in seen
+                              if kind == "rat")
         lit = [r for r in reads if shown[r[2]] is not None]
         samples = self._channel(lit, rng) if noisy else [None] * len(lit)
         for (i, pos, j, _bearing, dist, _occ, turned), sample in zip(lit, samples, strict=True):
@@ -224,6 +245,36 @@ class GeometricPerception:
                 obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
             percepts.append(Percept(tuple(obs), g, i in neutralised))
         return percepts, stats
+
+    def _sight_rats(self, table: list[list[tuple]], rng: np.random.Generator, stats: ReadStats) -> list[list[tuple]]:
+        """The view tables with each rat in view kept as `sightings` draws it (those missed recorded in `stats`).
+
+        A robot that had the rat in view the frame before keeps that outcome with probability
+        `sightings.persistence`, else draws afresh (`swarm.sightings`).
+        """
+        self._frame += 1
+        rats = [(d, b) for seen in table for kind, _j, b, d, _o in seen if kind == "rat"]
+        if not rats:
+            return table
+        dist, bearing = zip(*rats, strict=True)
+        fresh = iter((rng.random(len(rats)) < self.sightings.probability(dist, bearing)).tolist())
+        keep = iter((rng.random(len(rats)) < self.sightings.persistence).tolist())
+        out = []
+        for i, seen in enumerate(table):
+            kept = []
+            for entry in seen:
+                if entry[0] == "rat":
+                    key, hit, stay = (i, entry[1]), next(fresh), next(keep)
+                    before = self._spots.get(key)
+                    if stay and before is not None and before[0] == self._frame - 1:
+                        hit = before[1]
+                    self._spots[key] = (self._frame, hit)
+                    if not hit:
+                        stats.rats.append((i, entry[1], entry[3], entry[2], None))
+                        continue
+                kept.append(entry)
+            out.append(kept)
+        return out
 
     def _channel(self, reads, rng: np.random.Generator):
         """Draw every tower read of this frame through the channel model in one call."""

@@ -1,0 +1,485 @@
+"""Rat sightings: how often a camera robot's detector spots a rat in view, by distance and bearing.
+
+`camera` mode finds rats with YOLO: it misses small, far or dimly lit ones, finds some past
+the nominal `rat_range_m`, and loses a rat that has run into the blind zone below its
+picture, and finds a rat at the edge of its picture less often than one in the middle.
+`channel` mode draws each rat in view as spotted with the probability this table gives at
+its distance and bearing, so both modes see rats alike. The table is measured in `camera`
+mode: every frame, each rat the geometric view test holds (within `range_m`, in the
+camera's 60°, under half hidden; `swarm.sensing.visible_table`) counts as in view, and as
+spotted when a rat detection lies within `swarm.camera.MATCH_RAD` of its bearing.
+
+A camera's misses come in runs (a rat behind a grain stack, dim, or cut by the picture's
+edge stays so for a while): measured, a rat in view 0.35-1.5 m away is spotted in 87 % of
+frames, but in 95 % after a frame that spotted it and 31 % after one that missed it. The
+table keeps this as one `persistence` ρ: for a robot that had the rat in view the frame
+before, `channel` mode keeps that frame's outcome with probability ρ and draws afresh from
+the table otherwise (a two-state Markov chain whose share of frames spotted is still the
+table's; ρ is P(spotted | spotted before) - P(spotted | missed before), measured per
+distance bin and averaged over the frame pairs). The camera also misjudges how far a rat
+is (its box is cut by the bottom of the picture up close, and a rat is small): per
+distance bin the table holds the geometric mean and the spread of estimated / true
+distance over the rats spotted, and `channel` mode draws its rat distances from them.
+Every episode reports these counts
+(`rat_sightings` in its metrics); `measure` sums them over camera episodes into a
+`rat_sightings.json`. Without a measured file, channel mode uses
+`RatSightings.geometric`: every rat from `rat_near_m` to `rat_range_m`.
+
+File format (`rat_sightings.json`, format `swarm.rat_sightings`, version 1)::
+
+    {
+      "format": "swarm.rat_sightings",
+      "version": 1,
+      "source": "free text: command, detector, seeds",
+      "edges_m": [0.0, 0.15, ...],     # k+1 increasing distance bin edges, metres
+      "bearing_edges_deg": [0, 10, ...],   # b+1 increasing |bearing| bin edges from the camera's axis, degrees
+      "p_spot": [[...], ...],          # k rows of b probabilities: P(spotted | rat in view in the bin)
+      "persistence": 0.6,              # ρ in [0, 1)
+      "distance_ratio": [...],         # k: geometric mean of estimated / true distance of the rats spotted
+      "distance_log_sd": [...],        # k: standard deviation of its logarithm
+      "in_view": [[...], ...], "spotted": [[...], ...], "unmatched": 0,   # optional: the counts measured
+      "transitions": [[n11, n10, n01, n00], ...],  # optional: per distance bin, a rat in view on two frames
+                                                   # running: spotted then spotted, spotted then missed, ...
+      "log_ratio": [[n, sum, sum of squares], ...]  # optional: per distance bin, log(estimated / true distance)
+    }
+
+A rat outside the distance edges is never spotted; a bearing past the last edge takes the
+last bearing bin. Run `python -m swarm.sightings --help`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ledcomm.atomic import atomic_write_text
+from ledcomm.errors import ConfigError, LedcommError
+from ledcomm.yamlfile import load_json_mapping
+
+FORMAT, VERSION = "swarm.rat_sightings", 1
+
+EDGES_M: tuple[float, ...] = (0.0, 0.15, 0.27, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
+"""Distance bins sightings are counted in, metres: fine near the robot (the blind zone ends about 0.27 m out)."""
+
+BEARING_EDGES_DEG: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0)
+"""|bearing| bins from the camera's axis, degrees (the picture spans ±30°)."""
+
+MIN_RATIO_SAMPLES = 10
+"""A distance bin needs this many spotted rats for its measured distance ratio; fewer keep `DEFAULT_RATIO`."""
+
+DEFAULT_RATIO, DEFAULT_LOG_SD = 1.0, 0.05
+"""Estimated / true rat distance where nothing was measured: unbiased, 5 % spread (as every other distance)."""
+
+MEASURE_SEEDS = range(100, 108)
+"""Seeds `measure` runs by default: apart from the seeds 0-7 `benchmarks/bench_modes.py` compares the modes on."""
+
+
+def _bins(edges: Sequence[float], values, clip_high: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Bin index of each value and whether it lies inside the edges (past the last edge counts as inside with
+    `clip_high`, in the last bin)."""
+    v = np.asarray(values, dtype=np.float64)
+    k = np.searchsorted(edges, v, side="right") - 1
+    last = len(edges) - 2
+    if clip_high:
+        k = np.where(v >= edges[-1], last, k)
+    inside = (k >= 0) & (k <= last)
+    return np.clip(k, 0, last), inside
+
+
+@dataclass
+class SightingCounts:
+    """Rats in view and spotted per distance and bearing bin, added up over frames (and episodes).
+
+    Attributes:
+        edges_m: k+1 increasing distance bin edges, metres.
+        bearing_edges_deg: b+1 increasing |bearing| bin edges, degrees.
+        in_view: (k, b) int, rats in view per bin.
+        spotted: (k, b) int, of those, rats a detection matched.
+        unmatched: rat detections that matched no rat in view (false sightings, or rats the view test calls hidden).
+        transitions: (k, 4) int, per distance bin (of the later frame), a robot's rat in view on two frames
+            running: spotted then spotted, spotted then missed, missed then spotted, missed then missed.
+        log_ratio: (k, 3) float, per distance bin, over the rats spotted with a distance estimate:
+            count, sum and sum of squares of log(estimated / true distance).
+    """
+
+    edges_m: tuple[float, ...] = EDGES_M
+    bearing_edges_deg: tuple[float, ...] = BEARING_EDGES_DEG
+    in_view: np.ndarray = field(default=None)  # type: ignore[assignment]
+    spotted: np.ndarray = field(default=None)  # type: ignore[assignment]
+    unmatched: int = 0
+    transitions: np.ndarray = field(default=None)  # type: ignore[assignment]
+    log_ratio: np.ndarray = field(default=None)  # type: ignore[assignment]
+    _last: dict = field(default_factory=dict, repr=False)
+    _frame: int = field(default=0, repr=False)
+
+    def __post_init__(self) -> None:
+        shape = (len(self.edges_m) - 1, len(self.bearing_edges_deg) - 1)
+        self.in_view = np.zeros(shape, np.int64) if self.in_view is None else np.asarray(self.in_view, np.int64)
+        self.spotted = np.zeros(shape, np.int64) if self.spotted is None else np.asarray(self.spotted, np.int64)
+        self.transitions = (np.zeros((shape[0], 4), np.int64) if self.transitions is None
+                            else np.asarray(self.transitions, np.int64))
+        if self.in_view.shape != shape or self.spotted.shape != shape or (self.spotted < 0).any() \
+                or (self.spotted > self.in_view).any():
+            raise ConfigError(f"rat sightings: in_view / spotted must be {shape[0]}x{shape[1]} counts, "
+                              "0 <= spotted <= in_view")
+        self.log_ratio = (np.zeros((shape[0], 3)) if self.log_ratio is None
+                          else np.asarray(self.log_ratio, np.float64))
+        if self.transitions.shape != (shape[0], 4) or (self.transitions < 0).any():
+            raise ConfigError(f"rat sightings: transitions must be {shape[0]} rows of 4 counts >= 0")
+        if self.log_ratio.shape != (shape[0], 3) or not np.isfinite(self.log_ratio).all() \
+                or (self.log_ratio[:, [0, 2]] < 0).any():
+            raise ConfigError(f"rat sightings: log_ratio must be {shape[0]} rows of (count, sum, sum of squares)")
+
+    def add(self, rats: Sequence[tuple[int, int, float, float, float | None]], unmatched: int = 0) -> None:
+        """Count one frame's `(observer, rat, distance_m, bearing_rad, estimated_m)` tuples (`ReadStats.rats`;
+        `estimated_m` None: not spotted).
+
+        Call once per frame, in order: a pair seen on the frame before adds a transition.
+        Distances outside the edges are left out.
+        """
+        self._frame += 1
+        if rats:
+            dist = np.array([r[2] for r in rats], np.float64)
+            bearing = np.array([r[3] for r in rats], np.float64)
+            seen = np.array([r[4] is not None for r in rats])
+            k, inside = _bins(self.edges_m, dist)
+            b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(bearing)), clip_high=True)
+            np.add.at(self.in_view, (k[inside], b[inside]), 1)
+            hit = inside & seen.astype(bool)
+            np.add.at(self.spotted, (k[hit], b[hit]), 1)
+            for (observer, rat, true_m, _, est_m), kk, ok, now in zip(rats, k.tolist(), inside.tolist(),
+                                                                         seen.tolist(), strict=True):
+                if ok and now and est_m > 0 and true_m > 0:
+                    r = math.log(est_m / true_m)
+                    self.log_ratio[kk] += (1.0, r, r * r)
+                before = self._last.get((observer, rat))
+                if ok and before is not None and before[0] == self._frame - 1:
+                    self.transitions[kk, 2 * (not before[1]) + (not now)] += 1
+                self._last[(observer, rat)] = (self._frame, bool(now))
+        self.unmatched += int(unmatched)
+
+    def persistence(self) -> float:
+        """ρ: P(spotted | spotted the frame before) - P(spotted | missed it), per distance bin, weighted by frame
+        pairs over the bins where both came up; clipped to [0, 0.99]; 0 without such pairs."""
+        t = self.transitions
+        after_hit, after_miss = t[:, 0] + t[:, 1], t[:, 2] + t[:, 3]
+        both = (after_hit > 0) & (after_miss > 0)
+        if not both.any():
+            return 0.0
+        rho = t[both, 0] / after_hit[both] - t[both, 2] / after_miss[both]
+        w = (after_hit + after_miss)[both]
+        return float(np.clip((rho * w).sum() / w.sum(), 0.0, 0.99))
+
+    def distance_error(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Per distance bin, the geometric mean of estimated / true distance and the sd of its logarithm
+        (`DEFAULT_RATIO`, `DEFAULT_LOG_SD` where fewer than `MIN_RATIO_SAMPLES` rats were spotted)."""
+        ratio, sd = [], []
+        for n, total, squares in self.log_ratio.tolist():
+            if n < MIN_RATIO_SAMPLES:
+                ratio.append(DEFAULT_RATIO)
+                sd.append(DEFAULT_LOG_SD)
+                continue
+            mean = total / n
+            ratio.append(math.exp(mean))
+            sd.append(math.sqrt(max(squares / n - mean * mean, 0.0)))
+        return tuple(ratio), tuple(sd)
+
+    def to_json(self) -> dict:
+        """`{"edges_m", "bearing_edges_deg", "in_view", "spotted", "unmatched", "transitions", "log_ratio"}` (the
+        `rat_sightings` metric)."""
+        return {"edges_m": list(self.edges_m), "bearing_edges_deg": list(self.bearing_edges_deg),
+                "in_view": self.in_view.tolist(), "spotted": self.spotted.tolist(), "unmatched": self.unmatched,
+                "transitions": self.transitions.tolist(), "log_ratio": self.log_ratio.round(9).tolist()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> SightingCounts:
+        """The counts of a `to_json` document.
+
+        Raises:
+            ConfigError: a missing field or counts of the wrong shape.
+        """
+        try:
+            return cls(tuple(float(v) for v in data["edges_m"]), tuple(float(v) for v in data["bearing_edges_deg"]),
+                       np.array(data["in_view"], np.int64), np.array(data["spotted"], np.int64),
+                       int(data.get("unmatched", 0)),
+                       np.array(data["transitions"], np.int64) if "transitions" in data else None,
+                       np.array(data["log_ratio"], np.float64) if "log_ratio" in data else None)
+        except KeyError as err:
+            raise ConfigError(f"rat sightings: missing field {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(f"rat sightings: malformed counts ({err})") from None
+
+    @classmethod
+    def total(cls, documents: Sequence[dict]) -> SightingCounts:
+        """The sum of several `to_json` documents (episode metrics) counted on the same bins.
+
+        Raises:
+            ConfigError: the documents were counted on different bins.
+        """
+        parts = [cls.from_json(d) for d in documents]
+        out = cls(parts[0].edges_m, parts[0].bearing_edges_deg) if parts else cls()
+        for c in parts:
+            if (c.edges_m, c.bearing_edges_deg) != (out.edges_m, out.bearing_edges_deg):
+                raise ConfigError(f"rat sightings counted on different bins: {list(out.edges_m)} / "
+                                  f"{list(out.bearing_edges_deg)} vs {list(c.edges_m)} / {list(c.bearing_edges_deg)}")
+            out.in_view += c.in_view
+            out.spotted += c.spotted
+            out.unmatched += c.unmatched
+            out.transitions += c.transitions
+            out.log_ratio += c.log_ratio
+        return out
+
+    def rate(self) -> float | None:
+        """Share of rats in view that were spotted (None with none in view)."""
+        n = int(self.in_view.sum())
+        return float(self.spotted.sum()) / n if n else None
+
+
+@dataclass(frozen=True)
+class RatSightings:
+    """P(a rat in view is spotted) by distance and bearing: what `channel` mode draws rat sightings from.
+
+    Attributes:
+        edges_m: k+1 increasing distance bin edges, metres, the first >= 0.
+        bearing_edges_deg: b+1 increasing |bearing| bin edges, degrees, the first >= 0.
+        p_spot: k rows of b probabilities in [0, 1].
+        persistence: ρ in [0, 1), how often a robot's rat in view keeps the last frame's outcome
+            (module docstring).
+        distance_ratio: k geometric means (> 0) of estimated / true distance (default: unbiased).
+        distance_log_sd: k spreads (>= 0) of its logarithm (default: 5 %).
+        source: where the table came from.
+        counts: the measured counts behind it, or None (the geometric rule).
+    """
+
+    edges_m: tuple[float, ...]
+    bearing_edges_deg: tuple[float, ...]
+    p_spot: tuple[tuple[float, ...], ...]
+    persistence: float = 0.0
+    distance_ratio: tuple[float, ...] | None = None
+    distance_log_sd: tuple[float, ...] | None = None
+    source: str = ""
+    counts: SightingCounts | None = None
+
+    def __post_init__(self) -> None:
+        for name, e in (("edges_m", self.edges_m), ("bearing_edges_deg", self.bearing_edges_deg)):
+            rising = all(b > a for a, b in zip(e, e[1:], strict=False))
+            if len(e) < 2 or not all(math.isfinite(v) for v in e) or e[0] < 0 or not rising:
+                raise ConfigError(f"rat sightings {name}={list(e)} must be >= 2 increasing finite values >= 0")
+        k, b = len(self.edges_m) - 1, len(self.bearing_edges_deg) - 1
+        if len(self.p_spot) != k or any(len(row) != b for row in self.p_spot):
+            raise ConfigError(f"rat sightings p_spot needs {k} rows of {b} values (one per bin)")
+        if not all(0.0 <= v <= 1.0 for row in self.p_spot for v in row):  # also rejects NaN
+            raise ConfigError(f"rat sightings p_spot={[list(r) for r in self.p_spot]}: each must be a probability "
+                              "in [0, 1]")
+        if not isinstance(self.persistence, (int, float)) or not 0.0 <= self.persistence < 1.0:
+            raise ConfigError(f"rat sightings persistence={self.persistence}: must be in [0, 1)")
+        for name, default, lo in (("distance_ratio", DEFAULT_RATIO, 0.0), ("distance_log_sd", DEFAULT_LOG_SD, -1.0)):
+            values = getattr(self, name)
+            values = (default,) * k if values is None else tuple(float(v) for v in values)
+            if len(values) != k or not all(math.isfinite(v) and v > lo for v in values):
+                raise ConfigError(f"rat sightings {name}={list(values)}: needs {k} finite values "
+                                  f"{'> 0' if lo == 0 else '>= 0'}")
+            object.__setattr__(self, name, values)
+
+    @property
+    def reach_m(self) -> float:
+        """Farthest a rat can be spotted, metres (the last distance edge)."""
+        return self.edges_m[-1]
+
+    def probability(self, dist_m, bearing_rad) -> np.ndarray:
+        """P(spotted) of rats at `dist_m` (metres) and `bearing_rad` from the camera's axis (array-likes)."""
+        k, inside = _bins(self.edges_m, dist_m)
+        b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64))),
+                     clip_high=True)
+        return np.where(inside, np.asarray(self.p_spot)[k, b], 0.0)
+
+    def estimate_distance(self, dist_m, z) -> np.ndarray:
+        """What the camera would take for rats at `dist_m` (metres): the bin's ratio times exp(log sd * z).
+
+        Args:
+            dist_m: true distances (array-like).
+            z: standard normal draws, one per distance.
+        """
+        d = np.asarray(dist_m, dtype=np.float64)
+        k, _ = _bins(self.edges_m, d)
+        return d * np.asarray(self.distance_ratio)[k] * np.exp(np.asarray(self.distance_log_sd)[k] * np.asarray(z))
+
+    @classmethod
+    def geometric(cls, near_m: float, far_m: float) -> RatSightings:
+        """Every rat from `near_m` (the camera's blind zone) to `far_m` spotted, none elsewhere, at any bearing."""
+        full = (0.0, 180.0)
+        if near_m > 0:
+            return cls((0.0, near_m, far_m), full, ((0.0,), (1.0,)),
+                       source=f"geometric: every rat {near_m:g}-{far_m:g} m")
+        return cls((0.0, far_m), full, ((1.0,),), source=f"geometric: every rat within {far_m:g} m")
+
+    @classmethod
+    def from_counts(cls, counts: SightingCounts, source: str) -> RatSightings:
+        """The measured table: spotted / in view per bin (0 where no rat was in view).
+
+        Raises:
+            ConfigError: no rat was in view at all.
+        """
+        if not counts.in_view.any():
+            raise ConfigError("rat sightings: no rat was in view in the episodes counted")
+        p = np.divide(counts.spotted, counts.in_view, out=np.zeros(counts.in_view.shape), where=counts.in_view > 0)
+        ratio, sd = counts.distance_error()
+        return cls(counts.edges_m, counts.bearing_edges_deg, tuple(tuple(float(v) for v in row) for row in p),
+                   counts.persistence(), ratio, sd, source, counts)
+
+    def to_json(self) -> dict:
+        """The JSON document of the module docstring."""
+        doc = {"format": FORMAT, "version": VERSION, "source": self.source, "edges_m": list(self.edges_m),
+               "bearing_edges_deg": list(self.bearing_edges_deg),
+               "p_spot": [[round(v, 6) for v in row] for row in self.p_spot], "persistence": round(self.persistence, 6),
+               "distance_ratio": [round(v, 6) for v in self.distance_ratio],
+               "distance_log_sd": [round(v, 6) for v in self.distance_log_sd]}
+        if self.counts is not None:
+            doc.update({k: v for k, v in self.counts.to_json().items() if k not in doc})
+        return doc
+
+    @classmethod
+    def from_json(cls, data: dict) -> RatSightings:
+        """Build the table from its JSON document.
+
+        Raises:
+            ConfigError: wrong format or version, a missing field, or a bad value (named).
+        """
+        if data.get("format") != FORMAT:
+            raise ConfigError(f"rat sightings: 'format' must be {FORMAT!r}")
+        if data.get("version") != VERSION:
+            raise ConfigError(f"rat sightings: version {data.get('version')!r} unsupported (this reader: {VERSION})")
+        try:
+            counts = SightingCounts.from_json(data) if "in_view" in data else None
+            return cls(tuple(float(v) for v in data["edges_m"]), tuple(float(v) for v in data["bearing_edges_deg"]),
+                       tuple(tuple(float(v) for v in row) for row in data["p_spot"]),
+                       float(data.get("persistence", 0.0)), data.get("distance_ratio"), data.get("distance_log_sd"),
+                       str(data.get("source", "")), counts)
+        except KeyError as err:
+            raise ConfigError(f"rat sightings: missing field {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(f"rat sightings: malformed value ({err})") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> RatSightings:
+        """Read a `rat_sightings.json`.
+
+        Raises:
+            ConfigError: the file is missing, not JSON, or not a valid table.
+        """
+        return cls.from_json(load_json_mapping(path, "rat sightings"))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the table atomically (temp file in the same folder, then `os.replace`)."""
+        return atomic_write_text(path, json.dumps(self.to_json(), indent=2) + "\n")
+
+
+def _file_digest(path: Path) -> str:
+    """First 12 hex digits of a file's SHA-256 (names the detector a curve was measured with)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
+def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
+            progress: bool = False) -> RatSightings:
+    """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a curve.
+
+    Policies alternate with the seed (empathetic on even seeds), so both policies' ways of
+    moving are in the sample. Episodes stop at the goal like `ledcomm run`'s.
+
+    Args:
+        seeds: episode seeds (>= 1 of them).
+        duration_s: simulated seconds at most per episode (> 0).
+        detector, decoder: camera mode's weights (None: the shipped ones).
+        progress: show a progress bar over the episodes.
+    """
+    from tqdm import tqdm
+
+    from detectors.shipped import DETECTOR_ONNX
+    from swarm.config import EpisodeConfig
+    from swarm.episode import run_episode
+
+    if not seeds:
+        raise ConfigError("rat sightings: measure needs at least one seed")
+    docs = []
+    for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
+        policy = "empathetic" if seed % 2 == 0 else "egoistic"
+        cfg = EpisodeConfig(mode="camera", policy=policy, seed=int(seed), duration_s=duration_s,
+                            detector=detector, decoder=decoder)
+        docs.append(run_episode(cfg).metrics["rat_sightings"])
+    weights = Path(detector) if detector else DETECTOR_ONNX
+    source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
+              f"detector {weights.name} sha256 {_file_digest(weights)}, decoder {decoder or 'shipped cnn'}")
+    return RatSightings.from_counts(SightingCounts.total(docs), source)
+
+
+def sightings_table(curve: RatSightings) -> str:
+    """The measured table as text: per distance bin, rats in view and the share spotted (overall and by
+    bearing), and the distance estimates' geometric mean ratio ×/ spread."""
+    c = curve.counts
+    be = curve.bearing_edges_deg
+    head = "distance (m)  in view  spotted  " + "  ".join(f"|b| {lo:g}-{hi:g}°" for lo, hi in zip(be, be[1:],
+                                                                                                  strict=False))
+    head += "  est/true distance"
+    lines = [head]
+    for i, (lo, hi) in enumerate(zip(curve.edges_m, curve.edges_m[1:], strict=False)):
+        n, s = int(c.in_view[i].sum()), int(c.spotted[i].sum())
+        cells = "  ".join(f"{p:7.2f} ({m:4d})" if m else f"{'-':>7s} ({m:4d})"
+                          for p, m in zip(curve.p_spot[i], c.in_view[i], strict=True))
+        lines.append(f"{lo:4.2f}-{hi:4.2f}     {n:7d}  {s / n if n else float('nan'):7.2f}  {cells}  "
+                     f"{curve.distance_ratio[i]:5.2f} ×/ {math.exp(curve.distance_log_sd[i]):4.2f}")
+    return "\n".join(lines)
+
+
+def _seeds(text: str) -> list[int]:
+    """`100-107` or `1,5,9` as a list of seeds."""
+    try:
+        if "-" in text:
+            lo, hi = (int(v) for v in text.split("-"))
+            return list(range(lo, hi + 1))
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds {text!r}: expected FIRST-LAST or a comma list") from None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m swarm.sightings",
+        description="Measure how often camera mode's detector spots a rat in view, by distance, and write the "
+                    "rat_sightings.json channel mode draws rat sightings from.")
+    parser.add_argument("--out", required=True, help="rat_sightings.json to write (atomically)")
+    parser.add_argument("--seeds", type=_seeds, default=list(MEASURE_SEEDS),
+                        help="episode seeds, FIRST-LAST or a comma list (default 100-107: not the seeds "
+                             "bench_modes compares the modes on)")
+    parser.add_argument("--duration", type=float, default=60.0,
+                        help="simulated seconds per episode at most (default 60)")
+    parser.add_argument("--detector", default=None, help="YOLO weights (default: the shipped ones)")
+    parser.add_argument("--decoder", default=None, help="cnn, classical or a weights file (default: the shipped cnn)")
+    args = parser.parse_args(argv)
+    try:
+        if not args.duration > 0:
+            raise ConfigError(f"--duration {args.duration}: must be > 0")
+        curve = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder, progress=True)
+    except LedcommError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    curve.save(args.out)
+    print(sightings_table(curve))
+    print(f"persistence {curve.persistence:.2f}; rat detections matching no rat in view: {curve.counts.unmatched}; "
+          f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
