@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
     parser.add_argument("--channel", default=None,
                         help="channel.json for channel mode (default: the shipped one measured by ledcomm bench)")
+    parser.add_argument("--rat-sightings", default=None,
+                        help="rat_sightings.json for channel mode (default: the shipped one measured in camera mode "
+                             "by make sightings)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--render-workers", type=int, default=None,
@@ -74,6 +77,7 @@ def build_config(args: argparse.Namespace, policy: str):
         camera_hz=args.camera_hz,
         resolution=_resolution(args.resolution),
         channel_path=args.channel,
+        sightings_path=args.rat_sightings,
         detector=args.detector,
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),

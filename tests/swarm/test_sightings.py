@@ -1,5 +1,6 @@
 """Tests for swarm/sightings.py (the rat sightings curve) and how channel and camera mode use and count it."""
 
+import argparse
 import json
 import math
 
@@ -11,6 +12,7 @@ from ledcomm.channel import default_model
 from ledcomm.errors import ConfigError
 from ledcomm.message import Message, SignalType
 from swarm.camera import MATCH_RAD, spot_rats
+from swarm.cli import add_arguments
 from swarm.config import EpisodeConfig, Placement, WorldConfig
 from swarm.episode import run_episode
 from swarm.sensing import GeometricPerception, ReadStats
@@ -229,16 +231,24 @@ def test_measure_command_refuses_bad_arguments(tmp_path, capsys):
         main(["--out", str(tmp_path / "s.json"), "--seeds", "a-b"])
 
 
-def test_measured_file_is_what_channel_mode_loads_by_default(tmp_path):
-    """The shipped curve, where one ships, is measured and loads; else the geometric rule stands in."""
+def test_channel_mode_loads_the_shipped_measured_table_by_default():
     from swarm.episode import SHIPPED_SIGHTINGS, load_sightings
 
     s = load_sightings(None, WorldConfig())
-    if SHIPPED_SIGHTINGS.is_file():
-        doc = json.loads(SHIPPED_SIGHTINGS.read_text())
-        assert s.counts is not None and np.sum(doc["in_view"]) > 1000 and "camera mode" in s.source
-    else:
-        assert s.source.startswith("geometric")
+    doc = json.loads(SHIPPED_SIGHTINGS.read_text())
+    assert s.counts is not None and np.sum(doc["in_view"]) > 1000 and "camera mode" in s.source
+    assert 0.3 < s.persistence < 0.9 and s.probability([0.6], [0.0])[0] > 0.8 > s.probability([0.2], [0.0])[0]
+
+
+def test_run_command_takes_a_rat_sightings_file(tmp_path):
+    from swarm.cli import build_config
+
+    path = RatSightings((0.0, 3.5), ANY, ((0.0,),), source="never").save(tmp_path / "s.json")
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--mode", "channel", "--rat-sightings", str(path), "--policy", "egoistic"])
+    args.seed = 0
+    assert build_config(args, "egoistic").sightings_path == str(path)
 
 
 def test_measure_command_counts_camera_mode_sightings(tmp_path, capsys):
