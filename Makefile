@@ -83,7 +83,8 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/pytest
 
-# The figures of BENCHMARKS.md: speed, and channel / oracle vs camera mode on the same seeds.
+# The figures of BENCHMARKS.md: speed, channel / oracle vs camera mode on the same seeds, and the
+# policies compared over 100 seeds in channel mode.
 benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_codec.py
 	$(BIN)/python benchmarks/bench_reward.py
@@ -92,6 +93,7 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_swarm.py
 	$(BIN)/python benchmarks/bench_modes.py --plot docs/images/mode_gap.png
+	$(BIN)/python benchmarks/bench_policies.py --plot docs/images/policies.png
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

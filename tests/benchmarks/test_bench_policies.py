@@ -1,0 +1,39 @@
+"""Tests for benchmarks/bench_policies.py: the paired policy comparison over seeds."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_policies.py"
+
+
+def load():
+    spec = importlib.util.spec_from_file_location("bench_policies", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys):
+    bench = load()
+    out, plot = tmp_path / "p.json", tmp_path / "p.png"
+    assert bench.main(["--seeds", "3", "--robots", "3", "--mode", "oracle", "--duration", "30",
+                       "--out", str(out), "--plot", str(plot)]) == 0
+    doc = json.loads(out.read_text())
+    runs, cell = doc["runs"], doc["summary"]["3"]
+    assert len(runs) == 6 and {(m["seed"], m["policy"]) for m in runs} == {
+        (s, p) for s in range(3) for p in ("egoistic", "empathetic")}
+    times = {(m["seed"], m["policy"]): m["time_to_goal_s"] or 30.0 for m in runs}
+    diff = sum(times[(s, "empathetic")] - times[(s, "egoistic")] for s in range(3)) / 3
+    effect = cell["empathetic_minus_egoistic"]["time_to_goal_s"]
+    assert effect["seeds"] == 3 and effect["difference"] == pytest.approx(diff)
+    lo, hi = cell["egoistic"]["ci95"]
+    assert lo <= cell["egoistic"]["time_to_goal_s"] <= hi and cell["reference"] is None
+    assert plot.stat().st_size > 10_000 and "empathetic - egoistic" in capsys.readouterr().out
+
+
+def test_needs_two_seeds(tmp_path):
+    with pytest.raises(SystemExit):
+        load().main(["--seeds", "1", "--out", str(tmp_path / "p.json")])
