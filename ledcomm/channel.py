@@ -57,7 +57,7 @@ import numpy as np
 
 from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, symbols_to_codes
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, document_fields
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
 from ledcomm.yamlfile import load_json_mapping
@@ -394,7 +394,7 @@ class ChannelModel:
             raise ConfigError(f"channel model: 'format' must be {FORMAT!r}")
         if data.get("version") != VERSION:
             raise ConfigError(f"channel model: version {data.get('version')!r} unsupported (this reader: {VERSION})")
-        try:
+        with document_fields("channel model"):
             nominal = data["nominal"]
             axes = {
                 name: AxisCurve(
@@ -414,12 +414,6 @@ class ChannelModel:
                 placeholder=bool(data.get("placeholder", False)),
                 source=str(data.get("source", "")),
             )
-        except KeyError as err:
-            raise ConfigError(f"channel model: missing field {err.args[0]!r}") from None
-        except (TypeError, ValueError) as err:
-            if isinstance(err, ConfigError):
-                raise
-            raise ConfigError(f"channel model: malformed value ({err})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelModel:

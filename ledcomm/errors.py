@@ -4,6 +4,9 @@ Each error names what is wrong and, where there is one, the allowed range, so th
 CLI can print it as a one-line message without a traceback.
 """
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 
 class LedcommError(Exception):
     """Base of every error ledcomm raises on purpose (user errors and bad input)."""
@@ -27,3 +30,24 @@ class DatasetError(LedcommError):
 
 class WeightsError(LedcommError):
     """A weights file is missing, truncated, foreign, or does not match its config."""
+
+
+@contextmanager
+def document_fields(what: str) -> Iterator[None]:
+    """Turn a missing key or a malformed value met while reading a JSON document into a `ConfigError`.
+
+    Args:
+        what: the document, for messages ("channel model", ...).
+
+    Raises:
+        ConfigError: `{what}: missing field 'x'` or `{what}: malformed value (...)`; a
+            `ConfigError` raised inside passes unchanged.
+    """
+    try:
+        yield
+    except KeyError as err:
+        raise ConfigError(f"{what}: missing field {err.args[0]!r}") from None
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{what}: malformed value ({err})") from None

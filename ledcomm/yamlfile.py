@@ -28,20 +28,13 @@ def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
     Raises:
         `error`: the file cannot be read, is not valid YAML, or does not hold a mapping.
     """
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise error(f"{what} {path}: cannot read ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise error(f"{what} {path}: not valid YAML ({err})") from None
-    except yaml.YAMLError as err:
-        raise error(f"{what} {path}: not valid YAML ({_one_line(err)})") from None
-    if data is None and empty_ok:
-        return {}
-    if not isinstance(data, dict):
-        raise error(f"{what} {path}: must hold a mapping, got {type(data).__name__}")
-    return data
+    def parse(text: str):
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise _Malformed(_one_line(err)) from None
+
+    return _read_mapping(path, what, error, parse, "valid YAML", "a mapping", empty_ok)
 
 
 def load_json_mapping(path, what: str, *, error: type[LedcommError] = ConfigError) -> dict:
@@ -55,17 +48,33 @@ def load_json_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
     Raises:
         `error`: the file cannot be read, is not valid JSON, or does not hold an object.
     """
+    def parse(text: str):
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as err:
+            raise _Malformed(f"{err.msg}, line {err.lineno}") from None
+
+    return _read_mapping(path, what, error, parse, "JSON", "a JSON object")
+
+
+class _Malformed(Exception):
+    """A parser's complaint, as one line."""
+
+
+def _read_mapping(path, what: str, error: type[LedcommError], parse, language: str, mapping: str,
+                  empty_ok: bool = False) -> dict:
+    """Read `path` as UTF-8, `parse` it (raising `_Malformed`) and check it holds a mapping (see the callers)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = parse(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise error(f"{what} {path}: cannot read ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise error(f"{what} {path}: not JSON ({err})") from None
-    except json.JSONDecodeError as err:
-        raise error(f"{what} {path}: not JSON ({err.msg}, line {err.lineno})") from None
+    except (UnicodeDecodeError, _Malformed) as err:
+        raise error(f"{what} {path}: not {language} ({err})") from None
+    if data is None and empty_ok:
+        return {}
     if not isinstance(data, dict):
-        raise error(f"{what} {path}: must hold a JSON object, got {type(data).__name__}")
+        raise error(f"{what} {path}: must hold {mapping}, got {type(data).__name__}")
     return data
 
 

@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from ledcomm.atomic import atomic_write_text
-from ledcomm.errors import ConfigError, LedcommError
+from ledcomm.errors import ConfigError, LedcommError, document_fields
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT, VERSION = "swarm.rat_sightings", 1
@@ -206,18 +206,12 @@ class SightingCounts:
         Raises:
             ConfigError: a missing field or counts of the wrong shape.
         """
-        try:
+        with document_fields("rat sightings"):
             return cls(tuple(float(v) for v in data["edges_m"]), tuple(float(v) for v in data["bearing_edges_deg"]),
                        np.array(data["in_view"], np.int64), np.array(data["spotted"], np.int64),
                        int(data.get("unmatched", 0)),
                        np.array(data["transitions"], np.int64) if "transitions" in data else None,
                        np.array(data["log_ratio"], np.float64) if "log_ratio" in data else None)
-        except KeyError as err:
-            raise ConfigError(f"rat sightings: missing field {err.args[0]!r}") from None
-        except (TypeError, ValueError) as err:
-            if isinstance(err, ConfigError):
-                raise
-            raise ConfigError(f"rat sightings: malformed counts ({err})") from None
 
     @classmethod
     def total(cls, documents: Sequence[dict]) -> SightingCounts:
@@ -359,18 +353,12 @@ class RatSightings:
             raise ConfigError(f"rat sightings: 'format' must be {FORMAT!r}")
         if data.get("version") != VERSION:
             raise ConfigError(f"rat sightings: version {data.get('version')!r} unsupported (this reader: {VERSION})")
-        try:
+        with document_fields("rat sightings"):
             counts = SightingCounts.from_json(data) if "in_view" in data else None
             return cls(tuple(float(v) for v in data["edges_m"]), tuple(float(v) for v in data["bearing_edges_deg"]),
                        tuple(tuple(float(v) for v in row) for row in data["p_spot"]),
                        float(data.get("persistence", 0.0)), data.get("distance_ratio"), data.get("distance_log_sd"),
                        str(data.get("source", "")), counts)
-        except KeyError as err:
-            raise ConfigError(f"rat sightings: missing field {err.args[0]!r}") from None
-        except (TypeError, ValueError) as err:
-            if isinstance(err, ConfigError):
-                raise
-            raise ConfigError(f"rat sightings: malformed value ({err})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> RatSightings:
