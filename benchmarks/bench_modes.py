@@ -97,9 +97,10 @@ def main(argv: list[str] | None = None) -> int:
                                "platform": platform.platform()},
                    "settings": settings}
     from ledcomm.atomic import atomic_write_text
+    from swarm.report import study_json
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, json.dumps({"benchmark": "bench_modes", **result}, indent=2))
+    atomic_write_text(out, study_json({"benchmark": "bench_modes", **result}))
     plot_gaps(result["runs"], args.plot, modes=[m for m in args.modes[1:] if m in result["gaps"]], base=result["base"])
     print(f"wrote {out} and {args.plot}")
     return 0

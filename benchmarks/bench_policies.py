@@ -18,7 +18,6 @@ distributions.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -32,6 +31,10 @@ POLICIES = ("egoistic", "empathetic")
 REFERENCE_S: dict[int, dict[str, float]] = {5: {"egoistic": 84.1, "empathetic": 81.6},
                                             10: {"egoistic": 148.5, "empathetic": 137.3}}
 """The source model's mean times to goal (CoppeliaSim, 4 rats, 10 runs per cell; DESIGN.md)."""
+
+
+LEFT_OUT = ("rat_sightings", "time_share", "channel_model", "rat_sightings_model")
+"""Episode metrics the JSON leaves out: per-bin rat counts and time shares (bench_modes keeps them), provenance."""
 
 
 def summarise(runs: list[dict], rng: np.random.Generator) -> dict:
@@ -135,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     from ledcomm.atomic import atomic_write_text
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
+    from swarm.report import study_json
 
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
     jobs = [(robots, seed, policy) for robots in args.robots for seed in range(args.seeds) for policy in POLICIES]
@@ -143,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     for robots, seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
         cfg = with_overrides(EpisodeConfig(policy=policy), robots=robots, rats=4, mode=args.mode, seed=seed,
                              duration_s=args.duration)
-        runs.append(run_episode(cfg).metrics)
+        runs.append({k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT})
     summary = summarise(runs, np.random.default_rng(0))
     report(summary, args.mode)
     result = {"benchmark": "bench_policies", "command": command, "wall_s": round(time.perf_counter() - t0, 1),
@@ -151,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
               "settings": {"seeds": args.seeds, "robots": args.robots, "rats": 4, "mode": args.mode,
                            "duration_s": args.duration},
               "summary": summary, "runs": runs}
-    atomic_write_text(args.out, json.dumps(result, indent=2))
+    atomic_write_text(args.out, study_json(result))
     plot(runs, summary, args.plot, args.mode)
     print(f"wrote {args.out} and {args.plot}")
     return 0

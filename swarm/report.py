@@ -43,6 +43,15 @@ def events_jsonl(results: Sequence[EpisodeResult]) -> str:
     return "\n".join(lines) + ("\n" if lines else "")
 
 
+def study_json(doc: dict) -> str:
+    """A study's JSON document (benchmarks over many episodes): indented, but its `runs` (episode metrics) one
+    per line, so a file of hundreds of episodes stays readable and small."""
+    runs = doc.get("runs", [])
+    head = json.dumps({**doc, "runs": "RUNS"}, indent=2)
+    body = "[\n" + ",\n".join("    " + json.dumps(m) for m in runs) + "\n  ]" if runs else "[]"
+    return head.replace('"runs": "RUNS"', f'"runs": {body}', 1) + "\n"
+
+
 def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool = True,
               progress: bool = False, video_size: tuple[int, int] = (360, 360)) -> list[EpisodeResult]:
     """Run each configuration and write the run folder.
