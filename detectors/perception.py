@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from datasets.crops import EDGE_TOLERANCE_PX, complete_clipped_box
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Detection, Observation
@@ -27,6 +28,29 @@ from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, DecodeError
 from ledcomm.frame import LedFrame
 from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
+
+CUT_TOWER_ASPECT = 0.5
+"""Width / height of a tower box that the frame's top or bottom edge cuts: the towers cut are near ones, and up
+close the box is relatively taller than the 0.56 of the crop geometry (on `eval_nominal`, the cut towers'
+width / full height has median 0.49-0.51). Perception completes such a box to this aspect before taking the
+range from its height; uncompleted, near robots read up to 1.8× too far (median 1.33× under 0.4 m)."""
+
+
+def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) -> tuple[float, float, float, float]:
+    """A tower box the frame's edge cuts, grown to the tower's whole height (what its range is taken from).
+
+    Cut at the top or bottom only: completed from its width (`datasets.crops.complete_clipped_box`,
+    `CUT_TOWER_ASPECT`). Cut on two sides (a corner): at least as tall as its width says, a lower bound.
+    Uncut, or cut at the sides only: unchanged.
+    """
+    x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, CUT_TOWER_ASPECT)
+    tol = EDGE_TOLERANCE_PX
+    vertical = y1 <= tol or y2 >= cam.height - tol
+    sideways = x1 <= tol or x2 >= cam.width - tol
+    if vertical and sideways:
+        grow = max(0.0, (x2 - x1) / CUT_TOWER_ASPECT - (y2 - y1))
+        y1, y2 = (y1 - grow, y2) if y1 <= tol else (y1, y2 + grow)
+    return x1, y1, x2, y2
 
 
 @dataclass(frozen=True)
@@ -38,6 +62,8 @@ class CameraModel:
         hfov_deg: horizontal field of view, degrees, in (0, 170).
         mount_height_m: optical centre above the floor, metres (> 0), for floor-plane distances.
         pitch_deg: camera tilt, degrees, positive looking up, in [-60, 60].
+        forward_m: how far ahead of the robot's centre the optical centre sits along the view
+            axis, metres (>= 0); observations are given from the robot's centre (`centred`).
     """
 
     width: int = 320
@@ -45,6 +71,7 @@ class CameraModel:
     hfov_deg: float = 60.0
     mount_height_m: float = 0.154
     pitch_deg: float = 0.0
+    forward_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
@@ -55,6 +82,8 @@ class CameraModel:
             raise ConfigError(f"camera mount_height_m {self.mount_height_m} must be > 0")
         if not -60.0 <= self.pitch_deg <= 60.0:
             raise ConfigError(f"camera pitch_deg {self.pitch_deg} out of [-60, 60]")
+        if not 0.0 <= self.forward_m < 1.0:
+            raise ConfigError(f"camera forward_m {self.forward_m} out of [0, 1)")
 
     @property
     def fx(self) -> float:
@@ -64,6 +93,13 @@ class CameraModel:
     def bearing(self, u: float) -> float:
         """Bearing (radians, positive left) of image column `u` (pixels)."""
         return math.atan2(self.width / 2.0 - u, self.fx)
+
+    def centred(self, range_m: float, bearing_rad: float) -> tuple[float, float]:
+        """A point seen `range_m` from the optical centre at `bearing_rad` as (range, bearing) from the robot's
+        centre (the camera sits `forward_m` ahead of it on its view axis)."""
+        x = self.forward_m + range_m * math.cos(bearing_rad)
+        y = range_m * math.sin(bearing_rad)
+        return math.hypot(x, y), math.atan2(y, x)
 
     def distance_from_height(self, box: tuple[float, float, float, float], height_m: float) -> float:
         """Range (metres) to an upright object of known height from its box's pixel height."""
@@ -208,6 +244,8 @@ class Perception:
             path; None: the shipped cnn.
         camera: intrinsics and mounting of the cameras (all robots share one model).
         tower_height_m: height of the 8-row LED band (prototype 1: 0.08 m, prototype 2: 0.048 m).
+        tower_radius_m: radius of the LED tower (metres): a tower's range is taken to its axis,
+            the robot's centre, not to its near side.
         conf: detection confidence threshold, in [0, 1].
         temporal_k: frames the per-neighbour filter votes over (1: no filter).
         min_tower_px: towers shorter than this (pixels) are reported without being decoded.
@@ -216,7 +254,8 @@ class Perception:
     """
 
     def __init__(self, detector=None, decoder: LedDecoder | str | Path | None = None,
-                 camera: CameraModel = CameraModel(), tower_height_m: float = 0.08, conf: float = 0.25,
+                 camera: CameraModel = CameraModel(), tower_height_m: float = 0.08, tower_radius_m: float = 0.0,
+                 conf: float = 0.25,
                  temporal_k: int = 1, min_tower_px: float = 6.0,
                  min_row_confidence: float = MIN_ROW_CONFIDENCE) -> None:
         from datasets.crops import DEFAULT_GEOMETRY
@@ -226,6 +265,8 @@ class Perception:
             raise ConfigError(f"perception conf {conf} out of [0, 1]")
         if not tower_height_m > 0:
             raise ConfigError(f"tower_height_m {tower_height_m} must be > 0")
+        if not 0.0 <= tower_radius_m < 1.0:
+            raise ConfigError(f"tower_radius_m {tower_radius_m} out of [0, 1)")
         if not 0.0 <= min_row_confidence <= 1.0:
             raise ConfigError(f"perception min_row_confidence {min_row_confidence} out of [0, 1]")
         if detector is None or isinstance(detector, (str, Path)):
@@ -241,6 +282,7 @@ class Perception:
         self.decoder = decoder
         self.camera = camera
         self.tower_height_m = tower_height_m
+        self.tower_radius_m = tower_radius_m
         self.conf = conf
         self.temporal_k = temporal_k
         self.min_tower_px = min_tower_px
@@ -316,8 +358,9 @@ class Perception:
         obs = []
         used_robots = {t.robot_box for t in towers if t.robot_box is not None}
         for t in towers:
-            bearing = cam.bearing((t.box[0] + t.box[2]) / 2.0)
-            distance = cam.distance_from_height(t.box, self.tower_height_m)
+            distance, bearing = cam.centred(
+                cam.distance_from_height(whole_tower_box(t.box, cam), self.tower_height_m) + self.tower_radius_m,
+                cam.bearing((t.box[0] + t.box[2]) / 2.0))
             message = frame = error = conf_rows = None
             if t.probs.size:
                 symbols = read_symbols(t.probs, self.min_row_confidence)
@@ -335,10 +378,10 @@ class Perception:
             name = CLASS_NAMES[d.cls]
             if name not in OBSERVATION_KINDS or (d.cls == ROBOT and d.box in used_robots):
                 continue
-            bearing = cam.bearing((d.box[0] + d.box[2]) / 2.0)
             distance = cam.distance_on_floor(d.box)
             if not math.isfinite(distance) or distance <= 0:
                 continue
+            distance, bearing = cam.centred(distance, cam.bearing((d.box[0] + d.box[2]) / 2.0))
             error = "no LED tower seen" if d.cls == ROBOT else None
             obs.append(Observation(name, _wrap(bearing), distance, d.confidence, decode_error=error, box=d.box))
         return obs

@@ -125,7 +125,8 @@ class CameraPerception:
         if perception is None:
             yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS)
             perception = Perception(detector=yolo, decoder=decoder, camera=camera_model(resolution),
-                                    tower_height_m=robot_geometry().tower_height_m, temporal_k=1)
+                                    tower_height_m=robot_geometry().tower_height_m,
+                                    tower_radius_m=robot_geometry().tower_radius_m, temporal_k=1)
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
         self.threads = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")

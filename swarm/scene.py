@@ -34,9 +34,10 @@ HFOV_DEG = 60.0
 """Robot camera field of view, degrees (what the detectors were trained on)."""
 ROBOT_GEOMETRY = "prototype1"
 """The robots' body and tower geometry (`sim_render.config.GEOMETRIES`)."""
-CAMERA_ABOVE_BODY_M = 0.006
-"""The camera's optical centre above the robot's top (its tower cap), metres: `sim_render.world.CAMERA_MOUNT_M`
-(not imported here, which would load pybullet for every user of the camera constants; a test keeps them equal)."""
+CAMERA_MOUNT_M = 0.006
+"""The camera's mount offset, metres: its optical centre sits this far above the robot's top (the tower cap) and
+this far ahead of the tower's side. `sim_render.world.CAMERA_MOUNT_M`, not imported here (that would load
+pybullet for every user of the camera constants; a test keeps them equal)."""
 
 
 def robot_geometry():
@@ -50,8 +51,10 @@ def camera_model(resolution: tuple[int, int], hfov_deg: float = HFOV_DEG):
     """What the detectors know of a robot camera at `resolution` (`detectors.perception.CameraModel`)."""
     from detectors.perception import CameraModel
 
+    g = robot_geometry()
     return CameraModel(width=resolution[0], height=resolution[1], hfov_deg=hfov_deg,
-                       mount_height_m=robot_geometry().height_m + CAMERA_ABOVE_BODY_M, pitch_deg=0.0)
+                       mount_height_m=g.height_m + CAMERA_MOUNT_M, pitch_deg=0.0,
+                       forward_m=g.tower_radius_m + CAMERA_MOUNT_M)
 
 
 def rat_blind_m(resolution: tuple[int, int] = (320, 240)) -> float:
@@ -60,15 +63,15 @@ def rat_blind_m(resolution: tuple[int, int] = (320, 240)) -> float:
     The back of a rat (`sim_render.world.RAT_HEIGHT_M` up) leaves the bottom of the picture when
     it is nearer than the camera's height above it over the tangent of the bottom edge's angle
     below the horizon (half the vertical view, plus any downward tilt); the eye sits
-    `tower_radius_m` + `sim_render.world.CAMERA_MOUNT_M` ahead of the centre. This is the blind
+    `CameraModel.forward_m` (`tower_radius_m` + `CAMERA_MOUNT_M`) ahead of the centre. This is the blind
     zone `channel` mode gives its cameras without a measured rat sightings curve (`WorldConfig.rat_near_m`).
     """
-    from sim_render.world import CAMERA_MOUNT_M, RAT_HEIGHT_M
+    from sim_render.world import RAT_HEIGHT_M
 
     cam = camera_model(resolution)
     half_v = math.atan(math.tan(math.radians(cam.hfov_deg) / 2) * resolution[1] / resolution[0])
     below = half_v - math.radians(cam.pitch_deg)  # the bottom edge's angle below the horizon (pitch > 0: up)
-    return (cam.mount_height_m - RAT_HEIGHT_M) / math.tan(below) + robot_geometry().tower_radius_m + CAMERA_MOUNT_M
+    return (cam.mount_height_m - RAT_HEIGHT_M) / math.tan(below) + cam.forward_m
 
 
 class RenderScene:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from detectors.perception import CameraModel, Perception, TemporalFilter
+from detectors.perception import CUT_TOWER_ASPECT, CameraModel, Perception, TemporalFilter, whole_tower_box
 from detectors.types import ImageError, Observation
 from ledcomm.errors import ConfigError
 
@@ -28,9 +28,35 @@ class TestCameraModel:
         assert cam.distance_on_floor((150, 100, 170, v)) == pytest.approx(1.5, rel=1e-3)
         assert math.isnan(cam.distance_on_floor((150, 10, 170, 100)))  # above the horizon
 
+    def test_centred_adds_the_cameras_place_ahead_of_the_robot(self):
+        assert CameraModel().centred(1.0, 0.3) == pytest.approx((1.0, 0.3))
+        cam = CameraModel(forward_m=0.1)
+        assert cam.centred(1.0, 0.0) == pytest.approx((1.1, 0.0))
+        assert cam.centred(1.0, math.pi / 2) == pytest.approx((math.hypot(0.1, 1.0), math.atan2(1.0, 0.1)))
+
     def test_invalid(self):
         with pytest.raises(ConfigError, match="hfov_deg"):
             CameraModel(hfov_deg=180.0)
+        with pytest.raises(ConfigError, match="forward_m"):
+            CameraModel(forward_m=-0.01)
+
+
+class TestWholeTowerBox:
+    cam = CameraModel(width=320, height=240)
+
+    def test_uncut_and_side_cut_boxes_keep_their_height(self):
+        assert whole_tower_box((100, 50, 130, 110), self.cam) == (100, 50, 130, 110)
+        _, y1, _, y2 = whole_tower_box((0, 50, 20, 110), self.cam)  # cut at the side: its height is whole
+        assert (y1, y2) == (50, 110)
+
+    def test_a_box_cut_at_the_bottom_is_completed_from_its_width(self):
+        x1, y1, x2, y2 = whole_tower_box((100, 180, 150, 240), self.cam)
+        assert (x1, y1, x2) == (100, 180, 150) and y2 - y1 == pytest.approx(50 / CUT_TOWER_ASPECT)
+
+    def test_a_corner_cut_box_is_at_least_as_tall_as_its_width_says(self):
+        x1, y1, x2, y2 = whole_tower_box((0, 0, 40, 50), self.cam)
+        assert y2 == 50 and y2 - y1 == pytest.approx(40 / CUT_TOWER_ASPECT)
+        assert whole_tower_box((0, 0, 10, 200), self.cam) == (0, 0, 10, 200)  # already taller
 
 
 def _probs(symbols, p=0.9):

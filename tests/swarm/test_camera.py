@@ -62,9 +62,10 @@ def test_channel_modes_blind_zone_is_the_rendered_cameras():
 def test_channel_modes_camera_and_tower_heights_are_the_rendered_robots():
     """Channel mode's elevation condition uses the heights `camera` mode renders."""
     from sim_render.world import CAMERA_MOUNT_M
-    from swarm.scene import CAMERA_ABOVE_BODY_M, camera_model, robot_geometry
+    from swarm.scene import CAMERA_MOUNT_M as SCENE_MOUNT_M
+    from swarm.scene import camera_model, robot_geometry
 
-    assert CAMERA_ABOVE_BODY_M == CAMERA_MOUNT_M
+    assert SCENE_MOUNT_M == CAMERA_MOUNT_M
     g, w = robot_geometry(), WorldConfig()
     assert w.camera_height_m == pytest.approx(camera_model((320, 240)).mount_height_m)
     assert w.tower_height_m == pytest.approx(g.body_height_m + g.tower_height_m / 2)
@@ -307,3 +308,25 @@ class TestRenderPool:
         with pytest.raises(ValueError, match="workers must be 0"):
             CameraPerception(world, (64, 48), 0.5, np.random.default_rng(0),
                              perception=Perception(decoder="classical"), workers=2)
+
+
+def test_camera_mode_measures_neighbours_from_the_robots_centre(detector):
+    """Observations are robot-centred: the camera sits `CameraModel.forward_m` ahead of the centre and a tower's
+    range is to its axis, as channel and oracle mode (and the runtime) take it."""
+    from ledcomm.message import Message, SignalType
+    from swarm.config import Placement
+
+    other = (1.0 + 0.8 * np.cos(np.pi / 6), 1.5 + 0.8 * np.sin(np.pi / 6), np.pi)  # 0.8 m away, 30° left
+    world = WorldConfig(robots=2, rats=1, chargers=0, placement=Placement(
+        robots=((1.0, 1.5, 0.0), other), rats=((2.8, 0.2),), grain=(), battery=(1.0, 1.0)))
+    ep = Episode(replace(camera(EpisodeConfig(world=world, seed=1), detector), resolution=(320, 240)))
+    try:
+        msg = Message(SignalType.PATROLLING, (0.0,) * 8 + (1.0,))
+        for _ in range(4):  # the patrolling turret sweeps 240° in four frames; the percept remembers them
+            percepts, _ = ep.perception.perceive([msg, msg], set(), np.random.default_rng(0))
+    finally:
+        ep.close()
+    robots = [o for o in percepts[0].observations if o.kind == "robot"]
+    assert len(robots) == 1  # 30° to the left: in the middle of one turret view
+    assert robots[0].distance_m == pytest.approx(0.8, abs=0.03) and robots[0].bearing_rad == pytest.approx(
+        np.pi / 6, abs=0.03)
