@@ -139,9 +139,9 @@ class WorldConfig:
         fov_deg: camera field of view (prototype 1 turret: ~240°), degrees.
         range_m: farthest a camera sees a robot's tower (and grain, chargers), m.
         rat_range_m: farthest `oracle` mode sees a rat (small, low, often behind grain), m; also
-            `channel` mode's when no measured rat sightings curve is given (`swarm.sightings`).
+            `channel` mode's when no measured rat sightings table is given (`swarm.sightings`).
         rat_near_m: nearest `channel` mode sees a rat, from the robot's centre, m, when no
-            measured rat sightings curve is given: closer, the rat's back is below the bottom of
+            measured rat sightings table is given: closer, the rat's back is below the bottom of
             the picture (the rendered camera sits 16 cm up with a 47° vertical view;
             `swarm.scene.rat_blind_m` derives it). The cameras of `camera` mode have this blind
             zone by themselves; `oracle` sees every rat.

@@ -36,7 +36,7 @@ SHIPPED_CHANNEL = WEIGHTS_DIR / "channel.json"
 """The channel model `ledcomm bench` measured with the shipped decoder."""
 
 SHIPPED_SIGHTINGS = WEIGHTS_DIR / "rat_sightings.json"
-"""The rat sightings curve `python -m swarm.sightings` measured in camera mode with the shipped weights."""
+"""The rat sightings table `python -m swarm.sightings` measured in camera mode with the shipped weights."""
 
 
 def load_channel(path: str | None) -> tuple[ChannelModel, str]:
@@ -54,10 +54,10 @@ def load_channel(path: str | None) -> tuple[ChannelModel, str]:
 
 
 def load_sightings(path: str | None, world: WorldConfig) -> RatSightings:
-    """Channel mode's rat sightings curve (its `source` says where it came from).
+    """Channel mode's rat sightings table (its `source` says where it came from).
 
     Args:
-        path: a `rat_sightings.json`; None takes the shipped measured curve, or the geometric
+        path: a `rat_sightings.json`; None takes the shipped measured table, or the geometric
             rule of `world.rat_near_m` and `world.rat_range_m` when none ships.
     """
     if path:
@@ -188,7 +188,7 @@ class Episode:
         return load_channel(self.config.channel_path)[1]
 
     def _sightings_source(self) -> str | None:
-        """Where channel mode's rat sightings curve came from."""
+        """Where channel mode's rat sightings table came from."""
         if self.config.mode != "channel":
             return None
         return self.perception.sightings.source

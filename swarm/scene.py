@@ -64,7 +64,7 @@ def rat_blind_m(resolution: tuple[int, int] = (320, 240)) -> float:
     it is nearer than the camera's height above it over the tangent of the bottom edge's angle
     below the horizon (half the vertical view, plus any downward tilt); the eye sits
     `CameraModel.forward_m` (`tower_radius_m` + `CAMERA_MOUNT_M`) ahead of the centre. This is the blind
-    zone `channel` mode gives its cameras without a measured rat sightings curve (`WorldConfig.rat_near_m`).
+    zone `channel` mode gives its cameras without a measured rat sightings table (`WorldConfig.rat_near_m`).
     """
     from sim_render.world import RAT_HEIGHT_M
 

@@ -148,7 +148,7 @@ class GeometricPerception:
         mode: "oracle" or "channel".
         inspect_m: surface distance within which grain colour is read for certain.
         channel: the channel model (`channel` mode only).
-        sightings: `channel` mode's rat sightings curve (default: `RatSightings.geometric` of the
+        sightings: `channel` mode's rat sightings table (default: `RatSightings.geometric` of the
             world's `rat_near_m` and `rat_range_m`).
         behaviours: a callable giving every robot's current behaviour name; with it each robot
             sees one camera view a frame on camera mode's turret schedule and remembers the

@@ -1,8 +1,8 @@
 """Rat sightings: how often a camera robot's detector spots a rat in view, by distance and bearing.
 
 `camera` mode finds rats with YOLO: it misses small, far or dimly lit ones, finds some past
-the nominal `rat_range_m`, and loses a rat that has run into the blind zone below its
-picture, and finds a rat at the edge of its picture less often than one in the middle.
+the nominal `rat_range_m`, finds fewer at the edge of its picture than in the middle, and
+loses a rat that has run into the blind zone below its picture.
 `channel` mode draws each rat in view as spotted with the probability this table gives at
 its distance and bearing, so both modes see rats alike. The table is measured in `camera`
 mode: every frame, each rat the geometric view test holds (within `range_m`, in the
@@ -17,7 +17,8 @@ before, `channel` mode keeps that frame's outcome with probability ρ and draws 
 the table otherwise (a two-state Markov chain whose share of frames spotted is still the
 table's; ρ is P(spotted | spotted before) - P(spotted | missed before), measured per
 distance bin and averaged over the frame pairs). The camera also misjudges how far a rat
-is (its box is cut by the bottom of the picture up close, and a rat is small): per
+is (up close its box is cut by the bottom of the picture; farther out the range is to the
+rat's near side): per
 distance bin the table holds the geometric mean and the spread of estimated / true
 distance over the rats spotted, and `channel` mode draws its rat distances from them.
 Every episode reports these counts
@@ -375,13 +376,13 @@ class RatSightings:
 
 
 def _file_digest(path: Path) -> str:
-    """First 12 hex digits of a file's SHA-256 (names the detector a curve was measured with)."""
+    """First 12 hex digits of a file's SHA-256 (names the detector a table was measured with)."""
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
 def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
             progress: bool = False) -> RatSightings:
-    """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a curve.
+    """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a table.
 
     Policies alternate with the seed (empathetic on even seeds), so both policies' ways of
     moving are in the sample. Episodes stop at the goal like `ledcomm run`'s.
@@ -412,21 +413,21 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     return RatSightings.from_counts(SightingCounts.total(docs), source)
 
 
-def sightings_table(curve: RatSightings) -> str:
+def sightings_table(table: RatSightings) -> str:
     """The measured table as text: per distance bin, rats in view and the share spotted (overall and by
     bearing), and the distance estimates' geometric mean ratio ×/ spread."""
-    c = curve.counts
-    be = curve.bearing_edges_deg
+    c = table.counts
+    be = table.bearing_edges_deg
     head = "distance (m)  in view  spotted  " + "  ".join(f"|b| {lo:g}-{hi:g}°" for lo, hi in zip(be, be[1:],
                                                                                                   strict=False))
     head += "  est/true distance"
     lines = [head]
-    for i, (lo, hi) in enumerate(zip(curve.edges_m, curve.edges_m[1:], strict=False)):
+    for i, (lo, hi) in enumerate(zip(table.edges_m, table.edges_m[1:], strict=False)):
         n, s = int(c.in_view[i].sum()), int(c.spotted[i].sum())
         cells = "  ".join(f"{p:7.2f} ({m:4d})" if m else f"{'-':>7s} ({m:4d})"
-                          for p, m in zip(curve.p_spot[i], c.in_view[i], strict=True))
+                          for p, m in zip(table.p_spot[i], c.in_view[i], strict=True))
         lines.append(f"{lo:4.2f}-{hi:4.2f}     {n:7d}  {s / n if n else float('nan'):7.2f}  {cells}  "
-                     f"{curve.distance_ratio[i]:5.2f} ×/ {math.exp(curve.distance_log_sd[i]):4.2f}")
+                     f"{table.distance_ratio[i]:5.2f} ×/ {math.exp(table.distance_log_sd[i]):4.2f}")
     return "\n".join(lines)
 
 
@@ -444,8 +445,9 @@ def _seeds(text: str) -> list[int]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m swarm.sightings",
-        description="Measure how often camera mode's detector spots a rat in view, by distance, and write the "
-                    "rat_sightings.json channel mode draws rat sightings from.")
+        description="Measure in camera mode how often the detector spots a rat in view (by distance and "
+                    "bearing), how long its misses last and how far off it takes a rat, and write the "
+                    "rat_sightings.json channel mode draws its rat sightings from.")
     parser.add_argument("--out", required=True, help="rat_sightings.json to write (atomically)")
     parser.add_argument("--seeds", type=_seeds, default=list(MEASURE_SEEDS),
                         help="episode seeds, FIRST-LAST or a comma list (default 100-107: not the seeds "
@@ -458,13 +460,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if not args.duration > 0:
             raise ConfigError(f"--duration {args.duration}: must be > 0")
-        curve = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder, progress=True)
+        table = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder, progress=True)
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    curve.save(args.out)
-    print(sightings_table(curve))
-    print(f"persistence {curve.persistence:.2f}; rat detections matching no rat in view: {curve.counts.unmatched}; "
+    table.save(args.out)
+    print(sightings_table(table))
+    print(f"persistence {table.persistence:.2f}; rat detections matching no rat in view: {table.counts.unmatched}; "
           f"wrote {args.out}")
     return 0
 
