@@ -1,4 +1,4 @@
-"""Tests for swarm/sightings.py (the rat sightings curve) and how channel and camera mode use and count it."""
+"""Tests for swarm/sightings.py (the rat sightings table) and how channel and camera mode use and count it."""
 
 import argparse
 import json
@@ -172,7 +172,7 @@ class TestChannelMode:
             stats_rats += stats.rats
         return seen, stats_rats
 
-    def test_rats_are_spotted_at_the_curves_rate(self):
+    def test_rats_are_spotted_at_the_tables_rate(self):
         seen, rats = self.perceive(RatSightings((0.0, 1.0, 3.5), ANY, ((0.0,), (0.3,))), ahead=2.0)
         assert len(rats) == 200 and sum(est is not None for *_, est in rats) == seen
         assert 40 <= seen <= 80  # 0.3 of 200 frames, binomial
@@ -191,7 +191,7 @@ class TestChannelMode:
         _, rats = self.perceive(table, ahead=1.0, frames=3)
         assert all(est == pytest.approx(d / 2) for _o, _r, d, _b, est in rats)
 
-    def test_the_curve_reaches_past_rat_range(self):
+    def test_the_table_reaches_past_rat_range(self):
         assert WorldConfig().rat_range_m == 1.5
         seen, _ = self.perceive(RatSightings((0.0, 3.5), ANY, ((1.0,),)), ahead=2.5, frames=5)
         assert seen == 5
@@ -204,7 +204,7 @@ class TestChannelMode:
         assert s["edges_m"] == list(EDGES_M) and np.sum(s["in_view"]) > 0 and s["spotted"] == s["in_view"]
         assert m["rat_sightings_model"] is None
 
-    def test_episode_takes_the_curve_it_is_given(self, tmp_path):
+    def test_episode_takes_the_table_it_is_given(self, tmp_path):
         path = RatSightings((0.0, 3.5), ANY, ((0.0,),), source="never").save(tmp_path / "s.json")
         m = run_episode(EpisodeConfig(mode="channel", seed=0, duration_s=5.0, sightings_path=str(path))).metrics
         assert m["rat_sightings_model"] == "never"
@@ -254,7 +254,7 @@ def test_run_command_takes_a_rat_sightings_file(tmp_path):
 def test_measure_command_counts_camera_mode_sightings(tmp_path, capsys):
     assert main(["--out", str(tmp_path / "s.json"), "--seeds", "0", "--duration", "2"]) == 0
     assert "in view" in capsys.readouterr().out
-    curve = RatSightings.load(tmp_path / "s.json")
-    c = curve.counts
-    assert c.in_view.sum() > 0 and (c.spotted <= c.in_view).all() and "seeds [0]" in curve.source
-    assert np.allclose(curve.p_spot, np.where(c.in_view > 0, c.spotted / np.maximum(c.in_view, 1), 0.0))
+    table = RatSightings.load(tmp_path / "s.json")
+    c = table.counts
+    assert c.in_view.sum() > 0 and (c.spotted <= c.in_view).all() and "seeds [0]" in table.source
+    assert np.allclose(table.p_spot, np.where(c.in_view > 0, c.spotted / np.maximum(c.in_view, 1), 0.0))
