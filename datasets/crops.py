@@ -90,6 +90,13 @@ EDGE_TOLERANCE_PX = 2.0
 """A box side within this many pixels of the frame edge counts as cut by it."""
 
 
+def cut_edges(box, frame_width: int, frame_height: int) -> tuple[bool, bool, bool, bool]:
+    """Which frame edges cut a box `(x1, y1, x2, y2)`: (top, bottom, left, right), within `EDGE_TOLERANCE_PX`."""
+    x1, y1, x2, y2 = (float(v) for v in box)
+    tol = EDGE_TOLERANCE_PX
+    return y1 <= tol, y2 >= frame_height - tol, x1 <= tol, x2 >= frame_width - tol
+
+
 def complete_clipped_box(box, frame_width: int, frame_height: int, aspect: float) -> tuple[float, float, float, float]:
     """Extend a tower box cut by the frame edge to the full tower, past the frame.
 
@@ -104,9 +111,7 @@ def complete_clipped_box(box, frame_width: int, frame_height: int, aspect: float
         aspect: width / height of the whole tower.
     """
     x1, y1, x2, y2 = (float(v) for v in box)
-    tol = EDGE_TOLERANCE_PX
-    top, bottom = y1 <= tol, y2 >= frame_height - tol
-    left, right = x1 <= tol, x2 >= frame_width - tol
+    top, bottom, left, right = cut_edges(box, frame_width, frame_height)
     if (top or bottom) and not (left or right) and not (top and bottom):
         full = (x2 - x1) / aspect
         if full > y2 - y1:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.crops import EDGE_TOLERANCE_PX, complete_clipped_box
+from datasets.crops import complete_clipped_box, cut_edges
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Detection, Observation
@@ -44,12 +44,10 @@ def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) ->
     Uncut, or cut at the sides only: unchanged.
     """
     x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, CUT_TOWER_ASPECT)
-    tol = EDGE_TOLERANCE_PX
-    vertical = y1 <= tol or y2 >= cam.height - tol
-    sideways = x1 <= tol or x2 >= cam.width - tol
-    if vertical and sideways:
+    top, bottom, left, right = cut_edges(box, cam.width, cam.height)
+    if (top or bottom) and (left or right):  # a corner: complete_clipped_box leaves it as it is
         grow = max(0.0, (x2 - x1) / CUT_TOWER_ASPECT - (y2 - y1))
-        y1, y2 = (y1 - grow, y2) if y1 <= tol else (y1, y2 + grow)
+        y1, y2 = (y1 - grow, y2) if top else (y1, y2 + grow)
     return x1, y1, x2, y2
 
 

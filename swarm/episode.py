@@ -142,6 +142,7 @@ class Episode:
         ]
         self.fuzzify_params = self.runtimes[0].agent.config.fuzzify
         self.runtimes[0].agent.reward(FuzzyState.zeros())  # load the similarity code before the clock starts
+        self.channel_source: str | None = None  # where channel mode's model came from (set by `_perception`)
         self.perception = perception if perception is not None else self._perception()
         self.recorder = recorder
         self.events: list[dict] = []
@@ -174,18 +175,13 @@ class Episode:
             )
         if cfg.mode == "oracle":
             return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m)
-        return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, load_channel(cfg.channel_path)[0],
+        channel, self.channel_source = load_channel(cfg.channel_path)
+        return GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel,
                                    behaviours=self.behaviours, sightings=load_sightings(cfg.sightings_path, cfg.world))
 
     def behaviours(self) -> list[str]:
         """Every robot's current behaviour name (the turret schedule of camera and channel mode follows it)."""
         return [rt.task.behaviour.value for rt in self.runtimes]
-
-    def _channel_source(self) -> str | None:
-        """Where channel mode's model came from (says "placeholder" for the built-in guess)."""
-        if self.config.mode != "channel":
-            return None
-        return load_channel(self.config.channel_path)[1]
 
     def _sightings_source(self) -> str | None:
         """Where channel mode's rat sightings table came from."""
@@ -334,7 +330,7 @@ class Episode:
             "towers_missed": self.counts["missed"],
             "decisions": dict(self.decisions),
             "faults": self.counts["faults"],
-            "channel_model": self._channel_source(),
+            "channel_model": self.channel_source,
             "rat_sightings": self.rat_counts.to_json(),
             "rat_sightings_model": self._sightings_source(),
             "sim_time_s": round(sim, 4),

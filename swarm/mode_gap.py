@@ -56,7 +56,7 @@ def episode_figures(metrics: dict) -> dict[str, float | None]:
     for name, key in _READS.items():
         out[name] = metrics[key] / towers if towers else None
     rats = metrics.get("rat_sightings")
-    counts = SightingCounts.total([rats]) if rats else None
+    counts = SightingCounts.from_json(rats) if rats else None
     out["rats_spotted"] = None if counts is None else counts.rate()
     out["rats_unmatched"] = None if counts is None else float(counts.unmatched)
     return out

@@ -51,7 +51,6 @@ last bearing bin. Run `python -m swarm.sightings --help`.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import sys
@@ -375,11 +374,6 @@ class RatSightings:
         return atomic_write_text(path, json.dumps(self.to_json(), indent=2) + "\n")
 
 
-def _file_digest(path: Path) -> str:
-    """First 12 hex digits of a file's SHA-256 (names the detector a table was measured with)."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
-
-
 def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
             progress: bool = False) -> RatSightings:
     """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a table.
@@ -395,6 +389,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     """
     from tqdm import tqdm
 
+    from datasets.io import sha256_file
     from detectors.shipped import DETECTOR_ONNX
     from swarm.config import EpisodeConfig
     from swarm.episode import run_episode
@@ -409,7 +404,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
         docs.append(run_episode(cfg).metrics["rat_sightings"])
     weights = Path(detector) if detector else DETECTOR_ONNX
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
-              f"detector {weights.name} sha256 {_file_digest(weights)}, decoder {decoder or 'shipped cnn'}")
+              f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, decoder {decoder or 'shipped cnn'}")
     return RatSightings.from_counts(SightingCounts.total(docs), source)
 
 
