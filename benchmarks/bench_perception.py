@@ -81,7 +81,7 @@ def temporal_gain(decoder, trials: int, seed: int) -> dict:
                     if s.box is None:
                         filt.update([], [])
                         continue
-                    probs = decoder.predict_proba(crop_tower(s.rgb, s.box))[0]
+                    probs = decoder.predict_proba(crop_tower(s.rgb, s.box, decoder.geometry))[0]
                     _, voted = filt.update([s.box], [probs])
                     if n >= FILTER_K - 1:
                         counts["single"][read(probs, message)] += 1

@@ -13,9 +13,13 @@ given in pixels of the full frame, `(x1, y1, x2, y2)`, x2/y2 exclusive.
 
 A tower cut by the frame edge has a clipped box (true boxes and detections alike), which
 would centre the crop on the visible part and shift every row. So a box that touches the
-frame on one axis only is first completed past that edge to the tower's known aspect
-(`tower_aspect`, width / height of the 8-row band): the rows keep their places in the crop
-and the part outside the frame is padding, which the decoder reads as "not visible".
+frame on one axis only is first completed past that edge to the tower's shape as the camera
+sees it (`CropGeometry.tower_aspect` and `aspect_taper`): the rows keep their places in the
+crop and the part outside the frame is padding, which the decoder reads as "not visible".
+Near towers look relatively taller than far ones (the camera sees the 8-row band's near
+face but the tower's whole width); `aspect_taper` lets the aspect fall with the box's width:
+`height = width × (1 / tower_aspect + aspect_taper × width / frame_height)` (see
+`TAPERED_GEOMETRY`; the default keeps it fixed).
 """
 
 from __future__ import annotations
@@ -37,9 +41,12 @@ class CropGeometry:
         height: crop height in pixels (>= 8); 8 rows, so at least one pixel a row.
         margin: fraction of the box height / width added on each side, in [0, 2].
         pad_value: grey level 0..255 that fills parts of the region outside the frame.
-        tower_aspect: width / height of the 8-row band as the camera sees it, used to
-            complete boxes cut by the frame edge (0.56 is the median over `nominal`
-            renders, 5–95 % range 0.50–0.65); None: crop clipped boxes as they are.
+        tower_aspect: width / height of the 8-row band as the camera sees it (of a far tower
+            when `aspect_taper` > 0), used to complete boxes cut by the frame edge (0.56 is
+            the median over `nominal` renders, 5–95 % range 0.50–0.65); None: crop clipped
+            boxes as they are.
+        aspect_taper: how the aspect falls as the box widens (see the module docstring);
+            0 keeps it fixed.
     """
 
     width: int = 32
@@ -47,6 +54,7 @@ class CropGeometry:
     margin: float = 0.2
     pad_value: int = 0
     tower_aspect: float | None = 0.56
+    aspect_taper: float = 0.0
 
     def __post_init__(self) -> None:
         for name, low in (("width", 4), ("height", 8)):
@@ -61,6 +69,21 @@ class CropGeometry:
         ta = self.tower_aspect
         if ta is not None and not (isinstance(ta, (int, float)) and not isinstance(ta, bool) and 0.05 <= ta <= 20.0):
             raise ConfigError(f"crop tower_aspect must be None or a number in [0.05, 20], got {ta!r}")
+        tt = self.aspect_taper
+        if isinstance(tt, bool) or not isinstance(tt, (int, float)) or not 0.0 <= tt <= 10.0:
+            raise ConfigError(f"crop aspect_taper must be a number in [0, 10], got {tt!r}")
+
+    def tower_height(self, box_width: float, frame_height: int) -> float:
+        """The whole 8-row band's height in pixels for a tower box `box_width` pixels wide."""
+        return box_width * (1.0 / self.tower_aspect + self.aspect_taper * box_width / frame_height)
+
+    def tower_width(self, box_height: float, frame_height: int) -> float:
+        """The tower box's width in pixels for a whole band `box_height` pixels tall (`tower_height` inverted)."""
+        if self.aspect_taper == 0.0:
+            return box_height * self.tower_aspect
+        k = self.aspect_taper / frame_height
+        a = 1.0 / self.tower_aspect
+        return (math.sqrt(a * a + 4.0 * k * box_height) - a) / (2.0 * k)
 
     def to_dict(self) -> dict:
         """JSON-ready dict (stored in the dataset card, so a decoder knows its input)."""
@@ -71,20 +94,29 @@ class CropGeometry:
         """Inverse of `to_dict`.
 
         A dict without `tower_aspect` describes crops cut before boxes were completed at
-        the frame edge, so it reads as `tower_aspect=None`.
+        the frame edge, so it reads as `tower_aspect=None`; one without `aspect_taper`,
+        crops cut before the taper, so it reads as `aspect_taper=0`.
 
         Raises:
             ConfigError: unknown keys or invalid values.
         """
-        data = {"tower_aspect": None, **data}
-        unknown = sorted(set(data) - {"width", "height", "margin", "pad_value", "tower_aspect"})
+        data = {"tower_aspect": None, "aspect_taper": 0.0, **data}
+        allowed = ("width", "height", "margin", "pad_value", "tower_aspect", "aspect_taper")
+        unknown = sorted(set(data) - set(allowed))
         if unknown:
-            allowed = "width, height, margin, pad_value, tower_aspect"
+            allowed = ", ".join(allowed)
             raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: {allowed}")
         return cls(**data)
 
 
 DEFAULT_GEOMETRY = CropGeometry()
+
+TAPERED_GEOMETRY = CropGeometry(tower_aspect=0.6, aspect_taper=0.87)
+"""The default with a tapered aspect: the least-squares fit of the towers cut by the frame's top or
+bottom in the six training sets of `make weights` (2,196 towers, their full height known from the
+labels). It completes such towers of the evaluation renders to 0.99 of their height (median; 10–90 %:
+0.92–1.09) where the fixed 0.56 gives 0.93 (0.84–1.04); a decoder trained on it read the rows no
+better (detectors/weights/README.md, "Crop completion"), so it is not the default."""
 
 EDGE_TOLERANCE_PX = 2.0
 """A box side within this many pixels of the frame edge counts as cut by it."""
@@ -97,27 +129,31 @@ def cut_edges(box, frame_width: int, frame_height: int) -> tuple[bool, bool, boo
     return y1 <= tol, y2 >= frame_height - tol, x1 <= tol, x2 >= frame_width - tol
 
 
-def complete_clipped_box(box, frame_width: int, frame_height: int, aspect: float) -> tuple[float, float, float, float]:
+def complete_clipped_box(box, frame_width: int, frame_height: int,
+                         geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[float, float, float, float]:
     """Extend a tower box cut by the frame edge to the full tower, past the frame.
 
     A box touching the top or bottom edge (but neither side) gets the height its width
-    implies (`width / aspect`), grown away from the edge it touches; one touching the left
-    or right edge (but neither top nor bottom) likewise gets the width its height implies.
-    A box cut on both axes, or on neither, or already at least that tall / wide, is kept.
+    implies (`geometry.tower_height`), grown away from the edge it touches; one touching
+    the left or right edge (but neither top nor bottom) likewise gets the width its height
+    implies (`geometry.tower_width`). A box cut on both axes, or on neither, or already at
+    least that tall / wide, is kept; so is every box when `geometry.tower_aspect` is None.
 
     Args:
         box: `(x1, y1, x2, y2)` in pixels of the full frame.
         frame_width, frame_height: the frame's size in pixels.
-        aspect: width / height of the whole tower.
+        geometry: the tower's aspect (and its taper with width).
     """
     x1, y1, x2, y2 = (float(v) for v in box)
+    if geometry.tower_aspect is None:
+        return x1, y1, x2, y2
     top, bottom, left, right = cut_edges(box, frame_width, frame_height)
     if (top or bottom) and not (left or right) and not (top and bottom):
-        full = (x2 - x1) / aspect
+        full = geometry.tower_height(x2 - x1, frame_height)
         if full > y2 - y1:
             y1, y2 = (y2 - full, y2) if top else (y1, y1 + full)
     elif (left or right) and not (top or bottom) and not (left and right):
-        full = (y2 - y1) * aspect
+        full = geometry.tower_width(y2 - y1, frame_height)
         if full > x2 - x1:
             x1, x2 = (x2 - full, x2) if left else (x1, x1 + full)
     return x1, y1, x2, y2
@@ -186,8 +222,7 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
         raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
     height, width = image.shape[:2]
     box = check_box(box)
-    if geometry.tower_aspect is not None:
-        box = complete_clipped_box(box, width, height, geometry.tower_aspect)
+    box = complete_clipped_box(box, width, height, geometry)
     rx1, ry1, rx2, ry2 = _region(box, geometry)
     region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
     sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)

@@ -27,7 +27,7 @@ import numpy as np
 from datasets.io import sha256_file
 from datasets.layout import SPLITS, DatasetLayout
 from datasets.yolo import check_yolo_folder
-from ledcomm.errors import DatasetError
+from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.palette import N_DATA_SYMBOLS, NOT_VISIBLE, PALETTE
 from sim_render.classes import CLASS_NAMES
 
@@ -177,3 +177,26 @@ def verify_dataset(root: Path) -> dict:
             raise DatasetError(f"{path}: content differs from the dataset card (hash mismatch)")
     check_yolo_folder(layout.root)
     return manifest
+
+
+def crop_geometry(root: Path):
+    """The `CropGeometry` a finished dataset's crops were cut with (its card's, or a later re-cut's).
+
+    A card whose crops were cut again after rendering names the new geometry under `recropped`.
+
+    Raises:
+        DatasetError: no finished dataset, or a card without a valid crop geometry.
+    """
+    from datasets.crops import CropGeometry
+
+    if not Path(root).is_dir():
+        raise DatasetError(f"dataset folder {root} not found")
+    data = load_manifest(root)
+    recut = data.get("recropped")
+    geometry = recut.get("crop_geometry") if isinstance(recut, dict) else data["spec"].get("crop_geometry")
+    if not isinstance(geometry, dict):
+        raise DatasetError(f"{DatasetLayout(root).manifest}: the dataset card names no crop geometry")
+    try:
+        return CropGeometry.from_dict(geometry)
+    except ConfigError as err:
+        raise DatasetError(f"{DatasetLayout(root).manifest}: invalid crop geometry: {err}") from None

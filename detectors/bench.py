@@ -325,9 +325,24 @@ def _fooled(tower_boxes: np.ndarray, true_box: list[float] | None, reflected_box
     return bool(on_mirror.any())
 
 
+class _CropCutter:
+    """Tower crops of (frame, box) pairs, cut once per crop geometry (decoders may differ in theirs)."""
+
+    def __init__(self, frames: list[np.ndarray], boxes: list) -> None:
+        self.frames, self.boxes, self.cut = frames, boxes, {}
+
+    def __call__(self, geometry) -> np.ndarray:
+        from datasets.crops import crop_tower
+
+        if geometry not in self.cut:
+            crops = [crop_tower(f, b, geometry) for f, b in zip(self.frames, self.boxes, strict=True)]
+            empty = np.zeros((0, geometry.height, geometry.width, 3), np.uint8)
+            self.cut[geometry] = np.stack(crops) if crops else empty
+        return self.cut[geometry]
+
+
 def run_point(task: PointTask) -> dict:
     """Render and read every sample of one point, write its file, return its document."""
-    from datasets.crops import crop_tower
     from datasets.seeds import sample_seed
     from detectors.scoring import box_iou
     from ledcomm.atomic import atomic_write_bytes
@@ -336,7 +351,7 @@ def run_point(task: PointTask) -> dict:
     state = worker_state(task.decoders, task.detector)
     scene = state["scene"]
     start = time.perf_counter()
-    records, crops, crop_owner, frames, reflected = [], [], [], [], []
+    records, true_boxes, crop_owner, frames, reflected = [], [], [], [], []
     for i in range(task.samples):
         seed = sample_seed(task.seed, i)
         s = scene.render(task.point, np.random.default_rng(seed))
@@ -351,20 +366,22 @@ def run_point(task: PointTask) -> dict:
             "pred": {}, "det": {"found": False, "iou": 0.0, "conf": 0.0}, "e2e": {},
         })  # fmt: skip
         if in_view:
-            crops.append(crop_tower(s.rgb, s.box))
+            true_boxes.append(s.box)
             crop_owner.append(i)
         frames.append(s.rgb)
         reflected.append(s.reflected_box)
     blank = row_string([6] * 8)
+    cut = _CropCutter([frames[i] for i in crop_owner], true_boxes)
     for name, decoder in state["decoders"].items():
-        symbols = decoder.decode(np.stack(crops)).read() if crops else np.zeros((0, 8), np.int64)
+        crops = cut(decoder.geometry)
+        symbols = decoder.decode(crops).read() if len(crops) else np.zeros((0, 8), np.int64)
         for r in records:
             r["pred"][name] = blank
         for i, sym in zip(crop_owner, symbols, strict=True):
             records[i]["pred"][name] = row_string(sym)
     detector = state["detector"]
     if detector is not None:
-        e2e_crops, e2e_owner = [], []
+        e2e_boxes, e2e_owner = [], []
         for start_i in range(0, len(frames), 16):
             batch = frames[start_i : start_i + 16]
             for j, (boxes, scores, classes) in enumerate(detector.detect_arrays(batch, conf=DETECTION_CONF)):
@@ -380,19 +397,24 @@ def run_point(task: PointTask) -> dict:
                 if iou[k] >= IOU_FOUND:
                     box = boxes[towers][k]
                     rec["det"].update(found=True, iou=round(float(iou[k]), 4), conf=round(float(scores[towers][k]), 4))
-                    e2e_crops.append(crop_tower(frames[i], tuple(float(v) for v in box)))
+                    e2e_boxes.append(tuple(float(v) for v in box))
                     e2e_owner.append(i)
+        cut_e2e = _CropCutter([frames[i] for i in e2e_owner], e2e_boxes)
         for name, decoder in state["decoders"].items():
-            symbols = decoder.decode(np.stack(e2e_crops)).read() if e2e_crops else np.zeros((0, 8), np.int64)
+            crops = cut_e2e(decoder.geometry)
+            symbols = decoder.decode(crops).read() if len(crops) else np.zeros((0, 8), np.int64)
             for i, sym in zip(e2e_owner, symbols, strict=True):
                 records[i]["e2e"][name] = row_string(sym)
     seconds = time.perf_counter() - start
     digest = identity_hash(task.identity)
     example = None
-    if crops:
+    if true_boxes:
         import cv2
 
-        strip = np.concatenate(crops[:EXAMPLE_CROPS], axis=1)
+        from datasets.crops import DEFAULT_GEOMETRY
+
+        geometry = next((d.geometry for d in state["decoders"].values()), DEFAULT_GEOMETRY)
+        strip = np.concatenate(list(cut(geometry)[:EXAMPLE_CROPS]), axis=1)
         ok, png = cv2.imencode(".png", strip[:, :, ::-1])
         if ok:
             example = f"crops/{digest[:24]}.png"

@@ -87,7 +87,7 @@ def run_trial(scene, decoder, detector, point, fps: float, max_frames: int, spee
             voted_ok.append(False)
             single_ok.append(False)
             continue
-        probs = decoder.predict_proba(crop_tower(s.rgb, box))[0]
+        probs = decoder.predict_proba(crop_tower(s.rgb, box, decoder.geometry))[0]
         _, voted = filt.update([box], [probs])
         voted_ok.append(reads(voted[0]))
         single_ok.append(reads(probs))

@@ -54,6 +54,10 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-augment", action="store_true", help="turn augmentation off")
     p.add_argument("--init", type=Path, default=None, metavar="PATH.safetensors",
                    help="warm start from these weights (same arch and crop size)")
+    p.add_argument("--crops", choices=("dataset", "default", "tapered"), default="dataset",
+                   help="the crops the datasets hold (default; all must be cut the same way), or cut them again "
+                        "from the images: 'default' with the default geometry, 'tapered' completing towers cut by "
+                        "the frame with an aspect that falls with their width (datasets.crops.TAPERED_GEOMETRY)")
     p.add_argument("--device", default=None, help="cpu, cuda, ... (default: the GPU when present)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
     p.add_argument("--half-onnx", action="store_true",
@@ -67,7 +71,7 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          patience=args.patience, width=args.width, augment=not args.no_augment,
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
-                         init=args.init)
+                         init=args.init, crops=args.crops)
     result = train_decoder(args.data, args.out, config)
     data = {"weights": str(result.weights), "best_epoch": result.best_epoch, "best": result.best,
             "epochs_run": len(result.history)}

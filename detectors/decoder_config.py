@@ -1,4 +1,4 @@
-"""`DecoderConfig`: what a trained network decoder is (architecture and input size), as JSON.
+"""`DecoderConfig`: what a trained network decoder is (architecture, input size and crop geometry), as JSON.
 
 Kept free of torch so that the ONNX Runtime path (the robot) can read it.
 """
@@ -6,9 +6,10 @@ Kept free of torch so that the ONNX Runtime path (the robot) can read it.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
+from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from ledcomm.errors import ConfigError, WeightsError
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
@@ -16,6 +17,9 @@ from ledcomm.palette import N_CLASSES
 NETWORK_ARCHS: tuple[str, ...] = ("cnn", "vgg16")
 FORMAT = "ledcomm-led-decoder"
 FORMAT_VERSION = 1
+
+UNRECORDED_GEOMETRY = CropGeometry(width=32, height=96, margin=0.2, pad_value=0, tower_aspect=0.56, aspect_taper=0.0)
+"""The crops of a decoder whose config names no geometry (written before configs recorded it)."""
 
 
 @dataclass(frozen=True)
@@ -29,6 +33,10 @@ class DecoderConfig:
         input_width: crop width in pixels; a multiple of 8 in 8..512 (default 32).
         width: channels of the first `cnn` stage (doubles twice); ignored by `vgg16`. 4..128.
         rows: LED rows (8). classes: classes per row (7).
+        crop_geometry: how the crops it reads are cut from a frame (the training data's;
+            inference must cut them the same way). Default: `DEFAULT_GEOMETRY` at the input
+            size. A config file without one was written before decoders recorded it, when
+            every crop was cut with a fixed aspect of 0.56 (`UNRECORDED_GEOMETRY`).
     """
 
     arch: str = "cnn"
@@ -37,6 +45,7 @@ class DecoderConfig:
     width: int = 16
     rows: int = N_ROWS
     classes: int = N_CLASSES
+    crop_geometry: CropGeometry | None = None
 
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
@@ -49,6 +58,19 @@ class DecoderConfig:
             raise ConfigError(f"width {self.width}: must be in 4..128")
         if self.rows != N_ROWS or self.classes != N_CLASSES:
             raise ConfigError(f"a decoder reads {N_ROWS} rows of {N_CLASSES} classes, got {self.rows}x{self.classes}")
+        if self.crop_geometry is None:
+            geometry = replace(DEFAULT_GEOMETRY, width=self.input_width, height=self.input_height)
+            object.__setattr__(self, "crop_geometry", geometry)
+        if not isinstance(self.crop_geometry, CropGeometry):
+            raise ConfigError(f"crop_geometry must be a CropGeometry, got {type(self.crop_geometry).__name__}")
+        size = (self.crop_geometry.height, self.crop_geometry.width)
+        if size != self.input_size:
+            raise ConfigError(f"crop geometry {size[0]}x{size[1]} differs from the input size "
+                              f"{self.input_height}x{self.input_width}")
+
+    def same_network(self, other: DecoderConfig) -> bool:
+        """True when `other` describes the same network (its crop geometry may differ)."""
+        return replace(self, crop_geometry=other.crop_geometry) == other
 
     @property
     def input_size(self) -> tuple[int, int]:
@@ -72,8 +94,14 @@ class DecoderConfig:
             version = data.get("format_version")
             raise WeightsError(f"decoder config format_version {version}; supported: {FORMAT_VERSION}")
         names = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in names}
         try:
-            return cls(**{k: v for k, v in data.items() if k in names})
+            if "crop_geometry" in values:
+                values["crop_geometry"] = CropGeometry.from_dict(values["crop_geometry"])
+            else:
+                size = {"height": values.get("input_height", 96), "width": values.get("input_width", 32)}
+                values["crop_geometry"] = replace(UNRECORDED_GEOMETRY, **size)
+            return cls(**values)
         except (ConfigError, TypeError) as err:
             raise WeightsError(f"invalid decoder config: {err}") from None
 

@@ -113,7 +113,7 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     t0 = time.perf_counter()
     n = 0
     for s in _splits(split):
-        crops = load_crops(data, s)
+        crops = load_crops(data, s, geometry=decoder.geometry)
         if len(crops) == 0:
             continue
         out = decoder.decode(crops.images)
@@ -130,6 +130,7 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     result = score_rows_and_messages(np.concatenate(preds), np.concatenate(rows), messages,
                                      np.concatenate(heights), rng, decode_symbols=np.concatenate(reads))
     result["details"]["decoder"] = decoder.name
+    result["details"]["crop_geometry"] = decoder.geometry.to_dict()  # the data cut again this way if it differs
     result["details"]["min_row_confidence"] = threshold
     result["details"]["seconds_per_crop"] = seconds / n
     return result

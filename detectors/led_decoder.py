@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
@@ -153,6 +154,8 @@ class LedDecoder(ABC):
     name: str = "decoder"
     input_size: tuple[int, int] | None = None
     """(height, width) the decoder works at; None accepts any size."""
+    geometry: CropGeometry = DEFAULT_GEOMETRY
+    """How a frame's tower boxes are to be cut into this decoder's crops (`datasets.crops.crop_tower`)."""
 
     @abstractmethod
     def _predict(self, crops: np.ndarray) -> np.ndarray:

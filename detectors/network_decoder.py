@@ -102,6 +102,7 @@ class TorchDecoder(LedDecoder):
         self.batch_size = batch_size
         self.name = net.config.arch
         self.input_size = net.config.input_size
+        self.geometry = net.config.crop_geometry
 
     @classmethod
     def load(cls, path: Path, device: str = "cpu") -> TorchDecoder:
@@ -135,6 +136,7 @@ class OnnxDecoder(LedDecoder):
         self.input_name = self.session.get_inputs()[0].name
         self.name = config.arch
         self.input_size = config.input_size
+        self.geometry = config.crop_geometry
         self.config = config
 
     def logits(self, crops: np.ndarray) -> np.ndarray:

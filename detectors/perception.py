@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.crops import complete_clipped_box, cut_edges
+from datasets.crops import CropGeometry, complete_clipped_box, cut_edges
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Detection, Observation
@@ -35,6 +35,8 @@ close the box is relatively taller than the 0.56 of the crop geometry (on `eval_
 width / full height has median 0.49-0.51). Perception completes such a box to this aspect before taking the
 range from its height; uncompleted, near robots read up to 1.8× too far (median 1.33× under 0.4 m)."""
 
+_RANGE_GEOMETRY = CropGeometry(tower_aspect=CUT_TOWER_ASPECT, aspect_taper=0.0)
+
 
 def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) -> tuple[float, float, float, float]:
     """A tower box the frame's edge cuts, grown to the tower's whole height (what its range is taken from).
@@ -43,7 +45,7 @@ def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) ->
     `CUT_TOWER_ASPECT`). Cut on two sides (a corner): at least as tall as its width says, a lower bound.
     Uncut, or cut at the sides only: unchanged.
     """
-    x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, CUT_TOWER_ASPECT)
+    x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, _RANGE_GEOMETRY)
     top, bottom, left, right = cut_edges(box, cam.width, cam.height)
     if (top or bottom) and (left or right):  # a corner: complete_clipped_box leaves it as it is
         grow = max(0.0, (x2 - x1) / CUT_TOWER_ASPECT - (y2 - y1))
@@ -256,7 +258,6 @@ class Perception:
                  conf: float = 0.25,
                  temporal_k: int = 1, min_tower_px: float = 6.0,
                  min_row_confidence: float = MIN_ROW_CONFIDENCE) -> None:
-        from datasets.crops import DEFAULT_GEOMETRY
         from detectors.shipped import load_decoder, load_default_detector
 
         if not 0.0 <= conf <= 1.0:
@@ -285,7 +286,7 @@ class Perception:
         self.temporal_k = temporal_k
         self.min_tower_px = min_tower_px
         self.min_row_confidence = min_row_confidence
-        self.geometry = DEFAULT_GEOMETRY
+        self.geometry = decoder.geometry
         self._filters: dict[int, TemporalFilter] = {}
 
     def reset(self) -> None:

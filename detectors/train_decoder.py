@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from datasets.crops import DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path
 from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.message import Message
@@ -62,11 +63,18 @@ class CropSet:
                        self.heights_px[index], [self.names[i] for i in index], [self.conditions[i] for i in index])
 
 
-def load_crops(root: Path, split: str) -> CropSet:
+def load_crops(root: Path, split: str, geometry=None) -> CropSet:
     """Read every crop of one split into memory.
 
+    Args:
+        root: a dataset folder.
+        split: `train` or `val`.
+        geometry: a `CropGeometry` the crops must have; when the dataset's crops were cut
+            another way, they are cut again from its images (in memory; the dataset is not
+            changed). None: the dataset's crops as they are.
+
     Raises:
-        DatasetError: missing folder, JSONL or crop image, or crops of different sizes.
+        DatasetError: missing folder, JSONL, crop image or image, or crops of different sizes.
     """
     from datasets.io import read_png
     from datasets.layout import DatasetLayout
@@ -76,13 +84,16 @@ def load_crops(root: Path, split: str) -> CropSet:
     if not layout.root.is_dir():
         raise DatasetError(f"dataset folder {layout.root} not found")
     records = crop_records(layout.root, split)
-    images = []
-    for r in records:
-        path = layout.crops(split) / r["crop"]
-        try:
-            images.append(read_png(path))
-        except OSError:
-            raise DatasetError(f"{path}: crop image missing or unreadable") from None
+    if geometry is not None and records and datasets_geometry([layout.root]) != geometry:
+        images = _recut(layout, split, records, geometry)
+    else:
+        images = []
+        for r in records:
+            path = layout.crops(split) / r["crop"]
+            try:
+                images.append(read_png(path))
+            except OSError:
+                raise DatasetError(f"{path}: crop image missing or unreadable") from None
     if len({im.shape for im in images}) > 1:
         raise DatasetError(f"{layout.crops(split)}: crops of different sizes {sorted({im.shape for im in images})}")
     shape = images[0].shape if images else (96, 32, 3)
@@ -94,6 +105,39 @@ def load_crops(root: Path, split: str) -> CropSet:
         names=[r["crop"] for r in records],
         conditions=[r.get("conditions", {}) for r in records],
     )
+
+
+def _recut(layout, split: str, records: list[dict], geometry) -> list[np.ndarray]:
+    """The crops of `records` cut from their images with `geometry`."""
+    from datasets.crops import crop_tower
+    from datasets.io import read_png
+
+    images, frame, frame_name = [], None, None
+    for r in records:
+        if r["image"] != frame_name:
+            path = layout.images(split) / r["image"]
+            try:
+                frame, frame_name = read_png(path), r["image"]
+            except OSError:
+                raise DatasetError(f"{path}: image missing or unreadable (needed to cut its crops again)") from None
+        images.append(crop_tower(frame, r["box"], geometry))
+    return images
+
+
+def datasets_geometry(folders: list[Path]):
+    """The one crop geometry every dataset in `folders` was cut with.
+
+    Raises:
+        DatasetError: a folder is no finished dataset, or two were cut differently.
+    """
+    from datasets.manifest import crop_geometry
+
+    geometries = [crop_geometry(f) for f in folders]
+    for folder, g in zip(folders, geometries, strict=True):
+        if g != geometries[0]:
+            raise DatasetError(f"{folder}: crops cut with {g}, but {folders[0]} with {geometries[0]}; "
+                               "train on datasets cut the same way")
+    return geometries[0]
 
 
 def concat_crops(sets: list[CropSet]) -> CropSet:
@@ -115,10 +159,14 @@ def concat_crops(sets: list[CropSet]) -> CropSet:
     )
 
 
-def load_crops_from(folders: Path | list[Path], split: str) -> CropSet:
+def load_crops_from(folders: Path | list[Path], split: str, geometry=None) -> CropSet:
     """`load_crops` of one split over one or several dataset folders, concatenated."""
     folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
-    return concat_crops([load_crops(Path(f), split) for f in folders])
+    return concat_crops([load_crops(Path(f), split, geometry) for f in folders])
+
+
+CROP_GEOMETRIES = {"default": DEFAULT_GEOMETRY, "tapered": TAPERED_GEOMETRY}
+"""Crop geometries a decoder can be trained on by name, the datasets' crops cut again from their images."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +187,8 @@ class TrainConfig:
         device: `cpu`, `cuda`, ...; None picks the GPU when present.
         init: start from these weights (`.safetensors` of the same arch and input size)
             instead of a fresh network: a warm start for a further schedule.
+        crops: `dataset` (the crops the datasets hold, all cut the same way), or a named
+            geometry of `CROP_GEOMETRIES` to cut them again from the images with (in memory).
     """
 
     arch: str = "cnn"
@@ -153,10 +203,13 @@ class TrainConfig:
     seed: int = 0
     device: str | None = None
     init: Path | None = None
+    crops: str = "dataset"
 
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
             raise ConfigError(f"arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
+        if self.crops != "dataset" and self.crops not in CROP_GEOMETRIES:
+            raise ConfigError(f"crops {self.crops!r}; allowed: dataset, {', '.join(CROP_GEOMETRIES)}")
         for name in ("epochs", "batch_size", "patience"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -260,8 +313,12 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     if out.suffix != ".safetensors":
         out = out.with_name(out.name + ".safetensors")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    train = load_crops_from(folders, "train")
-    val = load_crops_from(folders, "val")
+    if config.crops == "dataset":
+        geometry = datasets_geometry(folders)
+        train, val = load_crops_from(folders, "train"), load_crops_from(folders, "val")
+    else:
+        geometry = CROP_GEOMETRIES[config.crops]
+        train, val = (load_crops_from(folders, split, geometry=geometry) for split in ("train", "val"))
     if len(train) == 0 or len(val) == 0:
         raise DatasetError(f"{data}: decoder training needs crops in both splits (train {len(train)}, val {len(val)})")
     torch.manual_seed(config.seed)
@@ -270,12 +327,14 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         pick = np.random.default_rng(config.seed).choice(len(train), config.max_train_crops, replace=False)
         train = train.subset(np.sort(pick))
     h, w = train.images.shape[1:3]
-    net_config = DecoderConfig(arch=config.arch, input_height=h, input_width=w, width=config.width)
+    net_config = DecoderConfig(arch=config.arch, input_height=h, input_width=w, width=config.width,
+                               crop_geometry=geometry)
     device = config.device or ("cuda" if torch.cuda.is_available() else "cpu")
     if config.init is not None:
         net = load_network(Path(config.init))
-        if net.config != net_config:
+        if not net.config.same_network(net_config):
             raise ConfigError(f"--init {config.init}: a {net.config} network, but the data needs {net_config}")
+        net.config = net_config  # it goes on learning crops cut the data's way
         net = net.train().to(device)
     else:
         net = build_network(net_config).to(device)

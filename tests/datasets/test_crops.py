@@ -5,7 +5,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from datasets.crops import DEFAULT_GEOMETRY, CropGeometry, complete_clipped_box, crop_region, crop_tower
+from datasets.crops import (
+    DEFAULT_GEOMETRY,
+    TAPERED_GEOMETRY,
+    CropGeometry,
+    complete_clipped_box,
+    crop_region,
+    crop_tower,
+)
 from ledcomm.errors import ConfigError
 
 
@@ -27,6 +34,8 @@ class TestCropGeometry:
         ({"margin": -0.1}, "crop margin must be in [0, 2]"),
         ({"pad_value": 300}, "crop pad_value must be an int in 0..255"),
         ({"tower_aspect": 0.0}, "crop tower_aspect must be None or a number in [0.05, 20]"),
+        ({"aspect_taper": -1.0}, "crop aspect_taper must be a number in [0, 10]"),
+        ({"aspect_taper": float("nan")}, "crop aspect_taper must be a number in [0, 10]"),
     ])
     def test_invalid(self, kwargs, text):
         with pytest.raises(ConfigError, match=text.replace("[", r"\[").replace("]", r"\]")):
@@ -34,6 +43,11 @@ class TestCropGeometry:
 
     def test_card_from_before_box_completion(self):
         assert CropGeometry.from_dict({"width": 32, "height": 96, "margin": 0.2, "pad_value": 0}).tower_aspect is None
+
+    def test_card_from_before_the_taper(self):
+        old = {"width": 32, "height": 96, "margin": 0.2, "pad_value": 0, "tower_aspect": 0.56}
+        assert CropGeometry.from_dict(old) == DEFAULT_GEOMETRY
+        assert CropGeometry.from_dict(TAPERED_GEOMETRY.to_dict()) == TAPERED_GEOMETRY
 
     def test_unknown_key(self):
         with pytest.raises(ConfigError, match="unknown crop geometry key"):
@@ -101,13 +115,13 @@ class TestCropTower:
             crop_tower(np.zeros((10, 10, 3), np.float32), (1, 1, 5, 5))
 
     def test_default_geometry_is_the_documented_one(self):
-        assert DEFAULT_GEOMETRY == CropGeometry(32, 96, 0.2, 0, 0.56)
+        assert DEFAULT_GEOMETRY == CropGeometry(32, 96, 0.2, 0, 0.56, 0.0)
 
     def test_tower_cut_by_the_frame_keeps_its_rows_in_place(self):
         # a tower 40 wide, 80 tall (aspect 0.5) at the bottom edge of a 240-row frame: only
         # its top 50 rows are in view; its crop must equal the unclipped tower's crop with
         # the out-of-frame part padded
-        g = CropGeometry(tower_aspect=0.5)
+        g = CropGeometry(tower_aspect=0.5, aspect_taper=0.0)
         frame = _frame()
         tall = np.zeros((400, 320, 3), np.uint8)
         tall[:240] = frame
@@ -130,4 +144,25 @@ class TestCompleteClippedBox:
         ((100, 150, 140, 240), (100, 150, 140, 240)),   # already as tall as its width implies
     ])
     def test_cases(self, box, expected):
-        assert complete_clipped_box(box, 320, 240, 0.5) == pytest.approx(expected)
+        fixed = CropGeometry(tower_aspect=0.5, aspect_taper=0.0)
+        assert complete_clipped_box(box, 320, 240, fixed) == pytest.approx(expected)
+
+    def test_without_an_aspect_every_box_is_kept(self):
+        box = (100, 190, 140, 240)
+        assert complete_clipped_box(box, 320, 240, CropGeometry(tower_aspect=None)) == box
+
+    def test_near_towers_are_completed_relatively_taller(self):
+        g = TAPERED_GEOMETRY
+        far = complete_clipped_box((100, 230, 110, 240), 320, 240, g)   # 10 px wide
+        near = complete_clipped_box((100, 140, 200, 240), 320, 240, g)  # 100 px wide
+        far_aspect, near_aspect = 10 / (far[3] - far[1]), 100 / (near[3] - near[1])
+        assert 0.58 < far_aspect < 0.6 and near_aspect < 0.5
+        assert near[3] == pytest.approx(140 + 100 * (1 / 0.6 + 0.87 * 100 / 240))  # grown down, past the frame
+
+    @pytest.mark.parametrize("taper", [0.0, 0.87, 3.0])
+    def test_tower_width_inverts_tower_height(self, taper):
+        g = CropGeometry(tower_aspect=0.6, aspect_taper=taper)
+        for w in (3.0, 40.0, 150.0):
+            assert g.tower_width(g.tower_height(w, 240), 240) == pytest.approx(w)
+        side = complete_clipped_box((0, 50, 20, 50 + g.tower_height(60, 240)), 320, 240, g)  # cut at the left
+        assert side[2] - side[0] == pytest.approx(60)

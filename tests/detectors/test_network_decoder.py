@@ -1,13 +1,15 @@
 """Tests of detectors/cnn.py, decoder_config.py and network_decoder.py: shapes, safetensors, ONNX."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
+from datasets.crops import DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from detectors.cnn import build_network
-from detectors.decoder_config import DecoderConfig, read_config
+from detectors.decoder_config import UNRECORDED_GEOMETRY, DecoderConfig, read_config
 from detectors.network_decoder import OnnxDecoder, TorchDecoder, export_onnx, load_network, save_network
 from ledcomm.errors import ConfigError, WeightsError
 
@@ -36,6 +38,34 @@ class TestDecoderConfig:
     def test_foreign_json(self):
         with pytest.raises(WeightsError, match="not a ledcomm LED decoder config"):
             DecoderConfig.from_json({"arch": "cnn"})
+
+    def test_crop_geometry_defaults_to_the_datasets_at_the_input_size(self):
+        assert DecoderConfig().crop_geometry == DEFAULT_GEOMETRY
+        assert DecoderConfig(input_height=64, input_width=24).crop_geometry == replace(DEFAULT_GEOMETRY, height=64,
+                                                                                        width=24)
+
+    def test_crop_geometry_round_trip(self):
+        c = DecoderConfig(crop_geometry=TAPERED_GEOMETRY)
+        assert DecoderConfig.from_json(json.loads(json.dumps(c.to_json()))) == c
+
+    def test_config_written_before_geometries_reads_as_fixed_aspect_crops(self):
+        old = DecoderConfig(input_height=64, input_width=24).to_json()
+        del old["crop_geometry"]
+        assert DecoderConfig.from_json(old).crop_geometry == replace(UNRECORDED_GEOMETRY, height=64, width=24)
+        assert UNRECORDED_GEOMETRY == DEFAULT_GEOMETRY  # what the default was then, and is
+
+    def test_geometry_of_another_size_is_refused(self):
+        with pytest.raises(ConfigError, match="differs from the input size"):
+            DecoderConfig(input_height=64, crop_geometry=DEFAULT_GEOMETRY)
+        bad = DecoderConfig().to_json()
+        bad["crop_geometry"]["aspect_taper"] = -1
+        with pytest.raises(WeightsError, match="aspect_taper"):
+            DecoderConfig.from_json(bad)
+
+    def test_decoders_carry_their_geometry(self, tmp_path):
+        path = save_network(build_network(DecoderConfig(crop_geometry=TAPERED_GEOMETRY)), tmp_path / "tapered")
+        assert TorchDecoder.load(path).geometry == TAPERED_GEOMETRY
+        assert OnnxDecoder(export_onnx(path)).geometry == TAPERED_GEOMETRY
 
 
 class TestNetworks:

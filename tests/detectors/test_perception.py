@@ -112,6 +112,18 @@ class TestPerception:
                     assert (o.message is None) == (o.decode_error is not None)
                     assert len(o.row_confidence) == 8
 
+    def test_cuts_towers_the_way_its_decoder_was_trained(self, dataset, tiny_detector, tiny_decoder, tmp_path):
+        from datasets.crops import TAPERED_GEOMETRY
+        from datasets.manifest import crop_geometry
+        from detectors.cnn import build_network
+        from detectors.decoder_config import DecoderConfig
+        from detectors.network_decoder import save_network
+
+        old = save_network(build_network(DecoderConfig(crop_geometry=TAPERED_GEOMETRY)), tmp_path / "old")
+        assert Perception(detector=tiny_detector[1], decoder=old).geometry == TAPERED_GEOMETRY
+        trained = Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights).geometry
+        assert trained == crop_geometry(dataset) != TAPERED_GEOMETRY
+
     def test_bad_frames(self, tiny_detector, tiny_decoder):
         perception = Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights)
         with pytest.raises(ImageError, match="grayscale"):

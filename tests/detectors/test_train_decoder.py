@@ -6,9 +6,30 @@ import numpy as np
 import pytest
 import torch
 
+from datasets.crops import TAPERED_GEOMETRY
+from datasets.manifest import crop_geometry
 from detectors.network_decoder import TorchDecoder, load_network
 from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
 from ledcomm.errors import ConfigError, DatasetError
+
+
+def _recut_copy(dataset, out, geometry):
+    """A copy of `dataset` whose crops are cut with `geometry`, its card saying so."""
+    import json
+
+    from datasets.crops import crop_tower
+    from datasets.io import read_png, write_png
+    from datasets.records import crop_records
+
+    shutil.copytree(dataset, out)
+    for split in ("train", "val"):
+        for r in crop_records(out, split):
+            write_png(out / "crops" / split / r["crop"], crop_tower(read_png(out / "images" / split / r["image"]),
+                                                                     r["box"], geometry))
+    card = json.loads((out / "manifest.json").read_text())
+    card["recropped"] = {"crop_geometry": geometry.to_dict()}
+    (out / "manifest.json").write_text(json.dumps(card))
+    return out
 
 
 class TestTrainDecoder:
@@ -46,6 +67,47 @@ class TestTrainDecoder:
         other = save_network(build_network(DecoderConfig(width=8)), tmp_path / "narrow")
         with pytest.raises(ConfigError, match="--init"):
             train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=other), progress=False)
+
+    def test_records_the_datasets_crop_geometry(self, tiny_decoder, dataset):
+        assert load_network(tiny_decoder.weights).config.crop_geometry == crop_geometry(dataset)
+
+    def test_warm_start_from_crops_cut_another_way_learns_the_datas(self, dataset, tmp_path):
+        from detectors.cnn import build_network
+        from detectors.decoder_config import DecoderConfig
+        from detectors.network_decoder import save_network
+
+        old = save_network(build_network(DecoderConfig(crop_geometry=TAPERED_GEOMETRY)), tmp_path / "old")
+        out = train_decoder(dataset, tmp_path / "new", TrainConfig(epochs=1, init=old), progress=False)
+        assert crop_geometry(dataset) != TAPERED_GEOMETRY
+        assert load_network(out.weights).config.crop_geometry == crop_geometry(dataset)
+
+    def test_datasets_cut_differently_are_refused_unless_cut_again(self, dataset, tmp_path):
+        other = _recut_copy(dataset, tmp_path / "other", TAPERED_GEOMETRY)
+        with pytest.raises(DatasetError, match="train on datasets cut the same way"):
+            train_decoder([dataset, other], tmp_path / "x", TrainConfig(epochs=1), progress=False)
+        out = train_decoder([dataset, other], tmp_path / "y", TrainConfig(epochs=1, crops="tapered"), progress=False)
+        assert load_network(out.weights).config.crop_geometry == TAPERED_GEOMETRY
+
+    def test_unknown_crops(self):
+        with pytest.raises(ConfigError, match="allowed: dataset, default, tapered"):
+            TrainConfig(crops="square")
+
+    def test_load_crops_cuts_again_for_another_geometry(self, dataset, tmp_path):
+        from datasets.crops import crop_tower
+        from datasets.io import read_png
+        from datasets.records import crop_records
+
+        records = crop_records(dataset, "val")
+        again = load_crops(dataset, "val", geometry=TAPERED_GEOMETRY)
+        expected = [crop_tower(read_png(dataset / "images" / "val" / r["image"]), r["box"], TAPERED_GEOMETRY)
+                    for r in records]
+        assert np.array_equal(again.images, np.stack(expected))
+        stored = load_crops(dataset, "val")
+        assert np.array_equal(load_crops(dataset, "val", geometry=crop_geometry(dataset)).images, stored.images)
+        # the same crops as a dataset cut that way from the start holds
+        other = _recut_copy(dataset, tmp_path / "other", TAPERED_GEOMETRY)
+        assert np.array_equal(load_crops(other, "val").images, again.images)
+        assert np.array_equal(load_crops(other, "val", geometry=crop_geometry(dataset)).images, stored.images)
 
     def test_failed_run_keeps_good_weights(self, tiny_decoder, dataset, tmp_path):
         good = tmp_path / "good.safetensors"
