@@ -84,7 +84,7 @@ test: lint
 	$(BIN)/pytest
 
 # The figures of BENCHMARKS.md: speed, channel / oracle vs camera mode on the same seeds, and the
-# policies compared over 100 seeds in channel mode.
+# policies compared over 100 seeds in channel mode (in the warehouse and in arenas twice as wide).
 benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_codec.py
 	$(BIN)/python benchmarks/bench_reward.py
@@ -94,6 +94,10 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_swarm.py
 	$(BIN)/python benchmarks/bench_modes.py --plot docs/images/mode_gap.png
 	$(BIN)/python benchmarks/bench_policies.py --plot docs/images/policies.png
+	$(BIN)/python benchmarks/bench_policies.py --robots 5 --arena 6 --duration 600 \
+	    --out benchmarks/results/bench_policies_6m.json --plot benchmarks/results/bench_policies_6m.png
+	$(BIN)/python benchmarks/bench_policies.py --robots 10 --arena 8 --duration 600 \
+	    --out benchmarks/results/bench_policies_8m.json --plot benchmarks/results/bench_policies_8m.png
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

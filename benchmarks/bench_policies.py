@@ -22,6 +22,7 @@ import os
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -65,9 +66,10 @@ def summarise(runs: list[dict], rng: np.random.Generator) -> dict:
     return out
 
 
-def report(summary: dict, mode: str) -> None:
+def report(summary: dict, mode: str, arena_m: float | None = None) -> None:
     """Print the summary as a table."""
-    print(f"\n{mode} mode, 4 rats; time to goal censored at the duration (mean, 95 % CI over seeds)")
+    where = "" if arena_m is None else f", {arena_m:g} m arena"
+    print(f"\n{mode} mode, 4 rats{where}; time to goal censored at the duration (mean, 95 % CI over seeds)")
     print(f"{'robots':>6}  {'policy':10}  {'episodes':>8}  {'goal':>5}  {'time to goal (s)':>24}  {'median':>6}  "
           f"{'grain lost':>10}  {'reference (s)':>13}")
     for robots, cell in summary.items():
@@ -86,7 +88,7 @@ def report(summary: dict, mode: str) -> None:
               f"grain lost {g['difference']:+.3f} [{g['ci95'][0]:+.3f}, {g['ci95'][1]:+.3f}]")
 
 
-def plot(runs: list[dict], summary: dict, path: str | Path, mode: str) -> Path:
+def plot(runs: list[dict], summary: dict, path: str | Path, mode: str, arena_m: float | None = None) -> Path:
     """Per robot count, the empirical distribution of time to goal of both policies (episodes that missed the
     goal stay off the curve, so it ends below 1)."""
     import matplotlib
@@ -106,7 +108,8 @@ def plot(runs: list[dict], summary: dict, path: str | Path, mode: str) -> Path:
             ax.step(np.concatenate([[0.0], t]), np.arange(len(t) + 1) / len(eps), where="post", color=colour,
                     label=f"{policy}: mean {c['time_to_goal_s']:.1f} s [{c['ci95'][0]:.1f}, {c['ci95'][1]:.1f}]")
         e = summary[str(robots)]["empathetic_minus_egoistic"]["time_to_goal_s"]
-        ax.set_title(f"{robots} robots, 4 rats ({mode}): empathetic − egoistic {e['difference']:+.1f} s "
+        where = "" if arena_m is None else f", {arena_m:g} m arena"
+        ax.set_title(f"{robots} robots, 4 rats{where} ({mode}): empathetic − egoistic {e['difference']:+.1f} s "
                      f"[{e['ci95'][0]:+.1f}, {e['ci95'][1]:+.1f}]", fontsize=9)
         ax.set_xlabel("time to goal (s)")
         ax.set_ylabel("share of episodes at the goal")
@@ -127,11 +130,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", choices=("channel", "oracle", "camera"), default="channel",
                         help="perception mode (default channel; camera takes about a minute per episode)")
     parser.add_argument("--duration", type=float, default=180.0, help="simulated seconds at most (default 180)")
+    parser.add_argument("--arena", type=float, default=None, metavar="M",
+                        help="square arena side, m (default: the warehouse's, 3 m up to 5 robots, 4 m above)")
     parser.add_argument("--out", default="benchmarks/results/bench_policies.json")
     parser.add_argument("--plot", default="benchmarks/results/bench_policies.png")
     args = parser.parse_args(argv)
     if args.seeds < 2:
         parser.error("--seeds: at least 2 (the intervals are over seeds)")
+    if args.arena is not None and not 1.0 <= args.arena <= 50.0:
+        parser.error("--arena: a side in [1, 50] m")
 
     from tqdm import tqdm
 
@@ -147,16 +154,18 @@ def main(argv: list[str] | None = None) -> int:
     for robots, seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
         cfg = with_overrides(EpisodeConfig(policy=policy), robots=robots, rats=4, mode=args.mode, seed=seed,
                              duration_s=args.duration)
+        if args.arena is not None:
+            cfg = replace(cfg, world=replace(cfg.world, width_m=args.arena, height_m=args.arena))
         runs.append({k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT})
     summary = summarise(runs, np.random.default_rng(0))
-    report(summary, args.mode)
+    report(summary, args.mode, args.arena)
     result = {"benchmark": "bench_policies", "command": command, "wall_s": round(time.perf_counter() - t0, 1),
               "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
               "settings": {"seeds": args.seeds, "robots": args.robots, "rats": 4, "mode": args.mode,
-                           "duration_s": args.duration},
+                           "duration_s": args.duration, "arena_m": args.arena},
               "summary": summary, "runs": runs}
     atomic_write_text(args.out, study_json(result))
-    plot(runs, summary, args.plot, args.mode)
+    plot(runs, summary, args.plot, args.mode, args.arena)
     print(f"wrote {args.out} and {args.plot}")
     return 0
 

@@ -317,6 +317,7 @@ class Episode:
             "mode": cfg.mode,
             "robots": cfg.world.robots,
             "rats": cfg.world.rats,
+            "arena_m": [cfg.world.width_m, cfg.world.height_m],
             "goal_reached": self.time_to_goal is not None,
             "time_to_goal_s": None if self.time_to_goal is None else round(self.time_to_goal, 4),
             "duration_s": cfg.duration_s,

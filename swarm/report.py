@@ -27,7 +27,7 @@ from swarm.config import EpisodeConfig
 from swarm.episode import Episode, EpisodeResult
 
 METRIC_KEYS: tuple[str, ...] = (
-    "scenario", "seed", "policy", "mode", "robots", "rats", "goal_reached", "time_to_goal_s", "duration_s",
+    "scenario", "seed", "policy", "mode", "robots", "rats", "arena_m", "goal_reached", "time_to_goal_s", "duration_s",
     "rats_neutralised", "grain_lost", "battery_depletions", "messages_shown", "messages_read", "messages_misread",
     "messages_undecoded", "towers_missed", "decisions", "faults", "channel_model", "rat_sightings",
     "rat_sightings_model", "sim_time_s", "wall_time_s", "real_time_factor", "time_share",

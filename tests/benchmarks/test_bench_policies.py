@@ -37,3 +37,14 @@ def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys):
 def test_needs_two_seeds(tmp_path):
     with pytest.raises(SystemExit):
         load().main(["--seeds", "1", "--out", str(tmp_path / "p.json")])
+
+
+def test_arena_sets_the_warehouse_size(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert load().main(["--seeds", "2", "--robots", "2", "--mode", "oracle", "--duration", "20", "--arena", "5",
+                        "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["settings"]["arena_m"] == 5.0 and all(m["arena_m"] == [5.0, 5.0] for m in doc["runs"])
+    assert "5 m arena" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        load().main(["--seeds", "2", "--arena", "0.2", "--out", str(out)])
