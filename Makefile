@@ -30,10 +30,11 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up) and seven decoder stages.
+# Five detector stages (each continues the last, without warm-up) and eight decoder stages.
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
+SETS9 = $(SETS6) data/train_hard4 data/train_nominal4 data/train_hard5
 weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
@@ -41,6 +42,9 @@ weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_hard2    --images 1500 --seed 1004 --preset hard
 	$(BIN)/ledcomm render --out data/train_nominal3 --images 1500 --seed 1005 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard3    --images 2500 --seed 1006 --preset hard
+	$(BIN)/ledcomm render --out data/train_hard4    --images 3000 --seed 1007 --preset hard
+	$(BIN)/ledcomm render --out data/train_nominal4 --images 1500 --seed 1008 --preset nominal
+	$(BIN)/ledcomm render --out data/train_hard5    --images 3000 --seed 1009 --preset hard
 	$(BIN)/ledcomm train-detector --data $(SETS2) --out data/weights/yolo_stage1.pt \
 	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage2.pt --init data/weights/yolo_stage1.pt \
@@ -62,8 +66,10 @@ weights: $(STAMP)
 	    --init data/weights/cnn_stage3.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 3
 	$(BIN)/ledcomm train-decoder --data $(SETS6) --out data/weights/cnn_stage5.safetensors \
 	    --init data/weights/cnn_stage4.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 4
-	$(BIN)/ledcomm train-decoder --data $(SETS6) --out detectors/weights/cnn.safetensors \
-	    --init data/weights/cnn_stage5.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 5 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data $(SETS6) --out data/weights/cnn_stage6.safetensors \
+	    --init data/weights/cnn_stage5.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 5
+	$(BIN)/ledcomm train-decoder --data $(SETS9) --out detectors/weights/cnn.safetensors \
+	    --init data/weights/cnn_stage6.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 6 --export onnx --half-onnx
 
 # The published robustness figures and the shipped channel model: the shipped decoder behind the
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).

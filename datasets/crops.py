@@ -75,7 +75,7 @@ class CropGeometry:
 
     def tower_height(self, box_width: float, frame_height: int) -> float:
         """The whole 8-row band's height in pixels for a tower box `box_width` pixels wide."""
-        return box_width * (1.0 / self.tower_aspect + self.aspect_taper * box_width / frame_height)
+        return box_width / self.tower_aspect + self.aspect_taper * box_width * box_width / frame_height
 
     def tower_width(self, box_height: float, frame_height: int) -> float:
         """The tower box's width in pixels for a whole band `box_height` pixels tall (`tower_height` inverted)."""
@@ -113,7 +113,7 @@ DEFAULT_GEOMETRY = CropGeometry()
 
 TAPERED_GEOMETRY = CropGeometry(tower_aspect=0.6, aspect_taper=0.87)
 """The default with a tapered aspect: the least-squares fit of the towers cut by the frame's top or
-bottom in the six training sets of `make weights` (2,196 towers, their full height known from the
+bottom in the first six training sets of `make weights` (2,196 towers, their full height known from the
 labels). It completes such towers of the evaluation renders to 0.99 of their height (median; 10–90 %:
 0.92–1.09) where the fixed 0.56 gives 0.93 (0.84–1.04); a decoder trained on it read the rows no
 better (detectors/weights/README.md, "Crop completion"), so it is not the default."""
