@@ -48,7 +48,7 @@ def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) ->
     x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, _RANGE_GEOMETRY)
     top, bottom, left, right = cut_edges(box, cam.width, cam.height)
     if (top or bottom) and (left or right):  # a corner: complete_clipped_box leaves it as it is
-        grow = max(0.0, (x2 - x1) / CUT_TOWER_ASPECT - (y2 - y1))
+        grow = max(0.0, _RANGE_GEOMETRY.tower_height(x2 - x1, cam.height) - (y2 - y1))
         y1, y2 = (y1 - grow, y2) if top else (y1, y2 + grow)
     return x1, y1, x2, y2
 
@@ -286,8 +286,12 @@ class Perception:
         self.temporal_k = temporal_k
         self.min_tower_px = min_tower_px
         self.min_row_confidence = min_row_confidence
-        self.geometry = decoder.geometry
         self._filters: dict[int, TemporalFilter] = {}
+
+    @property
+    def geometry(self):
+        """How towers are cut into crops: the decoder's (`LedDecoder.geometry`)."""
+        return self.decoder.geometry
 
     def reset(self) -> None:
         """Forget every temporal track (e.g. between episodes)."""
@@ -324,7 +328,7 @@ class Perception:
         elif len(detections) != len(frames):
             raise ConfigError(f"detections has {len(detections)} entries for {len(frames)} frames")
         per_frame_towers: list[list[_Tower]] = []
-        crops, owners = [], []
+        crops, owners, geometry = [], [], self.geometry
         for f, (frame, dets) in enumerate(zip(frames, detections, strict=True)):
             tboxes = [d for d in dets if d.cls == LED_TOWER]
             rboxes = [d for d in dets if d.cls == ROBOT]
@@ -334,7 +338,7 @@ class Perception:
                 t = _Tower(d.box, d.confidence, np.zeros(0), None if m is None else rboxes[m].box)
                 towers.append(t)
                 if d.box[3] - d.box[1] >= self.min_tower_px:
-                    crops.append(crop_tower(frame, d.box, self.geometry))
+                    crops.append(crop_tower(frame, d.box, geometry))
                     owners.append((f, len(towers) - 1))
             per_frame_towers.append(towers)
         if crops:
