@@ -200,3 +200,12 @@ def crop_geometry(root: Path):
         return CropGeometry.from_dict(geometry)
     except ConfigError as err:
         raise DatasetError(f"{DatasetLayout(root).manifest}: invalid crop geometry: {err}") from None
+
+
+def frame_size(root: Path) -> tuple[int, int] | None:
+    """(width, height) in pixels of a finished dataset's camera frames, from its card; None if it names none."""
+    camera = load_manifest(root)["spec"].get("config", {}).get("camera", {})
+    width, height = camera.get("width"), camera.get("height")
+    if not (isinstance(width, int) and isinstance(height, int)):
+        return None
+    return width, height

@@ -152,6 +152,24 @@ def _bin_label(b: dict) -> str:
     return f"{lo:.0f}+" if hi is None else f"{lo:.0f}-{hi:.0f}"
 
 
+def _breakdown_lines(b: dict) -> list[str]:
+    e = b["errors"]
+    lines = [
+        f"  wrong rows {e['rows']}: colour read as another {e['colour_as_other_colour']} "
+        f"({e['of_which_a_neighbours_colour']} of them a neighbouring row's), colour read as not visible "
+        f"{e['colour_as_not_visible']}, not visible read as a colour {e['not_visible_as_colour']}",
+        "  by row visibility: " + "; ".join(
+            f"{lo:.1f}-{hi:.1f} {v['errors']}/{v['rows']}" for v in b["by_visibility"] for lo, hi in [v["visibility"]]
+        ),
+    ]
+    if "by_cut" in b:
+        lines.append("  by frame-edge cut: " + "; ".join(
+            f"{name.replace('_', ' ')} {v['errors']}/{v['rows']} rows ({v['crops']} crops)"
+            for name, v in b["by_cut"].items()
+        ))
+    return lines
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     """`ledcomm evaluate`."""
     from detectors.evaluate import evaluate
@@ -177,6 +195,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
             f"{_bin_label(b)} rows {_pct(b['row_accuracy']['value'])} (n={b['crops']})"
             for b in result["decoder"]["size_bins"]
         ),
+        *_breakdown_lines(result["decoder"]["error_breakdown"]),
     ]
     if "detector" in result:
         det = result["detector"]

@@ -13,7 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from detectors.scoring import ImageDetections, ImageTruth, map50, reflection_false_positives, score_rows_and_messages
+from detectors.scoring import (
+    SCORED_MIN_HEIGHT_PX,
+    ImageDetections,
+    ImageTruth,
+    map50,
+    reflection_false_positives,
+    row_error_breakdown,
+    score_rows_and_messages,
+)
 from ledcomm.errors import ConfigError, DatasetError
 from sim_render.classes import ROBOT
 
@@ -101,6 +109,7 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
 
     Rows are scored as the decoder reads them; messages as the pipeline decodes them, with
     rows under `min_row_confidence` (default `MIN_ROW_CONFIDENCE`) set to not visible.
+    `error_breakdown` says where the wrong rows are (`detectors.scoring.row_error_breakdown`).
     """
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
     from detectors.train_decoder import load_crops
@@ -109,7 +118,7 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     if not 0.0 <= threshold <= 1.0:
         raise ConfigError(f"min_row_confidence {threshold} out of [0, 1]")
 
-    preds, reads, rows, messages, heights = [], [], [], [], []
+    preds, reads, rows, messages, heights, visibility, cuts = [], [], [], [], [], [], []
     t0 = time.perf_counter()
     n = 0
     for s in _splits(split):
@@ -122,13 +131,18 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
         rows.append(crops.rows)
         messages += crops.messages
         heights.append(crops.heights_px)
+        visibility.append(crops.visibility)
+        cuts.append(crops.cut)
         n += len(crops)
     if not n:
         raise DatasetError(f"{data}: no crops to evaluate the decoder on")
     seconds = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
-    result = score_rows_and_messages(np.concatenate(preds), np.concatenate(rows), messages,
-                                     np.concatenate(heights), rng, decode_symbols=np.concatenate(reads))
+    pred, truth, height = np.concatenate(preds), np.concatenate(rows), np.concatenate(heights)
+    result = score_rows_and_messages(pred, truth, messages, height, rng, decode_symbols=np.concatenate(reads))
+    result["error_breakdown"] = row_error_breakdown(
+        pred, truth, np.concatenate(visibility), None if any(c is None for c in cuts) else np.concatenate(cuts),
+        height >= SCORED_MIN_HEIGHT_PX)
     result["details"]["decoder"] = decoder.name
     result["details"]["crop_geometry"] = decoder.geometry.to_dict()  # the data cut again this way if it differs
     result["details"]["min_row_confidence"] = threshold

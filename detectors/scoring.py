@@ -36,6 +36,14 @@ DETECTION_CONF = 0.25
 
 IOU_MATCH = 0.5
 
+CUT_KINDS: tuple[str, ...] = ("uncut", "top_or_bottom", "side", "corner")
+"""How the frame edge cuts a tower box, as the error breakdown reports it: not at all; at the top or
+bottom only (the box is completed past the edge from its width); at the left or right only; on two
+adjacent sides (a tower right in front of the camera, which no completion from the box alone fits)."""
+
+VISIBILITY_BINS: tuple[float, ...] = (0.0, 0.3, 0.5, 0.7, 0.9, 1.0)
+"""Edges of the row-visibility bins of the error breakdown (the truth flips to not visible at 0.5)."""
+
 
 def row_truth(rows: Sequence[int]) -> np.ndarray:
     """On-disk row labels (-1 = not visible) → class indices (not visible = `NOT_VISIBLE`)."""
@@ -200,6 +208,63 @@ def score_rows_and_messages(
         "size_bins": bins,
         "per_row_class_confusion": confusion.tolist(),
     }
+
+
+def cut_kinds(cut: np.ndarray) -> np.ndarray:
+    """Index into `CUT_KINDS` per tower, from its (N, 4) cut edges (top, bottom, left, right)."""
+    cut = np.asarray(cut, dtype=bool).reshape(-1, 4)
+    vertical, horizontal = cut[:, 0] | cut[:, 1], cut[:, 2] | cut[:, 3]
+    return np.select([vertical & horizontal, horizontal, vertical], [3, 2, 1], default=0)
+
+
+def row_error_breakdown(pred: np.ndarray, truth: np.ndarray, visibility: np.ndarray,
+                        cut: np.ndarray | None, scored: np.ndarray) -> dict:
+    """Where a decoder's row errors lie, over the scored crops.
+
+    Args:
+        pred, truth: int (N, 8) predicted and true row classes (0..6).
+        visibility: float (N, 8) visible share of each row.
+        cut: bool (N, 4) frame edges cutting each tower (top, bottom, left, right), or None.
+        scored: bool (N,) the crops to count.
+
+    Returns:
+        JSON-ready dict: `errors` (wrong rows) split into `colour_as_other_colour` (with
+        `of_which_a_neighbours_colour`: the colour of the row above or below, a row read in the
+        wrong place), `colour_as_not_visible` and `not_visible_as_colour`; `by_visibility`
+        (rows, errors and accuracy per `VISIBILITY_BINS` bin); `by_cut` (crops, rows, errors and
+        accuracy per `CUT_KINDS`, absent when `cut` is None).
+    """
+    pred, truth = (np.asarray(a, dtype=np.int64).reshape(-1, N_ROWS)[scored] for a in (pred, truth))
+    vis = np.asarray(visibility, dtype=np.float64).reshape(-1, N_ROWS)[scored]
+    wrong = pred != truth
+    colour = truth != NOT_VISIBLE
+    swapped = wrong & colour & (pred != NOT_VISIBLE)
+    above = np.pad(truth, ((0, 0), (1, 0)), constant_values=-1)[:, :-1]
+    below = np.pad(truth, ((0, 0), (0, 1)), constant_values=-1)[:, 1:]
+
+    def tally(rows: np.ndarray, errors: np.ndarray) -> dict:
+        n, k = int(rows.sum()), int((errors & rows).sum())
+        return {"rows": n, "errors": k, "row_accuracy": 1.0 - k / n if n else None}
+
+    out = {
+        "errors": {
+            "rows": int(wrong.sum()),
+            "colour_as_other_colour": int(swapped.sum()),
+            "of_which_a_neighbours_colour": int((swapped & ((pred == above) | (pred == below))).sum()),
+            "colour_as_not_visible": int((wrong & colour & (pred == NOT_VISIBLE)).sum()),
+            "not_visible_as_colour": int((wrong & ~colour).sum()),
+        },
+        "by_visibility": [
+            {"visibility": [lo, hi], **tally((vis >= lo) & ((vis < hi) | (hi == VISIBILITY_BINS[-1])), wrong)}
+            for lo, hi in zip(VISIBILITY_BINS[:-1], VISIBILITY_BINS[1:], strict=True)
+        ],
+    }
+    if cut is not None:
+        kinds = cut_kinds(np.asarray(cut)[scored])
+        out["by_cut"] = {name: {"crops": int((kinds == i).sum()),
+                                **tally(np.broadcast_to((kinds == i)[:, None], wrong.shape), wrong)}
+                         for i, name in enumerate(CUT_KINDS)}
+    return out
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

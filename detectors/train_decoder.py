@@ -45,6 +45,9 @@ class CropSet:
         heights_px: float64 (N,) tower height in the full frame.
         names: N crop file names.
         conditions: N condition dicts.
+        visibility: float64 (N, 8) visible share of each row (None when not loaded).
+        cut: bool (N, 4) which frame edges cut each tower box: top, bottom, left, right
+            (`datasets.crops.cut_edges`; None when the dataset names no frame size or a crop no box).
     """
 
     images: np.ndarray
@@ -53,6 +56,8 @@ class CropSet:
     heights_px: np.ndarray
     names: list[str] = field(default_factory=list)
     conditions: list[dict] = field(default_factory=list)
+    visibility: np.ndarray | None = None
+    cut: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.images)
@@ -60,7 +65,9 @@ class CropSet:
     def subset(self, index: np.ndarray) -> CropSet:
         """The crops at `index` (int array)."""
         return CropSet(self.images[index], self.rows[index], [self.messages[i] for i in index],
-                       self.heights_px[index], [self.names[i] for i in index], [self.conditions[i] for i in index])
+                       self.heights_px[index], [self.names[i] for i in index], [self.conditions[i] for i in index],
+                       None if self.visibility is None else self.visibility[index],
+                       None if self.cut is None else self.cut[index])
 
 
 def load_crops(root: Path, split: str, geometry=None) -> CropSet:
@@ -76,8 +83,10 @@ def load_crops(root: Path, split: str, geometry=None) -> CropSet:
     Raises:
         DatasetError: missing folder, JSONL, crop image or image, or crops of different sizes.
     """
+    from datasets.crops import cut_edges
     from datasets.io import read_png
     from datasets.layout import DatasetLayout
+    from datasets.manifest import frame_size
     from datasets.records import crop_records, row_labels, true_message
 
     layout = DatasetLayout(root)
@@ -97,6 +106,10 @@ def load_crops(root: Path, split: str, geometry=None) -> CropSet:
     if len({im.shape for im in images}) > 1:
         raise DatasetError(f"{layout.crops(split)}: crops of different sizes {sorted({im.shape for im in images})}")
     shape = images[0].shape if images else (96, 32, 3)
+    size = frame_size(layout.root) if records else None
+    cut = None
+    if size is not None and all("box" in r for r in records):
+        cut = np.array([cut_edges(r["box"], *size) for r in records], dtype=bool).reshape(-1, 4)
     return CropSet(
         images=np.stack(images) if images else np.zeros((0, *shape), np.uint8),
         rows=np.array([row_labels(r["rows"]) for r in records], dtype=np.int64).reshape(-1, 8),
@@ -104,6 +117,8 @@ def load_crops(root: Path, split: str, geometry=None) -> CropSet:
         heights_px=np.array([r["height_px"] for r in records], dtype=np.float64),
         names=[r["crop"] for r in records],
         conditions=[r.get("conditions", {}) for r in records],
+        visibility=np.array([r["row_visibility"] for r in records], dtype=np.float64).reshape(-1, 8),
+        cut=cut,
     )
 
 
@@ -156,7 +171,14 @@ def concat_crops(sets: list[CropSet]) -> CropSet:
         heights_px=np.concatenate([s.heights_px for s in sets]),
         names=[n for s in sets for n in s.names],
         conditions=[c for s in sets for c in s.conditions],
+        visibility=_concat_optional([s.visibility for s in sets]),
+        cut=_concat_optional([s.cut for s in sets]),
     )
+
+
+def _concat_optional(parts: list[np.ndarray | None]) -> np.ndarray | None:
+    """The arrays concatenated, or None when any of them is missing."""
+    return None if not parts or any(p is None for p in parts) else np.concatenate(parts)
 
 
 def load_crops_from(folders: Path | list[Path], split: str, geometry=None) -> CropSet:

@@ -33,6 +33,11 @@ class TestEvaluateCommand:
         for key in ("row_accuracy", "message_accuracy", "undetected_error_rate", "map50", "reflection_fp_rate"):
             assert key in result
 
+    def test_table_says_where_the_errors_are(self, dataset, tiny_decoder, capsys):
+        assert main(["evaluate", str(dataset), "--weights", str(tiny_decoder.weights), "--no-detector"]) == 0
+        out = capsys.readouterr().out
+        assert "wrong rows" in out and "by row visibility: 0.0-0.3" in out and "by frame-edge cut: uncut" in out
+
     def test_vgg16_without_weights(self, dataset, capsys):
         assert main(["evaluate", str(dataset), "--decoder", "vgg16", "--no-detector"]) == 2
         assert "vgg16 is not shipped" in capsys.readouterr().err

@@ -21,6 +21,11 @@ class TestEvaluate:
         d = out["decoder"]["details"]
         assert d["row_accuracy"]["ci95"][0] <= d["row_accuracy"]["value"] <= d["row_accuracy"]["ci95"][1]
         assert len(out["decoder"]["size_bins"]) == 5
+        wrong = 1.0 - d["row_accuracy"]["value"]
+        breakdown = out["decoder"]["error_breakdown"]
+        assert breakdown["errors"]["rows"] == pytest.approx(wrong * d["row_accuracy"]["n"])
+        assert sum(v["errors"] for v in breakdown["by_cut"].values()) == breakdown["errors"]["rows"]
+        assert sum(v["crops"] for v in breakdown["by_cut"].values()) == d["crops"]
         assert set(out["detector"]["per_class_ap50"]) == {"robot", "rat", "grain", "charger", "led_tower"}
 
     def test_classical_decoder_only(self, dataset):

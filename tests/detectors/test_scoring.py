@@ -8,12 +8,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from detectors.scoring import (
+    CUT_KINDS,
     ImageDetections,
     ImageTruth,
     bootstrap_interval,
     box_iou,
+    cut_kinds,
     map50,
     reflection_false_positives,
+    row_error_breakdown,
     row_truth,
     score_rows_and_messages,
     wilson_interval,
@@ -129,6 +132,48 @@ class TestScoreRowsAndMessages:
         with pytest.raises(ValueError, match="same length"):
             score_rows_and_messages(np.zeros((2, 8)), np.zeros((3, 8)), [None] * 2, np.ones(2),
                                     np.random.default_rng(0))
+
+
+class TestRowErrorBreakdown:
+    def _case(self):
+        truth = np.array([[0, 1, 2, 3, 4, 5, 0, 1], [0, 1, 2, 3, 4, 5, NOT_VISIBLE, NOT_VISIBLE]] * 2)
+        pred = truth.copy()
+        pred[0, 2] = 1  # a colour read as the row below's colour
+        pred[0, 4] = 0  # a colour read as a colour no neighbour shows
+        pred[1, 0] = NOT_VISIBLE  # a colour read as not visible
+        pred[1, 6] = 2  # not visible read as a colour
+        pred[3, 1] = 5  # in a crop that is not scored
+        vis = np.ones((4, 8))
+        vis[1, 0] = 0.6
+        vis[1, 6] = 0.4
+        cut = np.zeros((4, 4), dtype=bool)
+        cut[1, [1, 2]] = True  # the second crop: bottom and left (a corner)
+        return pred, truth, vis, cut, np.array([True, True, True, False])
+
+    def test_kinds_of_error(self):
+        out = row_error_breakdown(*self._case())
+        assert out["errors"] == {"rows": 4, "colour_as_other_colour": 2, "of_which_a_neighbours_colour": 1,
+                                 "colour_as_not_visible": 1, "not_visible_as_colour": 1}
+
+    def test_bins_add_up(self):
+        out = row_error_breakdown(*self._case())
+        vis = {tuple(b["visibility"]): b for b in out["by_visibility"]}
+        assert vis[(0.3, 0.5)]["errors"] == 1 and vis[(0.5, 0.7)]["errors"] == 1 and vis[(0.9, 1.0)]["errors"] == 2
+        assert sum(b["rows"] for b in out["by_visibility"]) == 24
+        cut = out["by_cut"]
+        assert list(cut) == list(CUT_KINDS)
+        assert cut["corner"] == {"crops": 1, "rows": 8, "errors": 2, "row_accuracy": 0.75}
+        assert cut["uncut"]["crops"] == 2 and cut["uncut"]["errors"] == 2 and cut["side"]["rows"] == 0
+        assert cut["side"]["row_accuracy"] is None
+
+    def test_without_cut_edges(self):
+        pred, truth, vis, _cut, scored = self._case()
+        assert "by_cut" not in row_error_breakdown(pred, truth, vis, None, scored)
+
+    def test_cut_kinds(self):
+        cut = np.array([[0, 0, 0, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 1]], bool)
+        assert [CUT_KINDS[k] for k in cut_kinds(cut)] == ["uncut", "top_or_bottom", "top_or_bottom", "side", "side",
+                                                         "corner"]
 
 
 class TestBoxIou:
