@@ -41,6 +41,20 @@ class TestRoundTrip:
         assert config.leds == PRESETS["hard"].leds
 
 
+class TestShippedConfigs:
+    """The render configs under configs/render/ (data for decoder experiments, see the model card)."""
+
+    @pytest.mark.parametrize("base", ["nominal", "hard"])
+    def test_close_configs_change_only_the_distance(self, base: str) -> None:
+        path = Path(__file__).parents[2] / "configs" / "render" / f"close_{base}.yaml"
+        config = load_config(path)
+        assert config.scene.target_distance_m == (0.1, 0.6)
+        assert config.name == f"close_{base}"
+        assert config.to_dict()["scene"] | {"target_distance_m": None} == (
+            PRESETS[base].to_dict()["scene"] | {"target_distance_m": None})
+        assert config.sensor == PRESETS[base].sensor and config.lighting == PRESETS[base].lighting
+
+
 class TestValidation:
     def test_inverted_range_names_field(self) -> None:
         with pytest.raises(ConfigError, match=r"sensor\.blur_px: range \[5\.0, 2\.0\] is inverted"):
