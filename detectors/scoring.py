@@ -38,8 +38,9 @@ IOU_MATCH = 0.5
 
 CUT_KINDS: tuple[str, ...] = ("uncut", "top_or_bottom", "side", "corner")
 """How the frame edge cuts a tower box, as the error breakdown reports it: not at all; at the top or
-bottom only (the box is completed past the edge from its width); at the left or right only; on two
-adjacent sides (a tower right in front of the camera, which no completion from the box alone fits)."""
+bottom only (a box cut at one of them is completed past the edge from its width); at the left or
+right only; by a vertical and a horizontal edge at once (a tower right in front of the camera, which
+no completion from the box alone fits)."""
 
 VISIBILITY_BINS: tuple[float, ...] = (0.0, 0.3, 0.5, 0.7, 0.9, 1.0)
 """Edges of the row-visibility bins of the error breakdown (the truth flips to not visible at 0.5)."""
@@ -239,8 +240,8 @@ def row_error_breakdown(pred: np.ndarray, truth: np.ndarray, visibility: np.ndar
     wrong = pred != truth
     colour = truth != NOT_VISIBLE
     swapped = wrong & colour & (pred != NOT_VISIBLE)
-    above = np.pad(truth, ((0, 0), (1, 0)), constant_values=-1)[:, :-1]
-    below = np.pad(truth, ((0, 0), (0, 1)), constant_values=-1)[:, 1:]
+    prev_row = np.pad(truth, ((0, 0), (1, 0)), constant_values=-1)[:, :-1]
+    next_row = np.pad(truth, ((0, 0), (0, 1)), constant_values=-1)[:, 1:]
 
     def tally(rows: np.ndarray, errors: np.ndarray) -> dict:
         n, k = int(rows.sum()), int((errors & rows).sum())
@@ -250,7 +251,7 @@ def row_error_breakdown(pred: np.ndarray, truth: np.ndarray, visibility: np.ndar
         "errors": {
             "rows": int(wrong.sum()),
             "colour_as_other_colour": int(swapped.sum()),
-            "of_which_a_neighbours_colour": int((swapped & ((pred == above) | (pred == below))).sum()),
+            "of_which_a_neighbours_colour": int((swapped & ((pred == prev_row) | (pred == next_row))).sum()),
             "colour_as_not_visible": int((wrong & colour & (pred == NOT_VISIBLE)).sum()),
             "not_visible_as_colour": int((wrong & ~colour).sum()),
         },
