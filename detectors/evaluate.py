@@ -112,41 +112,29 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     `error_breakdown` says where the wrong rows are (`detectors.scoring.row_error_breakdown`).
     """
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
-    from detectors.train_decoder import load_crops
+    from detectors.train_decoder import concat_crops, load_crops
 
     threshold = MIN_ROW_CONFIDENCE if min_row_confidence is None else min_row_confidence
     if not 0.0 <= threshold <= 1.0:
         raise ConfigError(f"min_row_confidence {threshold} out of [0, 1]")
 
-    preds, reads, rows, messages, heights, visibility, cuts = [], [], [], [], [], [], []
     t0 = time.perf_counter()
-    n = 0
-    for s in _splits(split):
-        crops = load_crops(data, s, geometry=decoder.geometry)
-        if len(crops) == 0:
-            continue
-        out = decoder.decode(crops.images)
-        preds.append(out.symbols)
-        reads.append(out.read(threshold))
-        rows.append(crops.rows)
-        messages += crops.messages
-        heights.append(crops.heights_px)
-        visibility.append(crops.visibility)
-        cuts.append(crops.cut)
-        n += len(crops)
-    if not n:
+    sets = [load_crops(data, s, geometry=decoder.geometry) for s in _splits(split)]
+    sets = [c for c in sets if len(c)]
+    if not sets:
         raise DatasetError(f"{data}: no crops to evaluate the decoder on")
+    crops = concat_crops(sets)
+    out = decoder.decode(crops.images)
     seconds = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
-    pred, truth, height = np.concatenate(preds), np.concatenate(rows), np.concatenate(heights)
-    result = score_rows_and_messages(pred, truth, messages, height, rng, decode_symbols=np.concatenate(reads))
-    result["error_breakdown"] = row_error_breakdown(
-        pred, truth, np.concatenate(visibility), None if any(c is None for c in cuts) else np.concatenate(cuts),
-        height >= SCORED_MIN_HEIGHT_PX)
+    scored = crops.heights_px >= SCORED_MIN_HEIGHT_PX
+    result = score_rows_and_messages(out.symbols, crops.rows, crops.messages, crops.heights_px, rng,
+                                     decode_symbols=out.read(threshold))
+    result["error_breakdown"] = row_error_breakdown(out.symbols, crops.rows, crops.visibility, crops.cut, scored)
     result["details"]["decoder"] = decoder.name
     result["details"]["crop_geometry"] = decoder.geometry.to_dict()  # the data cut again this way if it differs
     result["details"]["min_row_confidence"] = threshold
-    result["details"]["seconds_per_crop"] = seconds / n
+    result["details"]["seconds_per_crop"] = seconds / len(crops)
     return result
 
 
