@@ -20,6 +20,12 @@ Near towers look relatively taller than far ones (the camera sees the 8-row band
 face but the tower's whole width); `aspect_taper` lets the aspect fall with the box's width:
 `height = width × (1 / tower_aspect + aspect_taper × width / frame_height)` (see
 `TAPERED_GEOMETRY`; the default keeps it fixed).
+
+A box a vertical and a horizontal frame edge cut at once (a tower right in front of the camera)
+tells neither the tower's width nor its height. With `complete_corners` (see `CORNER_GEOMETRY`)
+it is grown past both cut edges to the least the tower can be: as tall as its visible width
+implies and as wide as its visible height implies (each at least what is visible), so the rows
+move toward their places; without it, such a box is cut as it is.
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ class CropGeometry:
             boxes as they are.
         aspect_taper: how the aspect falls as the box widens (see the module docstring);
             0 keeps it fixed.
+        complete_corners: also complete boxes cut on both axes to their least full size
+            (see the module docstring); needs `tower_aspect`.
     """
 
     width: int = 32
@@ -55,6 +63,7 @@ class CropGeometry:
     pad_value: int = 0
     tower_aspect: float | None = 0.56
     aspect_taper: float = 0.0
+    complete_corners: bool = False
 
     def __post_init__(self) -> None:
         for name, low in (("width", 4), ("height", 8)):
@@ -72,6 +81,10 @@ class CropGeometry:
         tt = self.aspect_taper
         if isinstance(tt, bool) or not isinstance(tt, (int, float)) or not 0.0 <= tt <= 10.0:
             raise ConfigError(f"crop aspect_taper must be a number in [0, 10], got {tt!r}")
+        if not isinstance(self.complete_corners, bool):
+            raise ConfigError(f"crop complete_corners must be true or false, got {self.complete_corners!r}")
+        if self.complete_corners and ta is None:
+            raise ConfigError("crop complete_corners needs a tower_aspect to complete boxes with")
 
     def tower_height(self, box_width: float, frame_height: int) -> float:
         """The whole 8-row band's height in pixels for a tower box `box_width` pixels wide."""
@@ -95,13 +108,14 @@ class CropGeometry:
 
         A dict without `tower_aspect` describes crops cut before boxes were completed at
         the frame edge, so it reads as `tower_aspect=None`; one without `aspect_taper`,
-        crops cut before the taper, so it reads as `aspect_taper=0`.
+        crops cut before the taper, so it reads as `aspect_taper=0`; one without
+        `complete_corners`, crops cut before corners were completed (False).
 
         Raises:
             ConfigError: unknown keys or invalid values.
         """
-        data = {"tower_aspect": None, "aspect_taper": 0.0, **data}
-        allowed = ("width", "height", "margin", "pad_value", "tower_aspect", "aspect_taper")
+        data = {"tower_aspect": None, "aspect_taper": 0.0, "complete_corners": False, **data}
+        allowed = ("width", "height", "margin", "pad_value", "tower_aspect", "aspect_taper", "complete_corners")
         unknown = sorted(set(data) - set(allowed))
         if unknown:
             allowed = ", ".join(allowed)
@@ -117,6 +131,9 @@ bottom in the first six training sets of `make weights` (2,196 towers, their ful
 labels). It completes such towers of the evaluation renders to 0.99 of their height (median; 10–90 %:
 0.92–1.09) where the fixed 0.56 gives 0.93 (0.84–1.04); a decoder trained on it read the rows no
 better (detectors/weights/README.md, "Crop completion"), so it is not the default."""
+
+CORNER_GEOMETRY = CropGeometry(complete_corners=True)
+"""The default that also completes towers cut at a corner of the frame to their least full size."""
 
 EDGE_TOLERANCE_PX = 2.0
 """A box side within this many pixels of the frame edge counts as cut by it."""
@@ -136,8 +153,10 @@ def complete_clipped_box(box, frame_width: int, frame_height: int,
     A box touching the top or bottom edge (but neither side) gets the height its width
     implies (`geometry.tower_height`), grown away from the edge it touches; one touching
     the left or right edge (but neither top nor bottom) likewise gets the width its height
-    implies (`geometry.tower_width`). A box cut on both axes, or on neither, or already at
-    least that tall / wide, is kept; so is every box when `geometry.tower_aspect` is None.
+    implies (`geometry.tower_width`). A box cut on both axes is grown past both cut edges to
+    those sizes (each at least what is visible) when `geometry.complete_corners` is set, and
+    kept otherwise; a box cut on neither, or already at least that tall / wide, is kept; so
+    is every box when `geometry.tower_aspect` is None.
 
     Args:
         box: `(x1, y1, x2, y2)` in pixels of the full frame.
@@ -156,6 +175,11 @@ def complete_clipped_box(box, frame_width: int, frame_height: int,
         full = geometry.tower_width(y2 - y1, frame_height)
         if full > x2 - x1:
             x1, x2 = (x2 - full, x2) if left else (x1, x1 + full)
+    elif geometry.complete_corners and (top != bottom) and (left != right):
+        tall = max(y2 - y1, geometry.tower_height(x2 - x1, frame_height))
+        wide = max(x2 - x1, geometry.tower_width(y2 - y1, frame_height))
+        y1, y2 = (y2 - tall, y2) if top else (y1, y1 + tall)
+        x1, x2 = (x2 - wide, x2) if left else (x1, x1 + wide)
     return x1, y1, x2, y2
 
 

@@ -54,10 +54,12 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-augment", action="store_true", help="turn augmentation off")
     p.add_argument("--init", type=Path, default=None, metavar="PATH.safetensors",
                    help="warm start from these weights (same arch and crop size)")
-    p.add_argument("--crops", choices=("dataset", "default", "tapered"), default="dataset",
+    p.add_argument("--crops", choices=("dataset", "default", "tapered", "corners"), default="dataset",
                    help="the crops the datasets hold (default; all must be cut the same way), or cut them again "
                         "from the images: 'default' with the default geometry, 'tapered' completing towers cut by "
-                        "the frame with an aspect that falls with their width (datasets.crops.TAPERED_GEOMETRY)")
+                        "the frame with an aspect that falls with their width (datasets.crops.TAPERED_GEOMETRY), "
+                        "'corners' also completing towers cut at a corner of the frame to their least full size "
+                        "(datasets.crops.CORNER_GEOMETRY)")
     p.add_argument("--device", default=None, help="cpu, cuda, ... (default: the GPU when present)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
     p.add_argument("--half-onnx", action="store_true",

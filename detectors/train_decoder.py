@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.crops import DEFAULT_GEOMETRY, TAPERED_GEOMETRY
+from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path
 from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.message import Message
@@ -187,7 +187,7 @@ def load_crops_from(folders: Path | list[Path], split: str, geometry=None) -> Cr
     return concat_crops([load_crops(Path(f), split, geometry) for f in folders])
 
 
-CROP_GEOMETRIES = {"default": DEFAULT_GEOMETRY, "tapered": TAPERED_GEOMETRY}
+CROP_GEOMETRIES = {"default": DEFAULT_GEOMETRY, "tapered": TAPERED_GEOMETRY, "corners": CORNER_GEOMETRY}
 """Crop geometries a decoder can be trained on by name, the datasets' crops cut again from their images."""
 
 

@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from datasets.crops import (
+    CORNER_GEOMETRY,
     DEFAULT_GEOMETRY,
     TAPERED_GEOMETRY,
     CropGeometry,
@@ -36,6 +37,8 @@ class TestCropGeometry:
         ({"tower_aspect": 0.0}, "crop tower_aspect must be None or a number in [0.05, 20]"),
         ({"aspect_taper": -1.0}, "crop aspect_taper must be a number in [0, 10]"),
         ({"aspect_taper": float("nan")}, "crop aspect_taper must be a number in [0, 10]"),
+        ({"complete_corners": 1}, "crop complete_corners must be true or false"),
+        ({"complete_corners": True, "tower_aspect": None}, "complete_corners needs a tower_aspect"),
     ])
     def test_invalid(self, kwargs, text):
         with pytest.raises(ConfigError, match=text.replace("[", r"\[").replace("]", r"\]")):
@@ -48,6 +51,7 @@ class TestCropGeometry:
         old = {"width": 32, "height": 96, "margin": 0.2, "pad_value": 0, "tower_aspect": 0.56}
         assert CropGeometry.from_dict(old) == DEFAULT_GEOMETRY
         assert CropGeometry.from_dict(TAPERED_GEOMETRY.to_dict()) == TAPERED_GEOMETRY
+        assert CropGeometry.from_dict(CORNER_GEOMETRY.to_dict()) == CORNER_GEOMETRY != DEFAULT_GEOMETRY
 
     def test_unknown_key(self):
         with pytest.raises(ConfigError, match="unknown crop geometry key"):
@@ -146,6 +150,36 @@ class TestCompleteClippedBox:
     def test_cases(self, box, expected):
         fixed = CropGeometry(tower_aspect=0.5, aspect_taper=0.0)
         assert complete_clipped_box(box, 320, 240, fixed) == pytest.approx(expected)
+
+    @pytest.mark.parametrize("box, expected", [
+        ((0, 0, 20, 30), (0, -10, 20, 30)),              # top-left, 20 x 30: grown up to 20 / 0.5
+        ((300, 200, 320, 240), (300, 200, 320, 240)),    # bottom-right 20 x 40: already that tall and wide
+        ((0, 200, 40, 240), (0, 200, 40, 280)),          # bottom-left 40 x 40: grown down to 80
+        ((280, 0, 320, 100), (280, 0, 330, 100)),        # top-right 40 x 100: grown right to 50
+        ((100, 0, 140, 240), (100, 0, 140, 240)),        # top and bottom, no side: still kept
+        ((0, 50, 320, 60), (0, 50, 320, 60)),            # left and right, no top or bottom: kept
+    ])
+    def test_corners_grow_to_their_least_full_size(self, box, expected):
+        g = CropGeometry(tower_aspect=0.5, aspect_taper=0.0, complete_corners=True)
+        assert complete_clipped_box(box, 320, 240, g) == pytest.approx(expected)
+        one_axis = complete_clipped_box((100, 190, 140, 240), 320, 240, g)
+        assert one_axis == complete_clipped_box((100, 190, 140, 240), 320, 240, CropGeometry(tower_aspect=0.5))
+
+    def test_a_completed_corner_moves_the_rows_toward_their_places(self):
+        # a tower 40 x 80 (aspect 0.5, rows 10 px) whose bottom-left corner lies outside the frame:
+        # only 30 x 50 of it is visible. Where each visible row's centre lands in the crop (0..1
+        # of its height) should move toward where it lands in the whole tower's crop.
+        g = CropGeometry(tower_aspect=0.5, aspect_taper=0.0, complete_corners=True)
+        centres = 190 + 10 * (np.arange(5) + 0.5)
+
+        def placed(box, geometry):
+            _x1, y1, _x2, y2 = crop_region(complete_clipped_box(box, 320, 240, geometry), geometry)
+            return (centres - y1) / (y2 - y1)
+
+        whole = placed((-10, 190, 30, 270), g)
+        plain = placed((0, 190, 30, 240), CropGeometry(tower_aspect=0.5))
+        completed = placed((0, 190, 30, 240), g)
+        assert np.abs(completed - whole).max() < 0.75 * np.abs(plain - whole).max()
 
     def test_without_an_aspect_every_box_is_kept(self):
         box = (100, 190, 140, 240)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from datasets.crops import DEFAULT_GEOMETRY, TAPERED_GEOMETRY
+from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from detectors.cnn import build_network
 from detectors.decoder_config import UNRECORDED_GEOMETRY, DecoderConfig, read_config
 from detectors.network_decoder import OnnxDecoder, TorchDecoder, export_onnx, load_network, save_network
@@ -44,8 +44,9 @@ class TestDecoderConfig:
         assert DecoderConfig(input_height=64, input_width=24).crop_geometry == replace(DEFAULT_GEOMETRY, height=64,
                                                                                         width=24)
 
-    def test_crop_geometry_round_trip(self):
-        c = DecoderConfig(crop_geometry=TAPERED_GEOMETRY)
+    @pytest.mark.parametrize("geometry", [TAPERED_GEOMETRY, CORNER_GEOMETRY])
+    def test_crop_geometry_round_trip(self, geometry):
+        c = DecoderConfig(crop_geometry=geometry)
         assert DecoderConfig.from_json(json.loads(json.dumps(c.to_json()))) == c
 
     def test_config_written_before_geometries_reads_as_fixed_aspect_crops(self):
@@ -62,10 +63,11 @@ class TestDecoderConfig:
         with pytest.raises(WeightsError, match="aspect_taper"):
             DecoderConfig.from_json(bad)
 
-    def test_decoders_carry_their_geometry(self, tmp_path):
-        path = save_network(build_network(DecoderConfig(crop_geometry=TAPERED_GEOMETRY)), tmp_path / "tapered")
-        assert TorchDecoder.load(path).geometry == TAPERED_GEOMETRY
-        assert OnnxDecoder(export_onnx(path)).geometry == TAPERED_GEOMETRY
+    @pytest.mark.parametrize("geometry", [TAPERED_GEOMETRY, CORNER_GEOMETRY])
+    def test_decoders_carry_their_geometry(self, tmp_path, geometry):
+        path = save_network(build_network(DecoderConfig(crop_geometry=geometry)), tmp_path / "net")
+        assert TorchDecoder.load(path).geometry == geometry
+        assert OnnxDecoder(export_onnx(path)).geometry == geometry
 
 
 class TestNetworks:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from datasets.crops import TAPERED_GEOMETRY
+from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY
 from datasets.manifest import crop_geometry
 from detectors.network_decoder import TorchDecoder, load_network
 from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
@@ -87,9 +87,11 @@ class TestTrainDecoder:
             train_decoder([dataset, other], tmp_path / "x", TrainConfig(epochs=1), progress=False)
         out = train_decoder([dataset, other], tmp_path / "y", TrainConfig(epochs=1, crops="tapered"), progress=False)
         assert load_network(out.weights).config.crop_geometry == TAPERED_GEOMETRY
+        out = train_decoder([dataset, other], tmp_path / "z", TrainConfig(epochs=1, crops="corners"), progress=False)
+        assert load_network(out.weights).config.crop_geometry == CORNER_GEOMETRY
 
     def test_unknown_crops(self):
-        with pytest.raises(ConfigError, match="allowed: dataset, default, tapered"):
+        with pytest.raises(ConfigError, match="allowed: dataset, default, tapered, corners"):
             TrainConfig(crops="square")
 
     def test_load_crops_cuts_again_for_another_geometry(self, dataset, tmp_path):
