@@ -350,12 +350,13 @@ def map50(
     return {"map50": float(np.mean(present)) if present else float("nan"), "per_class": per_class}
 
 
-def reflection_false_positives(detections: Sequence[ImageDetections], truths: Sequence[ImageTruth]) -> dict:
+def reflection_false_positives(detections: Sequence[ImageDetections], truths: Sequence[ImageTruth],
+                               conf: float = DETECTION_CONF) -> dict:
     """Reflection false-positive rate, per reflected robot in view.
 
-    A reflected robot is fooling the detector when a robot detection (confidence ≥
-    `DETECTION_CONF`) overlaps its box with IoU ≥ 0.5, or a led_tower detection overlaps its
-    reflected tower (a reflected tower whose centre lies inside the robot's box), and that
+    A reflected robot is fooling the detector when a robot detection (confidence ≥ `conf`,
+    the pipeline's `DETECTION_CONF` by default) overlaps its box with IoU ≥ 0.5, or a led_tower
+    detection overlaps its reflected tower (a reflected tower whose centre lies inside the robot's box), and that
     detection overlaps no real object (IoU < 0.5 with every real box).
 
     Returns:
@@ -368,7 +369,7 @@ def reflection_false_positives(detections: Sequence[ImageDetections], truths: Se
         total += len(robots)
         if not len(robots):
             continue
-        keep = det.scores >= DETECTION_CONF
+        keep = det.scores >= conf
         boxes, classes = det.boxes[keep], det.classes[keep]
         if len(gt.boxes):
             spurious = box_iou(boxes, gt.boxes).max(axis=1) < IOU_MATCH

@@ -218,6 +218,8 @@ class TestReflectionFalsePositives:
         assert fooled["fooled"] == 1
         weak = reflection_false_positives([_det([[53, 0, 57, 8]], [0.1], [LED_TOWER])], truth)
         assert weak["fooled"] == 0
+        assert reflection_false_positives([_det([[53, 0, 57, 8]], [0.5], [LED_TOWER])], truth, conf=0.6)["fooled"] == 0
+        assert reflection_false_positives([_det([[53, 0, 57, 8]], [0.1], [LED_TOWER])], truth, conf=0.05)["fooled"] == 1
 
     def test_detection_on_real_object_is_not_a_reflection_fp(self):
         truth = [_truth([[50, 0, 60, 10]], [ROBOT], robots=[[50, 0, 60, 10]])]
