@@ -30,7 +30,7 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up) and ten decoder stages.
+# Five detector stages (each continues the last, without warm-up) and eleven decoder stages.
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
@@ -79,8 +79,10 @@ weights: $(STAMP)
 	    --init data/weights/cnn_stage6.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 6
 	$(BIN)/ledcomm train-decoder --data $(SETS12) --out data/weights/cnn_stage8.safetensors \
 	    --init data/weights/cnn_stage7.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 7
-	$(BIN)/ledcomm train-decoder --data $(SETS14) --out detectors/weights/cnn.safetensors \
-	    --init data/weights/cnn_stage8.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 8 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data $(SETS14) --out data/weights/cnn_stage9.safetensors \
+	    --init data/weights/cnn_stage8.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 8
+	$(BIN)/ledcomm train-decoder --data $(SETS14) --out detectors/weights/cnn.safetensors --crops corners \
+	    --init data/weights/cnn_stage9.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 9 --export onnx --half-onnx
 
 # The published robustness figures and the shipped channel model: the shipped decoder behind the
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).

@@ -134,6 +134,8 @@ def run_train_detector(args: argparse.Namespace) -> int:
 
 def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm evaluate`."""
+    from detectors.led_decoder import MIN_ROW_CONFIDENCE
+
     p.add_argument("data", type=Path, metavar="DATA_DIR", help="dataset folder (ledcomm render)")
     p.add_argument("--decoder", choices=("cnn", "vgg16", "classical"), default="cnn", help="decoder (default cnn)")
     p.add_argument("--weights", type=Path, default=None, help="decoder weights (default: shipped)")
@@ -142,7 +144,7 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded "
-                        "(default 0.5, as the perception pipeline; 0 keeps every row)")
+                        f"(default {MIN_ROW_CONFIDENCE}, as the perception pipeline; 0 keeps every row)")
 
 
 def _pct(x) -> str:

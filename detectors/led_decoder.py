@@ -17,13 +17,15 @@ from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
-MIN_ROW_CONFIDENCE = 0.5
+MIN_ROW_CONFIDENCE = 0.65
 """Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`).
 
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
-message that passes the check symbol. 0.5 was chosen on the validation splits of the
-shipped decoder's training sets (seeds 1001-1004), where it removed all 3 such reads and
-cost 1 of 187 messages there; the evaluation renders were not used to choose it.
+message that passes the check symbol. 0.65 is the smallest multiple of 0.05 at which the shipped
+decoder lets at most 0.1 % of the crops through with a wrong message (the target) on the
+validation splits of its training sets, in each preset (`python -m detectors.row_confidence`:
+nominal 1 of 1,291 crops, hard 2 of 2,771; at 0.5 hard lets 4 through); the evaluation renders
+were not used to choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
