@@ -1,0 +1,103 @@
+"""How much placing the rows right is worth for towers the frame cuts at a corner.
+
+For every scored crop (tower >= 24 px) whose box a vertical and a horizontal frame edge cut at
+once, a decoder reads the tower cut four ways: the box as it is, the least completion
+(`datasets.crops.CORNER_GEOMETRY`: as tall as the visible width implies, as wide as the visible
+height implies), that completion with the tapered aspect (`TAPERED_GEOMETRY`), and the true box
+— grown past the cut edges to the tower's true height from the labels (`height_px`) and the
+width the tapered aspect gives it, scaled by the median width / tapered width of the set's uncut
+towers. The true box is not available at run time; it bounds what any completion can give a
+decoder that is not retrained. Also reports each completion's height as a share of the true one.
+
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/corner_completion.py --weights data/weights/cnn_stage9.safetensors \\
+        --data data/eval_nominal data/eval_hard --out benchmarks/results/corner_completion.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+
+def corner_crops(folder: Path, decoder) -> dict:
+    """Row accuracy of `decoder` on one dataset's scored corner-cut crops, cut four ways."""
+    from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges
+    from datasets.io import read_png
+    from datasets.layout import DatasetLayout
+    from datasets.manifest import frame_size
+    from datasets.records import crop_records, row_labels
+    from detectors.scoring import SCORED_MIN_HEIGHT_PX
+
+    layout = DatasetLayout(folder)
+    width, height = frame_size(folder)
+    records = [(s, r) for s in ("train", "val") for r in crop_records(folder, s)]
+    uncut = [r for _, r in records if not any(cut_edges(r["box"], width, height))]
+    width_scale = float(np.median([(r["box"][2] - r["box"][0]) / TAPERED_GEOMETRY.tower_width(r["height_px"], height)
+                                   for r in uncut]))
+    geometry = replace(decoder.geometry, complete_corners=False)  # the crop around a given box, as the decoder cuts
+    least = replace(geometry, complete_corners=True, aspect_taper=CORNER_GEOMETRY.aspect_taper,
+                    tower_aspect=CORNER_GEOMETRY.tower_aspect)
+    tapered = replace(least, tower_aspect=TAPERED_GEOMETRY.tower_aspect, aspect_taper=TAPERED_GEOMETRY.aspect_taper)
+    ways = {"as_cut": [], "least": [], "least_tapered": [], "true_box": []}
+    heights = {"as_cut": [], "least": [], "least_tapered": []}
+    truth, frames = [], {}
+    for split, r in records:
+        top, bottom, left, right = cut_edges(r["box"], width, height)
+        if r["height_px"] < SCORED_MIN_HEIGHT_PX or not ((top or bottom) and (left or right)):
+            continue
+        key = (split, r["image"])
+        if key not in frames:
+            frames = {key: read_png(layout.images(split) / r["image"])}
+        frame = frames[key]
+        x1, y1, x2, y2 = r["box"]
+        tall = max(y2 - y1, r["height_px"])
+        wide = max(x2 - x1, width_scale * TAPERED_GEOMETRY.tower_width(r["height_px"], height))
+        true_box = (x2 - wide if left else x1, y2 - tall if top else y1,
+                    x2 if left else x1 + wide, y2 if top else y1 + tall)
+        ways["as_cut"].append(crop_tower(frame, r["box"], geometry))
+        ways["least"].append(crop_tower(frame, r["box"], least))
+        ways["least_tapered"].append(crop_tower(frame, r["box"], tapered))
+        ways["true_box"].append(crop_tower(frame, true_box, geometry))
+        for name, g in (("as_cut", geometry), ("least", least), ("least_tapered", tapered)):
+            b = complete_clipped_box(r["box"], width, height, g)
+            heights[name].append((b[3] - b[1]) / r["height_px"])
+        truth.append(row_labels(r["rows"]))
+    truth = np.array(truth, dtype=np.int64).reshape(-1, 8)
+    out = {"crops": len(truth), "rows": int(truth.size), "row_accuracy": {}, "height_share_median": {}}
+    for name, crops in ways.items():
+        if crops:
+            pred = decoder.predict_proba(np.stack(crops)).argmax(axis=-1)
+            out["row_accuracy"][name] = float((pred == truth).mean())
+    for name, share in heights.items():
+        out["height_share_median"][name] = float(np.median(share)) if share else None
+    return out
+
+
+def main() -> None:
+    from detectors.shipped import load_decoder
+    from ledcomm.atomic import atomic_write_text
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, nargs="+", required=True, metavar="DIR", help="dataset folders")
+    parser.add_argument("--weights", type=Path, default=None, help="cnn decoder weights (default: shipped)")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/corner_completion.json"))
+    args = parser.parse_args()
+    decoder = load_decoder("cnn", args.weights)
+    result = {"weights": str(args.weights or "shipped"), "sets": {}}
+    for folder in args.data:
+        r = corner_crops(folder, decoder)
+        result["sets"][folder.name] = r
+        acc = ", ".join(f"{k} {100 * v:.1f} %" for k, v in r["row_accuracy"].items())
+        share = ", ".join(f"{k} {v:.2f}" for k, v in r["height_share_median"].items() if v is not None)
+        print(f"{folder.name}: {r['crops']} corner crops; rows read: {acc}; height / true (median): {share}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
