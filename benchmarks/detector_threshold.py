@@ -4,7 +4,8 @@ Runs the detector once over the validation images of the given dataset folders (
 preset: names containing `hard` are hard, the rest nominal), then scores, at each threshold,
 the reflection false-positive rate (`detectors.scoring.reflection_false_positives`) and the share
 of true boxes of each class that a detection of that class with at least that confidence finds
-(IoU >= 0.5, all sizes). The pipeline detects at 0.25 (`Perception(conf=...)`).
+(IoU >= 0.5, all sizes; one detection may find two true boxes, unlike mAP's one-to-one matching).
+The pipeline detects at 0.25 (`Perception(conf=...)`, `detectors.scoring.DETECTION_CONF`).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/detector_threshold.py --data data/train_nominal data/train_hard ... \
         --out benchmarks/results/detector_threshold.json
@@ -66,9 +67,9 @@ def main() -> None:
                 recall[cls_name] = round(found / total, 4) if total else None
             rows.append({"threshold": conf, "reflection_fp": fp["fooled"], "reflected_robots": fp["n"],
                          "reflection_fp_rate": round(fp["value"], 4), "recall": recall})
-            found = ", ".join(f"{k} {v:.2f}" for k, v in recall.items() if v is not None)
+            recalls = ", ".join(f"{k} {v:.2f}" for k, v in recall.items() if v is not None)
             print(f"{name:8s} conf {conf:.2f}  reflection FP {fp['fooled']:4d} / {fp['n']} "
-                  f"({100 * fp['value']:.1f} %)  recall {found}")
+                  f"({100 * fp['value']:.1f} %)  recall {recalls}")
         result["groups"][name] = {"folders": [str(f) for f in folders], "images": len(truths), "at": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")

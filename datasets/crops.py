@@ -53,8 +53,9 @@ class CropGeometry:
             boxes as they are.
         aspect_taper: how the aspect falls as the box widens (see the module docstring);
             0 keeps it fixed.
-        complete_corners: also complete boxes cut on both axes to their least full size
-            (see the module docstring); needs `tower_aspect`.
+        complete_corners: also complete boxes cut at a corner of the frame (one vertical and
+            one horizontal edge) to their least full size (see the module docstring); needs
+            `tower_aspect`.
     """
 
     width: int = 32
@@ -130,7 +131,7 @@ TAPERED_GEOMETRY = CropGeometry(tower_aspect=0.6, aspect_taper=0.87)
 bottom in the first six training sets of `make weights` (2,196 towers, their full height known from the
 labels). It completes such towers of the evaluation renders to 0.99 of their height (median; 10–90 %:
 0.92–1.09) where the fixed 0.56 gives 0.93 (0.84–1.04); a decoder trained on it read the rows no
-better (detectors/weights/README.md, "Crop completion"), so it is not the default."""
+better (detectors/weights/README.md, "Tapered crop completion"), so it is not the default."""
 
 CORNER_GEOMETRY = CropGeometry(complete_corners=True)
 """The default that also completes towers cut at a corner of the frame to their least full size."""
@@ -153,10 +154,11 @@ def complete_clipped_box(box, frame_width: int, frame_height: int,
     A box touching the top or bottom edge (but neither side) gets the height its width
     implies (`geometry.tower_height`), grown away from the edge it touches; one touching
     the left or right edge (but neither top nor bottom) likewise gets the width its height
-    implies (`geometry.tower_width`). A box cut on both axes is grown past both cut edges to
-    those sizes (each at least what is visible) when `geometry.complete_corners` is set, and
-    kept otherwise; a box cut on neither, or already at least that tall / wide, is kept; so
-    is every box when `geometry.tower_aspect` is None.
+    implies (`geometry.tower_width`). A box cut at a corner (one of top / bottom and one of
+    left / right) is grown past both cut edges to those sizes (each at least what is visible)
+    when `geometry.complete_corners` is set, and kept otherwise; a box cut on three or four
+    edges, on neither axis, or already at least that tall / wide, is kept; so is every box
+    when `geometry.tower_aspect` is None.
 
     Args:
         box: `(x1, y1, x2, y2)` in pixels of the full frame.

@@ -47,7 +47,7 @@ def whole_tower_box(box: tuple[float, float, float, float], cam: CameraModel) ->
     """
     x1, y1, x2, y2 = complete_clipped_box(box, cam.width, cam.height, _RANGE_GEOMETRY)
     top, bottom, left, right = cut_edges(box, cam.width, cam.height)
-    if (top or bottom) and (left or right):  # a corner: complete_clipped_box leaves it as it is
+    if (top or bottom) and (left or right):  # cut on both axes, kept above (no complete_corners): grow the height
         grow = max(0.0, _RANGE_GEOMETRY.tower_height(x2 - x1, cam.height) - (y2 - y1))
         y1, y2 = (y1 - grow, y2) if top else (y1, y2 + grow)
     return x1, y1, x2, y2

@@ -47,7 +47,7 @@ def sweep(decoder, groups: Sequence[Sequence[Path]], thresholds: Sequence[float]
     Args:
         decoder: a `LedDecoder` (its crop geometry is used; datasets cut otherwise are cut again).
         groups: lists of dataset folders, each scored together (a preset); named by `group_name`.
-        thresholds: values in [0, 1] to score.
+        thresholds: values in [0, 1] to score (sorted, repeats dropped).
         split: `val`, `train` or `all`.
 
     Returns:
@@ -57,13 +57,13 @@ def sweep(decoder, groups: Sequence[Sequence[Path]], thresholds: Sequence[float]
     Raises:
         ConfigError: a threshold outside [0, 1], no thresholds, no or an empty group, two groups of
             one name, an unknown split.
-        DatasetError: a folder is no finished dataset or a group holds no crops in the split.
+        DatasetError: a folder is no finished dataset or a group holds no scored crops in the split.
     """
     from detectors.led_decoder import read_symbols
-    from detectors.scoring import score_rows_and_messages
+    from detectors.scoring import SCORED_MIN_HEIGHT_PX, score_rows_and_messages
     from detectors.train_decoder import concat_crops, load_crops
 
-    thresholds = [float(t) for t in thresholds]
+    thresholds = sorted({float(t) for t in thresholds})
     if not thresholds or not all(0.0 <= t <= 1.0 for t in thresholds):
         raise ConfigError(f"thresholds must be a non-empty list of numbers in [0, 1], got {thresholds}")
     if not groups or not all(groups):
@@ -81,8 +81,9 @@ def sweep(decoder, groups: Sequence[Sequence[Path]], thresholds: Sequence[float]
     presets = {}
     for preset, members in named.items():
         crops = concat_crops([load_crops(f, s, geometry=decoder.geometry) for f in members for s in splits[split]])
-        if len(crops) == 0:
-            raise DatasetError(f"{', '.join(map(str, members))}: no crops in split {split!r}")
+        if not (crops.heights_px >= SCORED_MIN_HEIGHT_PX).any():
+            raise DatasetError(f"{', '.join(map(str, members))}: no scored crops (tower >= "
+                               f"{SCORED_MIN_HEIGHT_PX:.0f} px) in split {split!r}")
         probs = decoder.predict_proba(crops.images)
         at = []
         for t in thresholds:
@@ -123,7 +124,8 @@ def table(result: dict) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from detectors.led_decoder import MIN_ROW_CONFIDENCE
+    """`python -m detectors.row_confidence`: print the sweep, name the threshold, optionally write JSON."""
+    from detectors.led_decoder import DECODER_NAMES, MIN_ROW_CONFIDENCE
 
     parser = argparse.ArgumentParser(
         prog="python -m detectors.row_confidence",
@@ -135,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, nargs="+", action="append", required=True, metavar="DIR",
                         help="a group of dataset folders (ledcomm render) scored together, e.g. one preset's; "
                              "repeat --data for each group")
-    parser.add_argument("--decoder", default="cnn", help="cnn, vgg16 or classical (default cnn)")
+    parser.add_argument("--decoder", choices=DECODER_NAMES, default="cnn", help="decoder (default cnn)")
     parser.add_argument("--weights", type=Path, default=None, help="decoder weights (default: shipped)")
     parser.add_argument("--split", choices=("val", "train", "all"), default="val", help="which split (default val)")
     parser.add_argument("--thresholds", type=float, nargs="+", default=list(DEFAULT_THRESHOLDS), metavar="P",
@@ -144,6 +146,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="most wrong messages passing the check per scored crop (default 0.001)")
     parser.add_argument("--out", type=Path, default=None, help="also write the sweep as JSON (atomically)")
     args = parser.parse_args(argv)
+    if not 0.0 <= args.target <= 1.0:
+        parser.error(f"--target {args.target}: must be in [0, 1]")
     from detectors.shipped import load_decoder
     from ledcomm.atomic import atomic_write_text
 

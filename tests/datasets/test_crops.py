@@ -1,5 +1,7 @@
 """Tests of datasets/crops.py: the crop geometry shared by training and inference."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -158,12 +160,24 @@ class TestCompleteClippedBox:
         ((280, 0, 320, 100), (280, 0, 330, 100)),        # top-right 40 x 100: grown right to 50
         ((100, 0, 140, 240), (100, 0, 140, 240)),        # top and bottom, no side: still kept
         ((0, 50, 320, 60), (0, 50, 320, 60)),            # left and right, no top or bottom: kept
+        ((0, 0, 200, 240), (0, 0, 200, 240)),            # three edges (top, bottom, left): kept
     ])
     def test_corners_grow_to_their_least_full_size(self, box, expected):
         g = CropGeometry(tower_aspect=0.5, aspect_taper=0.0, complete_corners=True)
         assert complete_clipped_box(box, 320, 240, g) == pytest.approx(expected)
-        one_axis = complete_clipped_box((100, 190, 140, 240), 320, 240, g)
-        assert one_axis == complete_clipped_box((100, 190, 140, 240), 320, 240, CropGeometry(tower_aspect=0.5))
+
+    def test_corner_completion_follows_the_taper(self):
+        g = replace(TAPERED_GEOMETRY, complete_corners=True)
+        x1, y1, x2, y2 = complete_clipped_box((300, 0, 320, 10), 320, 240, g)  # top-right, 20 x 10
+        assert (x1, x2, y2) == (300, 320, 10) and 10 - y1 == pytest.approx(g.tower_height(20, 240))
+        x1, y1, x2, y2 = complete_clipped_box((0, 150, 30, 240), 320, 240, g)  # bottom-left, 30 x 90
+        assert (y1, y2, x2) == (150, 240, 30) and 30 - x1 == pytest.approx(g.tower_width(90, 240))
+
+    def test_corner_completion_leaves_one_edge_cuts_alone(self):
+        g = CropGeometry(tower_aspect=0.5, aspect_taper=0.0, complete_corners=True)
+        for box in ((100, 190, 140, 240), (0, 50, 20, 130), (100, 50, 140, 130)):
+            assert complete_clipped_box(box, 320, 240, g) == complete_clipped_box(
+                box, 320, 240, CropGeometry(tower_aspect=0.5))
 
     def test_a_completed_corner_moves_the_rows_toward_their_places(self):
         # a tower 40 x 80 (aspect 0.5, rows 10 px) whose bottom-left corner lies outside the frame:

@@ -68,6 +68,22 @@ class TestSweep:
             "presets"]["nominal"]["scored_crops"]
 
 
+    def test_thresholds_are_sorted_so_choose_names_the_smallest(self, dataset, tiny_decoder):
+        out = sweep(TorchDecoder.load(tiny_decoder.weights), [[dataset]], thresholds=[0.9, 0.0, 0.9, 0.5])
+        assert out["thresholds"] == [0.0, 0.5, 0.9]
+        assert [a["threshold"] for a in out["presets"]["nominal"]["at"]] == [0.0, 0.5, 0.9]
+
+    def test_group_without_scored_crops_is_refused(self, dataset, tiny_decoder, tmp_path):
+        small = tmp_path / "small"
+        shutil.copytree(dataset, small)
+        for split in ("train", "val"):
+            path = small / "crops" / f"{split}.jsonl"
+            rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            path.write_text("".join(json.dumps({**r, "height_px": 10.0}) + "\n" for r in rows))
+        with pytest.raises(DatasetError, match="no scored crops"):
+            sweep(TorchDecoder.load(tiny_decoder.weights), [[small]])
+
+
 class TestChoose:
     def test_smallest_threshold_every_preset_meets(self):
         assert choose(_result({"nominal": [0.0, 0.0, 0.0], "hard": [0.004, 0.001, 0.0]})) == 0.6
@@ -90,3 +106,5 @@ def test_cli_prints_the_table_and_writes_json(two_presets, tiny_decoder, tmp_pat
     assert data["thresholds"] == [0.5, 0.9] and data["chosen"] == choose(data)
     assert main(["--data", str(tmp_path), "--weights", str(tiny_decoder.weights)]) == 2
     assert "error:" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--data", str(two_presets[0]), "--target", "2"])
