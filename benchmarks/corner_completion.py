@@ -7,7 +7,9 @@ height implies), that completion with the tapered aspect (`TAPERED_GEOMETRY`), a
 — grown past the cut edges to the tower's true height from the labels (`height_px`) and the
 width the tapered aspect gives it, scaled by the median width / tapered width of the set's uncut
 towers. The true box is not available at run time; it bounds what any completion can give a
-decoder that is not retrained. Also reports each completion's height as a share of the true one.
+decoder that is not retrained. `--scales` adds the least completion grown further by each factor
+on its cut axes (what a larger completion at inference would give). Also reports each
+completion's height as a share of the true one, and the rows read over all sets together.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/corner_completion.py --weights data/weights/cnn_stage9.safetensors \\
         --data data/eval_nominal data/eval_hard --out benchmarks/results/corner_completion.json
@@ -23,8 +25,15 @@ from pathlib import Path
 import numpy as np
 
 
-def corner_crops(folder: Path, decoder) -> dict:
-    """Row accuracy of `decoder` on one dataset's scored corner-cut crops, cut four ways."""
+def _grown(box, tall: float, wide: float, top: bool, left: bool) -> tuple[float, float, float, float]:
+    """`box` grown past its cut top (or bottom) edge to `tall` and past its cut left (or right) edge to `wide`."""
+    x1, y1, x2, y2 = box
+    return (x2 - wide if left else x1, y2 - tall if top else y1, x2 if left else x1 + wide, y2 if top else y1 + tall)
+
+
+def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val"),
+                 scales: tuple[float, ...] = ()) -> dict:
+    """Row accuracy of `decoder` on one dataset's scored corner-cut crops, cut four ways (and per scale)."""
     from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges
     from datasets.io import read_png
     from datasets.layout import DatasetLayout
@@ -34,7 +43,7 @@ def corner_crops(folder: Path, decoder) -> dict:
 
     layout = DatasetLayout(folder)
     width, height = frame_size(folder)
-    records = [(s, r) for s in ("train", "val") for r in crop_records(folder, s)]
+    records = [(s, r) for s in splits for r in crop_records(folder, s)]
     uncut = [r for _, r in records if not any(cut_edges(r["box"], width, height))]
     width_scale = float(np.median([(r["box"][2] - r["box"][0]) / TAPERED_GEOMETRY.tower_width(r["height_px"], height)
                                    for r in uncut]))
@@ -42,7 +51,7 @@ def corner_crops(folder: Path, decoder) -> dict:
     least = replace(geometry, complete_corners=True, aspect_taper=CORNER_GEOMETRY.aspect_taper,
                     tower_aspect=CORNER_GEOMETRY.tower_aspect)
     tapered = replace(least, tower_aspect=TAPERED_GEOMETRY.tower_aspect, aspect_taper=TAPERED_GEOMETRY.aspect_taper)
-    ways = {"as_cut": [], "least": [], "least_tapered": [], "true_box": []}
+    ways = {"as_cut": [], "least": [], "least_tapered": [], "true_box": [], **{f"least_x{k:g}": [] for k in scales}}
     heights = {"as_cut": [], "least": [], "least_tapered": []}
     truth, frames = [], {}
     for split, r in records:
@@ -56,12 +65,15 @@ def corner_crops(folder: Path, decoder) -> dict:
         x1, y1, x2, y2 = r["box"]
         tall = max(y2 - y1, r["height_px"])
         wide = max(x2 - x1, width_scale * TAPERED_GEOMETRY.tower_width(r["height_px"], height))
-        true_box = (x2 - wide if left else x1, y2 - tall if top else y1,
-                    x2 if left else x1 + wide, y2 if top else y1 + tall)
+        true_box = _grown(r["box"], tall, wide, top, left)
         ways["as_cut"].append(crop_tower(frame, r["box"], geometry))
         ways["least"].append(crop_tower(frame, r["box"], least))
         ways["least_tapered"].append(crop_tower(frame, r["box"], tapered))
         ways["true_box"].append(crop_tower(frame, true_box, geometry))
+        lx1, ly1, lx2, ly2 = complete_clipped_box(r["box"], width, height, least)
+        for k in scales:
+            grown = _grown(r["box"], k * (ly2 - ly1), k * (lx2 - lx1), top, left)
+            ways[f"least_x{k:g}"].append(crop_tower(frame, grown, geometry))
         for name, g in (("as_cut", geometry), ("least", least), ("least_tapered", tapered)):
             b = complete_clipped_box(r["box"], width, height, g)
             heights[name].append((b[3] - b[1]) / r["height_px"])
@@ -84,16 +96,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, nargs="+", required=True, metavar="DIR", help="dataset folders")
     parser.add_argument("--weights", type=Path, default=None, help="cnn decoder weights (default: shipped)")
+    parser.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
+    parser.add_argument("--scales", type=float, nargs="*", default=[], metavar="K",
+                        help="also the least completion grown by these factors, e.g. 1.05 1.1")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/corner_completion.json"))
     args = parser.parse_args()
     decoder = load_decoder("cnn", args.weights)
-    result = {"weights": str(args.weights or "shipped"), "sets": {}}
+    splits = ("train", "val") if args.split == "all" else (args.split,)
+    result = {"weights": str(args.weights or "shipped"), "split": args.split, "sets": {}}
     for folder in args.data:
-        r = corner_crops(folder, decoder)
+        r = corner_crops(folder, decoder, splits, tuple(args.scales))
         result["sets"][folder.name] = r
         acc = ", ".join(f"{k} {100 * v:.1f} %" for k, v in r["row_accuracy"].items())
         share = ", ".join(f"{k} {v:.2f}" for k, v in r["height_share_median"].items() if v is not None)
         print(f"{folder.name}: {r['crops']} corner crops; rows read: {acc}; height / true (median): {share}")
+    rows = sum(r["rows"] for r in result["sets"].values())
+    if rows and len(args.data) > 1:
+        names = next(iter(result["sets"].values()))["row_accuracy"]
+        result["all"] = {"rows": rows, "row_accuracy": {
+            k: sum(r["row_accuracy"][k] * r["rows"] for r in result["sets"].values() if k in r["row_accuracy"]) / rows
+            for k in names}}
+        print(f"all {rows // 8} corner crops: " + ", ".join(
+            f"{k} {100 * v:.1f} %" for k, v in result["all"]["row_accuracy"].items()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")
