@@ -89,7 +89,7 @@ def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     from detectors.shipped import load_decoder
     from ledcomm.atomic import atomic_write_text
 
@@ -100,7 +100,7 @@ def main() -> None:
     parser.add_argument("--scales", type=float, nargs="*", default=[], metavar="K",
                         help="also the least completion grown by these factors, e.g. 1.05 1.1")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/corner_completion.json"))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     decoder = load_decoder("cnn", args.weights)
     splits = ("train", "val") if args.split == "all" else (args.split,)
     result = {"weights": str(args.weights or "shipped"), "split": args.split, "sets": {}}

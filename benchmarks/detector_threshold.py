@@ -20,7 +20,7 @@ from pathlib import Path
 THRESHOLDS = (0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     from tqdm import tqdm
 
     from datasets.io import read_png
@@ -36,7 +36,7 @@ def main() -> None:
     parser.add_argument("--split", default="val", choices=("train", "val"), help="which split (default val)")
     parser.add_argument("--weights", type=Path, default=None, help="detector weights (default: shipped)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/detector_threshold.json"))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     detector = load_default_detector(args.weights)
     groups: dict[str, list[Path]] = {}

@@ -1,0 +1,56 @@
+"""Tests of benchmarks/corner_completion.py and benchmarks/detector_threshold.py on real renders."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decoder, tmp_path, capsys):
+    from datasets.crops import cut_edges
+    from datasets.records import crop_records
+
+    corners = [r for s in ("train", "val") for r in crop_records(dataset, s)
+               if r["height_px"] >= 24 and (lambda c: (c[0] or c[1]) and (c[2] or c[3]))(cut_edges(r["box"], 320, 240))]
+    assert corners, "the fixture renders hold corner-cut towers"
+    out = tmp_path / "cc.json"
+    load("corner_completion").main(["--weights", str(tiny_decoder.weights), "--data", str(dataset),
+                                    "--scales", "1.1", "--out", str(out)])
+    result = json.loads(out.read_text())["sets"][dataset.name]
+    assert result["crops"] == len(corners) and result["rows"] == 8 * len(corners)
+    assert set(result["row_accuracy"]) == {"as_cut", "least", "least_tapered", "true_box", "least_x1.1"}
+    assert all(0.0 <= v <= 1.0 for v in result["row_accuracy"].values())
+    share = result["height_share_median"]
+    assert share["as_cut"] < 1.0 and share["as_cut"] <= share["least"]  # completion only grows a box
+    assert f"{len(corners)} corner crops" in capsys.readouterr().out
+
+
+def test_detector_threshold_falls_with_confidence(dataset, tmp_path):
+    out = tmp_path / "dt.json"
+    load("detector_threshold").main(["--data", str(dataset), "--out", str(out)])  # the shipped detector
+    doc = json.loads(out.read_text())
+    rows = doc["groups"]["nominal"]["at"]
+    assert rows[0]["recall"]["robot"] > 0.5 and rows[0]["recall"]["led_tower"] > 0.3
+    assert [r["threshold"] for r in rows] == sorted(r["threshold"] for r in rows) and rows[0]["threshold"] == 0.25
+    for lo, hi in zip(rows[:-1], rows[1:], strict=True):  # a higher threshold keeps a subset of the detections
+        assert hi["reflection_fp"] <= lo["reflection_fp"]
+        for cls, value in lo["recall"].items():
+            if value is not None:
+                assert hi["recall"][cls] <= value + 1e-12
+    assert doc["groups"]["nominal"]["images"] == len(list((dataset / "images" / "val").glob("*.png")))
+
+
+@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold"])
+def test_needs_data(name):
+    with pytest.raises(SystemExit):
+        load(name).main([])
