@@ -30,13 +30,14 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up) and eleven decoder stages.
+# Five detector stages (each continues the last, without warm-up) and twelve decoder stages.
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
 SETS9 = $(SETS6) data/train_hard4 data/train_nominal4 data/train_hard5
 SETS12 = $(SETS9) data/train_hard6 data/train_nominal5 data/train_hard7
 SETS14 = $(SETS12) data/train_close_nominal data/train_close_hard
+SETS16 = $(SETS14) data/train_close_nominal2 data/train_close_hard2
 weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
@@ -52,6 +53,8 @@ weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_hard7    --images 4000 --seed 1012 --preset hard
 	$(BIN)/ledcomm render --out data/train_close_nominal --images 2500 --seed 1013 --preset configs/render/close_nominal.yaml
 	$(BIN)/ledcomm render --out data/train_close_hard    --images 2500 --seed 1014 --preset configs/render/close_hard.yaml
+	$(BIN)/ledcomm render --out data/train_close_nominal2 --images 2000 --seed 1015 --preset configs/render/close_nominal.yaml
+	$(BIN)/ledcomm render --out data/train_close_hard2    --images 3000 --seed 1016 --preset configs/render/close_hard.yaml
 	$(BIN)/ledcomm train-detector --data $(SETS2) --out data/weights/yolo_stage1.pt \
 	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage2.pt --init data/weights/yolo_stage1.pt \
@@ -81,8 +84,10 @@ weights: $(STAMP)
 	    --init data/weights/cnn_stage7.safetensors --epochs 30 --lr 1e-3 --patience 30 --seed 7
 	$(BIN)/ledcomm train-decoder --data $(SETS14) --out data/weights/cnn_stage9.safetensors \
 	    --init data/weights/cnn_stage8.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 8
-	$(BIN)/ledcomm train-decoder --data $(SETS14) --out detectors/weights/cnn.safetensors --crops corners \
-	    --init data/weights/cnn_stage9.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 9 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data $(SETS14) --out data/weights/cnn_stage10.safetensors --crops corners \
+	    --init data/weights/cnn_stage9.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 9
+	$(BIN)/ledcomm train-decoder --data $(SETS16) --out detectors/weights/cnn.safetensors --crops corners \
+	    --init data/weights/cnn_stage10.safetensors --epochs 10 --lr 5e-4 --patience 10 --seed 10 --export onnx --half-onnx
 
 # The published robustness figures and the shipped channel model: the shipped decoder behind the
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).

@@ -17,14 +17,14 @@ from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
-MIN_ROW_CONFIDENCE = 0.65
+MIN_ROW_CONFIDENCE = 0.55
 """Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`).
 
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
-message that passes the check symbol. 0.65 is the smallest multiple of 0.05 at which the shipped
+message that passes the check symbol. 0.55 is the smallest multiple of 0.05 at which the shipped
 decoder lets at most 0.1 % of the crops through with a wrong message (the target) on the
 validation splits of its training sets, in each preset (`python -m detectors.row_confidence`:
-nominal 1 of 1,291 crops, hard 2 of 2,771; at 0.5 hard lets 4 through); the evaluation renders
+nominal 1 of 1,571 crops, hard 3 of 3,378; at 0.5 hard lets 5 through); the evaluation renders
 were not used to choose it.
 """
 
