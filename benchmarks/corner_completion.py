@@ -2,14 +2,15 @@
 
 For every scored crop (tower >= 24 px) whose box a vertical and a horizontal frame edge cut at
 once, a decoder reads the tower cut four ways: the box as it is, the least completion
-(`datasets.crops.CORNER_GEOMETRY`: as tall as the visible width implies, as wide as the visible
-height implies), that completion with the tapered aspect (`TAPERED_GEOMETRY`), and the true box
-— grown past the cut edges to the tower's true height from the labels (`height_px`) and the
-width the tapered aspect gives it, scaled by the median width / tapered width of the set's uncut
-towers. The true box is not available at run time; it bounds what any completion can give a
-decoder that is not retrained. `--scales` adds the least completion grown further by each factor
-on its cut axes (what a larger completion at inference would give). Also reports each
-completion's height as a share of the true one, and the rows read over all sets together.
+(`complete_corners` with the decoder's own aspect, as `datasets.crops.CORNER_GEOMETRY` for the
+shipped one: as tall as the visible width implies, as wide as the visible height implies), that
+completion with the tapered aspect (`TAPERED_GEOMETRY`), and the true box — grown past the cut
+edges to the tower's true height from the labels (`height_px`) and the width the tapered aspect
+gives it, scaled by the median width / tapered width of the set's uncut towers. The true box is
+not available at run time; it bounds what any completion can give a decoder that is not
+retrained. `--scales` adds the least completion grown further by each factor on its cut axes
+(what a larger completion at inference would give). Also reports each completion's height as a
+share of the true one, and the rows read over all sets together.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/corner_completion.py --weights data/weights/cnn_stage9.safetensors \\
         --data data/eval_nominal data/eval_hard --out benchmarks/results/corner_completion.json
@@ -34,29 +35,28 @@ def _grown(box, tall: float, wide: float, top: bool, left: bool) -> tuple[float,
 def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val"),
                  scales: tuple[float, ...] = ()) -> dict:
     """Row accuracy of `decoder` on one dataset's scored corner-cut crops, cut four ways (and per scale)."""
-    from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges
+    from datasets.crops import TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges
     from datasets.io import read_png
     from datasets.layout import DatasetLayout
     from datasets.manifest import frame_size
     from datasets.records import crop_records, row_labels
-    from detectors.scoring import SCORED_MIN_HEIGHT_PX
+    from detectors.scoring import CUT_KINDS, SCORED_MIN_HEIGHT_PX, cut_kinds
 
     layout = DatasetLayout(folder)
     width, height = frame_size(folder)
     records = [(s, r) for s in splits for r in crop_records(folder, s)]
-    uncut = [r for _, r in records if not any(cut_edges(r["box"], width, height))]
+    edges = np.array([cut_edges(r["box"], width, height) for _, r in records], dtype=bool).reshape(-1, 4)
+    kinds = cut_kinds(edges)
     width_scale = float(np.median([(r["box"][2] - r["box"][0]) / TAPERED_GEOMETRY.tower_width(r["height_px"], height)
-                                   for r in uncut]))
+                                   for (_, r), kind in zip(records, kinds, strict=True) if kind == 0]))
     geometry = replace(decoder.geometry, complete_corners=False)  # the crop around a given box, as the decoder cuts
-    least = replace(geometry, complete_corners=True, aspect_taper=CORNER_GEOMETRY.aspect_taper,
-                    tower_aspect=CORNER_GEOMETRY.tower_aspect)
+    least = replace(geometry, complete_corners=True)
     tapered = replace(least, tower_aspect=TAPERED_GEOMETRY.tower_aspect, aspect_taper=TAPERED_GEOMETRY.aspect_taper)
     ways = {"as_cut": [], "least": [], "least_tapered": [], "true_box": [], **{f"least_x{k:g}": [] for k in scales}}
     heights = {"as_cut": [], "least": [], "least_tapered": []}
     truth, frames = [], {}
-    for split, r in records:
-        top, bottom, left, right = cut_edges(r["box"], width, height)
-        if r["height_px"] < SCORED_MIN_HEIGHT_PX or not ((top or bottom) and (left or right)):
+    for (split, r), (top, _bottom, left, _right), kind in zip(records, edges, kinds, strict=True):
+        if r["height_px"] < SCORED_MIN_HEIGHT_PX or CUT_KINDS[kind] != "corner":
             continue
         key = (split, r["image"])
         if key not in frames:

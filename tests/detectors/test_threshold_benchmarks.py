@@ -19,9 +19,11 @@ def load(name):
 def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decoder, tmp_path, capsys):
     from datasets.crops import cut_edges
     from datasets.records import crop_records
+    from detectors.scoring import CUT_KINDS, cut_kinds
 
-    corners = [r for s in ("train", "val") for r in crop_records(dataset, s)
-               if r["height_px"] >= 24 and (lambda c: (c[0] or c[1]) and (c[2] or c[3]))(cut_edges(r["box"], 320, 240))]
+    records = [r for s in ("train", "val") for r in crop_records(dataset, s)]
+    kinds = cut_kinds([cut_edges(r["box"], 320, 240) for r in records])
+    corners = [r for r, k in zip(records, kinds, strict=True) if r["height_px"] >= 24 and CUT_KINDS[k] == "corner"]
     assert corners, "the fixture renders hold corner-cut towers"
     out = tmp_path / "cc.json"
     load("corner_completion").main(["--weights", str(tiny_decoder.weights), "--data", str(dataset),
