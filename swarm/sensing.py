@@ -24,6 +24,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from detectors.types import Observation
@@ -87,32 +88,63 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     tpos = np.concatenate([world.robot_pos, world.rat_pos[act], world.grain[:, :2], world.chargers]).reshape(-1, 2)
     trad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m), world.grain[:, 2],
                            np.full(len(world.chargers), c.charger_radius_m)])
-    n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
-    rel = tpos[None, :, :] - world.robot_pos[:, None, :]  # (N, T, 2)
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
-    bearing = (np.arctan2(rel[..., 1], rel[..., 0]) - yaw[:, None] + np.pi) % (2 * np.pi) - np.pi
     reach = np.full(len(kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
-    cand = (dist <= reach[None, :]) & (np.abs(bearing) <= math.radians(fov_deg) / 2) & world.alive[:, None]
-    cand[np.arange(n), np.arange(n)] = False
-    # occlusion: how much of each target a blocker in front of it covers, seen along the ray
-    safe = np.where(dist > 1e-9, dist, 1.0)
-    u = rel / safe[..., None]  # (N, T, 2) ray directions
-    b = rel[:, :n_block, :]  # (N, L, 2) blockers relative to each eye
-    along = np.einsum("ntk,nlk->ntl", u, b)
-    perp = np.abs(u[..., 0:1] * b[:, None, :, 1] - u[..., 1:2] * b[:, None, :, 0])
-    in_front = (along > 0) & (along < (dist - trad[None, :])[..., None])
-    not_self = np.arange(n_block)[None, None, :] != np.arange(len(kinds))[None, :, None]
-    not_eye = np.arange(n_block)[None, None, :] != np.arange(n)[:, None, None]
-    cover = np.clip((trad[None, None, :n_block] - perp + trad[None, :, None]) / (2 * trad[None, :, None]), 0, 1)
-    cover = np.where(in_front & not_self & not_eye, cover, 0.0).max(axis=2) if n_block else np.zeros_like(dist)
-    surface = dist - np.where(np.array(kinds) == "grain", trad, 0.0)[None, :]
+    yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
+    grain = np.zeros(len(kinds), dtype=bool)
+    grain[n + len(act):n + len(act) + len(world.grain)] = True
+    n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
+    eye, target, bearing, surface, cover = _in_view(
+        np.ascontiguousarray(tpos), trad, reach, grain, np.ascontiguousarray(yaw), world.alive, n, n_block,
+        math.radians(fov_deg) / 2)
     out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
-    for i, j in zip(*np.nonzero(cand & (cover < 0.5)), strict=True):
-        out[i].append((kinds[j], index[j], float(bearing[i, j]), max(float(surface[i, j]), 1e-3),
-                       float(cover[i, j])))
+    for i, j, b, s, o in zip(eye.tolist(), target.tolist(), bearing.tolist(), surface.tolist(), cover.tolist(),
+                             strict=True):
+        out[i].append((kinds[j], index[j], b, max(s, 1e-3), o))
     return out
+
+
+@numba.njit(cache=True)
+def _in_view(tpos, trad, reach, grain, yaw, alive, n, n_block, half_fov):
+    """Every (eye, target) pair in view, compiled: in range and field of view, less than half covered.
+
+    `tpos` (T, 2) and `trad` (T,) are the targets (the first `n` are the eyes, the first `n_block`
+    can cover others); `yaw` (n,) where each eye looks. A blocker covers the part of a target it
+    overlaps seen along the ray from the eye, when it stands between the two. Returns
+    (eye, target, bearing, surface distance, cover) arrays, in (eye, target) order.
+    """
+    t_n = len(tpos)
+    eye, target = np.empty(n * t_n, np.int64), np.empty(n * t_n, np.int64)
+    bearing, surface, cover = np.empty(n * t_n), np.empty(n * t_n), np.empty(n * t_n)
+    k = 0
+    for i in range(n):
+        if not alive[i]:
+            continue
+        ex, ey = tpos[i, 0], tpos[i, 1]
+        for j in range(t_n):
+            if j == i:
+                continue
+            rx, ry = tpos[j, 0] - ex, tpos[j, 1] - ey
+            dist = np.hypot(rx, ry)
+            b = (np.arctan2(ry, rx) - yaw[i] + np.pi) % (2 * np.pi) - np.pi
+            if dist > reach[j] or abs(b) > half_fov:
+                continue
+            safe = dist if dist > 1e-9 else 1.0
+            ux, uy = rx / safe, ry / safe
+            cov = 0.0
+            for q in range(n_block):
+                if q == j or q == i:
+                    continue
+                bx, by = tpos[q, 0] - ex, tpos[q, 1] - ey
+                along = ux * bx + uy * by
+                if along > 0 and along < dist - trad[j]:
+                    perp = abs(ux * by - uy * bx)
+                    cov = max(cov, min(max((trad[q] - perp + trad[j]) / (2 * trad[j]), 0.0), 1.0))
+            if cov < 0.5:
+                eye[k], target[k], bearing[k], cover[k] = i, j, b, cov
+                surface[k] = dist - trad[j] if grain[j] else dist
+                k += 1
+    return eye[:k], target[:k], bearing[:k], surface[:k], cover[:k]
 
 
 def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, inspect_m: float) -> GrainReading:

@@ -4,6 +4,10 @@ The same dynamics serve every perception mode; pybullet only receives the poses 
 render them. One `World2D.step(dt, wheels, rng)` integrates wheel speeds with wheel-slip
 noise, moves the rats (wander, seek grain, flee robots, eat), resolves circle and wall
 collisions, counts catches, and drains or charges batteries.
+
+The state lives in numpy arrays; the step itself is one function compiled with numba
+(`_advance`), since a swarm of ten is too small for numpy's per-call cost to pay: the
+random draws stay in numpy, in the order they always had, so a seed gives the same world.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from firmware.config import ArenaMap, grid_zones
@@ -43,6 +48,175 @@ def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -
         (inset, inset), (width - inset, height - inset), (inset, height - inset), (width - inset, inset),
     ]
     return tuple(spots[:n])
+
+
+@numba.njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
+             rat_pos, rat_yaw, rat_active, rat_eating, hold_s, grain, grain_amount, chargers, params, seek_grain):
+    """One physics step in place, compiled: robots, rats, collisions, catches, eating, batteries.
+
+    `params` holds the world's numbers in the order `World2D.__init__` packs them; `slip` (N, 2)
+    and `noise` (M,) are the step's standard-normal draws. Returns (caught (M,) bool, catchers
+    (M, N) bool, depleted (N,) bool, grain eaten).
+    """
+    (top, wheel_base, robot_r, width, height, rat_speed, rat_r, flee_m, wander, damage, catch_m, catch_s,
+     catch_pair_s, charger_r, idle_share, runtime_s, charge_s, slip_sigma) = params
+    n, m, g_n = len(robot_pos), len(rat_pos), len(grain)
+    # robots: differential drive with multiplicative wheel slip
+    for i in range(n):
+        go = 1.0 if alive[i] else 0.0
+        left = min(max(wheels[i, 0], -top), top) * (1.0 + slip_sigma * slip[i, 0]) * go
+        right = min(max(wheels[i, 1], -top), top) * (1.0 + slip_sigma * slip[i, 1]) * go
+        v = 0.5 * (left + right)
+        robot_yaw[i] = _wrap(robot_yaw[i] + (right - left) / wheel_base * dt)
+        robot_pos[i, 0] += v * dt * np.cos(robot_yaw[i])
+        robot_pos[i, 1] += v * dt * np.sin(robot_yaw[i])
+        robot_v[i] = abs(v)
+    # rats: wander, seek the nearest grain stack with grain left, flee live robots within flee_m
+    any_live = False
+    for g in range(g_n):
+        any_live |= grain_amount[g] > 0
+    for r in range(m):
+        hx, hy = np.cos(rat_yaw[r]), np.sin(rat_yaw[r])
+        fx = fy = 0.0
+        fleeing = False
+        for k in range(n):
+            dx, dy = rat_pos[r, 0] - robot_pos[k, 0], rat_pos[r, 1] - robot_pos[k, 1]
+            dist = np.hypot(dx, dy) + 1e-9
+            if dist < flee_m and alive[k]:
+                fleeing = True
+                pull = (flee_m - dist) / flee_m
+                fx += dx / dist * pull
+                fy += dy / dist * pull
+        speed = 0.5 * rat_speed
+        wx, wy = hx, hy
+        if seek_grain and any_live:
+            best, best_d, bx, by = -1, np.inf, 0.0, 0.0
+            for g in range(g_n):
+                if grain_amount[g] > 0:
+                    dx, dy = grain[g, 0] - rat_pos[r, 0], grain[g, 1] - rat_pos[r, 1]
+                    d = np.hypot(dx, dy)
+                    if d < best_d:
+                        best, best_d, bx, by = g, d, dx, dy
+            wx = 0.6 * (bx / (best_d + 1e-9)) + 0.4 * hx
+            wy = 0.6 * (by / (best_d + 1e-9)) + 0.4 * hy
+            rat_eating[r] = (best_d - grain[best, 2] - rat_r < 0.04) and not fleeing
+            if rat_eating[r]:
+                speed = 0.0
+        if fleeing:
+            x, y = rat_pos[r, 0], rat_pos[r, 1]
+            norm = np.hypot(fx, fy) + 1e-9
+            wx = fx / norm + 0.5 * (np.exp(-x / 0.15) - np.exp(-(width - x) / 0.15))
+            wy = fy / norm + 0.5 * (np.exp(-y / 0.15) - np.exp(-(height - y) / 0.15))
+            speed = rat_speed
+        err = _wrap(np.arctan2(wy, wx) - rat_yaw[r])
+        turn = min(max(err, -4 * dt), 4 * dt)
+        rat_yaw[r] = _wrap(rat_yaw[r] + turn + wander * np.sqrt(dt) * noise[r])
+        if rat_active[r]:
+            rat_pos[r, 0] += speed * dt * np.cos(rat_yaw[r])
+            rat_pos[r, 1] += speed * dt * np.sin(rat_yaw[r])
+    # collisions: one relaxation pass, movers against movers, then against grain, then the walls
+    b = n + int(rat_active.sum())
+    movers = np.empty(b, dtype=np.int64)
+    movers[:n] = np.arange(n)
+    movers[n:] = n + np.flatnonzero(rat_active)
+    pos = np.empty((b, 2))
+    rad = np.empty(b)
+    for a in range(b):
+        src = movers[a]
+        if src < n:
+            pos[a, 0], pos[a, 1], rad[a] = robot_pos[src, 0], robot_pos[src, 1], robot_r
+        else:
+            pos[a, 0], pos[a, 1], rad[a] = rat_pos[src - n, 0], rat_pos[src - n, 1], rat_r
+    touching = np.zeros(b, dtype=np.bool_)
+    push = np.zeros((b, 2))
+    for a in range(b):
+        for c in range(b):
+            if a != c:
+                dx, dy = pos[a, 0] - pos[c, 0], pos[a, 1] - pos[c, 1]
+                dist = np.sqrt(dx * dx + dy * dy)
+                overlap = rad[a] + rad[c] - dist
+                touching[a] = touching[a] or overlap > -0.005
+                if overlap > 0:
+                    share = 0.5 * overlap / max(dist, 1e-9)
+                    push[a, 0] += dx * share
+                    push[a, 1] += dy * share
+    pos += push
+    push[:] = 0.0
+    for a in range(b):
+        for g in range(g_n):
+            dx, dy = pos[a, 0] - grain[g, 0], pos[a, 1] - grain[g, 1]
+            dist = np.sqrt(dx * dx + dy * dy)
+            overlap = rad[a] + grain[g, 2] - dist
+            touching[a] = touching[a] or overlap > -0.005
+            if overlap > 0:
+                share = overlap / max(dist, 1e-9)
+                push[a, 0] += dx * share
+                push[a, 1] += dy * share
+    pos += push
+    for a in range(b):
+        lo, hi_x, hi_y = rad[a], width - rad[a], height - rad[a]
+        touching[a] = (touching[a] or pos[a, 0] <= lo + 0.005 or pos[a, 0] >= hi_x - 0.005
+                       or pos[a, 1] <= lo + 0.005 or pos[a, 1] >= hi_y - 0.005)
+        x, y = min(max(pos[a, 0], lo), hi_x), min(max(pos[a, 1], lo), hi_y)
+        src = movers[a]
+        if src < n:
+            robot_pos[src, 0], robot_pos[src, 1] = x, y
+            contact[src] = touching[a]
+        else:
+            rat_pos[src - n, 0], rat_pos[src - n, 1] = x, y
+    # catches: a rat held within catch_m long enough (sooner by two robots) is neutralised
+    caught = np.zeros(m, dtype=np.bool_)
+    catchers = np.zeros((m, n), dtype=np.bool_)
+    for r in range(m if rat_active.any() else 0):
+        if not rat_active[r]:
+            hold_s[r] = 0.0
+            continue
+        count = 0
+        for k in range(n):
+            if alive[k] and np.hypot(rat_pos[r, 0] - robot_pos[k, 0], rat_pos[r, 1] - robot_pos[k, 1]) <= catch_m:
+                catchers[r, k] = True
+                count += 1
+        hold_s[r] = hold_s[r] + dt if count > 0 else 0.0
+        if count > 0 and hold_s[r] >= (catch_pair_s if count >= 2 else catch_s) - 1e-9:
+            rat_active[r] = False
+            rat_eating[r] = False
+            caught[r] = True
+    # eating: each eating rat bites the stack whose surface is nearest
+    eaten = 0.0
+    for r in range(m):
+        if rat_eating[r] and rat_active[r] and g_n:
+            best, best_d = 0, np.inf
+            for g in range(g_n):
+                d = np.hypot(grain[g, 0] - rat_pos[r, 0], grain[g, 1] - rat_pos[r, 1]) - grain[g, 2]
+                if d < best_d:
+                    best, best_d = g, d
+            bite = min(damage * dt, grain_amount[best])
+            grain_amount[best] -= bite
+            eaten += bite
+    # batteries: drain with motion, charge on a charger
+    depleted = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        on = False
+        for h in range(len(chargers)):
+            on |= np.hypot(robot_pos[i, 0] - chargers[h, 0], robot_pos[i, 1] - chargers[h, 1]) <= charger_r
+        charging[i] = on and alive[i] and battery[i] < 1.0
+        if charging[i]:
+            level = battery[i] + dt / charge_s
+        elif alive[i]:
+            level = battery[i] - (idle_share + (1.0 - idle_share) * robot_v[i] / top) / runtime_s * dt
+        else:
+            level = battery[i]
+        battery[i] = min(max(level, 0.0), 1.0)
+        if alive[i] and not battery[i] > 0.0:
+            alive[i] = False
+            depleted[i] = True
+    return caught, catchers, depleted, eaten
 
 
 class World2D:
@@ -101,6 +275,11 @@ class World2D:
         self.grain_lost = 0.0
         self.rat_eating = np.zeros(m, dtype=bool)
         self._pending = sorted(config.anomalies, key=lambda a: a.t_s)
+        rc, b = config.rat, config.battery
+        self._params = tuple(float(v) for v in (
+            config.robot_speed_mps, config.wheel_base_m, config.robot_radius_m, w, h, rc.speed_mps, rc.radius_m,
+            rc.flee_m, rc.wander_rad_s, rc.damage_per_s, config.catch_m, config.catch_s, config.catch_pair_s,
+            config.charger_radius_m, b.idle_share, b.runtime_s, b.charge_s, config.slip_sigma))
 
     # -- layout ------------------------------------------------------------------------------
 
@@ -145,21 +324,18 @@ class World2D:
         c, report = self.config, StepReport()
         self.time_s += dt
         self._anomalies(dt, rng, report)
-        # robots: differential drive with multiplicative wheel slip
-        top = c.robot_speed_mps
-        wheels = np.clip(np.asarray(wheels, dtype=float), -top, top)
-        slip = 1.0 + c.slip_sigma * rng.standard_normal(wheels.shape)
-        left, right = (wheels * slip * self.alive[:, None]).T
-        v = 0.5 * (left + right)
-        omega = (right - left) / c.wheel_base_m
-        self.robot_yaw = (self.robot_yaw + omega * dt + np.pi) % (2 * np.pi) - np.pi
-        self.robot_pos += (v * dt)[:, None] * np.stack([np.cos(self.robot_yaw), np.sin(self.robot_yaw)], axis=1)
-        self.robot_v = np.abs(v)
-        self._move_rats(dt, rng)
-        self._collide()
-        self._catch(dt, report)
-        self._eat(dt, report)
-        self._batteries(dt, report)
+        wheels = np.ascontiguousarray(wheels, dtype=float)
+        slip = rng.standard_normal(wheels.shape)
+        noise = rng.standard_normal(len(self.rat_pos)) if len(self.rat_pos) else np.zeros(0)
+        caught, catchers, depleted, eaten = _advance(
+            dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
+            self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
+            self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
+        report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
+                                  for r in np.flatnonzero(caught))
+        report.depleted.extend(int(i) for i in np.flatnonzero(depleted))
+        self.grain_lost += eaten
+        report.grain_eaten = eaten
         return report
 
     def _anomalies(self, dt: float, rng: np.random.Generator, report: StepReport) -> None:
@@ -174,128 +350,6 @@ class World2D:
                 kind = int(rng.integers(len(ANOMALY_KINDS)))
                 self.anomaly[g] = kind
                 report.anomalies.append((int(g), ANOMALY_KINDS[kind]))
-
-    def _move_rats(self, dt: float, rng: np.random.Generator) -> None:
-        rc = self.config.rat
-        m = len(self.rat_pos)
-        if m == 0:
-            return
-        active = self.rat_active
-        heading = np.stack([np.cos(self.rat_yaw), np.sin(self.rat_yaw)], axis=1)
-        speed = np.full(m, 0.5 * rc.speed_mps)
-        # flee: away from every live robot within flee_m, the closer the stronger
-        d = self.rat_pos[:, None, :] - self.robot_pos[None, :, :]
-        dist = np.hypot(d[..., 0], d[..., 1]) + 1e-9
-        near = (dist < rc.flee_m) & self.alive[None, :]
-        flee = (d / dist[..., None] * ((rc.flee_m - dist) / rc.flee_m * near)[..., None]).sum(axis=1)
-        fleeing = near.any(axis=1)
-        # walls push a fleeing rat along them instead of into a corner
-        w, h = self.config.width_m, self.config.height_m
-        x, y = self.rat_pos[:, 0], self.rat_pos[:, 1]
-        wall = np.stack([np.exp(-x / 0.15) - np.exp(-(w - x) / 0.15), np.exp(-y / 0.15) - np.exp(-(h - y) / 0.15)], 1)
-        desire = heading.copy()
-        if rc.seek_grain and len(self.grain):
-            live = self.grain_amount > 0
-            if live.any():
-                g = self.grain[live]
-                dg = g[None, :, :2] - self.rat_pos[:, None, :]
-                gd = np.hypot(dg[..., 0], dg[..., 1])
-                nearest = np.argmin(gd, axis=1)
-                to_grain = dg[np.arange(m), nearest] / (gd[np.arange(m), nearest, None] + 1e-9)
-                desire = 0.6 * to_grain + 0.4 * heading
-                self.rat_eating = (gd[np.arange(m), nearest] - g[nearest, 2] - rc.radius_m < 0.04) & ~fleeing
-                speed = np.where(self.rat_eating, 0.0, speed)
-        desire = np.where(fleeing[:, None], flee / (np.hypot(flee[:, 0], flee[:, 1])[:, None] + 1e-9) + 0.5 * wall,
-                          desire)
-        speed = np.where(fleeing, rc.speed_mps, speed)
-        want = np.arctan2(desire[:, 1], desire[:, 0])
-        err = (want - self.rat_yaw + np.pi) % (2 * np.pi) - np.pi
-        noise = rc.wander_rad_s * math.sqrt(dt) * rng.standard_normal(m)
-        self.rat_yaw = (self.rat_yaw + np.clip(err, -4 * dt, 4 * dt) + noise + np.pi) % (2 * np.pi) - np.pi
-        step = (speed * dt * active)[:, None] * np.stack([np.cos(self.rat_yaw), np.sin(self.rat_yaw)], axis=1)
-        self.rat_pos += step
-
-    def _collide(self) -> None:
-        """Push overlapping circles apart (movers only; grain is static) and keep all inside the walls.
-
-        One relaxation pass per physics step: at these speeds a body moves a few centimetres a
-        step, so overlaps stay small and one pass resolves them.
-        """
-        c = self.config
-        n = len(self.robot_pos)
-        act = np.flatnonzero(self.rat_active)
-        pos = np.concatenate([self.robot_pos, self.rat_pos[act]])
-        rad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m)])
-        d = pos[:, None, :] - pos[None, :, :]
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-        np.fill_diagonal(dist, np.inf)
-        overlap = rad[:, None] + rad[None, :] - dist
-        touching = (overlap > -0.005).any(axis=1)
-        hit = overlap > 0
-        if hit.any():
-            share = np.divide(0.5 * overlap, np.maximum(dist, 1e-9), out=np.zeros_like(dist), where=hit)
-            pos += np.einsum("ijk,ij->ik", d, share)
-        if len(self.grain):
-            dg = pos[:, None, :] - self.grain[None, :, :2]
-            gd = np.sqrt(np.einsum("ijk,ijk->ij", dg, dg))
-            gover = rad[:, None] + self.grain[None, :, 2] - gd
-            touching |= (gover > -0.005).any(axis=1)
-            ghit = gover > 0
-            if ghit.any():
-                share = np.divide(gover, np.maximum(gd, 1e-9), out=np.zeros_like(gd), where=ghit)
-                pos += np.einsum("ijk,ij->ik", dg, share)
-        lo, hi_x, hi_y = rad, c.width_m - rad, c.height_m - rad
-        touching |= (pos[:, 0] <= lo + 0.005) | (pos[:, 0] >= hi_x - 0.005) | (pos[:, 1] <= lo + 0.005)
-        touching |= pos[:, 1] >= hi_y - 0.005
-        np.clip(pos[:, 0], lo, hi_x, out=pos[:, 0])
-        np.clip(pos[:, 1], lo, hi_y, out=pos[:, 1])
-        self.robot_pos = pos[:n]
-        self.rat_pos[act] = pos[n:]
-        self.contact = touching[:n]
-
-    def _catch(self, dt: float, report: StepReport) -> None:
-        c = self.config
-        if not self.rat_active.any():
-            return
-        d = self.rat_pos[:, None, :] - self.robot_pos[None, :, :]
-        within = (np.hypot(d[..., 0], d[..., 1]) <= c.catch_m) & self.alive[None, :]
-        count = within.sum(axis=1)
-        self.hold_s = np.where((count > 0) & self.rat_active, self.hold_s + dt, 0.0)
-        need = np.where(count >= 2, c.catch_pair_s, c.catch_s)
-        for r in np.flatnonzero(self.rat_active & (count > 0) & (self.hold_s >= need - 1e-9)):
-            self.rat_active[r] = False
-            self.rat_eating[r] = False
-            report.neutralised.append((int(r), tuple(int(i) for i in np.flatnonzero(within[r]))))
-
-    def _eat(self, dt: float, report: StepReport) -> None:
-        rc = self.config.rat
-        eating = self.rat_eating & self.rat_active
-        if not eating.any() or not len(self.grain):
-            return
-        dg = self.grain[None, :, :2] - self.rat_pos[:, None, :]
-        gd = np.hypot(dg[..., 0], dg[..., 1]) - self.grain[None, :, 2]
-        for r in np.flatnonzero(eating):
-            g = int(np.argmin(gd[r]))
-            bite = min(rc.damage_per_s * dt, self.grain_amount[g])
-            self.grain_amount[g] -= bite
-            self.grain_lost += bite
-            report.grain_eaten += bite
-
-    def _batteries(self, dt: float, report: StepReport) -> None:
-        b = self.config.battery
-        top = self.config.robot_speed_mps
-        drain = (b.idle_share + (1.0 - b.idle_share) * self.robot_v / top) / b.runtime_s * dt
-        if len(self.chargers):
-            d = self.robot_pos[:, None, :] - self.chargers[None, :, :]
-            on = (np.hypot(d[..., 0], d[..., 1]) <= self.config.charger_radius_m).any(axis=1)
-        else:
-            on = np.zeros(len(self.robot_pos), dtype=bool)
-        self.charging = on & self.alive & (self.battery < 1.0)
-        before = self.alive.copy()
-        self.battery = np.where(self.charging, self.battery + dt / b.charge_s, self.battery - drain * self.alive)
-        self.battery = np.clip(self.battery, 0.0, 1.0)
-        self.alive = self.alive & (self.battery > 0.0)
-        report.depleted.extend(int(i) for i in np.flatnonzero(before & ~self.alive))
 
     # -- queries -----------------------------------------------------------------------------
 
