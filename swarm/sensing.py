@@ -67,12 +67,14 @@ class ReadStats:
 
 
 def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
-                  heading: np.ndarray | None = None) -> list[list[tuple[str, int, float, float, float]]]:
+                  heading: np.ndarray | None = None,
+                  kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
     """What each robot's camera can see (all observers at once, in numpy).
 
     Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
-    yaw); bearings are relative to it.
+    yaw); bearings are relative to it. Only things of `kinds` are listed (all of them hide
+    what is behind them all the same).
 
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
@@ -81,35 +83,36 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     c = world.config
     n = len(world.robot_pos)
     act = np.flatnonzero(world.rat_active)
-    kinds = ["robot"] * n + ["rat"] * len(act) + ["grain"] * len(world.grain) + ["charger"] * len(world.chargers)
+    target_kinds = ["robot"] * n + ["rat"] * len(act) + ["grain"] * len(world.grain) + ["charger"] * len(world.chargers)
     index = [*range(n), *act.tolist(), *range(len(world.grain)), *range(len(world.chargers))]
-    if not kinds:
+    if not target_kinds:
         return [[] for _ in range(n)]
     tpos = np.concatenate([world.robot_pos, world.rat_pos[act], world.grain[:, :2], world.chargers]).reshape(-1, 2)
     trad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m), world.grain[:, 2],
                            np.full(len(world.chargers), c.charger_radius_m)])
-    reach = np.full(len(kinds), range_m)
+    reach = np.full(len(target_kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
-    grain = np.zeros(len(kinds), dtype=bool)
-    grain[n + len(act):n + len(act) + len(world.grain)] = True
+    grain = np.array([k == "grain" for k in target_kinds])
+    wanted = np.array([k in kinds for k in target_kinds])
     n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
     eye, target, bearing, surface, cover = _in_view(
-        np.ascontiguousarray(tpos), trad, reach, grain, np.ascontiguousarray(yaw), world.alive, n, n_block,
+        np.ascontiguousarray(tpos), trad, reach, grain, wanted, np.ascontiguousarray(yaw), world.alive, n, n_block,
         math.radians(fov_deg) / 2)
     out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
     for i, j, b, s, o in zip(eye.tolist(), target.tolist(), bearing.tolist(), surface.tolist(), cover.tolist(),
                              strict=True):
-        out[i].append((kinds[j], index[j], b, max(s, 1e-3), o))
+        out[i].append((target_kinds[j], index[j], b, max(s, 1e-3), o))
     return out
 
 
 @numba.njit(cache=True)
-def _in_view(tpos, trad, reach, grain, yaw, alive, n, n_block, half_fov):
-    """Every (eye, target) pair in view, compiled: in range and field of view, less than half covered.
+def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov):
+    """Every (eye, wanted target) pair in view, compiled: in range and field of view, less than half covered.
 
     `tpos` (T, 2) and `trad` (T,) are the targets (the first `n` are the eyes, the first `n_block`
-    can cover others); `yaw` (n,) where each eye looks. A blocker covers the part of a target it
+    can cover others); `grain` and `wanted` (T,) bool mark grain stacks and the targets to list;
+    `yaw` (n,) where each eye looks. A blocker covers the part of a target it
     overlaps seen along the ray from the eye, when it stands between the two. Returns
     (eye, target, bearing, surface distance, cover) arrays, in (eye, target) order.
     """
@@ -122,7 +125,7 @@ def _in_view(tpos, trad, reach, grain, yaw, alive, n, n_block, half_fov):
             continue
         ex, ey = tpos[i, 0], tpos[i, 1]
         for j in range(t_n):
-            if j == i:
+            if j == i or not wanted[j]:
                 continue
             rx, ry = tpos[j, 0] - ex, tpos[j, 1] - ey
             dist = np.hypot(rx, ry)
@@ -168,8 +171,8 @@ def sweep_grain_readings(world: World2D, inspect_m: float) -> list[tuple[GrainRe
     `channel` mode on the turret schedule).
     """
     c = world.config
-    return [tuple(grain_reading(world, j, b, d, inspect_m) for kind, j, b, d, _ in seen if kind == "grain")
-            for seen in visible_table(world, c.fov_deg, c.range_m)]
+    return [tuple(grain_reading(world, j, b, d, inspect_m) for _kind, j, b, d, _ in seen)
+            for seen in visible_table(world, c.fov_deg, c.range_m, kinds=("grain",))]
 
 
 class GeometricPerception:

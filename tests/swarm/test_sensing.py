@@ -49,6 +49,15 @@ class TestVisibility:
         assert [s[0] for s in seen] == ["grain"]
         assert seen[0][3] == pytest.approx(0.8)  # grain distance is to its surface
 
+    def test_kinds_lists_only_those_but_all_still_hide(self):
+        w = world(((0.5, 1.0, 0.0), (1.5, 1.0, 0.0), (2.5, 1.0, 0.0)), rats=((1.0, 0.5),),
+                  grain=((1.5, 2.2, 0.2), (2.8, 1.0, 0.1)))
+        everything = visible_table(w, 240.0, 3.5)[0]
+        assert sorted(s[:2] for s in everything) == [("grain", 0), ("rat", 0), ("robot", 1)]  # robot 1 hides the rest
+        grain_only = visible_table(w, 240.0, 3.5, kinds=("grain",))[0]
+        assert grain_only == [s for s in everything if s[0] == "grain"]
+        assert [s[:2] for s in visible_table(w, 240.0, 3.5, kinds=("robot", "rat"))[0]] == [("robot", 1), ("rat", 0)]
+
     def test_dead_robot_sees_nothing(self):
         w = world(((1.0, 1.0, 0.0), (2.0, 1.0, 0.0)))
         w.alive[0] = False
