@@ -1,0 +1,81 @@
+"""Swarm speed of this checkout against another one (e.g. the previous release), side by side.
+
+Runs the same episode (seed 0, 4 rats, empathetic robots, a fixed simulated time; camera mode at
+320×240 and 4 Hz) for each robot count, alternating between the checkouts for `--repeats`
+rounds, and reports the best real-time factor of each (the machine is shared: the best of a few
+runs is the least disturbed) and their ratio. In camera mode this checkout runs twice: with its
+default render workers and with none (`render_workers=0`, everything in one process). Each
+checkout uses its own shipped weights.
+
+    git worktree add /tmp/ledcomm_prev <commit>
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_speed_sbs.py --baseline /tmp/ledcomm_prev
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_speed_sbs.py --baseline /tmp/ledcomm_prev --mode channel
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+EPISODE = """
+import json, sys
+from swarm.config import EpisodeConfig, WorldConfig
+from swarm.episode import run_episode
+mode, robots, sim_s, workers = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+extra = {} if workers == "-" else {"render_workers": int(workers)}
+cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=0,
+                    duration_s=sim_s, stop_at_goal=False, **extra)
+m = run_episode(cfg).metrics
+print(json.dumps({"rtf": m["real_time_factor"], "share": m["time_share"], "reads": m["messages_read"],
+                  "workers": getattr(cfg, "workers", 0) if mode == "camera" else None}))
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", required=True, type=Path, help="the other checkout (its own shipped weights)")
+    parser.add_argument("--mode", choices=("camera", "channel", "oracle"), default="camera")
+    parser.add_argument("--robots", type=int, nargs="+", default=[5, 10])
+    parser.add_argument("--sim-s", type=float, default=None,
+                        help="simulated seconds an episode (default: 10 in camera mode, 120 otherwise)")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--out", default=None, help="JSON (default: benchmarks/results/bench_speed_sbs_MODE.json)")
+    args = parser.parse_args(argv)
+    if not (args.baseline / "swarm" / "episode.py").is_file():
+        parser.error(f"--baseline {args.baseline}: not a ledcomm checkout (no swarm/episode.py)")
+    sim_s = args.sim_s if args.sim_s is not None else (10.0 if args.mode == "camera" else 120.0)
+    here = Path(__file__).resolve().parent.parent
+    variants = [("baseline", args.baseline, "-"), ("this", here, "-")]
+    if args.mode == "camera":
+        variants.append(("this, no render workers", here, "0"))
+    runs: dict[str, list[dict]] = {}
+    for rep in range(args.repeats):
+        for robots in args.robots:
+            for name, path, workers in variants:
+                done = subprocess.run([sys.executable, "-c", EPISODE, args.mode, str(robots), str(sim_s), workers],
+                                      cwd=path, capture_output=True, text=True, env=dict(os.environ), check=True)
+                row = json.loads(done.stdout.strip().splitlines()[-1])
+                runs.setdefault(f"{name} | {robots} robots", []).append(row)
+                print(rep, robots, name, row["rtf"], {k: v for k, v in row["share"].items() if v}, flush=True)
+    best = {k: max(r["rtf"] for r in v) for k, v in runs.items()}
+    ratio = {}
+    for robots in args.robots:
+        b, t = best[f"baseline | {robots} robots"], best[f"this | {robots} robots"]
+        ratio[f"{robots} robots"] = round(t / b, 3)
+        print(f"{args.mode} mode, {robots} robots: baseline {b}x, this {t}x real time -> {t / b:.2f}x faster")
+    out = Path(args.out or f"benchmarks/results/bench_speed_sbs_{args.mode}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps({"baseline": str(args.baseline), "mode": args.mode, "sim_s": sim_s,
+                               "best_real_time_factor": best, "this_over_baseline": ratio, "runs": runs},
+                              indent=2) + "\n")
+    tmp.replace(out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
