@@ -41,6 +41,8 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
                         duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
                         detector=detector, decoder=decoder, render_workers=render_workers)
+    if mode != "camera":  # one simulated second first: what a process loads once (compiled code) is not timed
+        run_episode(EpisodeConfig(world=cfg.world, mode=mode, seed=seed + 1, duration_s=1.0))
     t0, c0 = time.perf_counter(), _cpu_s()
     m = run_episode(cfg).metrics
     total, cpu = time.perf_counter() - t0, _cpu_s() - c0
@@ -73,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resolution", default="320x240")
     parser.add_argument("--camera-hz", type=float, default=4.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="runs of each oracle / channel row; the fastest is kept (the least disturbed)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
     parser.add_argument("--decoder", default=None, help="decoder name or weights (camera mode; default: shipped cnn)")
     parser.add_argument("--render-workers", type=int, nargs="+", default=[None],
@@ -89,8 +93,10 @@ def main(argv: list[str] | None = None) -> int:
         for robots in args.robots:
             for workers in (args.render_workers if mode == "camera" else [None]):
                 sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
-                row = run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder,
-                          workers)
+                tries = [run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder,
+                             workers) for _ in range(1 if mode == "camera" else max(1, args.repeats))]
+                row = max(tries, key=lambda r: r["real_time_factor"])
+                row["real_time_factor_runs"] = [r["real_time_factor"] for r in tries]
                 row["detector"] = args.detector or "shipped"
                 row["decoder"] = args.decoder or "shipped cnn"
                 rows.append(row)
