@@ -201,9 +201,12 @@ def export_onnx(
     finally:
         config_path(tmp).unlink()
     diff = float(np.abs(ref - got).max())
-    if diff > atol or (half_weights and (ref.argmax(-1) != got.argmax(-1)).any()):
+    flipped = int((ref.argmax(-1) != got.argmax(-1)).sum()) if half_weights else 0
+    if diff > atol or flipped:
         tmp.unlink()
-        raise WeightsError(f"ONNX export of {weights} differs from torch by {diff:.2e} (> {atol:.0e})")
+        why = f"logits differ by {diff:.2e} (> {atol:.0e})" if diff > atol else (
+            f"{flipped} of {ref.shape[0] * ref.shape[1]} rows pick another class")
+        raise WeightsError(f"ONNX export of {weights} disagrees with torch: {why}")
     os.replace(tmp, out)
     write_config(out, net.config)
     return out

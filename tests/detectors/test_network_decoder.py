@@ -138,7 +138,7 @@ class TestOnnx:
         assert (ref.argmax(-1) == got.argmax(-1)).all()
 
     def test_failed_export_check_leaves_nothing(self, saved_cnn, tmp_path):
-        with pytest.raises(WeightsError, match="differs from torch"):
+        with pytest.raises(WeightsError, match="disagrees with torch: logits differ by"):
             export_onnx(saved_cnn, tmp_path / "x.onnx", atol=-1.0)
         assert list(tmp_path.iterdir()) == []
 
