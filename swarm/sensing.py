@@ -31,7 +31,7 @@ from detectors.types import Observation
 from firmware.percept import GrainReading, Percept
 from ledcomm.channel import ChannelModel, Outcome
 from ledcomm.codec import decode, encode
-from ledcomm.errors import DecodeError
+from ledcomm.errors import ConfigError, DecodeError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
@@ -69,7 +69,7 @@ class ReadStats:
 def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
                   heading: np.ndarray | None = None,
                   kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
-    """What each robot's camera can see (all observers at once, in numpy).
+    """What each robot's camera can see (all observers at once; the pairs in a compiled loop).
 
     Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
@@ -79,6 +79,9 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
         things in view (distance to the surface for grain stacks); dead robots see nothing.
+
+    Raises:
+        ConfigError: `heading` is not (N,).
     """
     c = world.config
     n = len(world.robot_pos)
@@ -93,6 +96,8 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     reach = np.full(len(target_kinds), range_m)
     reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
+    if yaw.shape != (n,):  # the compiled table does not check its indices
+        raise ConfigError(f"heading: shape {yaw.shape}, expected ({n},)")
     grain = np.array([k == "grain" for k in target_kinds])
     wanted = np.array([k in kinds for k in target_kinds])
     n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing

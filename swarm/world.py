@@ -19,6 +19,7 @@ import numba
 import numpy as np
 
 from firmware.config import ArenaMap, grid_zones
+from ledcomm.errors import ConfigError
 from swarm.config import ANOMALY_KINDS, WorldConfig
 
 NO_ANOMALY = -1
@@ -320,11 +321,16 @@ class World2D:
             wheels: (N, 2) commanded (left, right) wheel speeds, m/s (clipped to the top
                 speed by the motor driver).
             rng: wheel slip, rat wander and random anomalies.
+
+        Raises:
+            ConfigError: `wheels` is not (N, 2).
         """
+        wheels = np.ascontiguousarray(wheels, dtype=float)
+        if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
+            raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
         c, report = self.config, StepReport()
         self.time_s += dt
         self._anomalies(dt, rng, report)
-        wheels = np.ascontiguousarray(wheels, dtype=float)
         slip = rng.standard_normal(wheels.shape)
         noise = rng.standard_normal(len(self.rat_pos)) if len(self.rat_pos) else np.zeros(0)
         caught, catchers, depleted, eaten = _advance(

@@ -7,6 +7,7 @@ import pytest
 
 from ledcomm.channel import default_model
 from ledcomm.codec import decode
+from ledcomm.errors import ConfigError
 from ledcomm.message import Message, SignalType
 from swarm.config import Anomaly, Placement, WorldConfig
 from swarm.sensing import COLOUR_RANGE_M, GeometricPerception, grain_reading, visible_table
@@ -57,6 +58,11 @@ class TestVisibility:
         grain_only = visible_table(w, 240.0, 3.5, kinds=("grain",))[0]
         assert grain_only == [s for s in everything if s[0] == "grain"]
         assert [s[:2] for s in visible_table(w, 240.0, 3.5, kinds=("robot", "rat"))[0]] == [("robot", 1), ("rat", 0)]
+
+    def test_heading_of_the_wrong_length_is_refused(self):
+        w = world(((1.0, 1.0, 0.0), (2.0, 1.0, 0.0)))
+        with pytest.raises(ConfigError, match=r"heading: shape \(3,\), expected \(2,\)"):
+            visible_table(w, 60.0, 3.5, heading=np.zeros(3))
 
     def test_dead_robot_sees_nothing(self):
         w = world(((1.0, 1.0, 0.0), (2.0, 1.0, 0.0)))

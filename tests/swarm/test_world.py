@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from ledcomm.errors import ConfigError
 from swarm.config import Anomaly, BatteryConfig, Placement, RatConfig, WorldConfig
 from swarm.world import NO_ANOMALY, World2D, charger_positions
 
@@ -45,6 +46,14 @@ class TestKinematics:
         run(a, [[0.2, 0.2]], 2.0, seed=4)
         run(b, [[0.2, 0.2]], 2.0, seed=4)
         assert np.array_equal(a.robot_pos, b.robot_pos) and a.robot_pos[0, 0] != pytest.approx(1.4, abs=1e-6)
+
+    @pytest.mark.parametrize("wheels", [[0.2, 0.2], [[0.2, 0.2], [0.1, 0.1]], [[0.2, 0.2, 0.2]]])
+    def test_wheels_of_the_wrong_shape_are_refused_before_anything_moves(self, wheels):
+        w = world()
+        before = (w.robot_pos.copy(), w.time_s)
+        with pytest.raises(ConfigError, match=r"wheels: shape .* expected \(1, 2\)"):
+            w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
+        assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
 
 
 class TestCollisions:
