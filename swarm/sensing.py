@@ -111,7 +111,9 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(numba.types.Tuple((numba.int64[:], numba.int64[:], numba.float64[:], numba.float64[:], numba.float64[:]))(
+    numba.float64[:, :], numba.float64[:], numba.float64[:], numba.boolean[:], numba.boolean[:], numba.float64[:],
+    numba.boolean[:], numba.int64, numba.int64, numba.float64), cache=True)  # compiled (or loaded) on import
 def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov):
     """Every (eye, wanted target) pair in view, compiled: in range and field of view, less than half covered.
 

@@ -8,6 +8,8 @@ collisions, counts catches, and drains or charges batteries.
 The state lives in numpy arrays; the step itself is one function compiled with numba
 (`_advance`), since a swarm of ten is too small for numpy's per-call cost to pay: the
 random draws stay in numpy, in the order they always had, so a seed gives the same world.
+It is compiled when this module is first imported (a few seconds; then cached beside the
+source and loaded in a fraction of a second), so no episode's clock counts it.
 """
 
 from __future__ import annotations
@@ -51,12 +53,17 @@ def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -
     return tuple(spots[:n])
 
 
-@numba.njit(cache=True)
+_F1, _F2, _B1, _B2 = numba.float64[:], numba.float64[:, :], numba.boolean[:], numba.boolean[:, :]
+
+
+@numba.njit(numba.float64(numba.float64), cache=True)
 def _wrap(a: float) -> float:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@numba.njit(cache=True)
+@numba.njit(numba.types.Tuple((numba.boolean[::1], numba.boolean[:, ::1], numba.boolean[::1], numba.float64))(
+    numba.float64, _F2, _F2, _F1, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1, _B1, _F1, _F2, _F1, _F2,
+    numba.types.UniTuple(numba.float64, 18), numba.boolean), cache=True)  # compiled (or loaded) on import
 def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
              rat_pos, rat_yaw, rat_active, rat_eating, hold_s, grain, grain_amount, chargers, params, seek_grain):
     """One physics step in place, compiled: robots, rats, collisions, catches, eating, batteries.
