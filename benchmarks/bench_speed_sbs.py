@@ -4,7 +4,7 @@ Runs the same episode (seed 0, 4 rats, empathetic robots, a fixed simulated time
 320×240 and 4 Hz) for each robot count, alternating between the checkouts for `--repeats`
 rounds, and reports the best real-time factor of each (the machine is shared: the best of a few
 runs is the least disturbed) and their ratio. Off camera mode each run first simulates one
-second of another episode, so that what a process loads once (lazy imports, compiled code) is
+second of another episode, so that what a process does once (lazy imports, first calls) is
 not timed. In camera mode this checkout runs twice: with its default render workers and with
 none (`render_workers=0`, everything in one process). Each checkout uses its own shipped weights.
 
@@ -30,7 +30,7 @@ mode, robots, sim_s, workers = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
 extra = {} if workers == "-" else {"render_workers": int(workers)}
 cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=0,
                     duration_s=sim_s, stop_at_goal=False, **extra)
-if mode != "camera":  # one simulated second first: lazy imports and compiled code loaded before the clock runs
+if mode != "camera":  # one simulated second first: lazy imports and first calls done before the clock runs
     run_episode(EpisodeConfig(world=cfg.world, mode=mode, seed=1, duration_s=1.0))
 m = run_episode(cfg).metrics
 print(json.dumps({"rtf": m["real_time_factor"], "share": m["time_share"], "reads": m["messages_read"],

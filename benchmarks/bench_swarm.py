@@ -41,7 +41,7 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
                         duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
                         detector=detector, decoder=decoder, render_workers=render_workers)
-    if mode != "camera":  # one simulated second first: what a process loads once (compiled code) is not timed
+    if mode != "camera":  # one simulated second first: what a process does once (lazy imports) is not timed
         run_episode(EpisodeConfig(world=cfg.world, mode=mode, seed=seed + 1, duration_s=1.0))
     t0, c0 = time.perf_counter(), _cpu_s()
     m = run_episode(cfg).metrics

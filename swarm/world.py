@@ -53,7 +53,7 @@ def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -
     return tuple(spots[:n])
 
 
-_F1, _F2, _B1, _B2 = numba.float64[:], numba.float64[:, :], numba.boolean[:], numba.boolean[:, :]
+_F1, _F2, _B1 = numba.float64[:], numba.float64[:, :], numba.boolean[:]  # any layout
 
 
 @numba.njit(numba.float64(numba.float64), cache=True)
