@@ -1,23 +1,12 @@
 """Tests for benchmarks/bench_policies.py: the paired policy comparison over seeds."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_policies.py"
 
-
-def load():
-    spec = importlib.util.spec_from_file_location("bench_policies", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys):
-    bench = load()
+def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("bench_policies")
     out, plot = tmp_path / "p.json", tmp_path / "p.png"
     assert bench.main(["--seeds", "3", "--robots", "3", "--mode", "oracle", "--duration", "30",
                        "--out", str(out), "--plot", str(plot)]) == 0
@@ -34,17 +23,19 @@ def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys):
     assert plot.stat().st_size > 10_000 and "empathetic - egoistic" in capsys.readouterr().out
 
 
-def test_needs_two_seeds(tmp_path):
+def test_needs_two_seeds(tmp_path, benchmark_script):
+    bench = benchmark_script("bench_policies")
     with pytest.raises(SystemExit):
-        load().main(["--seeds", "1", "--out", str(tmp_path / "p.json")])
+        bench.main(["--seeds", "1", "--out", str(tmp_path / "p.json")])
 
 
-def test_arena_sets_the_warehouse_size(tmp_path, capsys):
+def test_arena_sets_the_warehouse_size(tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("bench_policies")
     out = tmp_path / "p.json"
-    assert load().main(["--seeds", "2", "--robots", "2", "--mode", "oracle", "--duration", "20", "--arena", "5",
-                        "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
+    assert bench.main(["--seeds", "2", "--robots", "2", "--mode", "oracle", "--duration", "20", "--arena", "5",
+                       "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
     doc = json.loads(out.read_text())
     assert doc["settings"]["arena_m"] == 5.0 and all(m["arena_m"] == [5.0, 5.0] for m in doc["runs"])
     assert "5 m arena" in capsys.readouterr().out
     with pytest.raises(SystemExit):
-        load().main(["--seeds", "2", "--arena", "0.2", "--out", str(out)])
+        bench.main(["--seeds", "2", "--arena", "0.2", "--out", str(out)])

@@ -1,26 +1,18 @@
 """Tests for benchmarks/bench_speed_sbs.py: two checkouts' swarm speed, side by side."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "benchmarks" / "bench_speed_sbs.py"
 
 
-def load():
-    spec = importlib.util.spec_from_file_location("bench_speed_sbs", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_this_checkout_against_itself(tmp_path, capsys):
+def test_this_checkout_against_itself(tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("bench_speed_sbs")
     out = tmp_path / "sbs.json"
-    assert load().main(["--baseline", str(ROOT), "--mode", "oracle", "--robots", "2", "--sim-s", "3",
-                        "--repeats", "2", "--out", str(out)]) == 0
+    assert bench.main(["--baseline", str(ROOT), "--mode", "oracle", "--robots", "2", "--sim-s", "3",
+                       "--repeats", "2", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["mode"] == "oracle" and doc["sim_s"] == 3.0
     assert set(doc["runs"]) == {"baseline | 2 robots", "this | 2 robots"}  # no render-worker variant off camera mode
@@ -33,6 +25,7 @@ def test_this_checkout_against_itself(tmp_path, capsys):
     assert "oracle mode, 2 robots" in capsys.readouterr().out
 
 
-def test_baseline_must_be_a_checkout(tmp_path):
+def test_baseline_must_be_a_checkout(tmp_path, benchmark_script):
+    bench = benchmark_script("bench_speed_sbs")
     with pytest.raises(SystemExit):
-        load().main(["--baseline", str(tmp_path), "--mode", "oracle"])
+        bench.main(["--baseline", str(tmp_path), "--mode", "oracle"])

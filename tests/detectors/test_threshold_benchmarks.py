@@ -1,22 +1,11 @@
 """Tests of benchmarks/corner_completion.py and benchmarks/detector_threshold.py on real renders."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2] / "benchmarks"
 
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decoder, tmp_path, capsys):
+def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decoder, tmp_path, capsys, benchmark_script):
     from datasets.crops import cut_edges
     from datasets.records import crop_records
     from detectors.scoring import CUT_KINDS, cut_kinds
@@ -26,8 +15,8 @@ def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decode
     corners = [r for r, k in zip(records, kinds, strict=True) if r["height_px"] >= 24 and CUT_KINDS[k] == "corner"]
     assert corners, "the fixture renders hold corner-cut towers"
     out = tmp_path / "cc.json"
-    load("corner_completion").main(["--weights", str(tiny_decoder.weights), "--data", str(dataset),
-                                    "--scales", "1.1", "--out", str(out)])
+    benchmark_script("corner_completion").main(["--weights", str(tiny_decoder.weights), "--data", str(dataset),
+                                                "--scales", "1.1", "--out", str(out)])
     result = json.loads(out.read_text())["sets"][dataset.name]
     assert result["crops"] == len(corners) and result["rows"] == 8 * len(corners)
     assert set(result["row_accuracy"]) == {"as_cut", "least", "least_tapered", "true_box", "least_x1.1"}
@@ -37,9 +26,9 @@ def test_corner_completion_reads_the_corner_crops_every_way(dataset, tiny_decode
     assert f"{len(corners)} corner crops" in capsys.readouterr().out
 
 
-def test_detector_threshold_falls_with_confidence(dataset, tmp_path):
+def test_detector_threshold_falls_with_confidence(dataset, tmp_path, benchmark_script):
     out = tmp_path / "dt.json"
-    load("detector_threshold").main(["--data", str(dataset), "--out", str(out)])  # the shipped detector
+    benchmark_script("detector_threshold").main(["--data", str(dataset), "--out", str(out)])  # the shipped detector
     doc = json.loads(out.read_text())
     rows = doc["groups"]["nominal"]["at"]
     assert rows[0]["recall"]["robot"] > 0.5 and rows[0]["recall"]["led_tower"] > 0.3
@@ -53,6 +42,6 @@ def test_detector_threshold_falls_with_confidence(dataset, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["corner_completion", "detector_threshold"])
-def test_needs_data(name):
+def test_needs_data(name, benchmark_script):
     with pytest.raises(SystemExit):
-        load(name).main([])
+        benchmark_script(name).main([])
