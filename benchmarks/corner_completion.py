@@ -26,16 +26,10 @@ from pathlib import Path
 import numpy as np
 
 
-def _grown(box, tall: float, wide: float, top: bool, left: bool) -> tuple[float, float, float, float]:
-    """`box` grown past its cut top (or bottom) edge to `tall` and past its cut left (or right) edge to `wide`."""
-    x1, y1, x2, y2 = box
-    return (x2 - wide if left else x1, y2 - tall if top else y1, x2 if left else x1 + wide, y2 if top else y1 + tall)
-
-
 def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val"),
                  scales: tuple[float, ...] = ()) -> dict:
     """Row accuracy of `decoder` on one dataset's scored corner-cut crops, cut four ways (and per scale)."""
-    from datasets.crops import TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges
+    from datasets.crops import TAPERED_GEOMETRY, complete_clipped_box, crop_tower, cut_edges, grow_past_cut
     from datasets.io import read_png
     from datasets.layout import DatasetLayout
     from datasets.manifest import frame_size
@@ -65,14 +59,14 @@ def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val
         x1, y1, x2, y2 = r["box"]
         tall = max(y2 - y1, r["height_px"])
         wide = max(x2 - x1, width_scale * TAPERED_GEOMETRY.tower_width(r["height_px"], height))
-        true_box = _grown(r["box"], tall, wide, top, left)
+        true_box = grow_past_cut(r["box"], tall, wide, top, left)
         ways["as_cut"].append(crop_tower(frame, r["box"], geometry))
         ways["least"].append(crop_tower(frame, r["box"], least))
         ways["least_tapered"].append(crop_tower(frame, r["box"], tapered))
         ways["true_box"].append(crop_tower(frame, true_box, geometry))
         lx1, ly1, lx2, ly2 = complete_clipped_box(r["box"], width, height, least)
         for k in scales:
-            grown = _grown(r["box"], k * (ly2 - ly1), k * (lx2 - lx1), top, left)
+            grown = grow_past_cut(r["box"], k * (ly2 - ly1), k * (lx2 - lx1), top, left)
             ways[f"least_x{k:g}"].append(crop_tower(frame, grown, geometry))
         for name, g in (("as_cut", geometry), ("least", least), ("least_tapered", tapered)):
             b = complete_clipped_box(r["box"], width, height, g)

@@ -147,6 +147,14 @@ def cut_edges(box, frame_width: int, frame_height: int) -> tuple[bool, bool, boo
     return y1 <= tol, y2 >= frame_height - tol, x1 <= tol, x2 >= frame_width - tol
 
 
+def grow_past_cut(box, tall: float, wide: float, top: bool, left: bool) -> tuple[float, float, float, float]:
+    """`box` grown to `tall` past its cut top (else bottom) edge and to `wide` past its cut left (else right) edge."""
+    x1, y1, x2, y2 = (float(v) for v in box)
+    y1, y2 = (y2 - tall, y2) if top else (y1, y1 + tall)
+    x1, x2 = (x2 - wide, x2) if left else (x1, x1 + wide)
+    return x1, y1, x2, y2
+
+
 def complete_clipped_box(box, frame_width: int, frame_height: int,
                          geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[float, float, float, float]:
     """Extend a tower box cut by the frame edge to the full tower, past the frame.
@@ -180,8 +188,7 @@ def complete_clipped_box(box, frame_width: int, frame_height: int,
     elif geometry.complete_corners and (top != bottom) and (left != right):
         tall = max(y2 - y1, geometry.tower_height(x2 - x1, frame_height))
         wide = max(x2 - x1, geometry.tower_width(y2 - y1, frame_height))
-        y1, y2 = (y2 - tall, y2) if top else (y1, y1 + tall)
-        x1, x2 = (x2 - wide, x2) if left else (x1, x1 + wide)
+        return grow_past_cut((x1, y1, x2, y2), tall, wide, top, left)
     return x1, y1, x2, y2
 
 
