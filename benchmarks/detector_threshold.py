@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> None:
     from datasets.io import read_png
     from datasets.manifest import load_manifest
     from detectors.evaluate import load_detection_truth
-    from detectors.scoring import ImageDetections, box_iou, reflection_false_positives
+    from detectors.scoring import IOU_MATCH, ImageDetections, box_iou, reflection_false_positives
     from detectors.shipped import load_default_detector
     from ledcomm.atomic import atomic_write_text
     from sim_render.classes import CLASS_NAMES
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> None:
                     det_boxes = d.boxes[(d.classes == cls) & (d.scores >= conf)]
                     total += len(true_boxes)
                     if len(true_boxes) and len(det_boxes):
-                        found += int((box_iou(true_boxes, det_boxes).max(axis=1) >= 0.5).sum())
+                        found += int((box_iou(true_boxes, det_boxes).max(axis=1) >= IOU_MATCH).sum())
                 recall[cls_name] = round(found / total, 4) if total else None
             rows.append({"threshold": conf, "reflection_fp": fp["fooled"], "reflected_robots": fp["n"],
                          "reflection_fp_rate": round(fp["value"], 4), "recall": recall})

@@ -23,9 +23,9 @@ MIN_ROW_CONFIDENCE = 0.55
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
 message that passes the check symbol. 0.55 is the smallest multiple of 0.05 at which the shipped
 decoder lets at most 0.1 % of the crops through with a wrong message (the target) on the
-validation splits of its training sets, in each preset (`python -m detectors.row_confidence`:
-nominal 1 of 1,571 crops, hard 3 of 3,378; at 0.5 hard lets 5 through); the evaluation renders
-were not used to choose it.
+validation splits of its training sets and two more, in each preset (`python -m
+detectors.row_confidence`: nominal 1 of 1,757 crops, hard 3 of 3,887; at 0.5 hard lets 5
+through); the evaluation renders were not used to choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")

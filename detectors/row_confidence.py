@@ -36,8 +36,8 @@ def group_name(folders: Sequence[Path]) -> str:
     """A group's name: the presets on its folders' cards (a config file by its stem), joined by `+`."""
     from datasets.manifest import load_manifest
 
-    presets = {str(load_manifest(Path(f))["preset"]) for f in folders}
-    return "+".join(sorted(Path(p).stem if p.endswith((".yaml", ".yml")) else p for p in presets))
+    presets = (str(load_manifest(Path(f))["preset"]) for f in folders)
+    return "+".join(sorted({Path(p).stem if p.endswith((".yaml", ".yml")) else p for p in presets}))
 
 
 def sweep(decoder, groups: Sequence[Sequence[Path]], thresholds: Sequence[float] = DEFAULT_THRESHOLDS,
@@ -85,9 +85,10 @@ def sweep(decoder, groups: Sequence[Sequence[Path]], thresholds: Sequence[float]
             raise DatasetError(f"{', '.join(map(str, members))}: no scored crops (tower >= "
                                f"{SCORED_MIN_HEIGHT_PX:.0f} px) in split {split!r}")
         probs = decoder.predict_proba(crops.images)
+        rows = probs.argmax(axis=-1)
         at = []
         for t in thresholds:
-            scores = score_rows_and_messages(probs.argmax(axis=-1), crops.rows, crops.messages, crops.heights_px,
+            scores = score_rows_and_messages(rows, crops.rows, crops.messages, crops.heights_px,
                                              np.random.default_rng(0), decode_symbols=read_symbols(probs, t))
             wrong = scores["details"]["wrong_message_passing_check_per_crop"]
             at.append({"threshold": t, "message_accuracy": scores["message_accuracy"],

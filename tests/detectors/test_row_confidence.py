@@ -7,7 +7,7 @@ import pytest
 
 from detectors.evaluate import evaluate_decoder
 from detectors.network_decoder import TorchDecoder
-from detectors.row_confidence import choose, main, sweep
+from detectors.row_confidence import choose, group_name, main, sweep
 from ledcomm.errors import ConfigError, DatasetError
 
 
@@ -26,6 +26,19 @@ def _result(wrong_by_preset, thresholds=(0.5, 0.6, 0.7)):
     return {"thresholds": list(thresholds),
             "presets": {name: {"at": [{"wrong_passing_per_crop": w} for w in wrongs]}
                         for name, wrongs in wrong_by_preset.items()}}
+
+
+def test_group_name_names_a_config_file_once_however_its_path_is_spelled(dataset, tmp_path):
+    folders = []
+    for k, preset in enumerate(("configs/render/close_nominal.yaml", "/elsewhere/close_nominal.yaml", "nominal")):
+        folder = tmp_path / f"set{k}"
+        shutil.copytree(dataset, folder)
+        card = json.loads((folder / "manifest.json").read_text())
+        card["preset"] = preset
+        (folder / "manifest.json").write_text(json.dumps(card))
+        folders.append(folder)
+    assert group_name(folders[:2]) == "close_nominal"
+    assert group_name(folders) == "close_nominal+nominal"
 
 
 class TestSweep:
