@@ -11,6 +11,7 @@ from straight ahead, positive to the left (counter-clockwise, as in ROS / REP 10
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections.abc import Mapping, Sequence
@@ -56,6 +57,16 @@ class Trapezoid:
         degree = np.where((x < self.a) | (x > self.d), 0.0, degree)
         return np.clip(degree, 0.0, 1.0)
 
+    def degree(self, x: float) -> float:
+        """Degree of one finite number: the same arithmetic as `__call__`, without arrays (a
+        robot fuzzifies a handful of scalars a tick, where numpy's per-call cost dominates)."""
+        a, b, c, d = self.a, self.b, self.c, self.d
+        if x < a or x > d or (x <= a and a < b) or (x >= d and c < d):
+            return 0.0
+        rise = 1.0 if x >= b else (x - a) / (b - a)
+        fall = 1.0 if x <= c else (d - x) / (d - c)
+        return min(max(min(rise, fall), 0.0), 1.0)
+
 
 def rising(low: float, high: float) -> Trapezoid:
     """Right shoulder: 0 at or below `low`, 1 at or above `high`, linear between."""
@@ -92,6 +103,8 @@ class LinguisticVariable:
 
 
 def _real(value) -> bool:
+    if type(value) is float or type(value) is int:  # the usual case, without the abstract class's slow check
+        return math.isfinite(value)
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
@@ -230,8 +243,52 @@ def wrap_angle(angle) -> np.ndarray:
     return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
+def _wrap(angle: float) -> float:
+    """`wrap_angle` of one float (Python's float `%` is numpy's `mod`, bit for bit)."""
+    wrapped = (angle + math.pi) % (2 * math.pi) - math.pi
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+@functools.lru_cache(maxsize=64)
+def _terms(params: FuzzifyParams) -> tuple[Trapezoid, ...]:
+    """The term of each Table 1 parameter that `fuzzify_many` reads, in `PARAMS` order (`e`: None)."""
+    var = params.variables()
+    by_param = {
+        "a": var["neighbours_near"].terms["many"],
+        "n": var["contact_time"].terms["long"],
+        "t": var["search_time"].terms["long"],
+        "c": var["calling_time"].terms["long"],
+        "e": None,
+        "d": var["neighbour_distance"].terms["close"],
+        "p": var["target_bearing"].terms["right"],
+        "l": var["target_bearing"].terms["left"],
+        "f": var["battery"].terms["full"],
+        "h": var["helping_time"].terms["long"],
+    }
+    return tuple(by_param[name] for name in PARAMS)
+
+
+def _fuzzify_row(r: Readings, terms: tuple[Trapezoid, ...]) -> list[float]:
+    """One robot's ten degrees (`PARAMS` order) from its readings."""
+    a, n, t, c, _e, d, p, l, f, h = terms  # noqa: E741 -- Table 1's own symbol
+    dist, bearing = r.neighbour_distance_m, r.target_bearing_rad
+    bearing = None if bearing is None else _wrap(float(bearing))
+    return [
+        a.degree(float(r.neighbours_near)),
+        n.degree(float(r.contact_time_s)),
+        t.degree(float(r.search_time_s)),
+        c.degree(float(r.calling_time_s)),
+        float(r.neutralised_signal),
+        0.0 if dist is None else d.degree(float(dist)),
+        0.0 if bearing is None else p.degree(bearing),
+        0.0 if bearing is None else l.degree(bearing),
+        f.degree(float(r.battery_frac)),
+        h.degree(float(r.helping_time_s)),
+    ]
+
+
 def fuzzify_many(readings: Sequence[Readings], params: FuzzifyParams = FuzzifyParams()) -> np.ndarray:
-    """Fuzzify many robots' readings at once (one vectorised pass per term).
+    """Fuzzify many robots' readings at once.
 
     Absent quantities read as 0: no neighbour seen → `d` = 0 ("neighbour is far"), no
     target in sight → `p` = `l` = 0 ("not in sight").
@@ -243,32 +300,8 @@ def fuzzify_many(readings: Sequence[Readings], params: FuzzifyParams = FuzzifyPa
     Returns:
         float64 (N, 10), columns in `PARAMS` order, degrees in [0, 1].
     """
-    if not readings:
-        return np.empty((0, len(PARAMS)))
-
-    def column(name: str) -> np.ndarray:
-        # None (not seen) becomes NaN here and is resolved below
-        return np.array([np.nan if getattr(r, name) is None else float(getattr(r, name)) for r in readings])
-
-    var = params.variables()
-    distance = column("neighbour_distance_m")
-    near = ~np.isnan(distance)
-    raw_bearing = column("target_bearing_rad")
-    seen = ~np.isnan(raw_bearing)
-    bearing = wrap_angle(np.where(seen, raw_bearing, 0.0))
-    degrees = {
-        "a": var["neighbours_near"].terms["many"](column("neighbours_near")),
-        "n": var["contact_time"].terms["long"](column("contact_time_s")),
-        "t": var["search_time"].terms["long"](column("search_time_s")),
-        "c": var["calling_time"].terms["long"](column("calling_time_s")),
-        "e": column("neutralised_signal"),
-        "d": np.where(near, var["neighbour_distance"].terms["close"](np.where(near, distance, 0.0)), 0.0),
-        "p": np.where(seen, var["target_bearing"].terms["right"](bearing), 0.0),
-        "l": np.where(seen, var["target_bearing"].terms["left"](bearing), 0.0),
-        "f": var["battery"].terms["full"](column("battery_frac")),
-        "h": var["helping_time"].terms["long"](column("helping_time_s")),
-    }
-    return np.stack([degrees[name] for name in PARAMS], axis=-1)
+    terms = _terms(params)
+    return np.array([_fuzzify_row(r, terms) for r in readings], dtype=np.float64).reshape(-1, len(PARAMS))
 
 
 def fuzzify(readings: Readings, params: FuzzifyParams = FuzzifyParams()) -> FuzzyState:

@@ -7,6 +7,7 @@ broadcasts; knowledge, similarity and `Message` states use the other nine, in th
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -53,6 +54,13 @@ def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -
     return arr
 
 
+@functools.lru_cache(maxsize=4096)
+def _state_message(signal: SignalType, levels: tuple[float, ...]) -> Message:
+    """The (immutable) message of a signal and quantised state, built and validated once (a robot
+    shows the same few again and again)."""
+    return Message(signal, levels)
+
+
 def _param(index: int, name: str) -> property:
     return property(lambda self: float(self.values[index]), doc=f"Membership degree of `{name}`.")
 
@@ -89,6 +97,25 @@ class FuzzyState:
     l = _param(7, "l (target at left)")  # noqa: E741 -- Table 1's own symbol
     f = _param(8, "f (fully charged)")
     h = _param(9, "h (helping)")
+
+    @classmethod
+    def many(cls, values) -> list[FuzzyState]:
+        """One state per row of (N, 10) degrees (`fuzzify_many`'s output), checked once for the whole block.
+
+        Raises:
+            StateError: not (N, 10), NaN or a value outside [0, 1] (the message names the row).
+        """
+        arr = check_unit_array(values, "states", PARAMS)
+        if arr.ndim != 2:
+            raise StateError(f"states: needs shape (N, {len(PARAMS)}), got {arr.shape}")
+        arr = arr.copy()
+        arr.flags.writeable = False  # its rows, each state's values, are read-only views
+        states = []
+        for row in arr:
+            state = object.__new__(cls)
+            object.__setattr__(state, "values", row)
+            states.append(state)
+        return states
 
     @classmethod
     def zeros(cls) -> FuzzyState:
@@ -168,7 +195,8 @@ class FuzzyState:
             StateError: unknown signal name, or an argument signal.
         """
         signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        return Message(signal, tuple(quantise(v) for v in self.broadcast))
+        values = self.values.tolist()
+        return _state_message(signal, tuple(quantise(values[i]) for i in BROADCAST_INDEX))
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

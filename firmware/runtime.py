@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,9 +57,8 @@ GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
 
 
-@dataclass(frozen=True)
-class Seen:
-    """One observation placed in the arena frame."""
+class Seen(NamedTuple):
+    """One observation placed in the arena frame (a tuple: a tick makes dozens)."""
 
     obs: Observation
     x: float
@@ -246,7 +246,8 @@ class Runtime:
         return out
 
     def _zones(self, t: float) -> set[int]:
-        self.extra_zones = {z: until for z, until in self.extra_zones.items() if until > t}
+        if self.extra_zones:
+            self.extra_zones = {z: until for z, until in self.extra_zones.items() if until > t}
         return {self.zone_id, *self.extra_zones}
 
     def _mine(self, x: float, y: float, t: float) -> bool:

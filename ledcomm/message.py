@@ -17,6 +17,7 @@ check symbol, see `ledcomm.codec`):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -167,6 +168,10 @@ class Message:
         return cls(SignalType.from_name(data["signal"]), state, data.get("arg"))
 
     def __str__(self) -> str:
+        return self._text
+
+    @functools.cached_property
+    def _text(self) -> str:  # computed once: messages are immutable and often printed
         if self.state is None:
             return f"{self.signal.cli_name}(arg={self.arg})"
         body = ",".join(f"{k}={v:g}" for k, v in zip(STATE_PARAMS, self.state, strict=True))

@@ -248,9 +248,9 @@ class Episode:
         self._count_reads(stats)
         readings = [rt.sense(percepts[i]) for i, rt in enumerate(self.runtimes)]
         live = [i for i, r in enumerate(readings) if isinstance(r, Readings)]
-        states = fuzzify_many([readings[i] for i in live], self.fuzzify_params) if live else []
+        states = FuzzyState.many(fuzzify_many([readings[i] for i in live], self.fuzzify_params))
         for k, i in enumerate(live):
-            readings[i] = self.runtimes[i].act(FuzzyState(states[k]))
+            readings[i] = self.runtimes[i].act(states[k])
         for i, record in enumerate(readings):
             self.last[i] = record
             if record.shown is not None and record.shown != self.shown[i]:

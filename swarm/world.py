@@ -344,9 +344,11 @@ class World2D:
             dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
             self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
             self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
-        report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
-                                  for r in np.flatnonzero(caught))
-        report.depleted.extend(int(i) for i in np.flatnonzero(depleted))
+        if caught.any():
+            report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
+                                      for r in np.flatnonzero(caught))
+        if depleted.any():
+            report.depleted.extend(int(i) for i in np.flatnonzero(depleted))
         self.grain_lost += eaten
         report.grain_eaten = eaten
         return report

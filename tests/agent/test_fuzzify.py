@@ -36,6 +36,13 @@ class TestTrapezoid:
     def test_vertical_edges_make_a_crisp_interval(self):
         np.testing.assert_allclose(Trapezoid(1, 1, 3, 3)([0.99, 1, 2, 3, 3.01]), [0, 1, 1, 1, 0])
 
+    @pytest.mark.parametrize("trap", [Trapezoid(1, 2, 3, 5), rising(0, 3), falling(0.2, 0.95), triangle(-2, -1, 0),
+                                      Trapezoid(1, 1, 3, 3), rising(0.2, 0.95)])
+    def test_scalar_degree_is_the_array_arithmetic(self, trap, rng):
+        finite = [v for v in (trap.a, trap.b, trap.c, trap.d) if math.isfinite(v)]
+        x = np.concatenate([rng.uniform(-6, 6, 2000), finite, np.nextafter(finite, 10), np.nextafter(finite, -10)])
+        assert [trap.degree(float(v)) for v in x] == trap(x).tolist()
+
     def test_bad_break_points(self):
         with pytest.raises(ConfigError, match=r"trapezoid \(2, 1, 3, 4\): break points must satisfy a <= b <= c <= d"):
             Trapezoid(2, 1, 3, 4)
@@ -123,6 +130,46 @@ class TestFuzzify:
         for row, r in zip(many, readings, strict=True):
             np.testing.assert_array_equal(row, fuzzify(r).values)
         assert fuzzify_many([]).shape == (0, 10)
+
+    def test_many_is_the_vectorised_terms(self, rng):
+        """fuzzify_many's scalar arithmetic gives exactly the array terms of `FuzzifyParams.variables`."""
+        n = 500
+        readings = [
+            Readings(
+                neighbours_near=int(rng.integers(0, 6)),
+                contact_time_s=float(rng.choice([0.0, 5.0, rng.random() * 10])),
+                search_time_s=float(rng.random() * 60),
+                calling_time_s=float(rng.random() * 20),
+                neutralised_signal=bool(i % 5 == 0),
+                neighbour_distance_m=None if i % 3 == 0 else float(rng.random() * 3),
+                target_bearing_rad=None if i % 4 == 0 else float(rng.choice([math.pi, -math.pi, rng.uniform(-9, 9)])),
+                battery_frac=float(rng.choice([0.2, 0.95, rng.random()])),
+                helping_time_s=float(rng.random() * 40),
+            )
+            for i in range(n)
+        ]
+        params = FuzzifyParams(side_peak_rad=1.0)
+        var = params.variables()
+
+        def col(name):
+            return np.array([0.0 if getattr(r, name) is None else float(getattr(r, name)) for r in readings])
+
+        seen = np.array([r.target_bearing_rad is not None for r in readings])
+        near = np.array([r.neighbour_distance_m is not None for r in readings])
+        bearing = wrap_angle(col("target_bearing_rad"))
+        expected = np.stack([
+            var["neighbours_near"].terms["many"](col("neighbours_near")),
+            var["contact_time"].terms["long"](col("contact_time_s")),
+            var["search_time"].terms["long"](col("search_time_s")),
+            var["calling_time"].terms["long"](col("calling_time_s")),
+            col("neutralised_signal"),
+            np.where(near, var["neighbour_distance"].terms["close"](col("neighbour_distance_m")), 0.0),
+            np.where(seen, var["target_bearing"].terms["right"](bearing), 0.0),
+            np.where(seen, var["target_bearing"].terms["left"](bearing), 0.0),
+            var["battery"].terms["full"](col("battery_frac")),
+            var["helping_time"].terms["long"](col("helping_time_s")),
+        ], axis=1)
+        np.testing.assert_array_equal(fuzzify_many(readings, params), expected)
 
     def test_wrap_angle(self):
         np.testing.assert_allclose(wrap_angle([0, math.pi, -math.pi, 3 * math.pi, 2.5 * math.pi]),

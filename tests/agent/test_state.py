@@ -21,6 +21,28 @@ class TestFuzzyState:
         with pytest.raises(ValueError):
             state.values[0] = 0.0
 
+    def test_many_checks_the_block_once_and_gives_read_only_states(self):
+        block = np.linspace(0.0, 1.0, 30).reshape(3, 10)
+        states = FuzzyState.many(block)
+        assert states == [FuzzyState(row) for row in block]
+        block[0, 0] = 0.5  # a copy: the caller's array may change
+        assert states[0].a == 0.0
+        with pytest.raises(ValueError):
+            states[1].values[0] = 0.0
+        assert FuzzyState.many(np.zeros((0, 10))) == []
+        with pytest.raises(StateError, match=r"states\[2\] h=nan: must be in \[0, 1\]"):
+            FuzzyState.many(np.vstack([block[:2], [[0.5] * 9 + [np.nan]]]))
+        with pytest.raises(StateError, match=r"states: needs shape \(N, 10\), got \(10,\)"):
+            FuzzyState.many(np.zeros(10))
+
+    def test_to_message_is_the_quantised_broadcast(self, rng):
+        for values in rng.random((200, 10)):
+            state = FuzzyState(values)
+            message = state.to_message(SignalType.CHASING)
+            levels = tuple(float(np.floor(v * 2 + 0.5) / 2) for v in state.broadcast)
+            assert message == Message(SignalType.CHASING, levels)
+            assert str(message) == str(Message(message.signal, message.state))
+
     def test_broadcast_drops_e_and_keeps_message_order(self):
         state = FuzzyState.from_dict({"a": 0.1, "e": 1.0, "h": 0.9})
         assert state.broadcast.shape == (9,)
