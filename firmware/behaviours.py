@@ -9,6 +9,7 @@ pull towards the goal.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from enum import StrEnum
 
 import numpy as np
@@ -70,7 +71,7 @@ def encircle_point(
 def wheel_speeds(
     pose: tuple[float, float, float],
     goal: tuple[float, float] | None,
-    obstacles: np.ndarray,
+    obstacles: Sequence[tuple[float, float, float]] | np.ndarray,
     arena: ArenaMap,
     config: RuntimeConfig,
     *,
@@ -82,7 +83,7 @@ def wheel_speeds(
     Args:
         pose: (x, y, yaw) in metres / radians.
         goal: target point, metres; None stops (turning away from anything too close).
-        obstacles: (K, 3) circles (x, y, radius) in metres to keep clear of.
+        obstacles: K circles (x, y, radius) in metres to keep clear of: (x, y, r) tuples or a (K, 3) array.
         arena: the map (walls are its sides).
         config: runtime settings (radius, clearance, top speed, wheel base).
         speed: fraction of the top speed, in [0, 1].
@@ -109,7 +110,9 @@ def wheel_speeds(
             w = (1.0 - max(gap, 0.0) / band) * 1.5
             qx, qy = qx + nx * w, qy + ny * w
     tx, ty = -py, px  # tangent: slide round an obstacle in the way instead of stalling in front of it
-    for ox, oy, orad in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
+    if isinstance(obstacles, np.ndarray):
+        obstacles = obstacles.reshape(-1, 3).tolist()
+    for ox, oy, orad in obstacles:
         dx, dy = ox - x, oy - y
         centre = math.hypot(dx, dy)
         gap = centre - orad - r

@@ -644,11 +644,8 @@ class Runtime:
 
     def _drive(self, pose, seen: list[Seen], rats: list[Seen]) -> tuple[float, float]:
         cfg, task, b = self.config, self.task, self.task.behaviour
-        obstacles = np.array(
-            [(s.x, s.y, cfg.radius_m if s.obs.kind in ("robot", "charger") else GRAIN_RADIUS_GUESS_M)
-             for s in seen if s.obs.kind in ("robot", "grain")]
-            or np.zeros((0, 3))
-        ).reshape(-1, 3)
+        obstacles = [(s.x, s.y, cfg.radius_m if s.obs.kind == "robot" else GRAIN_RADIUS_GUESS_M)
+                     for s in seen if s.obs.kind in ("robot", "grain")]
         me = (pose[0], pose[1])
         goal: tuple[float, float] | None
         speed, arrive = 1.0, 0.05
@@ -657,8 +654,8 @@ class Runtime:
         if b == Behaviour.RECHARGE:
             goal = min(self.arena.chargers, key=lambda c: math.dist(c, me)) if self.arena.chargers else None
             arrive = 0.02
-            if goal is not None and len(obstacles):
-                obstacles = obstacles[np.hypot(*(obstacles[:, :2] - goal).T) > 0.2]
+            if goal is not None:
+                obstacles = [o for o in obstacles if math.dist(o[:2], goal) > 0.2]
         elif b == Behaviour.CHASE and task.target is not None:
             goal = task.target
             arrive = 0.1
@@ -669,7 +666,7 @@ class Runtime:
             goal = task.target
             arrive = 0.35 if b == Behaviour.HELP else 0.1
             if b == Behaviour.VERIFY_GRAIN:
-                obstacles = obstacles[np.hypot(*(obstacles[:, :2] - goal).T) > 0.05] if len(obstacles) else obstacles
+                obstacles = [o for o in obstacles if math.dist(o[:2], goal) > 0.05]
                 goal = self._stand_off(me, goal, GRAIN_RADIUS_GUESS_M + cfg.radius_m + 0.05)
         else:
             goal = self._patrol_goal(me)

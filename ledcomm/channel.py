@@ -239,14 +239,13 @@ class ChannelModel:
         wrong = np.zeros(k)
         undetected = np.zeros(k)
         for name, t in self._tables.items():  # type: ignore[attr-defined]
-            i = np.clip(np.searchsorted(t["edges"], c[:, CONDITION_AXES.index(name)], side="right") - 1,
-                        0, len(t["detect_ratio"]) - 1)
+            i = np.searchsorted(t["inner_edges"], c[:, CONDITION_AXES.index(name)], side="right")  # bin, ends open
             p_detect = p_detect * t["detect_ratio"][i]
             p_correct = p_correct * t["correct_ratio"][i]
             wrong = wrong + t["wrong"][i]
             undetected = undetected + t["undetected"][i]
-        p_detect = np.clip(p_detect, 0.0, 1.0)
-        p_correct = np.clip(p_correct, 0.0, 1.0)
+        p_detect = np.minimum(np.maximum(p_detect, 0.0), 1.0)
+        p_correct = np.minimum(np.maximum(p_correct, 0.0), 1.0)
         dw, uw = self.nominal_outcomes[1:]
         fallback = uw / (dw + uw) if dw + uw > 0 else 0.0
         share = np.where(wrong > 0, undetected / np.where(wrong > 0, wrong, 1.0), fallback)
@@ -261,7 +260,7 @@ class ChannelModel:
             detect = np.asarray(curve.detect, dtype=np.float64)
             out = np.asarray(curve.outcomes, dtype=np.float64)
             tables[name] = {
-                "edges": np.asarray(curve.edges, dtype=np.float64),
+                "inner_edges": np.asarray(curve.edges[1:-1], dtype=np.float64),  # below / above all: end bins
                 "detect_ratio": detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
                 "correct_ratio": out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out)),
                 "wrong": out[:, 1] + out[:, 2],
