@@ -158,6 +158,7 @@ class Runtime:
         self.last_percept = Percept()
         self.progress: tuple[float, float, float] | None = None
         self.escape_until = -1.0
+        self._loops: dict[tuple[int, ...], list[tuple[float, float]]] = {}  # patrol loop of each zone set
 
     # -- the loop --------------------------------------------------------------------------
 
@@ -700,8 +701,11 @@ class Runtime:
 
     def _patrol_goal(self, me: tuple[float, float]) -> tuple[float, float]:
         """Next corner of the patrol loop (over the own zone, then any taken-over zone)."""
-        zones = [self.zone_id, *sorted(self.extra_zones)]
-        points = [p for z in zones for p in patrol_waypoints(self.arena.zone(z), self.arena, 0.3)]
+        zones = (self.zone_id, *sorted(self.extra_zones))
+        points = self._loops.get(zones)
+        if points is None:
+            points = [p for z in zones for p in patrol_waypoints(self.arena.zone(z), self.arena, 0.3)]
+            self._loops[zones] = points
         self.waypoint %= len(points)
         if math.dist(me, points[self.waypoint]) < 0.15:
             self.waypoint = (self.waypoint + 1) % len(points)

@@ -47,6 +47,7 @@ and writes a real `channel.json`. Numbers it produces are not measurements.
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from dataclasses import dataclass, field
@@ -116,8 +117,12 @@ class Conditions:
 
 def _draw(weights: np.ndarray, rng: np.random.Generator) -> int:
     """One index drawn with probability proportional to `weights` (>= 0, not all 0)."""
-    cum = np.cumsum(weights)
-    return min(int(np.searchsorted(cum, rng.random() * cum[-1], side="right")), len(cum) - 1)
+    return _draw_cumulative(np.cumsum(weights).tolist(), rng)
+
+
+def _draw_cumulative(cum: list[float], rng: np.random.Generator) -> int:
+    """`_draw` of weights given as their running sums."""
+    return min(bisect.bisect_right(cum, rng.random() * cum[-1]), len(cum) - 1)
 
 
 def conditions_array(conditions) -> np.ndarray:
@@ -222,6 +227,16 @@ class ChannelModel:
             raise ConfigError("channel model row_confusion rows must each sum to 1")
         object.__setattr__(self, "row_confusion", tuple(tuple(float(v) for v in r) for r in conf))
         object.__setattr__(self, "_conf", conf)
+        object.__setattr__(self, "_row_error", 1.0 - np.diag(conf))
+        wrong = []  # per shown symbol: running sums of P(read | shown) over the other symbols
+        for shown in range(N_CLASSES):
+            p = conf[shown].copy()
+            p[shown] = 0.0
+            if p.sum() <= 0:
+                p = np.ones(N_CLASSES)
+                p[shown] = 0.0
+            wrong.append(np.cumsum(p).tolist())
+        object.__setattr__(self, "_wrong_cumulative", tuple(wrong))
         self._build_tables()
 
     # -- probabilities -------------------------------------------------------------------
@@ -312,16 +327,13 @@ class ChannelModel:
         return ChannelSample(outcome, LedFrame(tuple(bad.tolist())))
 
     def _wrong_symbol(self, shown: int, rng: np.random.Generator) -> int:
-        p = self._conf[shown].copy()  # type: ignore[attr-defined]
-        p[shown] = 0.0
-        if p.sum() <= 0:
-            p = np.ones(N_CLASSES)
-            p[shown] = 0.0
-        return _draw(p, rng)
+        """A symbol other than `shown`, drawn by the row confusions (uniform where they have none)."""
+        return _draw_cumulative(self._wrong_cumulative[shown], rng)  # type: ignore[attr-defined]
 
     def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
-        err = 1.0 - np.diag(self._conf)[symbols]  # type: ignore[attr-defined]
-        return err / err.sum() if err.sum() > 0 else np.full(len(symbols), 1.0 / len(symbols))
+        err = self._row_error[symbols]  # type: ignore[attr-defined]
+        total = err.sum()
+        return err / total if total > 0 else np.full(len(symbols), 1.0 / len(symbols))
 
     def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One row read wrong (always caught by the check), drawn from the row confusions."""
