@@ -19,6 +19,7 @@ Layout of the codeword space: see `ledcomm.message`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from enum import IntEnum
 
@@ -137,6 +138,11 @@ def encode(message: Message) -> LedFrame:
     """The LED frame that shows `message`."""
     if not isinstance(message, Message):
         raise TypeError(f"encode takes a Message, got {type(message).__name__}")
+    return _encode(message)
+
+
+@functools.lru_cache(maxsize=4096)
+def _encode(message: Message) -> LedFrame:  # both immutable: a robot shows the same few messages again and again
     return LedFrame(tuple(codes_to_symbols(np.array([message_to_code(message)]))[0].tolist()))
 
 
