@@ -1,6 +1,7 @@
 """Tests for ledcomm/channel.py: the channel model file, its probabilities and its sampler."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -152,6 +153,38 @@ class TestVectorised:
         many = m.probabilities_many(conditions_array(conds))
         for row, c in zip(many, conds, strict=True):
             np.testing.assert_allclose(row, m.probabilities(c))
+
+    def test_each_value_falls_in_its_curves_bin(self):
+        """Edges belong to the bin above them; values past the ends use the end bins (`AxisCurve.bin`)."""
+        m = default_model()
+        nominal = m.nominal_conditions
+        for name, (lo, hi) in {"distance_m": (1e-9, np.inf), "ambient": (0.0, np.inf), "occlusion": (0.0, 1.0)}.items():
+            curve = m.axes[name]
+            e = np.array(curve.edges)
+            values = np.concatenate([e, np.nextafter(e, -np.inf), np.nextafter(e, np.inf), [e[-1] * 2 + 1]])
+            values = values[(values >= lo) & (values <= hi)]  # what `Conditions` accepts
+            i0 = curve.bin(getattr(nominal, name))
+            for v in values:
+                p = m.probabilities(replace(nominal, **{name: float(v)}))
+                expected = min(m.nominal_detect * curve.detect[curve.bin(v)] / curve.detect[i0], 1.0)
+                assert 1.0 - p[3] == pytest.approx(expected, abs=1e-12), (name, v)
+
+    def test_wrong_reads_follow_the_row_confusions(self):
+        """A row read wrong takes the symbol the confusion matrix gives it; without confusions, any other."""
+        conf = np.eye(7) * 0.9
+        for shown in range(7):
+            conf[shown, (shown + 2) % 7] = 0.1
+        conf[6] = np.eye(7)[6]  # never misread: the draw falls back to a uniform other symbol
+        m = replace(default_model(), row_confusion=tuple(map(tuple, conf)))
+        rng = np.random.default_rng(3)
+        others = set()
+        for _ in range(300):
+            for shown in range(6):
+                assert m._wrong_symbol(shown, rng) == (shown + 2) % 7
+            got = m._wrong_symbol(6, rng)
+            assert got != 6
+            others.add(got)
+        assert others == set(range(6))
 
     def test_sample_many_seeded(self):
         from ledcomm.channel import conditions_array
