@@ -12,7 +12,7 @@ export YOLO_AUTOINSTALL := false
 export YOLO_CONFIG_DIR := $(CURDIR)/.yolo
 export MPLBACKEND := Agg
 
-.PHONY: run test lint install weights bench sightings benchmarks clean
+.PHONY: run test lint install weights row-confidence bench sightings benchmarks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -95,6 +95,17 @@ bench: $(STAMP)
 	$(BIN)/ledcomm bench --out runs/bench_shipped --samples 80 --workers 2
 	cp runs/bench_shipped/channel.json detectors/weights/channel.json
 	cp runs/bench_shipped/plots/overview.png docs/images/robustness.png
+
+# The row-confidence threshold (detectors.led_decoder.MIN_ROW_CONFIDENCE): the shipped decoder's
+# messages at thresholds 0.3-0.9 on four sets rendered for it alone (12,000 images, seeds
+# 1019-1022; about 12 minutes on 2 cores); it prints the smallest that meets 0.1 % per preset.
+row-confidence: $(STAMP)
+	$(BIN)/ledcomm render --out data/val_nominal7 --images 2000 --seed 1019 --preset nominal --split 1.0 --workers 2
+	$(BIN)/ledcomm render --out data/val_hard9    --images 4000 --seed 1020 --preset hard    --split 1.0 --workers 2
+	$(BIN)/ledcomm render --out data/val_hard10   --images 4000 --seed 1021 --preset hard    --split 1.0 --workers 2
+	$(BIN)/ledcomm render --out data/val_nominal8 --images 2000 --seed 1022 --preset nominal --split 1.0 --workers 2
+	$(BIN)/python -m detectors.row_confidence --data data/val_nominal7 data/val_nominal8 \
+	    --data data/val_hard9 data/val_hard10 --split train --out benchmarks/results/row_confidence.json
 
 # Channel mode's rat sightings: how often camera mode's shipped detector spots a rat in view, by
 # distance, over 8 camera episodes (seeds 100-107, not bench_modes' 0-7; about 5 minutes on 2 cores).

@@ -17,15 +17,16 @@ from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
-MIN_ROW_CONFIDENCE = 0.55
+MIN_ROW_CONFIDENCE = 0.6
 """Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`).
 
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
-message that passes the check symbol. 0.55 is the smallest multiple of 0.05 at which the shipped
-decoder lets at most 0.1 % of the crops through with a wrong message (the target) on the
-validation splits of its training sets and two more, in each preset (`python -m
-detectors.row_confidence`: nominal 1 of 1,757 crops, hard 3 of 3,887; at 0.5 hard lets 5
-through); the evaluation renders were not used to choose it.
+message that passes the check symbol. 0.6 is the smallest multiple of 0.05 at which the shipped
+decoder lets at most 0.1 % of the crops through with a wrong message (the target) in each
+preset on 13,100 validation crops rendered for it (`python -m detectors.row_confidence`, seeds
+1019–1022, never trained on: nominal 0 of 3,955, hard 7 of 9,145; at 0.55 hard lets 11 through,
+0.12 %). The training sets' validation splits had allowed 0.55 (hard 3 of 3,887); pooled with
+them the rule still gives 0.6. The evaluation renders were not used to choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
