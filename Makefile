@@ -98,7 +98,7 @@ bench: $(STAMP)
 
 # The row-confidence threshold (detectors.led_decoder.MIN_ROW_CONFIDENCE): the shipped decoder's
 # messages at thresholds 0.3-0.9 on four sets rendered for it alone (12,000 images, seeds
-# 1019-1022; about 12 minutes on 2 cores); it prints the smallest that meets 0.1 % per preset.
+# 1019-1022; about 10 minutes on 2 cores); it prints the smallest that meets 0.1 % per preset.
 row-confidence: $(STAMP)
 	$(BIN)/ledcomm render --out data/val_nominal7 --images 2000 --seed 1019 --preset nominal --split 1.0 --workers 2
 	$(BIN)/ledcomm render --out data/val_hard9    --images 4000 --seed 1020 --preset hard    --split 1.0 --workers 2
