@@ -17,16 +17,18 @@ from detectors.types import ImageError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
-MIN_ROW_CONFIDENCE = 0.6
-"""Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`).
+MIN_ROW_CONFIDENCE = 0.75
+"""Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`),
+unless one alone in its frame (`read_symbols`).
 
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
-message that passes the check symbol. 0.6 is the smallest multiple of 0.05 at which the shipped
-decoder lets at most 0.1 % of the crops through with a wrong message (the target) in each
-preset on 13,100 validation crops rendered for it (`python -m detectors.row_confidence`, seeds
-1019–1022, never trained on: nominal 0 of 3,955, hard 7 of 9,145; at 0.55 hard lets 11 through,
-0.12 %). The training sets' validation splits had allowed 0.55 (hard 3 of 3,887); pooled with
-them the rule still gives 0.6. The evaluation renders were not used to choose it.
+message that passes the check symbol. 0.75 is the smallest multiple of 0.05 at which the
+shipped decoder lets at most 0.1 % of the crops through with a wrong message (the target) in
+each preset on 13,100 validation crops rendered for it (`make row-confidence`, seeds
+1019–1022, never trained on: nominal 0 of 3,955, hard 8 of 9,145; at 0.7 hard lets 10
+through). Read without the lone-row rule, 0.6 was the smallest (hard 7), with fewer messages
+read: nominal 96.2 vs 97.0 %, hard 79.2 vs 80.8 %. The evaluation renders were not used to
+choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
@@ -34,9 +36,17 @@ DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
 
 def read_symbols(probs: np.ndarray, min_confidence: float = MIN_ROW_CONFIDENCE) -> np.ndarray:
     """int64 (..., 8): per row the most likely class of `probs` (..., 8, 7), or not visible
-    where its probability is under `min_confidence` (0 keeps every row)."""
+    where its probability is under `min_confidence` (0 keeps every row).
+
+    A frame with a single unsure row read as a colour keeps that colour: the check symbol
+    then accepts or rejects the guess, and a wrong guess passes it only if another row is
+    wrong as well. Two or more unsure colour rows are all read as not visible.
+    """
     probs = np.asarray(probs)
-    return np.where(probs.max(axis=-1) < min_confidence, NOT_VISIBLE, probs.argmax(axis=-1)).astype(np.int64)
+    best = probs.argmax(axis=-1)
+    unsure = (probs.max(axis=-1) < min_confidence) & (best != NOT_VISIBLE)
+    lone = unsure.sum(axis=-1, keepdims=True) == 1
+    return np.where(unsure & ~lone, NOT_VISIBLE, best).astype(np.int64)
 
 
 @dataclass(frozen=True)

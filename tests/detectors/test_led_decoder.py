@@ -56,14 +56,20 @@ class TestDecoderOutput:
         assert out.frames[1].has_off_rows and len(out) == 2
         np.testing.assert_allclose(out.row_confidence[1], 0.9)
 
-    def test_read_sets_unsure_rows_to_not_visible(self):
-        probs = np.full((1, 8, 7), 0.02, np.float32)
-        probs[0, :, 3] = 0.88
-        probs[0, 5] = [0.4, 0.35, 0.05, 0.05, 0.05, 0.05, 0.05]  # row 5: an unsure red
+    def test_read_sets_unsure_rows_to_not_visible_unless_one_alone(self):
+        probs = np.full((3, 8, 7), 0.02, np.float32)
+        probs[:, :, 3] = 0.88
+        probs[:, 5] = [0.4, 0.35, 0.05, 0.05, 0.05, 0.05, 0.05]  # row 5: an unsure red
+        probs[1, 2] = [0.05, 0.05, 0.45, 0.3, 0.05, 0.05, 0.05]  # crop 1, row 2: an unsure green too
+        probs[2, 0] = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.7]  # crop 2, row 0: not visible, sure
+        probs[2, 7] = [0.05, 0.05, 0.05, 0.05, 0.05, 0.3, 0.45]  # crop 2, row 7: not visible, unsure
         out = DecoderOutput(probs)
         assert out.symbols[0].tolist() == [3, 3, 3, 3, 3, 0, 3, 3]
-        assert out.read()[0].tolist() == [3, 3, 3, 3, 3, 6, 3, 3]
-        assert out.read(0.0)[0].tolist() == out.symbols[0].tolist()
+        assert out.read()[0].tolist() == [3, 3, 3, 3, 3, 0, 3, 3]  # the lone unsure colour is kept
+        assert out.read()[1].tolist() == [3, 3, 6, 3, 3, 6, 3, 3]  # two unsure colours: both dropped
+        assert out.read()[2].tolist() == [6, 3, 3, 3, 3, 0, 3, 6]  # unsure not-visible rows do not count
+        assert out.read(0.0).tolist() == out.symbols.tolist()
+        assert out.read(0.95).tolist() == [[6] * 8] * 3
 
     def test_bad_shape(self):
         with pytest.raises(ImageError, match=r"\(N, 8, 7\)"):
