@@ -143,7 +143,8 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
-                   help="rows read with less confidence count as not visible when messages are decoded "
+                   help="rows read with less confidence count as not visible when messages are decoded, "
+                        "unless alone in their frame "
                         f"(default {MIN_ROW_CONFIDENCE}, as the perception pipeline; 0 keeps every row)")
 
 

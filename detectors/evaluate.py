@@ -108,7 +108,7 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     """Row accuracy, message accuracy and undetected-error rate (with CIs and size bins) of a decoder.
 
     Rows are scored as the decoder reads them; messages as the pipeline decodes them, with
-    rows under `min_row_confidence` (default `MIN_ROW_CONFIDENCE`) set to not visible.
+    rows under `min_row_confidence` (default `MIN_ROW_CONFIDENCE`) set to not visible (`read_symbols`).
     `error_breakdown` says where the wrong rows are (`detectors.scoring.row_error_breakdown`).
     """
     from detectors.led_decoder import MIN_ROW_CONFIDENCE

@@ -249,8 +249,9 @@ class Perception:
         conf: detection confidence threshold, in [0, 1].
         temporal_k: frames the per-neighbour filter votes over (1: no filter).
         min_tower_px: towers shorter than this (pixels) are reported without being decoded.
-        min_row_confidence: rows read with less confidence count as not visible, so the
-            frame fails to decode rather than risk a wrong message (see `MIN_ROW_CONFIDENCE`).
+        min_row_confidence: rows read with less confidence count as not visible (a lone one
+            in its frame excepted, see `read_symbols`), so the frame fails to decode rather
+            than risk a wrong message (see `MIN_ROW_CONFIDENCE`).
     """
 
     def __init__(self, detector=None, decoder: LedDecoder | str | Path | None = None,

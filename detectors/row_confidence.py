@@ -1,8 +1,9 @@
 """Choosing the row-confidence threshold (`detectors.led_decoder.MIN_ROW_CONFIDENCE`) on validation crops.
 
-A row the decoder reads with less confidence than the threshold counts as not visible, so the
-frame fails to decode instead of, now and then, giving a wrong message that the check symbol
-lets through. A higher threshold lets fewer wrong messages through and decodes fewer right
+A row the decoder reads with less confidence than the threshold counts as not visible (unless
+it is its frame's only unsure colour row, `detectors.led_decoder.read_symbols`), so the frame
+fails to decode instead of, now and then, giving a wrong message that the check symbol lets
+through. A higher threshold lets fewer wrong messages through and decodes fewer right
 ones. `sweep` scores a decoder's messages at several thresholds on the crops of a split of
 groups of dataset folders (one group a preset: the robot does not know the light it sees, so one
 threshold must serve them all); `choose` names the smallest threshold at which every group lets
