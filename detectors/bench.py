@@ -30,14 +30,12 @@ from datasets.io import sha256_file
 from detectors.bench_metrics import row_string
 from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
-from detectors.led_decoder import MIN_ROW_CONFIDENCE
 from ledcomm.errors import ConfigError, WeightsError
 
-BENCH_VERSION = 4
+BENCH_VERSION = 3
 """Bumped whenever `run_point`'s per-sample records change (invalidates stored points).
 3: rows are read as `Perception` reads them (`DecoderOutput.read`: a row under `MIN_ROW_CONFIDENCE` is
-not visible), so the channel model measures the rule the camera loop decodes with.
-4: a lone unsure row keeps its best guess (`read_symbols`); the threshold is part of a point's identity."""
+not visible), so the channel model measures the rule the camera loop decodes with."""
 
 QUICK_SAMPLES = 8
 FULL_SAMPLES = 100
@@ -429,7 +427,6 @@ def point_identity(point: ScenePoint, config: BenchConfig, decoders: Sequence[De
     """Everything that decides a point's stored content (hashed for resume)."""
     return {
         "bench_version": BENCH_VERSION,
-        "min_row_confidence": MIN_ROW_CONFIDENCE,
         "point": point.to_json(),
         "samples": config.n_samples,
         "seed": config.seed,

@@ -210,18 +210,6 @@ class TestRunPoint:
         saved = json.loads((tmp_path / "w2" / "points" / f"{stored['hash'][:24]}.json").read_text())
         assert doc["samples"] == saved["samples"]
 
-    def test_stored_points_are_keyed_by_the_row_confidence_threshold(self, tiny_cnn, tmp_path, monkeypatch):
-        """A point measured at another threshold is measured again, not reused."""
-        from detectors import bench
-        from detectors.bench_store import identity_hash
-
-        config = BenchConfig(out=tmp_path / "w", decoders=("cnn",), weights={"cnn": tiny_cnn[0]}, end_to_end=False,
-                             factors=("defocus",), quick=True, samples=2, workers=1, temporal=False, progress=False)
-        decoders = resolve_decoders(config)
-        before = identity_hash(point_identity(NOMINAL, config, decoders, "", {}))
-        monkeypatch.setattr(bench, "MIN_ROW_CONFIDENCE", 0.5)
-        assert identity_hash(point_identity(NOMINAL, config, decoders, "", {})) != before
-
     def test_rows_are_read_as_perception_reads_them(self, tiny_cnn, tmp_path, monkeypatch):
         """A row under MIN_ROW_CONFIDENCE reads as not visible, as in the camera loop (not its argmax)."""
         from detectors import bench
