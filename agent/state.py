@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ledcomm.errors import StateError
-from ledcomm.message import STATE_PARAMS, Message, SignalType
+from ledcomm.message import STATE_PARAMS, Message, SignalType, quantise
 
 PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "e", "d", "p", "l", "f", "h")
 """The 10 parameters of Table 1, in order."""
@@ -23,7 +23,6 @@ BROADCAST_INDEX: tuple[int, ...] = tuple(PARAMS.index(name) for name in STATE_PA
 """Positions of the 9 broadcast parameters (`STATE_PARAMS`) inside `PARAMS`."""
 
 E_INDEX = PARAMS.index("e")
-_BROADCAST = np.array(BROADCAST_INDEX)
 
 
 def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -> np.ndarray:
@@ -196,8 +195,8 @@ class FuzzyState:
             StateError: unknown signal name, or an argument signal.
         """
         signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        levels = np.floor(self.values[_BROADCAST] * 2 + 0.5) / 2  # `quantise`, all nine at once
-        return _state_message(signal, tuple(levels.tolist()))
+        values = self.values.tolist()
+        return _state_message(signal, tuple(quantise(values[i]) for i in BROADCAST_INDEX))
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

@@ -210,7 +210,6 @@ class GeometricPerception:
         self._frame = 0
         self.behaviours = behaviours
         self.schedule = ViewSchedule(world.config.robots) if behaviours is not None else None
-        self._frames: dict[Message, LedFrame] = {}
         self._decoded: dict[tuple[int, ...], Message | str] = {}
         self._last_shown: list[Message | None] = []
 
@@ -334,14 +333,8 @@ class GeometricPerception:
             np.minimum(occ, 1.0),
             near_wall.astype(float),
         ], axis=1)
-        frames = [self._encode(self._last_shown[k]) for k in j.tolist()]
+        frames = [encode(self._last_shown[k]) for k in j.tolist()]
         return self.channel.sample_many(cond, frames, rng)
-
-    def _encode(self, message: Message) -> LedFrame:
-        frame = self._frames.get(message)
-        if frame is None:
-            frame = self._frames[message] = encode(message)
-        return frame
 
     def _decode(self, frame: LedFrame) -> Message | str:
         hit = self._decoded.get(frame.symbols)
@@ -357,7 +350,7 @@ class GeometricPerception:
 
     def _robot_obs(self, i, j, bearing, dist, message, sample, stats: ReadStats) -> Observation:
         if sample is None:
-            frame = self._encode(message)
+            frame = encode(message)  # cached by the codec
         elif sample.outcome == Outcome.MISSED:
             stats.reads.append((i, message, None, MISSED))
             return Observation("robot", bearing, dist, track_id=j, decode_error=MISSED)
