@@ -240,10 +240,19 @@ class OnnxDetector(Detector):
         return self.session.run(None, {self.input_name: x})[0][0], scale, pad
 
     def _detect(self, frames, conf):
-        out = []
-        for f in frames:
-            raw, scale, pad = self.raw(f)
-            out.append(postprocess(raw, conf, scale, pad, f.shape[:2]))
+        """Frames of one size run as one batch (the same boxes as one by one: each image's sums are its own)."""
+        boxed = [self.letterbox(f) for f in frames]
+        out: list = [None] * len(frames)
+        sizes: dict[tuple[int, ...], list[int]] = {}
+        for i, (img, _, _) in enumerate(boxed):
+            sizes.setdefault(img.shape, []).append(i)
+        for members in sizes.values():
+            x = np.ascontiguousarray(np.stack([boxed[i][0] for i in members]).transpose(0, 3, 1, 2), dtype=np.float32)
+            x /= 255.0
+            heads = self.session.run(None, {self.input_name: x})[0]
+            for i, head in zip(members, heads, strict=True):
+                _, scale, pad = boxed[i]
+                out[i] = postprocess(head, conf, scale, pad, frames[i].shape[:2])
         return out
 
 

@@ -2,14 +2,15 @@
 
 Per camera frame: the pybullet scene is synced to the 2-D world, each live robot's camera
 is rendered (its turret stepping through `swarm.views.TURRET_DEG` while it patrols, straight ahead
-while it pursues) and the detector finds its boxes. With `workers` > 0 the views are shared
-out over worker processes (`swarm.render_pool`: pybullet holds the GIL while it draws, so
-one process renders on one core). With none, they render here and each frame goes to the
-detector on a worker thread as soon as it is rendered, so YOLO on one robot's frame runs
-while the next one renders (ONNX Runtime lets go of the GIL). Each view draws its noise
-from its own seed, so the result is the same either way. The towers of all frames are then
-decoded in one batch by `detectors.perception.Perception`, and each robot's observations
-are turned from the camera frame into the robot frame. Observations of the other turret
+while it pursues), the detector finds its boxes and `detectors.perception.Perception` reads
+its towers. With `workers` > 0 the views are shared out over worker processes
+(`swarm.render_pool`: pybullet holds the GIL while it draws, so one process renders on one
+core), each of which does all three for its views and sends back their observations. With
+none, they render here and each frame goes to the detector on a worker thread as soon as it
+is rendered, so YOLO on one robot's frame runs while the next one renders (ONNX Runtime lets
+go of the GIL), and the towers of all frames are then decoded in one batch. Each view draws
+its noise from its own seed, so the result is the same either way. Each robot's
+observations are then turned from the camera frame into the robot frame. Observations of the other turret
 directions are kept for `swarm.views.MEMORY_S` so a robot's percept covers its ~240° view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
@@ -130,7 +131,10 @@ class CameraPerception:
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
         self.threads = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
-        self.pool = (RenderPool(world, resolution, self._build_state, detector, perception.conf, workers,
+        reader = dict(decoder=decoder, camera=perception.camera, tower_height_m=perception.tower_height_m,
+                      tower_radius_m=perception.tower_radius_m, conf=perception.conf,
+                      min_tower_px=perception.min_tower_px, min_row_confidence=perception.min_row_confidence)
+        self.pool = (RenderPool(world, resolution, self._build_state, detector, reader, workers,
                                 threads=DETECT_THREADS or 1) if workers else None)
         self.pool_error: Exception | None = None
         self.schedule = ViewSchedule(world.config.robots)
@@ -167,25 +171,23 @@ class CameraPerception:
                 warnings.warn(f"camera mode: {err}; rendering in the main process from now on", stacklevel=2)
                 self.pool_error, self.pool = err, None
             else:
-                # the wait split in the workers' proportions: the shares of an episode add up to its wall time
-                wait = time.perf_counter() - t1
-                r_s, d_s = sum(r.render_s for r in results), sum(r.detect_s for r in results)
-                share = r_s / (r_s + d_s) if r_s + d_s > 0 else 1.0
-                self.timing["render"] = self.timing.get("render", 0.0) + wait * share + (t1 - t0)
-                self.timing["detect"] = self.timing.get("detect", 0.0) + wait * (1.0 - share)
+                self._share_wait(results, time.perf_counter() - t1, t1 - t0)
         if results is None:
             results = self._render_here(towers, views)
             grain = self.grain()
         failed = {r.index: r.error for r in results if r.error is not None}
         kept = [r for r in results if r.error is None]
-        frames, owners = [r.frame for r in kept], [r.index for r in kept]
+        owners = [r.index for r in kept]
         turret_of = {v.index: v.turret_rad for v in views}
-        try:
-            detected = (self.perception.perceive(frames, stream_ids=owners, detections=[r.detections for r in kept])
-                        if frames else [])
-        except Exception as err:  # noqa: BLE001 - a failing decoder batch must not stop the swarm
-            failed.update({i: err for i in owners})
-            detected, owners = [], []
+        if self.pool is not None or not kept:  # the workers read their views themselves
+            detected = [r.observations for r in kept]
+        else:
+            try:
+                detected = self.perception.perceive([r.frame for r in kept], stream_ids=owners,
+                                                    detections=[r.detections for r in kept])
+            except Exception as err:  # noqa: BLE001 - a failing decoder batch must not stop the swarm
+                failed.update({i: err for i in owners})
+                detected, owners = [], []
         stats = ReadStats([])
         now = w.time_s
         percepts: list = []
@@ -206,6 +208,16 @@ class CameraPerception:
                 merged = ()
             percepts.append(Percept(merged, grain[i], i in neutralised))
         return percepts, stats
+
+    def _share_wait(self, results: list, wait: float, before: float) -> None:
+        """Split the wait for the workers in their own proportions of render, detect and read time
+        (so the shares of an episode add up to its wall time); `before`: the time to hand the views out."""
+        parts = {"render": sum(r.render_s for r in results), "detect": sum(r.detect_s for r in results),
+                 "decode": sum(r.read_s for r in results)}
+        total = sum(parts.values())
+        for key, part in parts.items():
+            share = part / total if total > 0 else float(key == "render")
+            self.timing[key] = self.timing.get(key, 0.0) + wait * share + (before if key == "render" else 0.0)
 
     def _render_here(self, towers: list, views) -> list:
         """Render `views` in this process, each frame detected on the worker thread while the next renders."""

@@ -1,13 +1,15 @@
-"""Robot cameras rendered and detected in worker processes, so both cores render.
+"""Robot cameras rendered, detected and read in worker processes, so both cores render.
 
 pybullet holds the GIL while it draws (two threads with a scene each render no faster than
 one), so `camera` mode on one process spends most of its time on one core. A `RenderPool`
 starts `workers` processes; each builds the same `RenderScene` (from a copy of the build
-generator, so every scene is the same) and loads the detector. Per camera frame the episode
-sends each worker the poses and tower frames (a few hundred bytes) and a share of the
-views — (robot, turret angle, seed of the view's draws) — and gets back each view's frame
-and boxes. A view's pixels depend only on the world state and its seed, never on which
-process drew it, so an episode gives the same result with any number of workers.
+generator, so every scene is the same) and the perception pipeline (detector and decoder).
+Per camera frame the episode sends each worker the poses and tower frames (a few hundred
+bytes) and a share of the views — (robot, turret angle, seed of the view's draws) — and gets
+back each view's observations: the worker renders its views, detects them in one batch and
+reads their towers, so the parent's only work between frames is the robots' own. A view's
+pixels depend only on the world state and its seed, never on which process drew it, so an
+episode gives the same result with any number of workers.
 """
 
 from __future__ import annotations
@@ -46,7 +48,12 @@ class View:
 
 @dataclass
 class ViewResult:
-    """A rendered view: its frame and boxes, or the error that cost it."""
+    """A rendered view: its frame and boxes (and, if read where it was drawn, its observations), or the error
+    that cost it.
+
+    A worker reads its views' towers itself and sends back `observations` without the frame
+    (`frame` None), so the parent has nothing left to do with the pixels.
+    """
 
     index: int
     frame: np.ndarray | None
@@ -54,6 +61,8 @@ class ViewResult:
     error: Exception | None
     render_s: float
     detect_s: float
+    observations: list | None = None
+    read_s: float = 0.0
 
 
 def show(scene, towers: list) -> None:
@@ -63,8 +72,8 @@ def show(scene, towers: list) -> None:
     scene.sync()
 
 
-def render_views(scene, detect, views: list[View], executor=None) -> list[ViewResult]:
-    """Render and detect `views` one by one on a synced `scene` (a failing view costs only itself).
+def render_views(scene, detect, views: list[View], executor=None, read=None) -> list[ViewResult]:
+    """Render, detect (and read) `views` on a synced `scene`; a failing view costs only itself.
 
     Args:
         scene: a `swarm.scene.RenderScene`.
@@ -73,6 +82,11 @@ def render_views(scene, detect, views: list[View], executor=None) -> list[ViewRe
         executor: if given, each frame is detected on it while the next one renders (ONNX
             Runtime lets go of the GIL; pybullet does not); `detect_s` is then only the wait
             for the boxes after the last render, the part not hidden behind rendering.
+            Without one, the frames are detected together once all are drawn (one batch:
+            the same boxes as frame by frame, a little faster), and frame by frame only if
+            the batch fails, so that the failure is pinned on its view.
+        read: if given, (frames, detections) → observations per frame (`Perception.perceive`),
+            run on the views that got their boxes; its time is `read_s`, shared out by frame.
     """
     out, jobs = [], []
     for v in views:
@@ -85,16 +99,63 @@ def render_views(scene, detect, views: list[View], executor=None) -> list[ViewRe
             continue
         out.append(ViewResult(v.index, frame, None, None, time.perf_counter() - t0, 0.0))
         jobs.append(None if executor is None else executor.submit(detect, [frame]))
-    for r, job in zip(out, jobs, strict=True):
-        if r.frame is None:
-            continue
+    drawn = [r for r in out if r.frame is not None]
+    if executor is None:
+        _detect_together(detect, drawn)
+    else:
+        for r, job in zip(out, jobs, strict=True):
+            if r.frame is None:
+                continue
+            t0 = time.perf_counter()
+            try:
+                r.detections = job.result()[0]
+            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
+                r.error = err
+            r.detect_s = time.perf_counter() - t0
+    if read is not None:
+        _read(read, [r for r in drawn if r.error is None])
+    return out
+
+
+def _detect_together(detect, drawn: list[ViewResult]) -> None:
+    """Boxes for the `drawn` views in one call; frame by frame if that fails (see `render_views`)."""
+    if not drawn:
+        return
+    t0 = time.perf_counter()
+    try:
+        boxes = detect([r.frame for r in drawn])
+        if len(boxes) != len(drawn):
+            raise RuntimeError(f"the detector gave {len(boxes)} results for {len(drawn)} frames")
+    except Exception:  # noqa: BLE001 - find which frame it was, below
+        boxes = None
+    if boxes is not None:
+        share = (time.perf_counter() - t0) / len(drawn)
+        for r, b in zip(drawn, boxes, strict=True):
+            r.detections, r.detect_s = b, share
+        return
+    for r in drawn:
         t0 = time.perf_counter()
         try:
-            r.detections = (detect([r.frame]) if job is None else job.result())[0]
+            r.detections = detect([r.frame])[0]
         except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
             r.error = err
         r.detect_s = time.perf_counter() - t0
-    return out
+
+
+def _read(read, detected: list[ViewResult]) -> None:
+    """Observations of the `detected` views in one batch (a failing batch costs each of them its percept)."""
+    if not detected:
+        return
+    t0 = time.perf_counter()
+    try:
+        observations = read([r.frame for r in detected], [r.detections for r in detected])
+    except Exception as err:  # noqa: BLE001 - a failing decoder batch must not stop the swarm
+        for r in detected:
+            r.error = err
+        observations = [None] * len(detected)
+    share = (time.perf_counter() - t0) / len(detected)
+    for r, obs in zip(detected, observations, strict=True):
+        r.observations, r.read_s = obs, share
 
 
 def _portable(err: Exception) -> RuntimeError:
@@ -103,28 +164,31 @@ def _portable(err: Exception) -> RuntimeError:
 
 
 def serve(fd: int) -> None:
-    """A worker process on socket `fd`: build the scene and detector, then answer render requests until told to stop."""
+    """A worker process on socket `fd`: build the scene and the perception, then answer render requests until told
+    to stop."""
     import signal
 
     import cv2
 
+    from detectors.perception import Perception
     from detectors.shipped import load_default_detector
     from swarm.scene import RenderScene
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it closes the pool
     cv2.setNumThreads(1)
     conn = Connection(fd)
-    world, resolution, build_state, detector, conf, threads = conn.recv()
+    world, resolution, build_state, detector, reader, threads = conn.recv()
     try:
         scene = RenderScene(world, tuple(resolution), generator_from_state(build_state))
         yolo = load_default_detector(None if detector is None else Path(detector), threads=threads)
+        perception = Perception(detector=yolo, **reader)
     except Exception as err:  # noqa: BLE001 - reported to the parent, which raises it
         conn.send(("error", _portable(err)))
         return
     conn.send(("ready", None))
 
-    def detect(frames):
-        return yolo.detect(frames, conf=conf)
+    def read(frames, detections):
+        return perception.perceive(frames, detections=detections)
 
     while True:
         try:
@@ -137,8 +201,9 @@ def serve(fd: int) -> None:
         for name, value in zip(STATE_FIELDS, state, strict=True):
             setattr(world, name, value)
         show(scene, towers)
-        results = render_views(scene, detect, views)
+        results = render_views(scene, perception.detect, views, read=read)
         for r in results:
+            r.frame = None  # read here: the parent needs the observations only
             if r.error is not None:
                 r.error = _portable(r.error)  # the parent need not import what raised it
         conn.send(results)
@@ -153,14 +218,16 @@ def generator_from_state(state: dict) -> np.random.Generator:
 
 
 class RenderPool:
-    """Worker processes that render robot cameras and run the detector on them.
+    """Worker processes that render robot cameras and run the perception pipeline on them.
 
     Args:
         world: the 2-D world (copied into each worker; its state is sent every frame).
         resolution: (width, height) of robot cameras.
         build_state: the scene-build generator's `bit_generator.state` (each worker builds from a copy).
         detector: YOLO weights path, or None for the shipped detector.
-        conf: detector confidence threshold.
+        reader: the keyword arguments of each worker's `detectors.perception.Perception`
+            besides its detector (decoder, camera model, tower size, thresholds). It must
+            not vote over frames (`temporal_k` 1): a robot's views go to any worker.
         workers: number of processes (>= 1).
         threads: ONNX Runtime threads per worker.
 
@@ -169,9 +236,11 @@ class RenderPool:
     """
 
     def __init__(self, world: World2D, resolution: tuple[int, int], build_state: dict,
-                 detector: str | None, conf: float, workers: int, threads: int = 1) -> None:
+                 detector: str | None, reader: dict, workers: int, threads: int = 1) -> None:
         if workers < 1:
             raise ValueError(f"workers={workers}: at least one")
+        if reader.get("temporal_k", 1) != 1:
+            raise ValueError("render workers read each view on its own: temporal_k must be 1")
         self.world = world
         self._pending = 0
         self.conns: list[Connection] = []
@@ -189,7 +258,7 @@ class RenderPool:
                 conn = Connection(ours.detach())
                 self.conns.append(conn)
                 self.procs.append(proc)
-                conn.send((world, resolution, build_state, detector, conf, threads))
+                conn.send((world, resolution, build_state, detector, reader, threads))
             for conn in self.conns:
                 if not conn.poll(START_TIMEOUT_S):
                     raise RuntimeError(f"a render worker did not start within {START_TIMEOUT_S:.0f} s")
@@ -206,7 +275,7 @@ class RenderPool:
         return len(self.conns)
 
     def submit(self, towers: list, views: list[View]) -> None:
-        """Start rendering and detecting `views` of the world's current state (`collect` gets them).
+        """Start rendering and reading `views` of the world's current state (`collect` gets them).
 
         Args:
             towers: each robot's tower frame (`LedFrame`, or None for dark).

@@ -102,6 +102,19 @@ class TestTrainDetector:
         assert k >= 5
         np.testing.assert_allclose(ours[:k], theirs[:k], rtol=1e-3, atol=1e-6)
 
+    def test_onnx_batches_give_the_boxes_of_one_frame_at_a_time(self, tiny_detector, dataset):
+        """Frames of one size run as one batch, others in their own: each frame's boxes as if run alone."""
+        from datasets.io import read_png
+
+        det = OnnxDetector(tiny_detector[1])
+        frames = [read_png(p) for p in sorted((dataset / "images" / "val").glob("*.png"))[:3]]
+        frames.insert(1, np.ascontiguousarray(frames[0][: frames[0].shape[0] // 2]))  # another size between them
+        together = det.detect_arrays(frames, conf=0.0)
+        assert len(together) == 4 and all(len(t[0]) > 0 for t in together)
+        for frame, batched in zip(frames, together, strict=True):
+            for ours, alone in zip(batched, det.detect_arrays(frame, conf=0.0)[0], strict=True):
+                np.testing.assert_array_equal(ours, alone)
+
     def test_half_weights_onnx_is_smaller_and_checked(self, tiny_detector, tmp_path):
         out = export_detector_onnx(tiny_detector[0], tmp_path / "half.onnx", imgsz=64, half_weights=True)
         assert out.stat().st_size < 0.6 * tiny_detector[1].stat().st_size

@@ -276,15 +276,16 @@ class TestRenderPool:
         scene = RenderScene(world, (64, 48), np.random.default_rng(1))
 
         calls = []
+        scene.sync()
+        glitch = scene.robot_view(1, 0.5, np.random.default_rng(2))
 
-        def detect(frames):  # fails on the second view
+        def detect(frames):  # fails on the second view's frame, and so on any batch that holds it
             calls.append(len(frames))
-            if len(calls) == 2:
+            if any(np.array_equal(f, glitch) for f in frames):
                 raise ValueError("sensor glitch")
-            return [[]]
+            return [[] for _ in frames]
 
         try:
-            scene.sync()
             with ThreadPoolExecutor(1) as executor:
                 out = render_views(scene, detect, [View(0, 0.0, 1), View(1, 0.5, 2), View(2, 0.0, 3)],
                                    executor=executor if overlapped else None)
@@ -293,12 +294,59 @@ class TestRenderPool:
         assert [r.index for r in out] == [0, 1, 2]
         assert isinstance(out[1].error, ValueError) and out[0].error is None and out[2].error is None
         assert out[0].frame.shape == (48, 64, 3) and out[0].detections == [] and out[1].detections is None
+        # one by one while rendering, or one batch and then one by one to find the failing frame
+        assert calls == ([1, 1, 1] if overlapped else [3, 1, 1, 1])
         again = RenderScene(world, (64, 48), np.random.default_rng(1))
         try:
             again.sync()
             assert np.array_equal(again.robot_view(2, 0.0, np.random.default_rng(3)), out[2].frame)  # seeded per view
         finally:
             again.close()
+
+    def test_views_are_read_where_they_are_drawn(self):
+        """`read` turns the views that got their boxes into observations; a failing read costs each of them."""
+        from swarm.render_pool import View, render_views
+
+        world = World2D(WorldConfig(robots=3, rats=0), np.random.default_rng(0))
+        scene = RenderScene(world, (64, 48), np.random.default_rng(1))
+        seen = []
+
+        def read(frames, detections):
+            seen.append(len(frames))
+            return [[f"observation of {len(d)} boxes"] for d in detections]
+
+        def broken(frames, detections):
+            raise ValueError("decoder glitch")
+
+        def detect(frames):
+            return [["box"] * (k + 1) for k in range(len(frames))]
+
+        views = [View(0, 0.0, 1), View(1, 0.5, 2), View(2, 0.0, 3)]
+        try:
+            scene.sync()
+            read_ok = render_views(scene, detect, views, read=read)
+            failed = render_views(scene, detect, views, read=broken)
+        finally:
+            scene.close()
+        assert seen == [3]  # one batch
+        assert [r.observations for r in read_ok] == [["observation of 1 boxes"], ["observation of 2 boxes"],
+                                                       ["observation of 3 boxes"]]
+        assert all(r.error is None and r.read_s > 0 for r in read_ok)
+        assert all(isinstance(r.error, ValueError) and r.observations is None for r in failed)
+
+    def test_workers_send_observations_not_frames(self, detector):
+        from swarm.render_pool import View
+
+        ep = Episode(self.config(detector, 2))
+        try:
+            cam = ep.perception
+            cam.pool.submit([None] * 3, [View(i, 0.0, i) for i in range(3)])
+            results = cam.pool.collect()
+        finally:
+            ep.close()
+        assert [r.index for r in results] == [0, 1, 2]
+        assert all(r.error is None and r.frame is None and isinstance(r.observations, list) for r in results)
+        assert all(r.render_s > 0 and r.detect_s > 0 and r.read_s >= 0 for r in results)
 
     def test_a_given_perception_cannot_run_in_workers(self, detector):
         from detectors.perception import Perception
