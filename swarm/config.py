@@ -17,7 +17,7 @@ from ledcomm.errors import ConfigError
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
 MAX_RENDER_WORKERS = 8
-"""Most render processes `camera` mode starts (each holds a pybullet scene and a detector)."""
+"""Most render processes `camera` mode starts (each holds a pybullet scene, a detector and a decoder)."""
 ANOMALY_KINDS: tuple[str, ...] = ("certain", "subtle", "false_alarm")
 """Grain colour anomalies: plainly discoloured; discoloured but only a close look tells;
 looks odd from afar but is fine on a close look."""
