@@ -1,7 +1,8 @@
-"""Tests of benchmarks/corner_completion.py and benchmarks/detector_threshold.py on real renders."""
+"""Tests of benchmarks/corner_completion.py, detector_threshold.py and check_repair.py on real renders."""
 
 import json
 
+import numpy as np
 import pytest
 
 
@@ -41,7 +42,41 @@ def test_detector_threshold_falls_with_confidence(dataset, tmp_path, benchmark_s
     assert doc["groups"]["nominal"]["images"] == len(list((dataset / "images" / "val").glob("*.png")))
 
 
-@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold"])
+def test_check_repair_finds_the_frame_one_row_away(benchmark_script):
+    from ledcomm.codec import decode, encode
+    from ledcomm.message import Message, SignalType
+
+    repair = benchmark_script("check_repair").repair
+    frame = encode(Message(SignalType.PATROLLING, (0.5,) * 9)).symbols
+    probs = np.full((3, 8, 7), 0.01)
+    for i in range(3):
+        probs[i, np.arange(8), frame] = 0.93
+    probs[1, 2] = 0.01
+    probs[1, 2, (frame[2] + 1) % 6], probs[1, 2, frame[2]] = 0.6, 0.3  # a row misread, its true colour second
+    probs[2, :, 6], probs[2, :, :6] = 0.9, 0.1 / 6  # nothing to read: every row not visible
+    fixed, joint = repair(probs)
+    assert fixed[0].tolist() == list(frame) and joint[0] == pytest.approx(0.93**8)
+    assert fixed[1].tolist() == list(frame) and joint[1] == pytest.approx(0.93**7 * 0.3)  # the check picks the row
+    assert decode(fixed[1].tolist()) == decode(list(frame))
+    assert joint[2] < 1e-6  # a frame of guesses is all but impossible: a joint floor rejects it
+
+
+def test_check_repair_scores_every_threshold_and_floor(dataset, tiny_decoder, tmp_path, capsys, benchmark_script):
+    out = tmp_path / "cr.json"
+    benchmark_script("check_repair").main(["--weights", str(tiny_decoder.weights), "--data", str(dataset),
+                                           "--out", str(out)])
+    group = json.loads(out.read_text())["groups"]["nominal"]
+    at = group["at"]
+    assert len(at) == 4 * 5 and group["scored_crops"] > 0
+    for k in range(0, len(at), 5):
+        plain, floors = at[k], at[k + 1:k + 5]
+        assert plain["joint_floor"] is None and plain["repaired"] == 0
+        assert [f["repaired"] for f in floors] == sorted((f["repaired"] for f in floors), reverse=True)
+        assert all(f["message_accuracy"] >= plain["message_accuracy"] for f in floors)  # repairs only add reads
+    assert "threshold  joint" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold", "check_repair"])
 def test_needs_data(name, benchmark_script):
     with pytest.raises(SystemExit):
         benchmark_script(name).main([])
