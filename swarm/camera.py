@@ -10,8 +10,9 @@ none, they render here and each frame goes to the detector on a worker thread as
 is rendered, so YOLO on one robot's frame runs while the next one renders (ONNX Runtime lets
 go of the GIL), and the towers of all frames are then decoded in one batch. Each view draws
 its noise from its own seed, so the result is the same either way. Each robot's
-observations are then turned from the camera frame into the robot frame. Observations of the other turret
-directions are kept for `swarm.views.MEMORY_S` so a robot's percept covers its ~240° view.
+observations are then turned from the camera frame into the robot frame; those of the other
+turret directions are kept for `swarm.views.MEMORY_S` so a robot's percept covers its ~240°
+view.
 
 Grain colour is graded geometrically (see `swarm.sensing`): the detectors find grain
 stacks but do not grade their colour. Message reads are scored against the truth by
@@ -179,7 +180,7 @@ class CameraPerception:
         kept = [r for r in results if r.error is None]
         owners = [r.index for r in kept]
         turret_of = {v.index: v.turret_rad for v in views}
-        if self.pool is not None or not kept:  # the workers read their views themselves
+        if all(r.observations is not None for r in kept):  # read where they were drawn (the workers)
             detected = [r.observations for r in kept]
         else:
             try:
