@@ -1,4 +1,5 @@
-"""Tests of benchmarks/corner_completion.py, detector_threshold.py and check_repair.py on real renders."""
+"""Tests of benchmarks/corner_completion.py, detector_threshold.py, check_repair.py and reflection_filter.py
+on real renders."""
 
 import json
 
@@ -76,7 +77,39 @@ def test_check_repair_scores_every_threshold_and_floor(dataset, tiny_decoder, tm
     assert "threshold  joint" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold", "check_repair"])
+@pytest.fixture(scope="module")
+def hard_dataset(tmp_path_factory):
+    """60 hard-preset renders (glossy walls): some reflected robots fool the shipped detector."""
+    from datasets.generate import DatasetSpec, generate
+    from sim_render.config import load_config
+
+    out = tmp_path_factory.mktemp("reflections") / "hard"
+    generate(DatasetSpec(config=load_config("hard"), n_images=60, seed=78, train_fraction=0.9, preset="hard"), out,
+             workers=1)
+    return out
+
+
+def test_reflection_filter_learns_and_only_removes_boxes(hard_dataset, tmp_path, capsys, benchmark_script):
+    from detectors.evaluate import evaluate_detector
+    from detectors.shipped import load_default_detector
+
+    dataset = hard_dataset
+    out = tmp_path / "rf.json"
+    benchmark_script("reflection_filter").main(["--train", str(dataset), "--eval", str(dataset), "--epochs", "4",
+                                                "--out", str(out)])
+    doc = json.loads(out.read_text())
+    assert doc["boxes"] > 100 and 0 < doc["mirror_images"] < doc["boxes"]
+    assert doc["losses"][-1] < doc["losses"][0]  # it learned
+    rows = doc["eval"][dataset.name]
+    assert [r["tau"] for r in rows] == [None, 0.5, 0.7, 0.9, 0.97]
+    plain = evaluate_detector(load_default_detector(), dataset, progress=False)
+    assert rows[0]["map50"] == pytest.approx(plain["map50"]) and rows[0]["reflection_fp"] == plain["reflection_fp"]
+    fooled = [r["reflection_fp"]["fooled"] for r in rows[1:]]
+    assert fooled == sorted(fooled) and fooled[-1] <= rows[0]["reflection_fp"]["fooled"]  # a higher tau drops fewer
+    assert "reflection FP" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold", "check_repair", "reflection_filter"])
 def test_needs_data(name, benchmark_script):
     with pytest.raises(SystemExit):
         benchmark_script(name).main([])
