@@ -142,6 +142,9 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
+    p.add_argument("--mirror-filter", type=Path, default=None, metavar="PATH.safetensors",
+                   help="drop the detector's robot and tower boxes this mirror-image filter rejects before "
+                        "scoring (detectors.mirror_filter; benchmarks/reflection_filter.py --save trains one)")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded, "
                         "unless alone in their frame "
@@ -181,7 +184,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
                       split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,
-                      min_row_confidence=args.min_row_confidence)
+                      min_row_confidence=args.min_row_confidence, mirror_filter=args.mirror_filter)
     d = result["decoder"]["details"]
     lines = [
         f"decoder {args.decoder} on {d['crops']} scored crops (tower >= {d['min_height_px']:.0f} px):",
@@ -209,7 +212,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
             f"detector on {det['images']} images: mAP50 {det['map50']:.3f}  per class "
             + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3f}'}" for k, v in det["per_class_ap50"].items()),
             f"  reflection false positives {_pct(rf['value'])}  CI95 [{_pct(rf['ci95'][0])}, {_pct(rf['ci95'][1])}]"
-            f"  ({rf['fooled']} of {rf['n']} reflected robots)",
+            f"  ({rf['fooled']} of {rf['n']} reflected robots)"
+            + ("" if det["mirror_filter"] is None else
+               f"; boxes through the mirror filter (tau {det['mirror_filter']['tau']})"),
         ]
     _emit(args, result, "\n".join(lines))
     return 0

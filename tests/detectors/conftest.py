@@ -16,6 +16,15 @@ def dataset(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def hard_dataset(tmp_path_factory):
+    """60 hard-preset renders (glossy walls, seed 78, 9/10 train): some reflected robots fool the shipped detector."""
+    out = tmp_path_factory.mktemp("reflections") / "hard"
+    generate(DatasetSpec(config=load_config("hard"), n_images=60, seed=78, train_fraction=0.9, preset="hard"), out,
+             workers=1)
+    return out
+
+
+@pytest.fixture(scope="session")
 def tiny_decoder(dataset, tmp_path_factory):
     """A cnn decoder trained (no augmentation, 25 epochs) on `dataset`; the best validation epoch (TrainResult)."""
     from detectors.train_decoder import TrainConfig, train_decoder

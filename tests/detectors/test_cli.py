@@ -42,6 +42,10 @@ class TestEvaluateCommand:
         assert main(["evaluate", str(dataset), "--decoder", "vgg16", "--no-detector"]) == 2
         assert "vgg16 is not shipped" in capsys.readouterr().err
 
+    def test_a_missing_mirror_filter_fails_before_the_long_part(self, dataset, tmp_path, capsys):
+        assert main(["evaluate", str(dataset), "--mirror-filter", str(tmp_path / "none.safetensors")]) == 2
+        assert "mirror filter weights" in capsys.readouterr().err
+
 
 class TestDecodeImage:
     def test_crop(self, dataset, tiny_decoder, tmp_path):

@@ -77,18 +77,6 @@ def test_check_repair_scores_every_threshold_and_floor(dataset, tiny_decoder, tm
     assert "threshold  joint" in capsys.readouterr().out
 
 
-@pytest.fixture(scope="module")
-def hard_dataset(tmp_path_factory):
-    """60 hard-preset renders (glossy walls): some reflected robots fool the shipped detector."""
-    from datasets.generate import DatasetSpec, generate
-    from sim_render.config import load_config
-
-    out = tmp_path_factory.mktemp("reflections") / "hard"
-    generate(DatasetSpec(config=load_config("hard"), n_images=60, seed=78, train_fraction=0.9, preset="hard"), out,
-             workers=1)
-    return out
-
-
 def test_reflection_filter_learns_and_only_removes_boxes(hard_dataset, tmp_path, capsys, benchmark_script):
     from detectors.evaluate import evaluate_detector
     from detectors.shipped import load_default_detector

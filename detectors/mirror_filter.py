@@ -1,0 +1,291 @@
+"""A second look at robot and LED-tower boxes: a robot, or its mirror image in a glossy wall?
+
+The detector fires on some reflections of robots in glossy walls (4.1 % of the reflected robots
+of the hard evaluation renders) and is as sure of many of them as of real robots, so no
+confidence threshold separates them (`benchmarks/detector_threshold.py`). A `MirrorFilter` is
+a small CNN trained on a detector's own robot and led_tower boxes in renders, each labelled
+real or mirror image from the renders' ground truth (`mirror_labels`); it looks at each box
+cut with a margin and scaled to a small square, and boxes it takes for mirror images with
+probability >= `tau` are dropped (`MirrorFilter.keep`, `FilteredDetector`).
+
+Weights: safetensors plus a JSON config beside them (`x.safetensors` → `x.json`).
+
+Not yet behind the shipped detector: `ledcomm evaluate --mirror-filter PATH` scores a
+detector with one (`benchmarks/reflection_filter.py` measured the trade-off).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from detectors.detector import Detector
+from ledcomm.atomic import atomic_path, atomic_write_text
+from ledcomm.errors import ConfigError, WeightsError
+from sim_render.classes import LED_TOWER, ROBOT
+
+FORMAT = "ledcomm-mirror-filter"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class MirrorFilterConfig:
+    """How boxes are cut and judged.
+
+    Attributes:
+        size: crop side, pixels.
+        margin: context around a box, a share of its width and height on each side.
+        min_score: boxes scoring below this are neither learned from nor judged (they cannot
+            fool a pipeline that keeps 0.25 and up).
+        tau: a box is dropped when its mirror-image probability is at least this.
+        width: channels of the first conv stage (doubling twice).
+    """
+
+    size: int = 32
+    margin: float = 0.2
+    min_score: float = 0.05
+    tau: float = 0.5
+    width: int = 16
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.size, int) or not 8 <= self.size <= 256 or self.size % 8:
+            raise ConfigError(f"mirror filter size {self.size!r}: a multiple of 8 in 8..256")
+        if not 0.0 <= self.margin <= 2.0:
+            raise ConfigError(f"mirror filter margin {self.margin!r} out of [0, 2]")
+        for name in ("min_score", "tau"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise ConfigError(f"mirror filter {name} {value!r} out of [0, 1]")
+        if not isinstance(self.width, int) or not 1 <= self.width <= 256:
+            raise ConfigError(f"mirror filter width {self.width!r} out of 1..256")
+
+
+def box_crops(frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray, config: MirrorFilterConfig) -> np.ndarray:
+    """float32 (K, 4, size, size): each box with its margin, scaled; RGB in [0, 1] and a plane that is 1 for towers."""
+    import cv2
+
+    h, w = frame.shape[:2]
+    out = np.zeros((len(boxes), 4, config.size, config.size), np.float32)
+    for k, ((x0, y0, x1, y1), cls) in enumerate(zip(np.asarray(boxes).reshape(-1, 4), classes, strict=True)):
+        mx, my = config.margin * (x1 - x0), config.margin * (y1 - y0)
+        a, b = int(max(0, np.floor(x0 - mx))), int(max(0, np.floor(y0 - my)))
+        c, d = int(min(w, np.ceil(x1 + mx))), int(min(h, np.ceil(y1 + my)))
+        if c - a >= 1 and d - b >= 1:
+            patch = cv2.resize(frame[b:d, a:c], (config.size, config.size), interpolation=cv2.INTER_AREA)
+            out[k, :3] = patch.transpose(2, 0, 1) / 255.0
+        out[k, 3] = float(cls == LED_TOWER)
+    return out
+
+
+def judged(classes: np.ndarray, scores: np.ndarray, config: MirrorFilterConfig) -> np.ndarray:
+    """bool (K,): the boxes a filter looks at (robots and towers scoring at least `min_score`)."""
+    classes, scores = np.asarray(classes), np.asarray(scores)
+    return ((classes == ROBOT) | (classes == LED_TOWER)) & (scores >= config.min_score)
+
+
+def mirror_labels(boxes: np.ndarray, classes: np.ndarray, truth) -> np.ndarray:
+    """Per box: 0 real (IoU >= 0.5 with a real object of its class), 1 mirror image (IoU >= 0.5 with
+    a reflected robot or tower, < 0.5 with every real object), -1 neither.
+
+    Args:
+        truth: the image's `detectors.scoring.ImageTruth`.
+    """
+    from detectors.scoring import IOU_MATCH, box_iou
+
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+    out = np.full(len(boxes), -1, np.int64)
+    if not len(boxes):
+        return out
+    real = box_iou(boxes, truth.boxes) if len(truth.boxes) else np.zeros((len(boxes), 0))
+    for k, cls in enumerate(classes):
+        same = real[k][truth.classes == cls]
+        mirrored = np.asarray(truth.reflected_towers if cls == LED_TOWER else truth.reflected_robots).reshape(-1, 4)
+        if same.size and same.max() >= IOU_MATCH:
+            out[k] = 0
+        elif (len(mirrored) and box_iou(boxes[k:k + 1], mirrored).max() >= IOU_MATCH
+              and (not real.shape[1] or real[k].max() < IOU_MATCH)):
+            out[k] = 1
+    return out
+
+
+def build_net(config: MirrorFilterConfig):
+    """Three conv stages (each halving the crop), global average pooling, two logits (real, mirror image)."""
+    import torch.nn as nn
+
+    def stage(i, o):
+        return nn.Sequential(nn.Conv2d(i, o, 3, padding=1, bias=False), nn.BatchNorm2d(o), nn.ReLU(), nn.MaxPool2d(2))
+
+    w = config.width
+    return nn.Sequential(stage(4, w), stage(w, 2 * w), stage(2 * w, 4 * w), nn.AdaptiveAvgPool2d(1), nn.Flatten(),
+                         nn.Linear(4 * w, 2))
+
+
+class MirrorFilter:
+    """A trained filter (torch, CPU)."""
+
+    def __init__(self, net, config: MirrorFilterConfig) -> None:
+        self.net = net.eval()
+        self.config = config
+
+    def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        """(K,) probability that each box is a mirror image."""
+        import torch
+
+        if not len(boxes):
+            return np.zeros(0)
+        with torch.no_grad():
+            logits = self.net(torch.from_numpy(box_crops(frame, boxes, classes, self.config)))
+            return torch.softmax(logits, dim=1)[:, 1].numpy().astype(np.float64)
+
+    def keep(self, frame: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray,
+             tau: float | None = None) -> np.ndarray:
+        """bool (K,): the boxes to keep: all but the judged ones with mirror probability >= `tau` (default: the
+        config's)."""
+        tau = self.config.tau if tau is None else tau
+        keep = np.ones(len(boxes), dtype=bool)
+        look = judged(classes, scores, self.config)
+        if look.any():
+            keep[look] = self.probability(frame, np.asarray(boxes)[look], np.asarray(classes)[look]) < tau
+        return keep
+
+    def save(self, path: Path) -> Path:
+        """Weights to `path` (safetensors) and the config beside it, each written atomically."""
+        from safetensors.torch import save_file
+
+        path = Path(path)
+        with atomic_path(path, suffix=".tmp.safetensors") as tmp:
+            save_file({k: v.contiguous() for k, v in self.net.state_dict().items()}, str(tmp))
+        atomic_write_text(config_path(path), json.dumps(
+            {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self.config)}, indent=2) + "\n")
+        return path
+
+
+class FilteredDetector(Detector):
+    """A detector whose robot and tower boxes pass a `MirrorFilter` (at its own `tau`)."""
+
+    def __init__(self, inner: Detector, mirror: MirrorFilter) -> None:
+        self.inner, self.mirror = inner, mirror
+        self.imgsz = inner.imgsz
+
+    def _detect(self, frames, conf):
+        out = []
+        for frame, (boxes, scores, classes) in zip(frames, self.inner._detect(frames, conf), strict=True):
+            keep = self.mirror.keep(frame, boxes, scores, classes)
+            out.append((boxes[keep], scores[keep], classes[keep]))
+        return out
+
+
+def config_path(weights: Path) -> Path:
+    """The JSON config beside a weights file: `x.safetensors` → `x.json`."""
+    return Path(weights).with_suffix(".json")
+
+
+def load_mirror_filter(path: Path) -> MirrorFilter:
+    """A `MirrorFilter` from safetensors + JSON config.
+
+    Raises:
+        WeightsError: a missing, truncated or foreign file, or tensors that do not fit the config.
+    """
+    from safetensors import SafetensorError
+    from safetensors.torch import load
+
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"mirror filter weights {path} not found")
+    cfg_file = config_path(path)
+    try:
+        doc = json.loads(cfg_file.read_text())
+    except FileNotFoundError:
+        raise WeightsError(f"mirror filter config {cfg_file} not found (it must sit beside {path.name})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise WeightsError(f"mirror filter config {cfg_file} is not valid JSON: {err}") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise WeightsError(f"{cfg_file} is not a mirror filter config (format {FORMAT!r})")
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise WeightsError(f"{cfg_file}: format_version {doc.get('format_version')!r}, this ledcomm reads "
+                           f"{FORMAT_VERSION}")
+    fields = {k: v for k, v in doc.items() if k not in ("format", "format_version")}
+    try:
+        config = MirrorFilterConfig(**fields)
+    except (TypeError, ConfigError) as err:
+        raise WeightsError(f"{cfg_file}: {err}") from None
+    try:
+        state = load(path.read_bytes())
+    except (SafetensorError, ValueError, OSError) as err:
+        raise WeightsError(f"mirror filter weights {path} are truncated or not safetensors: {err}") from None
+    net = build_net(config)
+    expected = net.state_dict()
+    if set(state) != set(expected) or any(tuple(state[k].shape) != tuple(v.shape) for k, v in expected.items()):
+        raise WeightsError(f"mirror filter weights {path} do not fit a width-{config.width} filter")
+    net.load_state_dict(state)
+    return MirrorFilter(net, config)
+
+
+def training_boxes(detector, folders: list[Path], config: MirrorFilterConfig, progress: bool = False):
+    """Crops (N, 4, size, size) and labels (N,) of a detector's judged boxes in rendered folders (both splits)."""
+    from tqdm import tqdm
+
+    from datasets.io import read_png
+    from detectors.evaluate import MAP_CONF, load_detection_truth
+
+    xs, ys = [], []
+    for folder in folders:
+        for split in ("train", "val"):
+            paths, truths = load_detection_truth(Path(folder), split)
+            for p, truth in tqdm(list(zip(paths, truths, strict=True)), desc=f"boxes {Path(folder).name} {split}",
+                                 disable=not progress, unit="img"):
+                frame = read_png(p)
+                boxes, scores, classes = detector.detect_arrays(frame, conf=MAP_CONF)[0]
+                look = judged(classes, scores, config)
+                labels = mirror_labels(boxes[look], classes[look], truth)
+                known = labels >= 0
+                if known.any():
+                    xs.append(box_crops(frame, boxes[look][known], classes[look][known], config))
+                    ys.append(labels[known])
+    if not ys:
+        raise ConfigError("no labelled robot or tower boxes in the training folders")
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def train_mirror_filter(x: np.ndarray, y: np.ndarray, config: MirrorFilterConfig = MirrorFilterConfig(),
+                        epochs: int = 12, seed: int = 0) -> tuple[MirrorFilter, list[float]]:
+    """A filter trained on crops `x` and labels `y` (mirror images weighted up by the square root of
+    the class ratio; random left-right flips: a mirror image of a robot is still one); per-epoch loss.
+
+    Raises:
+        ConfigError: no mirror images or no real boxes among the labels, or epochs < 1.
+    """
+    import torch
+
+    if epochs < 1:
+        raise ConfigError(f"epochs {epochs}: at least 1")
+    y = np.asarray(y, np.int64)
+    n_mirror, n_real = int((y == 1).sum()), int((y == 0).sum())
+    if not n_mirror or not n_real:
+        raise ConfigError(f"the training boxes hold {n_real} real and {n_mirror} mirror images: both are needed "
+                          "(render glossy walls, e.g. the hard preset)")
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    net = build_net(config)
+    loss_fn = torch.nn.CrossEntropyLoss(weight=torch.tensor([1.0, max(1.0, (n_real / n_mirror) ** 0.5)]))
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    losses = []
+    for _ in range(epochs):
+        net.train()
+        order = rng.permutation(len(x))
+        total = 0.0
+        for s in range(0, len(order), 128):
+            idx = order[s:s + 128]
+            xb = torch.from_numpy(x[idx])
+            if rng.random() < 0.5:
+                xb = torch.flip(xb, dims=[3])
+            loss = loss_fn(net(xb), torch.from_numpy(y[idx]))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        losses.append(total / len(x))
+    return MirrorFilter(net, config), losses

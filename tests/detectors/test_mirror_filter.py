@@ -1,0 +1,188 @@
+"""detectors/mirror_filter.py: a second look at robot and tower boxes (labels, crops, training, weights)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from detectors.mirror_filter import (
+    FilteredDetector,
+    MirrorFilter,
+    MirrorFilterConfig,
+    box_crops,
+    build_net,
+    judged,
+    load_mirror_filter,
+    mirror_labels,
+    train_mirror_filter,
+    training_boxes,
+)
+from detectors.scoring import ImageTruth
+from ledcomm.errors import ConfigError, WeightsError
+from sim_render.classes import GRAIN, LED_TOWER, RAT, ROBOT
+
+
+@pytest.fixture(scope="module")
+def trained(hard_dataset, tmp_path_factory):
+    """A filter trained for 40 epochs (a second) on the hard fixture's boxes, saved; (filter, losses, path)."""
+    from detectors.shipped import load_default_detector
+
+    config = MirrorFilterConfig()
+    x, y = training_boxes(load_default_detector(), [hard_dataset], config)
+    mirror, losses = train_mirror_filter(x, y, config, epochs=40, seed=1)
+    path = mirror.save(tmp_path_factory.mktemp("mirror") / "mirror.safetensors")
+    return mirror, losses, path
+
+
+class TestConfig:
+    @pytest.mark.parametrize("field, value", [("size", 30), ("size", 0), ("margin", -0.1), ("tau", 1.5),
+                                              ("min_score", float("nan")), ("width", 0)])
+    def test_bad_values_are_named(self, field, value):
+        with pytest.raises(ConfigError, match=field):
+            MirrorFilterConfig(**{field: value})
+
+
+class TestLabels:
+    def truth(self):
+        return ImageTruth(boxes=np.array([[10, 10, 50, 60]], float), classes=np.array([ROBOT]),
+                          reflected_robots=np.array([[200, 20, 240, 70], [12, 12, 50, 60]], float),
+                          reflected_towers=np.array([[210, 20, 230, 40]], float))
+
+    def test_real_mirror_and_neither(self):
+        boxes = np.array([[11, 11, 50, 60], [201, 21, 240, 70], [100, 100, 120, 120], [210, 21, 230, 40],
+                          [11, 11, 50, 60]], float)
+        classes = np.array([ROBOT, ROBOT, ROBOT, LED_TOWER, LED_TOWER])
+        # a real robot; a mirror image; nothing; a mirrored tower; a tower box on a real robot (no real tower): neither
+        assert mirror_labels(boxes, classes, self.truth()).tolist() == [0, 1, -1, 1, -1]
+
+    def test_a_mirror_image_over_a_real_robot_is_real(self):
+        # the second reflected robot lies on the real one: a box there is the real robot
+        assert mirror_labels(np.array([[12, 12, 50, 60]], float), np.array([ROBOT]), self.truth()).tolist() == [0]
+
+    def test_no_boxes(self):
+        assert mirror_labels(np.zeros((0, 4)), np.zeros(0, int), self.truth()).shape == (0,)
+
+    def test_only_robots_and_towers_above_the_floor_score_are_judged(self):
+        look = judged(np.array([ROBOT, LED_TOWER, RAT, GRAIN, ROBOT]), np.array([0.9, 0.06, 0.9, 0.9, 0.01]),
+                      MirrorFilterConfig(min_score=0.05))
+        assert look.tolist() == [True, True, False, False, False]
+
+
+def test_crops_hold_the_box_with_its_margin_and_the_class_plane():
+    frame = np.zeros((240, 320, 3), np.uint8)
+    frame[100:140, 100:120] = (255, 0, 0)
+    crops = box_crops(frame, np.array([[100, 100, 120, 140], [300, 0, 330, 30]], float),
+                      np.array([ROBOT, LED_TOWER]), MirrorFilterConfig(size=16, margin=0.25))
+    assert crops.shape == (2, 4, 16, 16) and crops.dtype == np.float32
+    assert crops[0, 0, 8, 8] == pytest.approx(1.0) and crops[0, 0, 0, 0] == 0.0  # red inside, the margin outside
+    assert crops[0, 3].max() == 0.0 and crops[1, 3].min() == 1.0  # the class plane
+    assert np.isfinite(crops).all()  # a box past the frame's edge is cut at the edge
+
+
+class TestTraining:
+    def test_it_learns_and_finds_mirror_images(self, trained, hard_dataset):
+        mirror, losses, _ = trained
+        assert losses[-1] < 0.8 * losses[0]
+        from detectors.shipped import load_default_detector
+
+        x, y = training_boxes(load_default_detector(), [hard_dataset], mirror.config)
+        import torch
+
+        with torch.no_grad():
+            p = torch.softmax(mirror.net(torch.from_numpy(x)), dim=1)[:, 1].numpy()
+        assert p[y == 1].mean() > p[y == 0].mean() + 0.2  # mirror images look like mirror images to it
+
+    def test_both_kinds_of_box_are_needed(self):
+        x = np.zeros((4, 4, 32, 32), np.float32)
+        with pytest.raises(ConfigError, match="0 mirror images"):
+            train_mirror_filter(x, np.zeros(4, int))
+        with pytest.raises(ConfigError, match="epochs"):
+            train_mirror_filter(x, np.array([0, 1, 0, 1]), epochs=0)
+
+    def test_the_same_seed_trains_the_same_filter(self):
+        rng = np.random.default_rng(0)
+        x, y = rng.random((64, 4, 32, 32), dtype=np.float32), np.tile([0, 1], 32)
+        a, la = train_mirror_filter(x, y, epochs=2, seed=5)
+        b, lb = train_mirror_filter(x, y, epochs=2, seed=5)
+        assert la == lb and all(np.array_equal(v, b.net.state_dict()[k]) for k, v in a.net.state_dict().items())
+
+
+class TestWeights:
+    def test_round_trip(self, trained, hard_dataset):
+        from datasets.io import read_png
+
+        mirror, _, path = trained
+        again = load_mirror_filter(path)
+        frame = read_png(next((hard_dataset / "images" / "train").glob("*.png")))
+        boxes, classes = np.array([[10, 10, 60, 90], [100, 50, 130, 120]], float), np.array([ROBOT, LED_TOWER])
+        np.testing.assert_array_equal(again.probability(frame, boxes, classes),
+                                      mirror.probability(frame, boxes, classes))
+        assert again.config == mirror.config and json.loads(path.with_suffix(".json").read_text())["tau"] == 0.5
+
+    def test_bad_files_are_named(self, trained, tmp_path):
+        _, _, path = trained
+        with pytest.raises(WeightsError, match="not found"):
+            load_mirror_filter(tmp_path / "none.safetensors")
+        cut = tmp_path / "cut.safetensors"
+        cut.write_bytes(path.read_bytes()[:200])
+        cut.with_suffix(".json").write_text(path.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match="truncated"):
+            load_mirror_filter(cut)
+        alone = tmp_path / "alone.safetensors"
+        alone.write_bytes(path.read_bytes())
+        with pytest.raises(WeightsError, match="config .* not found"):
+            load_mirror_filter(alone)
+        alone.with_suffix(".json").write_text(json.dumps({"format": "ledcomm-led-decoder"}))
+        with pytest.raises(WeightsError, match="not a mirror filter config"):
+            load_mirror_filter(alone)
+        doc = json.loads(path.with_suffix(".json").read_text())
+        alone.with_suffix(".json").write_text(json.dumps({**doc, "width": 8}))
+        with pytest.raises(WeightsError, match="do not fit a width-8 filter"):
+            load_mirror_filter(alone)
+        alone.with_suffix(".json").write_text(json.dumps({**doc, "tau": 3}))
+        with pytest.raises(WeightsError, match="tau"):
+            load_mirror_filter(alone)
+
+
+class _Fixed(MirrorFilter):
+    """A filter whose mirror probabilities are given."""
+
+    def __init__(self, probs, tau=0.5):
+        super().__init__(build_net(MirrorFilterConfig(tau=tau)), MirrorFilterConfig(tau=tau))
+        self.probs = np.asarray(probs, float)
+
+    def probability(self, frame, boxes, classes):
+        return self.probs[: len(boxes)]
+
+
+class _Boxes:
+    imgsz = 320
+
+    def _detect(self, frames, conf):
+        boxes = np.array([[0, 0, 10, 10], [20, 20, 30, 30], [40, 40, 50, 50], [60, 60, 70, 70]], float)
+        return [(boxes, np.array([0.9, 0.8, 0.9, 0.02]), np.array([ROBOT, RAT, LED_TOWER, ROBOT]))
+                for _ in frames]
+
+
+def test_a_filtered_detector_drops_what_the_filter_rejects():
+    frame = np.zeros((48, 64, 3), np.uint8)
+    # judged: the robot (0.9) and the tower (0.9); the rat and the low-scoring robot are not
+    kept = FilteredDetector(_Boxes(), _Fixed([0.2, 0.7])).detect_arrays([frame, frame], conf=0.0)
+    assert len(kept) == 2
+    boxes, scores, classes = kept[0]
+    assert classes.tolist() == [ROBOT, RAT, ROBOT] and scores.tolist() == [0.9, 0.8, 0.02]
+    assert FilteredDetector(_Boxes(), _Fixed([0.2, 0.7], tau=0.8)).detect_arrays(frame)[0][2].tolist() == [
+        ROBOT, RAT, LED_TOWER, ROBOT]
+
+
+def test_evaluate_scores_the_detector_through_the_filter(trained, hard_dataset):
+    from detectors.evaluate import evaluate
+
+    _, _, path = trained
+    plain = evaluate(hard_dataset, progress=False)
+    filtered = evaluate(hard_dataset, progress=False, mirror_filter=path)
+    assert plain["detector"]["mirror_filter"] is None and filtered["detector"]["mirror_filter"]["tau"] == 0.5
+    assert filtered["detector"]["reflection_fp"]["fooled"] <= plain["detector"]["reflection_fp"]["fooled"]
+    assert filtered["row_accuracy"] == plain["row_accuracy"]  # the decoder's crops come from the labels
+    with pytest.raises(WeightsError):
+        evaluate(hard_dataset, progress=False, mirror_filter=path.with_name("none.safetensors"))
