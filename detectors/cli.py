@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, DatasetError
 
 CROP_MAX_ASPECT = 0.6
 """An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
@@ -132,6 +132,43 @@ def run_train_detector(args: argparse.Namespace) -> int:
 # ---- evaluate ----------------------------------------------------------------------------------
 
 
+# ---- train-mirror-filter --------------------------------------------------------------------
+
+
+def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of `ledcomm train-mirror-filter`."""
+    p.epilog = ("Learns from the detector's own robot and led_tower boxes in the renders, each labelled real or "
+                "mirror image from their ground truth (renders with glossy walls are needed: the hard preset). "
+                "Score it with `ledcomm evaluate DATA --mirror-filter PATH`.")
+    p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
+                   help="dataset folder(s) (ledcomm render), both splits used")
+    p.add_argument("--out", type=Path, required=True, metavar="PATH.safetensors",
+                   help="filter weights (config PATH.json beside them)")
+    p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
+    p.add_argument("--epochs", type=_positive(int), default=12, help="epochs (default 12)")
+    p.add_argument("--tau", type=float, default=0.5,
+                   help="drop boxes whose mirror-image probability is at least this (default 0.5)")
+
+
+def run_train_mirror_filter(args: argparse.Namespace) -> int:
+    """`ledcomm train-mirror-filter`."""
+    from detectors.mirror_filter import MirrorFilterConfig, train_mirror_filter, training_boxes
+    from detectors.shipped import load_default_detector
+
+    config = MirrorFilterConfig(tau=args.tau)
+    for folder in args.data:
+        if not (folder / "manifest.json").is_file():
+            raise DatasetError(f"{folder}: not a finished dataset folder (manifest.json missing)")
+    detector = load_default_detector(args.detector_weights)
+    x, y = training_boxes(detector, args.data, config, progress=True)
+    mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)
+    out = mirror.save(args.out)
+    data = {"weights": str(out), "boxes": int(len(y)), "mirror_images": int(y.sum()), "losses": losses}
+    _emit(args, data, f"{out}: {len(y)} boxes ({int(y.sum())} mirror images), loss {losses[0]:.3f} -> "
+                      f"{losses[-1]:.3f} over {len(losses)} epochs")
+    return 0
+
+
 def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm evaluate`."""
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
@@ -144,7 +181,7 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
     p.add_argument("--mirror-filter", type=Path, default=None, metavar="PATH.safetensors",
                    help="drop the detector's robot and tower boxes this mirror-image filter rejects before "
-                        "scoring (detectors.mirror_filter; benchmarks/reflection_filter.py --save trains one)")
+                        "scoring (detectors.mirror_filter; ledcomm train-mirror-filter trains one)")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded, "
                         "unless alone in their frame "

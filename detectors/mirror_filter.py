@@ -10,8 +10,9 @@ probability >= `tau` are dropped (`MirrorFilter.keep`, `FilteredDetector`).
 
 Weights: safetensors plus a JSON config beside them (`x.safetensors` → `x.json`).
 
-Not yet behind the shipped detector: `ledcomm evaluate --mirror-filter PATH` scores a
-detector with one (`benchmarks/reflection_filter.py` measured the trade-off).
+`ledcomm train-mirror-filter` trains one; not yet behind the shipped detector:
+`ledcomm evaluate --mirror-filter PATH` scores a detector through one
+(`benchmarks/reflection_filter.py` measured the trade-off).
 """
 
 from __future__ import annotations

@@ -64,6 +64,8 @@ COMMANDS: tuple[Command, ...] = (
             "add_train_decoder_arguments", "run_train_decoder"),
     Command("train-detector", "train the YOLO object detector", "detectors.cli",
             "add_train_detector_arguments", "run_train_detector"),
+    Command("train-mirror-filter", "train a filter that drops the detector's mirror images of robots",
+            "detectors.cli", "add_train_mirror_filter_arguments", "run_train_mirror_filter"),
     Command("evaluate", "score decoders and detector on a dataset", "detectors.cli",
             "add_evaluate_arguments", "run_evaluate"),
     Command("bench", "signal robustness sweeps, plots, report, channel model", "detectors.bench_cli"),

@@ -42,6 +42,28 @@ class TestEvaluateCommand:
         assert main(["evaluate", str(dataset), "--decoder", "vgg16", "--no-detector"]) == 2
         assert "vgg16 is not shipped" in capsys.readouterr().err
 
+    def test_train_a_mirror_filter_then_score_through_it(self, hard_dataset, tmp_path, capsys):
+        out = tmp_path / "mirror.safetensors"
+        assert main(["train-mirror-filter", "--data", str(hard_dataset), "--out", str(out), "--epochs", "3",
+                     "--tau", "0.6", "--json"]) == 0
+        report = json.loads(capsys.readouterr().out)
+        assert out.is_file() and report["mirror_images"] > 0 and len(report["losses"]) == 3
+        assert json.loads(out.with_suffix(".json").read_text())["tau"] == 0.6
+        assert main(["evaluate", str(hard_dataset), "--mirror-filter", str(out)]) == 0
+        assert "through the mirror filter (tau 0.6)" in capsys.readouterr().out
+
+    def test_train_mirror_filter_bad_arguments(self, hard_dataset, tmp_path, capsys):
+        args = ["train-mirror-filter", "--data", str(hard_dataset), "--out", str(tmp_path / "m.safetensors")]
+        assert main([*args, "--tau", "2"]) == 2 and "tau 2.0 out of [0, 1]" in capsys.readouterr().err
+        with pytest.raises(SystemExit) as stop:
+            main([*args, "--epochs", "0"])
+        assert stop.value.code == 2 and "--epochs: must be > 0" in capsys.readouterr().err
+        assert not (tmp_path / "m.safetensors").exists()
+
+    def test_train_mirror_filter_needs_datasets(self, tmp_path, capsys):
+        assert main(["train-mirror-filter", "--data", str(tmp_path), "--out", str(tmp_path / "m.safetensors")]) == 2
+        assert "manifest.json missing" in capsys.readouterr().err
+
     def test_a_missing_mirror_filter_fails_before_the_long_part(self, dataset, tmp_path, capsys):
         assert main(["evaluate", str(dataset), "--mirror-filter", str(tmp_path / "none.safetensors")]) == 2
         assert "mirror filter weights" in capsys.readouterr().err
