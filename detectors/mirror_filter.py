@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from detectors.decoder_config import config_path
 from detectors.detector import Detector
 from ledcomm.atomic import atomic_path, atomic_write_text
 from ledcomm.errors import ConfigError, WeightsError
@@ -179,19 +180,13 @@ class FilteredDetector(Detector):
         return out
 
 
-def config_path(weights: Path) -> Path:
-    """The JSON config beside a weights file: `x.safetensors` → `x.json`."""
-    return Path(weights).with_suffix(".json")
-
-
 def load_mirror_filter(path: Path) -> MirrorFilter:
     """A `MirrorFilter` from safetensors + JSON config.
 
     Raises:
         WeightsError: a missing, truncated or foreign file, or tensors that do not fit the config.
     """
-    from safetensors import SafetensorError
-    from safetensors.torch import load
+    from detectors.safetensors_io import load_state
 
     path = Path(path)
     if not path.is_file():
@@ -213,15 +208,7 @@ def load_mirror_filter(path: Path) -> MirrorFilter:
         config = MirrorFilterConfig(**fields)
     except (TypeError, ConfigError) as err:
         raise WeightsError(f"{cfg_file}: {err}") from None
-    try:
-        state = load(path.read_bytes())
-    except (SafetensorError, ValueError, OSError) as err:
-        raise WeightsError(f"mirror filter weights {path} are truncated or not safetensors: {err}") from None
-    net = build_net(config)
-    expected = net.state_dict()
-    if set(state) != set(expected) or any(tuple(state[k].shape) != tuple(v.shape) for k, v in expected.items()):
-        raise WeightsError(f"mirror filter weights {path} do not fit a width-{config.width} filter")
-    net.load_state_dict(state)
+    net = load_state(build_net(config), path, "mirror filter weights")
     return MirrorFilter(net, config)
 
 

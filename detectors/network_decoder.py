@@ -61,36 +61,14 @@ def load_network(path: Path):
     Raises:
         WeightsError: missing, truncated or foreign file, or tensors that do not fit the config.
     """
-    from safetensors import SafetensorError
-    from safetensors.torch import load
-
     from detectors.cnn import build_network
+    from detectors.safetensors_io import load_state
 
     path = Path(path)
     if not path.is_file():
         raise WeightsError(f"decoder weights {path} not found")
     config = read_config(path)
-    try:
-        state = load(path.read_bytes())
-    except (SafetensorError, ValueError, OSError) as err:
-        raise WeightsError(f"decoder weights {path} are truncated or not safetensors: {err}") from None
-    net = build_network(config)
-    expected = net.state_dict()
-    missing = sorted(set(expected) - set(state))
-    unexpected = sorted(set(state) - set(expected))
-    if missing or unexpected:
-        raise WeightsError(
-            f"decoder weights {path} do not match a {config.arch} decoder: "
-            f"{len(missing)} missing tensors (e.g. {missing[:2]}), {len(unexpected)} unexpected (e.g. {unexpected[:2]})"
-        )
-    for name, tensor in state.items():
-        if tuple(tensor.shape) != tuple(expected[name].shape):
-            raise WeightsError(
-                f"decoder weights {path}: tensor {name} has shape {tuple(tensor.shape)}, "
-                f"the config needs {tuple(expected[name].shape)}"
-            )
-    net.load_state_dict(state)
-    return net.eval()
+    return load_state(build_network(config), path, "decoder weights")
 
 
 class TorchDecoder(LedDecoder):

@@ -137,7 +137,7 @@ class TestWeights:
             load_mirror_filter(alone)
         doc = json.loads(path.with_suffix(".json").read_text())
         alone.with_suffix(".json").write_text(json.dumps({**doc, "width": 8}))
-        with pytest.raises(WeightsError, match="do not fit a width-8 filter"):
+        with pytest.raises(WeightsError, match="has shape"):
             load_mirror_filter(alone)
         alone.with_suffix(".json").write_text(json.dumps({**doc, "tau": 3}))
         with pytest.raises(WeightsError, match="tau"):

@@ -1,0 +1,42 @@
+"""Loading a torch network's weights from safetensors, one way for every network we ship (decoder, mirror filter)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ledcomm.errors import WeightsError
+
+
+def load_state(net, path: Path, what: str):
+    """Load the tensors of the safetensors file at `path` into `net`; returns `net` in eval mode.
+
+    Args:
+        net: a torch module built from the file's config.
+        path: the weights file (checked to exist by the caller, which names its config).
+        what: how errors name the file, e.g. "decoder weights".
+
+    Raises:
+        WeightsError: a truncated or foreign file, missing or unexpected tensors, or a tensor
+            whose shape is not the one `net` has.
+    """
+    from safetensors import SafetensorError
+    from safetensors.torch import load
+
+    try:
+        state = load(Path(path).read_bytes())
+    except (SafetensorError, ValueError, OSError) as err:
+        raise WeightsError(f"{what} {path} are truncated or not safetensors: {err}") from None
+    expected = net.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise WeightsError(
+            f"{what} {path} do not match the network their config describes: {len(missing)} missing tensors "
+            f"(e.g. {missing[:2]}), {len(unexpected)} unexpected (e.g. {unexpected[:2]})"
+        )
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(expected[name].shape):
+            raise WeightsError(f"{what} {path}: tensor {name} has shape {tuple(tensor.shape)}, "
+                               f"the config needs {tuple(expected[name].shape)}")
+    net.load_state_dict(state)
+    return net.eval()
