@@ -148,6 +148,8 @@ def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--epochs", type=_positive(int), default=12, help="epochs (default 12)")
     p.add_argument("--tau", type=float, default=0.5,
                    help="drop boxes whose mirror-image probability is at least this (default 0.5)")
+    p.add_argument("--export", choices=("onnx",), default=None,
+                   help="also export ONNX beside the weights (checked against torch; ONNX Runtime, no torch)")
 
 
 def run_train_mirror_filter(args: argparse.Namespace) -> int:
@@ -164,8 +166,14 @@ def run_train_mirror_filter(args: argparse.Namespace) -> int:
     mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)
     out = mirror.save(args.out)
     data = {"weights": str(out), "boxes": int(len(y)), "mirror_images": int(y.sum()), "losses": losses}
-    _emit(args, data, f"{out}: {len(y)} boxes ({int(y.sum())} mirror images), loss {losses[0]:.3f} -> "
-                      f"{losses[-1]:.3f} over {len(losses)} epochs")
+    text = (f"{out}: {len(y)} boxes ({int(y.sum())} mirror images), loss {losses[0]:.3f} -> "
+            f"{losses[-1]:.3f} over {len(losses)} epochs")
+    if args.export == "onnx":
+        from detectors.mirror_filter import export_mirror_onnx
+
+        data["onnx"] = str(export_mirror_onnx(out))
+        text += f"\nONNX: {data['onnx']}"
+    _emit(args, data, text)
     return 0
 
 

@@ -8,7 +8,8 @@ real or mirror image from the renders' ground truth (`mirror_labels`); it looks 
 cut with a margin and scaled to a small square, and boxes it takes for mirror images with
 probability >= `tau` are dropped (`MirrorFilter.keep`, `FilteredDetector`).
 
-Weights: safetensors plus a JSON config beside them (`x.safetensors` → `x.json`).
+Weights: safetensors (torch) or ONNX (`export_mirror_onnx`; ONNX Runtime, no torch), with a JSON
+config beside them (`x.safetensors` / `x.onnx` → `x.json`).
 
 `ledcomm train-mirror-filter` trains one; not yet behind the shipped detector:
 `ledcomm evaluate --mirror-filter PATH` scores a detector through one
@@ -165,6 +166,68 @@ class MirrorFilter:
         return path
 
 
+class OnnxMirrorFilter(MirrorFilter):
+    """The same filter exported to ONNX, run by ONNX Runtime (no torch: the robot's path)."""
+
+    def __init__(self, path: Path, config: MirrorFilterConfig, threads: int | None = None) -> None:
+        from detectors.onnx_session import open_session
+
+        self.session = open_session(Path(path), "ONNX mirror filter", threads)
+        self.net = None
+        self.config = config
+
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """(K, 2) logits (real, mirror image) of crops from `box_crops`."""
+        return self.session.run(None, {"crops": np.ascontiguousarray(crops, np.float32)})[0]
+
+    def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        if not len(boxes):
+            return np.zeros(0)
+        z = self.logits(box_crops(frame, boxes, classes, self.config)).astype(np.float64)
+        z -= z.max(axis=1, keepdims=True)
+        e = np.exp(z)
+        return e[:, 1] / e.sum(axis=1)
+
+    def save(self, path: Path) -> Path:
+        raise WeightsError("an ONNX mirror filter is saved by export_mirror_onnx from its safetensors")
+
+
+def export_mirror_onnx(weights: Path, out: Path | None = None, atol: float = 1e-4) -> Path:
+    """Export a safetensors filter to ONNX (dynamic batch) and check it matches torch.
+
+    Args:
+        weights: `NAME.safetensors`.
+        out: the `.onnx` (default: beside the weights); its config JSON is written beside it.
+        atol: largest allowed difference of the logits on 32 seeded random crops.
+
+    Raises:
+        WeightsError: the export disagrees with torch by more than `atol`.
+    """
+    import warnings
+
+    import torch
+
+    flt = load_mirror_filter(weights)
+    out = Path(out) if out is not None else Path(weights).with_suffix(".onnx")
+    size = flt.config.size
+    crops = np.random.default_rng(0).random((32, 4, size, size), dtype=np.float32)
+    with atomic_path(out, suffix=".tmp.onnx") as tmp:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(flt.net, (torch.zeros(2, 4, size, size),), str(tmp), input_names=["crops"],
+                              output_names=["logits"], dynamic_axes={"crops": {0: "batch"}, "logits": {0: "batch"}},
+                              opset_version=17, dynamo=False)
+        with torch.no_grad():
+            ref = flt.net(torch.from_numpy(crops)).numpy()
+        got = OnnxMirrorFilter(tmp, flt.config).logits(crops)
+        diff = float(np.abs(ref - got).max())
+        if diff > atol:
+            raise WeightsError(f"ONNX export of {weights} disagrees with torch: logits differ by {diff:.2e}")
+    if config_path(out) != config_path(weights):
+        atomic_write_text(config_path(out), config_path(weights).read_text())
+    return out
+
+
 class FilteredDetector(Detector):
     """A detector whose robot and tower boxes pass a `MirrorFilter` (at its own `tau`)."""
 
@@ -180,8 +243,9 @@ class FilteredDetector(Detector):
         return out
 
 
-def load_mirror_filter(path: Path) -> MirrorFilter:
-    """A `MirrorFilter` from safetensors + JSON config.
+def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
+    """A `MirrorFilter` from safetensors (torch) or ONNX (`OnnxMirrorFilter`, ONNX Runtime with `threads`),
+    with the JSON config beside it.
 
     Raises:
         WeightsError: a missing, truncated or foreign file, or tensors that do not fit the config.
@@ -208,6 +272,8 @@ def load_mirror_filter(path: Path) -> MirrorFilter:
         config = MirrorFilterConfig(**fields)
     except (TypeError, ConfigError) as err:
         raise WeightsError(f"{cfg_file}: {err}") from None
+    if path.suffix == ".onnx":
+        return OnnxMirrorFilter(path, config, threads)
     net = load_state(build_net(config), path, "mirror filter weights")
     return MirrorFilter(net, config)
 

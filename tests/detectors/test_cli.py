@@ -45,12 +45,17 @@ class TestEvaluateCommand:
     def test_train_a_mirror_filter_then_score_through_it(self, hard_dataset, tmp_path, capsys):
         out = tmp_path / "mirror.safetensors"
         assert main(["train-mirror-filter", "--data", str(hard_dataset), "--out", str(out), "--epochs", "3",
-                     "--tau", "0.6", "--json"]) == 0
+                     "--tau", "0.6", "--export", "onnx", "--json"]) == 0
         report = json.loads(capsys.readouterr().out)
         assert out.is_file() and report["mirror_images"] > 0 and len(report["losses"]) == 3
+        assert report["onnx"] == str(out.with_suffix(".onnx")) and out.with_suffix(".onnx").is_file()
         assert json.loads(out.with_suffix(".json").read_text())["tau"] == 0.6
         assert main(["evaluate", str(hard_dataset), "--mirror-filter", str(out)]) == 0
-        assert "through the mirror filter (tau 0.6)" in capsys.readouterr().out
+        torch_run = capsys.readouterr().out
+        assert "through the mirror filter (tau 0.6)" in torch_run
+        assert main(["evaluate", str(hard_dataset), "--mirror-filter", str(out.with_suffix(".onnx"))]) == 0
+        onnx_run = capsys.readouterr().out
+        assert onnx_run.splitlines()[-2:] == torch_run.splitlines()[-2:]  # the same boxes pass either way
 
     def test_train_mirror_filter_bad_arguments(self, hard_dataset, tmp_path, capsys):
         args = ["train-mirror-filter", "--data", str(hard_dataset), "--out", str(tmp_path / "m.safetensors")]

@@ -9,8 +9,10 @@ from detectors.mirror_filter import (
     FilteredDetector,
     MirrorFilter,
     MirrorFilterConfig,
+    OnnxMirrorFilter,
     box_crops,
     build_net,
+    export_mirror_onnx,
     judged,
     load_mirror_filter,
     mirror_labels,
@@ -142,6 +144,34 @@ class TestWeights:
         alone.with_suffix(".json").write_text(json.dumps({**doc, "tau": 3}))
         with pytest.raises(WeightsError, match="tau"):
             load_mirror_filter(alone)
+
+
+class TestOnnx:
+    def test_export_gives_the_probabilities_of_torch(self, trained, hard_dataset, tmp_path):
+        from datasets.io import read_png
+
+        mirror, _, path = trained
+        onnx_path = export_mirror_onnx(path, tmp_path / "m.onnx")
+        assert onnx_path.with_suffix(".json").read_text() == path.with_suffix(".json").read_text()
+        again = load_mirror_filter(onnx_path)
+        assert isinstance(again, OnnxMirrorFilter) and again.config == mirror.config
+        frame = read_png(next((hard_dataset / "images" / "train").glob("*.png")))
+        boxes = np.array([[10, 10, 60, 90], [100, 50, 130, 120], [0, 0, 319, 239]], float)
+        classes = np.array([ROBOT, LED_TOWER, ROBOT])
+        np.testing.assert_allclose(again.probability(frame, boxes, classes),
+                                   mirror.probability(frame, boxes, classes), atol=1e-5)
+        assert again.probability(frame, np.zeros((0, 4)), np.zeros(0, int)).shape == (0,)
+        with pytest.raises(WeightsError, match="saved by export_mirror_onnx"):
+            again.save(tmp_path / "x.safetensors")
+
+    def test_a_truncated_export_is_named(self, trained, tmp_path):
+        _, _, path = trained
+        good = export_mirror_onnx(path, tmp_path / "good.onnx")
+        bad = tmp_path / "bad.onnx"
+        bad.write_bytes(good.read_bytes()[:300])
+        bad.with_suffix(".json").write_text(good.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match="ONNX mirror filter"):
+            load_mirror_filter(bad)
 
 
 class _Fixed(MirrorFilter):
