@@ -30,7 +30,8 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up) and twelve decoder stages.
+# Five detector stages (each continues the last, without warm-up), twelve decoder stages and the
+# mirror-image filter (on the shipped detector's boxes; opt-in: `evaluate --mirror-filter`).
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
@@ -88,6 +89,10 @@ weights: $(STAMP)
 	    --init data/weights/cnn_stage9.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 9
 	$(BIN)/ledcomm train-decoder --data $(SETS16) --out detectors/weights/cnn.safetensors --crops corners \
 	    --init data/weights/cnn_stage10.safetensors --epochs 10 --lr 5e-4 --patience 10 --seed 10 --export onnx --half-onnx
+	$(BIN)/ledcomm render --out data/refl_hard    --images 3000 --seed 1023 --preset hard    --workers 2
+	$(BIN)/ledcomm render --out data/refl_nominal --images 1000 --seed 1024 --preset nominal --workers 2
+	$(BIN)/ledcomm train-mirror-filter --data data/refl_hard data/refl_nominal \
+	    --out detectors/weights/mirror.safetensors --export onnx
 
 # The published robustness figures and the shipped channel model: the shipped decoder behind the
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).

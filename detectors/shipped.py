@@ -22,6 +22,10 @@ CNN_WEIGHTS = WEIGHTS_DIR / "cnn.safetensors"
 CNN_ONNX = WEIGHTS_DIR / "cnn.onnx"
 DETECTOR_PT = WEIGHTS_DIR / "yolo.pt"
 DETECTOR_ONNX = WEIGHTS_DIR / "yolo.onnx"
+MIRROR_WEIGHTS = WEIGHTS_DIR / "mirror.safetensors"
+MIRROR_ONNX = WEIGHTS_DIR / "mirror.onnx"
+"""The mirror-image filter trained on the shipped detector's boxes (`detectors.mirror_filter`); opt-in for now:
+`ledcomm evaluate --mirror-filter detectors/weights/mirror.onnx`."""
 
 RUNTIMES: tuple[str, ...] = ("auto", "torch", "onnx")
 

@@ -73,3 +73,28 @@ class TestLoadDefaultDetector:
 
         with pytest.raises(ConfigError, match="runtime 'tpu'"):
             load_default_detector(runtime="tpu")
+
+
+class TestShippedMirrorFilter:
+    def test_the_export_is_the_trained_filter(self):
+        from detectors.mirror_filter import OnnxMirrorFilter, load_mirror_filter
+        from detectors.shipped import MIRROR_ONNX, MIRROR_WEIGHTS
+
+        torch_filter, onnx_filter = load_mirror_filter(MIRROR_WEIGHTS), load_mirror_filter(MIRROR_ONNX)
+        assert isinstance(onnx_filter, OnnxMirrorFilter) and onnx_filter.config == torch_filter.config
+        assert torch_filter.config.tau == 0.5
+        import numpy as np
+
+        frame = np.random.default_rng(0).integers(0, 256, (240, 320, 3), dtype=np.uint8)
+        boxes = np.array([[10, 10, 60, 90], [100, 50, 130, 120], [150, 20, 300, 230]], float)
+        classes = np.array([0, 4, 0])
+        np.testing.assert_allclose(onnx_filter.probability(frame, boxes, classes),
+                                   torch_filter.probability(frame, boxes, classes), atol=1e-5)
+
+
+def test_the_shipped_weights_fit_the_size_budget():
+    from detectors.shipped import WEIGHTS_DIR
+
+    files = [p for p in WEIGHTS_DIR.iterdir() if p.suffix in (".safetensors", ".onnx", ".pt")]
+    assert {p.name for p in files} >= {"cnn.safetensors", "cnn.onnx", "yolo.pt", "yolo.onnx", "mirror.onnx"}
+    assert sum(p.stat().st_size for p in files) <= 15_000_000
