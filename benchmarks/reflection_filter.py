@@ -74,11 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     x, y = training_boxes(detector, args.train, config)
     print(f"{len(y)} boxes to learn from ({int(y.sum())} mirror images), {time.perf_counter() - t0:.0f} s", flush=True)
     mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)
-    import torch
-
-    with torch.no_grad():
-        guess = torch.softmax(mirror.net(torch.from_numpy(x)), dim=1)[:, 1].numpy() >= 0.5
-    train_acc = float((guess == (y == 1)).mean())
+    train_acc = float(((mirror.crop_probability(x) >= 0.5) == (y == 1)).mean())
     print(f"loss {losses[0]:.3f} -> {losses[-1]:.3f}, training accuracy {train_acc:.3f}", flush=True)
     if args.save is not None:
         print(f"saved {mirror.save(args.save)}")

@@ -233,23 +233,27 @@ class OnnxDetector(Detector):
         """The frame as this network takes it (see the class docstring), scale and pad."""
         return letterbox(frame, self.imgsz, self.stride)
 
+    def _heads(self, images: list[np.ndarray]) -> np.ndarray:
+        """Head outputs (N, 4 + classes, anchors) of letterboxed images of one size, run as one batch
+        (the same as one by one: each image's sums are its own)."""
+        x = np.ascontiguousarray(np.stack(images).transpose(0, 3, 1, 2), dtype=np.float32)
+        x /= 255.0
+        return self.session.run(None, {self.input_name: x})[0]
+
     def raw(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
         """Head output (4 + classes, anchors) for one frame, with its letterbox scale and pad."""
         img, scale, pad = self.letterbox(frame)
-        x = np.ascontiguousarray(img.transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
-        return self.session.run(None, {self.input_name: x})[0][0], scale, pad
+        return self._heads([img])[0], scale, pad
 
     def _detect(self, frames, conf):
-        """Frames of one size run as one batch (the same boxes as one by one: each image's sums are its own)."""
+        """Frames of one size run as one batch."""
         boxed = [self.letterbox(f) for f in frames]
         out: list = [None] * len(frames)
         sizes: dict[tuple[int, ...], list[int]] = {}
         for i, (img, _, _) in enumerate(boxed):
             sizes.setdefault(img.shape, []).append(i)
         for members in sizes.values():
-            x = np.ascontiguousarray(np.stack([boxed[i][0] for i in members]).transpose(0, 3, 1, 2), dtype=np.float32)
-            x /= 255.0
-            heads = self.session.run(None, {self.input_name: x})[0]
+            heads = self._heads([boxed[i][0] for i in members])
             for i, head in zip(members, heads, strict=True):
                 _, scale, pad = boxed[i]
                 out[i] = postprocess(head, conf, scale, pad, frames[i].shape[:2])

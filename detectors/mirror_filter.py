@@ -133,15 +133,25 @@ class MirrorFilter:
         self.net = net.eval()
         self.config = config
 
-    def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
-        """(K,) probability that each box is a mirror image."""
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """(K, 2) logits (real, mirror image) of crops from `box_crops`."""
         import torch
 
-        if not len(boxes):
-            return np.zeros(0)
         with torch.no_grad():
-            logits = self.net(torch.from_numpy(box_crops(frame, boxes, classes, self.config)))
-            return torch.softmax(logits, dim=1)[:, 1].numpy().astype(np.float64)
+            return self.net(torch.from_numpy(np.ascontiguousarray(crops, np.float32))).numpy()
+
+    def crop_probability(self, crops: np.ndarray) -> np.ndarray:
+        """(K,) probability that each crop (from `box_crops`) shows a mirror image."""
+        if not len(crops):
+            return np.zeros(0)
+        z = self.logits(crops).astype(np.float64)
+        z -= z.max(axis=1, keepdims=True)
+        e = np.exp(z)
+        return e[:, 1] / e.sum(axis=1)
+
+    def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        """(K,) probability that each box of `frame` is a mirror image."""
+        return self.crop_probability(box_crops(frame, boxes, classes, self.config))
 
     def keep(self, frame: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray,
              tau: float | None = None) -> np.ndarray:
@@ -180,14 +190,6 @@ class OnnxMirrorFilter(MirrorFilter):
         """(K, 2) logits (real, mirror image) of crops from `box_crops`."""
         return self.session.run(None, {"crops": np.ascontiguousarray(crops, np.float32)})[0]
 
-    def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
-        if not len(boxes):
-            return np.zeros(0)
-        z = self.logits(box_crops(frame, boxes, classes, self.config)).astype(np.float64)
-        z -= z.max(axis=1, keepdims=True)
-        e = np.exp(z)
-        return e[:, 1] / e.sum(axis=1)
-
     def save(self, path: Path) -> Path:
         raise WeightsError("an ONNX mirror filter is saved by export_mirror_onnx from its safetensors")
 
@@ -217,8 +219,7 @@ def export_mirror_onnx(weights: Path, out: Path | None = None, atol: float = 1e-
             torch.onnx.export(flt.net, (torch.zeros(2, 4, size, size),), str(tmp), input_names=["crops"],
                               output_names=["logits"], dynamic_axes={"crops": {0: "batch"}, "logits": {0: "batch"}},
                               opset_version=17, dynamo=False)
-        with torch.no_grad():
-            ref = flt.net(torch.from_numpy(crops)).numpy()
+        ref = flt.logits(crops)
         got = OnnxMirrorFilter(tmp, flt.config).logits(crops)
         diff = float(np.abs(ref - got).max())
         if diff > atol:

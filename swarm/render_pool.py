@@ -104,14 +104,8 @@ def render_views(scene, detect, views: list[View], executor=None, read=None) -> 
         _detect_together(detect, drawn)
     else:
         for r, job in zip(out, jobs, strict=True):
-            if r.frame is None:
-                continue
-            t0 = time.perf_counter()
-            try:
-                r.detections = job.result()[0]
-            except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
-                r.error = err
-            r.detect_s = time.perf_counter() - t0
+            if r.frame is not None:
+                _boxes_of_one(r, lambda job=job: job.result()[0])
     if read is not None:
         _read(read, [r for r in drawn if r.error is None])
     return out
@@ -134,12 +128,17 @@ def _detect_together(detect, drawn: list[ViewResult]) -> None:
             r.detections, r.detect_s = b, share
         return
     for r in drawn:
-        t0 = time.perf_counter()
-        try:
-            r.detections = detect([r.frame])[0]
-        except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
-            r.error = err
-        r.detect_s = time.perf_counter() - t0
+        _boxes_of_one(r, lambda r=r: detect([r.frame])[0])
+
+
+def _boxes_of_one(r: ViewResult, boxes) -> None:
+    """Set a view's detections from `boxes()` and the time it took, or the error it raised."""
+    t0 = time.perf_counter()
+    try:
+        r.detections = boxes()
+    except Exception as err:  # noqa: BLE001 - a frame the detector fails on costs that robot its percept
+        r.error = err
+    r.detect_s = time.perf_counter() - t0
 
 
 def _read(read, detected: list[ViewResult]) -> None:

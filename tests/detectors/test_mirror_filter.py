@@ -88,10 +88,7 @@ class TestTraining:
         from detectors.shipped import load_default_detector
 
         x, y = training_boxes(load_default_detector(), [hard_dataset], mirror.config)
-        import torch
-
-        with torch.no_grad():
-            p = torch.softmax(mirror.net(torch.from_numpy(x)), dim=1)[:, 1].numpy()
+        p = mirror.crop_probability(x)
         assert p[y == 1].mean() > p[y == 0].mean() + 0.2  # mirror images look like mirror images to it
 
     def test_both_kinds_of_box_are_needed(self):
