@@ -31,7 +31,7 @@ run: $(STAMP)
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
 # Five detector stages (each continues the last, without warm-up), twelve decoder stages and the
-# mirror-image filter (on the shipped detector's boxes; opt-in: `evaluate --mirror-filter`).
+# mirror-image filter (on the shipped detector's boxes; it stands behind that detector by default).
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/detector_threshold.json"))
     args = parser.parse_args(argv)
 
-    detector = load_default_detector(args.weights)
+    detector = load_default_detector(args.weights, mirror_filter=None)  # the detector's own confidences
     groups: dict[str, list[Path]] = {}
     for folder in args.data:
         preset = str(load_manifest(folder)["preset"])

@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--save", type=Path, default=None, metavar="PATH.safetensors", help="keep the filter here")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reflection_filter.json"))
     args = parser.parse_args(argv)
-    detector = load_default_detector()
+    detector = load_default_detector(mirror_filter=None)  # the filter learns and judges the detector's own boxes
     config = MirrorFilterConfig()
     t0 = time.perf_counter()
     x, y = training_boxes(detector, args.train, config)

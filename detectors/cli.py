@@ -161,7 +161,7 @@ def run_train_mirror_filter(args: argparse.Namespace) -> int:
     for folder in args.data:
         if not (folder / "manifest.json").is_file():
             raise DatasetError(f"{folder}: not a finished dataset folder (manifest.json missing)")
-    detector = load_default_detector(args.detector_weights)
+    detector = load_default_detector(args.detector_weights, mirror_filter=None)  # it learns the detector's own boxes
     x, y = training_boxes(detector, args.data, config, progress=True)
     mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)
     out = mirror.save(args.out)
@@ -187,9 +187,12 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
-    p.add_argument("--mirror-filter", type=Path, default=None, metavar="PATH.safetensors",
-                   help="drop the detector's robot and tower boxes this mirror-image filter rejects before "
-                        "scoring (detectors.mirror_filter; ledcomm train-mirror-filter trains one)")
+    mirror = p.add_mutually_exclusive_group()
+    mirror.add_argument("--mirror-filter", type=Path, default=None, metavar="PATH",
+                        help="the mirror-image filter (.safetensors or .onnx) the detector's robot and tower boxes "
+                             "pass before scoring (default: the shipped one behind the shipped detector, none "
+                             "behind --detector-weights; ledcomm train-mirror-filter trains one)")
+    mirror.add_argument("--no-mirror-filter", action="store_true", help="score the detector's boxes as they come")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded, "
                         "unless alone in their frame "
@@ -226,10 +229,12 @@ def _breakdown_lines(b: dict) -> list[str]:
 def run_evaluate(args: argparse.Namespace) -> int:
     """`ledcomm evaluate`."""
     from detectors.evaluate import evaluate
+    from detectors.shipped import SHIPPED
 
+    mirror = None if args.no_mirror_filter else args.mirror_filter or SHIPPED
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
                       split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,
-                      min_row_confidence=args.min_row_confidence, mirror_filter=args.mirror_filter)
+                      min_row_confidence=args.min_row_confidence, mirror_filter=mirror)
     d = result["decoder"]["details"]
     lines = [
         f"decoder {args.decoder} on {d['crops']} scored crops (tower >= {d['min_height_px']:.0f} px):",

@@ -140,11 +140,12 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
 
 def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, detector_weights: Path | None = None,
              split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True,
-             min_row_confidence: float | None = None, mirror_filter: Path | None = None) -> dict:
+             min_row_confidence: float | None = None, mirror_filter: Path | str | None = "shipped") -> dict:
     """Everything `ledcomm evaluate` reports.
 
-    `mirror_filter`: weights of a `detectors.mirror_filter.MirrorFilter` the detector's robot and
-    tower boxes pass before they are scored (None: the detector alone).
+    `mirror_filter`: the mirror-image filter the detector's robot and tower boxes pass before they
+    are scored, as `detectors.shipped.load_default_detector` takes it (default: the shipped one
+    behind the shipped detector; None: the detector alone).
 
     Returns:
         JSON-ready dict with `row_accuracy`, `message_accuracy`, `undetected_error_rate`,
@@ -155,11 +156,8 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
     data = Path(data)
     if not (data / "manifest.json").is_file():
         raise DatasetError(f"{data}: not a finished dataset folder (manifest.json missing)")
-    mirror = None
-    if with_detector and mirror_filter is not None:
-        from detectors.mirror_filter import load_mirror_filter
-
-        mirror = load_mirror_filter(mirror_filter)  # a bad file fails before the long part
+    # bad weights fail before the long part
+    detector = load_default_detector(detector_weights, mirror_filter=mirror_filter) if with_detector else None
     dec = load_decoder(decoder, weights)
     out = evaluate_decoder(dec, data, split, seed, min_row_confidence)
     result = {
@@ -172,14 +170,12 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
         "dataset": str(data.absolute()),
         "split": split,
     }
-    if with_detector:
-        detector = load_default_detector(detector_weights)
-        if mirror is not None:
-            from detectors.mirror_filter import FilteredDetector
+    if detector is not None:
+        from detectors.mirror_filter import FilteredDetector
 
-            detector = FilteredDetector(detector, mirror)
         det = evaluate_detector(detector, data, split, progress)
-        det["mirror_filter"] = None if mirror is None else {"weights": str(mirror_filter), "tau": mirror.config.tau}
+        det["mirror_filter"] = ({"weights": str(detector.mirror.path), "tau": detector.mirror.config.tau}
+                                if isinstance(detector, FilteredDetector) else None)
         result["map50"] = det["map50"]
         result["reflection_fp_rate"] = det["reflection_fp"]["value"]
         result["detector"] = det

@@ -11,9 +11,10 @@ probability >= `tau` are dropped (`MirrorFilter.keep`, `FilteredDetector`).
 Weights: safetensors (torch) or ONNX (`export_mirror_onnx`; ONNX Runtime, no torch), with a JSON
 config beside them (`x.safetensors` / `x.onnx` → `x.json`).
 
-`ledcomm train-mirror-filter` trains one; not yet behind the shipped detector:
-`ledcomm evaluate --mirror-filter PATH` scores a detector through one
-(`benchmarks/reflection_filter.py` measured the trade-off).
+`ledcomm train-mirror-filter` trains one. The shipped one (`detectors/weights/mirror.*`) stands behind
+the shipped detector by default (`detectors.shipped.load_default_detector`), so the pipeline,
+camera mode and `ledcomm evaluate` see filtered boxes (`benchmarks/reflection_filter.py` measured
+the trade-off).
 """
 
 from __future__ import annotations
@@ -127,11 +128,12 @@ def build_net(config: MirrorFilterConfig):
 
 
 class MirrorFilter:
-    """A trained filter (torch, CPU)."""
+    """A trained filter (torch, CPU); `path`: the file it came from, if any."""
 
-    def __init__(self, net, config: MirrorFilterConfig) -> None:
+    def __init__(self, net, config: MirrorFilterConfig, path: Path | None = None) -> None:
         self.net = net.eval()
         self.config = config
+        self.path = path
 
     def logits(self, crops: np.ndarray) -> np.ndarray:
         """(K, 2) logits (real, mirror image) of crops from `box_crops`."""
@@ -153,16 +155,20 @@ class MirrorFilter:
         """(K,) probability that each box of `frame` is a mirror image."""
         return self.crop_probability(box_crops(frame, boxes, classes, self.config))
 
-    def keep(self, frame: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray,
-             tau: float | None = None) -> np.ndarray:
-        """bool (K,): the boxes to keep: all but the judged ones with mirror probability >= `tau` (default: the
-        config's)."""
-        tau = self.config.tau if tau is None else tau
-        keep = np.ones(len(boxes), dtype=bool)
-        look = judged(classes, scores, self.config)
-        if look.any():
-            keep[look] = self.probability(frame, np.asarray(boxes)[look], np.asarray(classes)[look]) < tau
-        return keep
+    def keep(self, frames: list[np.ndarray], found: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> list:
+        """Per frame, bool (K,): the boxes to keep of its (boxes, scores, classes): all but the judged ones
+        with mirror probability >= the config's `tau` (the crops of all frames judged in one batch)."""
+        looks = [judged(classes, scores, self.config) for _, scores, classes in found]
+        crops = [box_crops(frame, boxes[look], classes[look], self.config)
+                 for frame, (boxes, _, classes), look in zip(frames, found, looks, strict=True)]
+        probs = self.crop_probability(np.concatenate(crops)) if crops else np.zeros(0)
+        out, start = [], 0
+        for look, c in zip(looks, crops, strict=True):
+            keep = np.ones(len(look), dtype=bool)
+            keep[look] = probs[start:start + len(c)] < self.config.tau
+            out.append(keep)
+            start += len(c)
+        return out
 
     def save(self, path: Path) -> Path:
         """Weights to `path` (safetensors) and the config beside it, each written atomically."""
@@ -182,7 +188,8 @@ class OnnxMirrorFilter(MirrorFilter):
     def __init__(self, path: Path, config: MirrorFilterConfig, threads: int | None = None) -> None:
         from detectors.onnx_session import open_session
 
-        self.session = open_session(Path(path), "ONNX mirror filter", threads)
+        self.path = Path(path)
+        self.session = open_session(self.path, "ONNX mirror filter", threads)
         self.net = None
         self.config = config
 
@@ -237,11 +244,9 @@ class FilteredDetector(Detector):
         self.imgsz = inner.imgsz
 
     def _detect(self, frames, conf):
-        out = []
-        for frame, (boxes, scores, classes) in zip(frames, self.inner._detect(frames, conf), strict=True):
-            keep = self.mirror.keep(frame, boxes, scores, classes)
-            out.append((boxes[keep], scores[keep], classes[keep]))
-        return out
+        found = self.inner._detect(frames, conf)
+        return [(boxes[keep], scores[keep], classes[keep])
+                for (boxes, scores, classes), keep in zip(found, self.mirror.keep(frames, found), strict=True)]
 
 
 def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
@@ -275,8 +280,7 @@ def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
         raise WeightsError(f"{cfg_file}: {err}") from None
     if path.suffix == ".onnx":
         return OnnxMirrorFilter(path, config, threads)
-    net = load_state(build_net(config), path, "mirror filter weights")
-    return MirrorFilter(net, config)
+    return MirrorFilter(load_state(build_net(config), path, "mirror filter weights"), config, path)
 
 
 def training_boxes(detector, folders: list[Path], config: MirrorFilterConfig, progress: bool = False):

@@ -24,8 +24,11 @@ DETECTOR_PT = WEIGHTS_DIR / "yolo.pt"
 DETECTOR_ONNX = WEIGHTS_DIR / "yolo.onnx"
 MIRROR_WEIGHTS = WEIGHTS_DIR / "mirror.safetensors"
 MIRROR_ONNX = WEIGHTS_DIR / "mirror.onnx"
-"""The mirror-image filter trained on the shipped detector's boxes (`detectors.mirror_filter`); opt-in for now:
-`ledcomm evaluate --mirror-filter detectors/weights/mirror.onnx`."""
+"""The mirror-image filter trained on the shipped detector's boxes (`detectors.mirror_filter`): behind the
+shipped detector by default (`load_default_detector`)."""
+SHIPPED = "shipped"
+"""`load_default_detector(mirror_filter=SHIPPED)`: the shipped filter behind the shipped detector, none behind
+others."""
 
 RUNTIMES: tuple[str, ...] = ("auto", "torch", "onnx")
 
@@ -99,15 +102,20 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
     return decoder
 
 
-def load_default_detector(weights: Path | None = None, runtime: str = "auto", threads: int | None = None):
-    """The shipped YOLO detector (or `weights`).
+def load_default_detector(weights: Path | None = None, runtime: str = "auto", threads: int | None = None,
+                          mirror_filter: Path | str | None = SHIPPED):
+    """The shipped YOLO detector (or `weights`), its robot and tower boxes passed through a mirror-image filter.
 
     `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
     a 320×240 frame in about a third of the time of ultralytics' `.pt` path: 14 vs 40 ms on
-    one thread, BENCHMARKS.md) and the `.pt` where a CUDA GPU is present or no `.onnx` ships.
+    one thread, BENCHMARKS.md) and the `.pt` where a CUDA GPU is present or no `.onnx` ships;
+    the shipped filter's runtime is chosen by the same rule.
 
     Args:
         threads: ONNX Runtime intra-op threads (None: one per core).
+        mirror_filter: `SHIPPED`: the shipped filter when the detector is the shipped one (it learned that
+            detector's boxes), none behind other weights; a path: that filter (`.safetensors` or `.onnx`);
+            None: the detector alone.
 
     Raises:
         WeightsError: missing or bad weights.
@@ -116,10 +124,25 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
 
     if runtime not in RUNTIMES:
         raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
+    if isinstance(mirror_filter, str) and mirror_filter != SHIPPED:
+        raise ConfigError(f"mirror_filter {mirror_filter!r}: {SHIPPED!r}, a Path or None")
     if weights is None:
         if runtime == "auto":
             use_torch = _auto_uses_torch(DETECTOR_PT, DETECTOR_ONNX)
         else:
             use_torch = runtime == "torch"
         weights = DETECTOR_PT if use_torch else DETECTOR_ONNX
-    return load_detector(Path(weights), threads=threads)
+        if mirror_filter == SHIPPED:
+            mirror_filter = MIRROR_WEIGHTS if use_torch else MIRROR_ONNX
+    if mirror_filter == SHIPPED:
+        mirror_filter = None
+    if mirror_filter is not None:
+        from detectors.mirror_filter import load_mirror_filter
+
+        mirror = load_mirror_filter(Path(mirror_filter), threads=threads)  # a bad filter fails before the detector
+    detector = load_detector(Path(weights), threads=threads)
+    if mirror_filter is None:
+        return detector
+    from detectors.mirror_filter import FilteredDetector
+
+    return FilteredDetector(detector, mirror)

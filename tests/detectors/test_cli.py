@@ -69,6 +69,16 @@ class TestEvaluateCommand:
         assert main(["train-mirror-filter", "--data", str(tmp_path), "--out", str(tmp_path / "m.safetensors")]) == 2
         assert "manifest.json missing" in capsys.readouterr().err
 
+    def test_the_shipped_mirror_filter_by_default_or_none(self, hard_dataset, capsys):
+        assert main(["evaluate", str(hard_dataset), "--no-mirror-filter"]) == 0
+        plain = capsys.readouterr().out
+        assert "mirror filter" not in plain
+        assert main(["evaluate", str(hard_dataset)]) == 0
+        assert "through the mirror filter (tau 0.5)" in capsys.readouterr().out
+        with pytest.raises(SystemExit) as stop:
+            main(["evaluate", str(hard_dataset), "--no-mirror-filter", "--mirror-filter", "m.onnx"])
+        assert stop.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
+
     def test_a_missing_mirror_filter_fails_before_the_long_part(self, dataset, tmp_path, capsys):
         assert main(["evaluate", str(dataset), "--mirror-filter", str(tmp_path / "none.safetensors")]) == 2
         assert "mirror filter weights" in capsys.readouterr().err

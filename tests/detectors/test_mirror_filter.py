@@ -30,7 +30,7 @@ def trained(hard_dataset, tmp_path_factory):
     from detectors.shipped import load_default_detector
 
     config = MirrorFilterConfig()
-    x, y = training_boxes(load_default_detector(), [hard_dataset], config)
+    x, y = training_boxes(load_default_detector(mirror_filter=None), [hard_dataset], config)
     mirror, losses = train_mirror_filter(x, y, config, epochs=40, seed=1)
     path = mirror.save(tmp_path_factory.mktemp("mirror") / "mirror.safetensors")
     return mirror, losses, path
@@ -87,7 +87,7 @@ class TestTraining:
         assert losses[-1] < 0.8 * losses[0]
         from detectors.shipped import load_default_detector
 
-        x, y = training_boxes(load_default_detector(), [hard_dataset], mirror.config)
+        x, y = training_boxes(load_default_detector(mirror_filter=None), [hard_dataset], mirror.config)
         p = mirror.crop_probability(x)
         assert p[y == 1].mean() > p[y == 0].mean() + 0.2  # mirror images look like mirror images to it
 
@@ -172,14 +172,14 @@ class TestOnnx:
 
 
 class _Fixed(MirrorFilter):
-    """A filter whose mirror probabilities are given."""
+    """A filter whose mirror probabilities are given (repeated over the crops of a batch)."""
 
     def __init__(self, probs, tau=0.5):
         super().__init__(build_net(MirrorFilterConfig(tau=tau)), MirrorFilterConfig(tau=tau))
         self.probs = np.asarray(probs, float)
 
-    def probability(self, frame, boxes, classes):
-        return self.probs[: len(boxes)]
+    def crop_probability(self, crops):
+        return np.resize(self.probs, len(crops))
 
 
 class _Boxes:
@@ -194,10 +194,13 @@ class _Boxes:
 def test_a_filtered_detector_drops_what_the_filter_rejects():
     frame = np.zeros((48, 64, 3), np.uint8)
     # judged: the robot (0.9) and the tower (0.9); the rat and the low-scoring robot are not
-    kept = FilteredDetector(_Boxes(), _Fixed([0.2, 0.7])).detect_arrays([frame, frame], conf=0.0)
+    # the crops of both frames are judged in one batch: frame 0's robot and tower, then frame 1's
+    kept = FilteredDetector(_Boxes(), _Fixed([0.2, 0.7, 0.9, 0.1])).detect_arrays([frame, frame], conf=0.0)
     assert len(kept) == 2
     boxes, scores, classes = kept[0]
     assert classes.tolist() == [ROBOT, RAT, ROBOT] and scores.tolist() == [0.9, 0.8, 0.02]
+    assert kept[1][2].tolist() == [RAT, LED_TOWER, ROBOT]
+    assert boxes.tolist() == [[0, 0, 10, 10], [20, 20, 30, 30], [60, 60, 70, 70]]
     assert FilteredDetector(_Boxes(), _Fixed([0.2, 0.7], tau=0.8)).detect_arrays(frame)[0][2].tolist() == [
         ROBOT, RAT, LED_TOWER, ROBOT]
 
@@ -206,10 +209,14 @@ def test_evaluate_scores_the_detector_through_the_filter(trained, hard_dataset):
     from detectors.evaluate import evaluate
 
     _, _, path = trained
-    plain = evaluate(hard_dataset, progress=False)
+    plain = evaluate(hard_dataset, progress=False, mirror_filter=None)
     filtered = evaluate(hard_dataset, progress=False, mirror_filter=path)
-    assert plain["detector"]["mirror_filter"] is None and filtered["detector"]["mirror_filter"]["tau"] == 0.5
+    assert plain["detector"]["mirror_filter"] is None and filtered["detector"]["mirror_filter"] == {
+        "weights": str(path), "tau": 0.5}
     assert filtered["detector"]["reflection_fp"]["fooled"] <= plain["detector"]["reflection_fp"]["fooled"]
+    shipped = evaluate(hard_dataset, progress=False)  # the shipped filter by default
+    assert shipped["detector"]["mirror_filter"]["weights"].endswith("mirror.onnx")
+    assert shipped["detector"]["reflection_fp"]["fooled"] < plain["detector"]["reflection_fp"]["fooled"]
     assert filtered["row_accuracy"] == plain["row_accuracy"]  # the decoder's crops come from the labels
     with pytest.raises(WeightsError):
         evaluate(hard_dataset, progress=False, mirror_filter=path.with_name("none.safetensors"))

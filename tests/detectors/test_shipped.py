@@ -53,26 +53,67 @@ class TestLoadDecoder:
 
 
 class TestLoadDefaultDetector:
-    def test_auto_takes_the_onnx_export_on_a_cpu(self):
+    def test_auto_takes_the_onnx_export_on_a_cpu_behind_the_shipped_mirror_filter(self):
         import torch
 
         from detectors.detector import OnnxDetector, UltralyticsDetector
-        from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT, load_default_detector
+        from detectors.mirror_filter import FilteredDetector, OnnxMirrorFilter
+        from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT, MIRROR_ONNX, MIRROR_WEIGHTS, load_default_detector
 
         det = load_default_detector()
+        assert isinstance(det, FilteredDetector)
         if torch.cuda.is_available():
-            assert isinstance(det, UltralyticsDetector) and det.path == DETECTOR_PT
+            assert isinstance(det.inner, UltralyticsDetector) and det.inner.path == DETECTOR_PT
+            assert det.mirror.path == MIRROR_WEIGHTS
         else:
-            assert isinstance(det, OnnxDetector) and det.path == DETECTOR_ONNX
-            assert det.stride == 32  # the shipped export has a free frame size: 320×240 runs at 320×256
-        assert isinstance(load_default_detector(runtime="torch"), UltralyticsDetector)
-        assert isinstance(load_default_detector(runtime="onnx"), OnnxDetector)
+            assert isinstance(det.inner, OnnxDetector) and det.inner.path == DETECTOR_ONNX
+            assert det.inner.stride == 32  # the shipped export has a free frame size: 320×240 runs at 320×256
+            assert isinstance(det.mirror, OnnxMirrorFilter) and det.mirror.path == MIRROR_ONNX
+        on_torch = load_default_detector(runtime="torch")
+        assert isinstance(on_torch.inner, UltralyticsDetector) and on_torch.mirror.path == MIRROR_WEIGHTS
+        on_onnx = load_default_detector(runtime="onnx")
+        assert isinstance(on_onnx.inner, OnnxDetector) and on_onnx.mirror.path == MIRROR_ONNX
 
-    def test_unknown_runtime(self):
+    def test_the_filter_stands_only_behind_the_shipped_detector_unless_named(self):
+        from detectors.detector import OnnxDetector
+        from detectors.mirror_filter import FilteredDetector
+        from detectors.shipped import DETECTOR_ONNX, MIRROR_WEIGHTS, load_default_detector
+
+        assert isinstance(load_default_detector(mirror_filter=None), OnnxDetector)
+        assert isinstance(load_default_detector(DETECTOR_ONNX), OnnxDetector)  # it learned the shipped boxes
+        named = load_default_detector(DETECTOR_ONNX, mirror_filter=MIRROR_WEIGHTS)
+        assert isinstance(named, FilteredDetector) and named.mirror.path == MIRROR_WEIGHTS
+
+    def test_the_filter_drops_only_robot_and_tower_boxes(self, hard_dataset):
+        import numpy as np
+
+        from datasets.io import read_png
+        from detectors.evaluate import load_detection_truth
+        from detectors.shipped import load_default_detector
+        from sim_render.classes import LED_TOWER, ROBOT
+
+        frames = [read_png(p) for p in load_detection_truth(hard_dataset, "train")[0][:30]]
+        plain = load_default_detector(mirror_filter=None).detect_arrays(frames, conf=0.05)
+        filtered = load_default_detector().detect_arrays(frames, conf=0.05)
+        dropped = 0
+        for (b0, s0, c0), (b1, s1, c1) in zip(plain, filtered, strict=True):
+            kept = [i for i, box in enumerate(b0.tolist()) if box in b1.tolist()]
+            assert len(kept) == len(b1)  # nothing added, nothing moved
+            assert s0[kept].tolist() == s1.tolist() and c0[kept].tolist() == c1.tolist()
+            gone = np.setdiff1d(np.arange(len(b0)), kept)
+            assert np.isin(c0[gone], [ROBOT, LED_TOWER]).all()  # only robots and towers are judged
+            dropped += len(gone)
+        assert dropped > 0 and sum(len(b) for b, _, _ in filtered) > dropped
+
+    def test_bad_arguments_are_named(self, tmp_path):
         from detectors.shipped import load_default_detector
 
         with pytest.raises(ConfigError, match="runtime 'tpu'"):
             load_default_detector(runtime="tpu")
+        with pytest.raises(ConfigError, match="mirror_filter 'none'"):
+            load_default_detector(mirror_filter="none")
+        with pytest.raises(WeightsError, match="mirror filter weights .* not found"):
+            load_default_detector(mirror_filter=tmp_path / "m.onnx")
 
 
 class TestShippedMirrorFilter:

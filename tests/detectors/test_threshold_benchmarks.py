@@ -90,7 +90,7 @@ def test_reflection_filter_learns_and_only_removes_boxes(hard_dataset, tmp_path,
     assert doc["losses"][-1] < doc["losses"][0]  # it learned
     rows = doc["eval"][dataset.name]
     assert [r["tau"] for r in rows] == [None, 0.5, 0.7, 0.9, 0.97]
-    plain = evaluate_detector(load_default_detector(), dataset, progress=False)
+    plain = evaluate_detector(load_default_detector(mirror_filter=None), dataset, progress=False)
     assert rows[0]["map50"] == pytest.approx(plain["map50"]) and rows[0]["reflection_fp"] == plain["reflection_fp"]
     fooled = [r["reflection_fp"]["fooled"] for r in rows[1:]]
     assert fooled == sorted(fooled) and fooled[-1] <= rows[0]["reflection_fp"]["fooled"]  # a higher tau drops fewer
