@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ledcomm.errors import ConfigError, DatasetError
+from ledcomm.errors import ConfigError
 
 CROP_MAX_ASPECT = 0.6
 """An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
@@ -154,13 +154,13 @@ def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_train_mirror_filter(args: argparse.Namespace) -> int:
     """`ledcomm train-mirror-filter`."""
+    from datasets.manifest import load_manifest
     from detectors.mirror_filter import MirrorFilterConfig, train_mirror_filter, training_boxes
     from detectors.shipped import load_default_detector
 
     config = MirrorFilterConfig(tau=args.tau)
     for folder in args.data:
-        if not (folder / "manifest.json").is_file():
-            raise DatasetError(f"{folder}: not a finished dataset folder (manifest.json missing)")
+        load_manifest(folder)  # each a finished dataset, before the long part
     detector = load_default_detector(args.detector_weights, mirror_filter=None)  # it learns the detector's own boxes
     x, y = training_boxes(detector, args.data, config, progress=True)
     mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)

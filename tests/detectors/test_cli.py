@@ -67,7 +67,7 @@ class TestEvaluateCommand:
 
     def test_train_mirror_filter_needs_datasets(self, tmp_path, capsys):
         assert main(["train-mirror-filter", "--data", str(tmp_path), "--out", str(tmp_path / "m.safetensors")]) == 2
-        assert "manifest.json missing" in capsys.readouterr().err
+        assert "manifest.json: missing" in capsys.readouterr().err
 
     def test_the_shipped_mirror_filter_by_default_or_none(self, hard_dataset, capsys):
         assert main(["evaluate", str(hard_dataset), "--no-mirror-filter"]) == 0

@@ -40,7 +40,10 @@ class TestEvaluate:
             evaluate(broken, decoder="classical", detector_weights=tiny_detector[1], progress=False)
 
     def test_not_a_dataset(self, tmp_path):
-        with pytest.raises(DatasetError, match="manifest.json missing"):
+        with pytest.raises(DatasetError, match="manifest.json: missing"):
+            evaluate(tmp_path, decoder="classical")
+        (tmp_path / "manifest.json").write_text("{not json")
+        with pytest.raises(DatasetError, match="corrupt dataset card"):
             evaluate(tmp_path, decoder="classical")
 
     def test_bad_split(self, dataset):
