@@ -103,7 +103,7 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
 
 
 def load_default_detector(weights: Path | None = None, runtime: str = "auto", threads: int | None = None,
-                          mirror_filter: Path | str | None = SHIPPED):
+                          mirror_filter: str | Path | None = SHIPPED):
     """The shipped YOLO detector (or `weights`), its robot and tower boxes passed through a mirror-image filter.
 
     `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
@@ -113,9 +113,9 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
 
     Args:
         threads: ONNX Runtime intra-op threads (None: one per core).
-        mirror_filter: `SHIPPED`: the shipped filter when the detector is the shipped one (it learned that
-            detector's boxes), none behind other weights; a path: that filter (`.safetensors` or `.onnx`);
-            None: the detector alone.
+        mirror_filter: `SHIPPED` (the string `"shipped"`): the shipped filter when the detector is the
+            shipped one (it learned that detector's boxes), none behind other weights; any other path
+            (`.safetensors` or `.onnx`): that filter; None: the detector alone.
 
     Raises:
         WeightsError: missing or bad weights.
@@ -124,8 +124,6 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
 
     if runtime not in RUNTIMES:
         raise ConfigError(f"runtime {runtime!r}; allowed: {', '.join(RUNTIMES)}")
-    if isinstance(mirror_filter, str) and mirror_filter != SHIPPED:
-        raise ConfigError(f"mirror_filter {mirror_filter!r}: {SHIPPED!r}, a Path or None")
     if weights is None:
         if runtime == "auto":
             use_torch = _auto_uses_torch(DETECTOR_PT, DETECTOR_ONNX)

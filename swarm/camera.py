@@ -103,6 +103,7 @@ class CameraPerception:
         behaviours: callable returning each robot's current behaviour name (turret control).
         perception: a `detectors.perception.Perception` (None: build one from `detector` / `decoder`).
         detector: YOLO weights path, or None for the shipped detector.
+        mirror_filter: the filter behind it, as `detectors.shipped.load_default_detector` takes it.
         decoder: decoder name or weights path, or None for the shipped cnn.
         workers: render processes (0: render in this process). A given `perception`'s
             detector runs only here, so it needs 0.
@@ -110,7 +111,7 @@ class CameraPerception:
 
     def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
                  behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None,
-                 workers: int = 0) -> None:
+                 workers: int = 0, mirror_filter: str | None = "shipped") -> None:
         from detectors.perception import Perception
         from detectors.shipped import load_default_detector
 
@@ -125,7 +126,8 @@ class CameraPerception:
         self.behaviours = behaviours or (lambda: ["patrol"] * world.config.robots)
         self.timing: dict[str, float] = {}
         if perception is None:
-            yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS)
+            yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS,
+                                         mirror_filter=mirror_filter)
             perception = Perception(detector=yolo, decoder=decoder, camera=camera_model(resolution),
                                     tower_height_m=robot_geometry().tower_height_m,
                                     tower_radius_m=robot_geometry().tower_radius_m, temporal_k=1)
@@ -136,7 +138,7 @@ class CameraPerception:
                       tower_radius_m=perception.tower_radius_m, conf=perception.conf,
                       min_tower_px=perception.min_tower_px, min_row_confidence=perception.min_row_confidence)
         self.pool = (RenderPool(world, resolution, self._build_state, detector, reader, workers,
-                                threads=DETECT_THREADS or 1) if workers else None)
+                                threads=DETECT_THREADS or 1, mirror_filter=mirror_filter) if workers else None)
         self.pool_error: Exception | None = None
         self.schedule = ViewSchedule(world.config.robots)
 

@@ -33,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rat_sightings.json for channel mode (default: the shipped one measured in camera mode "
                              "by make sightings)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
+    mirror = parser.add_mutually_exclusive_group()
+    mirror.add_argument("--mirror-filter", default=None, metavar="PATH",
+                        help="camera mode: the mirror-image filter behind the detector (default: the shipped one "
+                             "behind the shipped detector, none behind --detector)")
+    mirror.add_argument("--no-mirror-filter", action="store_true",
+                        help="camera mode: the detector's boxes as they come, mirror images of robots included")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--render-workers", type=int, default=None,
                         help="camera mode: processes rendering the robots' views (default: one per core, "
@@ -67,7 +73,7 @@ def build_config(args: argparse.Namespace, policy: str):
         base = load_episode_config(args.config)
     else:
         base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
-    return with_overrides(
+    config = with_overrides(
         replace(base, policy=policy),
         robots=args.robots,
         rats=args.rats,
@@ -79,9 +85,11 @@ def build_config(args: argparse.Namespace, policy: str):
         channel_path=args.channel,
         sightings_path=args.rat_sightings,
         detector=args.detector,
+        mirror_filter=getattr(args, "mirror_filter", None),
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),
     )
+    return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
 
 
 def run(args: argparse.Namespace) -> int:

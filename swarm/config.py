@@ -262,6 +262,9 @@ class EpisodeConfig:
         sightings_path: a measured `rat_sightings.json` for `channel` mode, or None for the shipped
             one (`swarm.sightings`; the geometric rule of `rat_near_m` and `rat_range_m` when none ships).
         detector: YOLO weights for `camera` mode, or None for the shipped detector.
+        mirror_filter: the mirror-image filter behind `camera` mode's detector: `"shipped"` (the
+            shipped one behind the shipped detector, none behind other weights), a weights path, or
+            None (the detector's boxes as they come).
         decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
         render_workers: processes rendering `camera` mode's views (0: in the episode's own
@@ -283,6 +286,7 @@ class EpisodeConfig:
     channel_path: str | None = None
     sightings_path: str | None = None
     detector: str | None = None
+    mirror_filter: str | None = "shipped"
     decoder: str | None = None
     name: str = "warehouse"
     render_workers: int | None = None
@@ -304,6 +308,8 @@ class EpisodeConfig:
                 f"episode.camera_hz={self.camera_hz} with physics_dt_s={self.physics_dt_s}: "
                 "a camera frame must span a whole number of physics steps"
             )
+        if self.mirror_filter is not None and not isinstance(self.mirror_filter, str):
+            raise ConfigError(f"episode.mirror_filter={self.mirror_filter!r} must be \"shipped\", a path or null")
         if self.render_workers is not None:
             if isinstance(self.render_workers, bool) or not isinstance(self.render_workers, int):
                 raise ConfigError(f"episode.render_workers={self.render_workers!r} must be an integer or null")

@@ -170,6 +170,7 @@ class Episode:
                 np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(5)[4]),
                 behaviours=self.behaviours,
                 detector=cfg.detector,
+                mirror_filter=cfg.mirror_filter,
                 decoder=cfg.decoder,
                 workers=cfg.workers,
             )

@@ -110,10 +110,10 @@ class TestLoadDefaultDetector:
 
         with pytest.raises(ConfigError, match="runtime 'tpu'"):
             load_default_detector(runtime="tpu")
-        with pytest.raises(ConfigError, match="mirror_filter 'none'"):
-            load_default_detector(mirror_filter="none")
-        with pytest.raises(WeightsError, match="mirror filter weights .* not found"):
+        with pytest.raises(WeightsError, match="mirror filter weights .*m.onnx not found"):
             load_default_detector(mirror_filter=tmp_path / "m.onnx")
+        with pytest.raises(WeightsError, match="mirror filter weights none not found"):
+            load_default_detector(mirror_filter="none")  # a string other than "shipped" is a path
 
 
 class TestShippedMirrorFilter:

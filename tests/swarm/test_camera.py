@@ -358,6 +358,23 @@ class TestRenderPool:
                              perception=Perception(decoder="classical"), workers=2)
 
 
+def test_the_mirror_filter_stands_behind_the_shipped_detector_unless_switched_off(tmp_path):
+    from detectors.mirror_filter import FilteredDetector
+    from ledcomm.errors import WeightsError
+
+    config = replace(camera(EpisodeConfig(world=WorldConfig(robots=2, rats=0)), None), render_workers=0)
+    for mirror_filter, filtered in (("shipped", True), (None, False)):
+        ep = Episode(replace(config, mirror_filter=mirror_filter))
+        try:
+            assert isinstance(ep.perception.perception.detector, FilteredDetector) == filtered
+        finally:
+            ep.close()
+    with pytest.raises(WeightsError, match="mirror filter weights .*m.onnx not found"):
+        Episode(replace(config, mirror_filter=str(tmp_path / "m.onnx"), render_workers=2))
+    with pytest.raises(ConfigError, match="episode.mirror_filter=3"):
+        replace(config, mirror_filter=3)
+
+
 def test_camera_mode_measures_neighbours_from_the_robots_centre(detector):
     """Observations are robot-centred: the camera sits `CameraModel.forward_m` ahead of the centre and a tower's
     range is to its axis, as channel and oracle mode (and the runtime) take it."""

@@ -67,6 +67,16 @@ class TestRun:
         with pytest.raises(ConfigError, match="--resolution '320': expected WIDTHxHEIGHT"):
             cli.build_config(parse("--resolution", "320"), "egoistic")
 
+    def test_the_mirror_filter_behind_camera_modes_detector(self, tmp_path):
+        assert cli.build_config(parse(), "egoistic").mirror_filter == "shipped"
+        assert cli.build_config(parse("--no-mirror-filter"), "egoistic").mirror_filter is None
+        assert cli.build_config(parse("--mirror-filter", "m.onnx"), "egoistic").mirror_filter == "m.onnx"
+        path = tmp_path / "e.yaml"
+        path.write_text("mode: camera\nmirror_filter: null\n")
+        assert cli.build_config(parse("--config", str(path)), "egoistic").mirror_filter is None
+        with pytest.raises(SystemExit):
+            parse("--no-mirror-filter", "--mirror-filter", "m.onnx")
+
     def test_scenario_counts_are_fixed(self):
         with pytest.raises(ConfigError, match="drop --robots / --rats"):
             cli.build_config(parse("--scenario", "weak_battery", "--robots", "4"), "egoistic")
