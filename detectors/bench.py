@@ -67,6 +67,28 @@ class DecoderSpec:
 
 
 @dataclass(frozen=True)
+class DetectorSpec:
+    """The detector a bench reads boxes with: its weights and the mirror-image filter behind them.
+
+    Attributes:
+        weights: detector weights (.pt / .onnx).
+        mirror: mirror-image filter weights (.safetensors / .onnx), or None for the bare detector.
+    """
+
+    weights: Path
+    mirror: Path | None = None
+
+    def load(self):
+        """The detector (a `detectors.mirror_filter.FilteredDetector` when a filter stands behind it)."""
+        from detectors.shipped import load_default_detector
+
+        return load_default_detector(self.weights, mirror_filter=self.mirror)
+
+    def __str__(self) -> str:
+        return str(self.weights) if self.mirror is None else f"{self.weights} + mirror filter {self.mirror}"
+
+
+@dataclass(frozen=True)
 class BenchConfig:
     """What one `ledcomm bench` run does.
 
@@ -76,6 +98,9 @@ class BenchConfig:
         decoders: decoder names; None: `cnn`, `classical`, plus every decoder given weights.
         weights: decoder name → weights path (`vgg16` needs one; `cnn` defaults to the shipped).
         detector: detector weights (.pt / .onnx); None: the shipped one.
+        mirror_filter: the mirror-image filter behind the detector, as
+            `detectors.shipped.load_default_detector` takes it (default "shipped": the shipped filter
+            behind the shipped detector, as camera mode reads towers; none behind other weights).
         end_to_end: run the detector (False: decoders on true boxes only, no recall figures).
         factors: factor and grid names; None: all.
         samples: samples per point (>= 1); None: 8 with `quick`, 100 otherwise.
@@ -93,6 +118,7 @@ class BenchConfig:
     decoders: tuple[str, ...] | None = None
     weights: dict[str, Path] = field(default_factory=dict)
     detector: Path | None = None
+    mirror_filter: str | Path | None = "shipped"
     end_to_end: bool = True
     factors: tuple[str, ...] | None = None
     samples: int | None = None
@@ -156,7 +182,9 @@ class BenchConfig:
         return {
             "quick": self.quick, "decoders": list(self.decoder_names),
             "weights": {k: str(v) for k, v in self.weights.items()},
-            "detector": None if self.detector is None else str(self.detector), "end_to_end": self.end_to_end,
+            "detector": None if self.detector is None else str(self.detector),
+            "mirror_filter": None if self.mirror_filter is None else str(self.mirror_filter),
+            "end_to_end": self.end_to_end,
             "factors": list(self.factors), "samples": self.n_samples, "seed": self.seed,
             "channel_decoder": self.channel_name, "temporal": self.temporal, "fps": self.fps,
             "check_draws": self.check_draws,
@@ -191,29 +219,32 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
     return specs
 
 
-def resolve_detector(config: BenchConfig) -> tuple[Path | None, str]:
-    """The detector weights to use (None when `end_to_end` is off) and their hash.
+def resolve_detector(config: BenchConfig) -> tuple[DetectorSpec | None, str]:
+    """The detector to use (None when `end_to_end` is off) and a hash of its weights and filter.
 
     Raises:
-        WeightsError: no detector weights (the message says how to bench without one).
+        WeightsError: no detector weights (the message says how to bench without one), or bad ones.
     """
     if not config.end_to_end:
         return None, ""
-    from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT
+    from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT, MIRROR_ONNX, MIRROR_WEIGHTS, SHIPPED
 
-    path = config.detector
+    path, mirror = config.detector, config.mirror_filter
     if path is None:
         path = next((p for p in (DETECTOR_PT, DETECTOR_ONNX) if p.is_file()), None)
         if path is None:
             raise WeightsError(f"shipped detector {DETECTOR_PT} not found: pass --detector PATH, or --no-detector "
                                "to bench the decoders on true tower boxes only")
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"detector weights {path} not found")
-    from detectors.detector import load_detector
-
-    load_detector(path)
-    return path, sha256_file(path)
+        if mirror == SHIPPED:
+            mirror = MIRROR_WEIGHTS if path == DETECTOR_PT else MIRROR_ONNX  # the detector's runtime
+    if mirror == SHIPPED:
+        mirror = None
+    spec = DetectorSpec(Path(path), None if mirror is None else Path(mirror))
+    if not spec.weights.is_file():
+        raise WeightsError(f"detector weights {spec.weights} not found")
+    spec.load()  # a missing or bad filter is named here, before any work
+    sha = sha256_file(spec.weights)
+    return spec, sha if spec.mirror is None else f"{sha}+mirror:{sha256_file(spec.mirror)}"
 
 
 READER_SOURCES: tuple[str, ...] = ("bench_scene.py", "led_decoder.py", "classical.py", "cnn.py", "network_decoder.py",
@@ -259,7 +290,7 @@ class PointTask:
     samples: int
     seed: int
     decoders: tuple[DecoderSpec, ...]
-    detector: Path | None
+    detector: DetectorSpec | None
     out: Path
 
 
@@ -267,7 +298,7 @@ _STATE: dict = {}
 """Per-process cache: the bench scene, loaded decoders and detector (built on first use)."""
 
 
-def worker_state(decoders: Sequence[DecoderSpec], detector: Path | None) -> dict:
+def worker_state(decoders: Sequence[DecoderSpec], detector: DetectorSpec | None) -> dict:
     """This process's bench scene, decoders and detector, built on first use and kept for later tasks."""
     from detectors.bench_scene import BenchScene
     from detectors.shipped import load_decoder
@@ -277,12 +308,7 @@ def worker_state(decoders: Sequence[DecoderSpec], detector: Path | None) -> dict
         if "scene" not in _STATE:
             _STATE["scene"] = BenchScene()
         _STATE["decoders"] = {d.name: load_decoder(d.name, weights=d.weights) for d in decoders}
-        if detector is not None:
-            from detectors.detector import load_detector
-
-            _STATE["detector"] = load_detector(detector)
-        else:
-            _STATE["detector"] = None
+        _STATE["detector"] = None if detector is None else detector.load()
         _STATE["key"] = key
     return _STATE
 
@@ -445,7 +471,7 @@ def _progress(iterable, total: int, desc: str, enabled: bool):
 
 
 def render_points(points: Sequence[ScenePoint], config: BenchConfig, decoders: Sequence[DecoderSpec],
-                  detector: Path | None, detector_sha: str) -> tuple[dict[ScenePoint, dict], dict]:
+                  detector: DetectorSpec | None, detector_sha: str) -> tuple[dict[ScenePoint, dict], dict]:
     """Render every point not already stored; returns the documents per point and timing figures."""
     store = PointStore(config.out)
     store.remove_temp_files()

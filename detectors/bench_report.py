@@ -209,6 +209,13 @@ def summary_markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
+def _mirror_note(detector, detector_sha: str) -> str:
+    """" through the mirror-image filter (sha256 ...)" when one stands behind the detector, else ""."""
+    if detector is None or detector.mirror is None:
+        return ""
+    return f" through the mirror-image filter (sha256 {detector_sha.partition('+mirror:')[2][:16]})"
+
+
 def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoint, dict], decoders, detector,
                   detector_sha: str, timing: dict, temporal: dict | None) -> tuple[dict, list[Path]]:
     """Compute every figure and write results, summary, channel model and plots into `config.out`."""
@@ -225,6 +232,7 @@ def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoin
     source = (f"ledcomm bench ({'quick' if config.quick else 'full'}, {config.n_samples} samples/point, seed "
               f"{config.seed}); decoder {channel_name}{f' (weights sha256 {sha[:16]})' if sha else ''}"
               f"{f' behind the detector (sha256 {detector_sha[:16]})' if config.end_to_end else ''}"
+              f"{_mirror_note(detector, detector_sha)}"
               f"{'' if config.end_to_end else ' on true boxes (no detector: P(detect)=1 in view)'}"
               f"; versions {generator_versions()}")
     model = fit_channel(entries, samples_of, channel_name, config.end_to_end, source)
@@ -237,7 +245,9 @@ def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoin
         "config": config.to_json(),
         "versions": generator_versions(),
         "decoders": [d.to_json() for d in decoders],
-        "detector": {"weights": None if detector is None else str(detector), "sha256": detector_sha or None},
+        "detector": {"weights": None if detector is None else str(detector.weights),
+                     "mirror_filter": None if detector is None or detector.mirror is None else str(detector.mirror),
+                     "sha256": detector_sha or None},
         "sweeps": sweeps,
         "channel": {"decoder": channel_name, "file": "channel.json", "check": check.to_json()},
         "temporal": temporal,

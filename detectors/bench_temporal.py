@@ -23,10 +23,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from detectors.bench_sweeps import NOMINAL, focal_px
+
+if TYPE_CHECKING:
+    from detectors.bench import DetectorSpec
 
 DISTANCES = (0.5, 1.0, 1.25, 1.5, 2.0, 3.0)
 QUICK_DISTANCES = (1.0, 4.0)
@@ -132,7 +136,7 @@ class CellTask:
     fps: float
     seed: int
     decoder: object
-    detector: Path | None
+    detector: DetectorSpec | None
     identity: dict
     out: Path
 
@@ -170,7 +174,7 @@ def run_temporal(config, decoders, detector, detector_sha: str = "") -> dict:
     Args:
         config: the `BenchConfig` (quick, samples, seed, fps, workers, progress).
         decoders: the `DecoderSpec`s; the channel decoder is the one timed.
-        detector: detector weights, or None for true boxes; detector_sha: their hash.
+        detector: the `DetectorSpec`, or None for true boxes; detector_sha: its hash.
 
     Returns:
         JSON-ready dict: settings and one cell per (distance, speed).

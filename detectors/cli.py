@@ -187,16 +187,35 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
-    mirror = p.add_mutually_exclusive_group()
-    mirror.add_argument("--mirror-filter", type=Path, default=None, metavar="PATH",
-                        help="the mirror-image filter (.safetensors or .onnx) the detector's robot and tower boxes "
-                             "pass before scoring (default: the shipped one behind the shipped detector, none "
-                             "behind --detector-weights; ledcomm train-mirror-filter trains one)")
-    mirror.add_argument("--no-mirror-filter", action="store_true", help="score the detector's boxes as they come")
+    add_mirror_filter_arguments(p, "they are scored", "--detector-weights")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded, "
                         "unless alone in their frame "
                         f"(default {MIN_ROW_CONFIDENCE}, as the perception pipeline; 0 keeps every row)")
+
+
+def add_mirror_filter_arguments(p: argparse.ArgumentParser, use: str, detector_flag: str) -> None:
+    """`--mirror-filter PATH` / `--no-mirror-filter` (exclusive); `mirror_filter_choice` reads them.
+
+    `use` ends "the detector's robot and tower boxes pass it before ..."; `detector_flag` names the
+    option that gives other detector weights (no filter stands behind those unless named).
+    """
+    mirror = p.add_mutually_exclusive_group()
+    mirror.add_argument("--mirror-filter", default=None, metavar="PATH",
+                        help=f"the mirror-image filter (.safetensors or .onnx) the detector's robot and tower boxes "
+                             f"pass before {use} (default: the shipped one behind the shipped detector, none "
+                             f"behind {detector_flag}; ledcomm train-mirror-filter trains one)")
+    mirror.add_argument("--no-mirror-filter", action="store_true",
+                        help="the detector's boxes as they come, mirror images of robots included")
+
+
+def mirror_filter_choice(args: argparse.Namespace) -> str | None:
+    """The filter `add_mirror_filter_arguments` chose, as `detectors.shipped.load_default_detector` takes it."""
+    from detectors.shipped import SHIPPED
+
+    if getattr(args, "no_mirror_filter", False):
+        return None
+    return getattr(args, "mirror_filter", None) or SHIPPED
 
 
 def _pct(x) -> str:
@@ -229,9 +248,8 @@ def _breakdown_lines(b: dict) -> list[str]:
 def run_evaluate(args: argparse.Namespace) -> int:
     """`ledcomm evaluate`."""
     from detectors.evaluate import evaluate
-    from detectors.shipped import SHIPPED
 
-    mirror = None if args.no_mirror_filter else args.mirror_filter or SHIPPED
+    mirror = mirror_filter_choice(args)
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
                       split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,
                       min_row_confidence=args.min_row_confidence, mirror_filter=mirror)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from detectors.cli import add_mirror_filter_arguments
+
 DEFAULT_MODE = "camera"
 """The mode `ledcomm run` uses without `--mode` (camera in the loop, the shipped weights);
 while the weights have not shipped yet it falls back to `oracle` and says so on stderr."""
@@ -33,12 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rat_sightings.json for channel mode (default: the shipped one measured in camera mode "
                              "by make sightings)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
-    mirror = parser.add_mutually_exclusive_group()
-    mirror.add_argument("--mirror-filter", default=None, metavar="PATH",
-                        help="camera mode: the mirror-image filter behind the detector (default: the shipped one "
-                             "behind the shipped detector, none behind --detector)")
-    mirror.add_argument("--no-mirror-filter", action="store_true",
-                        help="camera mode: the detector's boxes as they come, mirror images of robots included")
+    add_mirror_filter_arguments(parser, "camera mode reads them", "--detector")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--render-workers", type=int, default=None,
                         help="camera mode: processes rendering the robots' views (default: one per core, "

@@ -114,6 +114,30 @@ class TestConfig:
         assert text in str(err.value)
         assert not out.exists()
 
+    def test_shipped_filter_behind_shipped_detector_only(self, tiny_detector, tmp_path):
+        from datasets.io import sha256_file
+        from detectors.bench import resolve_detector
+        from detectors.mirror_filter import FilteredDetector
+        from detectors.shipped import DETECTOR_PT, MIRROR_ONNX, MIRROR_WEIGHTS
+
+        spec, sha = resolve_detector(BenchConfig(out=tmp_path))  # as camera mode reads towers
+        assert spec.weights == DETECTOR_PT and spec.mirror == MIRROR_WEIGHTS  # the detector's runtime
+        assert sha == f"{sha256_file(DETECTOR_PT)}+mirror:{sha256_file(MIRROR_WEIGHTS)}"
+        assert isinstance(spec.load(), FilteredDetector)
+        bare, bare_sha = resolve_detector(BenchConfig(out=tmp_path, mirror_filter=None))
+        assert bare.mirror is None and bare_sha == sha256_file(DETECTOR_PT)
+        own, _ = resolve_detector(BenchConfig(out=tmp_path, detector=tiny_detector[1]))
+        assert own.mirror is None  # the shipped filter learned the shipped detector's boxes, not these
+        named, _ = resolve_detector(BenchConfig(out=tmp_path, detector=tiny_detector[1], mirror_filter=MIRROR_ONNX))
+        assert named.mirror == MIRROR_ONNX
+
+    def test_missing_mirror_filter_before_any_work(self, tmp_path):
+        out = tmp_path / "b"
+        with pytest.raises(WeightsError, match="mirror filter weights gone.onnx not found"):
+            run_bench(BenchConfig(out=out, quick=True, decoders=("classical",), mirror_filter="gone.onnx",
+                                  progress=False))
+        assert not out.exists()
+
     def test_foreign_weights(self, tmp_path):
         bad = tmp_path / "cnn.safetensors"
         bad.write_bytes(b"not safetensors")
@@ -246,6 +270,16 @@ class TestCli:
         with pytest.raises(ConfigError, match="exclude each other"):
             self._parse(["--out", str(tmp_path), "--detector", "y.pt", "--no-detector"])
 
+    def test_mirror_filter_flags(self, tmp_path):
+        out = ["--out", str(tmp_path)]
+        assert self._parse(out).mirror_filter == "shipped"
+        assert self._parse([*out, "--no-mirror-filter"]).mirror_filter is None
+        assert self._parse([*out, "--mirror-filter", "m.onnx"]).mirror_filter == "m.onnx"
+        with pytest.raises(ConfigError, match="exclude each other"):
+            self._parse([*out, "--mirror-filter", "m.onnx", "--no-detector"])
+        with pytest.raises(SystemExit):
+            self._parse([*out, "--mirror-filter", "m.onnx", "--no-mirror-filter"])
+
     @pytest.mark.parametrize(("argv", "text"), [
         (["--decoders", "nope"], "unknown decoder(s) nope"),
         (["--factors", "fog"], "unknown factor(s) fog"),
@@ -280,10 +314,14 @@ class TestCli:
 
 
 class TestEndToEnd:
-    def test_detector_path(self, tiny_detector, tmp_path):
+    @pytest.mark.parametrize("mirror", [None, "shipped onnx"])
+    def test_detector_path(self, tiny_detector, tmp_path, mirror):
         # the session's barely trained YOLO (tests/detectors/conftest.py): real boxes or none, never a crash
+        from detectors.shipped import MIRROR_ONNX
+
         _, onnx = tiny_detector
-        config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), detector=onnx,
+        mirror = None if mirror is None else MIRROR_ONNX
+        config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), detector=onnx, mirror_filter=mirror,
                              factors=("reflection",), samples=2, progress=False)
         result = run_bench(config)
         points = result.results["sweeps"]["reflection"]["points"]
@@ -298,3 +336,6 @@ class TestEndToEnd:
         assert result.results["detector"]["sha256"] and result.results["temporal"]["end_to_end"]
         model = ChannelModel.load(tmp_path / "channel.json")
         assert "behind the detector" in model.source and 0.0 <= model.nominal_detect <= 1.0
+        assert ("through the mirror-image filter" in model.source) == (mirror is not None)
+        assert result.results["detector"]["mirror_filter"] == (None if mirror is None else str(MIRROR_ONNX))
+        assert ("+mirror:" in result.results["detector"]["sha256"]) == (mirror is not None)
