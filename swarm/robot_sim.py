@@ -53,6 +53,7 @@ def _camera_loop(episode):
 
 def run_robot(args: argparse.Namespace) -> dict:
     """Run one robot for `args.duration` simulated seconds; returns a summary."""
+    from detectors.cli import mirror_filter_choice
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import Episode
 
@@ -67,12 +68,14 @@ def run_robot(args: argparse.Namespace) -> dict:
         duration_s=args.duration,
         stop_at_goal=False,
         detector=getattr(args, "detector", None),
+        mirror_filter=mirror_filter_choice(args),
         decoder=getattr(args, "decoder", None),
         render_workers=0,  # the firmware's loop renders its one camera itself
     )
     episode = Episode(config)
     robot = episode.runtimes[0]
     camera_loop = _camera_loop(episode) if mode == "camera" else None
+    mirror = getattr(episode.perception.perception.detector, "mirror", None) if mode == "camera" else None
     steps = config.steps_per_frame
     wall0 = time.perf_counter()
     behaviours: dict[str, int] = {}
@@ -99,6 +102,7 @@ def run_robot(args: argparse.Namespace) -> dict:
     return {
         "backend": "sim",
         "perception": mode,
+        "mirror_filter": None if mirror is None else str(mirror.path),
         "sim_time_s": round(float(w.time_s), 3),
         "wall_time_s": round(wall, 3),
         "rats_neutralised": int((~w.rat_active).sum()),

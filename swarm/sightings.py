@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from detectors.cli import add_mirror_filter_arguments, mirror_filter_choice
 from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError, LedcommError, document_fields
 from ledcomm.yamlfile import load_json_mapping
@@ -375,7 +376,7 @@ class RatSightings:
 
 
 def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
-            progress: bool = False) -> RatSightings:
+            mirror_filter: str | None = "shipped", progress: bool = False) -> RatSightings:
     """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a table.
 
     Policies alternate with the seed (empathetic on even seeds), so both policies' ways of
@@ -385,6 +386,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
         seeds: episode seeds (>= 1 of them).
         duration_s: simulated seconds at most per episode (> 0).
         detector, decoder: camera mode's weights (None: the shipped ones).
+        mirror_filter: the mirror-image filter behind the detector (`EpisodeConfig.mirror_filter`).
         progress: show a progress bar over the episodes.
     """
     from tqdm import tqdm
@@ -400,11 +402,12 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
         policy = "empathetic" if seed % 2 == 0 else "egoistic"
         cfg = EpisodeConfig(mode="camera", policy=policy, seed=int(seed), duration_s=duration_s,
-                            detector=detector, decoder=decoder)
+                            detector=detector, decoder=decoder, mirror_filter=mirror_filter)
         docs.append(run_episode(cfg).metrics["rat_sightings"])
     weights = Path(detector) if detector else DETECTOR_ONNX
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
-              f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, decoder {decoder or 'shipped cnn'}")
+              f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, mirror filter {mirror_filter or 'none'}, "
+              f"decoder {decoder or 'shipped cnn'}")
     return RatSightings.from_counts(SightingCounts.total(docs), source)
 
 
@@ -450,12 +453,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0,
                         help="simulated seconds per episode at most (default 60)")
     parser.add_argument("--detector", default=None, help="YOLO weights (default: the shipped ones)")
+    add_mirror_filter_arguments(parser, "the robots read them", "--detector")
     parser.add_argument("--decoder", default=None, help="cnn, classical or a weights file (default: the shipped cnn)")
     args = parser.parse_args(argv)
     try:
         if not args.duration > 0:
             raise ConfigError(f"--duration {args.duration}: must be > 0")
-        table = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder, progress=True)
+        table = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder,
+                        mirror_filter=mirror_filter_choice(args), progress=True)
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -104,6 +104,23 @@ class TestRobotCommand:
         assert out["backend"] == "sim" and out["sim_time_s"] == pytest.approx(15.0)
         assert sum(out["ticks_per_behaviour"].values()) == 60 and out["tower"]
 
+    @pytest.mark.parametrize("flag", [None, "--no-mirror-filter"])
+    def test_sim_camera_names_its_mirror_filter(self, capsys, flag):
+        from detectors.shipped import MIRROR_ONNX, MIRROR_WEIGHTS
+
+        parser = argparse.ArgumentParser()
+        robot_cli.add_arguments(parser)
+        parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--json", action="store_true")
+        argv = ["--perception", "camera", "--rats", "0", "--duration", "0.5", "--json"]
+        assert robot_cli.run(parser.parse_args(argv + ([flag] if flag else []))) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["sim_time_s"] == pytest.approx(0.5) and out["perception"] == "camera"
+        if flag:
+            assert out["mirror_filter"] is None
+        else:
+            assert out["mirror_filter"] in (str(MIRROR_ONNX), str(MIRROR_WEIGHTS))
+
     def test_bad_duration(self):
         parser = argparse.ArgumentParser()
         robot_cli.add_arguments(parser)

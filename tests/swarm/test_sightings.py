@@ -229,6 +229,10 @@ def test_measure_command_refuses_bad_arguments(tmp_path, capsys):
     assert "--duration" in capsys.readouterr().err and not (tmp_path / "s.json").exists()
     with pytest.raises(SystemExit):
         main(["--out", str(tmp_path / "s.json"), "--seeds", "a-b"])
+    with pytest.raises(SystemExit):
+        main(["--out", str(tmp_path / "s.json"), "--mirror-filter", "m.onnx", "--no-mirror-filter"])
+    assert main(["--out", str(tmp_path / "s.json"), "--seeds", "0", "--mirror-filter", str(tmp_path / "m.onnx")]) == 2
+    assert "mirror filter weights" in capsys.readouterr().err and not (tmp_path / "s.json").exists()
 
 
 def test_channel_mode_loads_the_shipped_measured_table_by_default():
@@ -257,4 +261,5 @@ def test_measure_command_counts_camera_mode_sightings(tmp_path, capsys):
     table = RatSightings.load(tmp_path / "s.json")
     c = table.counts
     assert c.in_view.sum() > 0 and (c.spotted <= c.in_view).all() and "seeds [0]" in table.source
+    assert "mirror filter shipped" in table.source
     assert np.allclose(table.p_spot, np.where(c.in_view > 0, c.spotted / np.maximum(c.in_view, 1), 0.0))
