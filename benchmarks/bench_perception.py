@@ -1,7 +1,8 @@
 """Perception latency beside render time, and the gain of the temporal filter.
 
 Latency: per-crop decoder latency (batch 1 and 32) for each decoder, YOLO latency per frame
-(ultralytics .pt and ONNX Runtime) at the chosen imgsz, and end-to-end `Perception` time per
+(ultralytics .pt, ONNX Runtime, and ONNX Runtime with the shipped mirror-image filter behind it, the
+default on a CPU) at the chosen imgsz, and end-to-end `Perception` time per
 robot-frame (one frame, and 8 robots' frames batched), each next to the render time of the same
 frames, all measured side by side in one run. Timings are medians over repeats, in milliseconds.
 
@@ -109,8 +110,9 @@ def main() -> None:
     from datasets.crops import crop_tower
     from datasets.seeds import sample_seed
     from detectors.detector import OnnxDetector, UltralyticsDetector
+    from detectors.mirror_filter import FilteredDetector, load_mirror_filter
     from detectors.perception import CameraModel, Perception
-    from detectors.shipped import CNN_ONNX, CNN_WEIGHTS, DETECTOR_ONNX, DETECTOR_PT, load_decoder
+    from detectors.shipped import CNN_ONNX, CNN_WEIGHTS, DETECTOR_ONNX, DETECTOR_PT, MIRROR_ONNX, load_decoder
     from sim_render.config import load_config
     from sim_render.sample import render_sample
 
@@ -143,6 +145,9 @@ def main() -> None:
         results["decoders"][name] = {"ms_per_crop_batch1": one, "ms_per_crop_batch32": many,
                                      "render_ms_per_frame": render}
     detectors = {"yolo (onnx)": OnnxDetector(DETECTOR_ONNX)} if DETECTOR_ONNX.is_file() else {}
+    if detectors and MIRROR_ONNX.is_file():  # the shipped default on a CPU (load_default_detector)
+        detectors["yolo (onnx) + mirror filter (onnx)"] = FilteredDetector(OnnxDetector(DETECTOR_ONNX),
+                                                                           load_mirror_filter(MIRROR_ONNX))
     if DETECTOR_PT.is_file():
         detectors["yolo (ultralytics .pt)"] = UltralyticsDetector(DETECTOR_PT, device="cpu")
     for name, det in detectors.items():
