@@ -13,7 +13,7 @@ config beside them (`x.safetensors` / `x.onnx` → `x.json`).
 
 `ledcomm train-mirror-filter` trains one. The shipped one (`detectors/weights/mirror.*`) stands behind
 the shipped detector by default (`detectors.shipped.load_default_detector`), so the pipeline,
-camera mode and `ledcomm evaluate` see filtered boxes (`benchmarks/reflection_filter.py` measured
+camera mode, `ledcomm evaluate` and `ledcomm bench` see filtered boxes (`benchmarks/reflection_filter.py` measured
 the trade-off).
 """
 
