@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
+from ledcomm.atomic import check_output_file
 from ledcomm.errors import ConfigError
 
 EPILOG = """\
@@ -59,11 +59,7 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.seed < 0:
         raise ConfigError(f"--seed: must be >= 0 for a dataset, got {args.seed}")
     if args.preview is not None:
-        if args.preview.suffix.lower() != ".png":
-            raise ConfigError(f"--preview: the contact sheet must be a .png file, got {args.preview}")
-        folder = args.preview.expanduser().absolute().parent
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise ConfigError(f"--preview: folder {folder} does not exist or is not writable")
+        check_output_file(args.preview.expanduser(), "--preview (the contact sheet)", (".png",))
 
 
 def run(args: argparse.Namespace) -> int:

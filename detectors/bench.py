@@ -30,6 +30,7 @@ from datasets.io import sha256_file
 from detectors.bench_metrics import row_string
 from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
+from ledcomm.atomic import check_output_folder
 from ledcomm.errors import ConfigError, WeightsError
 
 BENCH_VERSION = 3
@@ -528,14 +529,15 @@ def run_bench(config: BenchConfig) -> BenchResult:
     """Run (or resume) a bench and write every output; see the module docstring.
 
     Raises:
-        ConfigError, WeightsError: bad selections or missing weights, before any rendering.
+        ConfigError, WeightsError, OutputError: bad selections, missing weights or an output folder that
+            cannot be written, before any rendering.
     """
     from detectors.bench_report import write_outputs
 
     decoders = resolve_decoders(config)
     detector, detector_sha = resolve_detector(config)
     entries, points = plan(config)
-    config.out.mkdir(parents=True, exist_ok=True)
+    check_output_folder(config.out, "bench output folder")
     started = time.perf_counter()
     docs, timing = render_points(points, config, decoders, detector, detector_sha)
     temporal = None

@@ -9,7 +9,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ledcomm.errors import ConfigError
+from ledcomm.atomic import check_output_file
+from ledcomm.errors import ConfigError, OutputError
 
 CROP_MAX_ASPECT = 0.6
 """An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
@@ -159,6 +160,7 @@ def run_train_mirror_filter(args: argparse.Namespace) -> int:
     from detectors.shipped import load_default_detector
 
     config = MirrorFilterConfig(tau=args.tau)
+    check_output_file(args.out, "filter weights", (".safetensors",))  # --export onnx writes the .onnx beside it
     for folder in args.data:
         load_manifest(folder)  # each a finished dataset, before the long part
     detector = load_default_detector(args.detector_weights, mirror_filter=None)  # it learns the detector's own boxes
@@ -325,6 +327,10 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
     from ledcomm.errors import DecodeError
 
     path = Path(path)
+    if annotate is not None:
+        check_output_file(annotate, "--annotate", (".png",))
+        if Path(annotate).exists() and Path(annotate).samefile(path):
+            raise OutputError(f"--annotate {annotate} is the image being decoded; give another file")
     try:
         image = read_png(path)
     except OSError:
@@ -378,7 +384,6 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
         from datasets.io import atomic_write_bytes
 
         annotate = Path(annotate)
-        annotate.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(annotate, encode_png(picture))
         result["annotated"] = str(annotate)
     return result

@@ -361,6 +361,7 @@ def train_detector(
     """
     from datasets.io import atomic_write_json
     from detectors.yolo_env import import_ultralytics
+    from ledcomm.atomic import check_output_file
 
     if imgsz % 32 or not 32 <= imgsz <= 1280:
         raise ConfigError(f"imgsz {imgsz}: must be a multiple of 32 in 32..1280")
@@ -374,7 +375,7 @@ def train_detector(
     out = Path(out).absolute()  # ultralytics puts a relative project under its own runs folder
     if out.suffix != ".pt":
         raise ConfigError(f"detector output {out}: must end in .pt (ultralytics format)")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    check_output_file(out, "detector output")
     import_ultralytics()
     from ultralytics import YOLO
 

@@ -312,8 +312,8 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
 
     Args:
         data: dataset folder(s) (see DESIGN.md "On-disk formats"); several are trained on together.
-        out: weights path (`.safetensors`; the JSON config goes beside it, and a training
-            report `NAME.train.json`).
+        out: weights path (`.safetensors`, added to a name without an ending; the JSON config goes
+            beside it, and a training report `NAME.train.json`).
         config: training settings.
         progress: show a tqdm bar on stderr.
 
@@ -321,7 +321,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         The `TrainResult`.
 
     Raises:
-        DatasetError: missing or empty splits.
+        DatasetError: missing or empty splits. OutputError: `out` cannot be written.
     """
     import torch
     from tqdm import tqdm
@@ -329,11 +329,12 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     from detectors.cnn import build_network, crops_to_tensor
     from detectors.network_decoder import load_network, save_network
     from detectors.scoring import SCORED_MIN_HEIGHT_PX
-    from ledcomm.atomic import atomic_write_bytes
+    from ledcomm.atomic import atomic_write_bytes, check_output_file
 
     out = Path(out)
-    if out.suffix != ".safetensors":
+    if out.suffix == "" and not out.is_dir():
         out = out.with_name(out.name + ".safetensors")
+    check_output_file(out, "decoder weights", (".safetensors",))  # before the training, not after it
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     if config.crops == "dataset":
         geometry = datasets_geometry(folders)

@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from ledcomm.errors import OutputError
+
 
 def _file_mode() -> int:
     """Mode of a new regular file under the current umask (mkstemp makes 0600 files)."""
@@ -59,3 +61,50 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically; returns the path."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def check_output_folder(path: str | Path, what: str = "output folder") -> Path:
+    """Make sure `path` can take files: create it (and its parents) and write a probe file in it.
+
+    Commands call this before their work so that a bad `--out` fails in a second, not after
+    an hour of training. Returns the path.
+
+    Raises:
+        OutputError: `path` or a parent is a file, or the folder cannot be created or written.
+    """
+    path = Path(path)
+    for folder in (path, *path.parents):  # the nearest one that exists must be a folder
+        if folder.exists():
+            if not folder.is_dir():
+                inside = "" if folder == path else f" ({folder} is a file, not a folder)"
+                raise OutputError(f"{what} {path} is a file, not a folder" if not inside
+                                  else f"{what} {path} cannot be made{inside}")
+            break
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-check.")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise OutputError(f"{what} {path} cannot be written ({err.strerror or err})") from None
+    return path
+
+
+def check_output_file(path: str | Path, what: str = "output file", suffixes: tuple[str, ...] = ()) -> Path:
+    """Make sure a file can be written at `path` (`check_output_folder` on its folder) before the work.
+
+    Args:
+        path: the file to be written.
+        what: how messages name it (e.g. "--annotate").
+        suffixes: the endings allowed (lower case, with the dot), or () for any.
+
+    Raises:
+        OutputError: `path` is a folder, has another ending, or its folder cannot be written.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what} {path} is a folder; give a file name")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise OutputError(f"{what} {path} must end in {' or '.join(suffixes)}")
+    check_output_folder(path.parent, f"{what} {path}: folder")
+    return path

@@ -220,6 +220,10 @@ def run_decode(args: argparse.Namespace) -> int:
     from ledcomm.codec import decode
     from ledcomm.frame import LedFrame
 
+    for option, value in (("--annotate", args.annotate), ("--weights", args.weights), ("--hfov", args.hfov),
+                          ("--camera-height", args.camera_height), ("--pitch", args.pitch)):
+        if value is not None:
+            raise UsageError(f"{option} is for images; {args.frame!r} was read as row letters")
     frame = LedFrame.from_letters(args.frame)
     message = decode(frame)
     data = {"symbols": list(frame.symbols), "letters": frame.letters, "message": message.to_json()}

@@ -32,6 +32,10 @@ class WeightsError(LedcommError):
     """A weights file is missing, truncated, foreign, or does not match its config."""
 
 
+class OutputError(LedcommError):
+    """An output path cannot be written: a file where a folder must be, or the reverse, or no write access."""
+
+
 @contextmanager
 def document_fields(what: str) -> Iterator[None]:
     """Turn a missing key or a malformed value met while reading a JSON document into a `ConfigError`.

@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    from ledcomm.atomic import check_output_folder
+    from ledcomm.errors import OutputError
     from swarm.report import comparison_table, write_run
     from swarm.robot_sim import shipped_weights_present
 
@@ -106,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
     configs = [build_config(args, p) for p in policies]  # every config validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    if (out / "metrics.json").exists():
+        raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
+    check_output_folder(out, "--out")
     results = write_run(configs, out, video=not args.no_video, progress=True)
     metrics = [r.metrics for r in results]
     if getattr(args, "json", False):

@@ -83,8 +83,10 @@ class TestRender:
         (["--out", "{tmp}/ds", "--images", "2", "--preset", "{tmp}/inverted.yaml"], "is inverted"),
         (["--out", "{tmp}/ds", "--images", "2", "--preset", "{tmp}/negative.yaml"], "sensor.blur_px: range [-1.0"),
         (["--out", "{tmp}/file/ds", "--images", "2"], "cannot write the output folder"),
-        (["--preview", "{tmp}/sheet.jpg"], "must be a .png file"),
-        (["--preview", "{tmp}/missing/sheet.png"], "does not exist or is not writable"),
+        (["--preview", "{tmp}/sheet.jpg"], "must end in .png"),
+        (["--preview", "{tmp}/file/sheet.png"], "is a file, not a folder"),
+        (["--preview", "{tmp}/file"], "must end in .png"),
+        (["--preview", "/proc/sheet.png"], "cannot be written"),
     ])
     def test_user_errors_exit_2_before_rendering(self, capsys, tmp_path, argv, message):
         (tmp_path / "file").write_text("x")

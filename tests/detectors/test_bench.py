@@ -293,6 +293,15 @@ class TestCli:
         assert text in err and "Traceback" not in err
         assert not (tmp_path / "b").exists()
 
+    def test_an_out_that_is_a_file(self, tmp_path, capsys):
+        from ledcomm.cli import main
+
+        (tmp_path / "file").write_text("x")
+        for out in (tmp_path / "file", tmp_path / "file" / "b"):
+            assert main(["bench", "--out", str(out), "--quick", "--decoders", "classical", "--no-detector"]) == 2
+            err = capsys.readouterr().err
+            assert "bench output folder" in err and "is a file, not a folder" in err and "Traceback" not in err
+
     def test_json_run(self, tmp_path, capsys):
         from ledcomm.cli import main
 

@@ -23,6 +23,18 @@ class TestTrainDecoderCommand:
         code = main(["train-decoder", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
         assert code == 2 and "not found" in capsys.readouterr().err
 
+    @pytest.mark.parametrize("out, message", [
+        ("{tmp}/file/cnn.safetensors", "is a file, not a folder"),
+        ("{tmp}/cnn.pt", "must end in .safetensors"),
+        ("{tmp}", "is a folder; give a file name"),
+    ])
+    def test_an_unwritable_out_fails_before_training(self, dataset, tmp_path, capsys, out, message):
+        (tmp_path / "file").write_text("x")
+        code = main(["train-decoder", "--data", str(dataset), "--out", out.format(tmp=tmp_path), "--epochs", "1"])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and "Traceback" not in err
+        assert not list(tmp_path.glob("**/*.safetensors")) and not list(tmp_path.glob("**/*.train.json"))
+
 
 class TestEvaluateCommand:
     def test_json_keys(self, dataset, tiny_decoder, tiny_detector, capsys):
@@ -64,6 +76,13 @@ class TestEvaluateCommand:
             main([*args, "--epochs", "0"])
         assert stop.value.code == 2 and "--epochs: must be > 0" in capsys.readouterr().err
         assert not (tmp_path / "m.safetensors").exists()
+
+    def test_train_mirror_filter_checks_out_first(self, tmp_path, capsys):
+        """A bad --out is named before the datasets are even looked at (box extraction takes minutes)."""
+        (tmp_path / "m.onnx").mkdir()
+        for out, message in ((tmp_path / "m.onnx", "is a folder"), (tmp_path / "b.onnx", "must end in .safetensors")):
+            assert main(["train-mirror-filter", "--data", str(tmp_path / "none"), "--out", str(out)]) == 2
+            assert message in capsys.readouterr().err
 
     def test_train_mirror_filter_needs_datasets(self, tmp_path, capsys):
         assert main(["train-mirror-filter", "--data", str(tmp_path), "--out", str(tmp_path / "m.safetensors")]) == 2
@@ -116,6 +135,22 @@ class TestDecodeImage:
         frame = next((dataset / "images" / "train").glob("*.png"))
         assert main(["decode", str(frame), "--pitch", "75"]) == 2
         assert "pitch_deg 75.0 out of [-60, 60]" in capsys.readouterr().err
+
+    def test_annotate_checks_its_path_and_never_overwrites_the_input(self, dataset, tmp_path, capsys):
+        crop = tmp_path / "crop.png"
+        crop.write_bytes(next((dataset / "crops" / "train").glob("*.png")).read_bytes())
+        before = crop.read_bytes()
+        (tmp_path / "file").write_text("x")
+        for target, message in ((crop, "is the image being decoded"), (tmp_path, "is a folder"),
+                                (tmp_path / "file" / "a.png", "is a file, not a folder"),
+                                (tmp_path / "a.jpg", "must end in .png")):
+            assert main(["decode", str(crop), "--annotate", str(target)]) == 2
+            assert message in capsys.readouterr().err
+        assert crop.read_bytes() == before and not (tmp_path / "a.jpg").exists()
+
+    def test_image_options_with_row_letters(self, tmp_path, capsys):
+        assert main(["decode", "g,y,g,r,r,r,y,y", "--annotate", str(tmp_path / "a.png")]) == 2
+        assert "--annotate is for images" in capsys.readouterr().err
 
     def test_unreadable(self, tmp_path, capsys):
         bad = tmp_path / "x.png"

@@ -4,7 +4,8 @@ import os
 
 import pytest
 
-from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text, check_output_file, check_output_folder
+from ledcomm.errors import OutputError
 
 
 class TestAtomicWrite:
@@ -36,3 +37,24 @@ class TestAtomicWrite:
     def test_rejects_text_as_bytes(self, tmp_path):
         with pytest.raises(TypeError, match="takes bytes, got str"):
             atomic_write_bytes(tmp_path / "x", "text")
+
+
+class TestOutputChecks:
+    def test_a_new_folder_is_made_and_left_empty(self, tmp_path):
+        out = check_output_folder(tmp_path / "a" / "b")
+        assert out.is_dir() and list(out.iterdir()) == []
+
+    def test_a_file_in_the_way_is_named(self, tmp_path):
+        (tmp_path / "f").write_text("x")
+        with pytest.raises(OutputError, match=r"out .*f is a file, not a folder"):
+            check_output_folder(tmp_path / "f", "out")
+        with pytest.raises(OutputError, match=r"cannot be made \(.*f is a file, not a folder\)"):
+            check_output_file(tmp_path / "f" / "g" / "x.png")
+        assert (tmp_path / "f").read_text() == "x"
+
+    def test_file_endings_and_folders(self, tmp_path):
+        assert check_output_file(tmp_path / "x.PNG", suffixes=(".png",)) == tmp_path / "x.PNG"
+        with pytest.raises(OutputError, match="must end in .png"):
+            check_output_file(tmp_path / "x.jpg", suffixes=(".png",))
+        with pytest.raises(OutputError, match="is a folder; give a file name"):
+            check_output_file(tmp_path)

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from firmware import cli as robot_cli
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, OutputError
 from swarm import cli
 from swarm.report import METRIC_KEYS, comparison_table
 
@@ -54,6 +54,22 @@ class TestRun:
         with pytest.raises(ConfigError, match=r"world.robots=0 out of range"):
             cli.run(parse("--robots", "0", "--mode", "oracle", "--out", str(tmp_path / "x")))
         assert not (tmp_path / "x").exists()
+
+    def test_out_is_checked_and_an_earlier_run_kept(self, tmp_path):
+        (tmp_path / "file").write_text("x")
+        for out, message in ((tmp_path / "file", "is a file, not a folder"),
+                             (tmp_path / "file" / "r", "is a file, not a folder")):
+            with pytest.raises(OutputError, match=message):
+                cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1", "--out",
+                              str(out), "--no-video"))
+        first = tmp_path / "first"
+        assert cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1", "--out",
+                             str(first), "--no-video", "--json")) == 0
+        before = (first / "metrics.json").read_bytes()
+        with pytest.raises(OutputError, match="holds an earlier run"):
+            cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1", "--seed", "9",
+                          "--out", str(first), "--no-video"))
+        assert (first / "metrics.json").read_bytes() == before
 
     def test_config_file_keeps_its_mode(self, tmp_path):
         path = tmp_path / "e.yaml"
