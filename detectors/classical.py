@@ -16,7 +16,8 @@ Probabilities come from a softmax over hue distances, with a not-visible share.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import numbers
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -67,6 +68,13 @@ class ClassicalConfig:
     refine_px: int = 3
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            integer = f.type in ("int", int)
+            number = numbers.Integral if integer else numbers.Real
+            if isinstance(value, bool) or not isinstance(value, number) or not math.isfinite(value):
+                kind = "an integer" if integer else "a finite number"
+                raise ConfigError(f"classical decoder {f.name}={value!r} must be {kind}")
         checks = {
             "lit_value": 0 < self.lit_value < 255,
             "colour_saturation": 0 <= self.colour_saturation < 1,

@@ -14,6 +14,7 @@ import numpy as np
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.types import ImageError
+from ledcomm.errors import WeightsError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
@@ -63,6 +64,8 @@ class DecoderOutput:
         probs = np.asarray(self.probs, dtype=np.float32)
         if probs.ndim != 3 or probs.shape[1:] != (N_ROWS, N_CLASSES):
             raise ImageError(f"decoder probabilities must have shape (N, {N_ROWS}, {N_CLASSES}), got {probs.shape}")
+        if not np.isfinite(probs).all():  # uint8 crops cannot cause it: the weights can
+            raise WeightsError("the decoder gave NaN or infinite probabilities: its weights are broken")
         object.__setattr__(self, "probs", probs)
 
     @property

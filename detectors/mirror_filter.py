@@ -189,7 +189,8 @@ class OnnxMirrorFilter(MirrorFilter):
         from detectors.onnx_session import open_session
 
         self.path = Path(path)
-        self.session = open_session(self.path, "ONNX mirror filter", threads)
+        size = config.size
+        self.session = open_session(self.path, "ONNX mirror filter", threads, shapes=((4, size, size), (2,)))
         self.net = None
         self.config = config
 

@@ -18,6 +18,8 @@ from detectors.led_decoder import LedDecoder
 from detectors.onnx_session import open_session, store_weights_half
 from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import WeightsError
+from ledcomm.frame import N_ROWS
+from ledcomm.palette import N_CLASSES
 
 HALF_LOGIT_ATOL = 0.05
 """Largest logit difference allowed between torch and a float16-stored ONNX export."""
@@ -109,8 +111,9 @@ class OnnxDecoder(LedDecoder):
 
     def __init__(self, path: Path, threads: int | None = None) -> None:
         path = Path(path)
-        self.session = open_session(path, "ONNX decoder", threads)
         config = read_config(path)
+        h, w = config.input_size
+        self.session = open_session(path, "ONNX decoder", threads, shapes=((3, h, w), (N_ROWS, N_CLASSES)))
         self.input_name = self.session.get_inputs()[0].name
         self.name = config.arch
         self.input_size = config.input_size

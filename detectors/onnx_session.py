@@ -10,16 +10,20 @@ import numpy as np
 from ledcomm.errors import WeightsError
 
 
-def open_session(path: Path, what: str, threads: int | None = None):
+def open_session(path: Path, what: str, threads: int | None = None,
+                 shapes: tuple[tuple[int, ...], tuple[int, ...]] | None = None):
     """An `onnxruntime.InferenceSession` on the CPU for the model at `path`.
 
     Args:
         path: the `.onnx` file.
         what: how errors name the model, e.g. "ONNX detector".
         threads: intra-op threads (None: ONNX Runtime's default); inter-op is then 1.
+        shapes: (input, output) dimensions after the batch that the model's one input and first
+            output must have, as its config says; None: not checked.
 
     Raises:
-        WeightsError: the file is missing or ONNX Runtime cannot load it.
+        WeightsError: the file is missing, ONNX Runtime cannot load it, or its shapes are not `shapes`
+            (another model's file beside this config).
     """
     import onnxruntime as ort
 
@@ -33,9 +37,21 @@ def open_session(path: Path, what: str, threads: int | None = None):
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
     try:
-        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     except Exception as err:  # onnxruntime raises its own untyped errors for bad files
         raise WeightsError(f"{what} {path} cannot be loaded: {str(err).splitlines()[0]}") from None
+    if shapes is not None:
+        ends = (("input", session.get_inputs(), shapes[0]), ("output", session.get_outputs(), shapes[1]))
+        for kind, args, want in ends:
+            got = list(args[0].shape) if args else []
+            fixed = [d if isinstance(d, int) else None for d in got[1:]]
+            if (kind == "input" and len(args) != 1) or len(fixed) != len(want) or any(
+                d is not None and d != w for d, w in zip(fixed, want, strict=True)
+            ):
+                shown = ", ".join("N" if d is None else str(d) for d in [None, *fixed]) if got else "none"
+                raise WeightsError(f"{what} {path}: its {kind} is ({shown}), its config asks for "
+                                   f"(N, {', '.join(map(str, want))}): not the model of that config")
+    return session
 
 
 def store_weights_half(path: Path) -> None:

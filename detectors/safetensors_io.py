@@ -16,8 +16,8 @@ def load_state(net, path: Path, what: str):
         what: how errors name the file, e.g. "decoder weights".
 
     Raises:
-        WeightsError: a truncated or foreign file, missing or unexpected tensors, or a tensor
-            whose shape is not the one `net` has.
+        WeightsError: a truncated or foreign file, missing or unexpected tensors, a tensor
+            whose shape is not the one `net` has, or one holding NaN or infinite values.
     """
     from safetensors import SafetensorError
     from safetensors.torch import load
@@ -38,5 +38,7 @@ def load_state(net, path: Path, what: str):
         if tuple(tensor.shape) != tuple(expected[name].shape):
             raise WeightsError(f"{what} {path}: tensor {name} has shape {tuple(tensor.shape)}, "
                                f"the config needs {tuple(expected[name].shape)}")
+        if tensor.is_floating_point() and not bool(tensor.isfinite().all()):
+            raise WeightsError(f"{what} {path}: tensor {name} holds NaN or infinite values (a diverged training?)")
     net.load_state_dict(state)
     return net.eval()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from dataclasses import fields
 from pathlib import Path
 
 from detectors.led_decoder import DECODER_NAMES, LedDecoder
@@ -75,8 +76,20 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
         if not path.is_file():
             raise WeightsError(f"classical decoder thresholds {path} not found")
         try:
-            return ClassicalDecoder(ClassicalConfig(**json.loads(path.read_text())["thresholds"]))
-        except (json.JSONDecodeError, KeyError, TypeError, ConfigError) as err:
+            thresholds = json.loads(path.read_text())["thresholds"]
+        except (ValueError, KeyError, TypeError):  # ValueError: not UTF-8 or not JSON
+            raise WeightsError(f"classical decoder thresholds {path}: not a JSON file with a 'thresholds' "
+                               "mapping") from None
+        if not isinstance(thresholds, dict):
+            raise WeightsError(f"classical decoder thresholds {path}: 'thresholds' must be a mapping")
+        allowed = [f.name for f in fields(ClassicalConfig)]
+        unknown = sorted(set(thresholds) - set(allowed))
+        if unknown:
+            raise WeightsError(f"classical decoder thresholds {path}: unknown field(s) {', '.join(unknown)}; "
+                               f"allowed: {', '.join(allowed)}")
+        try:
+            return ClassicalDecoder(ClassicalConfig(**thresholds))
+        except ConfigError as err:
             raise WeightsError(f"classical decoder thresholds {path} are not valid: {err}") from None
     if weights is None:
         if name == "vgg16":

@@ -398,11 +398,15 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                     x = augment_batch(x, generator)
                 logits = net(x)
                 loss = loss_fn(logits.reshape(-1, logits.shape[-1]), yb.to(device).reshape(-1))
+                value = float(loss.detach())
+                if not math.isfinite(value):  # the weights would be NaN from here on: stop, keep the last good ones
+                    raise ConfigError(f"training diverged in epoch {epoch} (loss {value}); try a lower --lr "
+                                      f"than {config.lr:g} ({out} is left as it was)")
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
                 sched.step()
-                total += float(loss.detach()) * len(xb)
+                total += value * len(xb)
                 count += len(xb)
                 bar.update(1)
             net.eval()

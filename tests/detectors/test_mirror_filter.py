@@ -161,6 +161,14 @@ class TestOnnx:
         with pytest.raises(WeightsError, match="saved by export_mirror_onnx"):
             again.save(tmp_path / "x.safetensors")
 
+    def test_an_export_of_another_crop_size_is_named(self, trained, tmp_path):
+        _, _, path = trained
+        good = export_mirror_onnx(path, tmp_path / "good.onnx")
+        doc = json.loads(good.with_suffix(".json").read_text())
+        good.with_suffix(".json").write_text(json.dumps({**doc, "size": 2 * doc["size"]}))
+        with pytest.raises(WeightsError, match=r"its input is \(N, 4, 32, 32\), its config asks for \(N, 4, 64, 64\)"):
+            load_mirror_filter(good)
+
     def test_a_truncated_export_is_named(self, trained, tmp_path):
         _, _, path = trained
         good = export_mirror_onnx(path, tmp_path / "good.onnx")

@@ -111,6 +111,18 @@ class TestSafetensors:
         with pytest.raises(WeightsError, match="config .* not found"):
             load_network(lone)
 
+    def test_nan_weights_are_refused(self, saved_cnn, tmp_path):
+        from safetensors.torch import load, save
+
+        state = load(saved_cnn.read_bytes())
+        name = next(k for k, v in state.items() if v.is_floating_point())
+        state[name] = torch.full_like(state[name], float("nan"))
+        w = tmp_path / "nan.safetensors"
+        w.write_bytes(save(state))
+        (tmp_path / "nan.json").write_text(saved_cnn.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match=f"tensor {name} holds NaN or infinite values"):
+            load_network(w)
+
     def test_config_does_not_fit(self, saved_cnn, tmp_path):
         w = tmp_path / "w.safetensors"
         w.write_bytes(saved_cnn.read_bytes())
@@ -141,6 +153,14 @@ class TestOnnx:
         with pytest.raises(WeightsError, match="disagrees with torch: logits differ by"):
             export_onnx(saved_cnn, tmp_path / "x.onnx", atol=-1.0)
         assert list(tmp_path.iterdir()) == []
+
+    def test_an_onnx_file_of_another_shape_is_named(self, saved_cnn, tmp_path):
+        """Another decoder's export beside this config: its input size is not the config's."""
+        other = save_network(build_network(DecoderConfig(input_height=64)), tmp_path / "small")
+        onnx_path = export_onnx(other, tmp_path / "small.onnx")
+        onnx_path.with_suffix(".json").write_text(saved_cnn.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match=r"its input is \(N, 3, 64, 32\), its config asks for \(N, 3, 96, 32\)"):
+            OnnxDecoder(onnx_path)
 
     def test_bad_onnx(self, saved_cnn, tmp_path):
         bad = tmp_path / "bad.onnx"

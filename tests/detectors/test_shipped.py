@@ -22,6 +22,20 @@ class TestLoadDecoder:
         with pytest.raises(WeightsError, match="not valid"):
             load_decoder("classical", path)
 
+    @pytest.mark.parametrize(("content", "message"), [
+        (b"\x83\x00binary", "not a JSON file with a 'thresholds' mapping"),
+        (b'{"thresholds": [1]}', "'thresholds' must be a mapping"),
+        (b'{"thresholds": {"foo": 1}}', "unknown field.s. foo; allowed: lit_value"),
+        (b'{"thresholds": {"tower_aspect": Infinity}}', "tower_aspect=inf must be a finite number"),
+        (b'{"thresholds": {"refine_px": 2.5}}', "refine_px=2.5 must be an integer"),
+        (b'{"thresholds": {"margin": "0.2"}}', "margin='0.2' must be a finite number"),
+    ])
+    def test_classical_thresholds_files_are_checked(self, tmp_path, content, message):
+        path = tmp_path / "t.json"
+        path.write_bytes(content)
+        with pytest.raises(WeightsError, match=message):
+            load_decoder("classical", path)
+
     def test_trained_weights_by_name(self, tiny_decoder):
         assert load_decoder("cnn", tiny_decoder.weights).name == "cnn"
         with pytest.raises(WeightsError, match="hold a cnn network, not vgg16"):

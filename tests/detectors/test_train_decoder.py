@@ -165,6 +165,14 @@ class TestTrainDecoder:
         assert "from other settings or data: starting afresh" in capsys.readouterr().err
         assert [h["epoch"] for h in result.history] == [1, 2]
 
+    def test_a_diverging_run_stops_and_keeps_the_good_weights(self, dataset, tmp_path):
+        out = tmp_path / "w.safetensors"
+        train_decoder(dataset, out, TrainConfig(epochs=1, batch_size=16, seed=1), progress=False)
+        good = out.read_bytes()
+        with pytest.raises(ConfigError, match=r"training diverged in epoch 1 \(loss nan\); try a lower --lr"):
+            train_decoder(dataset, out, TrainConfig(epochs=2, batch_size=16, lr=1e30, seed=1), progress=False)
+        assert out.read_bytes() == good and load_network(out) is not None
+
     def test_missing_crop_image(self, dataset, tmp_path):
         broken = tmp_path / "broken"
         shutil.copytree(dataset, broken)
