@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 
 from firmware.config import RuntimeConfig, check_range
 from ledcomm.cores import available_cores
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, document_fields
 
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
@@ -308,12 +308,24 @@ class EpisodeConfig:
                 f"episode.camera_hz={self.camera_hz} with physics_dt_s={self.physics_dt_s}: "
                 "a camera frame must span a whole number of physics steps"
             )
+        if round(self.duration_s / self.frame_dt_s) < 1:
+            raise ConfigError(f"episode.duration_s={self.duration_s} is shorter than one camera frame "
+                              f"({self.frame_dt_s:g} s at camera_hz {self.camera_hz:g})")
+        for name, kind in (("stop_at_goal", bool), ("name", str)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(f"episode.{name}={getattr(self, name)!r} must be a {kind.__name__}")
+        if self.mode == "camera":
+            self._check_renderable()
         if self.mirror_filter is not None and not isinstance(self.mirror_filter, str):
             raise ConfigError(f"episode.mirror_filter={self.mirror_filter!r} must be \"shipped\", a path or null")
         if self.render_workers is not None:
             if isinstance(self.render_workers, bool) or not isinstance(self.render_workers, int):
                 raise ConfigError(f"episode.render_workers={self.render_workers!r} must be an integer or null")
             check_range(o, "render_workers", self.render_workers, 0, MAX_RENDER_WORKERS)
+        if not isinstance(self.resolution, (tuple, list)) or len(self.resolution) != 2 or not all(
+            isinstance(v, int) and not isinstance(v, bool) for v in self.resolution
+        ):
+            raise ConfigError(f"episode.resolution={self.resolution!r} must be [width, height] in pixels")
         w, h = self.resolution
         check_range(o, "resolution[0]", w, 16, 4096)
         check_range(o, "resolution[1]", h, 16, 4096)
@@ -332,6 +344,18 @@ class EpisodeConfig:
                     wheel_base_m=self.world.wheel_base_m,
                 ),
             )
+
+    def _check_renderable(self) -> None:
+        """`camera` mode renders the world in `sim_render`, whose arena builds only so many of each object."""
+        from sim_render.config import ArenaConfig
+
+        w = self.world
+        for name, count, rule in (("robots", w.robots, "max_robots"), ("rats", w.rats, "max_rats"),
+                                  ("grain stacks", w.n_grain, "max_grain"), ("chargers", w.chargers, "n_chargers")):
+            most = ArenaConfig._RULES[rule][2]
+            if count > most:
+                raise ConfigError(f"episode: camera mode renders at most {most} {name}, got {count} "
+                                  "(channel and oracle mode take more)")
 
     @property
     def steps_per_frame(self) -> int:
@@ -386,20 +410,34 @@ def episode_from_dict(data: dict) -> EpisodeConfig:
     if not isinstance(data, dict):
         raise ConfigError(f"episode config: expected a mapping, got {type(data).__name__}")
     data = {k: _tuples(v) for k, v in data.items()}
-    world = dict(data.pop("world", None) or {})
-    if not isinstance(world, dict):
-        raise ConfigError("episode config: 'world' must be a mapping")
-    for key, cls in (("rat", RatConfig), ("battery", BatteryConfig)):
-        if key in world:
-            world[key] = build(cls, {k: _tuples(v) for k, v in dict(world[key]).items()}, f"world.{key}")
-    if world.get("placement") is not None:
-        world["placement"] = build(Placement, {k: _tuples(v) for k, v in dict(world["placement"]).items()},
-                                   "world.placement")
-    if "anomalies" in world:
-        world["anomalies"] = tuple(build(Anomaly, dict(a), "world.anomalies[]") for a in world["anomalies"])
-    world = {k: _tuples(v) for k, v in world.items()}
-    runtime = build(RuntimeConfig, dict(data.pop("runtime", None) or {}), "runtime")
-    return build(EpisodeConfig, {**data, "world": build(WorldConfig, world, "world"), "runtime": runtime}, "episode")
+    with document_fields("episode config"):  # a value of the wrong type deep inside is named, not a traceback
+        world = dict(_mapping(data.pop("world", None), "world"))
+        for key, cls in (("rat", RatConfig), ("battery", BatteryConfig)):
+            if key in world:
+                world[key] = build(cls, _mapping(world[key], f"world.{key}"), f"world.{key}")
+        if world.get("placement") is not None:
+            world["placement"] = build(Placement, _mapping(world["placement"], "world.placement"), "world.placement")
+        if "anomalies" in world:
+            if not isinstance(world["anomalies"], tuple):
+                raise ConfigError(f"world.anomalies: expected a list, got {_yaml_kind(world['anomalies'])}")
+            world["anomalies"] = tuple(build(Anomaly, _mapping(a, f"world.anomalies[{i}]"), f"world.anomalies[{i}]")
+                                       for i, a in enumerate(world["anomalies"]))
+        runtime = build(RuntimeConfig, _mapping(data.pop("runtime", None), "runtime"), "runtime")
+        return build(EpisodeConfig, {**data, "world": build(WorldConfig, world, "world"), "runtime": runtime},
+                     "episode")
+
+
+def _mapping(value, owner: str) -> dict:
+    """A config section: a mapping (its lists made tuples), or {} for a missing one."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(f"{owner}: expected a mapping, got {_yaml_kind(value)}")
+    return {k: _tuples(v) for k, v in value.items()}
+
+
+def _yaml_kind(value) -> str:
+    return "a list" if isinstance(value, (list, tuple)) else type(value).__name__
 
 
 def load_episode_config(path) -> EpisodeConfig:

@@ -77,6 +77,13 @@ class TestEpisodeConfig:
             ({"resolution": (8, 240)}, r"episode.resolution\[0\]=8 out of range"),
             ({"render_workers": -1}, r"episode.render_workers=-1 out of range"),
             ({"render_workers": 2.5}, r"episode.render_workers=2.5 must be an integer or null"),
+            ({"duration_s": 0.1}, r"episode.duration_s=0.1 is shorter than one camera frame \(0.25 s at camera_hz 4\)"),
+            ({"stop_at_goal": "maybe"}, "episode.stop_at_goal='maybe' must be a bool"),
+            ({"name": 5}, "episode.name=5 must be a str"),
+            ({"resolution": "320x240"}, r"episode.resolution='320x240' must be \[width, height\] in pixels"),
+            ({"resolution": (320.0, 240)}, r"must be \[width, height\] in pixels"),
+            ({"mode": "camera", "world": WorldConfig(robots=16)}, "camera mode renders at most 15 robots, got 16"),
+            ({"mode": "camera", "world": WorldConfig(rats=9)}, "camera mode renders at most 8 rats, got 9"),
         ],
     )
     def test_bad_values(self, kwargs, message):
@@ -142,6 +149,25 @@ class TestYaml:
         path = tmp_path / "episode.yaml"
         path.write_text("world:\n  catch_m: -1\n")
         with pytest.raises(ConfigError, match=r"world.catch_m=-1 out of range"):
+            load_episode_config(path)
+
+    @pytest.mark.parametrize(("text", "message"), [
+        ("world: [1, 2]\n", "world: expected a mapping, got a list"),
+        ("world: abc\n", "world: expected a mapping, got str"),
+        ("world: {rat: 5}\n", "world.rat: expected a mapping, got int"),
+        ("world: {battery: [1]}\n", "world.battery: expected a mapping, got a list"),
+        ("world: {placement: [1]}\n", "world.placement: expected a mapping, got a list"),
+        ("world: {anomalies: 5}\n", "world.anomalies: expected a list, got int"),
+        ("world: {anomalies: [5]}\n", r"world.anomalies\[0\]: expected a mapping, got int"),
+        ("runtime: 5\n", "runtime: expected a mapping, got int"),
+        ("world: {rat: {speed_mps: [1, 2]}}\n", "speed_mps must be a number, got"),
+    ])
+    def test_sections_of_the_wrong_kind_are_named(self, tmp_path, text, message):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=message):
             load_episode_config(path)
 
     def test_not_yaml(self, tmp_path):
