@@ -87,11 +87,20 @@ def _load_data_yaml(root: Path) -> dict:
     return data
 
 
-def _check_label_file(path: Path, counts: dict[str, int]) -> None:
+def read_label_file(path: Path) -> list[tuple[int, float, float, float, float]]:
+    """The boxes of a YOLO label file, `(cls, cx, cy, w, h)` normalised, each line checked.
+
+    Raises:
+        DatasetError: a missing or unreadable file, or a line that is not a known class id and a
+            finite box of positive size inside the image (naming the file and line).
+    """
     try:
         text = path.read_text(encoding="ascii")
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: label file missing") from None
     except (UnicodeDecodeError, OSError) as err:
         raise DatasetError(f"{path}: unreadable label file ({err.__class__.__name__})") from None
+    out = []
     for number, line in enumerate(text.splitlines(), start=1):
         fields = line.split()
         if not fields:
@@ -112,6 +121,12 @@ def _check_label_file(path: Path, counts: dict[str, int]) -> None:
         tol = 1e-6
         if cx - w / 2 < -tol or cy - h / 2 < -tol or cx + w / 2 > 1 + tol or cy + h / 2 > 1 + tol:
             raise DatasetError(f"{where}: box {line!r} reaches outside the image (normalised coordinates in [0, 1])")
+        out.append((cls, cx, cy, w, h))
+    return out
+
+
+def _check_label_file(path: Path, counts: dict[str, int]) -> None:
+    for cls, *_ in read_label_file(path):
         counts[CLASS_NAMES[cls]] += 1
 
 

@@ -71,6 +71,7 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     """`ledcomm train-decoder`."""
     from detectors.train_decoder import TrainConfig, train_decoder
 
+    _half_needs_export(args)
     config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          patience=args.patience, width=args.width, augment=not args.no_augment,
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
@@ -87,6 +88,11 @@ def run_train_decoder(args: argparse.Namespace) -> int:
             f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")
     _emit(args, data, text + (f"\nONNX: {data['onnx']}" if "onnx" in data else ""))
     return 0
+
+
+def _half_needs_export(args: argparse.Namespace) -> None:
+    if args.half_onnx and args.export != "onnx":
+        raise ConfigError("--half-onnx stores the ONNX export's weights as float16: give --export onnx with it")
 
 
 # ---- train-detector --------------------------------------------------------------------------
@@ -118,6 +124,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
     """`ledcomm train-detector`."""
     from detectors.detector import export_detector_onnx, train_detector
 
+    _half_needs_export(args)
     if args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,

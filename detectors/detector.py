@@ -360,6 +360,7 @@ def train_detector(
         ConfigError: bad imgsz / epochs.
     """
     from datasets.io import atomic_write_json
+    from detectors.devices import ultralytics_device
     from detectors.yolo_env import import_ultralytics
     from ledcomm.atomic import check_output_file
 
@@ -376,17 +377,21 @@ def train_detector(
     if out.suffix != ".pt":
         raise ConfigError(f"detector output {out}: must end in .pt (ultralytics format)")
     check_output_file(out, "detector output")
+    device = ultralytics_device(device)
+    _check_training_folders(folders)
     import_ultralytics()
     from ultralytics import YOLO
 
-    start = str(_check_pt(Path(init))) if init is not None else False  # ultralytics' `pretrained`: weights or none
+    if init is not None:
+        UltralyticsDetector(Path(init))  # a foreign or broken checkpoint is named before the training starts
+    start = str(Path(init)) if init is not None else False  # ultralytics' `pretrained`: weights or none
     settings = {"data": [str(f.absolute()) for f in folders], "imgsz": imgsz, "epochs": epochs, "batch": batch,
                 "seed": seed, "patience": patience, "time_hours": time_hours, "init": start or None}
     work = out.with_name(f".{out.stem}-train")
     last = work / "run" / "weights" / "last.pt"
     model = None
     if last.is_file() and _read_json(work / "settings.json") == settings:
-        model = _resume(last, device or _default_device(), workers)
+        model = _resume(last, device, workers)
     if model is None:
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir(parents=True)
@@ -398,7 +403,7 @@ def train_detector(
             epochs=epochs,
             imgsz=imgsz,
             batch=batch,
-            device=device or _default_device(),
+            device=device,
             workers=workers,
             seed=seed,
             deterministic=True,
@@ -424,6 +429,18 @@ def train_detector(
         shutil.copyfile(results, out.with_suffix(".results.csv"))
     shutil.rmtree(work, ignore_errors=True)
     return out
+
+
+def _check_training_folders(folders: list[Path]) -> None:
+    """Each folder a consistent YOLO dataset with images in both splits (ultralytics needs a validation split)."""
+    from datasets.yolo import check_yolo_folder
+
+    for folder in folders:
+        images = check_yolo_folder(folder).images
+        empty = [split for split in ("train", "val") if not images.get(split)]
+        if empty:
+            raise DatasetError(f"{folder}: no {' and no '.join(empty)} images; the detector trains on train and "
+                               "validates on val (render more images, or a smaller --split)")
 
 
 def _read_json(path: Path):

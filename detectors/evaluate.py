@@ -40,22 +40,14 @@ def read_yolo_labels(path: Path, width: int, height: int) -> tuple[np.ndarray, n
     """YOLO label file → boxes (M, 4) xyxy pixels and classes (M,).
 
     Raises:
-        DatasetError: missing file or a malformed line.
+        DatasetError: missing file or a malformed line (`datasets.yolo.read_label_file`).
     """
-    if not path.is_file():
-        raise DatasetError(f"{path}: label file missing")
-    boxes, classes = [], []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        fields = line.split()
-        if not fields:
-            continue
-        try:
-            c, cx, cy, w, h = int(fields[0]), *(float(v) for v in fields[1:5])
-        except (ValueError, TypeError):
-            raise DatasetError(f"{path}:{number}: expected 'cls cx cy w h', got {line!r}") from None
-        boxes.append([(cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height])
-        classes.append(c)
-    return np.array(boxes, dtype=np.float64).reshape(-1, 4), np.array(classes, dtype=np.int64)
+    from datasets.yolo import read_label_file
+
+    rows = read_label_file(path)
+    boxes = [[(cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height]
+             for _, cx, cy, w, h in rows]
+    return np.array(boxes, dtype=np.float64).reshape(-1, 4), np.array([r[0] for r in rows], dtype=np.int64)
 
 
 def load_detection_truth(data: Path, split: str) -> tuple[list[Path], list[ImageTruth]]:

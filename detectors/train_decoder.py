@@ -30,6 +30,7 @@ import numpy as np
 
 from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path
+from detectors.devices import torch_device
 from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.message import Message
 
@@ -335,6 +336,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     if out.suffix == "" and not out.is_dir():
         out = out.with_name(out.name + ".safetensors")
     check_output_file(out, "decoder weights", (".safetensors",))  # before the training, not after it
+    device = torch_device(config.device)
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     if config.crops == "dataset":
         geometry = datasets_geometry(folders)
@@ -352,11 +354,13 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     h, w = train.images.shape[1:3]
     net_config = DecoderConfig(arch=config.arch, input_height=h, input_width=w, width=config.width,
                                crop_geometry=geometry)
-    device = config.device or ("cuda" if torch.cuda.is_available() else "cpu")
     if config.init is not None:
         net = load_network(Path(config.init))
         if not net.config.same_network(net_config):
-            raise ConfigError(f"--init {config.init}: a {net.config} network, but the data needs {net_config}")
+            given, needed = asdict(net.config), asdict(net_config)
+            diff = ", ".join(f"{k} {given[k]} (this training: {needed[k]})" for k in given
+                             if k != "crop_geometry" and given[k] != needed[k])
+            raise ConfigError(f"--init {config.init}: another network than this training's: {diff}")
         net.config = net_config  # it goes on learning crops cut the data's way
         net = net.train().to(device)
     else:

@@ -23,6 +23,15 @@ class TestTrainDecoderCommand:
         code = main(["train-decoder", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
         assert code == 2 and "not found" in capsys.readouterr().err
 
+    @pytest.mark.parametrize("extra, message", [
+        (["--device", "tpu"], "--device 'tpu': expected cpu, cuda"),
+        (["--half-onnx"], "give --export onnx with it"),
+    ])
+    def test_device_and_export_options_are_checked(self, dataset, tmp_path, capsys, extra, message):
+        out = tmp_path / "cnn.safetensors"
+        assert main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", *extra]) == 2
+        assert message in capsys.readouterr().err and not out.exists()
+
     @pytest.mark.parametrize("out, message", [
         ("{tmp}/file/cnn.safetensors", "is a file, not a folder"),
         ("{tmp}/cnn.pt", "must end in .safetensors"),

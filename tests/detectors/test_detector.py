@@ -186,6 +186,30 @@ class TestTrainDetector:
             train_detector(tmp_path / "broken", out, imgsz=64, epochs=1)
         assert out.read_bytes() == b"good weights"
 
+    def test_what_would_fail_inside_ultralytics_fails_first_and_leaves_nothing(self, dataset, tmp_path):
+        import shutil
+
+        import torch
+
+        out = tmp_path / "yolo.pt"
+        with pytest.raises(ConfigError, match=r"--device 'tpu': expected cpu, cuda, cuda:N, N"):
+            train_detector(dataset, out, imgsz=64, epochs=1, device="tpu")
+        if not torch.cuda.is_available():
+            with pytest.raises(ConfigError, match="--device 0: no CUDA GPU is available"):
+                train_detector(dataset, out, imgsz=64, epochs=1, device="0")
+        fake = tmp_path / "fake.pt"
+        torch.save({"a": 1}, fake)
+        with pytest.raises(WeightsError, match=f"detector weights {fake} cannot be loaded"):
+            train_detector(dataset, out, imgsz=64, epochs=1, init=fake)
+        no_val = tmp_path / "no_val"
+        shutil.copytree(dataset, no_val)
+        for folder in ("images", "labels"):
+            for f in (no_val / folder / "val").iterdir():
+                f.unlink()
+        with pytest.raises(DatasetError, match="no val images; the detector trains on train and validates on val"):
+            train_detector(no_val, out, imgsz=64, epochs=1)
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["fake.pt", "no_val"]  # no .yolo-train/ left
+
     def test_bad_arguments(self, tmp_path):
         with pytest.raises(ConfigError, match="imgsz 100"):
             train_detector(tmp_path, tmp_path / "y.pt", imgsz=100)

@@ -169,7 +169,7 @@ class TestTrainDecoder:
         out = tmp_path / "w.safetensors"
         train_decoder(dataset, out, TrainConfig(epochs=1, batch_size=16, seed=1), progress=False)
         good = out.read_bytes()
-        with pytest.raises(ConfigError, match=r"training diverged in epoch 1 \(loss (nan|inf|-inf)\); try a lower --lr"):
+        with pytest.raises(ConfigError, match=r"diverged in epoch 1 \(loss (nan|inf|-inf)\); try a lower --lr"):
             train_decoder(dataset, out, TrainConfig(epochs=2, batch_size=16, lr=1e30, seed=1), progress=False)
         assert out.read_bytes() == good and load_network(out) is not None
 
