@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from datasets.io import AtomicTextFile, atomic_write_json, atomic_write_text, dump_json_line, remove_temp_files
 from datasets.layout import DATASET_ENTRIES, SPLITS, DatasetLayout, index_digits
-from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest
+from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest, verify_dataset
 from datasets.seeds import sample_seed, split_of
 from datasets.yolo import data_yaml_text
 from ledcomm.errors import ConfigError, DatasetError
@@ -442,7 +442,10 @@ def _generate_locked(spec: DatasetSpec, layout: DatasetLayout, identity: dict, w
                      progress: bool, shard_size: int, started: float, started_utc: str) -> GenerateResult:
     state = _prepare(layout, identity, overwrite)
     if state == "complete":
-        manifest = load_manifest(layout.root)
+        try:  # "complete" only if its files are still those its card lists
+            manifest = verify_dataset(layout.root)
+        except DatasetError as err:
+            raise DatasetError(f"{err}: the dataset is damaged; pass --overwrite to render it again") from None
         shutil.rmtree(layout.work, ignore_errors=True)
         return GenerateResult(layout.root, manifest["counts"], time.monotonic() - started, 0, 0, False,
                               manifest=manifest)

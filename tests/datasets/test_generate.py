@@ -93,6 +93,21 @@ class TestGenerate:
         assert result.rendered == 0 and not result.resumed and result.to_json()["already_complete"]
         assert tree(dataset) == before
 
+    def test_rerun_of_a_damaged_dataset_says_so(self, make_spec, dataset, tmp_path):
+        import shutil
+
+        damaged = tmp_path / "damaged"
+        shutil.copytree(dataset, damaged)
+        label = next((damaged / "labels" / "train").glob("*.txt"))
+        label.unlink()
+        with pytest.raises(DatasetError, match=f"{label}: listed in the dataset card but missing: the dataset is "
+                                               "damaged; pass --overwrite"):
+            generate(make_spec(), damaged)
+        (damaged / "crops" / "train.jsonl").write_text("")
+        result = generate(make_spec(), damaged, overwrite=True)
+        assert result.rendered == 12
+        assert_same_dataset(dataset, damaged)
+
     def test_other_spec_is_refused_and_nothing_is_touched(self, make_spec, dataset):
         before = tree(dataset)
         with pytest.raises(DatasetError, match=r"holds a dataset made with another spec \(differs in: seed\); "

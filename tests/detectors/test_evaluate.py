@@ -55,3 +55,19 @@ class TestEvaluate:
         path.write_text("0 0.5 0.5\n")
         with pytest.raises(DatasetError, match="a.txt:1"):
             read_yolo_labels(path, 320, 240)
+
+    @pytest.mark.parametrize(("line", "message"), [
+        ("9 0.5 0.5 0.1 0.1", "class id 9 out of range 0..4"),
+        ("-1 0.5 0.5 0.1 0.1", "class id -1 out of range"),
+        ("0 nan 0.5 0.5 0.5", "box needs finite values"),
+        ("0 -3 7 -0.5 0.1", "box needs finite values and w, h > 0"),
+        ("0 0.9 0.5 0.4 0.1", "box '0 0.9 0.5 0.4 0.1' reaches outside the image"),
+    ])
+    def test_labels_out_of_range(self, tmp_path, line, message):
+        path = tmp_path / "a.txt"
+        path.write_text(f"1 0.5 0.5 0.2 0.2\n{line}\n")
+        with pytest.raises(DatasetError, match=f"a.txt:2: {message}"):
+            read_yolo_labels(path, 320, 240)
+        path.write_text("1 0.5 0.5 0.2 0.2\n")
+        boxes, classes = read_yolo_labels(path, 320, 240)
+        assert boxes.tolist() == [[128.0, 96.0, 192.0, 144.0]] and classes.tolist() == [1]
