@@ -25,7 +25,7 @@ from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Detection, Observation
 from ledcomm.codec import decode
-from ledcomm.errors import ConfigError, DecodeError
+from ledcomm.errors import ConfigError, DecodeError, WeightsError
 from ledcomm.frame import LedFrame
 from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
 
@@ -273,10 +273,16 @@ class Perception:
             detector = load_default_detector(None if detector is None else Path(detector))
         if decoder is None:
             decoder = load_decoder("cnn")
-        elif isinstance(decoder, str) and decoder in ("cnn", "vgg16", "classical"):
+        elif isinstance(decoder, str) and decoder in ("cnn", "classical"):
             decoder = load_decoder(decoder)
+        elif decoder == "vgg16":
+            raise WeightsError("vgg16 is not shipped (too large): give its weights file as the decoder "
+                               "(e.g. --decoder PATH.safetensors)")
         elif isinstance(decoder, (str, Path)):
             path = Path(decoder)
+            if path.suffix not in (".json", ".safetensors", ".onnx"):
+                raise ConfigError(f"decoder {str(decoder)!r}: expected cnn, classical, or a weights file "
+                                  "(.safetensors, .onnx, or a classical thresholds .json)")
             decoder = load_decoder("classical" if path.suffix == ".json" else _arch_of(path), weights=path)
         self.detector = detector
         self.decoder = decoder

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import re
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -106,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `ledcomm` console script; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_frames_as_values(list(sys.argv[1:] if argv is None else argv)))
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
@@ -123,6 +124,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         traceback.print_exc()
         print(f"ledcomm {command.name}: internal failure: {type(err).__name__}: {err}", file=sys.stderr)
         return EXIT_FAILURE
+
+
+def _frames_as_values(argv: list[str]) -> list[str]:
+    """`decode -,-,r,...`: a frame whose first row is off would read as an option; mark it a value (`--`)."""
+    if argv[:1] != ["decode"] or "--" in argv:
+        return argv
+    for k, arg in enumerate(argv[1:], start=1):
+        if arg.startswith("-") and _ROW_LETTERS.fullmatch(arg):
+            return [*argv[:k], *argv[k + 1:], "--", arg]
+    return argv
+
+
+_ROW_LETTERS = re.compile(r"[-rgbycm](,[-rgbycm]){7}", re.IGNORECASE)
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
@@ -208,7 +222,11 @@ def add_decode_arguments(p: argparse.ArgumentParser) -> None:
 def run_decode(args: argparse.Namespace) -> int:
     """`ledcomm decode`: print the message a frame, crop or camera image shows."""
     path = Path(args.frame)
+    if not args.frame.strip():
+        raise UsageError("give row letters (e.g. r,g,b,y,c,m,r,g) or the path of an image")
     if path.suffix.lower() in IMAGE_SUFFIXES or path.exists():
+        if path.is_dir():
+            raise UsageError(f"{path} is a folder; give row letters or the path of an image")
         if not path.is_file():
             raise UsageError(f"image {path} does not exist")
         from detectors.cli import decode_image

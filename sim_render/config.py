@@ -540,8 +540,10 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
     if text in PRESETS:
         return PRESETS[text]
     path = Path(text)
-    if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
+    if path.suffix.lower() not in (".yaml", ".yml"):
         raise ConfigError(f"unknown render preset {text!r}; allowed: {', '.join(preset_names())} or a .yaml file")
+    if not path.is_file():
+        raise ConfigError(f"render preset file {path} " + ("is a folder" if path.is_dir() else "not found"))
     data = load_yaml_mapping(path, "render config")
     base = None
     if "preset" in data:

@@ -7,7 +7,7 @@ import pytest
 
 from detectors.perception import CUT_TOWER_ASPECT, CameraModel, Perception, TemporalFilter, whole_tower_box
 from detectors.types import ImageError, Observation
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, WeightsError
 
 
 class TestCameraModel:
@@ -134,3 +134,7 @@ class TestPerception:
             perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=[0, 1])
         with pytest.raises(ConfigError, match="min_row_confidence 1.5"):
             Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights, min_row_confidence=1.5)
+        with pytest.raises(ConfigError, match="decoder 'foo': expected cnn, classical, or a weights file"):
+            Perception(detector=tiny_detector[1], decoder="foo")
+        with pytest.raises(WeightsError, match="give its weights file as the decoder"):
+            Perception(detector=tiny_detector[1], decoder="vgg16")

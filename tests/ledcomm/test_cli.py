@@ -42,6 +42,11 @@ class TestErrors:
         (["encode", "--signal", "inactive"], "needs --arg in 0..3"),
         (["decode", "r,g,b"], "has 8 rows, got 3"),
         (["decode", "r,r,r,r,r,r,r,r"], "check symbol failed"),
+        (["decode", "-,g,g,r,r,r,y,y"], "row 0 is off / not visible"),  # a frame, not an unknown option
+        (["decode", "--json", "-,-,-,-,-,-,-,-"], "row 0 is off / not visible"),
+        (["decode", ""], "give row letters"),
+        (["decode", "/"], "/ is a folder; give row letters or the path of an image"),
+        (["decode", "r,g,b,y,c,m,r,g", "--pitch", "5"], "--pitch is for images"),
     ])
     def test_user_errors_exit_2_one_line(self, capsys, argv, match):
         code, _, err = run(capsys, *argv)

@@ -25,6 +25,13 @@ class TestPresets:
         with pytest.raises(ConfigError, match=r"unknown render preset 'dusk'; allowed: hard, nominal"):
             load_config("dusk")
 
+    def test_a_missing_preset_file_is_named(self, tmp_path) -> None:
+        with pytest.raises(ConfigError, match=r"render preset file .*none.yaml not found"):
+            load_config(str(tmp_path / "none.yaml"))
+        (tmp_path / "d.yaml").mkdir()
+        with pytest.raises(ConfigError, match=r"render preset file .*d.yaml is a folder"):
+            load_config(str(tmp_path / "d.yaml"))
+
 
 class TestRoundTrip:
     @pytest.mark.parametrize("name", ["nominal", "hard"])
