@@ -72,6 +72,7 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     from detectors.train_decoder import TrainConfig, train_decoder
 
     _half_needs_export(args)
+    _distinct_data(args)
     config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          patience=args.patience, width=args.width, augment=not args.no_augment,
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
@@ -88,6 +89,15 @@ def run_train_decoder(args: argparse.Namespace) -> int:
             f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")
     _emit(args, data, text + (f"\nONNX: {data['onnx']}" if "onnx" in data else ""))
     return 0
+
+
+def _distinct_data(args: argparse.Namespace) -> None:
+    seen: set[Path] = set()
+    for folder in args.data:
+        key = Path(folder).expanduser().resolve()
+        if key in seen:
+            raise ConfigError(f"--data {folder} given twice (its images would count double)")
+        seen.add(key)
 
 
 def _half_needs_export(args: argparse.Namespace) -> None:
@@ -125,6 +135,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
     from detectors.detector import export_detector_onnx, train_detector
 
     _half_needs_export(args)
+    _distinct_data(args)
     if args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
@@ -166,6 +177,7 @@ def run_train_mirror_filter(args: argparse.Namespace) -> int:
     from detectors.mirror_filter import MirrorFilterConfig, train_mirror_filter, training_boxes
     from detectors.shipped import load_default_detector
 
+    _distinct_data(args)
     config = MirrorFilterConfig(tau=args.tau)
     check_output_file(args.out, "filter weights", (".safetensors",))  # --export onnx writes the .onnx beside it
     for folder in args.data:
@@ -258,6 +270,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """`ledcomm evaluate`."""
     from detectors.evaluate import evaluate
 
+    if args.no_detector and (args.detector_weights is not None or args.mirror_filter is not None):
+        raise ConfigError("--no-detector scores the decoder only: drop --detector-weights / --mirror-filter")
     mirror = mirror_filter_choice(args)
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
                       split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,

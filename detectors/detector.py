@@ -383,6 +383,8 @@ def train_detector(
     from ultralytics import YOLO
 
     if init is not None:
+        if Path(init).suffix != ".pt":
+            raise ConfigError(f"--init {init}: training continues from an ultralytics .pt checkpoint")
         UltralyticsDetector(Path(init))  # a foreign or broken checkpoint is named before the training starts
     start = str(Path(init)) if init is not None else False  # ultralytics' `pretrained`: weights or none
     settings = {"data": [str(f.absolute()) for f in folders], "imgsz": imgsz, "epochs": epochs, "batch": batch,

@@ -68,7 +68,10 @@ def load_network(path: Path):
 
     path = Path(path)
     if not path.is_file():
-        raise WeightsError(f"decoder weights {path} not found")
+        raise WeightsError(f"decoder weights {path} " + ("is a folder" if path.is_dir() else "not found"))
+    if path.suffix != ".safetensors":
+        raise WeightsError(f"decoder weights {path}: torch loads a .safetensors file (an .onnx export is for "
+                           "running, not for training on)")
     config = read_config(path)
     return load_state(build_network(config), path, "decoder weights")
 

@@ -168,12 +168,15 @@ def _parse_state(text: str, quantize: bool) -> tuple[float, ...]:
     mapping = {}
     for item in filter(None, (x.strip() for x in text.split(","))):
         key, sep, value = item.partition("=")
-        if not sep:
+        key = key.strip()
+        if not sep or not key:
             raise StateError(f"state item {item!r} must look like name=value")
+        if key in mapping:
+            raise StateError(f"state parameter {key} given twice")
         try:
-            mapping[key.strip()] = float(value)
+            mapping[key] = float(value)
         except ValueError:
-            raise StateError(f"state {key.strip()}={value!r}: not a number") from None
+            raise StateError(f"state {key}={value!r}: not a number") from None
     return state_from_mapping(mapping, default=0.0, quantize=quantize)
 
 

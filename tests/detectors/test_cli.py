@@ -26,9 +26,11 @@ class TestTrainDecoderCommand:
     @pytest.mark.parametrize("extra, message", [
         (["--device", "tpu"], "--device 'tpu': expected cpu, cuda"),
         (["--half-onnx"], "give --export onnx with it"),
+        (["--data", "{data}", "{data}"], "given twice (its images would count double)"),
     ])
     def test_device_and_export_options_are_checked(self, dataset, tmp_path, capsys, extra, message):
         out = tmp_path / "cnn.safetensors"
+        extra = [a.format(data=dataset) for a in extra]
         assert main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", *extra]) == 2
         assert message in capsys.readouterr().err and not out.exists()
 
@@ -58,6 +60,10 @@ class TestEvaluateCommand:
         assert main(["evaluate", str(dataset), "--weights", str(tiny_decoder.weights), "--no-detector"]) == 0
         out = capsys.readouterr().out
         assert "wrong rows" in out and "by row visibility: 0.0-0.3" in out and "by frame-edge cut: uncut" in out
+
+    def test_detector_options_without_the_detector(self, dataset, capsys):
+        assert main(["evaluate", str(dataset), "--no-detector", "--mirror-filter", "m.onnx"]) == 2
+        assert "--no-detector scores the decoder only" in capsys.readouterr().err
 
     def test_vgg16_without_weights(self, dataset, capsys):
         assert main(["evaluate", str(dataset), "--decoder", "vgg16", "--no-detector"]) == 2

@@ -10,7 +10,7 @@ from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY
 from datasets.manifest import crop_geometry
 from detectors.network_decoder import TorchDecoder, load_network
 from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
-from ledcomm.errors import ConfigError, DatasetError
+from ledcomm.errors import ConfigError, DatasetError, WeightsError
 
 
 def _recut_copy(dataset, out, geometry):
@@ -65,8 +65,13 @@ class TestTrainDecoder:
         from detectors.network_decoder import save_network
 
         other = save_network(build_network(DecoderConfig(width=8)), tmp_path / "narrow")
-        with pytest.raises(ConfigError, match="--init"):
+        with pytest.raises(ConfigError, match=r"--init .*: another network than this training's: width 8 "
+                                              r"\(this training: 16\)"):
             train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=other), progress=False)
+        export = tmp_path / "x.onnx"
+        export.write_bytes(b"onnx")
+        with pytest.raises(WeightsError, match="torch loads a .safetensors file"):
+            train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=export), progress=False)
 
     def test_records_the_datasets_crop_geometry(self, tiny_decoder, dataset):
         assert load_network(tiny_decoder.weights).config.crop_geometry == crop_geometry(dataset)

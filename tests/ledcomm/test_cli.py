@@ -40,6 +40,8 @@ class TestErrors:
         (["encode", "--signal", "patrolling", "--state", "q=1"], "unknown state parameter"),
         (["encode", "--signal", "patrolling", "--state", "a=2"], r"must be in \[0, 1\]"),
         (["encode", "--signal", "inactive"], "needs --arg in 0..3"),
+        (["encode", "--signal", "patrolling", "--state", "a=1,a=0"], "state parameter a given twice"),
+        (["encode", "--signal", "patrolling", "--state", "=1"], "state item '=1' must look like name=value"),
         (["decode", "r,g,b"], "has 8 rows, got 3"),
         (["decode", "r,r,r,r,r,r,r,r"], "check symbol failed"),
         (["decode", "-,g,g,r,r,r,y,y"], "row 0 is off / not visible"),  # a frame, not an unknown option
