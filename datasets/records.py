@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 from datasets.layout import DatasetLayout
+from datasets.manifest import load_manifest
 from ledcomm.errors import DatasetError
 from ledcomm.frame import N_ROWS
 from ledcomm.message import Message
@@ -74,10 +75,18 @@ def crop_records(root: Path, split: str) -> list[dict]:
     """The checked crop lines of one split (`crops/{split}.jsonl`).
 
     Raises:
-        DatasetError: missing file or a malformed line (names file and line).
+        DatasetError: missing file, a malformed line (names file and line), or fewer or more lines than
+            the dataset card lists.
     """
-    path = DatasetLayout(root).crops_jsonl(split)
-    return [_check_crop(item, f"{path}:{n}") for n, item in enumerate(read_jsonl(path), start=1)]
+    layout = DatasetLayout(root)
+    path = layout.crops_jsonl(split)
+    records = [_check_crop(item, f"{path}:{n}") for n, item in enumerate(read_jsonl(path), start=1)]
+    if layout.manifest.is_file():  # a finished dataset: its card says how many crops the split holds
+        listed = load_manifest(layout.root)["counts"].get("crops", {}).get(split)
+        if listed is not None and listed != len(records):
+            raise DatasetError(f"{path}: {len(records)} crop lines, its dataset card lists {listed}: the dataset "
+                               "is damaged (ledcomm render --overwrite renders it again)")
+    return records
 
 
 def reflection_records(root: Path, split: str) -> list[dict]:

@@ -30,7 +30,7 @@ from datasets.io import sha256_file
 from detectors.bench_metrics import row_string
 from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
-from ledcomm.atomic import check_output_folder
+from ledcomm.atomic import output_folder
 from ledcomm.errors import ConfigError, WeightsError
 
 BENCH_VERSION = 3
@@ -537,16 +537,16 @@ def run_bench(config: BenchConfig) -> BenchResult:
     decoders = resolve_decoders(config)
     detector, detector_sha = resolve_detector(config)
     entries, points = plan(config)
-    check_output_folder(config.out, "bench output folder")
-    started = time.perf_counter()
-    docs, timing = render_points(points, config, decoders, detector, detector_sha)
-    temporal = None
-    if config.temporal:
-        from detectors.bench_temporal import run_temporal
+    with output_folder(config.out, "bench output folder"):  # kept if any point was stored (a resume needs it)
+        started = time.perf_counter()
+        docs, timing = render_points(points, config, decoders, detector, detector_sha)
+        temporal = None
+        if config.temporal:
+            from detectors.bench_temporal import run_temporal
 
-        temporal = run_temporal(config, decoders, detector, detector_sha)
-    timing["total_seconds"] = time.perf_counter() - started
-    results, files = write_outputs(config, entries, docs, decoders, detector, detector_sha, timing, temporal)
+            temporal = run_temporal(config, decoders, detector, detector_sha)
+        timing["total_seconds"] = time.perf_counter() - started
+        results, files = write_outputs(config, entries, docs, decoders, detector, detector_sha, timing, temporal)
     return BenchResult(config.out, results, tuple(files))
 
 

@@ -357,6 +357,7 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
     except OSError:
         raise ImageError(f"{path}: not a readable image") from None
     h, w = image.shape[:2]
+    grey = bool((image[..., 0] == image[..., 1]).all() and (image[..., 1] == image[..., 2]).all())
     dec = load_decoder(decoder, weights)
     if w <= CROP_MAX_ASPECT * h:
         from ledcomm.frame import LedFrame
@@ -407,5 +408,7 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
         annotate = Path(annotate)
         atomic_write_bytes(annotate, encode_png(picture))
         result["annotated"] = str(annotate)
+    if grey:
+        result["warning"] = f"{path} is a grey image: LED colours cannot be told apart in it"
     return result
 

@@ -345,7 +345,8 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         geometry = CROP_GEOMETRIES[config.crops]
         train, val = (load_crops_from(folders, split, geometry=geometry) for split in ("train", "val"))
     if len(train) == 0 or len(val) == 0:
-        raise DatasetError(f"{data}: decoder training needs crops in both splits (train {len(train)}, val {len(val)})")
+        raise DatasetError(f"{', '.join(map(str, folders))}: decoder training needs crops in both splits "
+                           f"(train {len(train)}, val {len(val)})")
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     if config.max_train_crops is not None and len(train) > config.max_train_crops:

@@ -90,6 +90,27 @@ def check_output_folder(path: str | Path, what: str = "output folder") -> Path:
     return path
 
 
+@contextmanager
+def output_folder(path: str | Path, what: str = "output folder") -> Iterator[Path]:
+    """`check_output_folder`, then run the block; if the block fails, remove the folders this made that stay empty.
+
+    A run that fails before writing anything leaves no empty folder behind; one that wrote
+    something (a resumable part) keeps it.
+    """
+    path = Path(path)
+    made = [folder for folder in (path, *path.parents) if not folder.exists()]  # deepest first
+    check_output_folder(path, what)
+    try:
+        yield path
+    except BaseException:
+        for folder in made:
+            try:
+                folder.rmdir()  # only an empty folder goes
+            except OSError:
+                break
+        raise
+
+
 def check_output_file(path: str | Path, what: str = "output file", suffixes: tuple[str, ...] = ()) -> Path:
     """Make sure a file can be written at `path` (`check_output_folder` on its folder) before the work.
 

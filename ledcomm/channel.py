@@ -210,8 +210,11 @@ class ChannelModel:
             if name not in CONDITION_AXES:
                 raise ConfigError(f"channel model axis {name!r} unknown; allowed: {', '.join(CONDITION_AXES)}")
             k = len(curve.detect)
-            if len(curve.edges) != k + 1 or k == 0 or any(np.diff(curve.edges) <= 0):
-                raise ConfigError(f"channel model axes.{name}.edges must be {k + 1} increasing values")
+            if k == 0 or len(curve.edges) != k + 1:
+                raise ConfigError(f"channel model axes.{name}: {len(curve.edges)} edges need {len(curve.edges) - 1} "
+                                  f"detect values (one a bin), got {k}")
+            if any(np.diff(curve.edges) <= 0):
+                raise ConfigError(f"channel model axes.{name}.edges must increase, got {list(curve.edges)}")
             for v in curve.detect:
                 _probability(f"axes.{name}.detect", v)
             if len(curve.outcomes) != k:

@@ -236,6 +236,8 @@ def run_decode(args: argparse.Namespace) -> int:
 
         result = decode_image(path, annotate=args.annotate, decoder=args.decoder, weights=args.weights,
                               hfov_deg=args.hfov, camera_height_m=args.camera_height, pitch_deg=args.pitch)
+        if "warning" in result:
+            print(f"ledcomm decode: warning: {result['warning']}", file=sys.stderr)
         _emit(args, result, result.get("text", json.dumps(result)))
         return EXIT_OK
     from ledcomm.codec import decode

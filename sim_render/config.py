@@ -476,6 +476,22 @@ class RenderConfig:
             if not isinstance(getattr(self, key), cls):
                 raise ConfigError(f"{key}: expected a {cls.__name__}, got {type(getattr(self, key)).__name__}")
 
+    def check_counts(self) -> None:
+        """The scene's counts must fit the world the arena builds (`render_sample` would cap them silently).
+
+        Checked for configs that render samples (`from_dict`, so presets and user YAML); a
+        config built for a fixed world (camera mode, the bench scene) places its bodies itself.
+        """
+        scene, arena = self.scene, self.arena
+        for count, cap in (("n_robots", "max_robots"), ("n_rats", "max_rats"), ("n_grain", "max_grain")):
+            high, built = getattr(scene, count)[1], getattr(arena, cap)
+            if high > built:
+                raise ConfigError(f"scene.{count}={list(getattr(scene, count))} asks for up to {high}, but "
+                                  f"arena.{cap}={built} builds only {built}: raise arena.{cap} or lower scene.{count}")
+        if scene.n_in_view[0] > scene.n_robots[1]:
+            raise ConfigError(f"scene.n_in_view={list(scene.n_in_view)} puts at least {scene.n_in_view[0]} robots in "
+                              f"view, but scene.n_robots={list(scene.n_robots)} places at most {scene.n_robots[1]}")
+
     def to_dict(self) -> dict[str, Any]:
         """The full configuration as plain JSON/YAML types (tuples become lists)."""
 
@@ -517,7 +533,9 @@ class RenderConfig:
             if key == "scene" and isinstance(values["geometries"], list):
                 values["geometries"] = tuple(values["geometries"])
             kwargs[key] = section_cls(**values)
-        return cls(**kwargs)
+        config = cls(**kwargs)
+        config.check_counts()
+        return config
 
 
 def preset_names() -> tuple[str, ...]:

@@ -56,6 +56,24 @@ def _resolution(text: str | None) -> tuple[int, int] | None:
     return (w, h)
 
 
+_MODE_OPTIONS = {
+    "camera": ("resolution", "detector", "mirror_filter", "no_mirror_filter", "decoder", "render_workers"),
+    "channel": ("channel", "rat_sightings"),
+}
+"""Options only one perception mode reads (attribute names; the flag is `--` plus dashes)."""
+
+
+def _check_mode_options(args: argparse.Namespace, mode: str) -> None:
+    """Refuse an option the episode's mode would silently ignore (e.g. --detector in channel mode)."""
+    from ledcomm.errors import ConfigError
+
+    for owner, names in _MODE_OPTIONS.items():
+        given = ["--" + n.replace("_", "-") for n in names if getattr(args, n, None) not in (None, False)]
+        if given and mode != owner:
+            raise ConfigError(f"{', '.join(given)}: only {owner} mode reads {'it' if len(given) == 1 else 'them'}, "
+                              f"this run is in {mode} mode (give --mode {owner} or drop the option)")
+
+
 def build_config(args: argparse.Namespace, policy: str):
     """The `EpisodeConfig` the arguments ask for (validated: a bad value raises `ConfigError`)."""
     from dataclasses import replace
@@ -86,6 +104,7 @@ def build_config(args: argparse.Namespace, policy: str):
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),
     )
+    _check_mode_options(args, config.mode)
     return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
 
 
@@ -96,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from ledcomm.atomic import check_output_folder
+    from ledcomm.atomic import output_folder
     from ledcomm.errors import OutputError
     from swarm.report import comparison_table, write_run
     from swarm.robot_sim import shipped_weights_present
@@ -110,8 +129,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     if (out / "metrics.json").exists():
         raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
-    check_output_folder(out, "--out")
-    results = write_run(configs, out, video=not args.no_video, progress=True)
+    with output_folder(out, "--out"):  # a run that fails before writing leaves no empty folder
+        results = write_run(configs, out, video=not args.no_video, progress=True)
     metrics = [r.metrics for r in results]
     if getattr(args, "json", False):
         print(json.dumps(metrics[0] if len(metrics) == 1 else {"runs": metrics}))

@@ -273,9 +273,10 @@ class RatSightings:
         k, b = len(self.edges_m) - 1, len(self.bearing_edges_deg) - 1
         if len(self.p_spot) != k or any(len(row) != b for row in self.p_spot):
             raise ConfigError(f"rat sightings p_spot needs {k} rows of {b} values (one per bin)")
-        if not all(0.0 <= v <= 1.0 for row in self.p_spot for v in row):  # also rejects NaN
-            raise ConfigError(f"rat sightings p_spot={[list(r) for r in self.p_spot]}: each must be a probability "
-                              "in [0, 1]")
+        for i, row in enumerate(self.p_spot):
+            for j, v in enumerate(row):
+                if not 0.0 <= v <= 1.0:  # also rejects NaN
+                    raise ConfigError(f"rat sightings p_spot[{i}][{j}]={v}: must be a probability in [0, 1]")
         if not isinstance(self.persistence, (int, float)) or not 0.0 <= self.persistence < 1.0:
             raise ConfigError(f"rat sightings persistence={self.persistence}: must be in [0, 1)")
         for name, default, lo in (("distance_ratio", DEFAULT_RATIO, 0.0), ("distance_log_sd", DEFAULT_LOG_SD, -1.0)):

@@ -1,6 +1,7 @@
 """Tests of datasets/records.py: reading crop and reflection lines back."""
 
 import json
+import shutil
 
 import pytest
 
@@ -46,6 +47,15 @@ class TestCropRecords:
         path.write_text("{oops\n")
         with pytest.raises(DatasetError, match=r"train\.jsonl:1: not valid JSON"):
             read_jsonl(path)
+
+    def test_line_count_checked_against_card(self, dataset, tmp_path):
+        copy = tmp_path / "copy"
+        shutil.copytree(dataset, copy)
+        path = copy / "crops" / "train.jsonl"
+        lines = path.read_text().splitlines(keepends=True)
+        path.write_text("".join(lines[:-1]))
+        with pytest.raises(DatasetError, match=rf"{len(lines) - 1} crop lines, its dataset card lists {len(lines)}"):
+            crop_records(copy, "train")
 
     def test_missing(self, tmp_path):
         with pytest.raises(DatasetError, match=r"val\.jsonl: missing"):

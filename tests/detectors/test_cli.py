@@ -176,4 +176,7 @@ class TestDecodeImage:
     def test_grayscale_png_is_read_as_rgb(self, tmp_path, tiny_decoder):
         path = tmp_path / "g.png"
         write_png(path, np.repeat(np.full((96, 32, 1), 90, np.uint8), 3, axis=2))
-        assert decode_image(path, weights=tiny_decoder.weights)["kind"] == "crop"
+        out = decode_image(path, weights=tiny_decoder.weights)
+        assert out["kind"] == "crop" and "grey image: LED colours cannot be told apart" in out["warning"]
+        write_png(path, np.random.default_rng(0).integers(0, 256, (96, 32, 3), dtype=np.uint8))
+        assert "warning" not in decode_image(path, weights=tiny_decoder.weights)

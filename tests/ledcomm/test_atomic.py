@@ -4,7 +4,14 @@ import os
 
 import pytest
 
-from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text, check_output_file, check_output_folder
+from ledcomm.atomic import (
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_file,
+    check_output_folder,
+    output_folder,
+)
 from ledcomm.errors import OutputError
 
 
@@ -43,6 +50,19 @@ class TestOutputChecks:
     def test_a_new_folder_is_made_and_left_empty(self, tmp_path):
         out = check_output_folder(tmp_path / "a" / "b")
         assert out.is_dir() and list(out.iterdir()) == []
+
+    def test_a_failed_block_leaves_no_empty_folder_it_made(self, tmp_path):
+        (tmp_path / "kept").mkdir()
+        with pytest.raises(RuntimeError), output_folder(tmp_path / "kept" / "a" / "b"):
+            raise RuntimeError("failed before writing")
+        assert list((tmp_path / "kept").iterdir()) == []
+        with pytest.raises(RuntimeError), output_folder(tmp_path / "c" / "d") as out:
+            (out / "part.json").write_text("{}")
+            raise RuntimeError("failed after writing")
+        assert (tmp_path / "c" / "d" / "part.json").is_file()
+        with output_folder(tmp_path / "e") as out:
+            pass
+        assert out.is_dir()
 
     def test_a_file_in_the_way_is_named(self, tmp_path):
         (tmp_path / "f").write_text("x")

@@ -139,7 +139,15 @@ class TestFile:
     def test_bad_edges(self):
         data = default_model().to_json()
         data["axes"]["occlusion"]["edges"] = [0.0, 0.5, 0.4, 0.6, 1.0]
-        with pytest.raises(ConfigError, match="axes.occlusion.edges"):
+        with pytest.raises(ConfigError, match=r"axes.occlusion.edges must increase, got \[0.0, 0.5, 0.4"):
+            ChannelModel.from_json(data)
+
+    def test_edges_and_detect_values_disagree(self):
+        data = default_model().to_json()
+        data["axes"]["distance_m"]["detect"] = data["axes"]["distance_m"]["detect"][:-1]
+        n = len(data["axes"]["distance_m"]["edges"])
+        with pytest.raises(ConfigError, match=f"axes.distance_m: {n} edges need {n - 1} detect values .one a bin., "
+                                              f"got {n - 2}"):
             ChannelModel.from_json(data)
 
 

@@ -75,6 +75,16 @@ class TestValidation:
         with pytest.raises(ConfigError, match=r"camera\.width: 0 must lie within \[1, 8192\]"):
             RenderConfig.from_dict({"camera": {"width": 0}})
 
+    def test_scene_counts_must_fit_the_arena(self) -> None:
+        with pytest.raises(ConfigError, match=r"scene.n_robots=\[1, 12\] asks for up to 12, but arena.max_robots=8"):
+            RenderConfig.from_dict({"scene": {"n_robots": [1, 12]}})
+        with pytest.raises(ConfigError, match=r"scene.n_rats=\[0, 5\] .* raise arena.max_rats or lower scene.n_rats"):
+            RenderConfig.from_dict({"scene": {"n_rats": [0, 5]}})
+        with pytest.raises(ConfigError, match=r"at least 3 robots in view, but scene.n_robots=\[1, 2\]"):
+            RenderConfig.from_dict({"scene": {"n_robots": [1, 2], "n_in_view": [3, 4]}})
+        grown = RenderConfig.from_dict({"scene": {"n_robots": [1, 12]}, "arena": {"max_robots": 12}})
+        assert grown.scene.n_robots == (1, 12)
+
     def test_probability_out_of_range(self) -> None:
         with pytest.raises(ConfigError, match=r"reflection\.p_glossy: 1\.5 must lie within \[0\.0, 1\.0\]"):
             RenderConfig.from_dict({"reflection": {"p_glossy": 1.5}})

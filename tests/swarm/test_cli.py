@@ -85,13 +85,28 @@ class TestRun:
 
     def test_the_mirror_filter_behind_camera_modes_detector(self, tmp_path):
         assert cli.build_config(parse(), "egoistic").mirror_filter == "shipped"
-        assert cli.build_config(parse("--no-mirror-filter"), "egoistic").mirror_filter is None
-        assert cli.build_config(parse("--mirror-filter", "m.onnx"), "egoistic").mirror_filter == "m.onnx"
+        assert cli.build_config(parse("--mode", "camera", "--no-mirror-filter"), "egoistic").mirror_filter is None
+        assert cli.build_config(parse("--mode", "camera", "--mirror-filter", "m.onnx"),
+                                "egoistic").mirror_filter == "m.onnx"
         path = tmp_path / "e.yaml"
         path.write_text("mode: camera\nmirror_filter: null\n")
         assert cli.build_config(parse("--config", str(path)), "egoistic").mirror_filter is None
         with pytest.raises(SystemExit):
             parse("--no-mirror-filter", "--mirror-filter", "m.onnx")
+
+    def test_an_option_the_mode_ignores_is_refused(self, tmp_path):
+        with pytest.raises(ConfigError, match=r"--detector, --decoder: only camera mode reads them, this run is in "
+                                              r"channel mode"):
+            cli.build_config(parse("--mode", "channel", "--detector", "y.onnx", "--decoder", "classical"), "egoistic")
+        with pytest.raises(ConfigError, match=r"--no-mirror-filter: only camera mode reads it, this run is in oracle"):
+            cli.build_config(parse("--mode", "oracle", "--no-mirror-filter"), "egoistic")
+        with pytest.raises(ConfigError, match=r"--rat-sightings: only channel mode reads it, this run is in camera"):
+            cli.build_config(parse("--mode", "camera", "--rat-sightings", "s.json"), "egoistic")
+        path = tmp_path / "e.yaml"
+        path.write_text("mode: channel\n")
+        with pytest.raises(ConfigError, match=r"--resolution: only camera mode reads it, this run is in channel"):
+            cli.build_config(parse("--config", str(path), "--resolution", "64x48"), "egoistic")
+        assert cli.build_config(parse("--mode", "channel", "--channel", "c.json"), "egoistic").channel_path == "c.json"
 
     def test_scenario_counts_are_fixed(self):
         with pytest.raises(ConfigError, match="drop --robots / --rats"):

@@ -150,6 +150,8 @@ class TestCurve:
          ' "p_spot": [["x"]]}', "malformed"),
         ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1], "bearing_edges_deg": [0, 30],'
          ' "p_spot": [[1.0]], "in_view": [[1]], "spotted": [[2]]}', "spotted <= in_view"),
+        ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1, 2], "bearing_edges_deg": [0, 30],'
+         ' "p_spot": [[0.5], [1.5]]}', r"p_spot\[1\]\[0\]=1.5: must be a probability in \[0, 1\]"),
     ])
     def test_bad_files_fail_with_a_named_reason(self, tmp_path, text, match):
         path = tmp_path / "rat_sightings.json"
