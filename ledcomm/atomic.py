@@ -34,16 +34,26 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
 
     Yields:
         The temporary path (an empty file) to write to.
+
+    Raises:
+        OutputError: the file cannot be written (a full disk, a size limit, no permission: an
+            `OSError` inside the block or while moving the file into place), naming `path`.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write ({err.strerror or err})") from err
     os.close(fd)
     tmp = Path(name)
     try:
         yield tmp
         os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write ({err.strerror or err})") from err
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

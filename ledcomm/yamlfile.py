@@ -1,14 +1,15 @@
 """Reading a YAML or JSON file that holds a mapping, with one-line errors naming the file.
 
 Every configuration file ledcomm reads (render presets, episode and agent configurations,
-YOLO `data.yaml`) comes through `load_yaml_mapping` (`yaml.safe_load`), and every measured
-model file (`channel.json`, `rat_sightings.json`) through `load_json_mapping`, so they fail
-the same way.
+YOLO `data.yaml`) comes through `load_yaml_mapping` (PyYAML's safe loader with two changes,
+`_Loader`), and every measured model file (`channel.json`, `rat_sightings.json`) through
+`load_json_mapping`, so they fail the same way.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import yaml
@@ -16,8 +17,35 @@ import yaml
 from ledcomm.errors import ConfigError, LedcommError
 
 
+class _Loader(yaml.SafeLoader):
+    """`yaml.SafeLoader` (constructs no objects) that refuses a key given twice in one mapping, where
+    PyYAML keeps the last silently, and reads `1e-3` / `1e3` as numbers (YAML 1.2), where YAML 1.1 wants
+    `1.0e-3` and reads the short form as a string."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # `<<: *base` merges a mapping whose keys the ones given here may override
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:
+                continue  # an unhashable key: the base class names it
+            if duplicate:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(  # 1e3, -2E-4, 1.5e3: a mantissa without a dot or an exponent without a sign
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
 def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigError, empty_ok: bool = False) -> dict:
-    """The mapping a YAML file holds (`yaml.safe_load`: no objects are ever constructed).
+    """The mapping a YAML file holds (`_Loader`: safe, a key twice is an error, `1e-3` is a number).
 
     Args:
         path: the file.
@@ -30,7 +58,7 @@ def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
     """
     def parse(text: str):
         try:
-            return yaml.safe_load(text)
+            return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
         except yaml.YAMLError as err:
             raise _Malformed(_one_line(err)) from None
 

@@ -56,22 +56,25 @@ def _resolution(text: str | None) -> tuple[int, int] | None:
     return (w, h)
 
 
-_MODE_OPTIONS = {
+MODE_OPTIONS = {
     "camera": ("resolution", "detector", "mirror_filter", "no_mirror_filter", "decoder", "render_workers"),
     "channel": ("channel", "rat_sightings"),
 }
 """Options only one perception mode reads (attribute names; the flag is `--` plus dashes)."""
 
 
-def _check_mode_options(args: argparse.Namespace, mode: str) -> None:
-    """Refuse an option the episode's mode would silently ignore (e.g. --detector in channel mode)."""
+def check_mode_options(args: argparse.Namespace, mode: str, flag: str = "--mode") -> None:
+    """Refuse an option the perception `mode` would silently ignore (e.g. --detector in channel mode).
+
+    `flag` is the option that chooses the mode (`ledcomm robot` calls it --perception).
+    """
     from ledcomm.errors import ConfigError
 
-    for owner, names in _MODE_OPTIONS.items():
+    for owner, names in MODE_OPTIONS.items():
         given = ["--" + n.replace("_", "-") for n in names if getattr(args, n, None) not in (None, False)]
         if given and mode != owner:
             raise ConfigError(f"{', '.join(given)}: only {owner} mode reads {'it' if len(given) == 1 else 'them'}, "
-                              f"this run is in {mode} mode (give --mode {owner} or drop the option)")
+                              f"this run is in {mode} mode (give {flag} {owner} or drop the option)")
 
 
 def build_config(args: argparse.Namespace, policy: str):
@@ -104,7 +107,7 @@ def build_config(args: argparse.Namespace, policy: str):
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),
     )
-    _check_mode_options(args, config.mode)
+    check_mode_options(args, config.mode)
     return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
 
 

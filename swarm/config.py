@@ -18,6 +18,13 @@ MODES: tuple[str, ...] = ("camera", "channel", "oracle")
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
 MAX_RENDER_WORKERS = 8
 """Most render processes `camera` mode starts (each holds a pybullet scene, a detector and a decoder)."""
+RUNTIME_FOLLOWS_WORLD = {"max_speed_mps": "robot_speed_mps", "catch_m": "catch_m", "radius_m": "robot_radius_m",
+                         "wheel_base_m": "wheel_base_m"}
+"""Runtime settings an episode takes from its world (the robots' body and the catch rule)."""
+LAYOUT_MARGIN_M = 0.2
+"""A random layout keeps robots and rats this far inside their zone or the arena (`swarm.world`)."""
+GRAIN_MARGIN_M = 0.5
+"""A random grain stack keeps this far from the walls besides its radius (`swarm.world`)."""
 ANOMALY_KINDS: tuple[str, ...] = ("certain", "subtle", "false_alarm")
 """Grain colour anomalies: plainly discoloured; discoloured but only a close look tells;
 looks odd from afar but is fine on a close look."""
@@ -49,6 +56,8 @@ class RatConfig:
         check_range("rats", "flee_m", self.flee_m, 0.0, 20.0)
         check_range("rats", "wander_rad_s", self.wander_rad_s, 0.0, 20.0)
         check_range("rats", "damage_per_s", self.damage_per_s, 0.0, 10.0)
+        if not isinstance(self.seek_grain, bool):
+            raise ConfigError(f"rats.seek_grain={self.seek_grain!r} must be true or false")
 
 
 @dataclass(frozen=True)
@@ -71,9 +80,7 @@ class BatteryConfig:
         check_range("battery", "runtime_s", self.runtime_s, 0.0, 1e7, open_lo=True)
         check_range("battery", "idle_share", self.idle_share, 0.0, 1.0)
         check_range("battery", "charge_s", self.charge_s, 0.0, 1e7, open_lo=True)
-        lo, hi = (check_range("battery", f"initial[{i}]", v, 0.0, 1.0) for i, v in enumerate(self.initial))
-        if lo > hi:
-            raise ConfigError(f"battery.initial=({lo}, {hi}): low must be <= high")
+        _low_high("battery", "initial", self.initial, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -92,6 +99,8 @@ class Anomaly:
 
     def __post_init__(self) -> None:
         check_range("anomaly", "t_s", self.t_s, 0.0, 1e6)
+        if isinstance(self.grain, bool) or not isinstance(self.grain, int):
+            raise ConfigError(f"anomaly.grain={self.grain!r} must be a stack index (an integer)")
         if self.kind not in ANOMALY_KINDS:
             raise ConfigError(f"anomaly.kind={self.kind!r} unknown; allowed: {', '.join(ANOMALY_KINDS)}")
 
@@ -115,6 +124,26 @@ class Placement:
     zones: tuple[int, ...] | None = None
     battery: tuple[float, ...] | None = None
     rat_headings: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name, what in (("robots", "(x, y, yaw)"), ("rats", "(x, y)"), ("grain", "(x, y, radius)")):
+            for i, pt in enumerate(getattr(self, name)):
+                if not isinstance(pt, (tuple, list)) or len(pt) != len(what.split(",")):
+                    raise ConfigError(f"placement.{name}[{i}]={pt!r}: expected {what}")
+                for j, v in enumerate(pt):
+                    check_range("placement", f"{name}[{i}][{j}]", v, -1e6, 1e6)
+                if name == "grain":
+                    check_range("placement", f"grain[{i}] radius", pt[2], 0.0, 1.0, open_lo=True)
+        for name in ("zones", "battery", "rat_headings"):
+            seq = getattr(self, name)
+            if seq is not None and not isinstance(seq, (tuple, list)):
+                raise ConfigError(f"placement.{name}={seq!r}: expected a list, one value per "
+                                  f"{'rat' if name == 'rat_headings' else 'robot'}")
+        for i, z in enumerate(self.zones or ()):
+            if isinstance(z, bool) or not isinstance(z, int):
+                raise ConfigError(f"placement.zones[{i}]={z!r} must be a zone id (an integer)")
+        for i, yaw in enumerate(self.rat_headings or ()):
+            check_range("placement", f"rat_headings[{i}]", yaw, -1e6, 1e6)
 
 
 @dataclass(frozen=True)
@@ -195,10 +224,7 @@ class WorldConfig:
         check_range(o, "width_m", self.width_m, 0.5, 50.0)
         check_range(o, "height_m", self.height_m, 0.5, 50.0)
         check_range(o, "grain_stacks", self.grain_stacks, 0, 20)
-        lo = check_range(o, "grain_radius_m[0]", self.grain_radius_m[0], 0.0, 1.0, open_lo=True)
-        hi = check_range(o, "grain_radius_m[1]", self.grain_radius_m[1], 0.0, 1.0, open_lo=True)
-        if lo > hi:
-            raise ConfigError(f"world.grain_radius_m=({lo}, {hi}): low must be <= high")
+        _low_high(o, "grain_radius_m", self.grain_radius_m, 0.0, 1.0, open_lo=True)
         check_range(o, "chargers", self.chargers, 0, 8)
         check_range(o, "charger_radius_m", self.charger_radius_m, 0.0, 1.0, open_lo=True)
         check_range(o, "robot_radius_m", self.robot_radius_m, 0.0, 1.0, open_lo=True)
@@ -236,6 +262,27 @@ class WorldConfig:
             if p.battery is not None:
                 for i, b in enumerate(p.battery):
                     check_range("placement", f"battery[{i}]", b, 0.0, 1.0)
+            for i, z in enumerate(p.zones or ()):
+                if not 0 <= z < self.robots:
+                    raise ConfigError(f"placement.zones[{i}]={z}: the arena has zones 0..{self.robots - 1} "
+                                      "(one per robot)")
+        else:
+            self._check_room()
+
+    def _check_room(self) -> None:
+        """A random layout needs room: each robot's zone, and the grain stacks inside their wall margin."""
+        from firmware.config import grid_zones
+
+        smallest = min(min(z.x1 - z.x0, z.y1 - z.y0) for z in grid_zones(self.width_m, self.height_m, self.robots))
+        if smallest <= 2 * LAYOUT_MARGIN_M:
+            raise ConfigError(f"world: {self.robots} robots in a {self.width_m:g} x {self.height_m:g} m arena get "
+                              f"patrol zones {smallest:.2f} m across; a random layout needs more than "
+                              f"{2 * LAYOUT_MARGIN_M:g} m (a larger arena or fewer robots)")
+        need = 2 * (GRAIN_MARGIN_M + self.grain_radius_m[1])
+        if self.grain_stacks and min(self.width_m, self.height_m) <= need:
+            raise ConfigError(f"world: grain stacks of radius up to {self.grain_radius_m[1]:g} m need an arena "
+                              f"wider than {need:g} m, got {self.width_m:g} x {self.height_m:g} m "
+                              "(a larger arena, smaller stacks or grain_stacks: 0)")
 
     @property
     def n_grain(self) -> int:
@@ -318,6 +365,9 @@ class EpisodeConfig:
             self._check_renderable()
         if self.mirror_filter is not None and not isinstance(self.mirror_filter, str):
             raise ConfigError(f"episode.mirror_filter={self.mirror_filter!r} must be \"shipped\", a path or null")
+        for name in ("channel_path", "sightings_path", "detector", "decoder"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise ConfigError(f"episode.{name}={getattr(self, name)!r} must be a path (a string) or null")
         if self.render_workers is not None:
             if isinstance(self.render_workers, bool) or not isinstance(self.render_workers, int):
                 raise ConfigError(f"episode.render_workers={self.render_workers!r} must be an integer or null")
@@ -329,21 +379,9 @@ class EpisodeConfig:
         w, h = self.resolution
         check_range(o, "resolution[0]", w, 16, 4096)
         check_range(o, "resolution[1]", h, 16, 4096)
-        rt = self.runtime
-        if rt.max_speed_mps != self.world.robot_speed_mps or rt.catch_m != self.world.catch_m or (
-            rt.radius_m != self.world.robot_radius_m or rt.wheel_base_m != self.world.wheel_base_m
-        ):
-            object.__setattr__(
-                self,
-                "runtime",
-                replace(
-                    rt,
-                    max_speed_mps=self.world.robot_speed_mps,
-                    catch_m=self.world.catch_m,
-                    radius_m=self.world.robot_radius_m,
-                    wheel_base_m=self.world.wheel_base_m,
-                ),
-            )
+        follow = {key: getattr(self.world, world_key) for key, world_key in RUNTIME_FOLLOWS_WORLD.items()}
+        if any(getattr(self.runtime, key) != v for key, v in follow.items()):
+            object.__setattr__(self, "runtime", replace(self.runtime, **follow))
 
     def _check_renderable(self) -> None:
         """`camera` mode renders the world in `sim_render`, whose arena builds only so many of each object."""
@@ -374,6 +412,15 @@ class EpisodeConfig:
     def frame_dt_s(self) -> float:
         """Seconds between camera frames (= control ticks)."""
         return self.steps_per_frame * self.physics_dt_s
+
+
+def _low_high(owner: str, name: str, value, lo: float, hi: float, *, open_lo: bool = False) -> None:
+    """Check a [low, high] pair of numbers within [lo, hi] (`check_range` on each), low <= high."""
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ConfigError(f"{owner}.{name}={value!r} must be [low, high]")
+    a, b = (check_range(owner, f"{name}[{i}]", v, lo, hi, open_lo=open_lo) for i, v in enumerate(value))
+    if a > b:
+        raise ConfigError(f"{owner}.{name}=({a}, {b}): low must be <= high")
 
 
 def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
@@ -422,9 +469,14 @@ def episode_from_dict(data: dict) -> EpisodeConfig:
                 raise ConfigError(f"world.anomalies: expected a list, got {_yaml_kind(world['anomalies'])}")
             world["anomalies"] = tuple(build(Anomaly, _mapping(a, f"world.anomalies[{i}]"), f"world.anomalies[{i}]")
                                        for i, a in enumerate(world["anomalies"]))
-        runtime = build(RuntimeConfig, _mapping(data.pop("runtime", None), "runtime"), "runtime")
-        return build(EpisodeConfig, {**data, "world": build(WorldConfig, world, "world"), "runtime": runtime},
-                     "episode")
+        runtime_fields = _mapping(data.pop("runtime", None), "runtime")
+        runtime = build(RuntimeConfig, runtime_fields, "runtime")
+        world_config = build(WorldConfig, world, "world")
+        for key, world_key in RUNTIME_FOLLOWS_WORLD.items():  # EpisodeConfig would overwrite them silently
+            if key in runtime_fields and getattr(runtime, key) != getattr(world_config, world_key):
+                raise ConfigError(f"runtime.{key}={runtime_fields[key]!r}: the robots' runtime takes it from "
+                                  f"world.{world_key} ({getattr(world_config, world_key)}); set that instead")
+        return build(EpisodeConfig, {**data, "world": world_config, "runtime": runtime}, "episode")
 
 
 def _mapping(value, owner: str) -> dict:

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ledcomm.atomic import atomic_write_text
+from ledcomm.errors import OutputError
 from swarm.config import EpisodeConfig
 from swarm.episode import Episode, EpisodeResult
 
@@ -76,7 +77,10 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
             episode.close()
     metrics = [r.metrics for r in results]
     summary = metrics[0] if len(metrics) == 1 else {"runs": metrics}
-    atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))
+    try:
+        atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))
+    except OutputError as err:  # the episodes' results are not lost with the file
+        raise OutputError(f"{err}; the metrics: {json.dumps(summary)}") from err
     atomic_write_text(out / "events.jsonl", events_jsonl(results))
     plot_trajectories(results, out / "trajectories.png")
     if recorder is not None:

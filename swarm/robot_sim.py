@@ -54,10 +54,12 @@ def _camera_loop(episode):
 def run_robot(args: argparse.Namespace) -> dict:
     """Run one robot for `args.duration` simulated seconds; returns a summary."""
     from detectors.cli import mirror_filter_choice
+    from swarm.cli import check_mode_options
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import Episode
 
     mode = args.perception or ("camera" if shipped_weights_present() else "oracle")
+    check_mode_options(args, mode, "--perception")
     if args.duration <= 0:
         raise ConfigError(f"--duration {args.duration}: must be > 0 seconds")
     config = EpisodeConfig(

@@ -236,8 +236,17 @@ class VideoRecorder:
         return None
 
     def save(self, path: str | Path, fps: float = 8.0) -> Path:
-        """Write the recorded frames; MP4 through OpenCV, GIF through imageio (by suffix)."""
+        """Write the recorded frames; MP4 through OpenCV, GIF through imageio (by suffix).
+
+        Raises:
+            OutputError: no frames were recorded, or the video could not be written whole (the
+                MP4 is read back: OpenCV only warns when a frame fails to write).
+        """
+        from ledcomm.errors import OutputError
+
         path = Path(path)
+        if not self.images:
+            raise OutputError(f"{path}: no frames recorded, no video to write")
         with atomic_path(path, suffix=f".tmp{path.suffix}") as tmp:
             if path.suffix.lower() == ".gif":
                 import imageio.v3 as iio
@@ -248,9 +257,17 @@ class VideoRecorder:
 
                 h, w = self.images[0].shape[:2]
                 writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                if not writer.isOpened():
+                    raise OutputError(f"{path}: OpenCV cannot open an MP4 writer here")
                 for img in self.images:
                     writer.write(img[:, :, ::-1])
                 writer.release()
+                check = cv2.VideoCapture(str(tmp))
+                written = int(check.get(cv2.CAP_PROP_FRAME_COUNT)) if check.isOpened() else 0
+                check.release()
+                if written != len(self.images):
+                    raise OutputError(f"{path}: the video holds {written} of {len(self.images)} frames "
+                                      "(a full disk or a file size limit?)")
         return path
 
     def close(self) -> None:

@@ -1,6 +1,8 @@
 """Shared fixtures for the whole test suite."""
 
+import contextlib
 import importlib.util
+import resource
 from pathlib import Path
 
 import numpy as np
@@ -26,3 +28,20 @@ def benchmark_script():
         return module
 
     return load
+
+
+@pytest.fixture
+def file_size_limit():
+    """`with file_size_limit(n):` files this process writes stop at `n` bytes, as on a full disk
+    (the kernel's RLIMIT_FSIZE: a real failed write, EFBIG; Python ignores the SIGXFSZ signal)."""
+
+    @contextlib.contextmanager
+    def limit(n_bytes: int):
+        soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, hard))
+        try:
+            yield
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+    return limit

@@ -78,3 +78,13 @@ class TestOutputChecks:
             check_output_file(tmp_path / "x.jpg", suffixes=(".png",))
         with pytest.raises(OutputError, match="is a folder; give a file name"):
             check_output_file(tmp_path)
+
+
+class TestWriteFailures:
+    def test_a_failed_write_names_the_file_and_keeps_the_old_one(self, tmp_path, file_size_limit):
+        path = tmp_path / "metrics.json"
+        atomic_write_text(path, "old")
+        with file_size_limit(1000), pytest.raises(OutputError, match=r"metrics.json: cannot write \(File too large\)"):
+            atomic_write_bytes(path, b"x" * 5000)
+        assert path.read_text() == "old"
+        assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary file left

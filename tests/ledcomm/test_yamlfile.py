@@ -38,3 +38,19 @@ def test_missing_file_empty_ok_and_error_class(tmp_path):
         load_yaml_mapping(tmp_path / "missing.yaml", "data file", error=DatasetError)
     (tmp_path / "empty.yaml").write_text("")
     assert load_yaml_mapping(tmp_path / "empty.yaml", "x", empty_ok=True) == {}
+
+
+def test_a_key_given_twice_is_named(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("world:\n  robots: 3\n  robots: 64\n")
+    with pytest.raises(ConfigError, match=r"duplicate key 'robots' at line 3, column 3"):
+        load_yaml_mapping(path, "test config")
+    path.write_text("base: &b {x: 1, y: 2}\nc:\n  <<: *b\n  y: 3\n")  # a merged key may be overridden
+    assert load_yaml_mapping(path, "test config")["c"] == {"x": 1, "y": 3}
+
+
+def test_short_exponents_are_numbers(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("a: 1e-3\nb: 1e3\nc: -2E+4\nd: 1.5e3\ne: 1_000\nf: 2e5x\ng: e3\n")
+    assert load_yaml_mapping(path, "test config") == {"a": 0.001, "b": 1000.0, "c": -20000.0, "d": 1500.0,
+                                                      "e": 1000, "f": "2e5x", "g": "e3"}

@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, OutputError
 from swarm.config import EpisodeConfig, WorldConfig
 from swarm.episode import Episode, run_episode
 from swarm.robot_sim import shipped_weights_present
@@ -112,6 +112,17 @@ class TestVideo:
         finally:
             ep.close()
             recorder.close()
+
+
+    def test_a_video_that_cannot_be_written_whole_is_an_error(self, tmp_path, file_size_limit):
+        recorder = VideoRecorder(size=(64, 64))
+        with pytest.raises(OutputError, match="no frames recorded"):
+            recorder.save(tmp_path / "empty.mp4")
+        recorder.images = list(np.random.default_rng(0).integers(0, 256, (20, 64, 64, 3), dtype=np.uint8))
+        with file_size_limit(3000), pytest.raises(OutputError, match=r"v.mp4: (cannot write|the video holds)"):
+            recorder.save(tmp_path / "v.mp4")
+        assert not (tmp_path / "v.mp4").exists()
+        assert recorder.save(tmp_path / "v.mp4").stat().st_size > 3000
 
 
 def test_robot_command_runs_the_firmware_camera_loop(detector, capsys):

@@ -71,6 +71,14 @@ class TestRun:
                           "--out", str(first), "--no-video"))
         assert (first / "metrics.json").read_bytes() == before
 
+    def test_a_failed_write_keeps_the_metrics_in_the_error(self, tmp_path, file_size_limit, capsys):
+        args = parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "2", "--out",
+                     str(tmp_path / "r"), "--no-video", "--policy", "egoistic")
+        with file_size_limit(100), pytest.raises(OutputError, match=r"metrics.json: cannot write \(File too large\); "
+                                                                     r"the metrics: \{.*\"policy\": \"egoistic\""):
+            cli.run(args)
+        assert not (tmp_path / "r").exists()  # nothing half-written stays behind
+
     def test_config_file_keeps_its_mode(self, tmp_path):
         path = tmp_path / "e.yaml"
         path.write_text("mode: channel\nduration_s: 12\nworld: {robots: 2, rats: 1}\n")
@@ -157,4 +165,12 @@ class TestRobotCommand:
         robot_cli.add_arguments(parser)
         args = parser.parse_args(["--duration", "-1", "--perception", "oracle"])
         with pytest.raises(ConfigError, match="--duration -1.0: must be > 0"):
+            robot_cli.run(args)
+
+    def test_camera_options_outside_camera_perception_are_refused(self):
+        parser = argparse.ArgumentParser()
+        robot_cli.add_arguments(parser)
+        args = parser.parse_args(["--perception", "oracle", "--detector", "foo.pt"])
+        with pytest.raises(ConfigError, match=r"--detector: only camera mode reads it, this run is in oracle mode "
+                                              r"\(give --perception camera or drop the option\)"):
             robot_cli.run(args)

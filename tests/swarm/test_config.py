@@ -51,6 +51,28 @@ class TestWorldConfig:
             WorldConfig(robots=1, rats=1, placement=Placement(robots=((1, 1, 0),), rats=((9, 1),)))
 
 
+    @pytest.mark.parametrize(("placement", "message"), [
+        ({"robots": ((1, 1),)}, r"placement.robots\[0\]=\(1, 1\): expected \(x, y, yaw\)"),
+        ({"robots": ((1, 1, float("nan")),)}, r"placement.robots\[0\]\[2\]=nan out of range"),
+        ({"robots": ((1, 1, 0),), "grain": ((1, 2),)}, r"placement.grain\[0\]=\(1, 2\): expected \(x, y, radius\)"),
+        ({"robots": ((1, 1, 0),), "grain": ((1, 2, -0.2),)}, r"placement.grain\[0\] radius=-0.2 out of range"),
+        ({"robots": ((1, 1, 0),), "zones": (0.5,)}, r"placement.zones\[0\]=0.5 must be a zone id"),
+        ({"robots": ((1, 1, 0),), "zones": (5,)}, r"placement.zones\[0\]=5: the arena has zones 0..0"),
+        ({"robots": ((1, 1, 0),), "zones": 0}, r"placement.zones=0: expected a list, one value per robot"),
+    ])
+    def test_placement_entries(self, placement, message):
+        with pytest.raises(ConfigError, match=message):
+            WorldConfig(robots=1, rats=0, placement=Placement(**placement))
+
+    def test_a_random_layout_needs_room(self):
+        with pytest.raises(ConfigError, match=r"12 robots in a 1 x 1 m arena get patrol zones 0.25 m across"):
+            WorldConfig(robots=12, width_m=1.0, height_m=1.0)
+        with pytest.raises(ConfigError, match=r"grain stacks of radius up to 0.2 m need an arena wider than 1.4 m"):
+            WorldConfig(robots=1, width_m=1.0, height_m=1.0)
+        assert WorldConfig(robots=1, width_m=1.0, height_m=1.0, grain_stacks=0).width_m == 1.0
+        assert WorldConfig(robots=64).width_m == 4.0  # the largest swarm still fits its default arena
+
+
 class TestParts:
     def test_rat(self):
         with pytest.raises(ConfigError, match="rats.speed_mps=-1 out of range"):
@@ -59,6 +81,18 @@ class TestParts:
     def test_battery(self):
         with pytest.raises(ConfigError, match=r"battery.initial=\(0.9, 0.1\): low must be <= high"):
             BatteryConfig(initial=(0.9, 0.1))
+
+    @pytest.mark.parametrize(("make", "message"), [
+        (lambda: RatConfig(seek_grain="no"), r"rats.seek_grain='no' must be true or false"),
+        (lambda: BatteryConfig(initial=0.5), r"battery.initial=0.5 must be \[low, high\]"),
+        (lambda: WorldConfig(grain_radius_m=0.1), r"world.grain_radius_m=0.1 must be \[low, high\]"),
+        (lambda: Anomaly(1.0, 1.5, "certain"), r"anomaly.grain=1.5 must be a stack index"),
+        (lambda: Anomaly(1.0, True, "certain"), r"anomaly.grain=True must be a stack index"),
+        (lambda: EpisodeConfig(channel_path=5), r"episode.channel_path=5 must be a path \(a string\) or null"),
+    ])
+    def test_values_of_the_wrong_type(self, make, message):
+        with pytest.raises(ConfigError, match=message):
+            make()
 
     def test_anomaly_kind(self):
         with pytest.raises(ConfigError, match="anomaly.kind='mouldy' unknown; allowed: certain, subtle, false_alarm"):
@@ -109,6 +143,17 @@ class TestEpisodeConfig:
     def test_runtime_follows_world(self):
         c = EpisodeConfig(world=WorldConfig(robot_speed_mps=0.2, catch_m=0.3), runtime=RuntimeConfig())
         assert (c.runtime.max_speed_mps, c.runtime.catch_m) == (0.2, 0.3)
+
+    def test_runtime_values_the_world_sets_are_not_dropped(self, tmp_path):
+        from swarm.config import load_episode_config
+
+        path = tmp_path / "episode.yaml"
+        path.write_text("runtime: {max_speed_mps: 3}\n")
+        with pytest.raises(ConfigError, match=r"runtime.max_speed_mps=3: .* from world.robot_speed_mps \(0.25\); set "
+                                              r"that instead"):
+            load_episode_config(path)
+        path.write_text("world: {catch_m: 0.3}\nruntime: {catch_m: 0.3}\n")  # the same value is no conflict
+        assert load_episode_config(path).runtime.catch_m == 0.3
 
     def test_overrides(self):
         c = with_overrides(EpisodeConfig(), robots=10, rats=4, mode="channel", seed=None)
