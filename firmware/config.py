@@ -12,20 +12,30 @@ from dataclasses import dataclass, fields
 from ledcomm.errors import ConfigError
 from ledcomm.message import N_ZONES
 
+MAX_ARENA_M = 50.0
+"""Largest arena side, metres (zone corners lie in [0, MAX_ARENA_M])."""
 
-def check_range(owner: str, name: str, value: float, lo: float, hi: float, *, open_lo: bool = False) -> float:
+
+def is_number(value) -> bool:
+    """True for an int or float (a bool is not a number here)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_range(
+    owner: str, name: str, value: float, lo: float, hi: float, *, open_lo: bool = False, open_hi: bool = False
+) -> float:
     """Validate one number; returns it as float.
 
     Raises:
-        ConfigError: NaN or outside [lo, hi] (or (lo, hi] with `open_lo`), naming `owner.name`.
+        ConfigError: NaN or outside [lo, hi] (an end excluded with `open_lo` / `open_hi`), naming `owner.name`.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not is_number(value):
         raise ConfigError(f"{owner}.{name} must be a number, got {value!r}")
     v = float(value)
-    bad = math.isnan(v) or v > hi or v < lo or (open_lo and v == lo)
+    bad = math.isnan(v) or v > hi or v < lo or (open_lo and v == lo) or (open_hi and v == hi)
     if bad:
-        left = "(" if open_lo else "["
-        raise ConfigError(f"{owner}.{name}={value} out of range {left}{lo}, {hi}]")
+        left, right = "(" if open_lo else "[", ")" if open_hi else "]"
+        raise ConfigError(f"{owner}.{name}={value} out of range {left}{lo}, {hi}{right}")
     return v
 
 
@@ -35,7 +45,7 @@ class Zone:
 
     Attributes:
         id: zone id, 0..63 (what zone signals carry).
-        x0, y0, x1, y1: corners in metres, x0 < x1, y0 < y1.
+        x0, y0, x1, y1: corners in metres, in [0, `MAX_ARENA_M`], x0 < x1, y0 < y1.
     """
 
     id: int
@@ -47,6 +57,8 @@ class Zone:
     def __post_init__(self) -> None:
         if isinstance(self.id, bool) or not isinstance(self.id, int) or not 0 <= self.id < N_ZONES:
             raise ConfigError(f"zone.id={self.id!r} must be an int in 0..{N_ZONES - 1}")
+        for name in ("x0", "y0", "x1", "y1"):
+            check_range(f"zone[{self.id}]", name, getattr(self, name), 0.0, MAX_ARENA_M)
         if not (self.x0 < self.x1 and self.y0 < self.y1):
             raise ConfigError(f"zone {self.id}: corners must satisfy x0 < x1 and y0 < y1")
 
@@ -76,14 +88,17 @@ class ArenaMap:
     chargers: tuple[tuple[float, float], ...]
 
     def __post_init__(self) -> None:
-        check_range("arena", "width_m", self.width_m, 0.5, 50.0)
-        check_range("arena", "height_m", self.height_m, 0.5, 50.0)
+        check_range("arena", "width_m", self.width_m, 0.5, MAX_ARENA_M)
+        check_range("arena", "height_m", self.height_m, 0.5, MAX_ARENA_M)
         if not self.zones:
             raise ConfigError("arena.zones: needs at least one zone")
         ids = [z.id for z in self.zones]
         if len(set(ids)) != len(ids):
             raise ConfigError(f"arena.zones: ids must be unique, got {ids}")
-        for cx, cy in self.chargers:
+        for c in self.chargers:
+            if not isinstance(c, (tuple, list)) or len(c) != 2 or not (is_number(c[0]) and is_number(c[1])):
+                raise ConfigError(f"arena.chargers: each charger must be an (x, y) pair in metres, got {c!r}")
+            cx, cy = c
             if not (0 < cx < self.width_m and 0 < cy < self.height_m):
                 raise ConfigError(f"arena.chargers: ({cx}, {cy}) lies outside the arena")
 
@@ -118,6 +133,8 @@ def grid_zones(width_m: float, height_m: float, n: int) -> tuple[Zone, ...]:
     With a grid larger than `n` the last zones of the last row are merged, so there are
     exactly `n` zones covering the whole arena.
     """
+    if isinstance(n, bool) or not isinstance(n, int):
+        raise ConfigError(f"zones: n={n!r} must be an int in 1..{N_ZONES}")
     if n < 1 or n > N_ZONES:
         raise ConfigError(f"zones: n={n} out of range 1..{N_ZONES}")
     cols = math.ceil(math.sqrt(n))
@@ -191,7 +208,7 @@ class RuntimeConfig:
         check_range(o, "near_m", self.near_m, 0.0, 20.0, open_lo=True)
         check_range(o, "catch_m", self.catch_m, 0.0, 5.0, open_lo=True)
         check_range(o, "clearance_m", self.clearance_m, 0.0, 1.0)
-        check_range(o, "low_battery", self.low_battery, 0.0, 1.0, open_lo=True)
+        check_range(o, "low_battery", self.low_battery, 0.0, 1.0, open_lo=True, open_hi=True)
         check_range(o, "critical_battery", self.critical_battery, 0.0, self.low_battery)
         check_range(o, "full_battery", self.full_battery, self.low_battery, 1.0, open_lo=True)
         for name in ("call_after_s", "handover_timeout_s", "wait_s", "help_commit_s", "takeover_s",

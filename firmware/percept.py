@@ -20,7 +20,7 @@ class GrainReading:
 
     Attributes:
         bearing_rad: angle from the optical axis, positive to the left, in [-π, π].
-        distance_m: distance to the stack's surface, metres, >= 0.
+        distance_m: distance to the stack's surface, metres, finite and >= 0.
         anomaly: 0 = looks normal, 1 = certainly discoloured, 0.5 = cannot tell; in [0, 1].
     """
 
@@ -31,8 +31,8 @@ class GrainReading:
     def __post_init__(self) -> None:
         if math.isnan(self.bearing_rad) or not -math.pi <= self.bearing_rad <= math.pi:
             raise StateError(f"grain reading bearing_rad {self.bearing_rad} out of [-pi, pi]")
-        if math.isnan(self.distance_m) or self.distance_m < 0:
-            raise StateError(f"grain reading distance_m {self.distance_m} must be >= 0")
+        if not math.isfinite(self.distance_m) or self.distance_m < 0:
+            raise StateError(f"grain reading distance_m {self.distance_m} must be finite and >= 0")
         if math.isnan(self.anomaly) or not 0.0 <= self.anomaly <= 1.0:
             raise StateError(f"grain reading anomaly {self.anomaly} out of [0, 1]")
 

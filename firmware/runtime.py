@@ -52,9 +52,21 @@ STALL_S = 3.0
 BUMP_S = 1.0
 """The same while its contact sensor reports a touch."""
 
+EMPTY_READS = 2
+"""Zero battery readings in a row after which the battery counts as empty (the robot dies):
+one alone may be a voltage sag under load."""
+
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
+
+
+_REAL_TYPES = (float, int, np.floating, np.integer)
+
+
+def _finite(value) -> bool:
+    """True for a finite int or float, Python or numpy (a bool is no reading)."""
+    return isinstance(value, _REAL_TYPES) and not isinstance(value, bool) and math.isfinite(value)
 
 
 class Seen(NamedTuple):
@@ -77,7 +89,9 @@ class TickRecord:
         decision: the agent's decision when state signals were weighed, else None.
         signals: the messages weighed (same order as `decision.r_signals`).
         wheels: (left, right) commanded speeds, m/s.
-        events: event dicts raised this tick (`{"event": name, ...}`).
+        events: event dicts raised this tick (`{"event": name, ...}`); faults are events too:
+            `sensor_fault` (a bad device reading, the last good one used), `perception_error`
+            (`step` only) and `drive_fault` (a non-finite wheel speed, the wheels stopped).
     """
 
     t: float
@@ -141,6 +155,8 @@ class Runtime:
         self.extra_zones: dict[int, float] = {}  # zone id → until (taken over from a recharging robot)
         self.task = _Task()
         self.dead = False
+        self.empty_reads = 0  # zero battery readings in a row
+        self.good: dict[str, object] = {}  # sensor → its last good reading
         self.shown: Message | None = None
         self.announce: tuple[Message, float] | None = None
         self.request: tuple[SignalType, float] | None = None  # own open request and when it began
@@ -163,10 +179,23 @@ class Runtime:
     # -- the loop --------------------------------------------------------------------------
 
     def step(self, perceive: Callable[[np.ndarray], Percept]) -> TickRecord:
-        """Capture an image, perceive it and tick (the single-robot loop)."""
+        """Capture an image, perceive it and tick (the single-robot loop).
+
+        A capture or `perceive` that throws, or returns something other than a `Percept`
+        (or None), is a `perception_error` event on the record and the tick runs on the
+        last percept.
+        """
         if self.hw.camera is None:
             raise ConfigError("this robot has no camera; feed percepts to tick() instead")
-        return self.tick(perceive(self.hw.camera.capture()))
+        try:
+            percept = perceive(self.hw.camera.capture())
+            if percept is not None and not isinstance(percept, Percept):
+                raise TypeError(f"perceive returned {type(percept).__name__}, not a Percept")
+        except Exception as err:  # noqa: BLE001 - a robot whose camera or perception fails ticks on its last percept
+            record = self.tick(None)
+            record.events.insert(0, {"event": "perception_error", "error": f"{type(err).__name__}: {err}"})
+            return record
+        return self.tick(percept)
 
     def tick(self, percept: Percept | None) -> TickRecord:
         """One control tick: `sense` then `act` on the fuzzified readings.
@@ -186,22 +215,38 @@ class Runtime:
         A lab that runs many robots fuzzifies all their readings in one vectorised call
         (`agent.fuzzify.fuzzify_many`) and then calls `act` on each. A dead robot returns
         its (final) `TickRecord` instead.
+
+        Every device reading is checked here, once: a clock that is not finite or runs
+        backwards, a battery level outside [0, 1], a pose with a non-finite part, or a
+        reading of the wrong type is a `sensor_fault` event and the last good reading is
+        used instead; with none yet, the wheels stop and the tick returns its record. The
+        battery counts as empty (the robot dies) after `EMPTY_READS` zero readings in a row.
         """
-        t = self.hw.clock.now()
+        events: list[dict] = []
+        now = self.hw.clock.now()
+        t = self._checked("clock", now, _finite(now) and now >= self.good.get("clock", -math.inf), events)
+        stamp = 0.0 if t is None else t  # the record's time
         if self.dead:
-            return TickRecord(t, Behaviour.DEAD, None, None)
-        battery = self.hw.battery.level()
-        if battery <= 0.0:
-            self.dead = True
-            self.hw.drive.set_wheel_speeds(0.0, 0.0)
-            self.hw.tower.show(OFF_FRAME)
-            self.shown = None
-            self.task = _Task(Behaviour.DEAD, t)
-            return TickRecord(t, Behaviour.DEAD, None, None, events=[{"event": "battery_depleted"}])
+            return TickRecord(stamp, Behaviour.DEAD, None, None, events=events)
+        level = self.hw.battery.level()
+        ok = _finite(level) and 0.0 <= level <= 1.0
+        if ok and level == 0.0:
+            self.empty_reads += 1
+            if self.empty_reads >= EMPTY_READS:
+                return self._die(stamp, events)
+            battery = self.good.get("battery")  # one zero may be a voltage sag under load: keep the last level
+        else:
+            self.empty_reads = 0
+            battery = self._checked("battery", level, ok, events)
+        raw = self.hw.odometry.pose()
+        ok = isinstance(raw, (tuple, list)) and len(raw) == 3
+        ok = ok and _finite(raw[0]) and _finite(raw[1]) and _finite(raw[2])
+        pose = self._checked("odometry", (float(raw[0]), float(raw[1]), float(raw[2])) if ok else raw, ok, events)
         percept = self.last_percept if percept is None else percept
         self.last_percept = percept
-        events: list[dict] = []
-        pose = self.hw.odometry.pose()
+        if t is None or battery is None or pose is None:
+            self.hw.drive.set_wheel_speeds(0.0, 0.0)
+            return TickRecord(stamp, self.task.behaviour, self.shown, None, events=events)
         seen = self._place(percept, pose)
         robots = [s for s in seen if s.obs.kind == "robot"]
         rats = sorted((s for s in seen if s.obs.kind == "rat"), key=lambda s: s.obs.distance_m)
@@ -213,6 +258,25 @@ class Runtime:
             self._read_arguments(robots, pose, t, events)
         self._ctx = (t, battery, percept, pose, seen, robots, rats, events)
         return self._readings(robots, rats, battery, t)
+
+    def _checked(self, sensor: str, value, ok: bool, events: list[dict]):
+        """`value` when it passed its check (it becomes the last good one), else the last good
+        reading of `sensor` (None when there is none) and a `sensor_fault` event."""
+        if ok:
+            self.good[sensor] = value
+            return value
+        events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
+        return self.good.get(sensor)
+
+    def _die(self, t: float, events: list[dict]) -> TickRecord:
+        """The battery is empty: stop, go dark, for good."""
+        self.dead = True
+        self.hw.drive.set_wheel_speeds(0.0, 0.0)
+        self.hw.tower.show(OFF_FRAME)
+        self.shown = None
+        self.task = _Task(Behaviour.DEAD, t)
+        events.append({"event": "battery_depleted"})
+        return TickRecord(t, Behaviour.DEAD, None, None, events=events)
 
     def act(self, own: FuzzyState) -> TickRecord:
         """Second half of a tick: decide, choose the behaviour, drive, signal.
@@ -231,6 +295,9 @@ class Runtime:
             self.shown = message
         wheels = self._drive(pose, seen, rats)
         wheels = self._unstick(pose, wheels, t, events)
+        if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
+            events.append({"event": "drive_fault", "wheels": repr(wheels)})
+            wheels = (0.0, 0.0)
         self.hw.drive.set_wheel_speeds(*wheels)
         return TickRecord(t, self.task.behaviour, message, own, decision, signals, wheels, events)
 
@@ -276,7 +343,7 @@ class Runtime:
             neutralised_signal=bool(self.last_percept.neutralised),
             neighbour_distance_m=min((s.obs.distance_m for s in robots), default=None),
             target_bearing_rad=rats[0].obs.bearing_rad if rats else None,
-            battery_frac=min(max(battery, 0.0), 1.0),
+            battery_frac=battery,
             helping_time_s=0.0 if self.help_since is None else t - self.help_since,
         )
 

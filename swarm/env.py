@@ -8,7 +8,13 @@ Actions are either a behaviour choice (`action_type="behaviour"`: patrol own zon
 nearest rat, approach the nearest robot, go to a charger, stop), turned
 into wheel speeds by the firmware's controllers, or wheel speeds directly
 (`action_type="wheels"`, each in [-1, 1] × top speed). The team shares one reward: +1 per
-rat neutralised, −1 per grain unit lost, −1 per battery that runs empty.
+rat neutralised, −1 per grain unit lost, −1 per battery that runs empty. A robot whose
+battery is empty is terminated (and leaves `agents`); the episode ends when every rat is
+neutralised (all terminated), at `duration_s` (all truncated) or when no robot is left.
+
+Seeding follows Gymnasium: `reset(seed=s)` plays the episode of seed `s` and seeds the
+generator that draws the episode seed of every later `reset()` without one; a first
+`reset()` without a seed is `reset(seed=config.seed)`.
 
 Observation of a robot, float32 (16,): battery, x / width, y / height, cos yaw, sin yaw;
 nearest rat seen (flag, cos bearing, sin bearing, distance / range); nearest robot seen
@@ -18,15 +24,15 @@ nearest rat seen (flag, cos bearing, sin bearing, distance / range); nearest rob
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections.abc import Mapping
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from firmware.behaviours import patrol_waypoints, wheel_speeds
-from ledcomm.errors import ConfigError
-from swarm.config import EpisodeConfig, WorldConfig
+from ledcomm.errors import ConfigError, StateError
+from swarm.config import EpisodeConfig, WorldConfig, episode_from_dict
 from swarm.episode import load_channel
 from swarm.sensing import GeometricPerception
 from swarm.world import World2D
@@ -41,30 +47,41 @@ class WarehouseEnv(ParallelEnv):
 
     Args:
         config: episode configuration (`mode` must be oracle or channel; `duration_s`
-            sets the truncation horizon).
+            sets the truncation horizon), or a mapping for `episode_from_dict`.
         action_type: "behaviour" (Discrete) or "wheels" (Box).
         render_mode: None (no rendering).
 
     Raises:
-        ConfigError: camera mode, or an unknown action type.
+        ConfigError: not a configuration, camera mode, an unknown action type, or a render mode.
     """
 
     metadata = {"name": "ledcomm_warehouse_v0", "render_modes": [], "is_parallelizable": True}
 
     def __init__(self, config: EpisodeConfig | None = None, action_type: str = "behaviour",
                  render_mode: str | None = None) -> None:
-        config = config or EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=60.0)
+        if config is None:
+            config = EpisodeConfig(world=WorldConfig(robots=3, rats=2), duration_s=60.0)
+        elif isinstance(config, dict):
+            config = episode_from_dict(config)
+        if not isinstance(config, EpisodeConfig):
+            raise ConfigError(f"WarehouseEnv config: expected an EpisodeConfig, a mapping or None, "
+                              f"got {type(config).__name__}")
         if config.mode == "camera":
             raise ConfigError("WarehouseEnv supports mode oracle or channel (camera mode renders too slowly to learn)")
         if action_type not in ACTION_TYPES:
             raise ConfigError(f"action_type {action_type!r} unknown; allowed: {', '.join(ACTION_TYPES)}")
+        if render_mode is not None:
+            raise ConfigError(f"render_mode {render_mode!r} unsupported: WarehouseEnv renders nothing (use None; "
+                              "`ledcomm run` makes videos)")
         self.config = config
         self.action_type = action_type
         self.render_mode = render_mode
         self.possible_agents = [f"robot_{i}" for i in range(config.world.robots)]
         self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.max_steps = int(round(config.duration_s / config.frame_dt_s))
         self.world: World2D | None = None
+        self._episode_seeds: np.random.Generator | None = None  # draws the seed of each unseeded reset
         self._obs_spaces = {a: spaces.Box(-1.0, 1.0, shape=(OBS_SIZE,), dtype=np.float32) for a in self.possible_agents}
         self._act_spaces = {
             a: spaces.Discrete(len(ENV_BEHAVIOURS)) if action_type == "behaviour"
@@ -81,8 +98,22 @@ class WarehouseEnv(ParallelEnv):
         return self._act_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        cfg = self.config if seed is None else replace(self.config, seed=int(seed))
-        seeds = np.random.SeedSequence(cfg.seed).spawn(3)
+        """Start an episode: the one of `seed`, or one drawn from the last seed given (see the module docstring).
+
+        Raises:
+            ConfigError: `seed` is not None or an integer >= 0.
+        """
+        if seed is None and self._episode_seeds is not None:
+            seed = int(self._episode_seeds.integers(2**63))
+        else:
+            if seed is None:
+                seed = self.config.seed
+            elif isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ConfigError(f"reset: seed={seed!r} must be an integer >= 0 or None")
+            seed = int(seed)
+            self._episode_seeds = np.random.default_rng(seed)
+        cfg = self.config
+        seeds = np.random.SeedSequence(seed).spawn(3)
         self.rng_physics, self.rng_perception = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
         self.world = World2D(cfg.world, np.random.default_rng(seeds[0]))
         channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
@@ -103,7 +134,8 @@ class WarehouseEnv(ParallelEnv):
     def _observations(self) -> dict[str, np.ndarray]:
         w, c = self.world, self.world.config
         out = {}
-        for i, agent in enumerate(self.agents):
+        for agent in self.agents:
+            i = self._index[agent]
             obs = np.zeros(OBS_SIZE, dtype=np.float32)
             obs[0:5] = (w.battery[i], w.robot_pos[i, 0] / c.width_m, w.robot_pos[i, 1] / c.height_m,
                         math.cos(w.robot_yaw[i]), math.sin(w.robot_yaw[i]))
@@ -121,13 +153,35 @@ class WarehouseEnv(ParallelEnv):
             out[agent] = np.clip(obs, -1.0, 1.0)
         return out
 
+    def _checked(self, agent: str, action):
+        """`action` as `_wheels` takes it: a behaviour index, or a (left, right) pair of floats.
+
+        Raises:
+            ConfigError: the action is not in the agent's space (wheel speeds must also be finite).
+        """
+        space = self._act_spaces[agent]
+        if self.action_type == "behaviour":
+            if not isinstance(action, bool) and space.contains(action):
+                return int(action)
+            raise ConfigError(f"{agent} action {action!r} out of {space} "
+                              f"(0..{space.n - 1}: {', '.join(ENV_BEHAVIOURS)})")
+        try:
+            a = np.asarray(action)
+        except ValueError:  # a ragged nesting
+            a = None
+        if a is not None and a.shape == (2,) and a.dtype.kind in "iuf":
+            left, right = a.tolist()
+            if math.isfinite(left) and math.isfinite(right):  # beyond ±1 is clipped, as a motor driver does
+                return min(max(left, -1.0), 1.0), min(max(right, -1.0), 1.0)
+        raise ConfigError(f"{agent} action {action!r} is not a {space} action (two finite wheel speeds, "
+                          "left and right; beyond [-1, 1] they are clipped)")
+
     def _wheels(self, i: int, action) -> tuple[float, float]:
         cfg, w = self.config, self.world
         top = cfg.world.robot_speed_mps
         if self.action_type == "wheels":
-            a = np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0)
-            return (float(a[0]) * top, float(a[1]) * top)
-        name = ENV_BEHAVIOURS[int(action)]
+            return (action[0] * top, action[1] * top)
+        name = ENV_BEHAVIOURS[action]
         pose = (float(w.robot_pos[i, 0]), float(w.robot_pos[i, 1]), float(w.robot_yaw[i]))
         p = self.percepts[i]
         grain = p.of_kind("grain")
@@ -153,10 +207,31 @@ class WarehouseEnv(ParallelEnv):
         return wheel_speeds(pose, goal, obstacles, w.map, self.config.runtime, arrive_m=0.05)
 
     def step(self, actions: dict):
+        """Act, then advance one camera frame.
+
+        Args:
+            actions: agent → action for agents in `agents` (an agent left out keeps its last command).
+
+        Raises:
+            StateError: no episode yet, or it is over (call `reset()`).
+            ConfigError: `actions` is not a mapping, names an agent not in `agents`, or holds an
+                action outside that agent's space; nothing changes then.
+        """
+        if self.world is None:
+            raise StateError("step: no episode yet; call reset() first")
+        if not self.agents:
+            raise StateError("step: episode over; call reset()")
+        if not isinstance(actions, Mapping):
+            raise ConfigError(f"step: actions must be a mapping agent -> action, got {type(actions).__name__}")
+        live = set(self.agents)
+        foreign = [str(a) for a in actions if a not in live]
+        if foreign:
+            raise ConfigError(f"step: actions for {', '.join(foreign)}, not among the agents in play "
+                              f"({', '.join(self.agents)})")
+        checked = [(self._index[a], self._checked(a, action)) for a, action in actions.items()]
+        for i, action in checked:
+            self.commands[i] = self._wheels(i, action)
         cfg, w = self.config, self.world
-        for i, agent in enumerate(self.agents):
-            if agent in actions:
-                self.commands[i] = self._wheels(i, actions[agent])
         reward = 0.0
         for _ in range(cfg.steps_per_frame):
             report = w.step(cfg.physics_dt_s, self.commands, self.rng_physics)
@@ -169,11 +244,10 @@ class WarehouseEnv(ParallelEnv):
         truncated = self.steps >= self.max_steps
         observations = self._observations()
         rewards = {a: float(reward) for a in self.agents}
-        terminations = {a: bool(done) for a in self.agents}
-        truncations = {a: bool(truncated and not done) for a in self.agents}
+        terminations = {a: bool(done or not w.alive[self._index[a]]) for a in self.agents}
+        truncations = {a: bool(truncated and not terminations[a]) for a in self.agents}
         infos = {a: {"rats_left": int(w.rat_active.sum()), "grain_lost": float(w.grain_lost)} for a in self.agents}
-        if done or truncated:
-            self.agents = []
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from firmware.config import ArenaMap, grid_zones
 from ledcomm.errors import ConfigError
-from swarm.config import ANOMALY_KINDS, WorldConfig
+from swarm.config import ANOMALY_KINDS, GRAIN_MARGIN_M, LAYOUT_MARGIN_M, WorldConfig
 
 NO_ANOMALY = -1
 
@@ -297,8 +297,8 @@ class World2D:
         for _ in range(c.grain_stacks):
             for _try in range(200):
                 r = float(rng.uniform(*c.grain_radius_m))
-                x = float(rng.uniform(0.5 + r, c.width_m - 0.5 - r))
-                y = float(rng.uniform(0.5 + r, c.height_m - 0.5 - r))
+                x = float(rng.uniform(GRAIN_MARGIN_M + r, c.width_m - GRAIN_MARGIN_M - r))
+                y = float(rng.uniform(GRAIN_MARGIN_M + r, c.height_m - GRAIN_MARGIN_M - r))
                 clear = all(math.dist((x, y), s[:2]) > r + s[2] + 0.45 for s in stacks)
                 clear &= all(math.dist((x, y), ch) > r + 0.35 for ch in self.chargers)
                 if clear:
@@ -311,7 +311,8 @@ class World2D:
         x0, y0, x1, y1 = (zone.x0, zone.y0, zone.x1, zone.y1) if zone is not None else (0, 0, c.width_m, c.height_m)
         pt = ((x0 + x1) / 2, (y0 + y1) / 2)
         for _ in range(500):
-            pt = (float(rng.uniform(x0 + 0.2, x1 - 0.2)), float(rng.uniform(y0 + 0.2, y1 - 0.2)))
+            m = LAYOUT_MARGIN_M
+            pt = (float(rng.uniform(x0 + m, x1 - m)), float(rng.uniform(y0 + m, y1 - m)))
             if all(math.dist(pt, g[:2]) > g[2] + 0.2 for g in self.grain) and (
                 zone is not None or all(math.dist(pt, r) > clearance for r in getattr(self, "robot_pos", []))
             ):
@@ -330,11 +331,14 @@ class World2D:
             rng: wheel slip, rat wander and random anomalies.
 
         Raises:
-            ConfigError: `wheels` is not (N, 2).
+            ConfigError: `wheels` is not (N, 2) or not finite.
         """
         wheels = np.ascontiguousarray(wheels, dtype=float)
         if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
             raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
+        if not np.isfinite(wheels).all():  # the compiled step would carry NaN into every pose it touches
+            bad = np.flatnonzero(~np.isfinite(wheels).all(axis=1)).tolist()
+            raise ConfigError(f"wheels: non-finite speeds for robots {bad}: {wheels[bad].tolist()}")
         c, report = self.config, StepReport()
         self.time_s += dt
         self._anomalies(dt, rng, report)

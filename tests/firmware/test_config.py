@@ -20,6 +20,18 @@ class TestZone:
         with pytest.raises(ConfigError, match="zone.id=64"):
             Zone(64, 0, 0, 1, 1)
 
+    @pytest.mark.parametrize(
+        ("corners", "message"),
+        [
+            (("0", 0, 1, 1), r"zone\[2\].x0 must be a number, got '0'"),
+            ((0, 0, float("inf"), 1), r"zone\[2\].x1=inf out of range \[0.0, 50.0\]"),
+            ((0, float("nan"), 1, 1), r"zone\[2\].y0=nan out of range"),
+        ],
+    )
+    def test_bad_corner_values_name_the_corner(self, corners, message):
+        with pytest.raises(ConfigError, match=message):
+            Zone(2, *corners)
+
 
 class TestGridZones:
     @pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 10])
@@ -36,6 +48,11 @@ class TestGridZones:
     def test_too_many(self):
         with pytest.raises(ConfigError, match="n=65 out of range 1..64"):
             grid_zones(3, 3, 65)
+
+    @pytest.mark.parametrize("n", [2.5, "2", True])
+    def test_n_must_be_an_int(self, n):
+        with pytest.raises(ConfigError, match=f"zones: n={n!r} must be an int in 1..64"):
+            grid_zones(3, 3, n)
 
 
 class TestArenaMap:
@@ -54,6 +71,11 @@ class TestArenaMap:
         with pytest.raises(ConfigError, match=r"arena.chargers: \(5.0, 1.0\) lies outside"):
             ArenaMap(3.0, 3.0, grid_zones(3.0, 3.0, 1), ((5.0, 1.0),))
 
+    @pytest.mark.parametrize("chargers", [((1, 1, 1),), (1.0, 1.0), (("1", 1),)])
+    def test_charger_not_a_pair(self, chargers):
+        with pytest.raises(ConfigError, match=r"arena.chargers: each charger must be an \(x, y\) pair in metres"):
+            ArenaMap(3.0, 3.0, grid_zones(3.0, 3.0, 1), chargers)
+
     def test_duplicate_ids(self):
         z = Zone(0, 0, 0, 1, 1)
         with pytest.raises(ConfigError, match="ids must be unique"):
@@ -70,6 +92,7 @@ class TestRuntimeConfig:
         [
             ("max_speed_mps", 0.0, r"runtime.max_speed_mps=0.0 out of range \(0.0, 5.0\]"),
             ("low_battery", 1.5, r"runtime.low_battery=1.5 out of range"),
+            ("low_battery", 1.0, r"runtime.low_battery=1.0 out of range \(0.0, 1.0\)"),
             ("critical_battery", 0.5, r"runtime.critical_battery=0.5 out of range \[0.0, 0.25\]"),
             ("call_after_s", float("nan"), "runtime.call_after_s=nan"),
             ("memory", "big", "runtime.memory must be a number"),

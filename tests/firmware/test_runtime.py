@@ -1,5 +1,6 @@
 """Tests for firmware/runtime.py: one robot's loop on simulated devices."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -27,6 +28,43 @@ def robot(battery=1.0, policy="empathetic", robots=((1.0, 1.5, 0.0), (2.5, 2.5, 
     rt = Runtime(0, hw, world.map, 0, RuntimeConfig(**runtime), policy,
                  Agent(AgentConfig(empathy=policy == "empathetic")))
     return rt, world, hw, commands
+
+
+class Sensors:
+    """Battery, clock and odometry that read whatever a test sets (a faulty real robot)."""
+
+    def __init__(self, battery=0.8, t=0.0, at=(1.0, 1.5, 0.0)) -> None:
+        self.battery, self.t, self.at = battery, t, at
+
+    def level(self):
+        return self.battery
+
+    def charging(self) -> bool:
+        return False
+
+    def now(self):
+        return self.t
+
+    def pose(self):
+        return self.at
+
+
+def faulty(camera=None, **readings):
+    """A robot whose battery, clock and odometry are `Sensors(**readings)`."""
+    _, world, hw, commands = robot()
+    sensors = Sensors(**readings)
+    hw = dataclasses.replace(hw, battery=sensors, clock=sensors, odometry=sensors, camera=camera)
+    rt = Runtime(0, hw, world.map, 0, RuntimeConfig(), "empathetic", Agent(AgentConfig()))
+    return rt, sensors, commands
+
+
+def faults(record) -> list[dict]:
+    return [e for e in record.events if e["event"] in ("sensor_fault", "drive_fault", "perception_error")]
+
+
+class Camera:
+    def capture(self):
+        return np.zeros((8, 8, 3), np.uint8)
 
 
 def caller(signal=SignalType.CALL_FOR_HELP, bearing=0.3, distance=1.0):
@@ -71,6 +109,8 @@ class TestTick:
 
     def test_dead_battery_goes_dark(self):
         rt, _, hw, commands = robot(battery=0.0)
+        assert rt.tick(Percept()).behaviour != Behaviour.DEAD  # one zero reading may be a sag
+        assert not commands.any()  # no level known yet: it waits
         rec = rt.tick(Percept())
         assert rec.behaviour == Behaviour.DEAD and rec.shown is None
         assert hw.tower.frame == OFF_FRAME and rec.events == [{"event": "battery_depleted"}]
@@ -122,6 +162,112 @@ class TestDecisions:
         rec = rt.tick(Percept((weak,)))
         assert decode(hw.tower.frame) == Message(SignalType.RECHARGE_GRANTED, arg=1)
         assert 1 in rt.extra_zones and rec.decision.mode == "empathetic"
+
+
+class TestSensorFaults:
+    @pytest.mark.parametrize("bad", [(math.nan, 1.5, 0.0), (math.inf, 1.5, 0.0), (1.0, 1.5, math.nan), (1.0, 1.5),
+                                     None, ("1", 1.5, 0.0), np.zeros(3)])
+    def test_bad_pose_reuses_the_last_good_one(self, bad):
+        rt, sensors, commands = faulty()
+        good = rt.tick(Percept())
+        sensors.at = bad
+        rec = rt.tick(Percept())
+        assert faults(rec) == [{"event": "sensor_fault", "sensor": "odometry", "value": repr(bad)}]
+        assert rec.wheels == good.wheels and np.isfinite(commands).all() and commands.any()
+
+    def test_bad_pose_with_no_good_one_stops_the_wheels(self):
+        rt, _, commands = faulty(at=(math.inf, 1.5, 0.0))
+        rec = rt.tick(Percept((Observation("rat", 0.1, 0.3),)))
+        assert rec.wheels == (0.0, 0.0) and not commands.any() and rec.state is None
+        assert faults(rec) == [{"event": "sensor_fault", "sensor": "odometry", "value": "(inf, 1.5, 0.0)"}]
+        assert rt.tick(None).wheels == (0.0, 0.0)  # every tick until odometry recovers
+
+    @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 1.5, -0.1, None, "0.5", True])
+    def test_bad_battery_reuses_the_last_good_level(self, bad):
+        rt, sensors, _ = faulty(battery=0.8)
+        good = rt.tick(Percept())
+        sensors.battery, sensors.t = bad, 0.25
+        rec = rt.tick(Percept())
+        assert faults(rec) == [{"event": "sensor_fault", "sensor": "battery", "value": repr(bad)}]
+        assert rec.state == good.state and rec.behaviour == Behaviour.PATROL and not rt.dead
+
+    def test_bad_battery_with_no_good_level_stops_the_wheels(self):
+        rt, _, commands = faulty(battery=math.nan)
+        rec = rt.tick(Percept())
+        assert rec.wheels == (0.0, 0.0) and not commands.any()
+        assert [e["sensor"] for e in faults(rec)] == ["battery"]
+
+    @pytest.mark.parametrize("bad", [math.nan, math.inf, 4.0, None, "5"])
+    def test_bad_or_backward_clock_reuses_the_last_good_time(self, bad):
+        rt, sensors, _ = faulty(t=5.0)
+        rt.tick(Percept())
+        sensors.t = bad
+        rec = rt.tick(Percept())
+        assert rec.t == 5.0 and faults(rec) == [{"event": "sensor_fault", "sensor": "clock", "value": repr(bad)}]
+
+    def test_good_readings_raise_no_fault(self):
+        rt, sensors, _ = faulty(t=np.float64(1.0), battery=np.float32(0.5), at=(np.float64(1.0), 1.5, 0))
+        assert faults(rt.tick(Percept())) == []
+
+    def test_one_empty_reading_is_not_death(self):
+        rt, sensors, _ = faulty(battery=0.6)
+        good = rt.tick(Percept())
+        sensors.battery = 0.0
+        rec = rt.tick(Percept())
+        assert not rt.dead and rec.state == good.state  # the last level is kept
+        sensors.battery = 0.6
+        rt.tick(Percept())
+        sensors.battery = 0.0
+        rt.tick(Percept())
+        assert not rt.dead  # the two zeros were not in a row
+        rec = rt.tick(Percept())
+        assert rt.dead and rec.events == [{"event": "battery_depleted"}]
+
+    def test_never_drives_on_a_non_finite_speed(self):
+        rt, _, commands = faulty()
+        rat = Observation("rat", 0.1, 1.0)
+        object.__setattr__(rat, "distance_m", math.inf)  # a percept that slipped past validation
+        rec = rt.tick(Percept((rat,)))
+        assert rec.wheels == (0.0, 0.0) and not commands.any()
+        assert [e["event"] for e in faults(rec)] == ["drive_fault"]
+
+    def test_non_finite_grain_distance_is_refused(self):
+        with pytest.raises(StateError, match="distance_m inf must be finite"):
+            GrainReading(0.0, math.inf, 0.5)
+
+
+class TestStep:
+    def test_ticks_on_a_percept(self):
+        rt, *_ = faulty(camera=Camera())
+        rec = rt.step(lambda img: Percept((Observation("rat", 0.1, 0.3),)))
+        assert rec.behaviour == Behaviour.CHASE and faults(rec) == []
+
+    def test_perception_that_throws_ticks_on_the_last_percept(self):
+        rt, *_ = faulty(camera=Camera())
+        rt.step(lambda img: Percept((Observation("rat", 0.1, 0.3),)))
+
+        def broken(img):
+            raise RuntimeError("camera unplugged")
+
+        rec = rt.step(broken)
+        assert rec.events[0] == {"event": "perception_error", "error": "RuntimeError: camera unplugged"}
+        assert rec.behaviour == Behaviour.CHASE
+
+    def test_capture_that_throws_is_a_perception_error(self):
+        class Unplugged:
+            def capture(self):
+                raise OSError("no camera")
+
+        rt, *_ = faulty(camera=Unplugged())
+        rec = rt.step(lambda img: Percept())
+        assert faults(rec) == [{"event": "perception_error", "error": "OSError: no camera"}]
+        assert rec.behaviour == Behaviour.PATROL
+
+    def test_perceive_returning_no_percept_is_a_perception_error(self):
+        rt, *_ = faulty(camera=Camera())
+        rec = rt.step(lambda img: [1, 2])
+        error = "TypeError: perceive returned list, not a Percept"
+        assert faults(rec) == [{"event": "perception_error", "error": error}]
 
 
 class TestErrors:

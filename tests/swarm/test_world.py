@@ -55,6 +55,14 @@ class TestKinematics:
             w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
         assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
 
+    @pytest.mark.parametrize("wheels", [[[np.nan, 0.2]], [[np.inf, np.inf]]])
+    def test_non_finite_wheels_are_refused_before_anything_moves(self, wheels):
+        w = world()
+        before = (w.robot_pos.copy(), w.time_s)
+        with pytest.raises(ConfigError, match=r"wheels: non-finite speeds for robots \[0\]"):
+            w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
+        assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
+
 
 class TestCollisions:
     def test_wall_stops_robot(self):
