@@ -9,13 +9,13 @@ always keeps its own action).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from agent.decision import Decision, check_rule, decide, signal_states
+from agent.decision import Decision, as_signals, check_rule, decide, signal_states
 from agent.fuzzify import FuzzifyParams, Readings, fuzzify
 from agent.knowledge import INITIAL_KNOWLEDGE, INITIAL_REWARDS
 from agent.learning import DEFAULT_GOAL_WEIGHTS, Evaluation, Learner, check_goal_weights
@@ -200,7 +200,7 @@ class Agent:
         """r(·) of one state or a batch under this agent's knowledge."""
         return self.memory.reward(state)
 
-    def decide(self, own: FuzzyState, signals: Sequence[Message | FuzzyState] = ()) -> Decision:
+    def decide(self, own: FuzzyState, signals: Iterable[Message | FuzzyState] = ()) -> Decision:
         """Egoistic or empathetic, given the own state and the incoming signals.
 
         Signals are evaluated with this agent's own knowledge; argument signals are
@@ -208,9 +208,11 @@ class Agent:
         the decision is always egoistic.
 
         Raises:
+            TypeError: `signals` is one signal or not an iterable (see `agent.decision.as_signals`).
             StateError: a malformed state or signal.
         """
         self.observe(own)
+        signals = as_signals(signals)
         if self.config.empathy:
             decision = decide(
                 own, signals, self.memory.states, self.memory.rewards, self.config.rule, self.memory.measure_fn

@@ -52,7 +52,7 @@ def check_similarity(
         AssertionError: a law does not hold (the message shows a counterexample).
         ConfigError: unknown measure name or bad `p`.
     """
-    fn = get_measure(measure, p)
+    fn = measure if callable(measure) else get_measure(measure, p)  # raw: a broken law fails here, not the guard
     rng = np.random.default_rng(seed)
     a = rng.random((trials, n))
     b = rng.random((trials + 1, n))

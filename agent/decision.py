@@ -13,7 +13,7 @@ with, so they are skipped (their reward is reported as None) and never chosen.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,22 +117,38 @@ class Decision:
         )
 
 
-def signal_states(signals: Sequence[FuzzyState | Message]) -> tuple[np.ndarray, list[int]]:
+def as_signals(signals: Iterable[FuzzyState | Message]) -> tuple[FuzzyState | Message, ...]:
+    """The incoming signals as a tuple (a list, tuple or any other iterable of them; a tuple is returned as is).
+
+    Raises:
+        TypeError: one `FuzzyState` / `Message` instead of a collection of them, or not an iterable.
+    """
+    if isinstance(signals, (FuzzyState, Message)):
+        raise TypeError(f"signals: expected a list of FuzzyState / Message, got one {type(signals).__name__}; "
+                        "wrap it in a list")
+    try:
+        return tuple(signals)
+    except TypeError:
+        raise TypeError(f"signals: expected a list of FuzzyState / Message, got {type(signals).__name__}") from None
+
+
+def signal_states(signals: Iterable[FuzzyState | Message]) -> tuple[np.ndarray, list[int]]:
     """The broadcast states of the state-carrying signals.
 
     Args:
-        signals: `FuzzyState`s and / or `Message`s.
+        signals: `FuzzyState`s and / or `Message`s (see `as_signals`).
 
     Returns:
         (float64 (k, 9) states, their k indices into `signals`); argument signals are
         left out.
 
     Raises:
+        TypeError: `signals` is not a collection of signals (see `as_signals`).
         StateError: a signal that is neither a `FuzzyState` nor a `Message`.
     """
     rows: list[np.ndarray] = []
     indices: list[int] = []
-    for i, signal in enumerate(signals):
+    for i, signal in enumerate(as_signals(signals)):
         if isinstance(signal, FuzzyState):
             rows.append(signal.broadcast)
         elif isinstance(signal, Message):
@@ -148,7 +164,7 @@ def signal_states(signals: Sequence[FuzzyState | Message]) -> tuple[np.ndarray, 
 
 def decide(
     own_state,
-    signals: Sequence[FuzzyState | Message],
+    signals: Iterable[FuzzyState | Message],
     knowledge,
     rewards,
     rule: str = "first",
@@ -159,7 +175,8 @@ def decide(
 
     Args:
         own_state: the agent's state A: a `FuzzyState` or 9 broadcast degrees.
-        signals: incoming signals (`FuzzyState` or `Message`); argument signals are skipped.
+        signals: incoming signals (`FuzzyState` or `Message`, in a list or any iterable);
+            argument signals are skipped.
         knowledge: the agent's own knowledge states (m, 9).
         rewards: their rewards (m,).
         rule: "first" (the source model: the first state signal) or "best" (the state
@@ -171,13 +188,16 @@ def decide(
         The `Decision`; egoistic when no state signal came in or r(A) ≥ r(B).
 
     Raises:
-        StateError: malformed state, signal or knowledge.
+        TypeError: `signals` is one signal or not an iterable (see `as_signals`).
+        StateError: malformed state, signal or knowledge, or a custom measure returning
+            values outside [0, 1].
         ConfigError: unknown rule or measure.
     """
     check_rule(rule)
     own, single = as_queries(own_state)
     if not single:
         raise StateError(f"own state: needs one state of 9 values, got shape {own.shape}")
+    signals = as_signals(signals)
     states, indices = signal_states(signals)
     values = reward(np.vstack([own, states]), knowledge, rewards, measure, p)
     r_own, r_evaluated = float(values[0]), values[1:]

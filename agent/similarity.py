@@ -25,7 +25,7 @@ from functools import partial
 import numpy as np
 
 from agent.state import as_matrix, as_queries
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, StateError
 
 Measure = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """A pairwise similarity: (B, n) queries × (m, n) states → (B, m) in [0, 1]."""
@@ -157,19 +157,56 @@ def check_order(p: float) -> float:
     return order
 
 
+class CheckedMeasure:
+    """A custom pairwise measure whose every result is checked against the `Measure` contract.
+
+    The shipped measures are trusted (their axioms are tested), so only custom callables
+    pay for the check: one pass over each (B, m) block.
+
+    Args:
+        fn: the custom measure.
+    """
+
+    def __init__(self, fn: Measure):
+        self.fn = fn
+        self.name = getattr(fn, "__name__", type(fn).__name__)
+
+    def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """`fn(a, b)`, checked.
+
+        Raises:
+            StateError: a result not of shape (B, m), or a value that is not finite in [0, 1];
+                the message names the measure.
+        """
+        s = np.asarray(self.fn(a, b), dtype=np.float64)
+        if s.shape != (a.shape[0], b.shape[0]):
+            raise StateError(f"measure {self.name}: must return shape (B, m) = {(a.shape[0], b.shape[0])}, "
+                             f"got {s.shape}")
+        ok = (s >= 0.0) & (s <= 1.0)  # NaN fails both
+        if not ok.all():
+            raise StateError(f"measure {self.name}: similarity {s[~ok][0]} is not a finite value in [0, 1]")
+        return s
+
+
+def _shipped(fn: Callable) -> bool:
+    """True for the measures of `SIMILARITIES`, also as the `partial` that `get_measure` makes of minkowski."""
+    return any(fn is f for f in SIMILARITIES.values()) or (isinstance(fn, partial) and fn.func is minkowski)
+
+
 def get_measure(measure: str | Measure = "source", p: float = 2.0) -> Measure:
     """Resolve a measure name (or a custom pairwise callable) to a pairwise function.
 
     Args:
         measure: a key of `SIMILARITIES`, or a callable following the `Measure`
-            contract (check it once with `agent.check.check_similarity`).
+            contract (check it once with `agent.check.check_similarity`); a custom one is
+            wrapped in `CheckedMeasure`, so a value outside [0, 1] raises `StateError`.
         p: Minkowski order, used only by "minkowski".
 
     Raises:
         ConfigError: unknown name (the message lists the allowed ones) or bad `p`.
     """
     if callable(measure):
-        return measure
+        return measure if _shipped(measure) or isinstance(measure, CheckedMeasure) else CheckedMeasure(measure)
     if measure not in SIMILARITIES:
         raise ConfigError(f"measure {measure!r}: unknown; allowed: {', '.join(SIMILARITIES)}")
     if measure == "minkowski":

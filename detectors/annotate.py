@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from detectors.types import Observation
-from ledcomm.frame import LedFrame
+from detectors.types import ImageError, Observation, is_integer
+from ledcomm.errors import ConfigError
+from ledcomm.frame import LedFrame, as_frame
 from ledcomm.palette import PALETTE
 
 _KIND_COLOURS = {"robot": (255, 255, 255), "rat": (255, 80, 80), "grain": (230, 200, 60), "charger": (80, 200, 255)}
@@ -26,19 +27,36 @@ def _swatches(img: np.ndarray, frame: LedFrame, x: int, y: int, size: int) -> No
         cv2.rectangle(img, (x, y + r * size), (x + size - 1, y + (r + 1) * size - 2), colour, -1)
 
 
+def _check_scale(scale: int) -> None:
+    if not is_integer(scale) or scale < 1:
+        raise ConfigError(f"annotate scale {scale!r}: must be an integer >= 1")
+
+
 def annotate_crop(crop: np.ndarray, frame: LedFrame, label: str, scale: int = 4) -> np.ndarray:
     """The crop enlarged `scale` times, the row colours read beside it and `label` below.
 
     Args:
         crop: uint8 (H, W, 3) RGB.
-        frame: the rows read.
+        frame: the rows read (an `LedFrame` or 8 symbols).
         label: one line (the message, or why decoding failed).
+        scale: enlargement, an integer >= 1.
 
     Returns:
         uint8 RGB image.
+
+    Raises:
+        ImageError: the crop is not one uint8 RGB image (`detectors.led_decoder.prepare_crops`).
+        ConfigError: a bad scale.
     """
     import cv2
 
+    from detectors.led_decoder import prepare_crops
+
+    _check_scale(scale)
+    crops = prepare_crops(crop)
+    if len(crops) != 1:
+        raise ImageError(f"annotate_crop draws one crop (H, W, 3), got a batch of {len(crops)}")
+    crop, frame, label = crops[0], as_frame(frame), str(label)
     h, w = crop.shape[:2]
     big = cv2.resize(crop, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
     row = max(8, h * scale // 10)
@@ -56,15 +74,35 @@ def annotate_frame(image: np.ndarray, observations: list[Observation], scale: in
 
     Robots show their row colours, decoded message (or the failure) and distance; rats,
     grain and chargers their kind and distance.
+
+    Args:
+        image: uint8 RGB (H, W, 3), the frame the observations were made in.
+        observations: that one frame's `Observation`s (`Perception.perceive(...)[0]`).
+        scale: enlargement, an integer >= 1.
+
+    Raises:
+        ImageError: the image is not one uint8 RGB frame (`detectors.detector.prepare_frame`).
+        ConfigError: observations not one frame's list of `Observation`s, or a bad scale.
     """
     import cv2
 
+    from detectors.detector import prepare_frame
+
+    _check_scale(scale)
+    image = prepare_frame(image)
+    for i, ob in enumerate(observations):
+        if isinstance(ob, (list, tuple)):
+            raise ConfigError("observations must be one frame's list, e.g. perceive(...)[0], not one list per frame")
+        if not isinstance(ob, Observation):
+            raise ConfigError(f"observations[{i}] must be an Observation, got {type(ob).__name__}")
     h, w = image.shape[:2]
     out = cv2.resize(image, (w * scale, h * scale), interpolation=cv2.INTER_LINEAR)
     for ob in observations:
         if ob.box is None:
             continue
-        x1, y1, x2, y2 = (int(round(v * scale)) for v in ob.box)
+        # clipped to just outside the image: cv2 takes 32-bit coordinates only
+        x1, y1, x2, y2 = (int(round(min(max(v, -1.0), lim + 1.0) * scale))
+                          for v, lim in zip(ob.box, (w, h, w, h), strict=True))
         if ob.kind == "robot":
             ok = ob.message is not None
             colour = (60, 255, 60) if ok else (255, 60, 60)

@@ -21,7 +21,7 @@ import numpy as np
 
 from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
-from ledcomm.errors import ConfigError, DatasetError, WeightsError
+from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError
 from sim_render.classes import CLASS_NAMES
 
 DEFAULT_IMGSZ = 320
@@ -54,6 +54,33 @@ def prepare_frames(frames) -> list[np.ndarray]:
         if f.shape[0] < 8 or f.shape[1] < 8:
             raise ImageError(f"frame {i} is empty or too small ({f.shape[1]}x{f.shape[0]}; at least 8x8)")
         out.append(np.ascontiguousarray(f))
+    return out
+
+
+def prepare_frame(frame) -> np.ndarray:
+    """Check one camera frame: uint8 RGB (H, W, 3), as `prepare_frames` checks each of a batch.
+
+    Raises:
+        ImageError: a batch, wrong dtype, grayscale, not 3 channels, or empty.
+    """
+    frame = np.asarray(frame)
+    if frame.ndim == 4:
+        raise ImageError(f"one frame (H, W, 3) expected, got a batch of shape {frame.shape}")
+    return prepare_frames(frame)[0]
+
+
+def check_onnx_output(source: Path, out: Path, what: str) -> Path:
+    """The file an ONNX export is to write, checked before the work: an `.onnx` that is not its source weights.
+
+    Raises:
+        OutputError: `out` does not end in `.onnx`, is the source itself, or cannot be written
+            (`ledcomm.atomic.check_output_file`).
+    """
+    from ledcomm.atomic import check_output_file
+
+    out = check_output_file(out, what, (".onnx",))
+    if out.resolve() == Path(source).resolve():
+        raise OutputError(f"{what} {out} is the weights being exported; give another .onnx file")
     return out
 
 
@@ -483,16 +510,18 @@ def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT
     compares the raw head outputs (boxes in pixels, class scores).
 
     Args:
+        out: the `.onnx` to write (default: beside `pt`); never `pt` itself.
         half_weights: store the weights as float16 (see `store_weights_half`; ~5 MB instead
             of ~10 MB for yolo11n); the tolerance is then 10 × `atol`.
 
     Raises:
+        OutputError: `out` is not an `.onnx` file, or is `pt` (refused before any work).
         WeightsError: outputs differ by more than `atol` (scores) / `atol × imgsz` (box pixels).
     """
     import torch
 
+    out = check_onnx_output(pt, Path(out) if out is not None else Path(pt).with_suffix(".onnx"), "detector ONNX export")
     det = UltralyticsDetector(pt, imgsz=imgsz, device="cpu")
-    out = Path(out) if out is not None else Path(pt).with_suffix(".onnx")
     with tempfile.TemporaryDirectory(prefix=".export-", dir=out.parent if out.parent.exists() else None) as tmp:
         staged_pt = Path(tmp) / "model.pt"
         shutil.copyfile(det.path, staged_pt)

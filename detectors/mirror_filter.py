@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from detectors.decoder_config import config_path
-from detectors.detector import Detector
+from detectors.detector import Detector, check_onnx_output, prepare_frame
+from detectors.types import is_box, overlaps_frame
 from ledcomm.atomic import atomic_path, atomic_write_text
 from ledcomm.errors import ConfigError, WeightsError
 from sim_render.classes import LED_TOWER, ROBOT
@@ -152,7 +153,30 @@ class MirrorFilter:
         return e[:, 1] / e.sum(axis=1)
 
     def probability(self, frame: np.ndarray, boxes: np.ndarray, classes: np.ndarray) -> np.ndarray:
-        """(K,) probability that each box of `frame` is a mirror image."""
+        """(K,) probability that each box of `frame` is a mirror image.
+
+        Args:
+            frame: uint8 RGB (H, W, 3).
+            boxes: (K, 4) xyxy pixels, finite, x1 < x2, y1 < y2, each at least partly inside the frame.
+            classes: (K,) class indices.
+
+        Raises:
+            ImageError: the frame is not uint8 RGB (`detectors.detector.prepare_frame`).
+            ConfigError: a box is malformed or outside the frame, or classes do not match the boxes.
+        """
+        frame = prepare_frame(frame)
+        h, w = frame.shape[:2]
+        boxes, classes = np.asarray(boxes, np.float64), np.asarray(classes)
+        if boxes.size == 0:
+            boxes = boxes.reshape(0, 4)
+        if boxes.ndim != 2 or boxes.shape[1] != 4:
+            raise ConfigError(f"mirror filter boxes of shape {boxes.shape}: (K, 4) xyxy pixels expected")
+        if classes.shape != (len(boxes),):
+            raise ConfigError(f"mirror filter classes of shape {classes.shape} for {len(boxes)} boxes: one class each")
+        for k, box in enumerate(boxes.tolist()):
+            if not (is_box(box) and overlaps_frame(box, w, h)):
+                raise ConfigError(f"mirror filter box {k} {box}: must be finite, x1 < x2, y1 < y2, and at least "
+                                  f"partly inside the {w}x{h} frame")
         return self.crop_probability(box_crops(frame, boxes, classes, self.config))
 
     def keep(self, frames: list[np.ndarray], found: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> list:
@@ -207,18 +231,21 @@ def export_mirror_onnx(weights: Path, out: Path | None = None, atol: float = 1e-
 
     Args:
         weights: `NAME.safetensors`.
-        out: the `.onnx` (default: beside the weights); its config JSON is written beside it.
+        out: the `.onnx` (default: beside the weights; never the weights themselves); its config JSON is
+            written beside it.
         atol: largest allowed difference of the logits on 32 seeded random crops.
 
     Raises:
+        OutputError: `out` is not an `.onnx` file, or is `weights` (refused before any work).
         WeightsError: the export disagrees with torch by more than `atol`.
     """
     import warnings
 
     import torch
 
+    out = check_onnx_output(weights, Path(out) if out is not None else Path(weights).with_suffix(".onnx"),
+                            "mirror filter ONNX export")
     flt = load_mirror_filter(weights)
-    out = Path(out) if out is not None else Path(weights).with_suffix(".onnx")
     size = flt.config.size
     crops = np.random.default_rng(0).random((32, 4, size, size), dtype=np.float32)
     with atomic_path(out, suffix=".tmp.onnx") as tmp:

@@ -9,12 +9,13 @@ from __future__ import annotations
 import json
 import os
 import warnings
+from abc import abstractmethod
 from pathlib import Path
 
 import numpy as np
 
 from detectors.decoder_config import DecoderConfig, config_path, read_config
-from detectors.led_decoder import LedDecoder
+from detectors.led_decoder import LedDecoder, prepare_crops
 from detectors.onnx_session import open_session, store_weights_half
 from ledcomm.atomic import atomic_write_bytes
 from ledcomm.errors import WeightsError
@@ -76,7 +77,29 @@ def load_network(path: Path):
     return load_state(build_network(config), path, "decoder weights")
 
 
-class TorchDecoder(LedDecoder):
+class _NetworkDecoder(LedDecoder):
+    """What the torch and ONNX Runtime decoders share: probabilities are the softmax of `logits`."""
+
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """Raw logits (N, 8, 7) float32 of crops as `predict_proba` takes them (checked, resized to the input size).
+
+        Raises:
+            ImageError: not uint8 RGB, or empty images (`prepare_crops`).
+        """
+        batch = prepare_crops(crops, self.input_size)
+        if len(batch) == 0:
+            return np.zeros((0, N_ROWS, N_CLASSES), np.float32)
+        return self._logits(batch)
+
+    @abstractmethod
+    def _logits(self, crops: np.ndarray) -> np.ndarray:
+        """Raw logits (N, 8, 7) for checked crops (N, H, W, 3) uint8 of the input size, N >= 1."""
+
+    def _predict(self, crops: np.ndarray) -> np.ndarray:
+        return _softmax(self._logits(crops))
+
+
+class TorchDecoder(_NetworkDecoder):
     """A `cnn` / `vgg16` network run in torch (CPU, or the GPU when asked)."""
 
     def __init__(self, net, device: str = "cpu", batch_size: int = 256) -> None:
@@ -92,8 +115,7 @@ class TorchDecoder(LedDecoder):
         """Load from `NAME.safetensors` + `NAME.json` (see `load_network`)."""
         return cls(load_network(path), device=device)
 
-    def logits(self, crops: np.ndarray) -> np.ndarray:
-        """Raw logits (N, 8, 7) for checked crops of the input size."""
+    def _logits(self, crops: np.ndarray) -> np.ndarray:
         import torch
 
         from detectors.cnn import crops_to_tensor
@@ -105,11 +127,8 @@ class TorchDecoder(LedDecoder):
                 out.append(self.net(x).float().cpu().numpy())
         return np.concatenate(out)
 
-    def _predict(self, crops: np.ndarray) -> np.ndarray:
-        return _softmax(self.logits(crops))
 
-
-class OnnxDecoder(LedDecoder):
+class OnnxDecoder(_NetworkDecoder):
     """A network decoder run by ONNX Runtime: what the robot uses (no torch)."""
 
     def __init__(self, path: Path, threads: int | None = None) -> None:
@@ -123,13 +142,9 @@ class OnnxDecoder(LedDecoder):
         self.geometry = config.crop_geometry
         self.config = config
 
-    def logits(self, crops: np.ndarray) -> np.ndarray:
-        """Raw logits (N, 8, 7) for checked crops of the input size."""
+    def _logits(self, crops: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(crops.transpose(0, 3, 1, 2), dtype=np.float32)
         return self.session.run(None, {self.input_name: x})[0]
-
-    def _predict(self, crops: np.ndarray) -> np.ndarray:
-        return _softmax(self.logits(crops))
 
 
 def export_onnx(
@@ -140,7 +155,8 @@ def export_onnx(
 
     Args:
         weights: `NAME.safetensors`.
-        out: target `.onnx` (default: beside the weights); its config JSON is written beside it.
+        out: target `.onnx` (default: beside the weights; never the weights themselves); its config
+            JSON is written beside it.
         check_crops: uint8 (N, H, W, 3) crops to compare on; default: 16 seeded random crops.
         atol: largest allowed absolute difference of logits.
         half_weights: store the weights as float16 (`onnx_session.store_weights_half`, half
@@ -151,12 +167,16 @@ def export_onnx(
         The ONNX path.
 
     Raises:
+        OutputError: `out` is not an `.onnx` file, or is `weights` (refused before any work).
         WeightsError: the exported model disagrees with torch by more than `atol`.
     """
     import torch
 
+    from detectors.detector import check_onnx_output
+
+    out = check_onnx_output(weights, Path(out) if out is not None else Path(weights).with_suffix(".onnx"),
+                            "decoder ONNX export")
     net = load_network(weights)
-    out = Path(out) if out is not None else Path(weights).with_suffix(".onnx")
     h, w = net.config.input_size
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.onnx")

@@ -23,7 +23,7 @@ import numpy as np
 from datasets.crops import CropGeometry, complete_clipped_box, cut_edges
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
-from detectors.types import OBSERVATION_KINDS, Detection, Observation
+from detectors.types import OBSERVATION_KINDS, Detection, Observation, is_integer, is_real, overlaps_frame
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, DecodeError, WeightsError
 from ledcomm.frame import LedFrame
@@ -156,12 +156,13 @@ class TemporalFilter:
     _next_id: int = field(default=0, repr=False)
 
     def __post_init__(self) -> None:
-        if self.k < 1:
-            raise ConfigError(f"temporal filter k {self.k}: must be >= 1")
+        if not is_integer(self.k) or self.k < 1:
+            raise ConfigError(f"temporal filter k {self.k!r}: must be an integer >= 1")
         if not 0.0 < self.min_iou <= 1.0:
             raise ConfigError(f"temporal filter min_iou {self.min_iou}: must be in (0, 1]")
-        if self.max_missed < 0:
-            raise ConfigError(f"temporal filter max_missed {self.max_missed}: must be >= 0")
+        if not is_integer(self.max_missed) or self.max_missed < 0:
+            raise ConfigError(f"temporal filter max_missed {self.max_missed!r}: must be an integer >= 0")
+        self.k, self.max_missed = int(self.k), int(self.max_missed)
 
     def reset(self) -> None:
         """Forget every track."""
@@ -239,16 +240,18 @@ class Perception:
     """Camera frames (one per robot) → `Observation`s of the robots, rats, grain and chargers in view.
 
     Args:
-        detector: a `detectors.detector.Detector` or a weights path; None: the shipped detector.
+        detector: a `detectors.detector.Detector` or a weights path; None: the shipped detector
+            (named by its path too, it keeps the shipped mirror-image filter: `load_default_detector`).
         decoder: an `LedDecoder`, a decoder name (`cnn`, `vgg16`, `classical`) or a weights
             path; None: the shipped cnn.
-        camera: intrinsics and mounting of the cameras (all robots share one model).
+        camera: intrinsics and mounting of the cameras (all robots share one model); its
+            width and height must be the frames' (`CameraModel(width=..., height=...)`).
         tower_height_m: height of the 8-row LED band (prototype 1: 0.08 m, prototype 2: 0.048 m).
         tower_radius_m: radius of the LED tower (metres): a tower's range is taken to its axis,
             the robot's centre, not to its near side.
         conf: detection confidence threshold, in [0, 1].
-        temporal_k: frames the per-neighbour filter votes over (1: no filter).
-        min_tower_px: towers shorter than this (pixels) are reported without being decoded.
+        temporal_k: frames the per-neighbour filter votes over, an integer >= 1 (1: no filter).
+        min_tower_px: towers shorter than this (pixels, >= 0) are reported without being decoded.
         min_row_confidence: rows read with less confidence count as not visible (a lone one
             in its frame excepted, see `read_symbols`), so the frame fails to decode rather
             than risk a wrong message (see `MIN_ROW_CONFIDENCE`).
@@ -259,18 +262,28 @@ class Perception:
                  conf: float = 0.25,
                  temporal_k: int = 1, min_tower_px: float = 6.0,
                  min_row_confidence: float = MIN_ROW_CONFIDENCE) -> None:
+        from detectors.detector import Detector
         from detectors.shipped import load_decoder, load_default_detector
 
-        if not 0.0 <= conf <= 1.0:
-            raise ConfigError(f"perception conf {conf} out of [0, 1]")
-        if not tower_height_m > 0:
-            raise ConfigError(f"tower_height_m {tower_height_m} must be > 0")
-        if not 0.0 <= tower_radius_m < 1.0:
-            raise ConfigError(f"tower_radius_m {tower_radius_m} out of [0, 1)")
-        if not 0.0 <= min_row_confidence <= 1.0:
-            raise ConfigError(f"perception min_row_confidence {min_row_confidence} out of [0, 1]")
+        if not is_real(conf) or not 0.0 <= conf <= 1.0:
+            raise ConfigError(f"perception conf {conf!r} out of [0, 1]")
+        if not is_real(tower_height_m) or not tower_height_m > 0:
+            raise ConfigError(f"tower_height_m {tower_height_m!r} must be a finite number > 0")
+        if not is_real(tower_radius_m) or not 0.0 <= tower_radius_m < 1.0:
+            raise ConfigError(f"tower_radius_m {tower_radius_m!r} out of [0, 1)")
+        if not is_real(min_row_confidence) or not 0.0 <= min_row_confidence <= 1.0:
+            raise ConfigError(f"perception min_row_confidence {min_row_confidence!r} out of [0, 1]")
+        if not is_integer(temporal_k) or temporal_k < 1:
+            raise ConfigError(f"perception temporal_k {temporal_k!r}: must be an integer >= 1 (1: no temporal filter)")
+        if not is_real(min_tower_px) or min_tower_px < 0:
+            raise ConfigError(f"perception min_tower_px {min_tower_px!r}: must be a finite number >= 0")
+        if not isinstance(camera, CameraModel):
+            raise ConfigError(f"perception camera must be a CameraModel, got {type(camera).__name__}")
         if detector is None or isinstance(detector, (str, Path)):
             detector = load_default_detector(None if detector is None else Path(detector))
+        elif not isinstance(detector, Detector):
+            raise ConfigError(f"perception detector must be a Detector, a weights path or None, got "
+                              f"{type(detector).__name__}")
         if decoder is None:
             decoder = load_decoder("cnn")
         elif isinstance(decoder, str) and decoder in ("cnn", "classical"):
@@ -284,13 +297,16 @@ class Perception:
                 raise ConfigError(f"decoder {str(decoder)!r}: expected cnn, classical, or a weights file "
                                   "(.safetensors, .onnx, or a classical thresholds .json)")
             decoder = load_decoder("classical" if path.suffix == ".json" else _arch_of(path), weights=path)
+        elif not isinstance(decoder, LedDecoder):
+            raise ConfigError(f"perception decoder must be an LedDecoder, a decoder name, a weights path or None, "
+                              f"got {type(decoder).__name__}")
         self.detector = detector
         self.decoder = decoder
         self.camera = camera
         self.tower_height_m = tower_height_m
         self.tower_radius_m = tower_radius_m
         self.conf = conf
-        self.temporal_k = temporal_k
+        self.temporal_k = int(temporal_k)
         self.min_tower_px = min_tower_px
         self.min_row_confidence = min_row_confidence
         self._filters: dict[int, TemporalFilter] = {}
@@ -313,27 +329,41 @@ class Perception:
         """Observations for each frame.
 
         Args:
-            frames: uint8 RGB (H, W, 3), (N, H, W, 3), or a list of frames (one per robot).
+            frames: uint8 RGB (H, W, 3), (N, H, W, 3), or a list of frames (one per robot), each
+                of the camera model's size.
             stream_ids: which camera each frame comes from (for the temporal filter);
                 default 0..N-1.
             detections: `detect(frames)` already run (e.g. frame by frame while the next
-                frame renders); None runs it here.
+                frame renders): one list of `Detection`s per frame, each box at least partly
+                inside its frame; None runs it here.
 
         Returns:
             one list of `Observation`s per frame.
+
+        Raises:
+            ImageError: a frame is not uint8 RGB (`prepare_frames`).
+            ConfigError: a frame's size is not the camera model's; malformed `stream_ids` or
+                `detections`.
         """
         from datasets.crops import crop_tower
         from detectors.detector import prepare_frames
 
         frames = prepare_frames(frames)
+        cam = self.camera
+        for f, frame in enumerate(frames):
+            if frame.shape[:2] != (cam.height, cam.width):
+                h, w = frame.shape[:2]
+                raise ConfigError(f"frame {f} is {w}x{h} but the camera model is {cam.width}x{cam.height}: "
+                                  f"distances and bearings would be wrong; pass "
+                                  f"Perception(camera=CameraModel(width={w}, height={h}, ...))")
         if stream_ids is None:
             stream_ids = list(range(len(frames)))
         if len(stream_ids) != len(frames):
             raise ConfigError(f"stream_ids has {len(stream_ids)} entries for {len(frames)} frames")
         if detections is None:
             detections = self.detect(frames)
-        elif len(detections) != len(frames):
-            raise ConfigError(f"detections has {len(detections)} entries for {len(frames)} frames")
+        else:
+            _check_detections(detections, frames)
         per_frame_towers: list[list[_Tower]] = []
         crops, owners, geometry = [], [], self.geometry
         for f, (frame, dets) in enumerate(zip(frames, detections, strict=True)):
@@ -395,6 +425,23 @@ class Perception:
             error = "no LED tower seen" if d.cls == ROBOT else None
             obs.append(Observation(name, _wrap(bearing), distance, d.confidence, decode_error=error, box=d.box))
         return obs
+
+
+def _check_detections(detections, frames: list[np.ndarray]) -> None:
+    """Detections handed to `Perception.perceive`: one list of `Detection`s per frame, boxes touching their frame."""
+    if len(detections) != len(frames):
+        raise ConfigError(f"detections has {len(detections)} entries for {len(frames)} frames")
+    for f, (dets, frame) in enumerate(zip(detections, frames, strict=True)):
+        if not isinstance(dets, (list, tuple)):
+            raise ConfigError(f"detections[{f}] must be a list of Detection (one list per frame, as detect() "
+                              f"gives), got {type(dets).__name__}")
+        h, w = frame.shape[:2]
+        for j, d in enumerate(dets):
+            if not isinstance(d, Detection):
+                raise ConfigError(f"detections[{f}] must be a list of Detection (one list per frame, as detect() "
+                                  f"gives); detections[{f}][{j}] is a {type(d).__name__}")
+            if not overlaps_frame(d.box, w, h):
+                raise ConfigError(f"detections[{f}][{j}] box {d.box} lies wholly outside the {w}x{h} frame {f}")
 
 
 def _wrap(angle: float) -> float:

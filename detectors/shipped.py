@@ -127,7 +127,8 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
     Args:
         threads: ONNX Runtime intra-op threads (None: one per core).
         mirror_filter: `SHIPPED` (the string `"shipped"`): the shipped filter when the detector is the
-            shipped one (it learned that detector's boxes), none behind other weights; any other path
+            shipped one, by default or named by its path (it learned that detector's boxes; `.pt` gets the
+            torch filter, `.onnx` the ONNX one), none behind other weights; any other path
             (`.safetensors` or `.onnx`): that filter; None: the detector alone.
 
     Raises:
@@ -143,10 +144,8 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
         else:
             use_torch = runtime == "torch"
         weights = DETECTOR_PT if use_torch else DETECTOR_ONNX
-        if mirror_filter == SHIPPED:
-            mirror_filter = MIRROR_WEIGHTS if use_torch else MIRROR_ONNX
-    if mirror_filter == SHIPPED:
-        mirror_filter = None
+    if mirror_filter == SHIPPED:  # the path named may be the shipped detector's: it keeps its filter
+        mirror_filter = {DETECTOR_PT: MIRROR_WEIGHTS, DETECTOR_ONNX: MIRROR_ONNX}.get(Path(weights).resolve())
     if mirror_filter is not None:
         from detectors.mirror_filter import load_mirror_filter
 

@@ -3,12 +3,37 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message
 from sim_render.classes import CLASS_NAMES
+
+
+def is_real(value) -> bool:
+    """True for a finite real number (Python or numpy, not a bool)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def is_integer(value) -> bool:
+    """True for an integer (Python or numpy, not a bool)."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def is_box(box) -> bool:
+    """True for four finite real numbers (x1, y1, x2, y2) with x1 < x2 and y1 < y2."""
+    try:
+        ok = len(box) == 4 and all(is_real(v) for v in box)
+    except TypeError:  # not a sequence
+        return False
+    return ok and box[0] < box[2] and box[1] < box[3]
+
+
+def overlaps_frame(box, width: float, height: float) -> bool:
+    """True when a box (x1, y1, x2, y2) lies at least partly inside a `width` × `height` frame."""
+    return box[0] < width and box[1] < height and box[2] > 0 and box[3] > 0
 
 
 @dataclass(frozen=True)
@@ -26,15 +51,15 @@ class Detection:
     confidence: float
 
     def __post_init__(self) -> None:
-        if not 0 <= int(self.cls) < len(CLASS_NAMES):
-            raise StateError(f"detection class {self.cls} out of range 0..{len(CLASS_NAMES) - 1}")
-        box = tuple(float(v) for v in self.box)
-        if len(box) != 4 or any(math.isnan(v) for v in box) or not (box[0] < box[2] and box[1] < box[3]):
-            raise StateError(f"detection box must be (x1, y1, x2, y2) with x1 < x2, y1 < y2, got {self.box}")
-        if not 0.0 <= float(self.confidence) <= 1.0:
-            raise StateError(f"detection confidence {self.confidence} out of [0, 1]")
+        if not is_integer(self.cls) or not 0 <= self.cls < len(CLASS_NAMES):
+            raise StateError(f"detection class {self.cls!r}: must be an integer class index in "
+                             f"0..{len(CLASS_NAMES) - 1} ({', '.join(CLASS_NAMES)})")
+        if not is_box(self.box):
+            raise StateError(f"detection box must be (x1, y1, x2, y2), finite, with x1 < x2, y1 < y2, got {self.box}")
+        if not is_real(self.confidence) or not 0.0 <= self.confidence <= 1.0:
+            raise StateError(f"detection confidence {self.confidence!r} out of [0, 1]")
         object.__setattr__(self, "cls", int(self.cls))
-        object.__setattr__(self, "box", box)
+        object.__setattr__(self, "box", tuple(float(v) for v in self.box))
         object.__setattr__(self, "confidence", float(self.confidence))
 
     @property
@@ -78,13 +103,20 @@ class Observation:
     def __post_init__(self) -> None:
         if self.kind not in OBSERVATION_KINDS:
             raise StateError(f"observation kind {self.kind!r}; allowed: {', '.join(OBSERVATION_KINDS)}")
-        b, d, c = float(self.bearing_rad), float(self.distance_m), float(self.confidence)
+        b, d, c = float(self.bearing_rad), float(self.distance_m), self.confidence
         if math.isnan(b) or not -math.pi <= b <= math.pi:
             raise StateError(f"observation bearing_rad {self.bearing_rad} out of [-pi, pi]")
-        if math.isnan(d) or d <= 0:
-            raise StateError(f"observation distance_m {self.distance_m} must be > 0")
-        if math.isnan(c) or not 0.0 <= c <= 1.0:
-            raise StateError(f"observation confidence {self.confidence} out of [0, 1]")
+        if not math.isfinite(d) or d <= 0:
+            raise StateError(f"observation distance_m {self.distance_m} must be finite and > 0")
+        if not is_real(c) or not 0.0 <= c <= 1.0:
+            raise StateError(f"observation confidence {self.confidence!r}: must be a number in [0, 1]")
+        if self.box is not None and not is_box(self.box):
+            raise StateError(f"observation box must be (x1, y1, x2, y2), finite, with x1 < x2, y1 < y2, "
+                             f"got {self.box}")
+        if self.message is not None and not isinstance(self.message, Message):
+            raise StateError(f"observation message must be a Message or None, got {type(self.message).__name__}")
+        if self.frame is not None and not isinstance(self.frame, LedFrame):
+            raise StateError(f"observation frame must be an LedFrame or None, got {type(self.frame).__name__}")
         if self.message is not None and self.kind != "robot":
             raise StateError("only robots carry messages")
 

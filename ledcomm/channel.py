@@ -50,6 +50,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -59,7 +60,7 @@ import numpy as np
 from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError, document_fields
-from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
 from ledcomm.yamlfile import load_json_mapping
 
@@ -68,6 +69,11 @@ VERSION = 1
 
 CONDITION_AXES: tuple[str, ...] = ("distance_m", "bearing_deg", "elevation_deg", "ambient", "occlusion", "reflection")
 """Conditions a model may be binned over, in file order."""
+
+_LIMITS: tuple[tuple[float, float], ...] = ((0.0, math.inf), (-180.0, 180.0), (-90.0, 90.0), (0.0, math.inf),
+                                            (0.0, 1.0), (0.0, 1.0))
+"""Allowed range of each of `CONDITION_AXES` (distance_m must also be > 0)."""
+_LOW, _HIGH = np.array(_LIMITS).T
 
 
 class Outcome(IntEnum):
@@ -100,15 +106,7 @@ class Conditions:
     reflection: float = 0.0
 
     def __post_init__(self) -> None:
-        limits = {
-            "distance_m": (0.0, math.inf),
-            "bearing_deg": (-180.0, 180.0),
-            "elevation_deg": (-90.0, 90.0),
-            "ambient": (0.0, math.inf),
-            "occlusion": (0.0, 1.0),
-            "reflection": (0.0, 1.0),
-        }
-        for name, (lo, hi) in limits.items():
+        for name, (lo, hi) in zip(CONDITION_AXES, _LIMITS, strict=True):
             v = float(getattr(self, name))
             if math.isnan(v) or not lo <= v <= hi or (name == "distance_m" and v <= 0):
                 raise ConfigError(f"channel condition {name}={v} out of range [{lo}, {hi}]")
@@ -127,7 +125,32 @@ def _draw_cumulative(cum: list[float], rng: np.random.Generator) -> int:
 
 def conditions_array(conditions) -> np.ndarray:
     """`Conditions` objects → float64 (K, 6) in `CONDITION_AXES` order (for the vectorised calls)."""
-    return np.array([[getattr(c, name) for name in CONDITION_AXES] for c in conditions], dtype=np.float64)
+    rows = [[getattr(c, name) for name in CONDITION_AXES] for c in conditions]
+    return np.array(rows, dtype=np.float64).reshape(-1, len(CONDITION_AXES))
+
+
+def _condition_rows(conditions) -> np.ndarray:
+    """Validated float64 (K, 6) conditions from such an array or from a list of `Conditions`.
+
+    Raises:
+        ConfigError: another shape, or a value outside its range (NaN included), as `Conditions` checks.
+    """
+    if isinstance(conditions, (list, tuple)) and all(isinstance(c, Conditions) for c in conditions):
+        return conditions_array(conditions)  # each already validated
+    try:
+        c = np.asarray(conditions, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"channel conditions: not an array of numbers ({err})") from None
+    if c.ndim != 2 or c.shape[1] != len(CONDITION_AXES):
+        raise ConfigError(f"channel conditions must have shape (K, {len(CONDITION_AXES)}) with columns "
+                          f"{', '.join(CONDITION_AXES)}; got {c.shape}")
+    ok = (c >= _LOW) & (c <= _HIGH)  # NaN fails both
+    ok[:, 0] &= c[:, 0] > 0.0
+    if not ok.all():
+        row, col = np.argwhere(~ok)[0]
+        raise ConfigError(f"channel condition {CONDITION_AXES[col]}={c[row, col]} (row {row}) out of range "
+                          f"[{_LOW[col]}, {_HIGH[col]}]")
+    return c
 
 
 @dataclass(frozen=True)
@@ -171,6 +194,10 @@ def _probability(name: str, value: float) -> float:
     if math.isnan(v) or not 0.0 <= v <= 1.0:
         raise ConfigError(f"channel model {name}={value}: a probability must be in [0, 1]")
     return v
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= 0
 
 
 def _outcome_row(name: str, row) -> tuple[float, float, float]:
@@ -221,8 +248,9 @@ class ChannelModel:
                 raise ConfigError(f"channel model axes.{name}.outcomes needs {k} rows, got {len(curve.outcomes)}")
             for row in curve.outcomes:
                 _outcome_row(f"axes.{name}.outcomes", row)
-            if curve.counts is not None and (len(curve.counts) != k or any(c < 0 for c in curve.counts)):
-                raise ConfigError(f"channel model axes.{name}.counts must be {k} counts >= 0")
+            counts = curve.counts
+            if counts is not None and (len(counts) != k or not all(_is_count(c) for c in counts)):
+                raise ConfigError(f"channel model axes.{name}.counts must be {k} integers >= 0, got {list(counts)}")
         conf = np.asarray(self.row_confusion, dtype=float)
         if conf.shape != (N_CLASSES, N_CLASSES) or np.isnan(conf).any() or (conf < 0).any():
             raise ConfigError(f"channel model row_confusion must be a {N_CLASSES}x{N_CLASSES} matrix of probabilities")
@@ -246,11 +274,15 @@ class ChannelModel:
 
     def probabilities(self, conditions: Conditions) -> tuple[float, float, float, float]:
         """P(correct), P(detected-wrong), P(undetected-wrong), P(missed) at `conditions` (sum 1)."""
-        return tuple(float(v) for v in self.probabilities_many(conditions_array([conditions]))[0])
+        return tuple(float(v) for v in self.probabilities_many([conditions])[0])
 
-    def probabilities_many(self, conditions: np.ndarray) -> np.ndarray:
-        """Vectorised `probabilities`: conditions (K, 6) in `CONDITION_AXES` order → (K, 4)."""
-        c = np.asarray(conditions, dtype=np.float64).reshape(-1, len(CONDITION_AXES))
+    def probabilities_many(self, conditions) -> np.ndarray:
+        """Vectorised `probabilities`: conditions (K, 6) in `CONDITION_AXES` order, or K `Conditions` → (K, 4).
+
+        Raises:
+            ConfigError: conditions of another shape, or a value out of its range (NaN included).
+        """
+        c = _condition_rows(conditions)
         k = len(c)
         p_detect = np.full(k, self.nominal_detect)
         p_correct = np.full(k, self.nominal_outcomes[0])
@@ -293,27 +325,36 @@ class ChannelModel:
 
         Args:
             conditions: viewing conditions.
-            frame: the frame the tower shows (normally a valid message).
+            frame: the frame the tower shows (normally a valid message), an `LedFrame` or 8 ints.
             rng: the source of every random draw.
 
         Returns:
             the outcome and the frame read (None when MISSED). A DETECTED_WRONG frame always
             fails `ledcomm.decode`; an UNDETECTED_WRONG frame decodes to a different message.
         """
-        return self.sample_many(conditions_array([conditions]), [frame], rng)[0]
+        return self.sample_many([conditions], [frame], rng)[0]
 
-    def sample_many(self, conditions: np.ndarray, frames, rng: np.random.Generator) -> list[ChannelSample]:
-        """Vectorised `sample`: conditions (K, 6) in `CONDITION_AXES` order and K frames → K samples.
+    def sample_many(self, conditions, frames, rng: np.random.Generator) -> list[ChannelSample]:
+        """Vectorised `sample`: conditions (K, 6) in `CONDITION_AXES` order (or K `Conditions`) and K frames
+        (`LedFrame`s or 8 ints each) → K samples.
 
         One uniform draw per frame picks its outcome; wrong frames then draw their corruption.
+
+        Raises:
+            TypeError: `rng` is not a `numpy.random.Generator`.
+            ConfigError: malformed conditions (see `probabilities_many`).
+            DecodeError: a frame that is not 8 symbols.
         """
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
+                            f"got {type(rng).__name__}")
         probs = self.probabilities_many(conditions)
         cum = np.cumsum(probs, axis=1)
         u = rng.random(len(probs)) * cum[:, -1]
         outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
         out = []
         for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
-            out.append(self._corrupt(Outcome(outcome), frame, rng))
+            out.append(self._corrupt(Outcome(outcome), as_frame(frame), rng))
         return out
 
     def _corrupt(self, outcome: Outcome, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
@@ -408,6 +449,11 @@ class ChannelModel:
             raise ConfigError(f"channel model: 'format' must be {FORMAT!r}")
         if data.get("version") != VERSION:
             raise ConfigError(f"channel model: version {data.get('version')!r} unsupported (this reader: {VERSION})")
+        placeholder, source = data.get("placeholder", False), data.get("source", "")
+        if not isinstance(placeholder, bool):
+            raise ConfigError(f"channel model: 'placeholder' must be true or false, got {placeholder!r}")
+        if not isinstance(source, str):
+            raise ConfigError(f"channel model: 'source' must be a string, got {source!r}")
         with document_fields("channel model"):
             nominal = data["nominal"]
             axes = {
@@ -415,7 +461,7 @@ class ChannelModel:
                     edges=tuple(float(v) for v in c["edges"]),
                     detect=tuple(float(v) for v in c["detect"]),
                     outcomes=tuple(tuple(float(v) for v in r) for r in c["outcomes"]),
-                    counts=tuple(int(v) for v in c["counts"]) if "counts" in c else None,
+                    counts=tuple(c["counts"]) if "counts" in c else None,
                 )
                 for name, c in data.get("axes", {}).items()
             }
@@ -425,8 +471,8 @@ class ChannelModel:
                 nominal_outcomes=tuple(float(v) for v in nominal["outcomes"]),
                 axes=axes,
                 row_confusion=tuple(tuple(float(v) for v in r) for r in data["row_confusion"]),
-                placeholder=bool(data.get("placeholder", False)),
-                source=str(data.get("source", "")),
+                placeholder=placeholder,
+                source=source,
             )
 
     @classmethod

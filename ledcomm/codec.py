@@ -20,6 +20,7 @@ Layout of the codeword space: see `ledcomm.message`.
 from __future__ import annotations
 
 import functools
+import numbers
 from collections.abc import Sequence
 from enum import IntEnum
 
@@ -86,8 +87,10 @@ def code_to_message(code: int) -> Message:
     """Inverse of `message_to_code`.
 
     Raises:
-        DecodeError: the code lies in the reserved range.
+        DecodeError: the code is not an integer, or lies in the reserved range.
     """
+    if isinstance(code, bool) or not isinstance(code, numbers.Integral):
+        raise DecodeError(f"a code must be an integer, got {code!r}")
     code = int(code)
     if not 0 <= code < N_USED_CODES:
         raise DecodeError(f"reserved code {code} (valid codes are 0..{N_USED_CODES - 1})")
@@ -104,11 +107,31 @@ def code_to_message(code: int) -> Message:
     raise AssertionError("unreachable")  # pragma: no cover
 
 
+def _integers(values, what: str) -> np.ndarray:
+    """`values` as an array of an integer dtype (an empty array of any dtype passes).
+
+    Raises:
+        DecodeError: floats, bools or other non-integer values.
+    """
+    values = np.asarray(values)
+    if values.dtype.kind not in "iu" and values.size:
+        raise DecodeError(f"{what} must be integers, got dtype {values.dtype}")
+    return values
+
+
 def codes_to_symbols(codes: np.ndarray) -> np.ndarray:
-    """Vectorised: codes (N,) → frame symbols (N, 8) int64, check symbol included."""
-    codes = np.asarray(codes, dtype=np.int64)
-    data = (codes[:, None] // _WEIGHTS) % N_DATA_SYMBOLS
-    return np.concatenate([data, check_symbol(data)[:, None]], axis=1)
+    """Vectorised: codes, an int or an int array (N,) → frame symbols (8,) or (N, 8) int64, check symbol included.
+
+    Raises:
+        DecodeError: a non-integer dtype, or a code outside 0..N_CODEWORDS-1.
+    """
+    codes = _integers(codes, "codes")
+    if codes.size:
+        low, high = int(codes.min()), int(codes.max())
+        if low < 0 or high >= N_CODEWORDS:
+            raise DecodeError(f"code {low if low < 0 else high} out of range 0..{N_CODEWORDS - 1}")
+    data = (codes.astype(np.int64)[..., None] // _WEIGHTS) % N_DATA_SYMBOLS
+    return np.concatenate([data, check_symbol(data)[..., None]], axis=-1)
 
 
 def symbols_to_codes(symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +140,11 @@ def symbols_to_codes(symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         codes: (N,) int64, -1 where status is not OK.
         status: (N,) int8 of `Status` values.
+
+    Raises:
+        DecodeError: not of shape (N, 8), or not an integer dtype.
     """
-    symbols = np.asarray(symbols)
+    symbols = _integers(symbols, "frame symbols")
     if symbols.ndim != 2 or symbols.shape[1] != N_ROWS:
         raise DecodeError(f"frames must have shape (N, {N_ROWS}), got {symbols.shape}")
     symbols = symbols.astype(np.int64)

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -79,8 +81,10 @@ class SignalType(IntEnum):
         """Look a signal up by its snake_case (or enum) name.
 
         Raises:
-            StateError: unknown name; the message lists the allowed ones.
+            StateError: not a string, or an unknown name; the message lists the allowed ones.
         """
+        if not isinstance(name, str):
+            raise StateError(f"signal name must be a string, got {name!r}")
         try:
             return cls[name.strip().upper()]
         except KeyError:
@@ -121,13 +125,15 @@ class Message:
 
     Attributes:
         signal: the signal type.
-        state: for state signals, 9 values in `STATE_LEVELS`, ordered as `STATE_PARAMS`;
-            None for argument signals.
-        arg: for argument signals, an int in 0..signal.arg_count-1; None for state signals.
+        state: for state signals, 9 values in `STATE_LEVELS`, ordered as `STATE_PARAMS`
+            (a {parameter: level} mapping is taken through `state_from_mapping`); None for
+            argument signals.
+        arg: for argument signals, an integer in 0..signal.arg_count-1 (numpy integers are
+            stored as int); None for state signals.
     """
 
     signal: SignalType
-    state: tuple[float, ...] | None = None
+    state: tuple[float, ...] | Mapping[str, float] | None = None
     arg: int | None = None
 
     def __post_init__(self) -> None:
@@ -140,15 +146,18 @@ class Message:
                 raise StateError(f"{signal.cli_name} carries a state, not an argument")
             if self.state is None:
                 raise StateError(f"{signal.cli_name} needs a state of {len(STATE_PARAMS)} values")
-            object.__setattr__(self, "state", validate_levels(self.state))
+            state = self.state
+            state = state_from_mapping(state) if isinstance(state, Mapping) else validate_levels(state)
+            object.__setattr__(self, "state", state)
         else:
             if self.state is not None:
                 raise StateError(f"{signal.cli_name} carries an argument, not a state")
             arg = self.arg
-            if arg is None or isinstance(arg, bool) or not isinstance(arg, int):
+            if isinstance(arg, bool) or not isinstance(arg, numbers.Integral):
                 raise StateError(f"{signal.cli_name} needs an integer argument in 0..{signal.arg_count - 1}")
             if not 0 <= arg < signal.arg_count:
                 raise StateError(f"{signal.cli_name}: argument {arg} out of range 0..{signal.arg_count - 1}")
+            object.__setattr__(self, "arg", int(arg))
 
     @property
     def state_dict(self) -> dict[str, float] | None:
@@ -160,12 +169,17 @@ class Message:
         return {"signal": self.signal.cli_name, "state": self.state_dict, "arg": self.arg}
 
     @classmethod
-    def from_json(cls, data: dict) -> Message:
-        """Inverse of `to_json`."""
-        state = data.get("state")
-        if isinstance(state, dict):
-            state = state_from_mapping(state)
-        return cls(SignalType.from_name(data["signal"]), state, data.get("arg"))
+    def from_json(cls, data: Mapping) -> Message:
+        """Inverse of `to_json`.
+
+        Raises:
+            StateError: not a mapping, no "signal" field, or a bad field.
+        """
+        if not isinstance(data, Mapping):
+            raise StateError(f"message JSON: expected a mapping, got {type(data).__name__}")
+        if "signal" not in data:
+            raise StateError("message JSON: missing field 'signal'")
+        return cls(SignalType.from_name(data["signal"]), data.get("state"), data.get("arg"))
 
     def __str__(self) -> str:
         return self._text
@@ -189,18 +203,35 @@ def validate_levels(values) -> tuple[float, ...]:
         raise StateError(f"state needs {len(STATE_PARAMS)} values ({','.join(STATE_PARAMS)}), got {len(values)}")
     out = []
     for name, v in zip(STATE_PARAMS, values, strict=True):
-        v = float(v)
-        if math.isnan(v) or not 0.0 <= v <= 1.0:
-            raise StateError(f"state {name}={v}: must be in [0, 1]")
+        v = _degree(f"state {name}", v)
         if v not in STATE_LEVELS:
             raise StateError(f"state {name}={v}: a message carries only the levels {STATE_LEVELS}; quantise first")
         out.append(v)
     return tuple(out)
 
 
+def _degree(what: str, value) -> float:
+    """`value` as a float in [0, 1].
+
+    Raises:
+        StateError: `{what}={value}: ...` for a non-number, NaN or a value outside [0, 1].
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise StateError(f"{what}={value!r}: must be a number in [0, 1]") from None
+    if not 0.0 <= v <= 1.0:  # NaN fails too
+        raise StateError(f"{what}={v}: must be in [0, 1]")
+    return v
+
+
 def quantise(value: float) -> float:
-    """Nearest of `STATE_LEVELS` (ties go up: 0.25 → 0.5, 0.75 → 1)."""
-    return math.floor(float(value) * 2 + 0.5) / 2
+    """Nearest of `STATE_LEVELS` (ties go up: 0.25 → 0.5, 0.75 → 1).
+
+    Raises:
+        StateError: `value` is not a number in [0, 1] (NaN included).
+    """
+    return math.floor(_degree("quantise value", value) * 2 + 0.5) / 2
 
 
 def state_from_mapping(
@@ -211,23 +242,25 @@ def state_from_mapping(
     Args:
         mapping: values by parameter name.
         default: value for missing parameters; None makes a missing one an error.
-        quantize: round values to the nearest level instead of rejecting them.
+        quantize: round values (the default included) to the nearest level instead of
+            rejecting them.
 
     Raises:
-        StateError: unknown or missing parameter, or a bad value.
+        StateError: not a mapping, unknown or missing parameter, or a bad value (named).
     """
-    unknown = sorted(set(mapping) - set(STATE_PARAMS))
+    if not isinstance(mapping, Mapping):
+        raise StateError(f"state mapping: expected {{parameter: value}}, got {type(mapping).__name__}")
+    unknown = sorted(str(k) for k in set(mapping) - set(STATE_PARAMS))
     if unknown:
         raise StateError(f"unknown state parameter(s) {', '.join(unknown)}; allowed: {','.join(STATE_PARAMS)}")
     values = []
     for name in STATE_PARAMS:
-        if name not in mapping:
-            if default is None:
-                raise StateError(f"state parameter {name} is missing")
-            values.append(default)
-            continue
-        v = float(mapping[name])
-        if math.isnan(v) or not 0.0 <= v <= 1.0:
-            raise StateError(f"state {name}={v}: must be in [0, 1]")
+        if name in mapping:
+            v = mapping[name]
+        elif default is None:
+            raise StateError(f"state parameter {name} is missing")
+        else:
+            v = default
+        v = _degree(f"state {name}", v)
         values.append(quantise(v) if quantize else v)
     return validate_levels(values)

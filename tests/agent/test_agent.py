@@ -89,6 +89,17 @@ class TestAgent:
         with pytest.raises(StateError, match="signal 0: expected a FuzzyState or a Message"):
             Agent(AgentConfig(empathy=False)).decide(LOW, ["help"])
 
+    @pytest.mark.parametrize("config", [AgentConfig(), AgentConfig(empathy=False)], ids=["empathetic", "egoistic"])
+    def test_signals_from_any_iterable(self, config):
+        call = HIGH.to_message(SignalType.CALL_FOR_HELP)
+        expected = Agent(config).decide(LOW, [call])
+        assert Agent(config).decide(LOW, (s for s in [call])) == expected
+        with pytest.raises(TypeError, match="signals: expected a list of FuzzyState / Message, got one Message; "
+                                            "wrap it in a list"):
+            Agent(config).decide(LOW, call)
+        with pytest.raises(TypeError, match="signals: expected a list of FuzzyState / Message, got int"):
+            Agent(config).decide(LOW, 3)
+
     def test_observe_readings(self):
         agent = Agent(AgentConfig(fuzzify=FuzzifyParams(long_search_s=10)))
         state = agent.observe(Readings(search_time_s=5.0))
@@ -107,6 +118,7 @@ class TestAgent:
     def test_broadcast_argument_signal(self):
         agent = Agent()
         assert agent.broadcast("recharge_granted", arg=7) == Message(SignalType.RECHARGE_GRANTED, arg=7)
+        assert agent.broadcast(SignalType.INACTIVE, np.int64(1)) == Message(SignalType.INACTIVE, arg=1)
         with pytest.raises(StateError, match="recharge_granted needs an integer argument in 0..63"):
             agent.broadcast("recharge_granted")
         agent.observe(LOW)

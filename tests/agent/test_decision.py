@@ -32,6 +32,21 @@ class TestDecide:
         assert decision.mode == "empathetic" and decision.empathetic
         assert decision.chosen == 0 and decision.r_target == pytest.approx(0.625)
 
+    def test_signals_from_a_generator(self):
+        assert run(LOW, (s for s in [HIGH])) == run(LOW, [HIGH])
+
+    def test_one_signal_is_not_a_list(self):
+        with pytest.raises(TypeError, match="got one FuzzyState; wrap it in a list"):
+            run(LOW, HIGH)
+
+    @pytest.mark.parametrize("value", [np.nan, 2.0])
+    def test_broken_measure_is_refused_not_egoistic(self, value):
+        def flat(a, b):
+            return np.full((a.shape[0], b.shape[0]), value)
+
+        with pytest.raises(StateError, match=f"measure flat: similarity {value} is not a finite value in"):
+            run(LOW, [HIGH], measure=flat)
+
     def test_own_reward_at_least_as_high_is_egoistic(self):
         assert run(HIGH, [LOW]).mode == "egoistic"
         tie = run(HIGH, [HIGH])

@@ -69,3 +69,12 @@ class TestReward:
             reward(np.zeros(10), INITIAL_KNOWLEDGE, INITIAL_REWARDS)
         with pytest.raises(ConfigError, match="measure 'l2'"):
             reward(np.zeros(9), INITIAL_KNOWLEDGE, INITIAL_REWARDS, "l2")
+
+    @pytest.mark.parametrize("value", [np.nan, 2.0])
+    def test_custom_measure_out_of_range(self, value):
+        """A measure breaking its contract gave a NaN reward or one above 1 (1.33) silently."""
+        def flat(a, b):
+            return np.full((a.shape[0], b.shape[0]), value)
+
+        with pytest.raises(StateError, match=rf"measure flat: similarity {value} is not a finite value in \[0, 1\]"):
+            reward(np.zeros(9), INITIAL_KNOWLEDGE, INITIAL_REWARDS, flat)

@@ -7,7 +7,16 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from agent.check import check_similarity
-from agent.similarity import SIMILARITIES, chunk_rows, get_measure, jaccard, minkowski, similarity, source
+from agent.similarity import (
+    SIMILARITIES,
+    CheckedMeasure,
+    chunk_rows,
+    get_measure,
+    jaccard,
+    minkowski,
+    similarity,
+    source,
+)
 from agent.state import FuzzyState
 from ledcomm.errors import ConfigError, StateError
 
@@ -152,6 +161,24 @@ class TestSimilarity:
         assert get_measure("source") is source
         assert get_measure("minkowski", 3).keywords == {"p": 3.0}
         assert get_measure(minkowski) is minkowski
+
+    @pytest.mark.parametrize(("fn", "match"), [
+        (lambda a, b: np.full((a.shape[0], b.shape[0]), np.nan), r"similarity nan is not a finite value in \[0, 1\]"),
+        (lambda a, b: np.full((a.shape[0], b.shape[0]), 2.0), r"similarity 2.0 is not a finite value in \[0, 1\]"),
+        (lambda a, b: np.full((a.shape[0], b.shape[0]), -np.inf), r"similarity -inf is not"),
+        (lambda a, b: np.zeros(3), r"must return shape \(B, m\) = \(1, 6\), got \(3,\)"),
+    ])
+    def test_custom_measure_results_checked(self, fn, match):
+        with pytest.raises(StateError, match=r"^measure <lambda>: " + match):
+            similarity(np.zeros(9), np.zeros((6, 9)), fn)
+
+    def test_custom_measure_wrapped_once(self):
+        def half(a, b):
+            return np.full((a.shape[0], b.shape[0]), 0.5)
+
+        fn = get_measure(half)
+        assert isinstance(fn, CheckedMeasure) and fn.fn is half and get_measure(fn) is fn
+        np.testing.assert_array_equal(similarity(np.zeros(9), np.zeros((2, 9)), half), [0.5, 0.5])
 
     def test_unknown_measure(self):
         with pytest.raises(ConfigError, match="measure 'cosine': unknown; allowed: source, jaccard, minkowski"):

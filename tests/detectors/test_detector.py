@@ -7,17 +7,19 @@ import pytest
 
 from detectors.detector import (
     OnnxDetector,
+    check_onnx_output,
     export_detector_onnx,
     letterbox,
     load_detector,
     nms,
     postprocess,
+    prepare_frame,
     prepare_frames,
     train_detector,
 )
 from detectors.types import Detection, ImageError
 from detectors.yolo_env import configure_offline
-from ledcomm.errors import ConfigError, DatasetError, WeightsError
+from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError
 
 
 class TestOfflineEnv:
@@ -48,6 +50,36 @@ class TestPrepareFrames:
 
     def test_batch(self):
         assert len(prepare_frames(np.zeros((3, 24, 32, 3), np.uint8))) == 3
+
+    def test_one_frame(self):
+        frame = np.arange(24 * 32 * 3, dtype=np.uint8).reshape(24, 32, 3)
+        assert (prepare_frame(frame[:, ::-1]) == frame[:, ::-1]).all()
+        assert prepare_frame(frame[:, ::-1]).flags.c_contiguous
+        with pytest.raises(ImageError, match=r"one frame \(H, W, 3\) expected, got a batch of shape \(2, 24, 32, 3\)"):
+            prepare_frame(np.stack([frame, frame]))
+        with pytest.raises(ImageError, match="got dtype float64"):
+            prepare_frame(frame.astype(float))
+
+
+class TestExportTarget:
+    def test_an_export_writes_an_onnx_file_other_than_its_source(self, tmp_path):
+        assert check_onnx_output(tmp_path / "w.pt", tmp_path / "w.onnx", "export") == tmp_path / "w.onnx"
+        with pytest.raises(OutputError, match="export .*w.pt must end in .onnx"):
+            check_onnx_output(tmp_path / "w.pt", tmp_path / "w.pt", "export")
+        with pytest.raises(OutputError, match="export .*w.onnx is the weights being exported; give another .onnx"):
+            check_onnx_output(tmp_path / "w.onnx", tmp_path / "sub" / ".." / "w.onnx", "export")
+
+    @pytest.mark.parametrize("out", ["yolo.pt", "yolo.bin"])
+    def test_the_detector_export_never_overwrites_its_checkpoint(self, tmp_path, out):
+        import shutil
+
+        from detectors.shipped import DETECTOR_PT
+
+        pt = shutil.copyfile(DETECTOR_PT, tmp_path / "yolo.pt")
+        before = pt.read_bytes()
+        with pytest.raises(OutputError, match=f"detector ONNX export .*{out} must end in .onnx"):
+            export_detector_onnx(pt, tmp_path / out)
+        assert pt.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["yolo.pt"]
 
 
 class TestLetterboxAndNms:

@@ -228,3 +228,63 @@ def test_evaluate_scores_the_detector_through_the_filter(trained, hard_dataset):
     assert filtered["row_accuracy"] == plain["row_accuracy"]  # the decoder's crops come from the labels
     with pytest.raises(WeightsError):
         evaluate(hard_dataset, progress=False, mirror_filter=path.with_name("none.safetensors"))
+
+
+class TestProbabilityInputs:
+    """`probability` checks the frame as `prepare_frames` does, and every box."""
+
+    frame = np.random.default_rng(0).integers(0, 256, (240, 320, 3), dtype=np.uint8)
+    boxes = np.array([[100, 50, 140, 120.0]])
+
+    @pytest.fixture(scope="class")
+    def shipped(self):
+        from detectors.shipped import MIRROR_ONNX
+
+        return load_mirror_filter(MIRROR_ONNX)
+
+    def test_good_inputs(self, shipped):
+        p = shipped.probability(self.frame, self.boxes, np.array([ROBOT]))
+        assert p.shape == (1,) and 0.0 <= p[0] <= 1.0
+        assert shipped.probability(self.frame, [(100, 50, 140, 120)], [ROBOT]).tolist() == p.tolist()
+        assert shipped.probability(self.frame, np.zeros((0, 4)), np.zeros(0, int)).shape == (0,)
+
+    @pytest.mark.parametrize(("frame", "message"), [
+        (frame.astype(np.float32), r"frame 0 must be uint8 RGB \(0..255\), got dtype float32"),
+        (frame.astype(np.float32) / 255, "must be uint8 RGB"),
+        (frame[..., 0], "grayscale"),
+        (frame[None], "one frame .H, W, 3. expected, got a batch"),
+    ])
+    def test_bad_frames(self, shipped, frame, message):
+        from detectors.types import ImageError
+
+        with pytest.raises(ImageError, match=message):
+            shipped.probability(frame, self.boxes, np.array([ROBOT]))
+
+    @pytest.mark.parametrize(("boxes", "classes", "message"), [
+        ([[np.nan, 50, 140, 120]], [ROBOT], r"box 0 \[nan, 50.0, 140.0, 120.0\]: must be finite, x1 < x2, y1 < y2"),
+        ([[100, 50, 140, 120], [140, 120, 100, 50]], [ROBOT, ROBOT], r"box 1 \[140.0, 120.0, 100.0, 50.0\]"),
+        ([[1000, 500, 1040, 520]], [ROBOT], "at least partly inside the 320x240 frame"),
+        ([[100, 50, 140, np.inf]], [ROBOT], "box 0 .* must be finite"),
+        ([[100, 50, 140, 120]] * 2, [ROBOT], r"classes of shape \(1,\) for 2 boxes"),
+        ([[100, 50, 140, 120]], ROBOT, r"classes of shape \(\) for 1 boxes"),
+        ([100, 50, 140, 120, 1, 2], [ROBOT], r"boxes of shape \(6,\): \(K, 4\)"),
+    ])
+    def test_bad_boxes(self, shipped, boxes, classes, message):
+        with pytest.raises(ConfigError, match=message):
+            shipped.probability(self.frame, np.array(boxes, float), np.asarray(classes))
+
+
+@pytest.mark.parametrize("out", ["mirror.safetensors", "mirror.json", "mirror"])
+def test_an_export_never_overwrites_its_source(tmp_path, out):
+    import shutil
+
+    from detectors.shipped import MIRROR_WEIGHTS
+    from ledcomm.errors import OutputError
+
+    weights = shutil.copyfile(MIRROR_WEIGHTS, tmp_path / "mirror.safetensors")
+    shutil.copyfile(MIRROR_WEIGHTS.with_suffix(".json"), tmp_path / "mirror.json")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    with pytest.raises(OutputError, match=f"mirror filter ONNX export .*{out} must end in .onnx"):
+        export_mirror_onnx(weights, out=tmp_path / out)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    assert isinstance(load_mirror_filter(weights), MirrorFilter)

@@ -168,3 +168,50 @@ class TestOnnx:
         (tmp_path / "bad.json").write_text(saved_cnn.with_suffix(".json").read_text())
         with pytest.raises(WeightsError, match="cannot be loaded"):
             OnnxDecoder(bad)
+
+
+class TestLogitsInputs:
+    """`logits` checks and prepares crops as `predict_proba` does, on both runtimes."""
+
+    @pytest.fixture(scope="class", params=["torch", "onnx"])
+    def decoder(self, request, saved_cnn):
+        return TorchDecoder.load(saved_cnn) if request.param == "torch" else OnnxDecoder(export_onnx(saved_cnn))
+
+    def test_crops_are_prepared_like_predict_proba(self, decoder):
+        crops = np.random.default_rng(0).integers(0, 256, (2, 96, 32, 3), dtype=np.uint8)
+        logits = decoder.logits(crops)
+        assert logits.shape == (2, 8, 7) and logits.dtype == np.float32
+        np.testing.assert_allclose(decoder.logits(crops[0]), logits[:1], atol=1e-5)  # one crop
+        np.testing.assert_allclose(decoder.logits(list(crops)), logits, atol=1e-5)
+        np.testing.assert_allclose(decoder.logits(crops[:, :, ::-1]), decoder.logits(crops[:, :, ::-1].copy()),
+                                   atol=1e-5)  # negative strides
+        other = crops[:, :50]  # another size: resized to the input size
+        probs = np.exp(decoder.logits(other))
+        np.testing.assert_allclose(probs / probs.sum(-1, keepdims=True), decoder.predict_proba(other), atol=1e-5)
+        assert decoder.logits(crops[:0]).shape == (0, 8, 7)
+
+    @pytest.mark.parametrize(("crops", "message"), [
+        (np.zeros((2, 96, 32, 3), np.float32), r"crops must be uint8 RGB \(0..255\), got dtype float32"),
+        (np.zeros((2, 96, 32, 1), np.uint8), "grayscale"),
+        (np.zeros((2, 0, 32, 3), np.uint8), "empty"),
+    ])
+    def test_bad_crops_are_named(self, decoder, crops, message):
+        from detectors.types import ImageError
+
+        with pytest.raises(ImageError, match=message):
+            decoder.logits(crops)
+
+
+class TestExportTarget:
+    @pytest.mark.parametrize("out", ["cnn.safetensors", "cnn.json", "cnn.bin"])
+    def test_an_export_never_overwrites_its_source(self, saved_cnn, tmp_path, out):
+        from ledcomm.errors import OutputError
+
+        weights = tmp_path / "cnn.safetensors"
+        weights.write_bytes(saved_cnn.read_bytes())
+        (tmp_path / "cnn.json").write_text(saved_cnn.with_suffix(".json").read_text())
+        before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+        with pytest.raises(OutputError, match=f"decoder ONNX export .*{out} must end in .onnx"):
+            export_onnx(weights, out=tmp_path / out)
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+        load_network(weights)

@@ -5,9 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from detectors.detector import Detector
 from detectors.perception import CUT_TOWER_ASPECT, CameraModel, Perception, TemporalFilter, whole_tower_box
-from detectors.types import ImageError, Observation
+from detectors.types import Detection, ImageError, Observation
 from ledcomm.errors import ConfigError, WeightsError
+from sim_render.classes import LED_TOWER
 
 
 class TestCameraModel:
@@ -94,6 +96,10 @@ class TestTemporalFilter:
     def test_invalid(self):
         with pytest.raises(ConfigError, match="k 0"):
             TemporalFilter(k=0)
+        with pytest.raises(ConfigError, match="k 2.5: must be an integer >= 1"):
+            TemporalFilter(k=2.5)
+        with pytest.raises(ConfigError, match="max_missed 1.5: must be an integer >= 0"):
+            TemporalFilter(max_missed=1.5)
 
 
 class TestPerception:
@@ -138,3 +144,72 @@ class TestPerception:
             Perception(detector=tiny_detector[1], decoder="foo")
         with pytest.raises(WeightsError, match="give its weights file as the decoder"):
             Perception(detector=tiny_detector[1], decoder="vgg16")
+
+
+class _Blind(Detector):
+    """Sees nothing: the tests hand their detections in."""
+
+    def _detect(self, frames, conf):
+        return [(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64)) for _ in frames]
+
+
+TOWER = Detection(LED_TOWER, (240.0, 50.0, 260.0, 90.0), 0.9)
+
+
+class TestPerceptionInputs:
+    @pytest.fixture(scope="class")
+    def decoder(self):
+        from detectors.classical import ClassicalDecoder
+
+        return ClassicalDecoder()
+
+    def test_a_frame_of_another_size_than_the_camera_models_is_named(self, decoder):
+        perception = Perception(detector=_Blind(), decoder=decoder)
+        small, big = np.zeros((240, 320, 3), np.uint8), np.zeros((480, 640, 3), np.uint8)
+        with pytest.raises(ConfigError, match=r"frame 1 is 640x480 but the camera model is 320x240: .*pass "
+                                              r"Perception\(camera=CameraModel\(width=640, height=480, ...\)\)"):
+            perception.perceive([small, big])
+        seen = perception.perceive(small, detections=[[TOWER]])[0][0]
+        # the same view at twice the resolution reads the same once the camera model says so
+        twice = Perception(detector=_Blind(), decoder=decoder, camera=CameraModel(width=640, height=480))
+        again = twice.perceive(big, detections=[[Detection(LED_TOWER, (480.0, 100.0, 520.0, 180.0), 0.9)]])[0][0]
+        assert again.distance_m == pytest.approx(seen.distance_m) and again.bearing_rad == pytest.approx(
+            seen.bearing_rad)
+
+    @pytest.mark.parametrize(("detections", "message"), [
+        ([TOWER], r"detections\[0\] must be a list of Detection .one list per frame, as detect\(\) gives., got "
+                  "Detection"),
+        ([(np.array([[240, 50, 260, 90.0]]), np.array([0.9]), np.array([LED_TOWER]))],
+         r"detections\[0\] must be a list of Detection .*detections\[0\]\[0\] is a ndarray"),
+        ([[(LED_TOWER, (240, 50, 260, 90), 0.9)]], r"detections\[0\]\[0\] is a tuple"),
+        ([[TOWER, Detection(LED_TOWER, (1000.0, 500.0, 1020.0, 540.0), 0.9)]],
+         r"detections\[0\]\[1\] box \(1000.0, 500.0, 1020.0, 540.0\) lies wholly outside the 320x240 frame 0"),
+        ([[TOWER], [TOWER]], "detections has 2 entries for 1 frames"),
+    ])
+    def test_malformed_detections_are_named(self, decoder, detections, message):
+        with pytest.raises(ConfigError, match=message):
+            Perception(detector=_Blind(), decoder=decoder).perceive(np.zeros((240, 320, 3), np.uint8),
+                                                                   detections=detections)
+
+    @pytest.mark.parametrize(("kwargs", "message"), [
+        ({"temporal_k": 0}, "temporal_k 0: must be an integer >= 1 .1: no temporal filter."),
+        ({"temporal_k": -2}, "temporal_k -2: must be an integer >= 1"),
+        ({"temporal_k": 2.5}, "temporal_k 2.5: must be an integer >= 1"),
+        ({"temporal_k": None}, "temporal_k None: must be an integer >= 1"),
+        ({"min_tower_px": -1}, "min_tower_px -1: must be a finite number >= 0"),
+        ({"min_tower_px": float("nan")}, "min_tower_px nan: must be a finite number >= 0"),
+        ({"tower_height_m": float("inf")}, "tower_height_m inf must be a finite number > 0"),
+        ({"tower_height_m": "0.08"}, "tower_height_m '0.08' must be a finite number > 0"),
+        ({"conf": "0.5"}, r"perception conf '0.5' out of \[0, 1\]"),
+        ({"conf": float("nan")}, r"perception conf nan out of \[0, 1\]"),
+        ({"camera": {"width": 640}}, "perception camera must be a CameraModel, got dict"),
+        ({"detector": 42}, "perception detector must be a Detector, a weights path or None, got int"),
+        ({"decoder": 42}, "perception decoder must be an LedDecoder, a decoder name, a weights path or None, got int"),
+    ])
+    def test_bad_arguments_are_named_when_built(self, decoder, kwargs, message):
+        with pytest.raises(ConfigError, match=message):
+            Perception(**{"detector": _Blind(), "decoder": decoder, **kwargs})
+
+    def test_good_arguments(self, decoder):
+        perception = Perception(detector=_Blind(), decoder=decoder, temporal_k=np.int64(3), min_tower_px=0)
+        assert perception.perceive(np.zeros((240, 320, 3), np.uint8), detections=[[TOWER]])[0][0].track_id == 0

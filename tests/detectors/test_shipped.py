@@ -88,15 +88,35 @@ class TestLoadDefaultDetector:
         on_onnx = load_default_detector(runtime="onnx")
         assert isinstance(on_onnx.inner, OnnxDetector) and on_onnx.mirror.path == MIRROR_ONNX
 
-    def test_the_filter_stands_only_behind_the_shipped_detector_unless_named(self):
+    def test_the_filter_stands_only_behind_the_shipped_detector_unless_named(self, tmp_path):
+        import shutil
+
         from detectors.detector import OnnxDetector
         from detectors.mirror_filter import FilteredDetector
         from detectors.shipped import DETECTOR_ONNX, MIRROR_WEIGHTS, load_default_detector
 
         assert isinstance(load_default_detector(mirror_filter=None), OnnxDetector)
-        assert isinstance(load_default_detector(DETECTOR_ONNX), OnnxDetector)  # it learned the shipped boxes
+        assert isinstance(load_default_detector(DETECTOR_ONNX, mirror_filter=None), OnnxDetector)
+        other = shutil.copyfile(DETECTOR_ONNX, tmp_path / "yolo.onnx")  # other weights: it learned the shipped boxes
+        assert isinstance(load_default_detector(other), OnnxDetector)
         named = load_default_detector(DETECTOR_ONNX, mirror_filter=MIRROR_WEIGHTS)
         assert isinstance(named, FilteredDetector) and named.mirror.path == MIRROR_WEIGHTS
+
+    def test_the_shipped_detector_named_by_its_path_keeps_the_shipped_filter(self, monkeypatch):
+        from detectors.detector import OnnxDetector, UltralyticsDetector
+        from detectors.mirror_filter import FilteredDetector, OnnxMirrorFilter
+        from detectors.perception import Perception
+        from detectors.shipped import DETECTOR_ONNX, DETECTOR_PT, MIRROR_ONNX, MIRROR_WEIGHTS, load_default_detector
+
+        monkeypatch.chdir(DETECTOR_ONNX.parent)
+        for path in (DETECTOR_ONNX, str(DETECTOR_ONNX), "yolo.onnx", DETECTOR_ONNX.parent / ".." / "weights/yolo.onnx"):
+            det = load_default_detector(path)
+            assert isinstance(det, FilteredDetector) and isinstance(det.inner, OnnxDetector)
+            assert isinstance(det.mirror, OnnxMirrorFilter) and det.mirror.path == MIRROR_ONNX
+        on_torch = load_default_detector(DETECTOR_PT)
+        assert isinstance(on_torch.inner, UltralyticsDetector) and on_torch.mirror.path == MIRROR_WEIGHTS
+        perception = Perception(detector=DETECTOR_ONNX, decoder="classical")
+        assert isinstance(perception.detector, FilteredDetector) and perception.detector.mirror.path == MIRROR_ONNX
 
     def test_the_filter_drops_only_robot_and_tower_boxes(self, hard_dataset):
         import numpy as np

@@ -1,6 +1,7 @@
 """Tests for ledcomm/channel.py: the channel model file, its probabilities and its sampler."""
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -8,9 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ledcomm.channel import FORMAT, VERSION, ChannelModel, Conditions, Outcome, default_model
+from ledcomm.channel import FORMAT, VERSION, ChannelModel, Conditions, Outcome, conditions_array, default_model
 from ledcomm.codec import decode, encode, random_message
 from ledcomm.errors import ConfigError, DecodeError
+from ledcomm.frame import LedFrame
 
 
 class TestConditions:
@@ -52,6 +54,33 @@ class TestProbabilities:
         assert sum(p) == pytest.approx(1.0)
         assert all(0.0 <= v <= 1.0 for v in p)
 
+    def test_many_takes_a_list_of_conditions(self):
+        m = default_model()
+        conds = [Conditions(), Conditions(distance_m=3.0)]
+        np.testing.assert_array_equal(m.probabilities_many(conds), m.probabilities_many(conditions_array(conds)))
+        assert m.probabilities_many([]).shape == (0, 4)
+
+    @pytest.mark.parametrize("shape", [(3, 4), (6,), (2, 5), (1, 6, 1)])
+    def test_many_needs_k_by_6(self, shape):
+        match = r"shape \(K, 6\) with columns distance_m, bearing_deg, .*; got " + re.escape(str(shape))
+        with pytest.raises(ConfigError, match=match):
+            default_model().probabilities_many(np.ones(shape))
+
+    @pytest.mark.parametrize("row, match", [
+        ([np.nan, 0, 0, 1, 0, 0], r"distance_m=nan \(row 0\) out of range"),
+        ([-5.0, 0, 0, 1, 0, 0], r"distance_m=-5.0 \(row 0\) out of range"),
+        ([1.0, 0, 0, 1, 0, np.inf], r"reflection=inf \(row 0\) out of range \[0.0, 1.0\]"),
+        ([1.0, 0, np.nan, 1, 0, 0], r"elevation_deg=nan"),
+    ])
+    def test_many_refuses_out_of_range(self, row, match):
+        with pytest.raises(ConfigError, match=match):
+            default_model().probabilities_many(np.array([row]))
+
+    def test_many_accepts_what_conditions_accepts(self):
+        m = default_model()
+        c = Conditions(ambient=np.inf)
+        assert m.probabilities_many(np.array([[1.0, 0, 0, np.inf, 0, 0]]))[0].tolist() == list(m.probabilities(c))
+
 
 class TestSample:
     def test_outcomes_behave_as_named(self):
@@ -81,6 +110,20 @@ class TestSample:
         n = 4000
         counts = np.bincount([m.sample(cond, frame, rng).outcome for _ in range(n)], minlength=4) / n
         np.testing.assert_allclose(counts, m.probabilities(cond), atol=0.03)
+
+    def test_tuple_frame_taken_as_led_frame(self):
+        """Every outcome works on a plain tuple, as on the `LedFrame` it stands for (it crashed on wrong draws)."""
+        m = default_model()
+        frame = encode(random_message(np.random.default_rng(4)))
+        for seed in range(40):
+            a = m.sample(Conditions(distance_m=5.5), tuple(frame.symbols), np.random.default_rng(seed))
+            assert a == m.sample(Conditions(distance_m=5.5), frame, np.random.default_rng(seed))
+            assert a.frame is None or isinstance(a.frame, LedFrame)
+
+    @pytest.mark.parametrize("rng", [0, None, np.random.RandomState(0)])
+    def test_rng_must_be_a_generator(self, rng):
+        with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+            default_model().sample(Conditions(), encode(random_message(np.random.default_rng(0))), rng)
 
     def test_deterministic_for_seed(self):
         m = default_model()
@@ -142,6 +185,28 @@ class TestFile:
         with pytest.raises(ConfigError, match=r"axes.occlusion.edges must increase, got \[0.0, 0.5, 0.4"):
             ChannelModel.from_json(data)
 
+    @pytest.mark.parametrize("value", ["false", 0, None])
+    def test_placeholder_must_be_bool(self, value):
+        data = default_model().to_json() | {"placeholder": value}
+        with pytest.raises(ConfigError, match=f"'placeholder' must be true or false, got {value!r}"):
+            ChannelModel.from_json(data)
+
+    def test_source_must_be_a_string(self):
+        with pytest.raises(ConfigError, match="'source' must be a string, got 5"):
+            ChannelModel.from_json(default_model().to_json() | {"source": 5})
+
+    @pytest.mark.parametrize("counts", [[1.7, 2.2], [True, False], [3, -1], ["3", "4"]])
+    def test_counts_must_be_integers(self, counts):
+        data = default_model().to_json()
+        data["axes"]["reflection"]["counts"] = counts
+        with pytest.raises(ConfigError, match=r"axes.reflection.counts must be 2 integers >= 0"):
+            ChannelModel.from_json(data)
+
+    def test_integer_counts_round_trip(self):
+        data = default_model().to_json()
+        data["axes"]["reflection"]["counts"] = [120, 80]
+        assert ChannelModel.from_json(data).axes["reflection"].counts == (120, 80)
+
     def test_edges_and_detect_values_disagree(self):
         data = default_model().to_json()
         data["axes"]["distance_m"]["detect"] = data["axes"]["distance_m"]["detect"][:-1]
@@ -153,8 +218,6 @@ class TestFile:
 
 class TestVectorised:
     def test_many_equals_one_by_one(self):
-        from ledcomm.channel import conditions_array
-
         m = default_model()
         conds = [Conditions(distance_m=d, bearing_deg=b, occlusion=o) for d, b, o in
                  [(0.3, 0.0, 0.0), (2.2, 70.0, 0.2), (5.0, -150.0, 0.6), (1.0, 0.0, 0.0)]]
@@ -195,8 +258,6 @@ class TestVectorised:
         assert others == set(range(6))
 
     def test_sample_many_seeded(self):
-        from ledcomm.channel import conditions_array
-
         m = default_model()
         frames = [encode(random_message(np.random.default_rng(i))) for i in range(50)]
         cond = conditions_array([Conditions(distance_m=3.0)] * 50)

@@ -106,6 +106,37 @@ class TestMalformed:
         with pytest.raises(DecodeError, match=r"shape \(N, 8\)"):
             symbols_to_codes(np.zeros((3, 7), dtype=int))
 
+    @pytest.mark.parametrize("codes, match", [
+        (np.array([N_CODEWORDS + 5]), f"code {N_CODEWORDS + 5} out of range 0..{N_CODEWORDS - 1}"),
+        (np.array([3, -1]), f"code -1 out of range 0..{N_CODEWORDS - 1}"),
+        (np.array([5.0]), "codes must be integers, got dtype float64"),
+        (np.array([True]), "codes must be integers, got dtype bool"),
+    ])
+    def test_bad_codes_to_symbols(self, codes, match):
+        with pytest.raises(DecodeError, match=match):
+            codes_to_symbols(codes)
+
+    def test_codes_to_symbols_scalar_and_1d(self):
+        one = codes_to_symbols(5)
+        assert one.shape == (8,)
+        np.testing.assert_array_equal(codes_to_symbols(np.array([5], dtype=np.uint32)), one[None])
+        assert codes_to_symbols(np.array([], dtype=np.int64)).shape == (0, 8)
+
+    @pytest.mark.parametrize("symbols", [np.full((1, 8), 0.9), np.full((1, 8), np.nan)])
+    def test_float_symbols_rejected(self, symbols):
+        with pytest.raises(DecodeError, match="frame symbols must be integers, got dtype float64"):
+            symbols_to_codes(symbols)
+
+    def test_empty_batch(self):
+        codes, status = symbols_to_codes(np.zeros((0, 8)))
+        assert codes.shape == status.shape == (0,)
+
+    @pytest.mark.parametrize("code", [5.9, "5", True, None])
+    def test_code_to_message_needs_an_integer(self, code):
+        with pytest.raises(DecodeError, match=f"a code must be an integer, got {code!r}"):
+            code_to_message(code)
+        assert code_to_message(np.int64(5)) == code_to_message(5)
+
     def test_encode_takes_messages_only(self):
         with pytest.raises(TypeError, match="takes a Message"):
             encode("patrolling")

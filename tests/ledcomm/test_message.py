@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from ledcomm import Message, SignalType, StateError
@@ -59,6 +60,23 @@ class TestValidation:
         with pytest.raises(StateError, match="carries a state, not an argument"):
             Message(SignalType.CHASING, (0.0,) * 9, arg=1)
 
+    @pytest.mark.parametrize("arg", [np.int64(1), np.uint8(1), np.int32(1)])
+    def test_numpy_integer_arg(self, arg):
+        msg = Message(SignalType.INACTIVE, arg=arg)
+        assert msg.arg == 1 and type(msg.arg) is int
+        assert msg == Message(SignalType.INACTIVE, arg=1)
+
+    @pytest.mark.parametrize("arg", [1.0, True, "1"])
+    def test_non_integer_arg(self, arg):
+        with pytest.raises(StateError, match=r"inactive needs an integer argument in 0..3"):
+            Message(SignalType.INACTIVE, arg=arg)
+
+    def test_state_as_mapping(self):
+        msg = Message(SignalType.CALL_FOR_HELP, {k: 0.5 for k in "antcdplfh"})
+        assert msg.state == (0.5,) * 9
+        with pytest.raises(StateError, match="state parameter h is missing"):
+            Message(SignalType.CALL_FOR_HELP, {k: 0.5 for k in "antcdplf"})
+
     def test_unknown_signal(self):
         with pytest.raises(StateError, match="unknown signal 'flying'; allowed: patrolling"):
             SignalType.from_name("flying")
@@ -71,6 +89,19 @@ class TestValidation:
         with pytest.raises(StateError, match="state parameter a is missing"):
             state_from_mapping({})
 
+    @pytest.mark.parametrize("value", ["x", None])
+    def test_non_number_names_parameter(self, value):
+        with pytest.raises(StateError, match=rf"state a={value!r}: must be a number in \[0, 1\]"):
+            state_from_mapping({k: value for k in "antcdplfh"})
+
+    def test_not_a_mapping(self):
+        with pytest.raises(StateError, match=r"state mapping: expected \{parameter: value\}, got list"):
+            state_from_mapping([0.5] * 9)
+
+    def test_signal_name_must_be_a_string(self):
+        with pytest.raises(StateError, match="signal name must be a string, got 3"):
+            SignalType.from_name(3)
+
 
 class TestQuantise:
     @pytest.mark.parametrize("value, level", [(0.0, 0.0), (0.1, 0.0), (0.24, 0.0), (0.25, 0.5), (0.6, 0.5),
@@ -81,8 +112,26 @@ class TestQuantise:
     def test_mapping_quantised_on_request(self):
         assert state_from_mapping({"a": 0.1, "c": 0.9}, default=0.0, quantize=True)[:4] == (0.0, 0.0, 0.0, 1.0)
 
+    def test_default_quantised_too(self):
+        assert state_from_mapping({}, default=0.3, quantize=True) == (0.5,) * 9
+        assert state_from_mapping({"a": 1.0}, default=0.8, quantize=True) == (1.0,) * 9
+
+    @pytest.mark.parametrize("value, shown", [(2.0, "2.0"), (-1.0, "-1.0"), (math.nan, "nan"), (math.inf, "inf")])
+    def test_out_of_range(self, value, shown):
+        with pytest.raises(StateError, match=rf"quantise value={shown}: must be in \[0, 1\]"):
+            quantise(value)
+
 
 class TestJson:
     def test_round_trip(self):
         for msg in [Message(SignalType.CALL_FOR_HELP, (0.5,) * 9), Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=7)]:
             assert Message.from_json(msg.to_json()) == msg
+
+    def test_missing_signal_named(self):
+        with pytest.raises(StateError, match="message JSON: missing field 'signal'"):
+            Message.from_json({"state": None})
+
+    @pytest.mark.parametrize("data", ["call_for_help", None, [1, 2]])
+    def test_not_a_mapping(self, data):
+        with pytest.raises(StateError, match=f"message JSON: expected a mapping, got {type(data).__name__}"):
+            Message.from_json(data)
