@@ -14,6 +14,8 @@ from sim_render.classes import CLASS_NAMES
 
 def is_real(value) -> bool:
     """True for a finite real number (Python or numpy, not a bool)."""
+    if type(value) is float:  # the common case, without the abstract-class check
+        return math.isfinite(value)
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 

@@ -231,7 +231,9 @@ def quantise(value: float) -> float:
     Raises:
         StateError: `value` is not a number in [0, 1] (NaN included).
     """
-    return math.floor(_degree("quantise value", value) * 2 + 0.5) / 2
+    if type(value) is not float or not 0.0 <= value <= 1.0:  # the common case skips the checks (a hot path)
+        value = _degree("quantise value", value)
+    return math.floor(value * 2 + 0.5) / 2
 
 
 def state_from_mapping(
