@@ -8,6 +8,7 @@ catch within 0.25 m for 2 s (1 s with two robots).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from firmware.config import RuntimeConfig, check_range
@@ -355,7 +356,7 @@ class EpisodeConfig:
                 f"episode.camera_hz={self.camera_hz} with physics_dt_s={self.physics_dt_s}: "
                 "a camera frame must span a whole number of physics steps"
             )
-        if round(self.duration_s / self.frame_dt_s) < 1:
+        if self.frames < 1:
             raise ConfigError(f"episode.duration_s={self.duration_s} is shorter than one camera frame "
                               f"({self.frame_dt_s:g} s at camera_hz {self.camera_hz:g})")
         for name, kind in (("stop_at_goal", bool), ("name", str)):
@@ -407,6 +408,11 @@ class EpisodeConfig:
             return self.render_workers
         n = min(available_cores(), MAX_RENDER_WORKERS, self.world.robots)
         return n if n >= 2 else 0  # one worker would only add the hand-over to the same work
+
+    @property
+    def frames(self) -> int:
+        """Camera frames the episode runs at most: the whole frames within `duration_s`."""
+        return math.floor(self.duration_s / self.frame_dt_s + 1e-9)
 
     @property
     def frame_dt_s(self) -> float:

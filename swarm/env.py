@@ -79,7 +79,7 @@ class WarehouseEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(config.world.robots)]
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self.max_steps = int(round(config.duration_s / config.frame_dt_s))
+        self.max_steps = config.frames
         self.world: World2D | None = None
         self._episode_seeds: np.random.Generator | None = None  # draws the seed of each unseeded reset
         self._obs_spaces = {a: spaces.Box(-1.0, 1.0, shape=(OBS_SIZE,), dtype=np.float32) for a in self.possible_agents}

@@ -205,12 +205,13 @@ class Episode:
     def run(self, progress: bool = False) -> EpisodeResult:
         """Run to the goal or the duration; returns the result."""
         cfg = self.config
-        frames = int(round(cfg.duration_s / cfg.frame_dt_s))
+        frames = cfg.frames
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=round(cfg.duration_s, 1), unit="sim s", desc=f"{cfg.policy} {cfg.mode}", leave=False)
+            bar = tqdm(total=round(frames * cfg.frame_dt_s, 4), unit="sim s", desc=f"{cfg.policy} {cfg.mode}",
+                       leave=False)
         wall0 = time.perf_counter()
         for _ in range(frames):
             self.frame()

@@ -82,7 +82,7 @@ def run_robot(args: argparse.Namespace) -> dict:
     wall0 = time.perf_counter()
     behaviours: dict[str, int] = {}
     try:
-        for _ in range(int(round(config.duration_s / config.frame_dt_s))):
+        for _ in range(config.frames):
             if camera_loop is not None:  # the firmware's own loop: capture → perceive → tick
                 record = robot.step(camera_loop)
             else:

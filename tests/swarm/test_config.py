@@ -140,6 +140,13 @@ class TestEpisodeConfig:
         monkeypatch.setattr(swarm.config, "available_cores", lambda: 1)
         assert EpisodeConfig(world=WorldConfig(robots=10)).workers == 0
 
+    def test_an_episode_runs_whole_frames_within_its_duration(self):
+        assert EpisodeConfig(duration_s=180.0).frames == 720
+        assert EpisodeConfig(duration_s=0.4).frames == 1  # at most 0.4 s: one 0.25 s frame, not two
+        assert EpisodeConfig(duration_s=0.3, camera_hz=10.0).frames == 3  # 0.3 / 0.1 is 2.999... in floats
+        with pytest.raises(ConfigError, match="shorter than one camera frame"):
+            EpisodeConfig(duration_s=0.2)
+
     def test_runtime_follows_world(self):
         c = EpisodeConfig(world=WorldConfig(robot_speed_mps=0.2, catch_m=0.3), runtime=RuntimeConfig())
         assert (c.runtime.max_speed_mps, c.runtime.catch_m) == (0.2, 0.3)
