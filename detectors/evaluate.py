@@ -143,11 +143,11 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
         JSON-ready dict with `row_accuracy`, `message_accuracy`, `undetected_error_rate`,
         `map50`, `reflection_fp_rate` at the top level (scored crops), details beside them.
     """
-    from datasets.manifest import load_manifest
+    from datasets.manifest import verify_dataset
     from detectors.shipped import load_decoder, load_default_detector
 
     data = Path(data)
-    load_manifest(data)  # a finished dataset
+    verify_dataset(data)  # a finished dataset, every file as its card lists it: the figures are of that dataset
     # bad weights fail before the long part
     detector = load_default_detector(detector_weights, mirror_filter=mirror_filter) if with_detector else None
     dec = load_decoder(decoder, weights)

@@ -36,8 +36,16 @@ class TestEvaluate:
         broken = tmp_path / "broken"
         shutil.copytree(dataset, broken)
         next((broken / "labels" / "val").glob("*.txt")).unlink()
-        with pytest.raises(DatasetError, match="label file missing"):
+        with pytest.raises(DatasetError, match=r"\.txt: listed in the dataset card but missing"):
             evaluate(broken, decoder="classical", detector_weights=tiny_detector[1], progress=False)
+
+    def test_a_changed_file_is_named_before_scoring(self, dataset, tmp_path):
+        changed = tmp_path / "changed"
+        shutil.copytree(dataset, changed)
+        image = next((changed / "images" / "val").glob("*.png"))
+        image.write_bytes(image.read_bytes()[:-10])
+        with pytest.raises(DatasetError, match=rf"{image.name}: content differs from the dataset card"):
+            evaluate(changed, decoder="classical", with_detector=False, progress=False)
 
     def test_not_a_dataset(self, tmp_path):
         with pytest.raises(DatasetError, match="manifest.json: missing"):
