@@ -36,6 +36,7 @@ from datasets.layout import DATASET_ENTRIES, SPLITS, DatasetLayout, index_digits
 from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest, verify_dataset
 from datasets.seeds import sample_seed, split_of
 from datasets.yolo import data_yaml_text
+from ledcomm.cores import worker_process_init
 from ledcomm.errors import ConfigError, DatasetError
 
 if TYPE_CHECKING:
@@ -336,12 +337,6 @@ def _render_shard(job: _ShardJob) -> tuple[int, int, float]:
     return job.shard, len(records), _peak_rss_mb()
 
 
-def _worker_init() -> None:
-    import cv2
-
-    cv2.setNumThreads(1)
-
-
 def _load_shard(layout: DatasetLayout, spec: DatasetSpec, shard: int, shard_size: int) -> list[dict] | None:
     """The records of a finished shard, or None when its marker is missing or does not fit."""
     try:
@@ -367,7 +362,7 @@ def _run_shards(jobs: list[_ShardJob], workers: int) -> Iterator[tuple[int, int,
             cv2.setNumThreads(threads)
         return
     context = multiprocessing.get_context("spawn")
-    with context.Pool(processes=workers, initializer=_worker_init) as pool:
+    with context.Pool(processes=workers, initializer=worker_process_init) as pool:
         yield from pool.imap_unordered(_render_shard, jobs, chunksize=1)
 
 

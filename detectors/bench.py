@@ -323,8 +323,15 @@ def run_tasks(tasks: Sequence, fn, workers: int, desc: str, progress: bool):
         yield from _progress((fn(t) for t in tasks), len(tasks), desc, progress)
         return
     context = multiprocessing.get_context("spawn")
-    with context.Pool(processes=min(workers, len(tasks)), initializer=worker_init) as pool:
+    with context.Pool(processes=min(workers, len(tasks)), initializer=_pool_worker_init) as pool:
         yield from _progress(pool.imap_unordered(fn, tasks, chunksize=1), len(tasks), desc, progress)
+
+
+def _pool_worker_init() -> None:
+    from ledcomm.cores import worker_process_init
+
+    worker_process_init()
+    worker_init()
 
 
 def worker_init() -> None:

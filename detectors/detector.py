@@ -480,7 +480,8 @@ def _read_json(path: Path):
 
 
 def _resume(last: Path, device: str, workers: int):
-    """Go on with a killed `train_detector` run from its `last.pt`; the model, or None if nothing is left to resume.
+    """Go on with a killed `train_detector` run from its `last.pt`; the model, or None if nothing is left to resume
+    (a `last.pt` the kill left half-written, too: ultralytics writes it in place).
 
     ultralytics' own resume. A run that trains for `time_hours` fits its total epoch count
     (and the learning-rate schedule) to the whole budget again after the first resumed
@@ -491,8 +492,13 @@ def _resume(last: Path, device: str, workers: int):
 
     from ultralytics import YOLO
 
+    try:
+        model = YOLO(str(last))
+    except Exception as err:  # noqa: BLE001 - killed while ultralytics wrote it (in place): nothing to resume
+        print(f"train-detector: the killed run's {last.name} is damaged ({type(err).__name__}); starting afresh",
+              file=sys.stderr)
+        return None
     print(f"train-detector: resuming {last}", file=sys.stderr)
-    model = YOLO(str(last))
     try:
         model.train(resume=True, device=device, workers=workers)
     except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable

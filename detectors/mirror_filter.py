@@ -28,7 +28,7 @@ import numpy as np
 from detectors.decoder_config import config_path
 from detectors.detector import Detector, check_onnx_output, prepare_frame
 from detectors.types import is_box, overlaps_frame
-from ledcomm.atomic import atomic_path, atomic_write_text
+from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ledcomm.errors import ConfigError, WeightsError
 from sim_render.classes import LED_TOWER, ROBOT
 
@@ -196,11 +196,10 @@ class MirrorFilter:
 
     def save(self, path: Path) -> Path:
         """Weights to `path` (safetensors) and the config beside it, each written atomically."""
-        from safetensors.torch import save_file
+        from detectors.safetensors_io import state_bytes
 
         path = Path(path)
-        with atomic_path(path, suffix=".tmp.safetensors") as tmp:
-            save_file({k: v.contiguous() for k, v in self.net.state_dict().items()}, str(tmp))
+        atomic_write_bytes(path, state_bytes(self.net.state_dict()))
         atomic_write_text(config_path(path), json.dumps(
             {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self.config)}, indent=2) + "\n")
         return path

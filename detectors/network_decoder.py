@@ -47,13 +47,12 @@ def save_network(net, path: Path) -> Path:
     Returns:
         The weights path.
     """
-    from safetensors.torch import save
+    from detectors.safetensors_io import state_bytes
 
     path = Path(path)
     if path.suffix != ".safetensors":
         path = path.with_name(path.name + ".safetensors")
-    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    atomic_write_bytes(path, save(state, metadata={"format": "ledcomm-led-decoder", "arch": net.config.arch}))
+    atomic_write_bytes(path, state_bytes(net.state_dict(), {"format": "ledcomm-led-decoder", "arch": net.config.arch}))
     write_config(path, net.config)
     return path
 

@@ -1,10 +1,28 @@
-"""Loading a torch network's weights from safetensors, one way for every network we ship (decoder, mirror filter)."""
+"""A torch network's weights as safetensors, one way for every network we ship (decoder, mirror filter):
+`state_bytes` writes them (the same bytes for the same tensors), `load_state` reads them back."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from ledcomm.errors import WeightsError
+
+
+def state_bytes(tensors: dict, metadata: dict[str, str] | None = None) -> bytes:
+    """`tensors` (and string `metadata`) as the bytes of a safetensors file, the same bytes for the same input.
+
+    safetensors writes its header's keys in an order that changes from process to process, so
+    the same weights would hash differently; the header is written again with sorted keys
+    (still 8-byte aligned, as the format pads it).
+    """
+    from safetensors.torch import save
+
+    raw = save({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, metadata=metadata)
+    n = int.from_bytes(raw[:8], "little")
+    header = json.dumps(json.loads(raw[8:8 + n]), sort_keys=True, separators=(",", ":")).encode("utf-8")
+    header += b" " * (-len(header) % 8)
+    return len(header).to_bytes(8, "little") + header + raw[8 + n:]
 
 
 def load_state(net, path: Path, what: str):

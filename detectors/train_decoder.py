@@ -453,8 +453,8 @@ RESUME_FORMAT = "ledcomm-decoder-resume-1"
 def _write_resume(path: Path, fingerprint: str, net, opt, generator, progress: dict) -> None:
     """Everything needed to go on after this epoch, as safetensors (tensors) + JSON metadata."""
     import torch
-    from safetensors.torch import save
 
+    from detectors.safetensors_io import state_bytes
     from ledcomm.atomic import atomic_write_bytes
 
     tensors = {f"net.{k}": v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
@@ -466,7 +466,7 @@ def _write_resume(path: Path, fingerprint: str, net, opt, generator, progress: d
     tensors["rng.torch"] = torch.get_rng_state()
     meta = {"format": RESUME_FORMAT, "fingerprint": fingerprint,
             "progress": json.dumps(progress), "param_groups": json.dumps(opt_state["param_groups"])}
-    atomic_write_bytes(path, save(tensors, metadata=meta))
+    atomic_write_bytes(path, state_bytes(tensors, meta))
 
 
 def _read_resume(path: Path, fingerprint: str, staging: Path) -> dict | None:

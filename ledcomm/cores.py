@@ -1,8 +1,10 @@
-"""How many CPU cores this process may use: the one count behind every default worker number."""
+"""How many CPU cores this process may use (the one count behind every default worker number), and what
+every worker process does first."""
 
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 CGROUP_CPU_MAX = Path("/sys/fs/cgroup/cpu.max")
@@ -19,3 +21,13 @@ def available_cores() -> int:
     except (OSError, ValueError):
         pass
     return max(1, cores)
+
+
+def worker_process_init() -> None:
+    """What a worker process does first: leave Ctrl-C to the parent (which stops the pool and says
+    "interrupted" once, instead of each worker printing a traceback) and run OpenCV on one thread
+    (the workers are the parallelism)."""
+    import cv2
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    cv2.setNumThreads(1)

@@ -165,16 +165,12 @@ def _portable(err: Exception) -> RuntimeError:
 def serve(fd: int) -> None:
     """A worker process on socket `fd`: build the scene and the perception, then answer render requests until told
     to stop."""
-    import signal
-
-    import cv2
-
     from detectors.perception import Perception
     from detectors.shipped import load_default_detector
+    from ledcomm.cores import worker_process_init
     from swarm.scene import RenderScene
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it closes the pool
-    cv2.setNumThreads(1)
+    worker_process_init()  # Ctrl-C is the parent's to handle: it closes the pool
     conn = Connection(fd)
     world, resolution, build_state, detector, mirror_filter, reader, threads = conn.recv()
     try:

@@ -202,6 +202,26 @@ class TestTrainDetector:
         assert not work.exists()  # a finished run leaves only its weights and history
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
+    def test_a_checkpoint_the_kill_left_half_written_starts_afresh(self, dataset, tmp_path, monkeypatch, capsys):
+        from ultralytics.engine.trainer import BaseTrainer
+
+        real = BaseTrainer.save_model
+
+        def dies_while_saving(trainer):
+            real(trainer)
+            (trainer.wdir / "last.pt").write_bytes(b"")  # what a kill in the middle of ultralytics' write leaves
+            raise KeyboardInterrupt
+
+        out = tmp_path / "yolo.pt"
+        kwargs = dict(imgsz=64, epochs=1, batch=8, workers=0, device="cpu", seed=3)
+        with monkeypatch.context() as m:
+            m.setattr(BaseTrainer, "save_model", dies_while_saving)
+            with pytest.raises(KeyboardInterrupt):
+                train_detector(dataset, out, **kwargs)
+        assert train_detector(dataset, out, **kwargs) == out.absolute()
+        assert "last.pt is damaged (" in capsys.readouterr().err
+        assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1
+
     def test_run_folder_of_other_settings_is_not_resumed(self, dataset, tmp_path, capsys):
         work = tmp_path / ".yolo-train"
         (work / "run" / "weights").mkdir(parents=True)

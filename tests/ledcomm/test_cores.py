@@ -21,3 +21,15 @@ class TestAvailableCores:
         assert cores.available_cores() == 16
         quota.unlink()
         assert cores.available_cores() == 16
+
+
+
+def test_pool_workers_leave_ctrl_c_to_the_parent():
+    import multiprocessing
+    import signal
+
+    from ledcomm.cores import worker_process_init
+
+    with multiprocessing.get_context("spawn").Pool(1, initializer=worker_process_init) as pool:
+        # a worker ignores SIGINT, so it prints no KeyboardInterrupt traceback of its own
+        assert pool.apply(signal.getsignal, (signal.SIGINT,)) == signal.SIG_IGN
