@@ -56,6 +56,9 @@ EMPTY_READS = 2
 """Zero battery readings in a row after which the battery counts as empty (the robot dies):
 one alone may be a voltage sag under load."""
 
+FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault"})
+"""Events of a tick that report a fault the robot rode out (see `TickRecord.events`)."""
+
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""

@@ -21,7 +21,7 @@ from agent.agent import Agent, AgentConfig
 from agent.fuzzify import Readings, fuzzify_many
 from agent.state import FuzzyState
 from detectors.shipped import WEIGHTS_DIR
-from firmware.runtime import Runtime, TickRecord
+from firmware.runtime import FAULT_EVENTS, Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
 from ledcomm.message import Message
 from swarm.backends import sim_hardware
@@ -262,6 +262,8 @@ class Episode:
                 name = ev.pop("event")
                 if name == "decision":
                     self.decisions[ev["mode"]] += 1
+                elif name in FAULT_EVENTS:
+                    self.counts["faults"] += 1
                 self.log(name, t=record.t, robot=i, **ev)
         t2 = time.perf_counter()
         self.timing["agent"] += t2 - t1

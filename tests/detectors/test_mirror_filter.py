@@ -237,7 +237,8 @@ class TestProbabilityInputs:
     boxes = np.array([[100, 50, 140, 120.0]])
 
     @pytest.fixture(scope="class")
-    def shipped(self):
+    @classmethod
+    def shipped(cls):
         from detectors.shipped import MIRROR_ONNX
 
         return load_mirror_filter(MIRROR_ONNX)

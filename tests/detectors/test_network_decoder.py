@@ -174,7 +174,8 @@ class TestLogitsInputs:
     """`logits` checks and prepares crops as `predict_proba` does, on both runtimes."""
 
     @pytest.fixture(scope="class", params=["torch", "onnx"])
-    def decoder(self, request, saved_cnn):
+    @classmethod
+    def decoder(cls, request, saved_cnn):
         return TorchDecoder.load(saved_cnn) if request.param == "torch" else OnnxDecoder(export_onnx(saved_cnn))
 
     def test_crops_are_prepared_like_predict_proba(self, decoder):

@@ -158,7 +158,8 @@ TOWER = Detection(LED_TOWER, (240.0, 50.0, 260.0, 90.0), 0.9)
 
 class TestPerceptionInputs:
     @pytest.fixture(scope="class")
-    def decoder(self):
+    @classmethod
+    def decoder(cls):
         from detectors.classical import ClassicalDecoder
 
         return ClassicalDecoder()

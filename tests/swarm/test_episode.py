@@ -110,6 +110,14 @@ class TestFaults:
         assert errors and errors[0]["robot"] == 0 and "camera cable loose" in errors[0]["error"]
         assert r.metrics["faults"] == len(errors) and r.metrics["sim_time_s"] > 5.0
 
+    def test_a_bad_device_reading_is_a_fault_the_robot_rides_out(self):
+        ep = Episode(SMALL)
+        ep.runtimes[0].hw.battery.level = lambda: float("nan")  # a broken battery gauge on robot 0
+        r = ep.run()
+        faults = [e for e in r.events if e["event"] == "sensor_fault"]
+        assert faults and {e["robot"] for e in faults} == {0} and faults[0]["sensor"] == "battery"
+        assert r.metrics["faults"] == len(faults) and r.metrics["sim_time_s"] > 5.0
+
     def test_undecodable_frames_are_counted_not_fatal(self):
         cfg = EpisodeConfig(world=WorldConfig(robots=3, rats=2, width_m=4.0, height_m=4.0), mode="channel",
                             duration_s=20.0, seed=3)
