@@ -56,7 +56,7 @@ EMPTY_READS = 2
 """Zero battery readings in a row after which the battery counts as empty (the robot dies):
 one alone may be a voltage sag under load."""
 
-FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault"})
+FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault", "tower_fault"})
 """Events of a tick that report a fault the robot rode out (see `TickRecord.events`)."""
 
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
@@ -65,6 +65,25 @@ GRAIN_RADIUS_GUESS_M = 0.15
 
 
 _REAL_TYPES = (float, int, np.floating, np.integer)
+
+
+class _Raised:
+    """What a device call that raised reads as: a reading no check accepts, whose repr names the error."""
+
+    def __init__(self, err: Exception) -> None:
+        self.err = err
+
+    def __repr__(self) -> str:
+        return f"<raised {type(self.err).__name__}: {self.err}>"
+
+
+def _read(device_call):
+    """`device_call()`, or `_Raised` when the device raises (a serial timeout, an I2C error): the reading's
+    check then takes it for a bad one (a `sensor_fault`) and the last good reading stands in."""
+    try:
+        return device_call()
+    except Exception as err:  # noqa: BLE001 - a device failure is a fault of this tick, not the robot's end
+        return _Raised(err)
 
 
 def _finite(value) -> bool:
@@ -226,12 +245,12 @@ class Runtime:
         battery counts as empty (the robot dies) after `EMPTY_READS` zero readings in a row.
         """
         events: list[dict] = []
-        now = self.hw.clock.now()
+        now = _read(self.hw.clock.now)
         t = self._checked("clock", now, _finite(now) and now >= self.good.get("clock", -math.inf), events)
         stamp = 0.0 if t is None else t  # the record's time
         if self.dead:
             return TickRecord(stamp, Behaviour.DEAD, None, None, events=events)
-        level = self.hw.battery.level()
+        level = _read(self.hw.battery.level)
         ok = _finite(level) and 0.0 <= level <= 1.0
         if ok and level == 0.0:
             self.empty_reads += 1
@@ -241,14 +260,14 @@ class Runtime:
         else:
             self.empty_reads = 0
             battery = self._checked("battery", level, ok, events)
-        raw = self.hw.odometry.pose()
+        raw = _read(self.hw.odometry.pose)
         ok = isinstance(raw, (tuple, list)) and len(raw) == 3
         ok = ok and _finite(raw[0]) and _finite(raw[1]) and _finite(raw[2])
         pose = self._checked("odometry", (float(raw[0]), float(raw[1]), float(raw[2])) if ok else raw, ok, events)
         percept = self.last_percept if percept is None else percept
         self.last_percept = percept
         if t is None or battery is None or pose is None:
-            self.hw.drive.set_wheel_speeds(0.0, 0.0)
+            self._actuate("drive", self.hw.drive.set_wheel_speeds, (0.0, 0.0), events)
             return TickRecord(stamp, self.task.behaviour, self.shown, None, events=events)
         seen = self._place(percept, pose)
         robots = [s for s in seen if s.obs.kind == "robot"]
@@ -271,11 +290,22 @@ class Runtime:
         events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
         return self.good.get(sensor)
 
+    @staticmethod
+    def _actuate(device: str, call, args: tuple, events: list[dict]) -> bool:
+        """`call(*args)` on an actuator; True when it went through. One that raises is a
+        `drive_fault` / `tower_fault` event, and the robot goes on."""
+        try:
+            call(*args)
+        except Exception as err:  # noqa: BLE001 - a motor board or LED strip error must not end the robot's loop
+            events.append({"event": f"{device}_fault", "error": f"{type(err).__name__}: {err}"})
+            return False
+        return True
+
     def _die(self, t: float, events: list[dict]) -> TickRecord:
         """The battery is empty: stop, go dark, for good."""
         self.dead = True
-        self.hw.drive.set_wheel_speeds(0.0, 0.0)
-        self.hw.tower.show(OFF_FRAME)
+        self._actuate("drive", self.hw.drive.set_wheel_speeds, (0.0, 0.0), events)
+        self._actuate("tower", self.hw.tower.show, (OFF_FRAME,), events)
         self.shown = None
         self.task = _Task(Behaviour.DEAD, t)
         events.append({"event": "battery_depleted"})
@@ -292,17 +322,16 @@ class Runtime:
         decision, signals = self._decide(own, robots, t, events)
         self._choose(t, battery, rats, robots, percept, pose, decision, signals, events)
         message = self._message(own, t)
-        if message != self.shown:
-            self.hw.tower.show(encode(message))
+        if message != self.shown and self._actuate("tower", self.hw.tower.show, (encode(message),), events):
             events.append({"event": "signal", "message": str(message)})
-            self.shown = message
+            self.shown = message  # a tower that failed keeps what it showed; the next tick tries again
         wheels = self._drive(pose, seen, rats)
         wheels = self._unstick(pose, wheels, t, events)
         if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
             events.append({"event": "drive_fault", "wheels": repr(wheels)})
             wheels = (0.0, 0.0)
-        self.hw.drive.set_wheel_speeds(*wheels)
-        return TickRecord(t, self.task.behaviour, message, own, decision, signals, wheels, events)
+        self._actuate("drive", self.hw.drive.set_wheel_speeds, wheels, events)
+        return TickRecord(t, self.task.behaviour, self.shown, own, decision, signals, wheels, events)
 
     # -- perception ------------------------------------------------------------------------
 
@@ -752,7 +781,10 @@ class Runtime:
         if self.progress is None or math.dist(self.progress[:2], pose[:2]) > 0.05 or not wants_to_move:
             self.progress = (pose[0], pose[1], t)
             return wheels
-        limit = BUMP_S if self.hw.contact.touching() else STALL_S
+        touching = _read(self.hw.contact.touching)
+        if isinstance(touching, _Raised):
+            events.append({"event": "sensor_fault", "sensor": "contact", "value": repr(touching)})
+        limit = BUMP_S if not isinstance(touching, _Raised) and touching else STALL_S
         if t - self.progress[2] > limit and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
             events.append({"event": "stalled", "behaviour": self.task.behaviour.value, "bumped": limit == BUMP_S})
             self.escape_until = t + 1.0

@@ -11,7 +11,7 @@ from detectors.types import Observation
 from firmware.behaviours import Behaviour
 from firmware.config import RuntimeConfig
 from firmware.percept import GrainReading, Percept
-from firmware.runtime import OFF_FRAME, Runtime, bearing_to
+from firmware.runtime import FAULT_EVENTS, OFF_FRAME, Runtime, bearing_to
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import Message, SignalType
@@ -59,7 +59,20 @@ def faulty(camera=None, **readings):
 
 
 def faults(record) -> list[dict]:
-    return [e for e in record.events if e["event"] in ("sensor_fault", "drive_fault", "perception_error")]
+    return [e for e in record.events if e["event"] in FAULT_EVENTS]
+
+
+class Broken:
+    """A device whose every call raises, as a serial motor board or an LED strip that stopped answering."""
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+    def __getattr__(self, name):
+        def call(*args):
+            raise self.error
+
+        return call
 
 
 class Camera:
@@ -162,6 +175,44 @@ class TestDecisions:
         rec = rt.tick(Percept((weak,)))
         assert decode(hw.tower.frame) == Message(SignalType.RECHARGE_GRANTED, arg=1)
         assert 1 in rt.extra_zones and rec.decision.mode == "empathetic"
+
+
+class TestDeviceFailures:
+    def test_a_sensor_that_raises_is_a_fault_and_the_last_good_reading_stands_in(self):
+        rt, sensors, commands = faulty(battery=0.8)
+        good = rt.tick(Percept())
+        rt.hw = dataclasses.replace(rt.hw, battery=Broken(OSError("i2c timeout")))
+        rec = rt.tick(Percept())
+        assert faults(rec) == [{"event": "sensor_fault", "sensor": "battery", "value": "<raised OSError: i2c timeout>"}]
+        assert rec.state == good.state and not rt.dead and commands.any()
+
+    def test_a_drive_that_raises_is_a_fault_and_the_robot_goes_on(self):
+        rt, _, _ = faulty()
+        rt.hw = dataclasses.replace(rt.hw, drive=Broken(OSError("serial timeout")))
+        for _ in range(3):
+            rec = rt.tick(Percept())
+            assert faults(rec) == [{"event": "drive_fault", "error": "OSError: serial timeout"}]
+
+    def test_a_tower_that_raises_keeps_what_it_showed_and_tries_again(self):
+        rt, _, _ = faulty()
+        working = rt.hw.tower
+        rt.hw = dataclasses.replace(rt.hw, tower=Broken(RuntimeError("strip not answering")))
+        rec = rt.tick(Percept())
+        assert faults(rec) == [{"event": "tower_fault", "error": "RuntimeError: strip not answering"}]
+        assert rec.shown is None and rt.shown is None
+        rt.hw = dataclasses.replace(rt.hw, tower=working)
+        rec = rt.tick(Percept())
+        assert rec.shown is not None and not faults(rec)
+
+    def test_a_bumper_that_raises_is_a_fault(self):
+        rt, sensors, _ = faulty()
+        rt.hw = dataclasses.replace(rt.hw, contact=Broken(OSError("gpio")))
+        events = []
+        for k in range(12):  # standing still long enough that the dead-end check reads the bumper
+            rt.task.behaviour = Behaviour.PATROL
+            sensors.t = 0.25 * k
+            events += faults(rt.tick(Percept()))
+        assert {"event": "sensor_fault", "sensor": "contact", "value": "<raised OSError: gpio>"} in events
 
 
 class TestSensorFaults:
