@@ -69,8 +69,9 @@ def prepare_frame(frame) -> np.ndarray:
     return prepare_frames(frame)[0]
 
 
-def check_onnx_output(source: Path, out: Path, what: str) -> Path:
-    """The file an ONNX export is to write, checked before the work: an `.onnx` that is not its source weights.
+def check_onnx_output(source: Path, out: Path | None, what: str) -> Path:
+    """The file an ONNX export is to write (`out`, or None: the `.onnx` beside `source`), checked before the
+    work: an `.onnx` that is not its source weights.
 
     Raises:
         OutputError: `out` does not end in `.onnx`, is the source itself, or cannot be written
@@ -78,7 +79,7 @@ def check_onnx_output(source: Path, out: Path, what: str) -> Path:
     """
     from ledcomm.atomic import check_output_file
 
-    out = check_output_file(out, what, (".onnx",))
+    out = check_output_file(Path(source).with_suffix(".onnx") if out is None else Path(out), what, (".onnx",))
     if out.resolve() == Path(source).resolve():
         raise OutputError(f"{what} {out} is the weights being exported; give another .onnx file")
     return out
@@ -526,7 +527,7 @@ def export_detector_onnx(pt: Path, out: Path | None = None, imgsz: int = DEFAULT
     """
     import torch
 
-    out = check_onnx_output(pt, Path(out) if out is not None else Path(pt).with_suffix(".onnx"), "detector ONNX export")
+    out = check_onnx_output(pt, out, "detector ONNX export")
     det = UltralyticsDetector(pt, imgsz=imgsz, device="cpu")
     with tempfile.TemporaryDirectory(prefix=".export-", dir=out.parent if out.parent.exists() else None) as tmp:
         staged_pt = Path(tmp) / "model.pt"

@@ -242,8 +242,7 @@ def export_mirror_onnx(weights: Path, out: Path | None = None, atol: float = 1e-
 
     import torch
 
-    out = check_onnx_output(weights, Path(out) if out is not None else Path(weights).with_suffix(".onnx"),
-                            "mirror filter ONNX export")
+    out = check_onnx_output(weights, out, "mirror filter ONNX export")
     flt = load_mirror_filter(weights)
     size = flt.config.size
     crops = np.random.default_rng(0).random((32, 4, size, size), dtype=np.float32)

@@ -173,8 +173,7 @@ def export_onnx(
 
     from detectors.detector import check_onnx_output
 
-    out = check_onnx_output(weights, Path(out) if out is not None else Path(weights).with_suffix(".onnx"),
-                            "decoder ONNX export")
+    out = check_onnx_output(weights, out, "decoder ONNX export")
     net = load_network(weights)
     h, w = net.config.input_size
     out.parent.mkdir(parents=True, exist_ok=True)

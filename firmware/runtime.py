@@ -22,7 +22,7 @@ import numpy as np
 
 from agent.fuzzify import Readings
 from agent.state import FuzzyState
-from detectors.types import Observation
+from detectors.types import Observation, is_real
 from firmware.behaviours import Behaviour, encircle_point, patrol_waypoints, wheel_speeds, wrap
 from firmware.config import ArenaMap, RuntimeConfig
 from firmware.hardware import Hardware
@@ -64,9 +64,6 @@ GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
 
 
-_REAL_TYPES = (float, int, np.floating, np.integer)
-
-
 class _Raised:
     """What a device call that raised reads as: a reading no check accepts, whose repr names the error."""
 
@@ -84,11 +81,6 @@ def _read(device_call):
         return device_call()
     except Exception as err:  # noqa: BLE001 - a device failure is a fault of this tick, not the robot's end
         return _Raised(err)
-
-
-def _finite(value) -> bool:
-    """True for a finite int or float, Python or numpy (a bool is no reading)."""
-    return isinstance(value, _REAL_TYPES) and not isinstance(value, bool) and math.isfinite(value)
 
 
 class Seen(NamedTuple):
@@ -246,12 +238,12 @@ class Runtime:
         """
         events: list[dict] = []
         now = _read(self.hw.clock.now)
-        t = self._checked("clock", now, _finite(now) and now >= self.good.get("clock", -math.inf), events)
+        t = self._checked("clock", now, is_real(now) and now >= self.good.get("clock", -math.inf), events)
         stamp = 0.0 if t is None else t  # the record's time
         if self.dead:
             return TickRecord(stamp, Behaviour.DEAD, None, None, events=events)
         level = _read(self.hw.battery.level)
-        ok = _finite(level) and 0.0 <= level <= 1.0
+        ok = is_real(level) and 0.0 <= level <= 1.0
         if ok and level == 0.0:
             self.empty_reads += 1
             if self.empty_reads >= EMPTY_READS:
@@ -262,7 +254,7 @@ class Runtime:
             battery = self._checked("battery", level, ok, events)
         raw = _read(self.hw.odometry.pose)
         ok = isinstance(raw, (tuple, list)) and len(raw) == 3
-        ok = ok and _finite(raw[0]) and _finite(raw[1]) and _finite(raw[2])
+        ok = ok and is_real(raw[0]) and is_real(raw[1]) and is_real(raw[2])
         pose = self._checked("odometry", (float(raw[0]), float(raw[1]), float(raw[2])) if ok else raw, ok, events)
         percept = self.last_percept if percept is None else percept
         self.last_percept = percept

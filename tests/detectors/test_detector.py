@@ -174,24 +174,31 @@ class TestTrainDetector:
         with pytest.raises(WeightsError, match="not found"):
             train_detector(dataset, tmp_path / "x.pt", imgsz=64, epochs=1, init=tmp_path / "missing.pt")
 
+    @staticmethod
+    def _killed_after_first_save(monkeypatch, dataset, out, kwargs, after_save=lambda trainer: None):
+        """Run `train_detector` until ultralytics has saved its first checkpoint, then stop it as a kill
+        would (`after_save(trainer)` runs first: what else the kill leaves)."""
+        from ultralytics.engine.trainer import BaseTrainer
+
+        real = BaseTrainer.save_model
+
+        def dies(trainer):
+            real(trainer)
+            after_save(trainer)
+            raise KeyboardInterrupt
+
+        with monkeypatch.context() as m:
+            m.setattr(BaseTrainer, "save_model", dies)
+            with pytest.raises(KeyboardInterrupt):
+                train_detector(dataset, out, **kwargs)
+
     def test_killed_run_resumes_from_its_last_epoch(self, dataset, tmp_path, monkeypatch, capsys):
         import csv
 
-        from ultralytics.engine.trainer import BaseTrainer
-
-        real, saves = BaseTrainer.save_model, []
-
-        def dies_after_first_epoch(trainer):
-            real(trainer)
-            saves.append(trainer.epoch)
-            raise KeyboardInterrupt
-
+        saves = []
         out = tmp_path / "yolo.pt"
         kwargs = dict(imgsz=64, epochs=2, batch=8, workers=0, device="cpu", seed=3)
-        with monkeypatch.context() as m:
-            m.setattr(BaseTrainer, "save_model", dies_after_first_epoch)
-            with pytest.raises(KeyboardInterrupt):
-                train_detector(dataset, out, **kwargs)
+        self._killed_after_first_save(monkeypatch, dataset, out, kwargs, lambda trainer: saves.append(trainer.epoch))
         work = tmp_path / ".yolo-train"
         assert saves == [0] and (work / "run" / "weights" / "last.pt").is_file() and not out.exists()
         assert train_detector(dataset, out, **kwargs) == out.absolute()
@@ -203,21 +210,11 @@ class TestTrainDetector:
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
     def test_a_checkpoint_the_kill_left_half_written_starts_afresh(self, dataset, tmp_path, monkeypatch, capsys):
-        from ultralytics.engine.trainer import BaseTrainer
-
-        real = BaseTrainer.save_model
-
-        def dies_while_saving(trainer):
-            real(trainer)
-            (trainer.wdir / "last.pt").write_bytes(b"")  # what a kill in the middle of ultralytics' write leaves
-            raise KeyboardInterrupt
-
         out = tmp_path / "yolo.pt"
         kwargs = dict(imgsz=64, epochs=1, batch=8, workers=0, device="cpu", seed=3)
-        with monkeypatch.context() as m:
-            m.setattr(BaseTrainer, "save_model", dies_while_saving)
-            with pytest.raises(KeyboardInterrupt):
-                train_detector(dataset, out, **kwargs)
+        # what a kill in the middle of ultralytics' write leaves
+        self._killed_after_first_save(monkeypatch, dataset, out, kwargs,
+                                      lambda trainer: (trainer.wdir / "last.pt").write_bytes(b""))
         assert train_detector(dataset, out, **kwargs) == out.absolute()
         assert "last.pt is damaged (" in capsys.readouterr().err
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1

@@ -47,19 +47,17 @@ class TestKinematics:
         run(b, [[0.2, 0.2]], 2.0, seed=4)
         assert np.array_equal(a.robot_pos, b.robot_pos) and a.robot_pos[0, 0] != pytest.approx(1.4, abs=1e-6)
 
-    @pytest.mark.parametrize("wheels", [[0.2, 0.2], [[0.2, 0.2], [0.1, 0.1]], [[0.2, 0.2, 0.2]]])
-    def test_wheels_of_the_wrong_shape_are_refused_before_anything_moves(self, wheels):
+    @pytest.mark.parametrize(("wheels", "message"), [
+        ([0.2, 0.2], r"wheels: shape .* expected \(1, 2\)"),
+        ([[0.2, 0.2], [0.1, 0.1]], r"wheels: shape .* expected \(1, 2\)"),
+        ([[0.2, 0.2, 0.2]], r"wheels: shape .* expected \(1, 2\)"),
+        ([[np.nan, 0.2]], r"wheels: non-finite speeds for robots \[0\]"),
+        ([[np.inf, np.inf]], r"wheels: non-finite speeds for robots \[0\]"),
+    ])
+    def test_bad_wheels_are_refused_before_anything_moves(self, wheels, message):
         w = world()
         before = (w.robot_pos.copy(), w.time_s)
-        with pytest.raises(ConfigError, match=r"wheels: shape .* expected \(1, 2\)"):
-            w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
-        assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
-
-    @pytest.mark.parametrize("wheels", [[[np.nan, 0.2]], [[np.inf, np.inf]]])
-    def test_non_finite_wheels_are_refused_before_anything_moves(self, wheels):
-        w = world()
-        before = (w.robot_pos.copy(), w.time_s)
-        with pytest.raises(ConfigError, match=r"wheels: non-finite speeds for robots \[0\]"):
+        with pytest.raises(ConfigError, match=message):
             w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
         assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
 
