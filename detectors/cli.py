@@ -54,7 +54,8 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
                    help="train on at most this many crops (a reduced budget, e.g. for vgg16)")
     p.add_argument("--no-augment", action="store_true", help="turn augmentation off")
     p.add_argument("--init", type=Path, default=None, metavar="PATH.safetensors",
-                   help="warm start from these weights (same arch and crop size)")
+                   help="warm start from these weights (same arch and crop size; a narrower cnn is first widened to "
+                        "--width, computing what it did)")
     p.add_argument("--crops", choices=("dataset", "default", "tapered", "corners"), default="dataset",
                    help="the crops the datasets hold (default; all must be cut the same way), or cut them again "
                         "from the images: 'default' with the default geometry, 'tapered' completing towers cut by "

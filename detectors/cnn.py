@@ -6,10 +6,13 @@ fully connected feature vector → one linear head per row (8 heads of 7 classes
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 from torch import nn
 
 from detectors.decoder_config import DecoderConfig
+from ledcomm.errors import ConfigError
 
 
 def _conv(cin: int, cout: int, stride: int) -> nn.Sequential:
@@ -101,3 +104,42 @@ def build_network(config: DecoderConfig) -> DecoderNet:
 def crops_to_tensor(crops) -> torch.Tensor:
     """uint8 (N, H, W, 3) numpy → float32 (N, 3, H, W) tensor in 0..255."""
     return torch.from_numpy(crops).permute(0, 3, 1, 2).float()
+
+
+def widen(net: DecoderNet, width: int) -> DecoderNet:
+    """A wider `cnn` that computes what `net` does: the warm start of a larger decoder.
+
+    Each conv stage keeps the old filters in its first channels; the new filters see every
+    input channel, and no old channel reads a new one,
+    so at the start the new channels change no output (the heads' weights on them are zero).
+    Training then grows them. Batch-norm statistics of the old channels are kept. The new
+    filters are drawn from torch's seeded generator, as a fresh network's are.
+
+    Raises:
+        ConfigError: `net` is not a `cnn`, or `width` is not larger than its width.
+    """
+    old = net.config
+    if old.arch != "cnn":
+        raise ConfigError(f"only a cnn decoder can be widened, not {old.arch}")
+    if width <= old.width:
+        raise ConfigError(f"width {width}: a widened cnn must be wider than its width {old.width}")
+    wide = DecoderNet(replace(old, width=width))
+    with torch.no_grad():
+        for small, big in zip(net.body.trunk, wide.body.trunk, strict=True):
+            s_conv, s_bn, b_conv, b_bn = small[0], small[1], big[0], big[1]
+            cout, cin = s_conv.weight.shape[:2]
+            b_conv.weight[:cout, cin:] = 0.0
+            b_conv.weight[:cout, :cin] = s_conv.weight
+            for name in ("weight", "bias", "running_mean", "running_var"):
+                getattr(b_bn, name)[:cout] = getattr(s_bn, name)
+            b_bn.num_batches_tracked.copy_(s_bn.num_batches_tracked)
+        s_heads, b_heads = net.body.heads, wide.body.heads
+        s_fc, b_fc = s_heads.shared[2], b_heads.shared[2]
+        channels = net.body.trunk[-1][0].weight.shape[0]
+        cells = s_fc.weight.shape[1] // channels
+        b_fc.weight.zero_()
+        b_fc.weight.view(b_fc.weight.shape[0], -1, cells)[:, :channels] = s_fc.weight.view(-1, channels, cells)
+        b_fc.bias.copy_(s_fc.bias)
+        b_heads.weight.copy_(s_heads.weight)
+        b_heads.bias.copy_(s_heads.bias)
+    return wide.train(net.training)

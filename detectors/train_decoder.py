@@ -23,7 +23,7 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -209,7 +209,8 @@ class TrainConfig:
         seed: seeds torch and the data order.
         device: `cpu`, `cuda`, ...; None picks the GPU when present.
         init: start from these weights (`.safetensors` of the same arch and input size)
-            instead of a fresh network: a warm start for a further schedule.
+            instead of a fresh network: a warm start for a further schedule. A `cnn` narrower
+            than `width` is widened first (`detectors.cnn.widen`: it computes what it did).
         crops: `dataset` (the crops the datasets hold, all cut the same way), or a named
             geometry of `CROP_GEOMETRIES` to cut them again from the images with (in memory).
     """
@@ -327,7 +328,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     import torch
     from tqdm import tqdm
 
-    from detectors.cnn import build_network, crops_to_tensor
+    from detectors.cnn import build_network, crops_to_tensor, widen
     from detectors.network_decoder import load_network, save_network
     from detectors.scoring import SCORED_MIN_HEIGHT_PX
     from ledcomm.atomic import atomic_write_bytes, check_output_file
@@ -357,6 +358,9 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                                crop_geometry=geometry)
     if config.init is not None:
         net = load_network(Path(config.init))
+        if net.config.arch == "cnn" and net.config.width < net_config.width and net.config.same_network(
+                replace(net_config, width=net.config.width)):
+            net = widen(net, net_config.width)  # a narrower cnn grows into this one, computing what it did
         if not net.config.same_network(net_config):
             given, needed = asdict(net.config), asdict(net_config)
             diff = ", ".join(f"{k} {given[k]} (this training: {needed[k]})" for k in given

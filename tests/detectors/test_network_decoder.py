@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
-from detectors.cnn import build_network
+from detectors.cnn import build_network, widen
 from detectors.decoder_config import UNRECORDED_GEOMETRY, DecoderConfig, read_config
 from detectors.network_decoder import OnnxDecoder, TorchDecoder, export_onnx, load_network, save_network
 from ledcomm.errors import ConfigError, WeightsError
@@ -80,6 +80,27 @@ class TestNetworks:
     def test_cnn_is_small(self):
         n = sum(p.numel() for p in build_network(DecoderConfig()).parameters())
         assert n < 1_500_000
+
+    def test_widened_cnn_computes_what_it_did(self):
+        torch.manual_seed(0)
+        net = build_network(DecoderConfig(width=8))
+        with torch.no_grad():  # batch-norm statistics and biases that are not their defaults
+            for m in net.modules():
+                if isinstance(m, torch.nn.BatchNorm2d):
+                    m.running_mean.uniform_(-1, 1), m.running_var.uniform_(0.5, 2), m.bias.uniform_(-1, 1)
+        net.eval()
+        wide = widen(net, 12)
+        assert wide.config == replace(net.config, width=12) and not wide.training
+        x = torch.rand(4, 3, 96, 32) * 255
+        with torch.no_grad():
+            torch.testing.assert_close(wide(x), net(x), rtol=0, atol=1e-5)
+        assert sum(p.numel() for p in wide.parameters()) > 1.5 * sum(p.numel() for p in net.parameters())
+
+    def test_widen_refuses_what_it_cannot_grow(self):
+        with pytest.raises(ConfigError, match="must be wider than its width 16"):
+            widen(build_network(DecoderConfig()), 16)
+        with pytest.raises(ConfigError, match="only a cnn decoder can be widened, not vgg16"):
+            widen(build_network(DecoderConfig(arch="vgg16")), 32)
 
 
 class TestSafetensors:

@@ -64,14 +64,22 @@ class TestTrainDecoder:
         from detectors.decoder_config import DecoderConfig
         from detectors.network_decoder import save_network
 
-        other = save_network(build_network(DecoderConfig(width=8)), tmp_path / "narrow")
-        with pytest.raises(ConfigError, match=r"--init .*: another network than this training's: width 8 "
+        other = save_network(build_network(DecoderConfig(width=32)), tmp_path / "wide")
+        with pytest.raises(ConfigError, match=r"--init .*: another network than this training's: width 32 "
                                               r"\(this training: 16\)"):
             train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=other), progress=False)
         export = tmp_path / "x.onnx"
         export.write_bytes(b"onnx")
         with pytest.raises(WeightsError, match="torch loads a .safetensors file"):
             train_decoder(dataset, tmp_path / "x", TrainConfig(epochs=1, init=export), progress=False)
+
+    def test_warm_start_from_a_narrower_cnn_widens_it(self, tiny_decoder, dataset, tmp_path):
+        config = TrainConfig(epochs=1, augment=False, width=24, seed=2)
+        fresh = train_decoder(dataset, tmp_path / "fresh", config, progress=False)
+        wide = train_decoder(dataset, tmp_path / "wide", TrainConfig(**{**vars(config), "init": tiny_decoder.weights}),
+                             progress=False)
+        assert load_network(wide.weights).config.width == 24
+        assert wide.history[0]["train_loss"] < 0.5 * fresh.history[0]["train_loss"]  # it started from what it knew
 
     def test_records_the_datasets_crop_geometry(self, tiny_decoder, dataset):
         assert load_network(tiny_decoder.weights).config.crop_geometry == crop_geometry(dataset)
