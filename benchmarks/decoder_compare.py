@@ -1,0 +1,150 @@
+"""Decoders side by side on the same crops: rows and messages read, paired differences, cost.
+
+Every decoder reads the same labelled tower crops of each dataset (cut the way the first
+decoder was trained; all must agree). Per dataset and decoder: row accuracy and message
+accuracy over the scored crops (tower >= 24 px, as `ledcomm evaluate` scores them, messages
+decoded at the pipeline's row-confidence threshold), wrong messages that pass the check, and
+— against the first decoder, paired by crop — the difference in row and message accuracy with
+a 95 % bootstrap interval (crops resampled). Also each decoder's parameters, multiply-adds
+per crop and torch latency per crop at batch 1 and 32 (one thread), since the robot's
+Raspberry Pi must decode at camera rate.
+
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/decoder_compare.py \\
+        --weights detectors/weights/cnn.safetensors data/weights/exp_w24.safetensors \\
+        --data data/eval_nominal_big data/eval_hard_big --out benchmarks/results/decoder_width.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def multiply_adds(net, input_size: tuple[int, int]) -> int:
+    """Multiply-adds of one crop through `net`'s conv and linear layers (forward hooks on a zero crop)."""
+    import torch
+
+    total = 0
+
+    def count(module, inputs, output):
+        nonlocal total
+        if isinstance(module, torch.nn.Conv2d):
+            k = module.kernel_size[0] * module.kernel_size[1] * module.in_channels // module.groups
+            total += output.numel() * k
+        elif isinstance(module, torch.nn.Linear):
+            total += module.in_features * module.out_features
+
+    hooks = [m.register_forward_hook(count) for m in net.modules() if isinstance(m, (torch.nn.Conv2d, torch.nn.Linear))]
+    with torch.no_grad():
+        net(torch.zeros(1, 3, *input_size))
+    for h in hooks:
+        h.remove()
+    return total + net.body.heads.weight.numel()  # the per-row heads are an einsum, not a Linear
+
+
+def latency_ms(decoder, crops: np.ndarray, batch: int, repeats: int = 30) -> float:
+    """Median wall time per crop of `decoder.decode` at `batch` crops, ms."""
+    x = np.ascontiguousarray(crops[:batch])
+    decoder.decode(x)  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        decoder.decode(x)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times)) / len(x)
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> dict:
+    """Mean of b − a over crops (rows of the arrays) with a percentile bootstrap 95 % interval."""
+    a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
+    diff = (b - a).sum(axis=1)
+    per = a.shape[1]
+    idx = rng.integers(0, len(diff), size=(n_boot, len(diff)))
+    means = diff[idx].sum(axis=1) / (per * len(diff))
+    return {"value": float(diff.sum() / (per * len(diff))), "ci95": [float(np.quantile(means, 0.025)),
+                                                                      float(np.quantile(means, 0.975))]}
+
+
+def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
+    from detectors.led_decoder import MIN_ROW_CONFIDENCE
+    from detectors.network_decoder import TorchDecoder
+    from detectors.scoring import SCORED_MIN_HEIGHT_PX, decode_outcomes, message_in_view
+    from detectors.train_decoder import concat_crops, load_crops
+    from ledcomm.errors import ConfigError
+
+    decoders = [TorchDecoder.load(w) for w in weights]
+    geometry = decoders[0].geometry
+    if any(d.geometry != geometry for d in decoders):
+        raise ConfigError("the decoders read crops cut different ways; compare decoders of one crop geometry")
+    rng = np.random.default_rng(seed)
+    out = {"decoders": [], "datasets": []}
+    for w, d in zip(weights, decoders, strict=True):
+        net = d.net
+        out["decoders"].append({"weights": str(w), "width": net.config.width,
+                                "parameters": int(sum(p.numel() for p in net.parameters())),
+                                "multiply_adds": multiply_adds(net, net.config.input_size)})
+    for folder in data:
+        splits = (load_crops(folder, split, geometry=geometry) for split in ("train", "val"))
+        crops = concat_crops([c for c in splits if len(c)])
+        scored = crops.heights_px >= SCORED_MIN_HEIGHT_PX
+        in_view = scored & message_in_view(crops.rows, crops.messages)
+        rows_ok, msg_ok, rows = [], [], []
+        for d in decoders:
+            result = d.decode(crops.images)
+            rows_ok.append(result.symbols[scored] == crops.rows[scored])
+            correct, undetected = decode_outcomes(result.read(MIN_ROW_CONFIDENCE), crops.messages)
+            msg_ok.append(correct[in_view])
+            rows.append({"row_accuracy": float(rows_ok[-1].mean()), "message_accuracy": float(msg_ok[-1].mean()),
+                         "wrong_message_passing_check": int(undetected[scored].sum())})
+        for k in range(1, len(decoders)):
+            rows[k]["row_accuracy_minus_first"] = paired_difference(rows_ok[0], rows_ok[k], rng)
+            rows[k]["message_accuracy_minus_first"] = paired_difference(msg_ok[0], msg_ok[k], rng)
+        out["datasets"].append({"data": str(folder), "scored_crops": int(scored.sum()),
+                                "valid_message_crops": int(in_view.sum()), "decoders": rows})
+    sample = crops.images
+    for entry, d in zip(out["decoders"], decoders, strict=True):
+        entry["ms_per_crop_batch1"] = latency_ms(d, sample, 1)
+        entry["ms_per_crop_batch32"] = latency_ms(d, sample, 32)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--weights", type=Path, nargs="+", required=True,
+                   help="decoder .safetensors files; the first is the one the others are paired against")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="labelled dataset folders (ledcomm render)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.add_argument("--out", type=Path, default=None, help="write the figures here as JSON")
+    args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    result = compare(args.weights, args.data, args.seed)
+    for e in result["decoders"]:
+        print(f"{e['weights']}: width {e['width']}, {e['parameters']:,} parameters, "
+              f"{e['multiply_adds'] / 1e6:.1f} M multiply-adds, {e['ms_per_crop_batch1']:.2f} ms/crop at batch 1, "
+              f"{e['ms_per_crop_batch32']:.2f} at 32")
+    for ds in result["datasets"]:
+        print(f"{ds['data']} ({ds['scored_crops']} scored crops, {ds['valid_message_crops']} with a whole message):")
+        for e, r in zip(result["decoders"], ds["decoders"], strict=True):
+            line = (f"  {Path(e['weights']).name}: rows {100 * r['row_accuracy']:.2f} %, "
+                    f"messages {100 * r['message_accuracy']:.2f} %, wrong passing {r['wrong_message_passing_check']}")
+            for key, label in (("row_accuracy_minus_first", "rows"), ("message_accuracy_minus_first", "messages")):
+                if key in r:
+                    v, (lo, hi) = r[key]["value"], r[key]["ci95"]
+                    line += f"; {label} {100 * v:+.2f} pts [{100 * lo:+.2f}, {100 * hi:+.2f}]"
+            print(line)
+    if args.out is not None:
+        from ledcomm.atomic import atomic_write_bytes
+
+        atomic_write_bytes(args.out, (json.dumps(result, indent=2) + "\n").encode())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+"""Tests for benchmarks/decoder_compare.py: decoders side by side on the same crops, paired."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from datasets.crops import TAPERED_GEOMETRY
+from detectors.cnn import widen
+from detectors.network_decoder import load_network, save_network
+from detectors.shipped import CNN_WEIGHTS as SHIPPED_DECODER
+from ledcomm.errors import ConfigError
+
+
+def test_a_widened_decoder_reads_what_it_did_and_costs_more(dataset, tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    wide = save_network(widen(load_network(SHIPPED_DECODER), 24), tmp_path / "wide")
+    out = tmp_path / "c.json"
+    assert bench.main(["--weights", str(SHIPPED_DECODER), str(wide), "--data", str(dataset), "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    narrow, wider = doc["decoders"]
+    assert (narrow["width"], wider["width"]) == (16, 24)
+    assert 20e6 < narrow["multiply_adds"] < 30e6 < wider["multiply_adds"]  # the cnn is ~24 M multiply-adds
+    assert wider["parameters"] > narrow["parameters"] and narrow["ms_per_crop_batch1"] > 0
+    (ds,) = doc["datasets"]
+    first, second = ds["decoders"]
+    assert ds["scored_crops"] > 0 and 0.5 < first["row_accuracy"] == second["row_accuracy"]
+    assert second["row_accuracy_minus_first"] == {"value": 0.0, "ci95": [0.0, 0.0]}
+    assert "rows +0.00 pts [+0.00, +0.00]" in capsys.readouterr().out
+
+
+def test_paired_difference_is_the_mean_gain_with_its_interval(benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    a = np.zeros((200, 8), bool)
+    b = a.copy()
+    b[:50, 0] = True  # 50 of 1,600 rows gained
+    d = bench.paired_difference(a, b, np.random.default_rng(0))
+    assert d["value"] == pytest.approx(50 / 1600)
+    assert d["ci95"][0] < d["value"] < d["ci95"][1] and d["ci95"][0] > 0
+
+
+def test_decoders_of_another_crop_geometry_are_refused(dataset, tmp_path, benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    net = load_network(SHIPPED_DECODER)
+    net.config = replace(net.config, crop_geometry=TAPERED_GEOMETRY)
+    other = save_network(net, tmp_path / "other")
+    with pytest.raises(ConfigError, match="crops cut different ways"):
+        bench.compare([SHIPPED_DECODER, other], [dataset])
