@@ -66,6 +66,9 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
     p.add_argument("--half-onnx", action="store_true",
                    help="store the ONNX weights as float16 (half the size; checked to pick the same rows)")
+    p.add_argument("--half-weights", action="store_true",
+                   help="store the .safetensors weights as float16 (half the size; the report counts the "
+                        "validation rows they read otherwise than float32)")
 
 
 def run_train_decoder(args: argparse.Namespace) -> int:
@@ -77,7 +80,7 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          patience=args.patience, width=args.width, augment=not args.no_augment,
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
-                         init=args.init, crops=args.crops)
+                         init=args.init, crops=args.crops, half_weights=args.half_weights)
     result = train_decoder(args.data, args.out, config)
     data = {"weights": str(result.weights), "best_epoch": result.best_epoch, "best": result.best,
             "epochs_run": len(result.history)}

@@ -37,12 +37,14 @@ def write_config(weights: Path, config: DecoderConfig) -> None:
     atomic_write_bytes(config_path(weights), (json.dumps(config.to_json(), indent=2) + "\n").encode())
 
 
-def save_network(net, path: Path) -> Path:
+def save_network(net, path: Path, half: bool = False) -> Path:
     """Save a `DecoderNet` as safetensors + JSON config, atomically.
 
     Args:
         net: a `detectors.cnn.DecoderNet`.
         path: target `.safetensors` file (suffix added if missing).
+        half: store the floating-point tensors as float16 (half the file); `load_network`
+            reads them back into the float32 network.
 
     Returns:
         The weights path.
@@ -52,7 +54,8 @@ def save_network(net, path: Path) -> Path:
     path = Path(path)
     if path.suffix != ".safetensors":
         path = path.with_name(path.name + ".safetensors")
-    atomic_write_bytes(path, state_bytes(net.state_dict(), {"format": "ledcomm-led-decoder", "arch": net.config.arch}))
+    state = {k: v.half() if half and v.is_floating_point() else v for k, v in net.state_dict().items()}
+    atomic_write_bytes(path, state_bytes(state, {"format": "ledcomm-led-decoder", "arch": net.config.arch}))
     write_config(path, net.config)
     return path
 

@@ -213,6 +213,8 @@ class TrainConfig:
             than `width` is widened first (`detectors.cnn.widen`: it computes what it did).
         crops: `dataset` (the crops the datasets hold, all cut the same way), or a named
             geometry of `CROP_GEOMETRIES` to cut them again from the images with (in memory).
+        half_weights: store the best weights as float16 (half the file); the report's
+            `half_weights` says how many validation rows they read otherwise than float32 did.
     """
 
     arch: str = "cnn"
@@ -228,6 +230,7 @@ class TrainConfig:
     device: str | None = None
     init: Path | None = None
     crops: str = "dataset"
+    half_weights: bool = False
 
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
@@ -440,13 +443,16 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                 break
     finally:
         bar.close()
-    load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
+    best = load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
+    halved = _store_half(best, staging, val, device, loss_fn) if config.half_weights else None
     os.replace(staging, out)
     os.replace(config_path(staging), config_path(out))
     resume_path.unlink(missing_ok=True)
     report = {"config": settings, "data": [str(f.absolute()) for f in folders],
               "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
               "history": history, "train_crops": len(train), "val_crops": len(val)}
+    if halved is not None:
+        report["half_weights"] = halved
     atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
     return TrainResult(out, best_epoch, history)
 
@@ -529,6 +535,18 @@ def _predict(net, data: CropSet, device: str, loss_fn, batch: int = 512) -> tupl
             total += float(loss_fn(logits.reshape(-1, logits.shape[-1]), y.reshape(-1))) * len(y)
             preds.append(logits.argmax(-1).cpu().numpy())
     return np.concatenate(preds), total / max(len(data), 1)
+
+
+def _store_half(net, path: Path, val: CropSet, device: str, loss_fn) -> dict:
+    """Store `net` at `path` as float16 and say how its validation rows compare with float32's."""
+    from detectors.network_decoder import load_network, save_network
+    from detectors.scoring import SCORED_MIN_HEIGHT_PX
+
+    full, _ = _predict(net.to(device), val, device, loss_fn)
+    save_network(net.cpu(), path, half=True)
+    half, _ = _predict(load_network(path).to(device), val, device, loss_fn)
+    return {"rows_changed": int((half != full).sum()), "rows": int(full.size),
+            **quick_scores(half, val, SCORED_MIN_HEIGHT_PX)}
 
 
 def _dataset_seed(data: Path) -> int | None:

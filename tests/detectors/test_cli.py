@@ -14,10 +14,11 @@ class TestTrainDecoderCommand:
     def test_trains_and_exports(self, dataset, tmp_path, capsys):
         out = tmp_path / "cnn.safetensors"
         code = main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", "--export", "onnx",
-                     "--json"])
+                     "--half-onnx", "--half-weights", "--json"])
         assert code == 0
         result = json.loads(capsys.readouterr().out)
         assert out.is_file() and (tmp_path / "cnn.onnx").is_file() and result["epochs_run"] == 1
+        assert "rows_changed" in json.loads(out.with_suffix(".train.json").read_text())["half_weights"]
 
     def test_user_error_exit_2(self, tmp_path, capsys):
         code = main(["train-decoder", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])

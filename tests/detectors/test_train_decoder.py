@@ -81,6 +81,23 @@ class TestTrainDecoder:
         assert load_network(wide.weights).config.width == 24
         assert wide.history[0]["train_loss"] < 0.5 * fresh.history[0]["train_loss"]  # it started from what it knew
 
+    def test_half_weights_are_half_the_file_and_read_the_same_rows(self, tiny_decoder, dataset, tmp_path):
+        import json
+
+        from safetensors import safe_open
+
+        config = TrainConfig(epochs=1, augment=False, init=tiny_decoder.weights, half_weights=True)
+        half = train_decoder(dataset, tmp_path / "half", config, progress=False)
+        with safe_open(half.weights, "pt") as f:
+            dtypes = {f.get_slice(k).get_dtype() for k in f.keys()}
+        assert dtypes == {"F16", "I64"}  # floats halved; batch-norm counters stay integers
+        assert half.weights.stat().st_size < 0.55 * tiny_decoder.weights.stat().st_size
+        report = json.loads(half.weights.with_suffix(".train.json").read_text())["half_weights"]
+        assert report["rows"] == 8 * load_crops(dataset, "val").rows.shape[0]
+        assert report["rows_changed"] <= 0.01 * report["rows"]
+        assert abs(report["row_accuracy"] - half.best["row_accuracy"]) <= 0.01
+        assert load_network(half.weights).body.trunk[0][0].weight.dtype == torch.float32
+
     def test_records_the_datasets_crop_geometry(self, tiny_decoder, dataset):
         assert load_network(tiny_decoder.weights).config.crop_geometry == crop_geometry(dataset)
 
