@@ -110,10 +110,10 @@ def widen(net: DecoderNet, width: int) -> DecoderNet:
     """A wider `cnn` that computes what `net` does: the warm start of a larger decoder.
 
     Each conv stage keeps the old filters in its first channels; the new filters see every
-    input channel, and no old channel reads a new one,
-    so at the start the new channels change no output (the heads' weights on them are zero).
-    Training then grows them. Batch-norm statistics of the old channels are kept. The new
-    filters are drawn from torch's seeded generator, as a fresh network's are.
+    input channel, and no old channel reads a new one, so at the start the new channels
+    change no output (the heads' weights on them are zero). Training then grows them.
+    Batch-norm statistics of the old channels are kept. The new filters are drawn from
+    torch's seeded generator, as a fresh network's are.
 
     Raises:
         ConfigError: `net` is not a `cnn`, or `width` is not larger than its width.
