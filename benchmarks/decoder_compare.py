@@ -123,6 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     import torch
 
+    from ledcomm.atomic import atomic_write_bytes, check_output_file
+
+    if args.out is not None:
+        check_output_file(args.out, "--out", (".json",))  # before the work, not after it
     torch.set_num_threads(1)
     result = compare(args.weights, args.data, args.seed)
     for e in result["decoders"]:
@@ -140,8 +144,6 @@ def main(argv: list[str] | None = None) -> int:
                     line += f"; {label} {100 * v:+.2f} pts [{100 * lo:+.2f}, {100 * hi:+.2f}]"
             print(line)
     if args.out is not None:
-        from ledcomm.atomic import atomic_write_bytes
-
         atomic_write_bytes(args.out, (json.dumps(result, indent=2) + "\n").encode())
     return 0
 
