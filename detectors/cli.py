@@ -69,6 +69,10 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--half-weights", action="store_true",
                    help="store the .safetensors weights as float16 (half the size; the report counts the "
                         "validation rows they read otherwise than float32)")
+    p.add_argument("--visibility-weight", type=float, default=0.0, metavar="W",
+                   help="weight of an auxiliary training loss: a head on the shared features regresses each "
+                        "row's visible share, so the features learn where a row is half hidden (not saved with "
+                        "the network; default 0: none)")
 
 
 def run_train_decoder(args: argparse.Namespace) -> int:
@@ -80,7 +84,8 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     config = TrainConfig(arch=args.arch, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          patience=args.patience, width=args.width, augment=not args.no_augment,
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
-                         init=args.init, crops=args.crops, half_weights=args.half_weights)
+                         init=args.init, crops=args.crops, half_weights=args.half_weights,
+                         visibility_weight=args.visibility_weight)
     result = train_decoder(args.data, args.out, config)
     data = {"weights": str(result.weights), "best_epoch": result.best_epoch, "best": result.best,
             "epochs_run": len(result.history)}

@@ -41,7 +41,10 @@ class RowHeads(nn.Module):
         self.bias = nn.Parameter(torch.zeros(rows, classes))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        feats = self.shared(x)  # (N, hidden)
+        return self.classify(self.shared(x))
+
+    def classify(self, feats: torch.Tensor) -> torch.Tensor:
+        """The shared feature vectors (N, hidden) → logits (N, rows, classes)."""
         return torch.einsum("nf,rfc->nrc", feats, self.weight) + self.bias
 
 
@@ -61,6 +64,9 @@ class CnnDecoderNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.heads(self.trunk(x))
 
+    def shared_features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.heads.shared(self.trunk(x))
+
 
 class Vgg16DecoderNet(nn.Module):
     """torchvision's VGG16 conv stack (weights=None) with its last two pools dropped (stride 8)."""
@@ -79,6 +85,9 @@ class Vgg16DecoderNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.heads(self.features(x))
 
+    def shared_features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.heads.shared(self.features(x))
+
 
 class DecoderNet(nn.Module):
     """Wraps an architecture with input normalisation: uint8-range float (N, 3, H, W) → logits (N, 8, 7).
@@ -94,6 +103,14 @@ class DecoderNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x * (1.0 / 255.0) - 0.5)
+
+    def shared_features(self, x: torch.Tensor) -> torch.Tensor:
+        """The feature vector (N, hidden) every row's head reads: `classify` of it is `forward(x)`."""
+        return self.body.shared_features(x * (1.0 / 255.0) - 0.5)
+
+    def classify(self, feats: torch.Tensor) -> torch.Tensor:
+        """Logits (N, 8, 7) of `shared_features`."""
+        return self.body.heads.classify(feats)
 
 
 def build_network(config: DecoderConfig) -> DecoderNet:

@@ -215,6 +215,10 @@ class TrainConfig:
             geometry of `CROP_GEOMETRIES` to cut them again from the images with (in memory).
         half_weights: store the best weights as float16 (half the file); the report's
             `half_weights` says how many validation rows they read otherwise than float32 did.
+        visibility_weight: weight of an auxiliary loss in training (0: none): a linear head on
+            the shared features regresses each row's visible share (the labels'), so the
+            features learn where a row is half hidden. The head is not part of the saved
+            network; it changes what the row heads learn, not how they are read.
     """
 
     arch: str = "cnn"
@@ -231,6 +235,7 @@ class TrainConfig:
     init: Path | None = None
     crops: str = "dataset"
     half_weights: bool = False
+    visibility_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.arch not in NETWORK_ARCHS:
@@ -240,6 +245,8 @@ class TrainConfig:
         for name in ("epochs", "batch_size", "patience"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (math.isfinite(self.visibility_weight) and self.visibility_weight >= 0):
+            raise ConfigError(f"visibility_weight must be a finite number >= 0, got {self.visibility_weight}")
         if not self.lr > 0 or not self.weight_decay >= 0:
             raise ConfigError(f"lr must be > 0 and weight_decay >= 0, got {self.lr}, {self.weight_decay}")
         if self.max_train_crops is not None and self.max_train_crops < 1:
@@ -373,16 +380,23 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         net = net.train().to(device)
     else:
         net = build_network(net_config).to(device)
-    images = torch.from_numpy(train.images)
-    labels = torch.from_numpy(train.rows)
+    columns = [torch.from_numpy(train.images), torch.from_numpy(train.rows)]
+    aux = None  # the training-only head that regresses each row's visible share (--visibility-weight)
+    if config.visibility_weight > 0:
+        if train.visibility is None:
+            raise DatasetError(f"{', '.join(map(str, folders))}: --visibility-weight needs the crops' row visibility")
+        aux = torch.nn.Linear(net.body.heads.shared[2].out_features, net.config.rows).to(device)
+        columns.append(torch.from_numpy(train.visibility.astype(np.float32)))
+    trained = net if aux is None else torch.nn.ModuleDict({"net": net, "aux": aux})  # what resume keeps
     loader = torch.utils.data.DataLoader(
-        torch.utils.data.TensorDataset(images, labels), batch_size=config.batch_size, shuffle=True,
+        torch.utils.data.TensorDataset(*columns), batch_size=config.batch_size, shuffle=True,
         generator=generator, drop_last=len(train) > config.batch_size,
     )
-    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    opt = torch.optim.AdamW(trained.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     steps = max(1, config.epochs * len(loader))
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.lr, total_steps=steps, pct_start=0.15)
     loss_fn = torch.nn.CrossEntropyLoss()
+    visibility_loss = torch.nn.BCEWithLogitsLoss()
     staging = out.with_name(f".{out.stem}.partial.safetensors")
     resume_path = out.with_name(f".{out.stem}.resume.safetensors")
     settings = {**asdict(config), "init": None if config.init is None else str(config.init)}
@@ -394,7 +408,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     if state is not None:
         done, history, best_epoch, stale = state["epoch"], state["history"], state["best_epoch"], state["stale"]
         best_key = tuple(state["best_key"])
-        _restore(state, net, opt, sched, generator, done * len(loader))
+        _restore(state, trained, opt, sched, generator, done * len(loader))
         print(f"train-decoder: resuming after epoch {done} of {config.epochs} ({resume_path})", file=sys.stderr)
     bar = tqdm(total=steps, initial=done * len(loader), desc=f"train-decoder {config.arch}", file=sys.stderr,
                disable=not progress, unit="step")
@@ -403,16 +417,24 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
             if stale >= config.patience:  # resumed after the epoch that stopped it
                 break
             net.train()
-            t0, total, count = time.perf_counter(), 0.0, 0
-            for xb, yb in loader:
+            t0, total, count, total_vis = time.perf_counter(), 0.0, 0, 0.0
+            for xb, yb, *vb in loader:
                 x = crops_to_tensor(xb.numpy()).to(device)
                 if config.augment:
                     x = augment_batch(x, generator)
-                logits = net(x)
+                if aux is None:
+                    logits = net(x)
+                else:
+                    feats = net.shared_features(x)
+                    logits = net.classify(feats)
                 loss = loss_fn(logits.reshape(-1, logits.shape[-1]), yb.to(device).reshape(-1))
-                value = float(loss.detach())
-                if not math.isfinite(value):  # the weights would be NaN from here on: stop, keep the last good ones
-                    raise ConfigError(f"training diverged in epoch {epoch} (loss {value}); try a lower --lr "
+                value = float(loss.detach())  # the row classes' loss, as val_loss
+                if aux is not None:
+                    vis = visibility_loss(aux(feats), vb[0].to(device))
+                    total_vis += float(vis.detach()) * len(xb)
+                    loss = loss + config.visibility_weight * vis
+                if not math.isfinite(float(loss.detach())):  # the weights would be NaN from here on: stop
+                    raise ConfigError(f"training diverged in epoch {epoch} (loss {float(loss)}); try a lower --lr "
                                       f"than {config.lr:g} ({out} is left as it was)")
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
@@ -426,6 +448,8 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
             scores = quick_scores(pred, val, SCORED_MIN_HEIGHT_PX)
             record = {"epoch": epoch, "train_loss": total / max(count, 1), "val_loss": val_loss,
                       "seconds": time.perf_counter() - t0, **scores}
+            if aux is not None:
+                record["train_visibility_loss"] = total_vis / max(count, 1)
             history.append(record)
             bar.set_postfix(loss=f"{record['train_loss']:.3f}", val_row=f"{scores['row_accuracy']:.4f}",
                             val_msg=f"{scores['message_accuracy']:.3f}")
@@ -436,7 +460,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                 net.to(device)
             else:
                 stale += 1
-            _write_resume(resume_path, fingerprint, net, opt, generator, {
+            _write_resume(resume_path, fingerprint, trained, opt, generator, {
                 "epoch": epoch, "history": history, "best_epoch": best_epoch, "best_key": list(best_key),
                 "stale": stale})
             if stale >= config.patience:

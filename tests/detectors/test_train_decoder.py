@@ -98,6 +98,23 @@ class TestTrainDecoder:
         assert abs(report["row_accuracy"] - half.best["row_accuracy"]) <= 0.01
         assert load_network(half.weights).body.trunk[0][0].weight.dtype == torch.float32
 
+    def test_visibility_loss_trains_the_row_heads_and_is_not_saved(self, tiny_decoder, dataset, tmp_path):
+        config = TrainConfig(epochs=4, augment=False, init=tiny_decoder.weights, seed=4, lr=5e-4, patience=4)
+        plain = train_decoder(dataset, tmp_path / "plain", config, progress=False)
+        vis = train_decoder(dataset, tmp_path / "vis", TrainConfig(**{**vars(config), "visibility_weight": 2.0}),
+                            progress=False)
+        a, b = load_network(plain.weights).state_dict(), load_network(vis.weights).state_dict()
+        assert a.keys() == b.keys()  # the auxiliary head stays behind
+        assert not all(torch.equal(a[k], b[k]) for k in a)  # and it changed what the network learnt
+        losses = [h["train_visibility_loss"] for h in vis.history]
+        assert losses[-1] < losses[0]  # the head learnt the rows' visible shares
+        assert "train_visibility_loss" not in plain.history[0]
+
+    def test_visibility_weight_checked(self):
+        for bad in (-0.1, float("nan"), float("inf")):
+            with pytest.raises(ConfigError, match="visibility_weight must be a finite number >= 0"):
+                TrainConfig(visibility_weight=bad)
+
     def test_records_the_datasets_crop_geometry(self, tiny_decoder, dataset):
         assert load_network(tiny_decoder.weights).config.crop_geometry == crop_geometry(dataset)
 
@@ -167,8 +184,9 @@ class TestTrainDecoder:
 
         monkeypatch.setattr(td, "_predict", dying)
 
-    def test_killed_run_resumes_to_the_same_weights(self, dataset, tmp_path, monkeypatch, capsys):
-        config = TrainConfig(epochs=3, batch_size=16, seed=5, patience=3)
+    @pytest.mark.parametrize("visibility_weight", [0.0, 1.5])  # with the auxiliary head, it is resumed too
+    def test_killed_run_resumes_to_the_same_weights(self, dataset, tmp_path, monkeypatch, capsys, visibility_weight):
+        config = TrainConfig(epochs=3, batch_size=16, seed=5, patience=3, visibility_weight=visibility_weight)
         whole = train_decoder(dataset, tmp_path / "whole", config, progress=False)
         out = tmp_path / "resumed.safetensors"
         with monkeypatch.context() as m:
