@@ -5,9 +5,10 @@ decoder was trained; all must agree). Per dataset and decoder: row accuracy and 
 accuracy over the scored crops (tower >= 24 px, as `ledcomm evaluate` scores them, messages
 decoded at the pipeline's row-confidence threshold), wrong messages that pass the check, and
 — against the first decoder, paired by crop — the difference in row and message accuracy with
-a 95 % bootstrap interval (crops resampled). Also each decoder's parameters, multiply-adds
-per crop and torch latency per crop at batch 1 and 32 (one thread), since the robot's
-Raspberry Pi must decode at camera rate.
+a 95 % bootstrap interval (crops resampled). The rows are also split at the label's 50 %
+visibility line: rows 30–70 % visible ("half_visible") against the rest, per tower height bin.
+Also each decoder's parameters, multiply-adds per crop and torch latency per crop at batch 1
+and 32 (one thread), since the robot's Raspberry Pi must decode at camera rate.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/decoder_compare.py \\
         --weights detectors/weights/cnn.safetensors data/weights/exp_w24.safetensors \\
@@ -70,6 +71,33 @@ def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_
                                                                       float(np.quantile(means, 0.975))]}
 
 
+HALF_VISIBLE = (0.3, 0.7)
+"""Rows whose visible share lies in [low, high): near the 50 % line where the label turns."""
+
+HEIGHT_BINS_PX = (24.0, 48.0, 96.0, float("inf"))
+"""Tower heights (px in the frame) the half-visible split is reported by, from the scored minimum."""
+
+
+def half_visible_split(ok: np.ndarray, visibility: np.ndarray, heights_px: np.ndarray) -> list[dict]:
+    """Per height bin: rows, errors and accuracy of the half-visible rows and of the others.
+
+    Args:
+        ok: bool (N, 8) row read right. visibility: (N, 8) visible shares. heights_px: (N,).
+    """
+    band = (visibility >= HALF_VISIBLE[0]) & (visibility < HALF_VISIBLE[1])
+    height = np.broadcast_to(np.asarray(heights_px, float)[:, None], ok.shape)
+    out = []
+    for lo, hi in zip(HEIGHT_BINS_PX[:-1], HEIGHT_BINS_PX[1:], strict=True):
+        size = (height >= lo) & (height < hi)
+        entry = {"height_px": [lo, None if np.isinf(hi) else hi]}
+        for name, mask in (("half_visible", band & size), ("other", ~band & size)):
+            n = int(mask.sum())
+            entry[name] = {"rows": n, "errors": int((~ok[mask]).sum()),
+                           "row_accuracy": float(ok[mask].mean()) if n else None}
+        out.append(entry)
+    return out
+
+
 def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
     from detectors.network_decoder import TorchDecoder
@@ -101,6 +129,9 @@ def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
             msg_ok.append(correct[in_view])
             rows.append({"row_accuracy": float(rows_ok[-1].mean()), "message_accuracy": float(msg_ok[-1].mean()),
                          "wrong_message_passing_check": int(undetected[scored].sum())})
+            if crops.visibility is not None:
+                rows[-1]["by_visibility"] = half_visible_split(rows_ok[-1], crops.visibility[scored],
+                                                               crops.heights_px[scored])
         for k in range(1, len(decoders)):
             rows[k]["row_accuracy_minus_first"] = paired_difference(rows_ok[0], rows_ok[k], rng)
             rows[k]["message_accuracy_minus_first"] = paired_difference(msg_ok[0], msg_ok[k], rng)
@@ -143,6 +174,12 @@ def main(argv: list[str] | None = None) -> int:
                     v, (lo, hi) = r[key]["value"], r[key]["ci95"]
                     line += f"; {label} {100 * v:+.2f} pts [{100 * lo:+.2f}, {100 * hi:+.2f}]"
             print(line)
+            for b in r.get("by_visibility", []):
+                lo, hi = b["height_px"]
+                band, other = b["half_visible"], b["other"]
+                size = f"{lo:g}+" if hi is None else f"{lo:g}-{hi:g}"
+                print(f"    towers {size} px: rows 30-70 % visible "
+                      f"{band['errors']} wrong of {band['rows']}, the others {other['errors']} of {other['rows']}")
     if args.out is not None:
         atomic_write_bytes(args.out, (json.dumps(result, indent=2) + "\n").encode())
     return 0

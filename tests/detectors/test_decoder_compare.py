@@ -27,6 +27,12 @@ def test_a_widened_decoder_reads_what_it_did_and_costs_more(dataset, tmp_path, c
     first, second = ds["decoders"]
     assert ds["scored_crops"] > 0 and 0.5 < first["row_accuracy"] == second["row_accuracy"]
     assert second["row_accuracy_minus_first"] == {"value": 0.0, "ci95": [0.0, 0.0]}
+    split = first["by_visibility"]
+    assert [b["height_px"] for b in split] == [[24.0, 48.0], [48.0, 96.0], [96.0, None]]
+    rows = sum(b[k]["rows"] for b in split for k in ("half_visible", "other"))
+    errors = sum(b[k]["errors"] for b in split for k in ("half_visible", "other"))
+    assert rows == 8 * ds["scored_crops"]
+    assert errors == round((1 - first["row_accuracy"]) * rows)
     assert "rows +0.00 pts [+0.00, +0.00]" in capsys.readouterr().out
 
 
@@ -53,3 +59,15 @@ def test_an_unwritable_out_is_refused_before_the_work(tmp_path, benchmark_script
     bench = benchmark_script("decoder_compare")
     with pytest.raises(OutputError, match="--out"):
         bench.main(["--weights", str(SHIPPED_DECODER), "--data", str(tmp_path / "none"), "--out", str(tmp_path)])
+
+
+def test_half_visible_split_counts_rows_by_band_and_size(benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    ok = np.array([[True, False, True, True, True, True, True, False]] * 2)
+    vis = np.array([[0.5, 0.4, 1.0, 1.0, 0.0, 0.0, 0.69, 0.95]] * 2)
+    split = bench.half_visible_split(ok, vis, np.array([30.0, 200.0]))
+    small, middle, large = split
+    assert small["half_visible"] == {"rows": 3, "errors": 1, "row_accuracy": 2 / 3}
+    assert small["other"] == {"rows": 5, "errors": 1, "row_accuracy": 0.8}
+    assert middle["half_visible"]["rows"] == 0 and middle["half_visible"]["row_accuracy"] is None
+    assert large["half_visible"] == small["half_visible"]
