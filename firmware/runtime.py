@@ -83,6 +83,11 @@ def _read(device_call):
         return _Raised(err)
 
 
+def _sensor_fault(sensor: str, value, events: list[dict]) -> None:
+    """Log a reading of `sensor` that failed its check (or raised) as this tick's `sensor_fault` event."""
+    events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
+
+
 class Seen(NamedTuple):
     """One observation placed in the arena frame (a tuple: a tick makes dozens)."""
 
@@ -279,7 +284,7 @@ class Runtime:
         if ok:
             self.good[sensor] = value
             return value
-        events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
+        _sensor_fault(sensor, value, events)
         return self.good.get(sensor)
 
     @staticmethod
@@ -774,9 +779,10 @@ class Runtime:
             self.progress = (pose[0], pose[1], t)
             return wheels
         touching = _read(self.hw.contact.touching)
-        if isinstance(touching, _Raised):
-            events.append({"event": "sensor_fault", "sensor": "contact", "value": repr(touching)})
-        limit = BUMP_S if not isinstance(touching, _Raised) and touching else STALL_S
+        if isinstance(touching, _Raised):  # a bumper that cannot be read counts as not touching
+            _sensor_fault("contact", touching, events)
+            touching = False
+        limit = BUMP_S if touching else STALL_S
         if t - self.progress[2] > limit and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
             events.append({"event": "stalled", "behaviour": self.task.behaviour.value, "bumped": limit == BUMP_S})
             self.escape_until = t + 1.0
