@@ -99,10 +99,10 @@ def half_visible_split(ok: np.ndarray, visibility: np.ndarray, heights_px: np.nd
 
 
 def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
+    from detectors.evaluate import load_split_crops
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
     from detectors.network_decoder import TorchDecoder
     from detectors.scoring import SCORED_MIN_HEIGHT_PX, decode_outcomes, message_in_view
-    from detectors.train_decoder import concat_crops, load_crops
     from ledcomm.errors import ConfigError
 
     decoders = [TorchDecoder.load(w) for w in weights]
@@ -117,8 +117,7 @@ def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
                                 "parameters": int(sum(p.numel() for p in net.parameters())),
                                 "multiply_adds": multiply_adds(net, net.config.input_size)})
     for folder in data:
-        splits = (load_crops(folder, split, geometry=geometry) for split in ("train", "val"))
-        crops = concat_crops([c for c in splits if len(c)])
+        crops = load_split_crops(folder, "all", geometry)
         scored = crops.heights_px >= SCORED_MIN_HEIGHT_PX
         in_view = scored & message_in_view(crops.rows, crops.messages)
         rows_ok, msg_ok, rows = [], [], []

@@ -36,6 +36,21 @@ def _splits(split: str) -> tuple[str, ...]:
     return ("train", "val") if split == "all" else (split,)
 
 
+def load_split_crops(data: Path, split: str = "all", geometry=None):
+    """The labelled tower crops of `split` of one dataset, together (`train_decoder.CropSet`), cut with
+    `geometry` (default: as the dataset cut them).
+
+    Raises:
+        DatasetError: the split holds no crops.
+    """
+    from detectors.train_decoder import concat_crops, load_crops
+
+    sets = [c for c in (load_crops(data, s, geometry=geometry) for s in _splits(split)) if len(c)]
+    if not sets:
+        raise DatasetError(f"{data}: no crops to evaluate the decoder on")
+    return concat_crops(sets)
+
+
 def read_yolo_labels(path: Path, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     """YOLO label file → boxes (M, 4) xyxy pixels and classes (M,).
 
@@ -104,18 +119,13 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     `error_breakdown` says where the wrong rows are (`detectors.scoring.row_error_breakdown`).
     """
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
-    from detectors.train_decoder import concat_crops, load_crops
 
     threshold = MIN_ROW_CONFIDENCE if min_row_confidence is None else min_row_confidence
     if not 0.0 <= threshold <= 1.0:
         raise ConfigError(f"min_row_confidence {threshold} out of [0, 1]")
 
     t0 = time.perf_counter()
-    sets = [load_crops(data, s, geometry=decoder.geometry) for s in _splits(split)]
-    sets = [c for c in sets if len(c)]
-    if not sets:
-        raise DatasetError(f"{data}: no crops to evaluate the decoder on")
-    crops = concat_crops(sets)
+    crops = load_split_crops(data, split, decoder.geometry)
     out = decoder.decode(crops.images)
     seconds = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
