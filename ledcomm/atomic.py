@@ -100,15 +100,40 @@ def check_output_folder(path: str | Path, what: str = "output folder") -> Path:
     return path
 
 
+def claim_folder(root: str | Path, name: str, what: str = "output folder") -> Path:
+    """Create `root/name` — or `name-2`, `name-3`, ... when that exists — and return it.
+
+    The folder is created here (`os.mkdir` fails on one that exists), so two processes that
+    pick the same name in the same second each get a folder of their own.
+
+    Raises:
+        OutputError: `root` cannot take folders (see `check_output_folder`).
+    """
+    root = check_output_folder(root, what)
+    k = 1
+    while True:
+        path = root / (name if k == 1 else f"{name}-{k}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            k += 1
+        except OSError as err:
+            raise OutputError(f"{what} {path} cannot be made ({err.strerror or err})") from None
+
+
 @contextmanager
-def output_folder(path: str | Path, what: str = "output folder") -> Iterator[Path]:
+def output_folder(path: str | Path, what: str = "output folder", claimed: bool = False) -> Iterator[Path]:
     """`check_output_folder`, then run the block; if the block fails, remove the folders this made that stay empty.
 
     A run that fails before writing anything leaves no empty folder behind; one that wrote
-    something (a resumable part) keeps it.
+    something (a resumable part) keeps it. `claimed`: `path` was made for this block by
+    `claim_folder`, so it counts as made here.
     """
     path = Path(path)
     made = [folder for folder in (path, *path.parents) if not folder.exists()]  # deepest first
+    if claimed and path not in made:
+        made.insert(0, path)
     check_output_folder(path, what)
     try:
         yield path

@@ -47,6 +47,7 @@ class Command:
         module: module holding the argument and run functions (imported lazily).
         add: name of `add(parser)` in `module`.
         run: name of `run(args) -> int` in `module`.
+        seed_help: the help of its `--seed`.
     """
 
     name: str
@@ -54,6 +55,7 @@ class Command:
     module: str
     add: str = "add_arguments"
     run: str = "run"
+    seed_help: str = "seed of every random draw (default: 0)"
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -70,7 +72,8 @@ COMMANDS: tuple[Command, ...] = (
     Command("evaluate", "score decoders and detector on a dataset", "detectors.cli",
             "add_evaluate_arguments", "run_evaluate"),
     Command("bench", "signal robustness sweeps, plots, report, channel model", "detectors.bench_cli"),
-    Command("run", "one warehouse episode, egoistic vs empathetic (the main job)", "swarm.cli"),
+    Command("run", "one warehouse episode, egoistic vs empathetic (the main job)", "swarm.cli",
+            seed_help="seed of every random draw (default: the config file's or scenario's, else 0)"),
     Command("robot", "the robot runtime, on hardware or against the simulator", "firmware.cli"),
 )
 
@@ -97,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(command.name, help=command.help, description=command.help,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        p.add_argument("--seed", type=int, default=0, help="seed of every random draw (default: 0)")
+        p.add_argument("--seed", type=int, default=0, help=command.seed_help)
         p.add_argument("--json", action="store_true", help="print machine-readable JSON on stdout")
         add(p)
         p.set_defaults(_command=command)

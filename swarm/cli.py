@@ -16,17 +16,22 @@ while the weights have not shipped yet it falls back to `oracle` and says so on 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of `ledcomm run` (the lead adds --seed and --json)."""
+    parser.set_defaults(seed=None)  # None: the config file's or scenario's seed (0 when neither sets one)
     parser.add_argument("--robots", type=int, default=None, help="number of robots (default 5)")
     parser.add_argument("--rats", type=int, default=None, help="number of rats (default 4)")
     parser.add_argument("--mode", choices=("camera", "channel", "oracle"), default=None,
-                        help=f"perception mode (default {DEFAULT_MODE}; oracle while no detector weights ship)")
-    parser.add_argument("--policy", choices=("both", "egoistic", "empathetic"), default="both",
-                        help="which policies to run on the same seed (default both)")
-    parser.add_argument("--config", default=None, help="episode configuration YAML (flags override it)")
+                        help=f"perception mode (default: the config file's, else {DEFAULT_MODE}; oracle while no "
+                             "detector weights ship)")
+    parser.add_argument("--policy", choices=("both", "egoistic", "empathetic"), default=None,
+                        help="which policies to run on the same seed (default: the config file's, else both)")
+    parser.add_argument("--config", default=None,
+                        help="episode configuration YAML; what it sets is used (seed, mode and policy included) "
+                             "unless a flag is given")
     parser.add_argument("--scenario", default=None,
                         help="a named scenario: solitary_pursuit, pursuit_handover, collaboration, "
                              "grain_color_change, grain_color_uncertainty, weak_battery, zone_exchange")
-    parser.add_argument("--duration", type=float, default=None, help="simulated seconds at most (default 180)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds at most (default: the scenario's or config file's, else 180)")
     parser.add_argument("--camera-hz", type=float, default=None, help="camera / control rate, Hz (default 4)")
     parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
     parser.add_argument("--channel", default=None,
@@ -77,26 +82,34 @@ def check_mode_options(args: argparse.Namespace, mode: str, flag: str = "--mode"
                               f"this run is in {mode} mode (give {flag} {owner} or drop the option)")
 
 
-def build_config(args: argparse.Namespace, policy: str):
-    """The `EpisodeConfig` the arguments ask for (validated: a bad value raises `ConfigError`)."""
-    from dataclasses import replace
-
+def base_config(args: argparse.Namespace):
+    """The configuration the flags start from (`--config`, `--scenario` or the defaults) and the top-level
+    keys a config file set (empty otherwise)."""
     from ledcomm.errors import ConfigError
-    from swarm.config import EpisodeConfig, load_episode_config, with_overrides
+    from swarm.config import EpisodeConfig, read_episode_config
     from swarm.scenarios import scenario
 
     if args.scenario and args.config:
         raise ConfigError("--scenario and --config: give one of them")
     if args.config:
-        base = load_episode_config(args.config)
-    else:
-        base = scenario(args.scenario).config if args.scenario else EpisodeConfig()
+        return read_episode_config(args.config)
+    return (scenario(args.scenario).config if args.scenario else EpisodeConfig()), frozenset()
+
+
+def build_config(args: argparse.Namespace, policy: str, base=None):
+    """The `EpisodeConfig` the arguments ask for (validated: a bad value raises `ConfigError`), from `base`
+    (default: `base_config`'s)."""
+    from dataclasses import replace
+
+    from swarm.config import with_overrides
+
+    base = base_config(args)[0] if base is None else base
     config = with_overrides(
         replace(base, policy=policy),
         robots=args.robots,
         rats=args.rats,
         mode=args.mode,
-        seed=int(getattr(args, "seed", 0) or 0),
+        seed=getattr(args, "seed", None),
         duration_s=args.duration,
         camera_hz=args.camera_hz,
         resolution=_resolution(args.resolution),
@@ -111,6 +124,21 @@ def build_config(args: argparse.Namespace, policy: str):
     return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
 
 
+def fill_choices(args: argparse.Namespace, base, given: frozenset[str]) -> None:
+    """Fill in `--mode` and `--policy` where they were left out: what the config file (`base`, which set the
+    keys `given`) chose, else `DEFAULT_MODE` (oracle while no weights ship) and both policies."""
+    import sys
+
+    from swarm.robot_sim import shipped_weights_present
+
+    if args.mode is None and "mode" not in given:
+        args.mode = DEFAULT_MODE if shipped_weights_present() or args.detector else "oracle"
+        if args.mode != DEFAULT_MODE:
+            print("note: no shipped detector weights yet (detectors/weights/); running in oracle mode", file=sys.stderr)
+    if args.policy is None:
+        args.policy = base.policy if "policy" in given else "both"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the episode(s), print the table (or JSON), write the run folder."""
     import json
@@ -118,21 +146,21 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from ledcomm.atomic import output_folder
+    from ledcomm.atomic import claim_folder, output_folder
     from ledcomm.errors import OutputError
     from swarm.report import comparison_table, write_run
-    from swarm.robot_sim import shipped_weights_present
 
-    if args.mode is None and not args.config:  # a config file keeps its own mode
-        args.mode = DEFAULT_MODE if shipped_weights_present() or args.detector else "oracle"
-        if args.mode != DEFAULT_MODE:
-            print("note: no shipped detector weights yet (detectors/weights/); running in oracle mode", file=sys.stderr)
+    base, given = base_config(args)
+    fill_choices(args, base, given)
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
-    configs = [build_config(args, p) for p in policies]  # every config validated before anything runs
-    out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    if (out / "metrics.json").exists():
-        raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
-    with output_folder(out, "--out"):  # a run that fails before writing leaves no empty folder
+    configs = [build_config(args, p, base) for p in policies]  # every config validated before anything runs
+    if args.out:
+        out = Path(args.out)
+        if (out / "metrics.json").exists():
+            raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
+    else:
+        out = claim_folder(Path("runs"), time.strftime("%Y%m%d-%H%M%S"), "runs/<time>")
+    with output_folder(out, "--out", claimed=not args.out):  # a run that fails before writing leaves no empty folder
         results = write_run(configs, out, video=not args.no_video, progress=True)
     metrics = [r.metrics for r in results]
     if getattr(args, "json", False):

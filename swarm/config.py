@@ -220,6 +220,8 @@ class WorldConfig:
         if not isinstance(self.robots, int) or not isinstance(self.rats, int):
             raise ConfigError("world.robots and world.rats must be integers")
         side = 3.0 if self.robots <= 5 else 4.0
+        # which sides were left to the robot count (not a field: `with_overrides` reads it, `replace` drops it)
+        object.__setattr__(self, "_auto_sides", (self.width_m is None, self.height_m is None))
         object.__setattr__(self, "width_m", side if self.width_m is None else self.width_m)
         object.__setattr__(self, "height_m", side if self.height_m is None else self.height_m)
         check_range(o, "width_m", self.width_m, 0.5, 50.0)
@@ -438,10 +440,12 @@ def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
     if world_changes:
         if world.placement is not None:
             raise ConfigError("a scenario's robot and rat counts are fixed by its placement; drop --robots / --rats")
-        side_auto = world.width_m == (3.0 if world.robots <= 5 else 4.0)
+        auto_width, auto_height = world._auto_sides  # a side the robot count chose is chosen again
         kw = dict(world_changes)
-        if side_auto:
-            kw |= {"width_m": None, "height_m": None}
+        if auto_width:
+            kw["width_m"] = None
+        if auto_height:
+            kw["height_m"] = None
         world = replace(world, **kw)
     return replace(config, world=world, **episode_changes)
 
@@ -504,6 +508,16 @@ def load_episode_config(path) -> EpisodeConfig:
     Raises:
         ConfigError: unreadable file, invalid YAML, or an invalid configuration.
     """
+    return read_episode_config(path)[0]
+
+
+def read_episode_config(path) -> tuple[EpisodeConfig, frozenset[str]]:
+    """`load_episode_config`, and the top-level keys the file sets (what it chose, not left to the defaults).
+
+    Raises:
+        ConfigError: as `load_episode_config`.
+    """
     from ledcomm.yamlfile import load_yaml_mapping
 
-    return episode_from_dict(load_yaml_mapping(path, "episode config", empty_ok=True))
+    data = load_yaml_mapping(path, "episode config", empty_ok=True)
+    return episode_from_dict(data), frozenset(data)

@@ -8,6 +8,7 @@ devices, and the world integrates until the next frame.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from ledcomm.errors import ConfigError
@@ -53,6 +54,8 @@ def _camera_loop(episode):
 
 def run_robot(args: argparse.Namespace) -> dict:
     """Run one robot for `args.duration` simulated seconds; returns a summary."""
+    from tqdm import tqdm
+
     from detectors.cli import mirror_filter_choice
     from swarm.cli import check_mode_options
     from swarm.config import EpisodeConfig, WorldConfig
@@ -81,8 +84,11 @@ def run_robot(args: argparse.Namespace) -> dict:
     steps = config.steps_per_frame
     wall0 = time.perf_counter()
     behaviours: dict[str, int] = {}
+    bar = tqdm(total=round(config.frames * config.frame_dt_s, 4), unit="sim s", desc=f"robot {mode}", leave=False,
+               file=sys.stderr)
     try:
         for _ in range(config.frames):
+            bar.update(round(config.frame_dt_s, 4))
             if camera_loop is not None:  # the firmware's own loop: capture → perceive → tick
                 record = robot.step(camera_loop)
             else:
@@ -98,6 +104,7 @@ def run_robot(args: argparse.Namespace) -> dict:
                 for _rat, catchers in report.neutralised:
                     episode.neutralised_by.update(catchers)
     finally:
+        bar.close()
         episode.close()
     wall = time.perf_counter() - wall0
     w = episode.world

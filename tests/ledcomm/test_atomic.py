@@ -10,6 +10,7 @@ from ledcomm.atomic import (
     atomic_write_text,
     check_output_file,
     check_output_folder,
+    claim_folder,
     output_folder,
 )
 from ledcomm.errors import OutputError
@@ -63,6 +64,17 @@ class TestOutputChecks:
         with output_folder(tmp_path / "e") as out:
             pass
         assert out.is_dir()
+
+    def test_a_claimed_folder_is_never_shared_and_goes_when_its_block_fails_empty(self, tmp_path):
+        (tmp_path / "runs").mkdir()
+        first, second = claim_folder(tmp_path / "runs", "t"), claim_folder(tmp_path / "runs", "t")
+        assert (first.name, second.name) == ("t", "t-2") and first.is_dir() and second.is_dir()
+        with pytest.raises(RuntimeError), output_folder(second, claimed=True):
+            raise RuntimeError("failed before writing")
+        assert not second.exists() and first.is_dir()
+        (tmp_path / "file").write_text("x")
+        with pytest.raises(OutputError, match="is a file, not a folder"):
+            claim_folder(tmp_path / "file", "t")
 
     def test_a_file_in_the_way_is_named(self, tmp_path):
         (tmp_path / "f").write_text("x")

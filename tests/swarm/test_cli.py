@@ -13,9 +13,9 @@ from swarm.report import METRIC_KEYS, comparison_table
 
 def parse(*argv: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
-    cli.add_arguments(parser)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0)  # as the lead's parser adds them, before the command's
     parser.add_argument("--json", action="store_true")
+    cli.add_arguments(parser)
     return parser.parse_args(list(argv))
 
 
@@ -70,6 +70,44 @@ class TestRun:
             cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1", "--seed", "9",
                           "--out", str(first), "--no-video"))
         assert (first / "metrics.json").read_bytes() == before
+
+    def test_a_config_files_seed_policy_and_mode_are_used_unless_a_flag_is_given(self, tmp_path, capsys):
+        path = tmp_path / "c.yaml"
+        path.write_text("seed: 7\npolicy: egoistic\nmode: oracle\nduration_s: 2\nworld: {robots: 2, rats: 1}\n")
+        assert cli.run(parse("--config", str(path), "--out", str(tmp_path / "a"), "--no-video", "--json")) == 0
+        alone = json.loads(capsys.readouterr().out)
+        assert (alone["seed"], alone["policy"], alone["mode"]) == (7, "egoistic", "oracle")
+        assert cli.run(parse("--config", str(path), "--seed", "2", "--policy", "both", "--out", str(tmp_path / "b"),
+                             "--no-video", "--json")) == 0
+        runs = json.loads(capsys.readouterr().out)["runs"]
+        assert [(r["seed"], r["policy"]) for r in runs] == [(2, "egoistic"), (2, "empathetic")]
+
+    def test_what_a_config_file_leaves_out_takes_the_commands_defaults(self, tmp_path):
+        from swarm.config import read_episode_config
+
+        path = tmp_path / "c.yaml"
+        path.write_text("duration_s: 2\n")
+        args = parse("--config", str(path))
+        base, given = read_episode_config(path)
+        cli.fill_choices(args, base, given)
+        assert (args.mode, args.policy) == (cli.DEFAULT_MODE, "both")  # not EpisodeConfig's oracle / empathetic
+        assert cli.build_config(args, "egoistic", base).seed == 0
+        path.write_text("mode: channel\npolicy: empathetic\n")
+        args = parse("--config", str(path), "--mode", "oracle")
+        cli.fill_choices(args, *read_episode_config(path))
+        assert (args.mode, args.policy) == ("oracle", "empathetic")
+
+    def test_runs_started_in_the_same_second_get_folders_of_their_own(self, tmp_path, monkeypatch, capsys):
+        import time
+
+        monkeypatch.chdir(tmp_path)
+        monkeypatch.setattr(time, "strftime", lambda fmt: "20261220-120000")
+        for seed in ("1", "2"):
+            assert cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1",
+                                 "--policy", "egoistic", "--seed", seed, "--no-video", "--json")) == 0
+        first, second = (json.loads((tmp_path / "runs" / name / "metrics.json").read_text())
+                         for name in ("20261220-120000", "20261220-120000-2"))
+        assert (first["seed"], second["seed"]) == (1, 2)
 
     def test_a_failed_write_keeps_the_metrics_in_the_error(self, tmp_path, file_size_limit, capsys):
         args = parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "2", "--out",

@@ -166,6 +166,15 @@ class TestEpisodeConfig:
         c = with_overrides(EpisodeConfig(), robots=10, rats=4, mode="channel", seed=None)
         assert (c.world.robots, c.world.width_m, c.mode, c.seed) == (10, 4.0, "channel", 0)
 
+    def test_overrides_keep_an_arena_size_that_was_given(self):
+        given = EpisodeConfig(world=WorldConfig(width_m=3.0, height_m=6.0))
+        assert (lambda w: (w.robots, w.width_m, w.height_m))(with_overrides(given, robots=8).world) == (8, 3.0, 6.0)
+        half = with_overrides(EpisodeConfig(world=WorldConfig(height_m=5.0)), robots=8).world
+        assert (half.width_m, half.height_m) == (4.0, 5.0)  # the side left to the count follows it
+        with pytest.raises(ConfigError, match=r"12 robots in a 1 x 1 m arena"):
+            with_overrides(EpisodeConfig(world=WorldConfig(robots=1, width_m=1.0, height_m=1.0, grain_stacks=0)),
+                           robots=12)
+
     def test_overrides_refuse_scenario_counts(self):
         fixed = EpisodeConfig(world=WorldConfig(robots=1, rats=0, placement=Placement(robots=((1, 1, 0),))))
         with pytest.raises(ConfigError, match="drop --robots / --rats"):
