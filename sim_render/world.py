@@ -212,6 +212,7 @@ class World:
         self.grain: list[int] = []
         self.chargers: list[int] = []
         self.timings = RenderTimings()
+        self._camera_calls = 0  # getCameraImage calls on this client (see `_raw_render`)
         self._build_arena(rng)
         self.lighting = draw_lighting(config, rng)
 
@@ -618,8 +619,19 @@ class World:
         return self._raw_render(camera)[:3]
 
     def _raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """`raw_render` plus the CPU seconds `getCameraImage` itself took."""
+        """`raw_render` plus the CPU seconds `getCameraImage` itself took.
+
+        pybullet's TinyRenderer alternates between two states from one call to the next: the
+        same scene comes out a unit off in a few pixels on every other call. So every image is
+        taken on an even call, after a 1×1 one where needed (~2 ms against ~20–40 ms): an image
+        is then the same whatever this process rendered before it (a resumed dataset, another
+        split over render workers).
+        """
         light = self.lighting
+        if self._camera_calls % 2:
+            pb.getCameraImage(1, 1, renderer=pb.ER_TINY_RENDERER, physicsClientId=self.client)
+            self._camera_calls += 1
+        self._camera_calls += 1
         start = time.process_time()
         amb = 1.0 - light.diffuse
         _, _, rgba, depth, seg = pb.getCameraImage(

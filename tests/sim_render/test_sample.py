@@ -9,7 +9,7 @@ from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from sim_render import sample as sample_module
 from sim_render.check import check_sample
-from sim_render.config import PRESETS, RenderConfig
+from sim_render.config import PRESETS, RenderConfig, load_config
 from sim_render.labels import ObjectLabel, TowerLabel
 from sim_render.sample import Sample, render_sample
 
@@ -118,3 +118,15 @@ class TestValidation:
     def test_render_sample_needs_config(self) -> None:
         with pytest.raises(ConfigError, match="render_sample takes a RenderConfig, got str"):
             render_sample(0, "nominal")  # type: ignore[arg-type]
+
+
+def test_a_sample_is_the_same_whatever_the_process_rendered_before():
+    from datasets.seeds import sample_seed
+
+    config = load_config("nominal")
+    seed = sample_seed(8, 38)  # a scene where pybullet's alternating renders differ (a unit off in two pixels)
+    first = render_sample(seed, config).image
+    for before in (seed, sample_seed(8, 0), None):  # one render before it, or two
+        if before is not None:
+            render_sample(before, config)
+        assert np.array_equal(render_sample(seed, config).image, first)
