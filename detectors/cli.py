@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from ledcomm.atomic import check_output_file
@@ -17,7 +18,18 @@ CROP_MAX_ASPECT = 0.6
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
-    print(json.dumps(data) if getattr(args, "json", False) else text)
+    print(json.dumps(json_safe(data), allow_nan=False) if getattr(args, "json", False) else text)
+
+
+def json_safe(value):
+    """`value` with every NaN or infinite float (a figure over no crops) replaced by None: strict JSON."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _positive(kind):
@@ -26,8 +38,8 @@ def _positive(kind):
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") from None
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+        if not value > 0 or value == math.inf:  # NaN fails the first test
+            raise argparse.ArgumentTypeError(f"must be {'' if kind is int else 'a finite number '}> 0, got {text}")
         return value
 
     return parse

@@ -95,13 +95,17 @@ def evaluate_detector(detector, data: Path, split: str = "all", progress: bool =
     from tqdm import tqdm
 
     from datasets.io import read_png
+    from detectors.types import ImageError
 
     dets, truths = [], []
     for s in _splits(split):
         paths, t = load_detection_truth(data, s)
         truths += t
         for p in tqdm(paths, desc=f"detector {s}", file=sys.stderr, disable=not progress, unit="img"):
-            boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
+            try:
+                boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
+            except ImageError as err:
+                raise DatasetError(f"{p}: the detector cannot read this image ({err})") from None
             dets.append(ImageDetections(boxes, scores, classes))
     if not truths:
         raise DatasetError(f"{data}: no images to evaluate the detector on")

@@ -433,8 +433,9 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
                     vis = visibility_loss(aux(feats), vb[0].to(device))
                     total_vis += float(vis.detach()) * len(xb)
                     loss = loss + config.visibility_weight * vis
-                if not math.isfinite(float(loss.detach())):  # the weights would be NaN from here on: stop
-                    raise ConfigError(f"training diverged in epoch {epoch} (loss {float(loss)}); try a lower --lr "
+                total_loss = float(loss.detach())
+                if not math.isfinite(total_loss):  # the weights would be NaN from here on: stop
+                    raise ConfigError(f"training diverged in epoch {epoch} (loss {total_loss}); try a lower --lr "
                                       f"than {config.lr:g} ({out} is left as it was)")
                 opt.zero_grad(set_to_none=True)
                 loss.backward()

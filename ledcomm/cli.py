@@ -89,6 +89,21 @@ def _load(command: Command, attr: str) -> Callable | None:
     return getattr(module, attr, None)
 
 
+MAX_SEED = 2**63 - 1
+"""Largest `--seed` (numpy takes any integer >= 0, torch's generator one that fits 64 bits)."""
+
+
+def seed_value(text: str) -> int:
+    """`--seed`'s type: an integer in [0, `MAX_SEED`]."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63 - 1], got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full `ledcomm` parser with every available subcommand."""
     parser = _Parser(prog="ledcomm", description=__doc__.split("\n\n")[0],
@@ -100,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(command.name, help=command.help, description=command.help,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        p.add_argument("--seed", type=int, default=0, help=command.seed_help)
+        p.add_argument("--seed", type=seed_value, default=0, help=command.seed_help)
         p.add_argument("--json", action="store_true", help="print machine-readable JSON on stdout")
         add(p)
         p.set_defaults(_command=command)

@@ -1,6 +1,7 @@
 """Tests of detectors/cli.py through the `ledcomm` entry point: train-decoder, evaluate, decode on images."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -35,6 +36,19 @@ class TestTrainDecoderCommand:
         assert main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", *extra]) == 2
         assert message in capsys.readouterr().err and not out.exists()
 
+    @pytest.mark.parametrize("extra, message", [
+        (["--lr", "inf"], "--lr: must be a finite number > 0, got inf"),
+        (["--lr", "nan"], "--lr: must be a finite number > 0, got nan"),
+        (["--seed", "-1"], "--seed: must be in [0, 2**63 - 1], got -1"),
+        (["--seed", str(2**64)], "--seed: must be in [0, 2**63 - 1]"),
+    ])
+    def test_numbers_out_of_range_are_refused_by_the_parser(self, dataset, tmp_path, capsys, extra, message):
+        out = tmp_path / "cnn.safetensors"
+        with pytest.raises(SystemExit) as stop:
+            main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", *extra])
+        err = capsys.readouterr().err
+        assert stop.value.code == 2 and message in err and "Traceback" not in err and not out.exists()
+
     @pytest.mark.parametrize("out, message", [
         ("{tmp}/file/cnn.safetensors", "is a file, not a folder"),
         ("{tmp}/cnn.pt", "must end in .safetensors"),
@@ -56,6 +70,27 @@ class TestEvaluateCommand:
         result = json.loads(capsys.readouterr().out)
         for key in ("row_accuracy", "message_accuracy", "undetected_error_rate", "map50", "reflection_fp_rate"):
             assert key in result
+
+    def test_figures_over_no_crops_are_null_in_strict_json(self, capsys):
+        import argparse
+
+        from detectors.cli import _emit
+
+        _emit(argparse.Namespace(json=True), {"row_accuracy": float("nan"), "bins": [{"n": 0, "acc": math.inf}]}, "")
+        strict = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+        assert strict == {"row_accuracy": None, "bins": [{"n": 0, "acc": None}]}
+
+    def test_an_image_the_detector_cannot_read_is_named(self, dataset):
+        from detectors.evaluate import evaluate_detector
+        from detectors.types import ImageError
+        from ledcomm.errors import DatasetError
+
+        class Refusing:
+            def detect_arrays(self, image, conf):
+                raise ImageError("frame 0 is empty or too small (1x1; at least 8x8)")
+
+        with pytest.raises(DatasetError, match=r"images/train/\d+\.png: the detector cannot read this image \(frame 0"):
+            evaluate_detector(Refusing(), dataset, progress=False)
 
     def test_table_says_where_the_errors_are(self, dataset, tiny_decoder, capsys):
         assert main(["evaluate", str(dataset), "--weights", str(tiny_decoder.weights), "--no-detector"]) == 0
