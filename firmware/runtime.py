@@ -762,9 +762,10 @@ class Runtime:
         elif b in (Behaviour.HELP, Behaviour.SEARCH, Behaviour.VERIFY_GRAIN) and task.target is not None:
             goal = task.target
             arrive = 0.35 if b == Behaviour.HELP else 0.1
-            if b == Behaviour.VERIFY_GRAIN:
+            if b == Behaviour.VERIFY_GRAIN:  # arrive close: 0.1 off the stand-off, the stack can be beyond inspect_m
                 obstacles = [o for o in obstacles if math.dist(o[:2], goal) > 0.05]
                 goal = self._stand_off(me, goal, GRAIN_RADIUS_GUESS_M + cfg.radius_m + 0.05)
+                arrive = 0.03
         else:
             goal = self._patrol_goal(me)
         return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)

@@ -49,6 +49,15 @@ def test_oracle_sequence(name):
     assert result.metrics["faults"] == 0
 
 
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_oracle_sequence_holds_on_other_seeds(name):
+    """The story is not one lucky seed's (seed 1 once left the grain checker stalled short of the stack)."""
+    sc = scenario(name)
+    for seed in (1, 2, 3):
+        ok, message = check_events(run_episode(replace(sc.config, seed=seed)).events, sc.expected)
+        assert ok, f"seed {seed}: {message}"
+
+
 def test_grain_doubt_denied_means_no_report():
     sc = grain_denied()
     result = run_episode(sc.config)
