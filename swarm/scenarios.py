@@ -70,17 +70,31 @@ def check_events(events: Sequence[dict], expected: Sequence[Expect]) -> tuple[bo
         (True, "") when every expected event occurs in order; otherwise False and a
         message naming the first expected event not found after the previous match.
     """
+    found_at = _match(events, expected)
+    if len(found_at) == len(expected):
+        return True, ""
+    done = ", ".join(f"{e} (t={t})" for e, t in zip(expected, found_at, strict=False))
+    return False, f"expected '{expected[len(found_at)]}' after [{done}] but it never came"
+
+
+def first_missing(events: Sequence[dict], expected: Sequence[Expect]) -> Expect | None:
+    """The first of `expected` that does not come in order in `events` (None when all of them do)."""
+    found = len(_match(events, expected))
+    return None if found == len(expected) else expected[found]
+
+
+def _match(events: Sequence[dict], expected: Sequence[Expect]) -> list[float]:
+    """The times of the expected events matched in order, up to the first one that never comes."""
     i = 0
     found_at: list[float] = []
     for exp in expected:
         while i < len(events) and not exp.matches(events[i]):
             i += 1
         if i == len(events):
-            done = ", ".join(f"{e} (t={t})" for e, t in zip(expected, found_at, strict=False))
-            return False, f"expected '{exp}' after [{done}] but it never came"
+            break
         found_at.append(events[i].get("t"))
         i += 1
-    return True, ""
+    return found_at
 
 
 def _contains(robot: int) -> Callable[[object], bool]:
