@@ -10,9 +10,17 @@ visibility line: rows 30–70 % visible ("half_visible") against the rest, per t
 Also each decoder's parameters, multiply-adds per crop and torch latency per crop at batch 1
 and 32 (one thread), since the robot's Raspberry Pi must decode at camera rate.
 
+`--views plain,flip` adds an arm that reads with the first decoder averaged over altered copies
+of each crop (a test-time augmentation): `flip` its mirror image, `left1` / `right1` / `up1` /
+`down1` the crop moved by one pixel (the edge repeated). Each `--views` is one more arm, paired
+against the first decoder read plainly; its latency covers all its views.
+
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/decoder_compare.py \\
         --weights detectors/weights/cnn.safetensors data/weights/exp_w24.safetensors \\
         --data data/eval_nominal_big data/eval_hard_big --out benchmarks/results/decoder_width.json
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/decoder_compare.py --weights detectors/weights/cnn.safetensors \\
+        --views plain,flip --views plain,flip,up1,down1 --data data/eval_nominal_big data/eval_hard_big \\
+        --out benchmarks/results/decoder_views.json
 """
 
 from __future__ import annotations
@@ -60,6 +68,54 @@ def latency_ms(decoder, crops: np.ndarray, batch: int, repeats: int = 30) -> flo
     return 1e3 * float(np.median(times)) / len(x)
 
 
+def _shift(crops: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """(N, H, W, 3) crops moved by (dy, dx) pixels, the edge rows / columns repeated into the gap."""
+    h, w = crops.shape[1:3]
+    rows = np.clip(np.arange(h) - dy, 0, h - 1)
+    cols = np.clip(np.arange(w) - dx, 0, w - 1)
+    return np.ascontiguousarray(crops[:, rows][:, :, cols])
+
+
+VIEWS = {
+    "plain": lambda x: x,
+    "flip": lambda x: np.ascontiguousarray(x[:, :, ::-1]),
+    "left1": lambda x: _shift(x, 0, -1),
+    "right1": lambda x: _shift(x, 0, 1),
+    "up1": lambda x: _shift(x, -1, 0),
+    "down1": lambda x: _shift(x, 1, 0),
+}
+"""Test-time views of a batch of crops (`--views`)."""
+
+
+def parse_views(text: str) -> tuple[str, ...]:
+    """`plain,flip` → ("plain", "flip").
+
+    Raises:
+        ConfigError: an unknown, repeated or missing view name.
+    """
+    from ledcomm.errors import ConfigError
+
+    names = tuple(v.strip() for v in text.split(","))
+    bad = [v for v in names if v not in VIEWS]
+    if bad or not names or len(set(names)) != len(names):
+        raise ConfigError(f"--views {text!r}: give distinct names from {', '.join(VIEWS)}, comma-separated")
+    return names
+
+
+class ViewAverage:
+    """A decoder that reads each crop as `decoder` does, averaged over `views` of it (one batch)."""
+
+    def __init__(self, decoder, views: tuple[str, ...]) -> None:
+        self.decoder, self.views = decoder, views
+        self.net, self.geometry = decoder.net, decoder.geometry
+
+    def decode(self, crops: np.ndarray):
+        from detectors.led_decoder import DecoderOutput
+
+        probs = self.decoder.decode(np.concatenate([VIEWS[v](crops) for v in self.views])).probs
+        return DecoderOutput(probs.reshape(len(self.views), len(crops), *probs.shape[1:]).mean(axis=0))
+
+
 def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> dict:
     """Mean of b − a over crops (rows of the arrays) with a percentile bootstrap 95 % interval."""
     a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
@@ -98,7 +154,9 @@ def half_visible_split(ok: np.ndarray, visibility: np.ndarray, heights_px: np.nd
     return out
 
 
-def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
+def compare(weights: list[Path], data: list[Path], seed: int = 0, views: list[tuple[str, ...]] = ()) -> dict:
+    """The figures of the module docstring: one arm per decoder of `weights`, then one per `views` (the first
+    decoder averaged over those views of each crop)."""
     from detectors.evaluate import load_split_crops
     from detectors.led_decoder import MIN_ROW_CONFIDENCE
     from detectors.network_decoder import TorchDecoder
@@ -106,14 +164,16 @@ def compare(weights: list[Path], data: list[Path], seed: int = 0) -> dict:
     from ledcomm.errors import ConfigError
 
     decoders = [TorchDecoder.load(w) for w in weights]
+    decoders += [ViewAverage(decoders[0], v) for v in views]
+    labels = [str(w) for w in weights] + [f"{weights[0]} views {'+'.join(v)}" for v in views]
     geometry = decoders[0].geometry
     if any(d.geometry != geometry for d in decoders):
         raise ConfigError("the decoders read crops cut different ways; compare decoders of one crop geometry")
     rng = np.random.default_rng(seed)
     out = {"decoders": [], "datasets": []}
-    for w, d in zip(weights, decoders, strict=True):
+    for label, d in zip(labels, decoders, strict=True):
         net = d.net
-        out["decoders"].append({"weights": str(w), "width": net.config.width,
+        out["decoders"].append({"weights": label, "width": net.config.width,
                                 "parameters": int(sum(p.numel() for p in net.parameters())),
                                 "multiply_adds": multiply_adds(net, net.config.input_size)})
     for folder in data:
@@ -148,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--weights", type=Path, nargs="+", required=True,
                    help="decoder .safetensors files; the first is the one the others are paired against")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="labelled dataset folders (ledcomm render)")
+    p.add_argument("--views", action="append", default=[], metavar="NAME,NAME",
+                   help="one more arm: the first decoder averaged over these views of each crop "
+                        f"({', '.join(VIEWS)}); repeat for more arms")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--out", type=Path, default=None, help="write the figures here as JSON")
     args = p.parse_args(argv)
@@ -155,10 +218,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from ledcomm.atomic import atomic_write_bytes, check_output_file
 
+    views = [parse_views(v) for v in args.views]
     if args.out is not None:
         check_output_file(args.out, "--out", (".json",))  # before the work, not after it
     torch.set_num_threads(1)
-    result = compare(args.weights, args.data, args.seed)
+    result = compare(args.weights, args.data, args.seed, views)
     for e in result["decoders"]:
         print(f"{e['weights']}: width {e['width']}, {e['parameters']:,} parameters, "
               f"{e['multiply_adds'] / 1e6:.1f} M multiply-adds, {e['ms_per_crop_batch1']:.2f} ms/crop at batch 1, "

@@ -71,3 +71,46 @@ def test_half_visible_split_counts_rows_by_band_and_size(benchmark_script):
     assert small["other"] == {"rows": 5, "errors": 1, "row_accuracy": 0.8}
     assert middle["half_visible"]["rows"] == 0 and middle["half_visible"]["row_accuracy"] is None
     assert large["half_visible"] == small["half_visible"]
+
+
+def test_a_views_arm_reads_the_first_decoder_averaged_over_its_views(dataset, tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    out = tmp_path / "v.json"
+    args = ["--weights", str(SHIPPED_DECODER), "--views", "plain", "--views", "plain,flip,up1", "--data", str(dataset)]
+    assert bench.main([*args, "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert [d["weights"] for d in doc["decoders"]] == [str(SHIPPED_DECODER), f"{SHIPPED_DECODER} views plain",
+                                                      f"{SHIPPED_DECODER} views plain+flip+up1"]
+    first, plain, three = doc["datasets"][0]["decoders"]
+    assert plain["row_accuracy"] == first["row_accuracy"] and plain["message_accuracy"] == first["message_accuracy"]
+    assert 0.5 < three["row_accuracy"] <= 1.0 and "row_accuracy_minus_first" in three
+    assert "views plain+flip+up1: rows" in capsys.readouterr().out
+
+
+def test_views_average_the_probabilities_of_the_altered_crops(benchmark_script):
+    bench = benchmark_script("decoder_compare")
+
+    class Column:  # reads row r as class (pixel value of column 0, row r) % 7, for sure
+        net, geometry = None, None
+
+        def decode(self, crops):
+            from detectors.led_decoder import DecoderOutput
+
+            probs = np.zeros((len(crops), 8, 7), np.float32)
+            for n, crop in enumerate(crops):
+                probs[n, np.arange(8), crop[:8, 0, 0] % 7] = 1.0
+            return DecoderOutput(probs)
+
+    crop = np.zeros((1, 8, 2, 3), np.uint8)
+    crop[0, :, 0, 0] = np.arange(8)  # column 0 holds 0..7, column 1 zeros: the mirror image reads all 0
+    probs = bench.ViewAverage(Column(), ("plain", "flip")).decode(crop).probs[0]
+    assert probs[3, 3] == probs[3, 0] == 0.5 and probs[0, 0] == 1.0
+    down = bench.ViewAverage(Column(), ("down1",)).decode(crop).probs[0]
+    assert down.argmax(-1).tolist() == [0, 0, 1, 2, 3, 4, 5, 6]  # moved down one row, the top one repeated
+
+
+@pytest.mark.parametrize("text", ["plain,sideways", "flip,flip", ""])
+def test_unknown_or_repeated_views_are_refused(text, benchmark_script):
+    bench = benchmark_script("decoder_compare")
+    with pytest.raises(ConfigError, match="--views"):
+        bench.parse_views(text)
