@@ -112,11 +112,16 @@ def config_path(weights: Path) -> Path:
 
 
 def read_config(weights: Path) -> DecoderConfig:
-    """Read the config beside `weights`.
+    """The config of a decoder weights file: the one a `.safetensors` file holds in its metadata
+    (`save_network` puts it there, so weights and config are replaced together), else the JSON
+    beside it (`.onnx` files, and `.safetensors` files written before the config went inside).
 
     Raises:
         WeightsError: the config is missing, not JSON, or not a decoder config.
     """
+    inside = _config_inside(Path(weights))
+    if inside is not None:
+        return DecoderConfig.from_json(inside)
     path = config_path(weights)
     if not path.is_file():
         raise WeightsError(f"decoder config {path} not found (it must sit beside {Path(weights).name})")
@@ -125,3 +130,26 @@ def read_config(weights: Path) -> DecoderConfig:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise WeightsError(f"decoder config {path} is not valid JSON: {err}") from None
     return DecoderConfig.from_json(data)
+
+
+def _config_inside(weights: Path) -> dict | None:
+    """The config a `.safetensors` file carries in its metadata, or None (none there, or not safetensors: the
+    loader then names what is wrong with the file)."""
+    if weights.suffix != ".safetensors" or not weights.is_file():
+        return None
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(weights), framework="pt") as fh:
+            text = (fh.metadata() or {}).get("config")
+    except (SafetensorError, OSError, ValueError):
+        return None
+    if text is None:
+        return None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise WeightsError(f"decoder weights {weights}: the config inside is not valid JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise WeightsError(f"decoder weights {weights}: the config inside is not a JSON object")
+    return data

@@ -38,7 +38,7 @@ def write_config(weights: Path, config: DecoderConfig) -> None:
 
 
 def save_network(net, path: Path, half: bool = False) -> Path:
-    """Save a `DecoderNet` as safetensors + JSON config, atomically.
+    """Save a `DecoderNet` as safetensors (its config in the metadata) + the JSON config beside it, atomically.
 
     Args:
         net: a `detectors.cnn.DecoderNet`.
@@ -55,7 +55,9 @@ def save_network(net, path: Path, half: bool = False) -> Path:
     if path.suffix != ".safetensors":
         path = path.with_name(path.name + ".safetensors")
     state = {k: v.half() if half and v.is_floating_point() else v for k, v in net.state_dict().items()}
-    atomic_write_bytes(path, state_bytes(state, {"format": "ledcomm-led-decoder", "arch": net.config.arch}))
+    config = json.dumps(net.config.to_json(), sort_keys=True)  # inside too: the file alone is always whole
+    atomic_write_bytes(path, state_bytes(state, {"format": "ledcomm-led-decoder", "arch": net.config.arch,
+                                                 "config": config}))
     write_config(path, net.config)
     return path
 

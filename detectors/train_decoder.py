@@ -470,15 +470,18 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         bar.close()
     best = load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
     halved = _store_half(best, staging, val, device, loss_fn) if config.half_weights else None
-    os.replace(staging, out)
-    os.replace(config_path(staging), config_path(out))
-    resume_path.unlink(missing_ok=True)
     report = {"config": settings, "data": [str(f.absolute()) for f in folders],
               "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
               "history": history, "train_crops": len(train), "val_crops": len(val)}
     if halved is not None:
         report["half_weights"] = halved
+    # Publish: the weights carry their config, so `out` is whole after this first step whatever
+    # follows; the resume state goes last, so a run killed on the way trains again instead of
+    # leaving a report or config that belongs to other weights.
+    os.replace(staging, out)
+    os.replace(config_path(staging), config_path(out))
     atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
+    resume_path.unlink(missing_ok=True)
     return TrainResult(out, best_epoch, history)
 
 

@@ -126,11 +126,20 @@ class TestSafetensors:
         with pytest.raises(WeightsError, match="truncated or not safetensors"):
             load_network(bad)
 
-    def test_missing_config(self, saved_cnn, tmp_path):
+    def test_the_weights_carry_their_config_and_an_older_file_needs_the_one_beside_it(self, saved_cnn, tmp_path):
+        from safetensors.torch import load, save
+
         lone = tmp_path / "lone.safetensors"
         lone.write_bytes(saved_cnn.read_bytes())
+        assert load_network(lone).config == load_network(saved_cnn).config  # no JSON beside: the one inside
+        older = tmp_path / "older.safetensors"  # written before the config went inside
+        older.write_bytes(save(load(saved_cnn.read_bytes()), metadata={"format": "ledcomm-led-decoder"}))
         with pytest.raises(WeightsError, match="config .* not found"):
-            load_network(lone)
+            load_network(older)
+        broken = tmp_path / "broken.safetensors"
+        broken.write_bytes(save(load(saved_cnn.read_bytes()), metadata={"config": "{not json"}))
+        with pytest.raises(WeightsError, match="the config inside is not valid JSON"):
+            load_network(broken)
 
     def test_nan_weights_are_refused(self, saved_cnn, tmp_path):
         from safetensors.torch import load, save
@@ -145,9 +154,11 @@ class TestSafetensors:
             load_network(w)
 
     def test_config_does_not_fit(self, saved_cnn, tmp_path):
+        from safetensors.torch import load, save
+
         w = tmp_path / "w.safetensors"
-        w.write_bytes(saved_cnn.read_bytes())
-        (tmp_path / "w.json").write_text(json.dumps(DecoderConfig(width=8).to_json()))
+        narrow = json.dumps(DecoderConfig(width=8).to_json())
+        w.write_bytes(save(load(saved_cnn.read_bytes()), metadata={"config": narrow}))
         with pytest.raises(WeightsError, match="has shape"):
             load_network(w)
 

@@ -1,6 +1,8 @@
 """Tests of detectors/train_decoder.py: tiny real training learns, is seeded, and never overwrites good weights."""
 
+import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,6 +10,7 @@ import torch
 
 from datasets.crops import CORNER_GEOMETRY, TAPERED_GEOMETRY
 from datasets.manifest import crop_geometry
+from detectors.decoder_config import DecoderConfig
 from detectors.network_decoder import TorchDecoder, load_network
 from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
 from ledcomm.errors import ConfigError, DatasetError, WeightsError
@@ -202,6 +205,33 @@ class TestTrainDecoder:
         strip = [{k: v for k, v in h.items() if k != "seconds"} for h in whole.history]
         assert [{k: v for k, v in h.items() if k != "seconds"} for h in resumed.history] == strip
         assert resumed.best_epoch == whole.best_epoch and not resume.exists()
+
+    def test_a_run_killed_between_publishing_the_weights_and_their_config_leaves_whole_weights(
+            self, tiny_decoder, dataset, tmp_path, monkeypatch, capsys):
+        import detectors.train_decoder as td
+
+        out = tmp_path / "w.safetensors"
+        shutil.copyfile(tiny_decoder.weights, out)  # an earlier checkpoint of another width, config beside it
+        shutil.copyfile(tiny_decoder.weights.with_suffix(".json"), out.with_suffix(".json"))
+        before = load_network(out).config.width
+        config = TrainConfig(epochs=1, batch_size=16, seed=3, width=2 * before)
+        real = td.os.replace
+
+        def dying(src, dst):
+            if Path(dst) == out.with_suffix(".json"):  # the weights moved, their config not yet
+                raise KeyboardInterrupt
+            real(src, dst)
+
+        with monkeypatch.context() as m:
+            m.setattr(td.os, "replace", dying)
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, config, progress=False)
+        net = load_network(out)  # the stale JSON beside it is not read: the weights hold their own config
+        assert net.config.width == config.width != before
+        again = train_decoder(dataset, out, config, progress=False)  # no report was written: it trains again
+        assert "starting afresh" in capsys.readouterr().err and again.best_epoch == 1
+        beside = DecoderConfig.from_json(json.loads(out.with_suffix(".json").read_text()))
+        assert beside == load_network(out).config  # the JSON beside caught up
 
     def test_resume_state_of_other_settings_is_not_used(self, dataset, tmp_path, monkeypatch, capsys):
         out = tmp_path / "w.safetensors"
