@@ -429,12 +429,16 @@ class Runtime:
             if s.obs.message is not None and s.obs.message.signal in REQUESTS and not self._answered(s, t)
             and not (s.obs.message.signal == SignalType.CALL_FOR_HELP and self._attended(s, robots))
         ]
+        if self.request is not None:  # asking itself: only a neighbour asking the same swap is weighed (else
+            if self.request[0] != SignalType.ZONE_EXCHANGE_REQUEST:  # two robots asking each other wait forever)
+                return None, ()
+            requests = [s for s in requests if s.obs.message.signal == SignalType.ZONE_EXCHANGE_REQUEST]
         if not requests:
             return None, ()
         free = self.task.behaviour in (Behaviour.PATROL, Behaviour.SEARCH, Behaviour.CHASE, Behaviour.HANDOVER) or (
             self.task.behaviour == Behaviour.HELP and t - self.task.since >= self.config.help_commit_s
         )
-        if not free or self.request is not None:
+        if not free:
             return None, ()
         signals = tuple(s.obs.message for s in requests)
         decision = self.agent.decide(own, list(signals))
@@ -481,9 +485,12 @@ class Runtime:
         elif sig == SignalType.ZONE_EXCHANGE_REQUEST:
             if their_zone == self.zone_id or not self.arena.adjacent(their_zone, self.zone_id):
                 return
-            self._announce(Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id), t)
+            # shown until it is in its new zone (up to wait_s), not announce_s: the asker must read it to swap too
+            self.announce = (Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id), t + self.config.wait_s)
             events.append({"event": "zone_exchange_accept", "zone": self.zone_id})
             events.append({"event": "zone_change", "from": self.zone_id, "to": their_zone})
+            if self.request is not None:  # it asked the same: this swap answers both (their accept is not needed)
+                self._close_request(SignalType.ZONE_EXCHANGE_REQUEST)
             self.zone_id = their_zone
             self.waypoint = 0
             self.passes = 0
@@ -558,6 +565,8 @@ class Runtime:
         if self.task.behaviour == Behaviour.EXCHANGE_ZONES:
             if self.arena.zone_at(pose[0], pose[1]).id == self.zone_id or t - self.task.since > cfg.wait_s:
                 self._set(Behaviour.PATROL, t, events)
+                if self.announce is not None and self.announce[0].signal == SignalType.ZONE_EXCHANGE_ACCEPT:
+                    self._announce(self.announce[0], t)  # arrived: the accept stays up announce_s more
             return
         self._hunt(t, rats, robots, events)
 

@@ -177,6 +177,27 @@ class TestDecisions:
         assert 1 in rt.extra_zones and rec.decision.mode == "empathetic"
 
 
+    def test_two_robots_asking_each_other_to_swap_zones_swap_once(self):
+        rt, world, hw, _ = robot()
+        rt.request = (SignalType.ZONE_EXCHANGE_REQUEST, 0.0)  # it asks too
+        asking = caller(SignalType.ZONE_EXCHANGE_REQUEST, bearing=0.0, distance=1.0)  # at (2, 1.5): zone 1
+        rec = rt.tick(Percept((asking,)))
+        assert rec.decision is not None and rec.decision.mode == "empathetic"
+        assert [e["event"] for e in rec.events if e["event"].startswith("zone")] == ["zone_exchange_accept",
+                                                                                   "zone_change"]
+        assert rt.zone_id == 1 and rt.request is None  # its own request is answered by the same swap
+        assert decode(hw.tower.frame) == Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=0)
+        world.time_s += 2 * rt.config.announce_s  # still on its way to zone 1: the accept stays up
+        rt.tick(Percept())
+        assert decode(hw.tower.frame) == Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=0)
+
+    def test_a_robot_asking_for_itself_weighs_no_other_request(self):
+        rt, *_ = robot()
+        rt.request = (SignalType.ZONE_EXCHANGE_REQUEST, 0.0)
+        rec = rt.tick(Percept((caller(),)))  # a call for help
+        assert rec.decision is None and rec.behaviour == Behaviour.PATROL and rt.request is not None
+
+
 class TestDeviceFailures:
     def test_a_sensor_that_raises_is_a_fault_and_the_last_good_reading_stands_in(self):
         rt, sensors, commands = faulty(battery=0.8)
