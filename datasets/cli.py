@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from ledcomm.atomic import check_output_file
+from ledcomm.atomic import check_output_file, output_path
 from ledcomm.errors import ConfigError
 
 EPILOG = """\
@@ -27,7 +27,7 @@ holds a dataset of another seed, size, split, preset or version is refused unles
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm render` (the lead adds --seed and --json)."""
     parser.epilog = EPILOG
-    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--out", type=output_path, default=None, metavar="DIR",
                         help="dataset folder to write (created if missing)")
     parser.add_argument("--images", type=int, default=None, metavar="N",
                         help="number of images (required with --out; >= 1)")

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ledcomm.atomic import output_path
 from ledcomm.errors import ConfigError
 
 
@@ -28,7 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                 "outputs in OUT: results.json, summary.md, channel.json, plots/*.png, points/ (one file per scene "
                 "point; a rerun resumes).\n\n"
                 "example: ledcomm bench --out runs/bench --quick --decoders cnn,classical --factors distance,ambient")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory (resumed when it exists)")
+    p.add_argument("--out", type=output_path, required=True, metavar="DIR",
+                   help="output directory (resumed when it exists)")
     p.add_argument("--quick", action="store_true", help="small sweeps and 8 samples per point (CI size)")
     p.add_argument("--decoders", type=_names, default=None, metavar="A,B",
                    help="decoders: cnn, vgg16, classical (default: cnn, classical, and every decoder given --weights)")

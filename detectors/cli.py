@@ -10,7 +10,7 @@ import json
 import math
 from pathlib import Path
 
-from ledcomm.atomic import check_output_file
+from ledcomm.atomic import check_output_file, output_path
 from ledcomm.errors import ConfigError, OutputError
 
 CROP_MAX_ASPECT = 0.6
@@ -54,7 +54,7 @@ def add_train_decoder_arguments(p: argparse.ArgumentParser) -> None:
                 "(the state is kept in .NAME.resume.safetensors beside --out), and ends with the same weights.")
     p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
                    help="dataset folder(s) (ledcomm render); several are trained on together")
-    p.add_argument("--out", type=Path, required=True, metavar="PATH",
+    p.add_argument("--out", type=output_path, required=True, metavar="PATH",
                    help="weights PATH.safetensors (config PATH.json and report PATH.train.json beside it)")
     p.add_argument("--arch", choices=("cnn", "vgg16"), default="cnn", help="network (default cnn)")
     p.add_argument("--epochs", type=_positive(int), default=30, help="most epochs (default 30; early stopping)")
@@ -136,7 +136,8 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
                 "to the whole time budget again, so the run as a whole trains for about the time asked for.")
     p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
                    help="dataset folder(s) with data.yaml; several are trained on together")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="trained weights (ultralytics .pt)")
+    p.add_argument("--out", type=output_path, required=True, metavar="FILE.pt",
+                   help="trained weights (ultralytics .pt)")
     p.add_argument("--imgsz", type=_positive(int), default=320, help="image size, multiple of 32 (default 320)")
     p.add_argument("--epochs", type=_positive(int), default=30, help="epochs (default 30)")
     p.add_argument("--batch", type=_positive(int), default=32, help="batch size (default 32)")
@@ -182,7 +183,7 @@ def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
                 "Score it with `ledcomm evaluate DATA --mirror-filter PATH`.")
     p.add_argument("--data", type=Path, required=True, nargs="+", metavar="DIR",
                    help="dataset folder(s) (ledcomm render), both splits used")
-    p.add_argument("--out", type=Path, required=True, metavar="PATH.safetensors",
+    p.add_argument("--out", type=output_path, required=True, metavar="PATH.safetensors",
                    help="filter weights (config PATH.json beside them)")
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--epochs", type=_positive(int), default=12, help="epochs (default 12)")

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import output_path
 from ledcomm.errors import ConfigError, DatasetError, LedcommError
 
 DEFAULT_THRESHOLDS: tuple[float, ...] = tuple(round(0.05 * k, 2) for k in range(6, 19))
@@ -146,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="thresholds to score (default 0.30 to 0.90 in steps of 0.05)")
     parser.add_argument("--target", type=float, default=TARGET_WRONG_PASSING,
                         help="most wrong messages passing the check per scored crop (default 0.001)")
-    parser.add_argument("--out", type=Path, default=None, help="also write the sweep as JSON (atomically)")
+    parser.add_argument("--out", type=output_path, default=None, help="also write the sweep as JSON (atomically)")
     args = parser.parse_args(argv)
     if not 0.0 <= args.target <= 1.0:
         parser.error(f"--target {args.target}: must be in [0, 1]")

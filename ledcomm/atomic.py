@@ -7,6 +7,7 @@ these, so "writes are atomic" holds in one place.
 
 from __future__ import annotations
 
+import argparse
 import os
 import tempfile
 from collections.abc import Iterator
@@ -71,6 +72,14 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically; returns the path."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def output_path(text: str) -> Path:
+    """The argparse type of an output path (`--out`): an empty one is refused, since it would mean the
+    current folder (an unset shell variable, `--out "$OUT"`, is the usual way to get one)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path (an unset shell variable?); give a file or folder")
+    return Path(text)
 
 
 def check_output_folder(path: str | Path, what: str = "output folder") -> Path:

@@ -189,6 +189,13 @@ class ChannelSample:
     frame: LedFrame | None
 
 
+def _objects(*fields: tuple[str, object]) -> None:
+    """Refuse a `(name, value)` whose value is not a JSON object."""
+    for name, value in fields:
+        if not isinstance(value, dict):
+            raise ConfigError(f"channel model: '{name}' must be an object, got {type(value).__name__}")
+
+
 def _probability(name: str, value: float) -> float:
     v = float(value)
     if math.isnan(v) or not 0.0 <= v <= 1.0:
@@ -240,8 +247,9 @@ class ChannelModel:
             if k == 0 or len(curve.edges) != k + 1:
                 raise ConfigError(f"channel model axes.{name}: {len(curve.edges)} edges need {len(curve.edges) - 1} "
                                   f"detect values (one a bin), got {k}")
-            if any(np.diff(curve.edges) <= 0):
-                raise ConfigError(f"channel model axes.{name}.edges must increase, got {list(curve.edges)}")
+            if not np.isfinite(curve.edges).all() or any(np.diff(curve.edges) <= 0):
+                raise ConfigError(f"channel model axes.{name}.edges must be finite and increase, "
+                                  f"got {list(curve.edges)}")
             for v in curve.detect:
                 _probability(f"axes.{name}.detect", v)
             if len(curve.outcomes) != k:
@@ -455,7 +463,9 @@ class ChannelModel:
         if not isinstance(source, str):
             raise ConfigError(f"channel model: 'source' must be a string, got {source!r}")
         with document_fields("channel model"):
-            nominal = data["nominal"]
+            nominal, axes_doc = data["nominal"], data.get("axes", {})
+            _objects(("nominal", nominal), ("axes", axes_doc))
+            _objects(*((f"axes.{k}", v) for k, v in axes_doc.items()))
             axes = {
                 name: AxisCurve(
                     edges=tuple(float(v) for v in c["edges"]),
@@ -463,7 +473,7 @@ class ChannelModel:
                     outcomes=tuple(tuple(float(v) for v in r) for r in c["outcomes"]),
                     counts=tuple(c["counts"]) if "counts" in c else None,
                 )
-                for name, c in data.get("axes", {}).items()
+                for name, c in axes_doc.items()
             }
             return cls(
                 nominal_conditions=Conditions(**nominal.get("conditions", {})),

@@ -53,5 +53,5 @@ def document_fields(what: str) -> Iterator[None]:
         raise ConfigError(f"{what}: missing field {err.args[0]!r}") from None
     except ConfigError:
         raise
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, AttributeError) as err:  # e.g. a list where an object belongs
         raise ConfigError(f"{what}: malformed value ({err})") from None

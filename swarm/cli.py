@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 
 from detectors.cli import add_mirror_filter_arguments
+from ledcomm.atomic import output_path
 
 DEFAULT_MODE = "camera"
 """The mode `ledcomm run` uses without `--mode` (camera in the loop, the shipped weights);
@@ -45,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--render-workers", type=int, default=None,
                         help="camera mode: processes rendering the robots' views (default: one per core, "
                              "at most 8; 0 renders in the main process). Speed only: results are the same")
-    parser.add_argument("--out", default=None, help="output folder (default runs/<time>/)")
+    parser.add_argument("--out", type=output_path, default=None, help="output folder (default runs/<time>/)")
     parser.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
 
 
@@ -154,13 +155,13 @@ def run(args: argparse.Namespace) -> int:
     fill_choices(args, base, given)
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
     configs = [build_config(args, p, base) for p in policies]  # every config validated before anything runs
-    if args.out:
+    if args.out is not None:
         out = Path(args.out)
         if (out / "metrics.json").exists():
             raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
     else:
         out = claim_folder(Path("runs"), time.strftime("%Y%m%d-%H%M%S"), "runs/<time>")
-    with output_folder(out, "--out", claimed=not args.out):  # a run that fails before writing leaves no empty folder
+    with output_folder(out, "--out", claimed=args.out is None):  # a failed run leaves no empty folder
         results = write_run(configs, out, video=not args.no_video, progress=True)
     metrics = [r.metrics for r in results]
     if getattr(args, "json", False):

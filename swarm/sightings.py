@@ -442,12 +442,14 @@ def _seeds(text: str) -> list[int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from ledcomm.atomic import output_path
+
     parser = argparse.ArgumentParser(
         prog="python -m swarm.sightings",
         description="Measure in camera mode how often the detector spots a rat in view (by distance and "
                     "bearing), how long its misses last and how far off it takes a rat, and write the "
                     "rat_sightings.json channel mode draws its rat sightings from.")
-    parser.add_argument("--out", required=True, help="rat_sightings.json to write (atomically)")
+    parser.add_argument("--out", type=output_path, required=True, help="rat_sightings.json to write (atomically)")
     parser.add_argument("--seeds", type=_seeds, default=list(MEASURE_SEEDS),
                         help="episode seeds, FIRST-LAST or a comma list (default 100-107: not the seeds "
                              "bench_modes compares the modes on)")

@@ -100,3 +100,15 @@ class TestWriteFailures:
             atomic_write_bytes(path, b"x" * 5000)
         assert path.read_text() == "old"
         assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary file left
+
+
+@pytest.mark.parametrize("command", [["render"], ["bench", "--quick"], ["run", "--mode", "oracle"],
+                                     ["train-decoder", "--data", "d"], ["train-mirror-filter", "--data", "d"]])
+def test_an_empty_out_is_refused_not_taken_for_the_current_folder(command, tmp_path, monkeypatch, capsys):
+    from ledcomm.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main([*command, "--out", ""])
+    assert stop.value.code == 2 and "--out: empty path" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder

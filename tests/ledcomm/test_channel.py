@@ -179,11 +179,21 @@ class TestFile:
         with pytest.raises(ConfigError, match="axis 'humidity' unknown"):
             ChannelModel.from_json(data)
 
-    def test_bad_edges(self):
+    @pytest.mark.parametrize("edges", [[0.0, 0.5, 0.4, 0.6, 1.0], [0.0, float("nan"), 0.4, 0.6, 1.0]])
+    def test_bad_edges(self, edges):
         data = default_model().to_json()
-        data["axes"]["occlusion"]["edges"] = [0.0, 0.5, 0.4, 0.6, 1.0]
-        with pytest.raises(ConfigError, match=r"axes.occlusion.edges must increase, got \[0.0, 0.5, 0.4"):
+        data["axes"]["occlusion"]["edges"] = edges
+        with pytest.raises(ConfigError, match=r"axes.occlusion.edges must be finite and increase, got \[0.0, "):
             ChannelModel.from_json(data)
+
+    @pytest.mark.parametrize("change, message", [
+        ({"axes": []}, "'axes' must be an object, got list"),
+        ({"nominal": None}, "'nominal' must be an object, got NoneType"),
+        ({"axes": {"distance_m": [1]}}, "'axes.distance_m' must be an object, got list"),
+    ])
+    def test_parts_of_the_wrong_kind_are_named(self, change, message):
+        with pytest.raises(ConfigError, match=message):
+            ChannelModel.from_json(default_model().to_json() | change)
 
     @pytest.mark.parametrize("value", ["false", 0, None])
     def test_placeholder_must_be_bool(self, value):
