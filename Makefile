@@ -130,8 +130,11 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_reward.py
 	$(BIN)/python benchmarks/bench_render.py --samples 100 --repeats 3
 	$(BIN)/python benchmarks/bench_generate.py
-	$(BIN)/python benchmarks/bench_perception.py
-	$(BIN)/python benchmarks/bench_swarm.py
+	$(BIN)/python benchmarks/bench_perception.py --frames 12 --repeats 3 --temporal-trials 10 \
+	    --out benchmarks/results/perception_temporal.json
+	$(BIN)/python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json --sim-s 120 \
+	    --camera-sim-s 10 --render-workers 2 0 --repeats 3
+	$(BIN)/python benchmarks/bench_scenarios.py --out benchmarks/results/bench_scenarios.json
 	$(BIN)/python benchmarks/bench_modes.py --plot docs/images/mode_gap.png
 	$(BIN)/python benchmarks/bench_policies.py --plot docs/images/policies.png
 	$(BIN)/python benchmarks/bench_policies.py --robots 5 --arena 6 --duration 600 \
