@@ -280,4 +280,12 @@ def write_plots(results: dict, out: Path) -> list[Path]:
         path = fn(plots / fname)
         if path is not None:
             files.append(path)
+    written = {f.name for f in files}
+    for old in plots.glob("*.png"):  # a bench plot of an earlier run of other settings would pass for this run's
+        if old.name not in written and (old.name.startswith(("factor_", "heatmap_")) or old.name in BENCH_PLOTS):
+            old.unlink()
     return files
+
+
+BENCH_PLOTS = ("temporal.png", "examples.png", "overview.png")
+"""The plots of `write_plots` besides the per-sweep `factor_*` / `heatmap_*` ones."""

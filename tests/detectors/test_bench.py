@@ -166,6 +166,21 @@ class TestRunBench:
         assert [p["coords"]["distance_m"] for p in results["sweeps"]["distance"]["points"]] == [0.2, 0.5, 1.0, 2.0, 4.0]
         assert "| distance (0.5) |" in (out / "summary.md").read_text()
 
+    def test_a_reused_folder_keeps_no_plot_of_an_earlier_run(self, small_run, tmp_path):
+        import shutil
+
+        from detectors.bench_plots import write_plots
+
+        config, result = small_run
+        out = tmp_path / "reused"
+        shutil.copytree(config.out, out)
+        for stale in ("factor_ambient.png", "heatmap_distance_x_bearing.png"):  # a run of other factors
+            (out / "plots" / stale).write_bytes(b"old")
+        (out / "plots" / "notes.png").write_bytes(b"the user's")
+        written = write_plots(result.results, out)
+        assert sorted(p.name for p in (out / "plots").glob("*.png")) == sorted([*(p.name for p in written),
+                                                                                "notes.png"])
+
     def test_cnn_reads_near_and_fails_far(self, small_run):
         points = small_run[1].results["sweeps"]["distance"]["points"]
         row_error = {p["coords"]["distance_m"]: p["metrics"]["decoders"]["cnn"]["row_error_rate"]["value"]
