@@ -134,7 +134,7 @@ class AgentConfig:
         Raises:
             ConfigError: unknown name (the message lists them).
         """
-        if name not in AGENT_PRESETS:
+        if not isinstance(name, str) or name not in AGENT_PRESETS:
             raise ConfigError(f"agent preset {name!r}: unknown; allowed: {', '.join(AGENT_PRESETS)}")
         return AGENT_PRESETS[name]
 

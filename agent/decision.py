@@ -13,6 +13,8 @@ with, so they are skipped (their reward is reported as None) and never chosen.
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -72,12 +74,14 @@ class Decision:
         if self.mode not in MODES:
             raise StateError(f"decision mode {self.mode!r}: allowed: {', '.join(MODES)}")
         check_rule(self.rule)
-        object.__setattr__(self, "r_signals", tuple(None if r is None else float(r) for r in self.r_signals))
-        object.__setattr__(self, "r_own", float(self.r_own))
+        object.__setattr__(self, "r_signals", tuple(None if r is None else _reward("r_signals", r)
+                                                    for r in self.r_signals))
+        object.__setattr__(self, "r_own", _reward("r_own", self.r_own))
         for name in ("candidate", "chosen"):
             index = getattr(self, name)
-            if index is not None and not (0 <= index < len(self.r_signals) and self.r_signals[index] is not None):
-                raise StateError(f"decision {name}={index}: must index an evaluated signal")
+            if index is not None and (not isinstance(index, numbers.Integral) or isinstance(index, bool)
+                                      or not (0 <= index < len(self.r_signals) and self.r_signals[index] is not None)):
+                raise StateError(f"decision {name}={index!r}: must index an evaluated signal")
         if (self.mode == "empathetic") != (self.chosen is not None):
             raise StateError("decision: an empathetic decision needs a chosen signal, an egoistic one none")
         if self.chosen is not None and self.chosen != self.candidate:
@@ -106,15 +110,33 @@ class Decision:
 
     @classmethod
     def from_json(cls, data: Mapping) -> Decision:
-        """Inverse of `to_json`."""
-        return cls(
-            mode=data["mode"],
-            r_own=data["r_own"],
-            r_signals=tuple(data.get("r_signals", ())),
-            candidate=data.get("candidate"),
-            chosen=data.get("chosen"),
-            rule=data.get("rule", "first"),
-        )
+        """Inverse of `to_json`.
+
+        Raises:
+            StateError: not an object, a missing field or a bad value (named).
+        """
+        if not isinstance(data, Mapping):
+            raise StateError(f"decision: expected a JSON object, got {type(data).__name__}")
+        try:
+            return cls(
+                mode=data["mode"],
+                r_own=data["r_own"],
+                r_signals=tuple(data.get("r_signals", ())),
+                candidate=data.get("candidate"),
+                chosen=data.get("chosen"),
+                rule=data.get("rule", "first"),
+            )
+        except KeyError as err:
+            raise StateError(f"decision: missing field {err.args[0]!r}") from None
+        except TypeError as err:
+            raise StateError(f"decision: malformed value ({err})") from None
+
+
+def _reward(name: str, value) -> float:
+    """A reward as a float: a finite real number, else `StateError` naming the field."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise StateError(f"decision {name}={value!r}: a reward must be a finite number")
+    return float(value)
 
 
 def as_signals(signals: Iterable[FuzzyState | Message]) -> tuple[FuzzyState | Message, ...]:

@@ -299,7 +299,18 @@ def fuzzify_many(readings: Sequence[Readings], params: FuzzifyParams = FuzzifyPa
 
     Returns:
         float64 (N, 10), columns in `PARAMS` order, degrees in [0, 1].
+
+    Raises:
+        ConfigError: `params` is not a `FuzzifyParams`.
+        StateError: a reading is not a `Readings`.
     """
+    if not isinstance(params, FuzzifyParams):
+        raise ConfigError(f"fuzzify params must be a FuzzifyParams, got {type(params).__name__}")
+    if isinstance(readings, Readings) or not isinstance(readings, Sequence):
+        raise StateError(f"fuzzify_many takes a sequence of Readings, got {type(readings).__name__}")
+    for r in readings:
+        if not isinstance(r, Readings):
+            raise StateError(f"fuzzify takes Readings (agent.fuzzify.Readings), got {type(r).__name__}")
     terms = _terms(params)
     return np.array([_fuzzify_row(r, terms) for r in readings], dtype=np.float64).reshape(-1, len(PARAMS))
 

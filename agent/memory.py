@@ -298,20 +298,29 @@ class Memory:
         Raises:
             ConfigError / StateError: bad settings or representatives.
         """
-        memory = cls(
-            capacity=data["capacity"],
-            threshold=data["threshold"],
-            measure=data["measure"],
-            p=data["p"],
-            learning_rate=data["learning_rate"],
-            full_policy=data["full_policy"],
-            compact_to=data["compact_to"],
-            knowledge=data["states"],
-            rewards=data["rewards"],
-        )
-        counts = np.asarray(data["counts"], dtype=np.float64)
-        if counts.shape != (len(memory),) or not (counts >= 1.0).all():
-            raise StateError(f"memory counts: need {len(memory)} values >= 1, got {data['counts']!r}")
+        if not isinstance(data, Mapping):
+            raise StateError(f"memory: expected a JSON object, got {type(data).__name__}")
+        try:
+            memory = cls(
+                capacity=data["capacity"],
+                threshold=data["threshold"],
+                measure=data["measure"],
+                p=data["p"],
+                learning_rate=data["learning_rate"],
+                full_policy=data["full_policy"],
+                compact_to=data["compact_to"],
+                knowledge=data["states"],
+                rewards=data["rewards"],
+            )
+            counts = np.asarray(data["counts"], dtype=np.float64)
+        except KeyError as err:
+            raise StateError(f"memory: missing field {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            if isinstance(err, (ConfigError, StateError)):
+                raise
+            raise StateError(f"memory: malformed value ({err})") from None
+        if counts.shape != (len(memory),) or not (np.isfinite(counts) & (counts >= 1.0)).all():
+            raise StateError(f"memory counts: need {len(memory)} finite values >= 1, got {data['counts']!r}")
         memory._counts[: len(memory)] = counts
         return memory
 

@@ -19,6 +19,7 @@ the axioms hold exactly in floating point, not just up to rounding.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Iterator
 from functools import partial
 
@@ -207,7 +208,7 @@ def get_measure(measure: str | Measure = "source", p: float = 2.0) -> Measure:
     """
     if callable(measure):
         return measure if _shipped(measure) or isinstance(measure, CheckedMeasure) else CheckedMeasure(measure)
-    if measure not in SIMILARITIES:
+    if not isinstance(measure, str) or measure not in SIMILARITIES:
         raise ConfigError(f"measure {measure!r}: unknown; allowed: {', '.join(SIMILARITIES)}")
     if measure == "minkowski":
         return partial(minkowski, p=check_order(p))
@@ -219,6 +220,9 @@ def chunk_rows(m: int, max_bytes: int) -> int:
 
     The component count does not enter: the measures loop over components.
     """
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, numbers.Real) or not max_bytes > 0 \
+            or max_bytes == math.inf:
+        raise ConfigError(f"max_bytes={max_bytes!r}: must be a finite number of bytes > 0")
     return max(1, int(max_bytes) // (_PLANES * 8 * max(m, 1)))
 
 

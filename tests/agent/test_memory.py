@@ -174,5 +174,5 @@ class TestMemoryJson:
     def test_bad_counts(self):
         data = Memory().to_json()
         data["counts"] = [1, 1, 0, 1, 1, 1]
-        with pytest.raises(StateError, match="memory counts: need 6 values >= 1"):
+        with pytest.raises(StateError, match="memory counts: need 6 finite values >= 1"):
             Memory.from_json(data)
