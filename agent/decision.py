@@ -13,8 +13,6 @@ with, so they are skipped (their reward is reported as None) and never chosen.
 
 from __future__ import annotations
 
-import math
-import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -25,6 +23,7 @@ from agent.similarity import Measure
 from agent.state import FuzzyState, as_queries
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import Message
+from ledcomm.values import is_integer, is_real
 
 RULES: tuple[str, ...] = ("first", "best")
 """How to pick the one signal weighed against r(A) when several arrive."""
@@ -79,8 +78,8 @@ class Decision:
         object.__setattr__(self, "r_own", _reward("r_own", self.r_own))
         for name in ("candidate", "chosen"):
             index = getattr(self, name)
-            if index is not None and (not isinstance(index, numbers.Integral) or isinstance(index, bool)
-                                      or not (0 <= index < len(self.r_signals) and self.r_signals[index] is not None)):
+            if index is not None and not (is_integer(index) and 0 <= index < len(self.r_signals)
+                                          and self.r_signals[index] is not None):
                 raise StateError(f"decision {name}={index!r}: must index an evaluated signal")
         if (self.mode == "empathetic") != (self.chosen is not None):
             raise StateError("decision: an empathetic decision needs a chosen signal, an egoistic one none")
@@ -134,7 +133,7 @@ class Decision:
 
 def _reward(name: str, value) -> float:
     """A reward as a float: a finite real number, else `StateError` naming the field."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+    if not is_real(value):
         raise StateError(f"decision {name}={value!r}: a reward must be a finite number")
     return float(value)
 

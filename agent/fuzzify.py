@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from agent.state import PARAMS, FuzzyState
 from ledcomm.errors import ConfigError, StateError
+from ledcomm.values import is_integer, is_real
 
 
 @dataclass(frozen=True)
@@ -102,12 +102,6 @@ class LinguisticVariable:
         return {term: fn(x) for term, fn in self.terms.items()}
 
 
-def _real(value) -> bool:
-    if type(value) is float or type(value) is int:  # the usual case, without the abstract class's slow check
-        return math.isfinite(value)
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-
-
 @dataclass(frozen=True)
 class FuzzifyParams:
     """Break points of the linguistic terms (defaults fit prototype 1 in a 3 m arena).
@@ -142,12 +136,12 @@ class FuzzifyParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name.startswith(("many_", "long_", "far_")) and not (_real(value) and value > 0):
+            if f.name.startswith(("many_", "long_", "far_")) and not (is_real(value) and value > 0):
                 raise ConfigError(f"fuzzify {f.name}={value!r}: must be a finite number > 0")
-        if not (_real(self.side_peak_rad) and 0.0 < self.side_peak_rad <= math.pi / 2):
+        if not (is_real(self.side_peak_rad) and 0.0 < self.side_peak_rad <= math.pi / 2):
             raise ConfigError(f"fuzzify side_peak_rad={self.side_peak_rad!r}: must be in (0, pi/2]")
         empty, full = self.empty_battery, self.full_battery
-        if not (_real(empty) and _real(full) and 0.0 <= empty < full <= 1.0):
+        if not (is_real(empty) and is_real(full) and 0.0 <= empty < full <= 1.0):
             raise ConfigError(
                 f"fuzzify empty_battery={empty!r}, full_battery={full!r}: need 0 <= empty_battery < full_battery <= 1"
             )
@@ -217,22 +211,22 @@ class Readings:
 
     def __post_init__(self) -> None:
         count = self.neighbours_near
-        if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 0:
+        if not is_integer(count) or count < 0:
             raise StateError(f"readings neighbours_near={count!r}: must be an integer >= 0")
         for name in ("contact_time_s", "search_time_s", "calling_time_s", "helping_time_s"):
             value = getattr(self, name)
-            if not (_real(value) and value >= 0):
+            if not (is_real(value) and value >= 0):
                 raise StateError(f"readings {name}={value!r}: must be a finite number of seconds >= 0")
         if not isinstance(self.neutralised_signal, (bool, np.bool_)):
             raise StateError(f"readings neutralised_signal={self.neutralised_signal!r}: must be True or False")
         dist = self.neighbour_distance_m
-        if dist is not None and not (_real(dist) and dist >= 0):
+        if dist is not None and not (is_real(dist) and dist >= 0):
             raise StateError(f"readings neighbour_distance_m={dist!r}: must be None or a finite distance >= 0 m")
         bearing = self.target_bearing_rad
-        if bearing is not None and not _real(bearing):
+        if bearing is not None and not is_real(bearing):
             raise StateError(f"readings target_bearing_rad={bearing!r}: must be None or a finite angle in radians")
         battery = self.battery_frac
-        if not (_real(battery) and 0.0 <= battery <= 1.0):
+        if not (is_real(battery) and 0.0 <= battery <= 1.0):
             raise StateError(f"readings battery_frac={battery!r}: must be in [0, 1]")
 
 

@@ -31,6 +31,7 @@ from agent.similarity import Measure, check_order, get_measure
 from agent.state import as_queries
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import STATE_PARAMS
+from ledcomm.values import is_integer
 
 FULL_POLICIES: tuple[str, ...] = ("merge", "kmeans")
 """What `Memory.add` does with a new representative when the memory is full."""
@@ -40,7 +41,7 @@ KMEANS_MAX_ITER = 100
 
 def check_capacity(capacity) -> int:
     """Raises ConfigError unless `capacity` is an integer >= 1."""
-    if isinstance(capacity, bool) or not isinstance(capacity, numbers.Integral) or capacity < 1:
+    if not is_integer(capacity) or capacity < 1:
         raise ConfigError(f"memory capacity={capacity!r}: must be an integer >= 1")
     return int(capacity)
 
@@ -74,7 +75,7 @@ def check_full_policy(policy: str, capacity: int, compact_to: int | None) -> int
     if capacity < 2:
         raise ConfigError(f"memory full_policy='kmeans' needs capacity >= 2, got {capacity}")
     target = max(1, capacity * 3 // 4) if compact_to is None else compact_to
-    if isinstance(target, bool) or not isinstance(target, numbers.Integral) or not 1 <= target < capacity:
+    if not is_integer(target) or not 1 <= target < capacity:
         raise ConfigError(f"memory compact_to={target!r}: must be an integer in 1..{capacity - 1}")
     return int(target)
 
@@ -249,7 +250,7 @@ class Memory:
         Raises:
             ConfigError: k not in 1..len(self).
         """
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= self._size:
+        if not is_integer(k) or not 1 <= k <= self._size:
             raise ConfigError(f"compact k={k!r}: must be an integer in 1..{self._size}")
         points, weights, values = self.states.copy(), self.counts.copy(), self.rewards.copy()
         chosen = [int(np.argmax(weights))]

@@ -19,7 +19,6 @@ the axioms hold exactly in floating point, not just up to rounding.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Iterator
 from functools import partial
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from agent.state import as_matrix, as_queries
 from ledcomm.errors import ConfigError, StateError
+from ledcomm.values import is_real
 
 Measure = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """A pairwise similarity: (B, n) queries × (m, n) states → (B, m) in [0, 1]."""
@@ -220,8 +220,7 @@ def chunk_rows(m: int, max_bytes: int) -> int:
 
     The component count does not enter: the measures loop over components.
     """
-    if isinstance(max_bytes, bool) or not isinstance(max_bytes, numbers.Real) or not max_bytes > 0 \
-            or max_bytes == math.inf:
+    if not (is_real(max_bytes) and max_bytes > 0):
         raise ConfigError(f"max_bytes={max_bytes!r}: must be a finite number of bytes > 0")
     return max(1, int(max_bytes) // (_PLANES * 8 * max(m, 1)))
 

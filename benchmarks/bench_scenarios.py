@@ -25,14 +25,14 @@ from pathlib import Path
 def run_story(name: str, mode: str, seed: int, render_workers: int | None = None) -> dict:
     """One scenario episode: did its story happen, and if not, which event did not come."""
     from swarm.episode import run_episode
-    from swarm.scenarios import check_events, first_missing, scenario
+    from swarm.scenarios import first_missing, scenario
 
     sc = scenario(name)
     extra = {"render_workers": render_workers} if mode == "camera" else {}
     result = run_episode(replace(sc.config, seed=seed, mode=mode, **extra))
-    ok, _ = check_events(result.events, sc.expected)
-    return {"scenario": name, "mode": mode, "seed": seed, "story": ok,
-            "missing": None if ok else str(first_missing(result.events, sc.expected)),
+    missing = first_missing(result.events, sc.expected)
+    return {"scenario": name, "mode": mode, "seed": seed, "story": missing is None,
+            "missing": None if missing is None else str(missing),
             "goal_reached": result.metrics["goal_reached"], "time_to_goal_s": result.metrics["time_to_goal_s"],
             "messages_misread": result.metrics["messages_misread"]}
 

@@ -97,7 +97,7 @@ def parse_views(text: str) -> tuple[str, ...]:
 
     names = tuple(v.strip() for v in text.split(","))
     bad = [v for v in names if v not in VIEWS]
-    if bad or not names or len(set(names)) != len(names):
+    if bad or len(set(names)) != len(names):
         raise ConfigError(f"--views {text!r}: give distinct names from {', '.join(VIEWS)}, comma-separated")
     return names
 

@@ -273,10 +273,11 @@ def write_plots(results: dict, out: Path) -> list[Path]:
             files.append(plot_factor(results, name, plots / f"factor_{name}.png"))
         else:
             files.append(plot_heatmap(results, name, plots / f"heatmap_{name}.png"))
+    temporal_png, examples_png, overview_png = BENCH_PLOTS
     if results.get("temporal"):
-        files.append(plot_temporal(results["temporal"], plots / "temporal.png"))
-    for fn, fname in ((lambda p: plot_examples(results, Path(out), p), "examples.png"),
-                      (lambda p: plot_overview(results, p), "overview.png")):
+        files.append(plot_temporal(results["temporal"], plots / temporal_png))
+    for fn, fname in ((lambda p: plot_examples(results, Path(out), p), examples_png),
+                      (lambda p: plot_overview(results, p), overview_png)):
         path = fn(plots / fname)
         if path is not None:
             files.append(path)

@@ -133,8 +133,11 @@ def read_config(weights: Path) -> DecoderConfig:
 
 
 def _config_inside(weights: Path) -> dict | None:
-    """The config a `.safetensors` file carries in its metadata, or None (none there, or not safetensors: the
-    loader then names what is wrong with the file)."""
+    """The config a `.safetensors` file carries in its metadata, or None (none there, or not a `.safetensors` file).
+
+    Raises:
+        WeightsError: a `.safetensors` file that is truncated or not safetensors, or whose config is not JSON.
+    """
     if weights.suffix != ".safetensors" or not weights.is_file():
         return None
     from safetensors import SafetensorError, safe_open
@@ -142,8 +145,8 @@ def _config_inside(weights: Path) -> dict | None:
     try:
         with safe_open(str(weights), framework="pt") as fh:
             text = (fh.metadata() or {}).get("config")
-    except (SafetensorError, OSError, ValueError):
-        return None
+    except (SafetensorError, OSError, ValueError) as err:
+        raise WeightsError(f"decoder weights {weights} are truncated or not safetensors: {err}") from None
     if text is None:
         return None
     try:

@@ -3,25 +3,13 @@
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message
+from ledcomm.values import is_integer, is_real
 from sim_render.classes import CLASS_NAMES
-
-
-def is_real(value) -> bool:
-    """True for a finite real number (Python or numpy, not a bool)."""
-    if type(value) is float:  # the common case, without the abstract-class check
-        return math.isfinite(value)
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def is_integer(value) -> bool:
-    """True for an integer (Python or numpy, not a bool)."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def is_box(box) -> bool:

@@ -178,6 +178,7 @@ class Runtime:
         self.good: dict[str, object] = {}  # sensor → its last good reading
         self.shown: Message | None = None
         self.announce: tuple[Message, float] | None = None
+        self.accepted: Message | None = None  # the zone-exchange accept to show again on arrival
         self.request: tuple[SignalType, float] | None = None  # own open request and when it began
         self.request_done: set[SignalType] = set()
         self.answered: list[tuple[SignalType, float, float, float]] = []  # (signal, x, y, t)
@@ -400,7 +401,9 @@ class Runtime:
                 events.append({"event": "recharge_granted"})
                 self._close_request(SignalType.LOW_BATTERY)
                 self._set(Behaviour.RECHARGE, t, events)
-            elif sig == SignalType.ZONE_EXCHANGE_ACCEPT and self.request[0] == SignalType.ZONE_EXCHANGE_REQUEST:
+            elif sig == SignalType.ZONE_EXCHANGE_ACCEPT and self.request[0] == SignalType.ZONE_EXCHANGE_REQUEST and (
+                arg == self.zone_id or self._accept_from_neighbour(s, arg)
+            ):
                 if arg != self.zone_id:
                     events.append({"event": "zone_change", "from": self.zone_id, "to": arg})
                     self.zone_id = arg
@@ -417,6 +420,12 @@ class Runtime:
                 self.doubt = None
                 self._close_request(SignalType.GRAIN_ANOMALY_UNCERTAIN)
                 self._set(Behaviour.PATROL, t, events)
+
+    def _accept_from_neighbour(self, s: Seen, zone: int) -> bool:
+        """True when a `ZONE_EXCHANGE_ACCEPT` of `zone` can answer this robot's request: the zone is next to its
+        own, and the robot showing it stands in that zone or this one (on its way over). The accept names no
+        asker, so another swap's accept elsewhere must not be taken."""
+        return self.arena.adjacent(zone, self.zone_id) and self.arena.zone_at(s.x, s.y).id in (zone, self.zone_id)
 
     def _close_request(self, signal: SignalType) -> None:
         self.request = None
@@ -485,8 +494,8 @@ class Runtime:
         elif sig == SignalType.ZONE_EXCHANGE_REQUEST:
             if their_zone == self.zone_id or not self.arena.adjacent(their_zone, self.zone_id):
                 return
-            # shown until it is in its new zone (up to wait_s), not announce_s: the asker must read it to swap too
-            self.announce = (Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id), t + self.config.wait_s)
+            self._announce(Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id), t)
+            self.accepted = Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=self.zone_id)  # shown again on arrival
             events.append({"event": "zone_exchange_accept", "zone": self.zone_id})
             events.append({"event": "zone_change", "from": self.zone_id, "to": their_zone})
             if self.request is not None:  # it asked the same: this swap answers both (their accept is not needed)
@@ -563,10 +572,12 @@ class Runtime:
             self._helping(t, rats, robots, percept, pose, events)
             return
         if self.task.behaviour == Behaviour.EXCHANGE_ZONES:
-            if self.arena.zone_at(pose[0], pose[1]).id == self.zone_id or t - self.task.since > cfg.wait_s:
+            arrived = self.arena.zone_at(pose[0], pose[1]).id == self.zone_id
+            if arrived and self.accepted is not None:  # next to the asker now: it reads the accept if it missed it
+                self._announce(self.accepted, t)
+            if arrived or t - self.task.since > cfg.wait_s:
+                self.accepted = None
                 self._set(Behaviour.PATROL, t, events)
-                if self.announce is not None and self.announce[0].signal == SignalType.ZONE_EXCHANGE_ACCEPT:
-                    self._announce(self.announce[0], t)  # arrived: the accept stays up announce_s more
             return
         self._hunt(t, rats, robots, events)
 

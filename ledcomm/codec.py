@@ -20,7 +20,6 @@ Layout of the codeword space: see `ledcomm.message`.
 from __future__ import annotations
 
 import functools
-import numbers
 from collections.abc import Sequence
 from enum import IntEnum
 
@@ -38,6 +37,7 @@ from ledcomm.message import (
     SignalType,
 )
 from ledcomm.palette import N_DATA_SYMBOLS
+from ledcomm.values import is_integer
 
 N_DATA_ROWS = N_ROWS - 1
 N_CODEWORDS = N_DATA_SYMBOLS**N_DATA_ROWS
@@ -89,7 +89,7 @@ def code_to_message(code: int) -> Message:
     Raises:
         DecodeError: the code is not an integer, or lies in the reserved range.
     """
-    if isinstance(code, bool) or not isinstance(code, numbers.Integral):
+    if not is_integer(code):
         raise DecodeError(f"a code must be an integer, got {code!r}")
     code = int(code)
     if not 0 <= code < N_USED_CODES:

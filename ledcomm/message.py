@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
 from ledcomm.errors import StateError
+from ledcomm.values import is_integer
 
 STATE_PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "d", "p", "l", "f", "h")
 """The 9 broadcast parameters of Table 2, in order (Table 1 without the local flag `e`)."""
@@ -153,7 +153,7 @@ class Message:
             if self.state is not None:
                 raise StateError(f"{signal.cli_name} carries an argument, not a state")
             arg = self.arg
-            if isinstance(arg, bool) or not isinstance(arg, numbers.Integral):
+            if not is_integer(arg):
                 raise StateError(f"{signal.cli_name} needs an integer argument in 0..{signal.arg_count - 1}")
             if not 0 <= arg < signal.arg_count:
                 raise StateError(f"{signal.cli_name}: argument {arg} out of range 0..{signal.arg_count - 1}")

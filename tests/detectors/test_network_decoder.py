@@ -119,6 +119,12 @@ class TestSafetensors:
         with pytest.raises(WeightsError, match="truncated or not safetensors"):
             load_network(bad)
 
+    def test_a_file_cut_inside_its_header_is_named_truncated_not_missing_its_config(self, saved_cnn, tmp_path):
+        bad = tmp_path / "cut.safetensors"  # no JSON beside it: the header is where its config would be
+        bad.write_bytes(saved_cnn.read_bytes()[:50])
+        with pytest.raises(WeightsError, match="truncated or not safetensors"):
+            load_network(bad)
+
     def test_foreign_file(self, tmp_path):
         bad = tmp_path / "x.safetensors"
         bad.write_bytes(b"PK\x03\x04 this is a zip, not safetensors")

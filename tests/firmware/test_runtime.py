@@ -186,10 +186,26 @@ class TestDecisions:
         assert [e["event"] for e in rec.events if e["event"].startswith("zone")] == ["zone_exchange_accept",
                                                                                    "zone_change"]
         assert rt.zone_id == 1 and rt.request is None  # its own request is answered by the same swap
-        assert decode(hw.tower.frame) == Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=0)
-        world.time_s += 2 * rt.config.announce_s  # still on its way to zone 1: the accept stays up
-        rt.tick(Percept())
-        assert decode(hw.tower.frame) == Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=0)
+        accept = Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=0)
+        assert decode(hw.tower.frame) == accept
+        world.time_s += 2 * rt.config.announce_s  # on its way to zone 1: its state again
+        assert rt.tick(Percept()).behaviour == Behaviour.EXCHANGE_ZONES and decode(hw.tower.frame) != accept
+        world.robot_pos[0] = (2.2, 1.5)  # arrived, next to the asker: the accept once more
+        world.time_s += 0.25
+        assert rt.tick(Percept()).behaviour == Behaviour.PATROL and decode(hw.tower.frame) == accept
+
+    @pytest.mark.parametrize("bearing, distance, zone, taken", [
+        (0.0, 1.2, 1, True),  # shown in zone 1, the zone it names, next to zone 0
+        (0.0, 2.5, 2, False),  # zone 2 is not next to zone 0
+        (0.896, 1.92, 1, False),  # names zone 1 but stands in zone 4: another swap's accept
+    ])
+    def test_an_accept_is_taken_only_from_a_neighbour_zone(self, bearing, distance, zone, taken):
+        six = tuple((0.6 + 1.333 * (k % 3), 1.0 + 2.0 * (k // 3), 0.0) for k in range(6))  # 3 x 2 zones, 4 m
+        rt, *_ = robot(robots=six)
+        rt.request = (SignalType.ZONE_EXCHANGE_REQUEST, 0.0)
+        accept = Observation("robot", bearing, distance, message=Message(SignalType.ZONE_EXCHANGE_ACCEPT, arg=zone))
+        rt.tick(Percept((accept,)))
+        assert (rt.zone_id == zone) == taken and (rt.request is None) == taken
 
     def test_a_robot_asking_for_itself_weighs_no_other_request(self):
         rt, *_ = robot()

@@ -1,0 +1,18 @@
+"""Checks of single values that every package makes: a finite real number, an integer (numpy's too, never a bool)."""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+
+def is_real(value) -> bool:
+    """True for a finite real number (Python or numpy, not a bool)."""
+    if type(value) is float or type(value) is int:  # the common cases, without the abstract-class check
+        return math.isfinite(value)
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def is_integer(value) -> bool:
+    """True for an integer (Python or numpy, not a bool)."""
+    return type(value) is int or (isinstance(value, numbers.Integral) and not isinstance(value, bool))
