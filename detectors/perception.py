@@ -74,8 +74,11 @@ class CameraModel:
     forward_m: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.width <= 0 or self.height <= 0:
-            raise ConfigError(f"camera resolution must be positive, got {self.width}x{self.height}")
+        if not (is_integer(self.width) and is_integer(self.height) and self.width > 0 and self.height > 0):
+            raise ConfigError(f"camera resolution must be positive whole pixels, got {self.width!r}x{self.height!r}")
+        for name in ("hfov_deg", "mount_height_m", "pitch_deg", "forward_m"):
+            if not is_real(getattr(self, name)):
+                raise ConfigError(f"camera {name} must be a finite number, got {getattr(self, name)!r}")
         if not 0.0 < self.hfov_deg < 170.0:
             raise ConfigError(f"camera hfov_deg {self.hfov_deg} out of (0, 170)")
         if not self.mount_height_m > 0:

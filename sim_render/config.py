@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,14 +24,18 @@ Range = tuple[float, float]
 PRESET_DIR = Path(__file__).with_name("presets")
 
 
+def _is_number(value: Any) -> bool:
+    """A real number (NaN and inf included: the range check names those), not a bool or a string."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def _check_range(where: str, value: Any, low: float, high: float = math.inf) -> Range:
     """Validate a `(low, high)` pair inside the allowed bounds; return it as floats."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value, value)
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where}: expected a range [low, high] of two numbers, got {value!r}") from None
+    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(_is_number(v) for v in value):
+        raise ConfigError(f"{where}: expected a range [low, high] of two numbers, got {value!r}")  # "12" is no range
+    lo, hi = (float(v) for v in value)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ConfigError(f"{where}: range bounds must be finite numbers, got [{lo}, {hi}]")
     if lo > hi:
@@ -306,7 +311,7 @@ class SceneConfig(_Section):
         if not names:
             raise ConfigError("scene.geometries: give at least one robot preset")
         for name in names:
-            if name not in GEOMETRIES:
+            if not isinstance(name, str) or name not in GEOMETRIES:
                 raise ConfigError(f"scene.geometries: unknown robot preset {name!r}; allowed: {', '.join(GEOMETRIES)}")
         object.__setattr__(self, "geometries", names)
 
@@ -521,7 +526,8 @@ class RenderConfig:
         kwargs: dict[str, Any] = {"name": data.get("name", base.name)}
         for key, section_cls in _SECTIONS.items():
             current = getattr(base, key)
-            given = data.get(key) or {}
+            given = data.get(key)
+            given = {} if given is None else given  # `scene:` with nothing after it; [] or 0 is no mapping
             if not isinstance(given, dict):
                 raise ConfigError(f"{key}: expected a mapping of fields, got {type(given).__name__}")
             names = {f.name for f in dataclasses.fields(section_cls)}
@@ -565,7 +571,7 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
     data = load_yaml_mapping(path, "render config")
     base = None
     if "preset" in data:
-        if data["preset"] not in PRESETS:
+        if not isinstance(data["preset"], str) or data["preset"] not in PRESETS:
             raise ConfigError(f"preset: unknown render preset {data['preset']!r}; allowed: {', '.join(preset_names())}")
         base = PRESETS[data["preset"]]
     return RenderConfig.from_dict(data, base=base)

@@ -155,6 +155,9 @@ def run(args: argparse.Namespace) -> int:
     fill_choices(args, base, given)
     policies = ("egoistic", "empathetic") if args.policy == "both" else (args.policy,)
     configs = [build_config(args, p, base) for p in policies]  # every config validated before anything runs
+    if not args.no_video and (problem := configs[-1].render_limit()) is not None:
+        print(f"ledcomm run: warning: no episode.mp4: the overhead video {problem}", file=sys.stderr)
+        args.no_video = True
     if args.out is not None:
         out = Path(args.out)
         if (out / "metrics.json").exists():

@@ -388,6 +388,13 @@ class EpisodeConfig:
 
     def _check_renderable(self) -> None:
         """`camera` mode renders the world in `sim_render`, whose arena builds only so many of each object."""
+        problem = self.render_limit()
+        if problem is not None:
+            raise ConfigError(f"episode: camera mode {problem} (channel and oracle mode take more)")
+
+    def render_limit(self) -> str | None:
+        """What keeps `sim_render` from building this world ("renders at most 15 robots, got 20"), or None. Camera
+        mode and the episode video render it."""
         from sim_render.config import ArenaConfig
 
         w = self.world
@@ -395,8 +402,8 @@ class EpisodeConfig:
                                   ("grain stacks", w.n_grain, "max_grain"), ("chargers", w.chargers, "n_chargers")):
             most = ArenaConfig._RULES[rule][2]
             if count > most:
-                raise ConfigError(f"episode: camera mode renders at most {most} {name}, got {count} "
-                                  "(channel and oracle mode take more)")
+                return f"renders at most {most} {name}, got {count}"
+        return None
 
     @property
     def steps_per_frame(self) -> int:

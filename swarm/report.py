@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ledcomm.atomic import atomic_write_text
-from ledcomm.errors import OutputError
+from ledcomm.errors import ConfigError, OutputError
 from swarm.config import EpisodeConfig
 from swarm.episode import Episode, EpisodeResult
 
@@ -59,10 +59,15 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
 
     The video shows the last configuration's episode (the empathetic one when both ran),
     from the overhead camera, every second camera frame.
+
+    Raises:
+        ConfigError: `video` of a world the renderer cannot build (`EpisodeConfig.render_limit`), before any episode.
     """
     from swarm.plots import plot_trajectories
     from swarm.scene import VideoRecorder
 
+    if video and (problem := configs[-1].render_limit()) is not None:  # before the episodes, not after them
+        raise ConfigError(f"episode.mp4: the overhead video {problem}; run without the video")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -97,7 +102,7 @@ def comparison_table(metrics: Sequence[dict]) -> str:
         ("mode", lambda m: m["mode"]),
         ("robots / rats", lambda m: f"{m['robots']} / {m['rats']}"),
         ("time to goal (s)", lambda m: f"{m['time_to_goal_s']:.1f}" if m["goal_reached"]
-         else f"not reached (> {m['duration_s']:.0f})"),
+         else f"not reached (> {m['duration_s']:g})"),
         ("rats neutralised", lambda m: f"{m['rats_neutralised']} / {m['rats']}"),
         ("grain lost", lambda m: f"{m['grain_lost']:.3f}"),
         ("battery depletions", lambda m: str(m["battery_depletions"])),

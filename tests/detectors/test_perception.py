@@ -214,3 +214,12 @@ class TestPerceptionInputs:
     def test_good_arguments(self, decoder):
         perception = Perception(detector=_Blind(), decoder=decoder, temporal_k=np.int64(3), min_tower_px=0)
         assert perception.perceive(np.zeros((240, 320, 3), np.uint8), detections=[[TOWER]])[0][0].track_id == 0
+
+
+@pytest.mark.parametrize("field, value", [("width", float("nan")), ("height", 0.5), ("width", "320"),
+                                          ("hfov_deg", "60"), ("pitch_deg", float("nan")), ("mount_height_m", None)])
+def test_a_camera_model_of_odd_numbers_is_refused(field, value):
+    from detectors.perception import CameraModel
+
+    with pytest.raises(ConfigError, match=f"camera {'resolution' if field in ('width', 'height') else field}"):
+        CameraModel(**{field: value})

@@ -71,6 +71,25 @@ class TestValidation:
         with pytest.raises(ConfigError, match=r"lighting\.ambient: range \[-1\.0, 1\.0\] must lie within"):
             RenderConfig.from_dict({"lighting": {"ambient": [-1, 1]}})
 
+    @pytest.mark.parametrize("value", ["12", [True, True], [1.0], [0.5, 1.0, 1.5]])
+    def test_a_range_is_two_numbers_not_a_string_split_into_digits(self, value) -> None:
+        with pytest.raises(ConfigError, match=r"lighting\.ambient: expected a range \[low, high\] of two numbers"):
+            RenderConfig.from_dict({"lighting": {"ambient": value}})
+
+    @pytest.mark.parametrize("section", [[], 0, False])
+    def test_a_section_that_is_no_mapping_is_refused_even_when_empty(self, section) -> None:
+        with pytest.raises(ConfigError, match="scene: expected a mapping of fields"):
+            RenderConfig.from_dict({"scene": section})
+        assert RenderConfig.from_dict({"scene": None}).scene == RenderConfig().scene  # `scene:` left empty
+
+    def test_names_that_are_not_strings_are_unknown(self, tmp_path: Path) -> None:
+        with pytest.raises(ConfigError, match=r"unknown robot preset \['prototype1'\]"):
+            RenderConfig.from_dict({"scene": {"geometries": [["prototype1"]]}})
+        path = tmp_path / "p.yaml"
+        path.write_text("preset: [nominal]\n")
+        with pytest.raises(ConfigError, match=r"preset: unknown render preset \['nominal'\]"):
+            load_config(path)
+
     def test_zero_resolution(self) -> None:
         with pytest.raises(ConfigError, match=r"camera\.width: 0 must lie within \[1, 8192\]"):
             RenderConfig.from_dict({"camera": {"width": 0}})

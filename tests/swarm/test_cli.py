@@ -167,6 +167,7 @@ class TestTable:
              "messages_read": 9, "messages_misread": 0, "messages_undecoded": 1, "towers_missed": 0,
              "real_time_factor": 50.0}
         assert "not reached (> 180)" in comparison_table([m])
+        assert "not reached (> 0.25)" in comparison_table([m | {"duration_s": 0.25}])  # not "(> 0)"
 
 
 class TestRobotCommand:
@@ -212,3 +213,18 @@ class TestRobotCommand:
         with pytest.raises(ConfigError, match=r"--detector: only camera mode reads it, this run is in oracle mode "
                                               r"\(give --perception camera or drop the option\)"):
             robot_cli.run(args)
+
+
+def test_a_swarm_too_big_to_film_runs_without_its_video_and_says_so(tmp_path, capsys):
+    from swarm.config import EpisodeConfig, WorldConfig
+    from swarm.report import write_run
+
+    out = tmp_path / "big"
+    assert cli.run(parse("--mode", "oracle", "--robots", "20", "--rats", "1", "--duration", "1", "--policy",
+                         "egoistic", "--out", str(out))) == 0
+    assert "warning: no episode.mp4: the overhead video renders at most 15 robots, got 20" in capsys.readouterr().err
+    assert (out / "metrics.json").is_file() and not (out / "episode.mp4").exists()
+    big = EpisodeConfig(world=WorldConfig(robots=20, rats=1), duration_s=1.0)
+    with pytest.raises(ConfigError, match="renders at most 15 robots"):  # the library call refuses before running
+        write_run([big], tmp_path / "lib", video=True)
+    assert not (tmp_path / "lib").exists()
