@@ -72,6 +72,8 @@ def _panel(ax, result: EpisodeResult, marks: int) -> None:
         live = active[:, j] if active.size else np.ones(len(t), bool)
         end = max(int(np.argmin(live)) if not live.all() else len(t), 1)
         ax.plot(rats[:end, j, 0], rats[:end, j, 1], ":", color="#8b4513", lw=1.6, label="rats" if j == 0 else None)
+        if len(t):  # where it started (a path of one sample draws no line)
+            ax.plot(rats[0, j, 0], rats[0, j, 1], "o", color="#8b4513", ms=4)
         if caught[j]:
             x, y = w.rat_pos[j]
             ax.plot(x, y, "x", color="black", ms=9, mew=2, label="neutralised" if j == int(np.argmax(caught)) else None)
@@ -85,7 +87,7 @@ def _panel(ax, result: EpisodeResult, marks: int) -> None:
                 if active.size == 0 or active[i, j]:
                     ax.annotate(str(k), rats[i, j], fontsize=7, ha="center", va="center", color="white",
                                 bbox={"boxstyle": "circle,pad=0.12", "fc": "#8b4513", "ec": "none"})
-        ax.plot([], [], " ", label="marks: " + ", ".join(f"{k}={t[i]:.0f}s" for k, i in enumerate(idx, start=1)))
+        ax.plot([], [], " ", label="marks: " + ", ".join(f"{k}={t[i]:.3g}s" for k, i in enumerate(idx, start=1)))
     m = result.metrics
     goal = f"goal at {m['time_to_goal_s']:.1f} s" if m["goal_reached"] else "goal not reached"
     ax.set_title(f"{m['scenario']}: {m['policy']}, {m['mode']} mode, seed {m['seed']} ({goal})", fontsize=9)

@@ -163,6 +163,13 @@ class RenderScene:
         self.sr.close()
 
 
+def panel_rows(robots: int, height: int) -> tuple[int, bool]:
+    """The video side panel's row height for `robots` rows in `height` pixels, and whether rows are compact
+    (one line each instead of three: more than ~10 robots in a 360 px video)."""
+    fits = (height - 30) // max(1, robots)
+    return (min(60, fits), False) if fits >= 34 else (fits, True)
+
+
 class VideoRecorder:
     """Overhead video of an episode with each robot's tower, behaviour and decoded signals overlaid.
 
@@ -212,7 +219,7 @@ class VideoRecorder:
         font = cv2.FONT_HERSHEY_SIMPLEX
         stamp = f"t={w.time_s:5.1f}s {episode.config.policy} {episode.config.mode} rats left {int(w.rat_active.sum())}"
         cv2.putText(panel, stamp, (6, 16), font, 0.4, (255, 255, 0), 1, cv2.LINE_AA)
-        row_h = max(34, min(60, (view.shape[0] - 30) // max(1, len(episode.runtimes))))
+        row_h, compact = panel_rows(len(episode.runtimes), view.shape[0])
         for i, rt in enumerate(episode.runtimes):
             colour = tuple(int(255 * c) for c in _TAB10[i % len(_TAB10)])
             u, v = int(uv[i, 0]), int(uv[i, 1])
@@ -221,6 +228,10 @@ class VideoRecorder:
             shown = episode.shown[i]
             decoded = sorted({o.message.signal.cli_name for o in rt.last_percept.observations if o.message})
             y0 = 34 + i * row_h
+            if compact:
+                line = f"{i} {rt.task.behaviour.value}: {shown.signal.cli_name if shown else 'dark'}"
+                cv2.putText(panel, line[:40], (6, y0), font, 0.32, colour, 1, cv2.LINE_AA)
+                continue
             cv2.putText(panel, f"{i} {rt.task.behaviour.value}", (6, y0), font, 0.42, colour, 1, cv2.LINE_AA)
             if shown is not None:  # the tower's 8 rows as colour swatches
                 for r, sym in enumerate(encode(shown).symbols):

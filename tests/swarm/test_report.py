@@ -12,3 +12,47 @@ def test_study_json_reads_back_with_one_run_per_line():
     lines = text.splitlines()
     assert sum(line.strip().startswith('{"seed"') for line in lines) == 2
     assert json.loads(study_json({"runs": []})) == {"runs": []}
+
+
+def test_trajectory_panels_draw_every_rat_and_tell_short_marks_apart():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from swarm.config import EpisodeConfig, WorldConfig
+    from swarm.episode import run_episode
+    from swarm.plots import _panel
+
+    short = run_episode(EpisodeConfig(world=WorldConfig(robots=2, rats=3), duration_s=0.25))
+    fig, ax = plt.subplots()
+    _panel(ax, short, marks=5)
+    starts = [ln for ln in ax.get_lines() if ln.get_marker() == "o" and ln.get_color() == "#8b4513"]
+    assert len(starts) == 3  # one sample each: no line to see, but a start mark
+    plt.close(fig)
+    three = run_episode(EpisodeConfig(world=WorldConfig(robots=2, rats=1), duration_s=3.0))
+    fig, ax = plt.subplots()
+    _panel(ax, three, marks=5)
+    (label,) = [t.get_text() for t in ax.get_legend().get_texts() if t.get_text().startswith("marks: ")]
+    times = [m.split("=")[1] for m in label.removeprefix("marks: ").split(", ")]
+    assert len(set(times)) == len(times) == 5, label  # 0.5 s apart, not rounded to whole seconds
+    plt.close(fig)
+
+
+def test_the_video_panel_lists_every_robot_of_a_big_swarm():
+    from swarm.config import EpisodeConfig, WorldConfig
+    from swarm.episode import Episode
+    from swarm.scene import VideoRecorder, panel_rows
+
+    for robots in (1, 5, 10, 15):
+        row_h, compact = panel_rows(robots, 360)
+        assert 34 + (robots - 1) * row_h + (0 if compact else 24) < 360, robots  # the last robot's lines fit
+        assert compact == (robots > 9)
+    recorder = VideoRecorder(size=(240, 240), every=1, seed=0)
+    episode = Episode(EpisodeConfig(world=WorldConfig(robots=15, rats=1), duration_s=0.25), recorder=recorder)
+    try:
+        episode.run()
+    finally:
+        episode.close()
+        recorder.close()
+    assert recorder.images and recorder.images[-1].shape[0] == 240
