@@ -154,7 +154,7 @@ def _frames_as_values(argv: list[str]) -> list[str]:
     return argv
 
 
-_ROW_LETTERS = re.compile(r"[-rgbycm](,[-rgbycm]){7}", re.IGNORECASE)
+_ROW_LETTERS = re.compile(r"[-rgbycm](,[-rgbycm]){7}|[-rgbycm]{8}", re.IGNORECASE)
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:

@@ -6,6 +6,7 @@ from any bearing. The chain is daisy-chained top row first: row r drives LEDs 3r
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -51,12 +52,18 @@ class LedFrame:
 
     @classmethod
     def from_letters(cls, text: str) -> LedFrame:
-        """Parse `r,g,b,y,c,m,r,g` (commas optional) into a frame.
+        """Parse `r,g,b,y,c,m,r,g` into a frame (commas, spaces or nothing between the letters).
 
         Raises:
-            DecodeError: wrong number of rows or an unknown letter.
+            DecodeError: wrong number of rows, an empty row (`r,,g` or a trailing comma) or an unknown letter.
         """
-        letters = text.split(",") if "," in text else list(text.strip())
+        text = text.strip()
+        if "," in text or any(c.isspace() for c in text):
+            letters = re.split(r"\s*,\s*|\s+", text)
+            if "" in letters:
+                raise DecodeError(f"frame {text!r}: an empty row (two commas together, or one at an end)")
+        else:
+            letters = list(text)
         try:
             return cls(tuple(int(symbol_from_letter(x)) for x in letters))
         except ValueError as err:

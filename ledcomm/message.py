@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
@@ -139,7 +140,13 @@ class Message:
     def __post_init__(self) -> None:
         signal = self.signal
         if not isinstance(signal, SignalType):
-            signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
+            if isinstance(signal, str):
+                signal = SignalType.from_name(signal)
+            elif is_integer(signal) and signal in SignalType._value2member_map_:
+                signal = SignalType(signal)
+            else:
+                raise StateError(f"message signal {signal!r}: give a SignalType, its name (e.g. 'chasing') or its "
+                                 "number (0-9 state signals, 20-28 argument signals)")
             object.__setattr__(self, "signal", signal)
         if signal.carries_state:
             if self.arg is not None:
@@ -216,10 +223,9 @@ def _degree(what: str, value) -> float:
     Raises:
         StateError: `{what}={value}: ...` for a non-number, NaN or a value outside [0, 1].
     """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise StateError(f"{what}={value!r}: must be a number in [0, 1]") from None
+    if isinstance(value, bool) or not (type(value) is float or isinstance(value, numbers.Real)):
+        raise StateError(f"{what}={value!r}: must be a number in [0, 1]")  # a string or a bool is no degree
+    v = float(value)
     if not 0.0 <= v <= 1.0:  # NaN fails too
         raise StateError(f"{what}={v}: must be in [0, 1]")
     return v

@@ -79,3 +79,8 @@ class TestErrors:
                 "assert 'torch' not in sys.modules and 'pybullet' not in sys.modules, sorted(sys.modules)")
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
+
+
+def test_packed_letters_whose_first_row_is_off_are_a_frame_not_an_option(capsys):
+    code, _, err = run(capsys, "decode", "-ygrrryy")
+    assert code == 2 and "row 0 is off" in err

@@ -58,3 +58,14 @@ class TestLetters:
     def test_unknown_letter(self):
         with pytest.raises(DecodeError, match="unknown colour letter 'x'"):
             LedFrame.from_letters("r,g,b,y,c,m,x,r")
+
+
+@pytest.mark.parametrize("text", ["g y g r r r y y", "g, y, g, r, r, r, y, y", "gygrrryy", " g,y,g,r,r,r,y,y "])
+def test_letters_may_be_spaced_commaed_or_packed(text):
+    assert LedFrame.from_letters(text).letters == "g,y,g,r,r,r,y,y"
+
+
+@pytest.mark.parametrize("text", ["g,y,g,r,r,r,y,y,", "g,,y,g,r,r,r,y"])
+def test_an_empty_row_is_named(text):
+    with pytest.raises(DecodeError, match="an empty row"):
+        LedFrame.from_letters(text)

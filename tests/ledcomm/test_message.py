@@ -135,3 +135,15 @@ class TestJson:
     def test_not_a_mapping(self, data):
         with pytest.raises(StateError, match=f"message JSON: expected a mapping, got {type(data).__name__}"):
             Message.from_json(data)
+
+
+@pytest.mark.parametrize("state", [(True,) * 9, ("0.5",) * 9, "000000000"])
+def test_a_state_of_bools_or_strings_is_refused(state):
+    with pytest.raises(StateError, match="state a=.*: must be a number in \\[0, 1\\]"):
+        Message(SignalType.CHASING, state)
+
+
+@pytest.mark.parametrize("signal", [99, None, True, 3.0])
+def test_a_signal_that_is_not_one_is_refused_by_name(signal):
+    with pytest.raises(StateError, match=f"message signal {signal!r}: give a SignalType"):
+        Message(signal, arg=1)
