@@ -155,6 +155,11 @@ def load_manifest(root: Path) -> dict:
     if data["format_version"] != FORMAT_VERSION:
         raise DatasetError(f"{path}: dataset format version {data['format_version']!r}, this ledcomm reads "
                            f"version {FORMAT_VERSION}; regenerate it")
+    for key in ("spec", "counts", "files"):
+        if not isinstance(data[key], dict):
+            raise DatasetError(f"{path}: corrupt dataset card, '{key}' is not an object")
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in data["files"].items()):
+        raise DatasetError(f"{path}: corrupt dataset card, 'files' must map paths to sha-256 strings")
     return data
 
 
@@ -169,14 +174,29 @@ def verify_dataset(root: Path) -> dict:
     """
     layout = DatasetLayout(root)
     manifest = load_manifest(layout.root)
-    for rel, digest in manifest["files"].items():
+    listed = manifest["files"]
+    for rel, digest in listed.items():
         path = layout.root / rel
         if not path.is_file():
             raise DatasetError(f"{path}: listed in the dataset card but missing")
         if sha256_file(path) != digest:
             raise DatasetError(f"{path}: content differs from the dataset card (hash mismatch)")
+    for tree in CARD_TREES:  # a file slipped in (YOLO trains on whatever the images folder holds)
+        for path in sorted((layout.root / tree).rglob("*")):
+            if path.is_file() and path.suffix != ".cache" and layout.relative(path) not in listed:
+                raise DatasetError(f"{path}: not in the dataset card (a file from elsewhere?)")
+    images = manifest["counts"].get("images")
+    for split, count in (images.items() if isinstance(images, dict) else ()):
+        found = sum(1 for rel in listed if rel.startswith(f"images/{split}/"))
+        if found != count:
+            raise DatasetError(f"{layout.manifest}: counts {count} {split} images, its file table lists {found}")
     check_yolo_folder(layout.root)
     return manifest
+
+
+CARD_TREES = ("images", "labels", "crops", "reflections")
+"""The folders of a dataset whose every file the card lists (the root holds the card, data.yaml and a lock),
+but for the `.cache` files ultralytics writes beside the labels."""
 
 
 def crop_geometry(root: Path):

@@ -34,6 +34,15 @@ def read_jsonl(path: Path) -> list[dict]:
     Raises:
         DatasetError: missing file, or a line that is not a JSON object (names file and line).
     """
+    return [item for _number, item in numbered_jsonl(path)]
+
+
+def numbered_jsonl(path: Path) -> list[tuple[int, dict]]:
+    """`read_jsonl` with each object's line number in the file (blank lines skipped, but counted).
+
+    Raises:
+        DatasetError: as `read_jsonl`.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -51,7 +60,7 @@ def read_jsonl(path: Path) -> list[dict]:
             raise DatasetError(f"{path}:{number}: not valid JSON") from None
         if not isinstance(item, dict):
             raise DatasetError(f"{path}:{number}: expected a JSON object")
-        out.append(item)
+        out.append((number, item))
     return out
 
 
@@ -80,7 +89,7 @@ def crop_records(root: Path, split: str) -> list[dict]:
     """
     layout = DatasetLayout(root)
     path = layout.crops_jsonl(split)
-    records = [_check_crop(item, f"{path}:{n}") for n, item in enumerate(read_jsonl(path), start=1)]
+    records = [_check_crop(item, f"{path}:{n}") for n, item in numbered_jsonl(path)]
     if layout.manifest.is_file():  # a finished dataset: its card says how many crops the split holds
         listed = load_manifest(layout.root)["counts"].get("crops", {}).get(split)
         if listed is not None and listed != len(records):

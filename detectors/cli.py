@@ -195,7 +195,7 @@ def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_train_mirror_filter(args: argparse.Namespace) -> int:
     """`ledcomm train-mirror-filter`."""
-    from datasets.manifest import load_manifest
+    from datasets.manifest import verify_dataset
     from detectors.mirror_filter import MirrorFilterConfig, train_mirror_filter, training_boxes
     from detectors.shipped import load_default_detector
 
@@ -203,7 +203,7 @@ def run_train_mirror_filter(args: argparse.Namespace) -> int:
     config = MirrorFilterConfig(tau=args.tau)
     check_output_file(args.out, "filter weights", (".safetensors",))  # --export onnx writes the .onnx beside it
     for folder in args.data:
-        load_manifest(folder)  # each a finished dataset, before the long part
+        verify_dataset(folder)  # each a finished dataset as its card lists it, before the long part
     detector = load_default_detector(args.detector_weights, mirror_filter=None)  # it learns the detector's own boxes
     x, y = training_boxes(detector, args.data, config, progress=True)
     mirror, losses = train_mirror_filter(x, y, config, epochs=args.epochs, seed=args.seed)

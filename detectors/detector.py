@@ -327,12 +327,17 @@ def combined_data_yaml(folders: Sequence[Path], out: Path) -> Path:
     import yaml
 
     from datasets.layout import DatasetLayout
+    from datasets.manifest import verify_dataset
     from datasets.yolo import check_yolo_folder
 
     layouts = []
     for folder in folders:
-        check_yolo_folder(Path(folder))
-        layouts.append(DatasetLayout(Path(folder)))
+        layout = DatasetLayout(Path(folder))
+        if layout.manifest.is_file():  # a finished dataset: every file as its card lists it, and no other
+            verify_dataset(layout.root)
+        else:
+            check_yolo_folder(layout.root)
+        layouts.append(layout)
     text = yaml.safe_dump({
         "path": str(layouts[0].root),
         "train": [str(lay.images("train")) for lay in layouts],

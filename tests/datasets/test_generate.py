@@ -108,6 +108,27 @@ class TestGenerate:
         assert result.rendered == 12
         assert_same_dataset(dataset, damaged)
 
+    def test_a_file_slipped_in_or_a_card_edited_is_caught(self, dataset, tmp_path):
+        import json
+        import shutil
+
+        copy = tmp_path / "copy"
+        shutil.copytree(dataset, copy)
+        extra = copy / "images" / "train" / "000099.png"
+        shutil.copyfile(next((copy / "images" / "train").glob("*.png")), extra)
+        with pytest.raises(DatasetError, match=f"{extra}: not in the dataset card"):
+            verify_dataset(copy)
+        extra.unlink()
+        card = json.loads((copy / "manifest.json").read_text())
+        for change, message in (({"files": {}}, "not in the dataset card"),
+                                ({"files": [1]}, "'files' is not an object"),
+                                ({"counts": "x"}, "'counts' is not an object"),
+                                ({"counts": {**card["counts"], "images": {"train": 99, "val": 0}}},
+                                 "counts 99 train images, its file table lists")):
+            (copy / "manifest.json").write_text(json.dumps({**card, **change}))
+            with pytest.raises(DatasetError, match=message):
+                verify_dataset(copy)
+
     def test_other_spec_is_refused_and_nothing_is_touched(self, make_spec, dataset):
         before = tree(dataset)
         with pytest.raises(DatasetError, match=r"holds a dataset made with another spec \(differs in: seed\); "

@@ -47,6 +47,9 @@ class TestCropRecords:
         path.write_text("{oops\n")
         with pytest.raises(DatasetError, match=r"train\.jsonl:1: not valid JSON"):
             read_jsonl(path)
+        path.write_text("\n" + json.dumps({**good, "rows": [0] * 8}) + "\n\n" + json.dumps(good) + "\n")
+        with pytest.raises(DatasetError, match=r"train\.jsonl:4: rows must be"):  # blank lines still count
+            crop_records(tmp_path, "train")
 
     def test_line_count_checked_against_card(self, dataset, tmp_path):
         copy = tmp_path / "copy"

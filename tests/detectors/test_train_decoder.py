@@ -29,8 +29,11 @@ def _recut_copy(dataset, out, geometry):
         for r in crop_records(out, split):
             write_png(out / "crops" / split / r["crop"], crop_tower(read_png(out / "images" / split / r["image"]),
                                                                      r["box"], geometry))
+    from datasets.io import sha256_file
+
     card = json.loads((out / "manifest.json").read_text())
     card["recropped"] = {"crop_geometry": geometry.to_dict()}
+    card["files"] = {rel: sha256_file(out / rel) for rel in card["files"]}  # the new crops, as a re-cut lists them
     (out / "manifest.json").write_text(json.dumps(card))
     return out
 
@@ -131,6 +134,15 @@ class TestTrainDecoder:
         assert crop_geometry(dataset) != TAPERED_GEOMETRY
         assert load_network(out.weights).config.crop_geometry == crop_geometry(dataset)
 
+    def test_a_dataset_changed_since_its_card_is_not_trained_on(self, dataset, tmp_path):
+        changed = tmp_path / "changed"
+        shutil.copytree(dataset, changed)
+        a, b = sorted((changed / "crops" / "train").glob("*.png"))[:2]
+        a.write_bytes(b.read_bytes())  # one crop swapped for another: its label no longer fits it
+        with pytest.raises(DatasetError, match=f"{a}: content differs from the dataset card"):
+            train_decoder(changed, tmp_path / "w", TrainConfig(epochs=1), progress=False)
+        assert not (tmp_path / "w.safetensors").exists()
+
     def test_datasets_cut_differently_are_refused_unless_cut_again(self, dataset, tmp_path):
         other = _recut_copy(dataset, tmp_path / "other", TAPERED_GEOMETRY)
         with pytest.raises(DatasetError, match="train on datasets cut the same way"):
@@ -169,7 +181,7 @@ class TestTrainDecoder:
         broken = tmp_path / "broken"
         shutil.copytree(dataset, broken)
         (broken / "crops" / "val.jsonl").write_text("{not json\n")
-        with pytest.raises(DatasetError, match="not valid JSON"):
+        with pytest.raises(DatasetError, match=r"val\.jsonl: content differs from the dataset card"):
             train_decoder(broken, good, TrainConfig(epochs=1), progress=False)
         assert good.read_bytes() == before
 
