@@ -117,9 +117,12 @@ def read_config(weights: Path) -> DecoderConfig:
     beside it (`.onnx` files, and `.safetensors` files written before the config went inside).
 
     Raises:
-        WeightsError: the config is missing, not JSON, or not a decoder config.
+        WeightsError: the weights file or its config is missing, not JSON, or not a decoder config.
     """
-    inside = _config_inside(Path(weights))
+    weights = Path(weights)
+    if not weights.is_file():  # before its config: the JSON beside a missing file is not what is missing
+        raise WeightsError(f"decoder weights {weights} " + ("is a folder" if weights.is_dir() else "not found"))
+    inside = _config_inside(weights)
     if inside is not None:
         return DecoderConfig.from_json(inside)
     path = config_path(weights)

@@ -144,6 +144,16 @@ def evaluate_decoder(decoder, data: Path, split: str = "all", seed: int = 0,
     return result
 
 
+def weights_record(weights: Path | None) -> dict | str:
+    """Which weights a figure is of: `{"path", "sha256"}` of a file given, "shipped" (or the defaults) for None."""
+    if weights is None:
+        return "shipped"
+    from datasets.io import sha256_file
+
+    path = Path(weights).absolute()
+    return {"path": str(path), "sha256": sha256_file(path)}
+
+
 def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, detector_weights: Path | None = None,
              split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True,
              min_row_confidence: float | None = None, mirror_filter: Path | str | None = "shipped") -> dict:
@@ -173,6 +183,7 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
         "map50": None,
         "reflection_fp_rate": None,
         "decoder": out,
+        "decoder_weights": weights_record(weights),
         "dataset": str(data.absolute()),
         "split": split,
     }

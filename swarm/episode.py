@@ -335,6 +335,9 @@ class Episode:
             "towers_missed": self.counts["missed"],
             "decisions": dict(self.decisions),
             "faults": self.counts["faults"],
+            "camera": None if cfg.mode != "camera" else {
+                "resolution": list(cfg.resolution), "detector": cfg.detector or "shipped",
+                "mirror_filter": cfg.mirror_filter, "decoder": cfg.decoder or "shipped cnn"},
             "channel_model": self.channel_source,
             "rat_sightings": self.rat_counts.to_json(),
             "rat_sightings_model": self._sightings_source(),

@@ -8,7 +8,8 @@ Metric keys (one dict per episode):
     messages_misread (decoded to another message: undetected errors), messages_undecoded
     (read but failed to decode), towers_missed (in view, not detected), decisions
     ({egoistic, empathetic}: decisions taken on incoming request signals), faults
-    (perception failures survived), channel_model (channel mode: the model file, or the
+    (perception failures survived), camera (camera mode: {resolution, detector, mirror_filter,
+    decoder} it read the towers with; null otherwise), channel_model (channel mode: the model file, or the
     built-in placeholder), rat_sightings ({edges_m, in_view, spotted, unmatched}: rats in
     view per distance bin, those spotted, rat detections matching none; `swarm.sightings`),
     rat_sightings_model (channel mode: where its rat sightings curve came from), sim_time_s,
@@ -30,7 +31,7 @@ from swarm.episode import Episode, EpisodeResult
 METRIC_KEYS: tuple[str, ...] = (
     "scenario", "seed", "policy", "mode", "robots", "rats", "arena_m", "goal_reached", "time_to_goal_s", "duration_s",
     "rats_neutralised", "grain_lost", "battery_depletions", "messages_shown", "messages_read", "messages_misread",
-    "messages_undecoded", "towers_missed", "decisions", "faults", "channel_model", "rat_sightings",
+    "messages_undecoded", "towers_missed", "decisions", "faults", "camera", "channel_model", "rat_sightings",
     "rat_sightings_model", "sim_time_s", "wall_time_s", "real_time_factor", "time_share",
 )
 

@@ -70,6 +70,10 @@ class TestEvaluateCommand:
         result = json.loads(capsys.readouterr().out)
         for key in ("row_accuracy", "message_accuracy", "undetected_error_rate", "map50", "reflection_fp_rate"):
             assert key in result
+        from datasets.io import sha256_file
+
+        weights = tiny_decoder.weights.absolute()
+        assert result["decoder_weights"] == {"path": str(weights), "sha256": sha256_file(weights)}  # which decoder
 
     def test_figures_over_no_crops_are_null_in_strict_json(self, capsys):
         import argparse

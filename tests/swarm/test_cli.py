@@ -228,3 +228,23 @@ def test_a_swarm_too_big_to_film_runs_without_its_video_and_says_so(tmp_path, ca
     with pytest.raises(ConfigError, match="renders at most 15 robots"):  # the library call refuses before running
         write_run([big], tmp_path / "lib", video=True)
     assert not (tmp_path / "lib").exists()
+
+
+def test_a_camera_run_records_the_models_it_read_with(tmp_path, capsys):
+    from detectors.shipped import CNN_WEIGHTS
+
+    out = tmp_path / "cam"
+    assert cli.run(parse("--mode", "camera", "--robots", "2", "--rats", "1", "--duration", "1", "--resolution",
+                         "160x120", "--decoder", str(CNN_WEIGHTS), "--render-workers", "0", "--policy", "egoistic",
+                         "--no-video", "--out", str(out), "--json")) == 0
+    camera = json.loads(capsys.readouterr().out)["camera"]
+    assert camera == {"resolution": [160, 120], "detector": "shipped", "mirror_filter": "shipped",
+                      "decoder": str(CNN_WEIGHTS)}
+
+
+def test_a_missing_decoder_file_is_named_not_its_config(tmp_path):
+    from ledcomm.errors import WeightsError
+
+    with pytest.raises(WeightsError, match=r"decoder weights .*nope\.safetensors not found"):
+        cli.run(parse("--mode", "camera", "--decoder", str(tmp_path / "nope.safetensors"), "--duration", "1",
+                      "--no-video", "--out", str(tmp_path / "x")))
