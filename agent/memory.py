@@ -314,11 +314,11 @@ class Memory:
                 rewards=data["rewards"],
             )
             counts = np.asarray(data["counts"], dtype=np.float64)
+        except (ConfigError, StateError):  # the settings' and states' own checks name the field
+            raise
         except KeyError as err:
             raise StateError(f"memory: missing field {err.args[0]!r}") from None
         except (TypeError, ValueError) as err:
-            if isinstance(err, (ConfigError, StateError)):
-                raise
             raise StateError(f"memory: malformed value ({err})") from None
         if counts.shape != (len(memory),) or not (np.isfinite(counts) & (counts >= 1.0)).all():
             raise StateError(f"memory counts: need {len(memory)} finite values >= 1, got {data['counts']!r}")

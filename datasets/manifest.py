@@ -194,6 +194,19 @@ def verify_dataset(root: Path) -> dict:
     return manifest
 
 
+def verify_if_finished(root: Path) -> bool:
+    """`verify_dataset` for a folder that holds a finished dataset (a card); False, nothing checked, for one that
+    does not (a folder of crops or YOLO files made by other means).
+
+    Raises:
+        DatasetError: as `verify_dataset`.
+    """
+    if not DatasetLayout(root).manifest.is_file():
+        return False
+    verify_dataset(root)
+    return True
+
+
 CARD_TREES = ("images", "labels", "crops", "reflections")
 """The folders of a dataset whose every file the card lists (the root holds the card, data.yaml and a lock),
 but for the `.cache` files ultralytics writes beside the labels."""

@@ -327,15 +327,13 @@ def combined_data_yaml(folders: Sequence[Path], out: Path) -> Path:
     import yaml
 
     from datasets.layout import DatasetLayout
-    from datasets.manifest import verify_dataset
+    from datasets.manifest import verify_if_finished
     from datasets.yolo import check_yolo_folder
 
     layouts = []
     for folder in folders:
         layout = DatasetLayout(Path(folder))
-        if layout.manifest.is_file():  # a finished dataset: every file as its card lists it, and no other
-            verify_dataset(layout.root)
-        else:
+        if not verify_if_finished(layout.root):  # a finished dataset: every file as its card lists it, and no other
             check_yolo_folder(layout.root)
         layouts.append(layout)
     text = yaml.safe_dump({

@@ -349,12 +349,10 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     check_output_file(out, "decoder weights", (".safetensors",))  # before the training, not after it
     device = torch_device(config.device)
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    from datasets.layout import DatasetLayout
-    from datasets.manifest import verify_dataset
+    from datasets.manifest import verify_if_finished
 
     for folder in folders:  # a finished dataset trains on what its card lists, every file as it was written
-        if DatasetLayout(folder).manifest.is_file():
-            verify_dataset(folder)
+        verify_if_finished(folder)
     if config.crops == "dataset":
         geometry = datasets_geometry(folders)
         train, val = load_crops_from(folders, "train"), load_crops_from(folders, "val")

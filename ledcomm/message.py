@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
 from ledcomm.errors import StateError
-from ledcomm.values import is_integer
+from ledcomm.values import is_integer, is_number
 
 STATE_PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "d", "p", "l", "f", "h")
 """The 9 broadcast parameters of Table 2, in order (Table 1 without the local flag `e`)."""
@@ -223,7 +222,7 @@ def _degree(what: str, value) -> float:
     Raises:
         StateError: `{what}={value}: ...` for a non-number, NaN or a value outside [0, 1].
     """
-    if isinstance(value, bool) or not (type(value) is float or isinstance(value, numbers.Real)):
+    if not is_number(value):
         raise StateError(f"{what}={value!r}: must be a number in [0, 1]")  # a string or a bool is no degree
     v = float(value)
     if not 0.0 <= v <= 1.0:  # NaN fails too

@@ -1,4 +1,4 @@
-"""Checks of single values that every package makes: a finite real number, an integer (numpy's too, never a bool)."""
+"""Checks of single values that every package makes: a number, a finite one, an integer (numpy's too, never a bool)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,16 @@ import math
 import numbers
 
 
+def is_number(value) -> bool:
+    """True for a real number (Python or numpy, NaN and inf included; not a bool, not a string)."""
+    if type(value) is float or type(value) is int:  # the common cases, without the abstract-class check
+        return True
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def is_real(value) -> bool:
     """True for a finite real number (Python or numpy, not a bool)."""
-    if type(value) is float or type(value) is int:  # the common cases, without the abstract-class check
-        return math.isfinite(value)
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    return is_number(value) and math.isfinite(value)
 
 
 def is_integer(value) -> bool:

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ledcomm.errors import ConfigError
+from ledcomm.values import is_number
 from ledcomm.yamlfile import load_yaml_mapping
 
 Range = tuple[float, float]
@@ -24,16 +24,11 @@ Range = tuple[float, float]
 PRESET_DIR = Path(__file__).with_name("presets")
 
 
-def _is_number(value: Any) -> bool:
-    """A real number (NaN and inf included: the range check names those), not a bool or a string."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
 def _check_range(where: str, value: Any, low: float, high: float = math.inf) -> Range:
     """Validate a `(low, high)` pair inside the allowed bounds; return it as floats."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value, value)
-    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(_is_number(v) for v in value):
+    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(is_number(v) for v in value):
         raise ConfigError(f"{where}: expected a range [low, high] of two numbers, got {value!r}")  # "12" is no range
     lo, hi = (float(v) for v in value)
     if not (math.isfinite(lo) and math.isfinite(hi)):
