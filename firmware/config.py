@@ -11,14 +11,10 @@ from dataclasses import dataclass, fields
 
 from ledcomm.errors import ConfigError
 from ledcomm.message import N_ZONES
+from ledcomm.values import is_integer, is_number
 
 MAX_ARENA_M = 50.0
 """Largest arena side, metres (zone corners lie in [0, MAX_ARENA_M])."""
-
-
-def is_number(value) -> bool:
-    """True for an int or float (a bool is not a number here)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def check_range(
@@ -39,6 +35,19 @@ def check_range(
     return v
 
 
+def check_count(owner: str, name: str, value: int, lo: int, hi: int) -> int:
+    """Validate one integer in [lo, hi]; returns it.
+
+    Raises:
+        ConfigError: not an integer (a float such as 1.5 or 2.0, a bool) or outside [lo, hi], naming `owner.name`.
+    """
+    if not is_integer(value):
+        raise ConfigError(f"{owner}.{name} must be an integer, got {value!r}")
+    if not lo <= value <= hi:
+        raise ConfigError(f"{owner}.{name}={value} out of range [{lo}, {hi}]")
+    return int(value)
+
+
 @dataclass(frozen=True)
 class Zone:
     """One rectangular patrol zone.
@@ -55,7 +64,7 @@ class Zone:
     y1: float
 
     def __post_init__(self) -> None:
-        if isinstance(self.id, bool) or not isinstance(self.id, int) or not 0 <= self.id < N_ZONES:
+        if not is_integer(self.id) or not 0 <= self.id < N_ZONES:
             raise ConfigError(f"zone.id={self.id!r} must be an int in 0..{N_ZONES - 1}")
         for name in ("x0", "y0", "x1", "y1"):
             check_range(f"zone[{self.id}]", name, getattr(self, name), 0.0, MAX_ARENA_M)
@@ -120,6 +129,10 @@ class ArenaMap:
                 return z
         raise ConfigError(f"no zone with id {zone_id}; zones: {[z.id for z in self.zones]}")
 
+    def has_zone(self, zone_id) -> bool:
+        """True when a zone has that id (a zone id read off a tower may name none)."""
+        return any(z.id == zone_id for z in self.zones)
+
     def adjacent(self, a: int, b: int) -> bool:
         """True when zones `a` and `b` share an edge (or a corner)."""
         za, zb = self.zone(a), self.zone(b)
@@ -175,7 +188,10 @@ class RuntimeConfig:
         grain_certain: a grain reading at or above this is a certain anomaly, (0.5, 1].
         lost_target_s: a chased rat out of view this long ends the chase (search), seconds.
         search_s: search this long for a lost rat before patrolling again, seconds.
-        memory: the agent's memory capacity (state–reward representatives).
+        memory: the agent's memory capacity (state–reward representatives), an integer >= 6
+            (the initial knowledge must fit).
+        clock_jump_s: a clock reading this far past the last one (or any step back) is a
+            glitch: a sensor fault that counts as no time, seconds (> the control period).
     """
 
     radius_m: float = 0.0745
@@ -199,6 +215,7 @@ class RuntimeConfig:
     lost_target_s: float = 2.5
     search_s: float = 8.0
     memory: int = 64
+    clock_jump_s: float = 10.0
 
     def __post_init__(self) -> None:
         o = "runtime"
@@ -215,10 +232,11 @@ class RuntimeConfig:
                      "lost_target_s", "search_s"):
             check_range(o, name, getattr(self, name), 0.0, 3600.0, open_lo=True)
         check_range(o, "announce_s", self.announce_s, 0.0, 60.0, open_lo=True)
-        check_range(o, "exchange_after_passes", self.exchange_after_passes, 0, 1000)
+        check_count(o, "exchange_after_passes", self.exchange_after_passes, 0, 1000)
         check_range(o, "inspect_m", self.inspect_m, 0.0, 2.0, open_lo=True)
         check_range(o, "grain_certain", self.grain_certain, 0.5, 1.0, open_lo=True)
-        check_range(o, "memory", self.memory, 1, 100000)
+        check_count(o, "memory", self.memory, 6, 100000)
+        check_range(o, "clock_jump_s", self.clock_jump_s, 0.0, 3600.0, open_lo=True)
 
     @classmethod
     def from_dict(cls, data: dict) -> RuntimeConfig:

@@ -47,6 +47,17 @@ REQUESTS: frozenset[SignalType] = frozenset(
 chasing, encircling, helping, ...) only inform: a robot that chases without calling is
 left to it, so its neighbours keep patrolling their own zones."""
 
+ZONE_ARGUMENTS: frozenset[SignalType] = frozenset(
+    {
+        SignalType.RAT_SPOTTED_YOUR_AREA,
+        SignalType.RECHARGE_GRANTED,
+        SignalType.ZONE_EXCHANGE_ACCEPT,
+        SignalType.GRAIN_CHECK_CONFIRM,
+        SignalType.GRAIN_CHECK_DENY,
+    }
+)
+"""Argument signals this runtime acts on whose argument is a zone id (checked against the map first)."""
+
 STALL_S = 3.0
 """Seconds without 5 cm of progress after which a moving robot backs off sideways."""
 BUMP_S = 1.0
@@ -176,6 +187,8 @@ class Runtime:
         self.dead = False
         self.empty_reads = 0  # zero battery readings in a row
         self.good: dict[str, object] = {}  # sensor → its last good reading
+        self.clock_raw: float | None = None  # the last finite clock reading
+        self.clock_offset = 0.0  # the clock's glitches so far (the runtime's time is the clock's less this)
         self.shown: Message | None = None
         self.announce: tuple[Message, float] | None = None
         self.accepted: Message | None = None  # the zone-exchange accept to show again on arrival
@@ -202,8 +215,9 @@ class Runtime:
         """Capture an image, perceive it and tick (the single-robot loop).
 
         A capture or `perceive` that throws, or returns something other than a `Percept`
-        (or None), is a `perception_error` event on the record and the tick runs on the
-        last percept.
+        (or None), is a `perception_error` event on the record and the tick runs on an empty
+        percept: nothing is seen that tick (an old percept placed around the moved robot would
+        be a ghost; a chased rat out of view ends the chase after `lost_target_s`, as any).
         """
         if self.hw.camera is None:
             raise ConfigError("this robot has no camera; feed percepts to tick() instead")
@@ -211,7 +225,7 @@ class Runtime:
             percept = perceive(self.hw.camera.capture())
             if percept is not None and not isinstance(percept, Percept):
                 raise TypeError(f"perceive returned {type(percept).__name__}, not a Percept")
-        except Exception as err:  # noqa: BLE001 - a robot whose camera or perception fails ticks on its last percept
+        except Exception as err:  # noqa: BLE001 - a robot whose camera or perception fails ticks on seeing nothing
             record = self.tick(None)
             record.events.insert(0, {"event": "perception_error", "error": f"{type(err).__name__}: {err}"})
             return record
@@ -221,8 +235,8 @@ class Runtime:
         """One control tick: `sense` then `act` on the fuzzified readings.
 
         Args:
-            percept: this tick's perception, or None when perception failed (the last
-                percept is reused and the failure is on the caller's log).
+            percept: this tick's perception, or None when perception failed (nothing is seen
+                this tick; the failure is on the caller's log).
         """
         readings = self.sense(percept)
         if isinstance(readings, TickRecord):
@@ -236,15 +250,14 @@ class Runtime:
         (`agent.fuzzify.fuzzify_many`) and then calls `act` on each. A dead robot returns
         its (final) `TickRecord` instead.
 
-        Every device reading is checked here, once: a clock that is not finite or runs
-        backwards, a battery level outside [0, 1], a pose with a non-finite part, or a
+        Every device reading is checked here, once: a clock reading that is not finite, a
+        battery level outside [0, 1], a pose with a non-finite part, or a
         reading of the wrong type is a `sensor_fault` event and the last good reading is
         used instead; with none yet, the wheels stop and the tick returns its record. The
         battery counts as empty (the robot dies) after `EMPTY_READS` zero readings in a row.
         """
         events: list[dict] = []
-        now = _read(self.hw.clock.now)
-        t = self._checked("clock", now, is_real(now) and now >= self.good.get("clock", -math.inf), events)
+        t = self._time(_read(self.hw.clock.now), events)
         stamp = 0.0 if t is None else t  # the record's time
         if self.dead:
             return TickRecord(stamp, Behaviour.DEAD, None, None, events=events)
@@ -262,7 +275,7 @@ class Runtime:
         ok = isinstance(raw, (tuple, list)) and len(raw) == 3
         ok = ok and is_real(raw[0]) and is_real(raw[1]) and is_real(raw[2])
         pose = self._checked("odometry", (float(raw[0]), float(raw[1]), float(raw[2])) if ok else raw, ok, events)
-        percept = self.last_percept if percept is None else percept
+        percept = Percept() if percept is None else percept
         self.last_percept = percept
         if t is None or battery is None or pose is None:
             self._actuate("drive", self.hw.drive.set_wheel_speeds, (0.0, 0.0), events)
@@ -278,6 +291,25 @@ class Runtime:
             self._read_arguments(robots, pose, t, events)
         self._ctx = (t, battery, percept, pose, seen, robots, rats, events)
         return self._readings(robots, rats, battery, t)
+
+    def _time(self, now, events: list[dict]) -> float | None:
+        """The runtime's time from a clock reading: the clock's, less every step no clock takes.
+
+        A step backwards or forwards by more than `clock_jump_s` (a glitch, a reset) is a
+        `sensor_fault` and counts as no time: the runtime's time stands for that tick and goes on
+        from the next reading, so timers never freeze on one bad reading. A reading that is not
+        finite is a fault too and leaves the time as it was (None when there is none yet).
+        """
+        if not is_real(now):
+            _sensor_fault("clock", now, events)
+            return self.good.get("clock")
+        last, self.clock_raw = self.clock_raw, float(now)
+        if last is not None and not 0.0 <= now - last <= self.config.clock_jump_s:
+            _sensor_fault("clock", now, events)
+            self.clock_offset += now - last
+        t = now - self.clock_offset  # exactly the clock's reading while it has not glitched
+        self.good["clock"] = t
+        return t
 
     def _checked(self, sensor: str, value, ok: bool, events: list[dict]):
         """`value` when it passed its check (it becomes the last good one), else the last good
@@ -387,6 +419,9 @@ class Runtime:
             if msg is None or msg.arg is None:
                 continue
             sig, arg = msg.signal, msg.arg
+            if sig in ZONE_ARGUMENTS and not self.arena.has_zone(arg):
+                events.append({"event": "unknown_zone", "signal": sig.cli_name, "zone": arg})  # a misread, or
+                continue  # another map's robot: nothing on this map to act on
             if sig == SignalType.RAT_SPOTTED_YOUR_AREA and arg in zones:
                 if self.task.behaviour in (Behaviour.PATROL, Behaviour.HANDOVER):
                     z = self.arena.zone(arg)

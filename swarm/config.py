@@ -361,6 +361,10 @@ class EpisodeConfig:
         if self.frames < 1:
             raise ConfigError(f"episode.duration_s={self.duration_s} is shorter than one camera frame "
                               f"({self.frame_dt_s:g} s at camera_hz {self.camera_hz:g})")
+        if self.frame_dt_s >= self.runtime.clock_jump_s:
+            raise ConfigError(f"episode.camera_hz={self.camera_hz:g}: its control period ({self.frame_dt_s:g} s) must "
+                              f"be shorter than runtime.clock_jump_s={self.runtime.clock_jump_s:g} (a longer step "
+                              "reads as a clock glitch)")
         for name, kind in (("stop_at_goal", bool), ("name", str)):
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(f"episode.{name}={getattr(self, name)!r} must be a {kind.__name__}")

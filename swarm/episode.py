@@ -21,6 +21,7 @@ from agent.agent import Agent, AgentConfig
 from agent.fuzzify import Readings, fuzzify_many
 from agent.state import FuzzyState
 from detectors.shipped import WEIGHTS_DIR
+from firmware.percept import Percept
 from firmware.runtime import FAULT_EVENTS, Runtime, TickRecord
 from ledcomm.channel import ChannelModel, default_model
 from ledcomm.message import Message
@@ -136,7 +137,7 @@ class Episode:
                 self.world.zones[i],
                 config.runtime,
                 config.policy,
-                Agent(AgentConfig(capacity=max(6, config.runtime.memory), empathy=empathy)),
+                Agent(AgentConfig(capacity=config.runtime.memory, empathy=empathy)),
             )
             for i in range(n)
         ]
@@ -230,7 +231,7 @@ class Episode:
         t0 = time.perf_counter()
         try:
             percepts, stats = self.perception.perceive(self.shown, self.neutralised_by, self.rng_perception)
-        except Exception as err:  # noqa: BLE001 - a whole-batch failure: every robot ticks on its last percept
+        except Exception as err:  # noqa: BLE001 - a whole-batch failure: no robot sees anything this frame
             self.log("perception_error", error=str(err))
             self.counts["faults"] += 1
             percepts, stats = [None] * len(self.runtimes), ReadStats([])
@@ -238,7 +239,9 @@ class Episode:
             if isinstance(p, Exception):
                 self.log("perception_error", robot=i, error=str(p))
                 self.counts["faults"] += 1
-                percepts[i] = None
+                p = None
+            if p is None:  # it sees nothing this frame, but a rat it held was neutralised all the same
+                percepts[i] = Percept(neutralised=i in self.neutralised_by)
         self.neutralised_by = set()
         t1 = time.perf_counter()
         inner = 0.0  # camera mode times its render / detect / decode parts itself

@@ -95,7 +95,12 @@ class TestRuntimeConfig:
             ("low_battery", 1.0, r"runtime.low_battery=1.0 out of range \(0.0, 1.0\)"),
             ("critical_battery", 0.5, r"runtime.critical_battery=0.5 out of range \[0.0, 0.25\]"),
             ("call_after_s", float("nan"), "runtime.call_after_s=nan"),
-            ("memory", "big", "runtime.memory must be a number"),
+            ("memory", "big", "runtime.memory must be an integer, got 'big'"),
+            ("memory", 6.5, "runtime.memory must be an integer, got 6.5"),
+            ("memory", 3, r"runtime.memory=3 out of range \[6, 100000\]"),
+            ("exchange_after_passes", 1.5, "runtime.exchange_after_passes must be an integer, got 1.5"),
+            ("exchange_after_passes", True, "runtime.exchange_after_passes must be an integer, got True"),
+            ("clock_jump_s", 0.0, r"runtime.clock_jump_s=0.0 out of range \(0.0, 3600.0\]"),
         ],
     )
     def test_bad_values_name_the_field(self, field, value, message):

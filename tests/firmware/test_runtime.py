@@ -115,10 +115,25 @@ class TestTick:
         rt, *_ = robot(policy="egoistic")
         assert rt.tick(Percept((Observation("rat", 0.0, 1.0),))).behaviour == Behaviour.CHASE
 
-    def test_none_percept_reuses_last(self):
-        rt, *_ = robot()
-        rt.tick(Percept((Observation("rat", 0.1, 0.3),)))
-        assert rt.tick(None).behaviour == Behaviour.CHASE
+    def test_none_percept_sees_nothing_and_a_chase_ends_when_the_rat_stays_unseen(self):
+        rt, sensors, _ = faulty()
+        rt.tick(Percept((Observation("rat", 0.1, 0.3),), neutralised=False))
+        target = rt.task.target
+        sensors.t, sensors.at = 0.25, (1.1, 1.5, 0.0)  # it moved: an old percept placed around it would be a ghost
+        rec = rt.tick(None)
+        assert rec.behaviour == Behaviour.CHASE and rt.task.target == target  # the rat where it was last seen
+        assert rt.last_percept == Percept()
+        events = []
+        for k in range(2, 14):  # perception keeps failing past lost_target_s
+            sensors.t = 0.25 * k
+            events += [e["event"] for e in rt.tick(None).events]
+        assert "target_lost" in events and rt.task.behaviour == Behaviour.SEARCH
+
+    def test_a_failed_tick_does_not_replay_a_catch(self):
+        rt, sensors, _ = faulty()
+        rt.tick(Percept(neutralised=True))
+        sensors.t = 0.25
+        assert "catch" not in [e["event"] for e in rt.tick(None).events]
 
     def test_dead_battery_goes_dark(self):
         rt, _, hw, commands = robot(battery=0.0)
@@ -293,6 +308,32 @@ class TestSensorFaults:
         rec = rt.tick(Percept())
         assert rec.t == 5.0 and faults(rec) == [{"event": "sensor_fault", "sensor": "clock", "value": repr(bad)}]
 
+    @pytest.mark.parametrize("glitch", [1e6, 15.1, -100.0])  # a spike, a jump past clock_jump_s, a reset
+    def test_a_clock_glitch_counts_as_no_time_and_time_goes_on(self, glitch):
+        rt, sensors, _ = faulty(t=5.0)
+        rt.tick(Percept())
+        sensors.t = glitch
+        rec = rt.tick(Percept())
+        assert rec.t == 5.0 and faults(rec) == [{"event": "sensor_fault", "sensor": "clock", "value": repr(glitch)}]
+        back = 5.25 if glitch > 5.0 else glitch + 0.25  # a spike comes back; a reset clock runs on from its new zero
+        sensors.t = back
+        rec = rt.tick(Percept())
+        if glitch > 5.0:  # the step back from the spike is one more glitch
+            assert rec.t == 5.0 and len(faults(rec)) == 1
+            sensors.t = back + 0.25
+            rec = rt.tick(Percept())
+        assert faults(rec) == [] and rec.t == pytest.approx(5.25)
+        rt.escape_until = rec.t + 1.0  # timers set from the runtime's time expire as they should
+        sensors.t += 1.5
+        assert rt.tick(Percept()).t > rt.escape_until
+
+    def test_clock_readings_are_the_runtime_time_while_it_does_not_glitch(self):
+        rt, sensors, _ = faulty(t=0.0)
+        for t in (0.0, 0.25, 0.5, 7.0, 7.25):  # 6.5 s is a slow tick, not a glitch (clock_jump_s 10)
+            sensors.t = t
+            rec = rt.tick(Percept())
+            assert rec.t == t and faults(rec) == []
+
     def test_good_readings_raise_no_fault(self):
         rt, sensors, _ = faulty(t=np.float64(1.0), battery=np.float32(0.5), at=(np.float64(1.0), 1.5, 0))
         assert faults(rt.tick(Percept())) == []
@@ -330,7 +371,7 @@ class TestStep:
         rec = rt.step(lambda img: Percept((Observation("rat", 0.1, 0.3),)))
         assert rec.behaviour == Behaviour.CHASE and faults(rec) == []
 
-    def test_perception_that_throws_ticks_on_the_last_percept(self):
+    def test_perception_that_throws_ticks_on_seeing_nothing(self):
         rt, *_ = faulty(camera=Camera())
         rt.step(lambda img: Percept((Observation("rat", 0.1, 0.3),)))
 
@@ -339,7 +380,7 @@ class TestStep:
 
         rec = rt.step(broken)
         assert rec.events[0] == {"event": "perception_error", "error": "RuntimeError: camera unplugged"}
-        assert rec.behaviour == Behaviour.CHASE
+        assert rec.behaviour == Behaviour.CHASE and rt.last_percept == Percept()  # the chase holds a while
 
     def test_capture_that_throws_is_a_perception_error(self):
         class Unplugged:
@@ -356,6 +397,18 @@ class TestStep:
         rec = rt.step(lambda img: [1, 2])
         error = "TypeError: perceive returned list, not a Percept"
         assert faults(rec) == [{"event": "perception_error", "error": error}]
+
+
+class TestUnknownZones:
+    @pytest.mark.parametrize("signal", [SignalType.ZONE_EXCHANGE_ACCEPT, SignalType.RECHARGE_GRANTED,
+                                        SignalType.RAT_SPOTTED_YOUR_AREA, SignalType.GRAIN_CHECK_CONFIRM])
+    def test_a_zone_the_map_lacks_is_logged_and_ignored(self, signal):
+        rt, *_ = robot()  # two zones: 0 and 1
+        rt.request = (SignalType.ZONE_EXCHANGE_REQUEST, 0.0)
+        misread = Observation("robot", 0.0, 1.0, message=Message(signal, arg=7))
+        rec = rt.tick(Percept((misread,)))
+        assert {"event": "unknown_zone", "signal": signal.cli_name, "zone": 7} in rec.events
+        assert rt.zone_id == 0 and rt.request is not None and rec.behaviour == Behaviour.PATROL
 
 
 class TestErrors:

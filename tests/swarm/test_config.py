@@ -112,6 +112,8 @@ class TestEpisodeConfig:
             ({"render_workers": -1}, r"episode.render_workers=-1 out of range"),
             ({"render_workers": 2.5}, r"episode.render_workers=2.5 must be an integer or null"),
             ({"duration_s": 0.1}, r"episode.duration_s=0.1 is shorter than one camera frame \(0.25 s at camera_hz 4\)"),
+            ({"camera_hz": 0.1, "duration_s": 60.0}, r"episode.camera_hz=0.1: its control period \(10 s\) must be "
+             r"shorter than runtime.clock_jump_s=10"),
             ({"stop_at_goal": "maybe"}, "episode.stop_at_goal='maybe' must be a bool"),
             ({"name": 5}, "episode.name=5 must be a str"),
             ({"resolution": "320x240"}, r"episode.resolution='320x240' must be \[width, height\] in pixels"),

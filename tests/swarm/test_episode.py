@@ -102,6 +102,16 @@ class TestFaults:
         assert r.metrics["sim_time_s"] > 5.0
 
 
+    def test_a_catch_reaches_its_robot_in_a_frame_whose_perception_fails(self):
+        ep = Episode(SMALL)
+        ep.perception = _BrokenBatch(ep.world, "oracle", 0.2)
+        ep.perception.calls = 1  # the next batch fails
+        ep.neutralised_by = {0}  # robot 0 held a rat that the world neutralised
+        ep.frame()
+        assert [e["event"] for e in ep.events if e["event"] in ("perception_error", "catch")] == [
+            "perception_error", "catch"]
+        assert [e.get("robot") for e in ep.events if e["event"] == "catch"] == [0]
+
     def test_perception_failure_is_logged_and_the_swarm_goes_on(self):
         ep = Episode(SMALL)
         ep.perception = _FlakyPerception(ep.world, "oracle", 0.2)
