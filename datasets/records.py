@@ -6,7 +6,10 @@ colour, -1 not visible), `row_visibility` (8 floats in [0, 1]), `frame` (the 8 s
 the tower showed, 6 = off), `valid_message`, `message` (`Message.to_json()` or null),
 `height_px`, `reflected` (always false: reflected towers get no crop) and `conditions`.
 The `conditions` hold at least distance_m, bearing_rad, elevation_rad, ambient, reflection,
-blur_px, noise, occlusion and exposure (see `sim_render.labels.TOWER_CONDITIONS`).
+blur_px, noise, occlusion and exposure (see `sim_render.labels.TOWER_CONDITIONS`). Their
+distance_m runs from the camera's optical centre to the tower's centre, and bearing_rad is
+the camera-frame angle positive to the **right** (image x), the opposite sign of an
+`Observation`'s bearing (positive left, from the robot's centre).
 A reflection line holds per image (every image has one): `image`, `width`, `height`,
 `objects` (reflected objects: `cls`, `name`, `box`, `reflected`), `towers` (reflected
 towers, with the keys of a crop line's tower) and the scene `conditions`.

@@ -159,6 +159,28 @@ class TestEvaluateCommand:
 
 
 class TestDecodeImage:
+    def test_the_shipped_weights_read_what_the_labels_say(self, dataset):
+        """The three tallest fully visible towers: as crops and within their whole frames, the right rows."""
+        import json
+
+        with open(dataset / "crops" / "train.jsonl") as f:
+            labels = [json.loads(line) for line in f]
+        tall = sorted((r for r in labels if min(r["row_visibility"]) == 1.0), key=lambda r: -r["height_px"])[:3]
+        checked = 0
+        for r in tall:
+            rows = [6 if s < 0 else s for s in r["rows"]]  # a label's -1 (not visible) reads as 6 (off)
+            crop = decode_image(dataset / "crops" / "train" / r["crop"])
+            assert crop["towers"][0]["symbols"] == rows, r["crop"]
+            if r["message"] is not None and -1 not in r["rows"]:  # a dead row hides the message it was part of
+                assert crop["towers"][0]["message"] == r["message"]
+                checked += 1
+            frame = decode_image(dataset / "images" / "train" / r["image"])
+            x0, y0, x1, y1 = r["box"]
+            at = [t for t in frame["towers"] if t["box"][0] < (x0 + x1) / 2 < t["box"][2] and
+                  t["box"][1] < (y0 + y1) / 2 < t["box"][3]]
+            assert [t["symbols"] for t in at] == [rows], r["image"]
+        assert checked >= 1
+
     def test_crop(self, dataset, tiny_decoder, tmp_path):
         crop = next((dataset / "crops" / "train").glob("*.png"))
         out = decode_image(crop, annotate=tmp_path / "a.png", weights=tiny_decoder.weights)

@@ -108,6 +108,18 @@ class TestLetterboxAndNms:
 
 
 class TestTrainDetector:
+    def test_training_lowers_the_loss(self, dataset, tmp_path):
+        """From scratch, 15 epochs at 128 px on 30 renders: the training loss (box + cls + dfl) falls."""
+        import csv
+
+        out = train_detector(dataset, tmp_path / "yolo.pt", imgsz=128, epochs=15, batch=4, workers=0, device="cpu")
+        with open(out.with_suffix(".results.csv"), newline="") as f:
+            rows = [{k.strip(): float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        assert len(rows) == 15
+        loss = [r["train/box_loss"] + r["train/cls_loss"] + r["train/dfl_loss"] for r in rows]
+        first, last = np.mean(loss[:3]), np.mean(loss[-3:])
+        assert last < 0.93 * first, loss  # still warming up at the end, yet ~15 % lower (a frozen net: ~0 %)
+
     def test_tiny_training_runs_offline_and_exports(self, tiny_detector, dataset):
         from datasets.io import read_png
 

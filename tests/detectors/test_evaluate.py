@@ -28,6 +28,32 @@ class TestEvaluate:
         assert sum(v["crops"] for v in breakdown["by_cut"].values()) == d["crops"]
         assert set(out["detector"]["per_class_ap50"]) == {"robot", "rat", "grain", "charger", "led_tower"}
 
+    def test_figures_match_a_plain_recount(self, dataset, tiny_decoder):
+        """Row accuracy and the message count, recounted crop by crop from the labels and the decoder's reads."""
+        import json
+
+        import numpy as np
+
+        from datasets.io import read_png
+        from datasets.manifest import crop_geometry
+
+        dec = load_decoder("cnn", tiny_decoder.weights)
+        assert dec.geometry == crop_geometry(dataset)  # so the crop files are what evaluate scores
+        right = rows = messages = 0
+        for split in ("train", "val"):
+            with open(dataset / "crops" / f"{split}.jsonl") as f:
+                labels = [r for r in map(json.loads, f) if r["height_px"] >= 24]
+            read = dec.decode(np.stack([read_png(dataset / "crops" / split / r["crop"]) for r in labels])).symbols
+            for r, got in zip(labels, read, strict=True):
+                truth = [6 if s < 0 else s for s in r["rows"]]
+                right += sum(int(a) == b for a, b in zip(got, truth, strict=True))
+                rows += 8
+                messages += r["message"] is not None and -1 not in r["rows"]
+        d = evaluate(dataset, decoder="cnn", weights=tiny_decoder.weights, with_detector=False,
+                     progress=False)["decoder"]["details"]
+        assert d["row_accuracy"]["n"] == rows and d["row_accuracy"]["value"] == pytest.approx(right / rows)
+        assert d["message_accuracy"]["n"] == messages > 0
+
     def test_classical_decoder_only(self, dataset):
         out = evaluate(dataset, decoder="classical", with_detector=False, progress=False)
         assert out["map50"] is None and out["row_accuracy"] > 0.3

@@ -118,6 +118,28 @@ class TestPerception:
                     assert (o.message is None) == (o.decode_error is not None)
                     assert len(o.row_confidence) == 8
 
+    def test_shipped_perception_finds_and_reads_the_labelled_towers(self, dataset):
+        """Every fully visible tower >= 24 px of the renders is found where its label puts it (the label's bearing
+        is the camera's x angle, positive right; an observation's is positive left), and most read exactly."""
+        import json
+
+        from datasets.io import read_png
+
+        with open(dataset / "crops" / "train.jsonl") as f:
+            labels = [json.loads(line) for line in f]
+        big = [r for r in labels if r["height_px"] >= 24 and min(r["row_visibility"]) == 1.0 and not r["reflected"]]
+        images = sorted({r["image"] for r in big})
+        assert len(big) >= 10
+        out = Perception().perceive([read_png(dataset / "images" / "train" / name) for name in images])
+        exact = 0
+        for r in big:
+            robots = [o for o in out[images.index(r["image"])] if o.kind == "robot"]
+            near = min(robots, key=lambda o: abs(o.bearing_rad + r["conditions"]["bearing_rad"]))
+            assert abs(near.bearing_rad + r["conditions"]["bearing_rad"]) < 0.08, (r["crop"], near)
+            assert 0.5 < near.distance_m / r["conditions"]["distance_m"] < 2.0  # robot presets differ in size
+            exact += near.frame is not None and list(near.frame.symbols) == r["frame"]
+        assert exact >= 0.7 * len(big)
+
     def test_cuts_towers_the_way_its_decoder_was_trained(self, dataset, tiny_detector, tiny_decoder, tmp_path):
         from datasets.crops import TAPERED_GEOMETRY
         from datasets.manifest import crop_geometry

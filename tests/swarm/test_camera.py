@@ -6,13 +6,14 @@ do) so the whole loop (render → YOLO → tower crops → decoder → decode �
 real. Small resolution and a short horizon keep it fast.
 """
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from ledcomm.errors import ConfigError, OutputError
-from swarm.config import EpisodeConfig, WorldConfig
+from swarm.config import EpisodeConfig, Placement, WorldConfig
 from swarm.episode import Episode, run_episode
 from swarm.robot_sim import shipped_weights_present
 from swarm.scenarios import SCENARIOS, scenario
@@ -50,6 +51,23 @@ def test_scenario_completes_in_camera_mode(name, detector):
     assert m["time_share"]["render"] > 0 and m["time_share"]["detect"] > 0
     robots = {e["robot"] for e in result.events if e["event"] == "signal"}
     assert robots == set(range(m["robots"]))  # every tower lit
+
+
+def test_the_shipped_perception_reads_towers_and_chases_a_rat_through_the_camera():
+    """Two robots 0.7 m apart facing each other, a rat 0.5 m off robot 0's side: at 320×240 the rendered
+    frames carry what they need (the shipped weights are in the repository)."""
+    assert shipped_weights_present()
+    place = Placement(robots=((1.4, 2.0, 0.0), (2.1, 2.0, math.pi)), rats=((1.55, 1.75),), battery=(0.9, 0.9),
+                      rat_headings=(0.0,))
+    cfg = EpisodeConfig(world=WorldConfig(robots=2, rats=1, width_m=4.0, height_m=4.0, placement=place),
+                        mode="camera", seed=0, duration_s=2.0, render_workers=0)
+    r = run_episode(cfg)
+    m = r.metrics
+    assert m["messages_read"] >= 2 and m["messages_misread"] == 0  # towers decoded, and decoded right
+    spotted = [e for e in r.events if e["event"] == "rat_spotted"]
+    assert spotted and spotted[0]["robot"] == 0 and spotted[0]["mine"]
+    assert {"robot": 0, "from": "patrol", "to": "chase"}.items() <= next(
+        e for e in r.events if e["event"] == "behaviour" and e["robot"] == 0).items()
 
 
 def test_channel_modes_blind_zone_is_the_rendered_cameras():
