@@ -40,6 +40,21 @@ def pair(measure: str, p: float, a: np.ndarray, b: np.ndarray) -> float:
     return float(get_measure(measure, p)(a[None], b[None])[0, 0])
 
 
+def loop_similarity(measure: str, p: float, a, b) -> float:
+    """DESIGN.md's formula of `measure` for one pair, in plain Python (independent of agent.similarity)."""
+    n = len(a)
+    diffs = [abs(x - y) for x, y in zip(a, b, strict=True)]
+    if measure == "source":
+        return 1 - sum(d**2 for d in diffs) / n
+    if measure == "jaccard":
+        low = sum(min(x, y) for x, y in zip(a, b, strict=True))
+        high = sum(max(x, y) for x, y in zip(a, b, strict=True))
+        return 1.0 if high == 0 else low / high  # 0/0: two empty sets are identical
+    if p == math.inf:
+        return 1 - max(diffs)
+    return 1 - (sum(d**p for d in diffs) / n) ** (1 / p)
+
+
 class TestAxioms:
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     @given(a=fuzzy_sets, b=fuzzy_sets)
@@ -141,9 +156,11 @@ class TestSimilarity:
 
     @pytest.mark.parametrize(("measure", "p"), MEASURES, ids=IDS)
     def test_matches_plain_loop(self, measure, p, rng):
-        a, b = rng.random((5, 9)), rng.random((6, 9))
-        expected = [[pair(measure, p, x, y) for y in b] for x in a]
-        np.testing.assert_allclose(similarity(a, b, measure, p), expected, rtol=0, atol=1e-15)
+        crisp = (rng.random((2, 9)) < 0.5).astype(float)
+        a = np.vstack([rng.random((5, 9)), np.zeros(9), crisp[0]])  # the empty set: Jaccard's 0/0
+        b = np.vstack([rng.random((6, 9)), np.zeros(9), 1.0 - crisp[0], crisp[1]])
+        expected = [[loop_similarity(measure, p, x.tolist(), y.tolist()) for y in b] for x in a]
+        np.testing.assert_allclose(similarity(a, b, measure, p), expected, rtol=0, atol=1e-12)
 
     @pytest.mark.parametrize("name", list(SIMILARITIES))
     def test_chunking_does_not_change_results(self, name, rng):

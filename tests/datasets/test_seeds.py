@@ -8,10 +8,22 @@ from datasets.seeds import sample_seed, split_of
 
 
 class TestSampleSeed:
-    def test_stable_values(self):
-        # fixed forever: changing them changes every dataset
-        assert sample_seed(0, 0) == sample_seed(0, 0)
-        assert sample_seed(0, 0) != sample_seed(0, 1) != sample_seed(1, 0)
+    # Literal values, fixed forever: numpy documents SeedSequence's output as stable across
+    # versions, so these change only if our derivation (its stream key, the shift) does, and
+    # that would silently change every image of every dataset and void the data seeds that the
+    # shipped model cards (detectors/weights/README.md) were trained from.
+    @pytest.mark.parametrize(
+        ("seed", "index", "value"),
+        [
+            (0, 0, 1317536309490288386),
+            (0, 1, 7449029282396566744),
+            (1, 0, 3325833263181678374),
+            (8, 38, 2154432044515649621),
+            (12345, 999999, 7961645011932405092),
+        ],
+    )
+    def test_stable_values(self, seed, index, value):
+        assert sample_seed(seed, index) == value
 
     @given(st.integers(0, 2**32), st.integers(0, 10**7))
     def test_range(self, seed, index):
@@ -31,6 +43,18 @@ class TestSplitOf:
         splits = [split_of(7, i, 0.8) for i in range(4000)]
         assert set(splits) == {"train", "val"}
         assert 0.77 < splits.count("train") / 4000 < 0.83
+
+    # fixed forever, for the reason given at TestSampleSeed.test_stable_values: the split decides
+    # which folder (and so which hash in the card) each image of a dataset gets; t: train, v: val
+    @pytest.mark.parametrize(
+        ("seed", "fraction", "pattern"),
+        [
+            (0, 0.5, "vtvvtttvtvvvtvtvvvtttvvvtvttvvvv"),
+            (7, 0.8, "ttttvttttttttvvtvttvtttttvtttttt"),
+        ],
+    )
+    def test_stable_values(self, seed, fraction, pattern):
+        assert "".join(split_of(seed, i, fraction)[0] for i in range(32)) == pattern
 
     def test_all_train(self):
         assert {split_of(1, i, 1.0) for i in range(500)} == {"train"}

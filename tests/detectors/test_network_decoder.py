@@ -20,6 +20,19 @@ def saved_cnn(tmp_path_factory):
     return save_network(build_network(DecoderConfig()), tmp_path_factory.mktemp("cnn") / "cnn")
 
 
+def _trained_looking(config: DecoderConfig):
+    """A network of `config` whose batch-norm statistics and biases are not their defaults, as after
+    training: a copy or load that skips any tensor (a parameter or a buffer) shows."""
+    torch.manual_seed(0)
+    net = build_network(config)
+    with torch.no_grad():
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-1, 1), m.running_var.uniform_(0.5, 2), m.bias.uniform_(-1, 1)
+                m.num_batches_tracked.fill_(7)
+    return net
+
+
 class TestDecoderConfig:
     def test_round_trip(self):
         c = DecoderConfig(arch="vgg16", input_height=64, input_width=24 + 8)
@@ -82,13 +95,7 @@ class TestNetworks:
         assert n < 1_500_000
 
     def test_widened_cnn_computes_what_it_did(self):
-        torch.manual_seed(0)
-        net = build_network(DecoderConfig(width=8))
-        with torch.no_grad():  # batch-norm statistics and biases that are not their defaults
-            for m in net.modules():
-                if isinstance(m, torch.nn.BatchNorm2d):
-                    m.running_mean.uniform_(-1, 1), m.running_var.uniform_(0.5, 2), m.bias.uniform_(-1, 1)
-        net.eval()
+        net = _trained_looking(DecoderConfig(width=8)).eval()
         wide = widen(net, 12)
         assert wide.config == replace(net.config, width=12) and not wide.training
         x = torch.rand(4, 3, 96, 32) * 255
@@ -104,13 +111,33 @@ class TestNetworks:
 
 
 class TestSafetensors:
-    def test_round_trip_same_outputs(self, saved_cnn):
+    def test_round_trip_gives_back_the_saved_network(self, tmp_path):
+        net = _trained_looking(DecoderConfig())
+        path = save_network(net, tmp_path / "cnn")
+        saved, loaded = net.state_dict(), load_network(path).state_dict()
+        assert list(loaded) == list(saved)
+        for name, tensor in saved.items():
+            assert loaded[name].dtype == tensor.dtype and torch.equal(loaded[name], tensor), name
         x = np.random.default_rng(0).integers(0, 256, (3, 96, 32, 3), dtype=np.uint8)
-        a = TorchDecoder(load_network(saved_cnn)).predict_proba(x)
-        b = TorchDecoder.load(saved_cnn).predict_proba(x)
-        np.testing.assert_array_equal(a, b)
+        a = TorchDecoder(net).predict_proba(x)
+        np.testing.assert_array_equal(TorchDecoder.load(path).predict_proba(x), a)
         np.testing.assert_allclose(a.sum(-1), 1.0, atol=1e-5)
-        assert read_config(saved_cnn).arch == "cnn"
+        assert read_config(path) == net.config
+
+    def test_half_round_trip_gives_back_the_saved_network_rounded_to_float16(self, tmp_path):
+        net = _trained_looking(DecoderConfig())
+        path = save_network(net, tmp_path / "half", half=True)
+        loaded = load_network(path).state_dict()
+        # float16 storage: the float32 network read back holds each float tensor rounded to float16
+        rounded = {k: v.half().float() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+        assert any(not torch.equal(rounded[k], v) for k, v in net.state_dict().items())  # the rounding shows
+        for name, tensor in rounded.items():
+            assert loaded[name].dtype == tensor.dtype and torch.equal(loaded[name], tensor), name
+        reference = build_network(net.config)
+        reference.load_state_dict(rounded)
+        x = np.random.default_rng(0).integers(0, 256, (3, 96, 32, 3), dtype=np.uint8)
+        expected = TorchDecoder(reference).predict_proba(x)
+        np.testing.assert_array_equal(TorchDecoder.load(path).predict_proba(x), expected)
 
     def test_truncated_file(self, saved_cnn, tmp_path):
         bad = tmp_path / "cut.safetensors"

@@ -66,11 +66,28 @@ class TestLabels:
         towers = [t for s in samples for t in s.towers]
         assert any(t.message is not None for t in towers) and any(t.message is None for t in towers)
 
-    def test_reflections_flagged(self, samples: list[Sample]) -> None:
-        reflected = [o for s in samples for o in s.objects if o.reflected]
-        assert reflected, "the hard preset shows reflections in 24 samples"
-        for s in samples:
-            assert s.conditions["reflection"] == any(o.reflected for o in s.objects) or not s.conditions["reflection"]
+    # The "reflection" condition is one way only: it says a mirror pass shows anything at all
+    # (floor and walls count, see `Render.conditions`), so every reflected object sets it but
+    # it may be set with no reflected object.
+    def test_a_reflected_object_sets_the_reflection_flag(self, samples: list[Sample]) -> None:
+        with_reflected = [any(o.reflected for o in s.objects) for s in samples]
+        assert any(with_reflected), "the hard preset shows reflections in 24 samples"
+        for s, reflected in zip(samples, with_reflected, strict=True):
+            if reflected:
+                assert s.conditions["reflection"] is True and s.conditions["mirror_passes"] > 0
+
+    def test_the_reflection_flag_does_not_need_a_reflected_object(self, tiny: RenderConfig) -> None:
+        bare = RenderConfig.from_dict({
+            "name": "bare",
+            "scene": {"n_robots": [0, 0], "n_in_view": [0, 0], "n_rats": [0, 0], "n_grain": [0, 0]},
+            "reflection": {"p_glossy": 1.0},
+        }, base=tiny)  # fmt: skip
+        # glossy walls always, and only the camera robot and the chargers to mirror in them
+        rendered = (render_sample(seed, bare) for seed in range(24))
+        plain = (s for s in rendered if s.conditions["mirror_passes"] and not any(o.reflected for o in s.objects))
+        s = next(plain, None)
+        assert s is not None, "some glossy wall in view mirrors only the floor and walls"
+        assert s.conditions["reflection"] is True
 
     def test_json(self, samples: list[Sample]) -> None:
         text = json.dumps([s.to_json() for s in samples])
