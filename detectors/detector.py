@@ -11,6 +11,7 @@ import json
 import os
 import re
 import shutil
+import sys
 import tempfile
 import zipfile
 from abc import ABC, abstractmethod
@@ -423,8 +424,13 @@ def train_detector(
     work = out.with_name(f".{out.stem}-train")
     last = work / "run" / "weights" / "last.pt"
     model = None
-    if last.is_file() and _read_json(work / "settings.json") == settings:
+    earlier = _read_json(work / "settings.json") if last.is_file() else None
+    if earlier == settings:
         model = _resume(last, device, workers)
+    elif earlier is not None:  # a killed run of other settings: say what it loses
+        differ = sorted(k for k in settings.keys() | earlier.keys() if settings.get(k) != earlier.get(k))
+        print(f"train-detector: {work} holds a killed run of other settings (differs in: {', '.join(differ)}); "
+              "starting afresh", file=sys.stderr)
     if model is None:
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir(parents=True)
@@ -459,7 +465,9 @@ def train_detector(
     os.replace(staged, out)
     results = work / "run" / "results.csv"
     if results.is_file():
-        shutil.copyfile(results, out.with_suffix(".results.csv"))
+        staged = out.with_name(f".{out.stem}.results.csv.tmp{os.getpid()}")
+        shutil.copyfile(results, staged)
+        os.replace(staged, out.with_suffix(".results.csv"))
     shutil.rmtree(work, ignore_errors=True)
     return out
 
@@ -501,6 +509,11 @@ def _resume(last: Path, device: str, workers: int):
     except Exception as err:  # noqa: BLE001 - killed while ultralytics wrote it (in place): nothing to resume
         print(f"train-detector: the killed run's {last.name} is damaged ({type(err).__name__}); starting afresh",
               file=sys.stderr)
+        return None
+    if (getattr(model, "ckpt", None) or {}).get("epoch", 0) == -1:  # ultralytics' mark of a finished run
+        if (last.parent / "best.pt").is_file():  # killed while it validated or published: take its best
+            print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
+            return model
         return None
     print(f"train-detector: resuming {last}", file=sys.stderr)
     try:

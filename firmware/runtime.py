@@ -71,6 +71,10 @@ FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault", "to
 """Events of a tick that report a fault the robot rode out (see `TickRecord.events`)."""
 
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
+CHARGER_BUSY_M = 0.2
+"""A robot seen this close to a charger stands on it (the charger is taken), metres."""
+CHARGER_QUEUE_M = 0.45
+"""How far from a taken charger a robot waits for it, metres."""
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
 
@@ -196,6 +200,7 @@ class Runtime:
         self.request_done: set[SignalType] = set()
         self.answered: list[tuple[SignalType, float, float, float]] = []  # (signal, x, y, t)
         self.handover: dict[int, float] = {}  # zone → since when a rat there is announced
+        self.owner_chasing: dict[int, float] = {}  # zone → when its robot was last seen chasing a rat there
         self.waypoint = 0
         self.passes = 0
         self.reported: list[tuple[float, float]] = []
@@ -629,9 +634,15 @@ class Runtime:
             zone = self.arena.zone_at(rat.x, rat.y).id
             mine = zone in self._zones(t)
             owner_in_view = any(self.arena.zone_at(s.x, s.y).id == zone for s in robots)
+            if not chasing and not mine and empathetic and t - self.owner_chasing.get(zone, -math.inf) < (
+                cfg.handover_timeout_s
+            ):  # its owner was seen chasing it lately, if not now (looking away): leave it to them
+                if task.behaviour == Behaviour.HANDOVER:
+                    self._set(Behaviour.PATROL, t, events, target=None)
+                return
             if not chasing and not mine and empathetic and owner_in_view:
                 if self._owner_chasing(robots, zone, rat):
-                    self.handover[zone] = t  # its owner has it: leave it and go on patrolling
+                    self.handover[zone] = self.owner_chasing[zone] = t  # its owner has it: leave it, patrol on
                     if task.behaviour == Behaviour.HANDOVER:
                         self._set(Behaviour.PATROL, t, events, target=None)
                     return
@@ -652,6 +663,7 @@ class Runtime:
                     self.handover[zone] = t
                     events.append({"event": "handover", "zone": zone})
                 if owner:
+                    self.owner_chasing[zone] = t
                     events.append({"event": "chase_handed_over", "zone": zone})
                     self._set(Behaviour.PATROL, t, events, target=None)
                     return
@@ -804,10 +816,12 @@ class Runtime:
         if b == Behaviour.DEAD or b == Behaviour.WAIT:
             return (0.0, 0.0)
         if b == Behaviour.RECHARGE:
-            goal = min(self.arena.chargers, key=lambda c: math.dist(c, me)) if self.arena.chargers else None
-            arrive = 0.02
-            if goal is not None:
-                obstacles = [o for o in obstacles if math.dist(o[:2], goal) > 0.2]
+            goal, free = self._charger(me, [s for s in seen if s.obs.kind == "robot"])
+            arrive = 0.02 if free else 0.05
+            if goal is not None and math.dist(me, goal) <= arrive:
+                return (0.0, 0.0)  # on the charger, or first in its queue: stand (a wall's push would spin it)
+            if goal is not None and free:
+                obstacles = [o for o in obstacles if math.dist(o[:2], goal) > CHARGER_BUSY_M]
         elif b == Behaviour.CHASE and task.target is not None:
             goal = task.target
             arrive = 0.1
@@ -824,6 +838,20 @@ class Runtime:
         else:
             goal = self._patrol_goal(me)
         return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)
+
+    def _charger(self, me: tuple[float, float], robots: list[Seen]) -> tuple[tuple[float, float] | None, bool]:
+        """Where to recharge, and whether the charger is free: the nearest charger no other robot in view stands
+        on, else a place `CHARGER_QUEUE_M` off the nearest one, on this robot's side, to wait for it
+        (pressing onto a taken charger boxes its robot in). (None, False) on a map without chargers."""
+        if not self.arena.chargers:
+            return None, False
+        chargers = sorted(self.arena.chargers, key=lambda c: math.dist(c, me))
+        for c in chargers:
+            if math.dist(me, c) <= CHARGER_BUSY_M or not any(
+                math.dist((s.x, s.y), c) <= CHARGER_BUSY_M for s in robots
+            ):
+                return c, True
+        return self._stand_off(me, chargers[0], CHARGER_QUEUE_M), False
 
     def _unstick(self, pose, wheels: tuple[float, float], t: float, events: list[dict]) -> tuple[float, float]:
         """Escape a dead end: no 5 cm of progress for `STALL_S` (`BUMP_S` while the bumper

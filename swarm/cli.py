@@ -32,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a named scenario: solitary_pursuit, pursuit_handover, collaboration, "
                              "grain_color_change, grain_color_uncertainty, weak_battery, zone_exchange")
     parser.add_argument("--duration", type=float, default=None,
-                        help="simulated seconds at most (default: the scenario's or config file's, else 180)")
+                        help="simulated seconds at most, run in whole camera frames (default: the scenario's or config "
+                             "file's, else 180)")
     parser.add_argument("--camera-hz", type=float, default=None, help="camera / control rate, Hz (default 4)")
     parser.add_argument("--resolution", default=None, help="robot camera WIDTHxHEIGHT in camera mode (default 320x240)")
     parser.add_argument("--channel", default=None,

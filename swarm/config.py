@@ -361,6 +361,12 @@ class EpisodeConfig:
         if self.frames < 1:
             raise ConfigError(f"episode.duration_s={self.duration_s} is shorter than one camera frame "
                               f"({self.frame_dt_s:g} s at camera_hz {self.camera_hz:g})")
+        step_m = max(self.world.robot_speed_mps, self.world.rat.speed_mps) * self.physics_dt_s
+        body_m = min(self.world.robot_radius_m, self.world.rat.radius_m)
+        if step_m > 0.5 * body_m:
+            raise ConfigError(f"episode.physics_dt_s={self.physics_dt_s:g}: at top speed a body moves {step_m:.3g} m "
+                              f"a step, more than half the smallest radius ({body_m:g} m), and could pass through "
+                              "another; use a shorter step")
         if self.frame_dt_s >= self.runtime.clock_jump_s:
             raise ConfigError(f"episode.camera_hz={self.camera_hz:g}: its control period ({self.frame_dt_s:g} s) must "
                               f"be shorter than runtime.clock_jump_s={self.runtime.clock_jump_s:g} (a longer step "

@@ -156,6 +156,7 @@ class Episode:
         self.shown: list[Message | None] = [None] * n
         self.neutralised_by: set[int] = set()
         self.time_to_goal: float | None = None
+        self.depletions = 0  # batteries run empty during the episode (one that starts empty is not counted)
         self.video_s = 0.0
 
     def _perception(self):
@@ -258,9 +259,10 @@ class Episode:
             readings[i] = self.runtimes[i].act(states[k])
         for i, record in enumerate(readings):
             self.last[i] = record
-            if record.shown is not None and record.shown != self.shown[i]:
+            shown = record.shown if w.alive[i] else None  # an empty battery powers no LEDs, whatever the runtime set
+            if shown is not None and shown != self.shown[i]:
                 self.counts["shown"] += 1
-            self.shown[i] = record.shown
+            self.shown[i] = shown
             for ev in record.events:
                 name = ev.pop("event")
                 if name == "decision":
@@ -283,6 +285,7 @@ class Episode:
                 self.neutralised_by.update(catchers)
             for r in report.depleted:
                 self.log("battery_empty", robot=r)
+                self.depletions += 1
             for g, kind in report.anomalies:
                 self.log("grain_anomaly", grain=g, kind=kind)
             for r in np.flatnonzero(w.charging & ~charging):
@@ -291,6 +294,8 @@ class Episode:
             if self.time_to_goal is None and w.goal_reached:
                 self.time_to_goal = w.time_s
                 self.log("goal_reached")
+                if cfg.stop_at_goal:  # the episode ends here, not at the end of the frame
+                    break
         self.timing["physics"] += time.perf_counter() - t3
 
     def _count_reads(self, stats: ReadStats) -> None:
@@ -330,7 +335,7 @@ class Episode:
             "duration_s": cfg.duration_s,
             "rats_neutralised": int((~w.rat_active).sum()),
             "grain_lost": round(float(w.grain_lost), 6),
-            "battery_depletions": int((~w.alive).sum()),
+            "battery_depletions": self.depletions,
             "messages_shown": self.counts["shown"],
             "messages_read": self.counts["read"],
             "messages_misread": self.counts["misread"],

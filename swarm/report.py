@@ -3,7 +3,8 @@
 Metric keys (one dict per episode):
     scenario, seed, policy, mode, robots, rats, goal_reached, time_to_goal_s (null when not
     reached: censored at duration_s), duration_s, rats_neutralised, grain_lost (grain units
-    eaten, one unit per full stack), battery_depletions, messages_shown (tower changes to a
+    eaten, one unit per full stack), battery_depletions (batteries run empty during the episode:
+    its `battery_empty` events), messages_shown (tower changes to a
     new message), messages_read (towers in view decoded to the shown message),
     messages_misread (decoded to another message: undetected errors), messages_undecoded
     (read but failed to decode), towers_missed (in view, not detected), decisions
@@ -12,8 +13,9 @@ Metric keys (one dict per episode):
     decoder} it read the towers with; null otherwise), channel_model (channel mode: the model file, or the
     built-in placeholder), rat_sightings ({edges_m, in_view, spotted, unmatched}: rats in
     view per distance bin, those spotted, rat detections matching none; `swarm.sightings`),
-    rat_sightings_model (channel mode: where its rat sightings curve came from), sim_time_s,
-    wall_time_s, real_time_factor, time_share (share of wall time in physics, perception,
+    rat_sightings_model (channel mode: where its rat sightings curve came from), sim_time_s
+    (simulated time: the goal's when the episode stops there, else the whole camera frames
+    that fit in duration_s), wall_time_s, real_time_factor, time_share (share of wall time in physics, perception,
     render, detect, decode, agent).
 """
 
@@ -84,15 +86,16 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
     metrics = [r.metrics for r in results]
     summary = metrics[0] if len(metrics) == 1 else {"runs": metrics}
     try:
-        atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))
-    except OutputError as err:  # the episodes' results are not lost with the file
-        raise OutputError(f"{err}; the metrics: {json.dumps(summary)}") from err
-    atomic_write_text(out / "events.jsonl", events_jsonl(results))
-    plot_trajectories(results, out / "trajectories.png")
-    if recorder is not None:
-        if recorder.images:
+        atomic_write_text(out / "events.jsonl", events_jsonl(results))
+        plot_trajectories(results, out / "trajectories.png")
+        if recorder is not None and recorder.images:
             recorder.save(out / "episode.mp4", fps=2.0 * results[-1].config.camera_hz / 2)
-        recorder.close()
+        atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))  # last: it marks a whole run
+    except OutputError as err:  # the episodes' results are not lost with the files
+        raise OutputError(f"{err}; the metrics: {json.dumps(summary)}") from err
+    finally:
+        if recorder is not None:
+            recorder.close()
     return results
 
 

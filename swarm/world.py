@@ -62,10 +62,11 @@ def _wrap(a: float) -> float:
 
 
 @numba.njit(numba.types.Tuple((numba.boolean[::1], numba.boolean[:, ::1], numba.boolean[::1], numba.float64))(
-    numba.float64, _F2, _F2, _F1, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1, _B1, _F1, _F2, _F1, _F2,
+    numba.float64, _F2, _F2, _F1, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1, _B1, _F1, _F1, _F2, _F1, _F2,
     numba.types.UniTuple(numba.float64, 18), numba.boolean), cache=True)  # compiled (or loaded) on import
 def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
-             rat_pos, rat_yaw, rat_active, rat_eating, hold_s, grain, grain_amount, chargers, params, seek_grain):
+             rat_pos, rat_yaw, rat_active, rat_eating, hold_s, pair_s, grain, grain_amount, chargers, params,
+             seek_grain):
     """One physics step in place, compiled: robots, rats, collisions, catches, eating, batteries.
 
     `params` holds the world's numbers in the order `World2D.__init__` packs them; `slip` (N, 2)
@@ -150,10 +151,12 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
                 dist = np.sqrt(dx * dx + dy * dy)
                 overlap = rad[a] + rad[c] - dist
                 touching[a] = touching[a] or overlap > -0.005
-                if overlap > 0:
-                    share = 0.5 * overlap / max(dist, 1e-9)
+                if overlap > 0 and dist > 1e-9:
+                    share = 0.5 * overlap / dist
                     push[a, 0] += dx * share
                     push[a, 1] += dy * share
+                elif overlap > 0:  # on the same point: apart along x, the lower index to the right
+                    push[a, 0] += 0.5 * overlap if a < c else -0.5 * overlap
     pos += push
     push[:] = 0.0
     for a in range(b):
@@ -162,10 +165,12 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
             dist = np.sqrt(dx * dx + dy * dy)
             overlap = rad[a] + grain[g, 2] - dist
             touching[a] = touching[a] or overlap > -0.005
-            if overlap > 0:
-                share = overlap / max(dist, 1e-9)
+            if overlap > 0 and dist > 1e-9:
+                share = overlap / dist
                 push[a, 0] += dx * share
                 push[a, 1] += dy * share
+            elif overlap > 0:  # at the stack's centre: out along x
+                push[a, 0] += overlap
     pos += push
     for a in range(b):
         lo, hi_x, hi_y = rad[a], width - rad[a], height - rad[a]
@@ -178,12 +183,13 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
             contact[src] = touching[a]
         else:
             rat_pos[src - n, 0], rat_pos[src - n, 1] = x, y
-    # catches: a rat held within catch_m long enough (sooner by two robots) is neutralised
+    # catches: a rat held within catch_m by one robot for catch_s, or by two at once for catch_pair_s
     caught = np.zeros(m, dtype=np.bool_)
     catchers = np.zeros((m, n), dtype=np.bool_)
     for r in range(m if rat_active.any() else 0):
         if not rat_active[r]:
             hold_s[r] = 0.0
+            pair_s[r] = 0.0
             continue
         count = 0
         for k in range(n):
@@ -191,7 +197,8 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
                 catchers[r, k] = True
                 count += 1
         hold_s[r] = hold_s[r] + dt if count > 0 else 0.0
-        if count > 0 and hold_s[r] >= (catch_pair_s if count >= 2 else catch_s) - 1e-9:
+        pair_s[r] = pair_s[r] + dt if count >= 2 else 0.0
+        if (count > 0 and hold_s[r] >= catch_s - 1e-9) or (count >= 2 and pair_s[r] >= catch_pair_s - 1e-9):
             rat_active[r] = False
             rat_eating[r] = False
             caught[r] = True
@@ -213,7 +220,7 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
         on = False
         for h in range(len(chargers)):
             on |= np.hypot(robot_pos[i, 0] - chargers[h, 0], robot_pos[i, 1] - chargers[h, 1]) <= charger_r
-        charging[i] = on and alive[i] and battery[i] < 1.0
+        charging[i] = on and alive[i]  # a full battery on a charger stays full, and stays charging
         if charging[i]:
             level = battery[i] + dt / charge_s
         elif alive[i]:
@@ -233,7 +240,8 @@ class World2D:
     Arrays (N robots, M rats, G stacks):
         robot_pos (N, 2) m, robot_yaw (N,) rad, robot_v (N,) m/s, battery (N,) in [0, 1],
         alive (N,) bool, contact (N,) bool, charging (N,) bool;
-        rat_pos (M, 2), rat_yaw (M,), rat_active (M,) bool, hold_s (M,);
+        rat_pos (M, 2), rat_yaw (M,), rat_active (M,) bool, hold_s (M,) s held by any robot, pair_s (M,) s
+        held by two or more at once;
         grain (G, 3) x, y, radius; grain_amount (G,) units; anomaly (G,) kind index or -1.
 
     Args:
@@ -277,6 +285,7 @@ class World2D:
         self.charging = np.zeros(n, dtype=bool)
         self.rat_active = np.ones(m, dtype=bool)
         self.hold_s = np.zeros(m)
+        self.pair_s = np.zeros(m)
         self.grain_amount = np.ones(len(self.grain))
         self.anomaly = np.full(len(self.grain), NO_ANOMALY)
         self.time_s = 0.0
@@ -309,15 +318,18 @@ class World2D:
     def _free_point(self, rng: np.random.Generator, zone, clearance: float) -> tuple[float, float]:
         c = self.config
         x0, y0, x1, y1 = (zone.x0, zone.y0, zone.x1, zone.y1) if zone is not None else (0, 0, c.width_m, c.height_m)
-        pt = ((x0 + x1) / 2, (y0 + y1) / 2)
         for _ in range(500):
             m = LAYOUT_MARGIN_M
             pt = (float(rng.uniform(x0 + m, x1 - m)), float(rng.uniform(y0 + m, y1 - m)))
             if all(math.dist(pt, g[:2]) > g[2] + 0.2 for g in self.grain) and (
                 zone is not None or all(math.dist(pt, r) > clearance for r in getattr(self, "robot_pos", []))
             ):
-                break
-        return pt
+                return pt
+        what = f"a robot in zone {zone.id} clear of the grain" if zone is not None else (
+            f"a rat {clearance:g} m from every robot and clear of the grain")
+        raise ConfigError(f"world: no room for {what} in 500 random tries ({c.robots} robots, {c.rats} rats, "
+                          f"{len(self.grain)} grain stacks in {c.width_m:g} × {c.height_m:g} m): use a larger "
+                          "arena, fewer robots, rats or stacks, or a placement")
 
     # -- dynamics ----------------------------------------------------------------------------
 
@@ -347,7 +359,7 @@ class World2D:
         caught, catchers, depleted, eaten = _advance(
             dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
             self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
-            self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
+            self.pair_s, self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
         if caught.any():
             report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
                                       for r in np.flatnonzero(caught))

@@ -221,6 +221,30 @@ class TestTrainDetector:
         assert not work.exists()  # a finished run leaves only its weights and history
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
+    def test_a_run_killed_after_its_training_ended_publishes_its_best(self, dataset, tmp_path, monkeypatch, capsys):
+        """ultralytics marks last.pt finished (epoch -1) before its final validation; a kill from there on left
+        a run that resuming could not go on with."""
+        import shutil
+
+        out = tmp_path / "yolo.pt"
+        kwargs = dict(imgsz=64, epochs=1, batch=8, workers=0, device="cpu", seed=3)
+        real = shutil.copyfile
+
+        def killed_publishing(src, dst, *a, **k):
+            if str(src).endswith("best.pt") and ".yolo.pt.tmp" in str(dst):
+                raise KeyboardInterrupt
+            return real(src, dst, *a, **k)
+
+        with monkeypatch.context() as m:
+            m.setattr(shutil, "copyfile", killed_publishing)
+            with pytest.raises(KeyboardInterrupt):
+                train_detector(dataset, out, **kwargs)
+        assert not out.exists() and (tmp_path / ".yolo-train" / "run" / "weights" / "best.pt").is_file()
+        assert train_detector(dataset, out, **kwargs) == out.absolute()
+        assert "had finished training; taking its best checkpoint" in capsys.readouterr().err
+        assert not (tmp_path / ".yolo-train").exists() and out.with_suffix(".results.csv").is_file()
+        assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1
+
     def test_a_checkpoint_the_kill_left_half_written_starts_afresh(self, dataset, tmp_path, monkeypatch, capsys):
         out = tmp_path / "yolo.pt"
         kwargs = dict(imgsz=64, epochs=1, batch=8, workers=0, device="cpu", seed=3)
@@ -237,7 +261,9 @@ class TestTrainDetector:
         (work / "run" / "weights" / "last.pt").write_bytes(b"never unpickled")
         (work / "settings.json").write_text('{"seed": 99}')
         out = train_detector(dataset, tmp_path / "yolo.pt", imgsz=64, epochs=1, batch=8, workers=0, device="cpu")
-        assert out.is_file() and "resuming" not in capsys.readouterr().err and not work.exists()
+        err = capsys.readouterr().err
+        assert out.is_file() and "resuming" not in err and not work.exists()
+        assert "holds a killed run of other settings (differs in: batch, data, epochs, imgsz" in err
 
     def test_failed_training_keeps_weights(self, tmp_path):
         out = tmp_path / "yolo.pt"

@@ -158,6 +158,43 @@ class TestTick:
         rt, *_ = robot(battery=0.05)
         assert rt.tick(Percept()).behaviour == Behaviour.RECHARGE
 
+    def test_on_a_wall_charger_it_stands_still(self):
+        rt, world, _, commands = robot(battery=0.05, robots=((1.5, 0.2, 0.0), (2.5, 2.5, 0.0)))  # on (1.5, 0.2)
+        for _ in range(4):
+            rec = rt.tick(Percept())
+            world.time_s += 0.25
+            assert rec.behaviour == Behaviour.RECHARGE and rec.wheels == (0.0, 0.0) and not commands[0].any()
+
+    @pytest.mark.parametrize("taken, turn", [(False, "right"), (True, "left")])
+    def test_a_taken_charger_sends_it_to_the_free_one(self, taken, turn):
+        """At (1.5, 1.0) facing +x: the charger at (1.5, 0.2) is nearest (on its right), (1.5, 2.8) on its left."""
+        rt, *_ = robot(battery=0.05, robots=((1.5, 1.0, 0.0), (2.5, 2.5, 0.0)))
+        on_it = Observation("robot", -math.pi / 2, 0.8, message=Message(SignalType.PATROLLING, (0.0,) * 9))
+        left, right = rt.tick(Percept((on_it,) if taken else ())).wheels
+        assert (right > left) == (turn == "left") and left != right
+
+    @pytest.mark.parametrize("taken", [False, True])
+    def test_with_every_charger_taken_it_waits_its_turn_off_the_charger(self, taken):
+        placement = Placement(robots=((1.5, 0.66, math.pi / 2), (2.5, 2.5, 0.0)), battery=(0.05, 1.0))
+        world = World2D(WorldConfig(robots=2, rats=0, chargers=1, placement=placement), np.random.default_rng(0))
+        rt = Runtime(0, sim_hardware(world, 0, np.zeros((2, 2))), world.map, 0, RuntimeConfig(), "empathetic",
+                     Agent(AgentConfig()))
+        on_it = Observation("robot", math.pi, 0.46, message=Message(SignalType.PATROLLING, (0.0,) * 9))  # behind it
+        wheels = rt.tick(Percept((on_it,) if taken else ())).wheels
+        assert (wheels == (0.0, 0.0)) == taken  # 0.45 m off a taken charger it stands; a free one it drives to
+
+    def test_a_rat_whose_owner_was_seen_chasing_it_is_left_to_the_owner_a_while(self):
+        rt, sensors, _ = faulty()  # at (1.0, 1.5) in zone 0, facing +x
+        rat = Observation("rat", 0.0, 1.0)  # at (2.0, 1.5): zone 1
+        owner = Observation("robot", 0.1, 1.3, message=Message(SignalType.CHASING, (0.0,) * 9))
+        assert rt.tick(Percept((rat, owner))).behaviour == Behaviour.PATROL  # its owner has it
+        behaviours = []
+        for k in range(1, 30):  # the owner out of view now (it looked away): the rat alone
+            sensors.t = 0.25 * k
+            behaviours.append(rt.tick(Percept((rat,))).behaviour)
+        assert set(behaviours[:19]) == {Behaviour.PATROL}  # within handover_timeout_s (5 s) of the last sighting
+        assert Behaviour.CHASE in behaviours[19:]  # nobody seen on it for longer: it chases itself
+
     def test_certain_grain_anomaly_is_reported(self):
         rt, *_ = robot()
         rec = rt.tick(Percept((Observation("grain", 0.0, 0.3),), (GrainReading(0.0, 0.3, 1.0),)))

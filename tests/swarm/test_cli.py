@@ -112,10 +112,10 @@ class TestRun:
     def test_a_failed_write_keeps_the_metrics_in_the_error(self, tmp_path, file_size_limit, capsys):
         args = parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "2", "--out",
                      str(tmp_path / "r"), "--no-video", "--policy", "egoistic")
-        with file_size_limit(100), pytest.raises(OutputError, match=r"metrics.json: cannot write \(File too large\); "
+        with file_size_limit(100), pytest.raises(OutputError, match=r"events.jsonl: cannot write \(File too large\); "
                                                                      r"the metrics: \{.*\"policy\": \"egoistic\""):
             cli.run(args)
-        assert not (tmp_path / "r").exists()  # nothing half-written stays behind
+        assert not (tmp_path / "r" / "metrics.json").exists()  # written last: no folder looks like a whole run
 
     def test_config_file_keeps_its_mode(self, tmp_path):
         path = tmp_path / "e.yaml"

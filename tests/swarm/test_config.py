@@ -114,6 +114,8 @@ class TestEpisodeConfig:
             ({"duration_s": 0.1}, r"episode.duration_s=0.1 is shorter than one camera frame \(0.25 s at camera_hz 4\)"),
             ({"camera_hz": 0.1, "duration_s": 60.0}, r"episode.camera_hz=0.1: its control period \(10 s\) must be "
              r"shorter than runtime.clock_jump_s=10"),
+            ({"physics_dt_s": 0.25, "camera_hz": 4.0}, r"episode.physics_dt_s=0.25: at top speed a body moves 0.0625 m "
+             r"a step, more than half the smallest radius \(0.05 m\)"),
             ({"stop_at_goal": "maybe"}, "episode.stop_at_goal='maybe' must be a bool"),
             ({"name": 5}, "episode.name=5 must be a str"),
             ({"resolution": "320x240"}, r"episode.resolution='320x240' must be \[width, height\] in pixels"),

@@ -28,6 +28,21 @@ class TestRun:
         else:
             assert m["time_to_goal_s"] is None and m["sim_time_s"] == pytest.approx(25.0)
 
+    def test_an_episode_stopped_at_the_goal_ends_at_the_goal(self):
+        m = run_episode(EpisodeConfig(seed=1)).metrics
+        assert m["goal_reached"] and m["sim_time_s"] == m["time_to_goal_s"]  # no physics after it
+
+    def test_depletions_count_batteries_run_empty_during_the_episode(self):
+        from swarm.config import BatteryConfig, Placement
+
+        place = Placement(robots=((1.0, 1.0, 0.0), (2.0, 2.0, 0.0), (1.0, 2.0, 0.0)), battery=(0.0, 0.0003, 1.0),
+                          rats=((2.5, 0.5),))
+        r = run_episode(EpisodeConfig(world=WorldConfig(robots=3, rats=1, placement=place,
+                                                        battery=BatteryConfig(runtime_s=60.0)), duration_s=2.0))
+        empty = [e["robot"] for e in r.events if e["event"] == "battery_empty"]
+        assert empty == [1] and r.metrics["battery_depletions"] == 1  # robot 0 started empty: not a depletion
+        assert r.trajectories.shown[-1][:2] == [None, None] and r.trajectories.shown[-1][2] is not None  # no power
+
     def test_censored_when_no_time(self):
         m = run_episode(EpisodeConfig(world=WorldConfig(robots=2, rats=3), duration_s=1.0)).metrics
         assert not m["goal_reached"] and m["time_to_goal_s"] is None

@@ -95,6 +95,26 @@ class TestCatch:
         assert caught[0] * 0.05 == pytest.approx(0.95, abs=0.051)
         assert reports[caught[0]].neutralised == [(0, (0, 1))]
 
+    def test_a_second_robot_arriving_late_needs_its_own_second(self):
+        """One robot has held the rat 1.2 s when a second arrives: the pair catches it after 1 s together
+        (not at once), unless the first one's 2 s come first."""
+        w = world(robots=((1.0, 1.0, 0.0), (1.9, 1.0, math.pi)), rats=((1.2, 1.0),), rat=STILL_RAT)
+        run(w, [[0.0, 0.0]] * 2, 1.2)  # robot 0 alone, 0.2 m off; robot 1 0.7 m off
+        assert w.rat_active[0] and w.pair_s[0] == 0.0
+        w.robot_pos[1] = (1.4, 1.0)  # robot 1 within catch distance now
+        reports = run(w, [[0.0, 0.0]] * 2, 1.0)
+        caught = [i for i, r in enumerate(reports) if r.neutralised]
+        assert caught[0] * 0.05 == pytest.approx(0.75, abs=0.051)  # robot 0's 2 s: 1.2 + 0.8 (the 16th step)
+        assert reports[caught[0]].neutralised == [(0, (0, 1))]
+
+    def test_a_pair_needs_one_second_together(self):
+        w = world(robots=((1.0, 1.0, 0.0), (1.9, 1.0, math.pi)), rats=((1.2, 1.0),), rat=STILL_RAT, catch_s=5.0)
+        run(w, [[0.0, 0.0]] * 2, 1.5)
+        w.robot_pos[1] = (1.4, 1.0)
+        reports = run(w, [[0.0, 0.0]] * 2, 1.5)
+        caught = [i for i, r in enumerate(reports) if r.neutralised]
+        assert caught[0] * 0.05 == pytest.approx(0.95, abs=0.051)  # the pair's 1 s, counted from robot 1's arrival
+
     def test_leaving_resets_the_hold(self):
         w = world(rats=((1.2, 1.0),), rat=STILL_RAT)
         run(w, [[0.0, 0.0]], 1.5)
@@ -124,6 +144,16 @@ class TestBattery:
         assert 1 - a.battery[0] == pytest.approx(10 * bc.idle_share / bc.runtime_s)
         assert 1 - b.battery[0] == pytest.approx(10 / bc.runtime_s, rel=0.05)
 
+    def test_a_full_battery_on_a_charger_stays_full_and_charging(self):
+        cx, cy = charger_positions(3.0, 3.0, 1)[0]
+        w = world(robots=((cx, cy, 0.0),), battery=(0.999,), chargers=1)
+        flips = 0
+        for _ in range(40):
+            before = bool(w.charging[0])
+            run(w, [[0.0, 0.0]], 0.05)
+            flips += before != bool(w.charging[0])
+        assert w.battery[0] == 1.0 and w.charging[0] and flips == 1  # on once, never off
+
     def test_depletes_and_dies(self):
         w = world(battery=(0.0005,))
         reports = run(w, [[0.25, 0.25]], 2.0)
@@ -147,6 +177,18 @@ class TestAnomalies:
         assert [r.anomalies for r in reports if r.anomalies] == [[(0, "subtle")]] and w.anomaly[0] == 1
 
 
+class TestCollisionEdges:
+    def test_robots_on_the_same_point_are_pushed_apart(self):
+        w = world(robots=((1.5, 1.5, 0.0), (1.5, 1.5, math.pi)))
+        run(w, [[0.0, 0.0]] * 2, 0.5)
+        assert math.dist(*w.robot_pos) >= 2 * w.config.robot_radius_m - 0.01
+
+    def test_a_robot_at_a_stacks_centre_is_pushed_out(self):
+        w = world(robots=((1.5, 1.5, 0.0),), grain=((1.5, 1.5, 0.15),))
+        run(w, [[0.0, 0.0]], 0.05)
+        assert math.dist(w.robot_pos[0], (1.5, 1.5)) >= 0.15 + w.config.robot_radius_m - 1e-9
+
+
 class TestLayout:
     def test_random_layout_is_seeded_and_valid(self):
         cfg = WorldConfig()
@@ -155,3 +197,8 @@ class TestLayout:
         assert a.robot_pos.shape == (5, 2) and a.rat_pos.shape == (4, 2) and a.grain.shape == (3, 3)
         for i, z in enumerate(a.zones):
             assert a.map.zone(z).contains(*a.robot_pos[i])
+
+    def test_no_room_is_an_error_not_a_robot_inside_the_grain(self):
+        with pytest.raises(ConfigError, match=r"world: no room for a (robot in zone \d+|rat) .* in 500 random tries"):
+            World2D(WorldConfig(robots=64, rats=64, width_m=4.0, height_m=4.0, grain_stacks=20),
+                    np.random.default_rng(0))
