@@ -98,8 +98,10 @@ weights: $(STAMP)
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).
 bench: $(STAMP)
 	$(BIN)/ledcomm bench --out runs/bench_shipped --samples 80 --workers 2
-	cp runs/bench_shipped/channel.json detectors/weights/channel.json
-	cp runs/bench_shipped/plots/overview.png docs/images/robustness.png
+	cp runs/bench_shipped/channel.json detectors/weights/.channel.json.tmp  # then a rename: never half a file
+	mv detectors/weights/.channel.json.tmp detectors/weights/channel.json
+	cp runs/bench_shipped/plots/overview.png docs/images/.robustness.png.tmp
+	mv docs/images/.robustness.png.tmp docs/images/robustness.png
 
 # The row-confidence threshold (detectors.led_decoder.MIN_ROW_CONFIDENCE): the shipped decoder's
 # messages at thresholds 0.3-0.9 on four sets rendered for it alone (12,000 images, seeds

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, code_to_message, codes_to_symbols, decode, encode, symbols_to_codes
 
 
@@ -50,7 +51,7 @@ def main() -> None:
     for k, v in result.items():
         print(f"{k:>24}: {v:,.1f}" if isinstance(v, float) else f"{k:>24}: {v}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
+    atomic_write_text(args.out, json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

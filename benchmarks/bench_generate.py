@@ -27,6 +27,7 @@ from pathlib import Path
 
 from datasets.generate import DatasetSpec, generate
 from datasets.seeds import sample_seed
+from ledcomm.atomic import atomic_write_text
 from sim_render.config import RenderConfig, load_config
 
 
@@ -133,7 +134,7 @@ def main() -> None:
         shutil.rmtree(scratch, ignore_errors=True)
     results["bench_process_peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(f"wrote {args.out}")
 
 

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_write_text
+
 
 def _median_ms(fn, repeats: int) -> float:
     fn()  # warm-up
@@ -167,7 +169,7 @@ def main() -> None:
     if args.temporal_trials > 0:
         results["temporal_filter"] = temporal_gain(decoders["cnn (onnx)"], args.temporal_trials, args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))
 
 

@@ -28,12 +28,12 @@ import os
 import platform
 import resource
 import statistics
-import tempfile
 import time
 from pathlib import Path
 
 import pybullet as pb
 
+from ledcomm.atomic import atomic_write_text
 from sim_render.config import RenderConfig, load_config
 from sim_render.sample import render_sample, shared_world
 
@@ -117,10 +117,7 @@ def main() -> None:
         )
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak RSS {results['peak_rss_mb']:.0f} MB")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=args.out.parent, delete=False, suffix=".tmp") as fh:
-        json.dump(results, fh, indent=2)
-    os.replace(fh.name, args.out)
+    atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"wrote {args.out}")
 
 

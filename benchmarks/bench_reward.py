@@ -19,7 +19,6 @@ import json
 import os
 import platform
 import statistics
-import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 
 from agent.reward import reward
 from agent.similarity import CHUNK_BYTES, chunk_rows
+from ledcomm.atomic import atomic_write_text
 
 MEASURES = (("source", 2.0), ("jaccard", 2.0), ("minkowski", 2.0), ("minkowski", 3.0))
 
@@ -73,10 +73,7 @@ def peak_bytes(queries, memory, rewards, measure, p, max_bytes) -> int:
 
 
 def write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as tmp:
-        json.dump(data, tmp, indent=2)
-    os.replace(tmp.name, path)
+    atomic_write_text(path, json.dumps(data, indent=2))
 
 
 def main() -> None:

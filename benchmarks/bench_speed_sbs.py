@@ -22,6 +22,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ledcomm.atomic import atomic_write_text
+
 EPISODE = """
 import json, sys
 from swarm.config import EpisodeConfig, WorldConfig
@@ -71,12 +73,9 @@ def main(argv: list[str] | None = None) -> int:
         ratio[f"{robots} robots"] = round(t / b, 3)
         print(f"{args.mode} mode, {robots} robots: baseline {b}x, this {t}x real time -> {t / b:.2f}x faster")
     out = Path(args.out or f"benchmarks/results/bench_speed_sbs_{args.mode}.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(json.dumps({"baseline": str(args.baseline), "mode": args.mode, "sim_s": sim_s,
-                               "best_real_time_factor": best, "this_over_baseline": ratio, "runs": runs},
-                              indent=2) + "\n")
-    tmp.replace(out)
+    atomic_write_text(out, json.dumps({"baseline": str(args.baseline), "mode": args.mode, "sim_s": sim_s,
+                                       "best_real_time_factor": best, "this_over_baseline": ratio, "runs": runs},
+                                      indent=2) + "\n")
     return 0
 
 

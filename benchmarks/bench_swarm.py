@@ -20,9 +20,10 @@ import json
 import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from ledcomm.atomic import atomic_write_text
 
 
 def _cpu_s() -> float:
@@ -114,12 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         "skipped": skipped,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(result, fh, indent=2)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, out)
+    atomic_write_text(out, json.dumps(result, indent=2))
     print(f"wrote {out}")
     return 0
 

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_write_text
+
 THRESHOLDS = (0.75, 0.8, 0.85, 0.9)
 JOINT_FLOORS = (0.05, 0.1, 0.2, 0.3)
 
@@ -109,10 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['threshold']:9.2f} {floor:>6} | " + " | ".join(
             f"{c['message_accuracy']:.4f}, {c['wrong_passing']} ({100 * c['wrong_passing_per_crop']:.3f} %)"
             for c in cells) + ("   <= 0.1 % in every group" if ok else ""))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.tmp")
-    tmp.write_text(json.dumps({"benchmark": "check_repair", "groups": groups}, indent=2) + "\n")
-    tmp.replace(args.out)
+    atomic_write_text(args.out, json.dumps({"benchmark": "check_repair", "groups": groups}, indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0
 

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_write_text
+
 TAUS = (0.5, 0.7, 0.9, 0.97)
 
 
@@ -89,10 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{folder.name:14s} tau {tau:>4}: mAP50 {r['map50']:.4f}  reflection FP {100 * fp['value']:.2f} % "
                   f"({fp['fooled']} of {fp['n']})  rat {r['per_class_ap50']['rat']:.3f} robot "
                   f"{r['per_class_ap50']['robot']:.3f} tower {r['per_class_ap50']['led_tower']:.3f}", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(args.out)
+    atomic_write_text(args.out, json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0
 
