@@ -511,10 +511,15 @@ def _resume(last: Path, device: str, workers: int):
               file=sys.stderr)
         return None
     if (getattr(model, "ckpt", None) or {}).get("epoch", 0) == -1:  # ultralytics' mark of a finished run
-        if (last.parent / "best.pt").is_file():  # killed while it validated or published: take its best
-            print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
-            return model
-        return None
+        best = last.parent / "best.pt"
+        try:  # killed while it validated or published: take its best (unless the kill cut it short)
+            UltralyticsDetector(best)
+        except (WeightsError, OSError) as err:
+            print(f"train-detector: the killed run had finished but its {best.name} is damaged ({err}); "
+                  "starting afresh", file=sys.stderr)
+            return None
+        print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
+        return model
     print(f"train-detector: resuming {last}", file=sys.stderr)
     try:
         model.train(resume=True, device=device, workers=workers)

@@ -71,8 +71,9 @@ FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault", "to
 """Events of a tick that report a fault the robot rode out (see `TickRecord.events`)."""
 
 OFF_FRAME = LedFrame((int(Symbol.OFF),) * N_ROWS)
-CHARGER_BUSY_M = 0.2
-"""A robot seen this close to a charger stands on it (the charger is taken), metres."""
+CHARGER_BUSY_M = 0.15
+"""A robot seen this close to a charger stands on it (the charger is taken), metres: the world charges within
+0.1 m, and a seen robot's place is off by a few centimetres."""
 CHARGER_QUEUE_M = 0.45
 """How far from a taken charger a robot waits for it, metres."""
 GRAIN_RADIUS_GUESS_M = 0.15
@@ -191,8 +192,9 @@ class Runtime:
         self.dead = False
         self.empty_reads = 0  # zero battery readings in a row
         self.good: dict[str, object] = {}  # sensor → its last good reading
-        self.clock_raw: float | None = None  # the last finite clock reading
-        self.clock_offset = 0.0  # the clock's glitches so far (the runtime's time is the clock's less this)
+        self.clock_raw: float | None = None  # the last good clock reading
+        self.clock_pending: float | None = None  # the last glitch reading (a reset, if the next agrees)
+        self.clock_offset = 0.0  # the clock's resets so far (the runtime's time is the clock's less this)
         self.shown: Message | None = None
         self.announce: tuple[Message, float] | None = None
         self.accepted: Message | None = None  # the zone-exchange accept to show again on arrival
@@ -201,6 +203,7 @@ class Runtime:
         self.answered: list[tuple[SignalType, float, float, float]] = []  # (signal, x, y, t)
         self.handover: dict[int, float] = {}  # zone → since when a rat there is announced
         self.owner_chasing: dict[int, float] = {}  # zone → when its robot was last seen chasing a rat there
+        self.queue_since: float | None = None  # when it began to wait for a taken charger
         self.waypoint = 0
         self.passes = 0
         self.reported: list[tuple[float, float]] = []
@@ -300,19 +303,28 @@ class Runtime:
     def _time(self, now, events: list[dict]) -> float | None:
         """The runtime's time from a clock reading: the clock's, less every step no clock takes.
 
-        A step backwards or forwards by more than `clock_jump_s` (a glitch, a reset) is a
-        `sensor_fault` and counts as no time: the runtime's time stands for that tick and goes on
-        from the next reading, so timers never freeze on one bad reading. A reading that is not
-        finite is a fault too and leaves the time as it was (None when there is none yet).
+        A step backwards or forwards by more than `clock_jump_s` from the last good reading is a
+        glitch: a `sensor_fault` whose tick counts as no time. The next reading that agrees with
+        the last good one (a one-off spike) or with the glitch (the clock was reset) carries on,
+        so timers never freeze on a bad reading nor leap on one. A reading that is not finite is a
+        fault too and leaves the time as it was (None when there is none yet).
         """
         if not is_real(now):
             _sensor_fault("clock", now, events)
             return self.good.get("clock")
-        last, self.clock_raw = self.clock_raw, float(now)
-        if last is not None and not 0.0 <= now - last <= self.config.clock_jump_s:
+        now, jump = float(now), self.config.clock_jump_s
+        if self.clock_raw is None:
+            self.clock_raw = now
+        elif 0.0 <= now - self.clock_raw <= jump:  # on from the last good reading (or back from a one-off spike)
+            self.clock_raw, self.clock_pending = now, None
+        elif self.clock_pending is not None and 0.0 <= now - self.clock_pending <= jump:  # the clock was reset:
+            self.clock_offset = now - (self.good["clock"] + (now - self.clock_pending))  # the time goes on from it
+            self.clock_raw, self.clock_pending = now, None
+        else:  # a glitch (or a second one): no time passes, until a reading agrees with one of the two
             _sensor_fault("clock", now, events)
-            self.clock_offset += now - last
-        t = now - self.clock_offset  # exactly the clock's reading while it has not glitched
+            self.clock_pending = now
+            return self.good["clock"]
+        t = now - self.clock_offset  # exactly the clock's reading while it has not been reset
         self.good["clock"] = t
         return t
 
@@ -360,7 +372,7 @@ class Runtime:
         if message != self.shown and self._actuate("tower", self.hw.tower.show, (encode(message),), events):
             events.append({"event": "signal", "message": str(message)})
             self.shown = message  # a tower that failed keeps what it showed; the next tick tries again
-        wheels = self._drive(pose, seen, rats)
+        wheels = self._drive(pose, seen, rats, t)
         wheels = self._unstick(pose, wheels, t, events)
         if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
             events.append({"event": "drive_fault", "wheels": repr(wheels)})
@@ -626,6 +638,8 @@ class Runtime:
         cfg, task = self.config, self.task
         empathetic = self.policy == "empathetic"
         chasing = task.behaviour in (Behaviour.CHASE, Behaviour.ENCIRCLE)
+        if rats and not chasing and empathetic:  # a rat whose owner was seen chasing it lately (if not now: it may
+            rats = [s for s in rats if not self._left_to_owner(s, t)]  # have looked away) is left to it
         if rats:
             if chasing and task.target is not None:
                 rat = min(rats, key=lambda s: math.dist((s.x, s.y), task.target))
@@ -634,12 +648,6 @@ class Runtime:
             zone = self.arena.zone_at(rat.x, rat.y).id
             mine = zone in self._zones(t)
             owner_in_view = any(self.arena.zone_at(s.x, s.y).id == zone for s in robots)
-            if not chasing and not mine and empathetic and t - self.owner_chasing.get(zone, -math.inf) < (
-                cfg.handover_timeout_s
-            ):  # its owner was seen chasing it lately, if not now (looking away): leave it to them
-                if task.behaviour == Behaviour.HANDOVER:
-                    self._set(Behaviour.PATROL, t, events, target=None)
-                return
             if not chasing and not mine and empathetic and owner_in_view:
                 if self._owner_chasing(robots, zone, rat):
                     self.handover[zone] = self.owner_chasing[zone] = t  # its owner has it: leave it, patrol on
@@ -683,6 +691,13 @@ class Runtime:
             self._set(Behaviour.PATROL, t, events, target=None)
         elif task.behaviour == Behaviour.HANDOVER:
             self._set(Behaviour.PATROL, t, events, target=None)
+
+    def _left_to_owner(self, rat: Seen, t: float) -> bool:
+        """True for a rat outside this robot's zones whose zone's robot was seen chasing there within
+        `handover_timeout_s`."""
+        zone = self.arena.zone_at(rat.x, rat.y).id
+        seen_chasing = self.owner_chasing.get(zone, -math.inf)
+        return zone not in self._zones(t) and t - seen_chasing < self.config.handover_timeout_s
 
     @staticmethod
     def _partner(robots: list[Seen], rat: Seen) -> tuple[float, float] | None:
@@ -806,7 +821,7 @@ class Runtime:
     def _evaluate(self, outcome: tuple[float, float, float, float]) -> None:
         self.agent.evaluate(np.clip(np.asarray(outcome, dtype=np.float64), 0.0, 1.0))
 
-    def _drive(self, pose, seen: list[Seen], rats: list[Seen]) -> tuple[float, float]:
+    def _drive(self, pose, seen: list[Seen], rats: list[Seen], t: float) -> tuple[float, float]:
         cfg, task, b = self.config, self.task, self.task.behaviour
         obstacles = [(s.x, s.y, cfg.radius_m if s.obs.kind == "robot" else GRAIN_RADIUS_GUESS_M)
                      for s in seen if s.obs.kind in ("robot", "grain")]
@@ -816,7 +831,7 @@ class Runtime:
         if b == Behaviour.DEAD or b == Behaviour.WAIT:
             return (0.0, 0.0)
         if b == Behaviour.RECHARGE:
-            goal, free = self._charger(me, [s for s in seen if s.obs.kind == "robot"])
+            goal, free = self._charger(me, [s for s in seen if s.obs.kind == "robot"], t)
             arrive = 0.02 if free else 0.05
             if goal is not None and math.dist(me, goal) <= arrive:
                 return (0.0, 0.0)  # on the charger, or first in its queue: stand (a wall's push would spin it)
@@ -839,18 +854,24 @@ class Runtime:
             goal = self._patrol_goal(me)
         return wheel_speeds(pose, goal, obstacles, self.arena, cfg, speed=speed, arrive_m=arrive)
 
-    def _charger(self, me: tuple[float, float], robots: list[Seen]) -> tuple[tuple[float, float] | None, bool]:
+    def _charger(self, me: tuple[float, float], robots: list[Seen],
+                 t: float) -> tuple[tuple[float, float] | None, bool]:
         """Where to recharge, and whether the charger is free: the nearest charger no other robot in view stands
-        on, else a place `CHARGER_QUEUE_M` off the nearest one, on this robot's side, to wait for it
-        (pressing onto a taken charger boxes its robot in). (None, False) on a map without chargers."""
+        on (within `CHARGER_BUSY_M` and nearer to it than this one), else a place `CHARGER_QUEUE_M` off the
+        nearest, on this robot's side, to wait for it (pressing onto a taken charger boxes its robot in).
+        After `wait_s` of waiting any charger counts as free (its robot may be dead: better pushed than
+        waited for). (None, False) on a map without chargers."""
         if not self.arena.chargers:
             return None, False
         chargers = sorted(self.arena.chargers, key=lambda c: math.dist(c, me))
         for c in chargers:
-            if math.dist(me, c) <= CHARGER_BUSY_M or not any(
-                math.dist((s.x, s.y), c) <= CHARGER_BUSY_M for s in robots
-            ):
+            mine = math.dist(me, c)
+            if not any(math.dist((s.x, s.y), c) <= min(CHARGER_BUSY_M, mine) for s in robots):
+                self.queue_since = None
                 return c, True
+        self.queue_since = t if self.queue_since is None else self.queue_since
+        if t - self.queue_since > self.config.wait_s:
+            return chargers[0], True
         return self._stand_off(me, chargers[0], CHARGER_QUEUE_M), False
 
     def _unstick(self, pose, wheels: tuple[float, float], t: float, events: list[dict]) -> tuple[float, float]:

@@ -286,6 +286,7 @@ class Episode:
             for r in report.depleted:
                 self.log("battery_empty", robot=r)
                 self.depletions += 1
+                self.shown[r] = None  # dark from now on: no neighbour reads it in the next frame
             for g, kind in report.anomalies:
                 self.log("grain_anomaly", grain=g, kind=kind)
             for r in np.flatnonzero(w.charging & ~charging):

@@ -85,17 +85,23 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
             episode.close()
     metrics = [r.metrics for r in results]
     summary = metrics[0] if len(metrics) == 1 else {"runs": metrics}
+    video_error = None
     try:
         atomic_write_text(out / "events.jsonl", events_jsonl(results))
         plot_trajectories(results, out / "trajectories.png")
         if recorder is not None and recorder.images:
-            recorder.save(out / "episode.mp4", fps=2.0 * results[-1].config.camera_hz / 2)
+            try:
+                recorder.save(out / "episode.mp4", fps=2.0 * results[-1].config.camera_hz / 2)
+            except OutputError as err:  # the run is whole without its video: say so after metrics.json
+                video_error = err
         atomic_write_text(out / "metrics.json", json.dumps(summary, indent=2))  # last: it marks a whole run
     except OutputError as err:  # the episodes' results are not lost with the files
         raise OutputError(f"{err}; the metrics: {json.dumps(summary)}") from err
     finally:
         if recorder is not None:
             recorder.close()
+    if video_error is not None:
+        raise OutputError(f"{video_error} (metrics.json, events.jsonl and trajectories.png are written)")
     return results
 
 

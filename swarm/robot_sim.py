@@ -57,6 +57,7 @@ def run_robot(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
     from detectors.cli import mirror_filter_choice
+    from firmware.percept import Percept
     from swarm.cli import check_mode_options
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import Episode
@@ -94,7 +95,8 @@ def run_robot(args: argparse.Namespace) -> dict:
             else:
                 perception = episode.perception
                 percepts, _ = perception.perceive(episode.shown, episode.neutralised_by, episode.rng_perception)
-                percept = percepts[0] if not isinstance(percepts[0], Exception) else None
+                percept = percepts[0] if not isinstance(percepts[0], Exception) else (
+                    Percept(neutralised=0 in episode.neutralised_by))  # sees nothing, but a catch is a catch
                 record = robot.tick(percept)
             episode.neutralised_by = set()
             episode.shown[0] = record.shown

@@ -318,18 +318,19 @@ class World2D:
     def _free_point(self, rng: np.random.Generator, zone, clearance: float) -> tuple[float, float]:
         c = self.config
         x0, y0, x1, y1 = (zone.x0, zone.y0, zone.x1, zone.y1) if zone is not None else (0, 0, c.width_m, c.height_m)
+        best, best_gap = None, -math.inf
         for _ in range(500):
             m = LAYOUT_MARGIN_M
             pt = (float(rng.uniform(x0 + m, x1 - m)), float(rng.uniform(y0 + m, y1 - m)))
-            if all(math.dist(pt, g[:2]) > g[2] + 0.2 for g in self.grain) and (
-                zone is not None or all(math.dist(pt, r) > clearance for r in getattr(self, "robot_pos", []))
-            ):
+            gap = min((math.dist(pt, g[:2]) - g[2] - 0.2 for g in self.grain), default=math.inf)
+            if zone is None:
+                gap = min(gap, min((math.dist(pt, r) - clearance for r in getattr(self, "robot_pos", [])),
+                                   default=math.inf))
+            if gap > 0:
                 return pt
-        what = f"a robot in zone {zone.id} clear of the grain" if zone is not None else (
-            f"a rat {clearance:g} m from every robot and clear of the grain")
-        raise ConfigError(f"world: no room for {what} in 500 random tries ({c.robots} robots, {c.rats} rats, "
-                          f"{len(self.grain)} grain stacks in {c.width_m:g} × {c.height_m:g} m): use a larger "
-                          "arena, fewer robots, rats or stacks, or a placement")
+            if gap > best_gap:
+                best, best_gap = pt, gap
+        return best  # none clears everything: the try that came closest (a crowded arena; collisions push it clear)
 
     # -- dynamics ----------------------------------------------------------------------------
 

@@ -195,6 +195,35 @@ class TestTick:
         assert set(behaviours[:19]) == {Behaviour.PATROL}  # within handover_timeout_s (5 s) of the last sighting
         assert Behaviour.CHASE in behaviours[19:]  # nobody seen on it for longer: it chases itself
 
+    def test_a_rat_left_to_its_owner_does_not_hide_one_in_its_own_zone(self):
+        rt, sensors, _ = faulty()  # at (1.0, 1.5) in zone 0 (x < 1.5), facing +x
+        theirs, mine = Observation("rat", 0.0, 0.8), Observation("rat", math.pi / 2, 1.0)  # (1.8, 1.5), (1.0, 2.5)
+        owner = Observation("robot", 0.1, 1.1, message=Message(SignalType.CHASING, (0.0,) * 9))
+        assert rt.tick(Percept((theirs, owner))).behaviour == Behaviour.PATROL
+        sensors.t = 0.25
+        rec = rt.tick(Percept((theirs, mine)))
+        assert rec.behaviour == Behaviour.CHASE and rt.task.target == pytest.approx((1.0, 2.5))
+
+    def test_a_robot_beside_a_charger_but_not_on_it_leaves_it_free(self):
+        placement = Placement(robots=((1.5, 0.9, -math.pi / 2), (2.5, 2.5, 0.0)), battery=(0.05, 1.0))
+        world = World2D(WorldConfig(robots=2, rats=0, chargers=1, placement=placement), np.random.default_rng(0))
+        rt = Runtime(0, sim_hardware(world, 0, np.zeros((2, 2))), world.map, 0, RuntimeConfig(), "empathetic",
+                     Agent(AgentConfig()))
+        beside = Observation("robot", 0.25, 0.72, message=Message(SignalType.PATROLLING, (0.0,) * 9))  # ~0.18 m off
+        assert rt.tick(Percept((beside,))).wheels != (0.0, 0.0) and rt.queue_since is None
+
+    def test_after_wait_s_in_the_queue_it_goes_to_the_charger_anyway(self):
+        placement = Placement(robots=((1.5, 0.66, math.pi / 2), (2.5, 2.5, 0.0)), battery=(0.05, 1.0))
+        world = World2D(WorldConfig(robots=2, rats=0, chargers=1, placement=placement), np.random.default_rng(0))
+        rt = Runtime(0, sim_hardware(world, 0, np.zeros((2, 2))), world.map, 0, RuntimeConfig(), "empathetic",
+                     Agent(AgentConfig()))
+        on_it = Observation("robot", math.pi, 0.46, message=Message(SignalType.PATROLLING, (0.0,) * 9))
+        waited = []
+        while world.time_s < rt.config.wait_s + 0.5:  # its robot never leaves: dead, perhaps
+            waited.append(rt.tick(Percept((on_it,))).wheels == (0.0, 0.0))
+            world.time_s += 0.25
+        assert all(waited[:-2]) and rt.tick(Percept((on_it,))).wheels != (0.0, 0.0)
+
     def test_certain_grain_anomaly_is_reported(self):
         rt, *_ = robot()
         rec = rt.tick(Percept((Observation("grain", 0.0, 0.3),), (GrainReading(0.0, 0.3, 1.0),)))
@@ -345,24 +374,26 @@ class TestSensorFaults:
         rec = rt.tick(Percept())
         assert rec.t == 5.0 and faults(rec) == [{"event": "sensor_fault", "sensor": "clock", "value": repr(bad)}]
 
-    @pytest.mark.parametrize("glitch", [1e6, 15.1, -100.0])  # a spike, a jump past clock_jump_s, a reset
-    def test_a_clock_glitch_counts_as_no_time_and_time_goes_on(self, glitch):
+    @pytest.mark.parametrize("glitch, back", [
+        (1e6, 5.25),  # a spike, then the clock as it was
+        (15.1, 5.25),  # a jump past clock_jump_s, then as it was
+        (4.0, 5.25),  # a step back, then as it was (the runtime's time must not leap ahead)
+        (-100.0, -99.75),  # a reset: the clock runs on from its new zero
+        (1e300, 5.25),
+    ])
+    def test_a_clock_glitch_counts_as_no_time_and_time_goes_on(self, glitch, back):
         rt, sensors, _ = faulty(t=5.0)
         rt.tick(Percept())
         sensors.t = glitch
         rec = rt.tick(Percept())
         assert rec.t == 5.0 and faults(rec) == [{"event": "sensor_fault", "sensor": "clock", "value": repr(glitch)}]
-        back = 5.25 if glitch > 5.0 else glitch + 0.25  # a spike comes back; a reset clock runs on from its new zero
         sensors.t = back
         rec = rt.tick(Percept())
-        if glitch > 5.0:  # the step back from the spike is one more glitch
-            assert rec.t == 5.0 and len(faults(rec)) == 1
-            sensors.t = back + 0.25
-            rec = rt.tick(Percept())
         assert faults(rec) == [] and rec.t == pytest.approx(5.25)
         rt.escape_until = rec.t + 1.0  # timers set from the runtime's time expire as they should
         sensors.t += 1.5
-        assert rt.tick(Percept()).t > rt.escape_until
+        t = rt.tick(Percept()).t
+        assert t == pytest.approx(6.75) and t > rt.escape_until
 
     def test_clock_readings_are_the_runtime_time_while_it_does_not_glitch(self):
         rt, sensors, _ = faulty(t=0.0)

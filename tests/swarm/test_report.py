@@ -2,7 +2,10 @@
 
 import json
 
-from swarm.report import study_json
+import pytest
+
+from swarm.config import EpisodeConfig, WorldConfig
+from swarm.report import study_json, write_run
 
 
 def test_study_json_reads_back_with_one_run_per_line():
@@ -56,3 +59,18 @@ def test_the_video_panel_lists_every_robot_of_a_big_swarm():
         episode.close()
         recorder.close()
     assert recorder.images and recorder.images[-1].shape[0] == 240
+
+
+def test_a_video_that_cannot_be_written_leaves_the_rest_of_the_run(tmp_path, monkeypatch):
+    from ledcomm.errors import OutputError
+    from swarm.scene import VideoRecorder
+
+    def refuses(self, path, fps):
+        raise OutputError(f"{path}: OpenCV cannot open an MP4 writer here")
+
+    monkeypatch.setattr(VideoRecorder, "save", refuses)
+    cfg = EpisodeConfig(world=WorldConfig(robots=2, rats=1), duration_s=1.0)
+    with pytest.raises(OutputError, match=r"MP4 writer here \(metrics.json, events.jsonl and trajectories.png are "):
+        write_run([cfg], tmp_path / "run")
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["sim_time_s"] == 1.0
+    assert (tmp_path / "run" / "events.jsonl").is_file() and (tmp_path / "run" / "trajectories.png").is_file()

@@ -198,7 +198,14 @@ class TestLayout:
         for i, z in enumerate(a.zones):
             assert a.map.zone(z).contains(*a.robot_pos[i])
 
-    def test_no_room_is_an_error_not_a_robot_inside_the_grain(self):
-        with pytest.raises(ConfigError, match=r"world: no room for a (robot in zone \d+|rat) .* in 500 random tries"):
-            World2D(WorldConfig(robots=64, rats=64, width_m=4.0, height_m=4.0, grain_stacks=20),
-                    np.random.default_rng(0))
+    @pytest.mark.parametrize("seed", range(4))
+    def test_a_crowded_layout_places_each_body_where_it_comes_closest_to_clear(self, seed):
+        """64 robots and 64 rats in 4 m: no try clears every stack and robot, so the best one is taken, never a
+        point inside a stack (the last try was, before)."""
+        w = World2D(WorldConfig(robots=64, rats=64), np.random.default_rng(seed))
+        r = w.config.robot_radius_m
+        for x, y in w.robot_pos:
+            assert all(math.dist((x, y), g[:2]) > g[2] for g in w.grain)  # its centre outside every stack
+        run(w, [[0.0, 0.0]] * 64, 0.1)
+        for x, y in w.robot_pos:
+            assert all(math.dist((x, y), g[:2]) - g[2] - r > -0.01 for g in w.grain)
