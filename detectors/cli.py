@@ -37,7 +37,8 @@ def _positive(kind):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") from None
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
         if not value > 0 or value == math.inf:  # NaN fails the first test
             raise argparse.ArgumentTypeError(f"must be {'' if kind is int else 'a finite number '}> 0, got {text}")
         return value

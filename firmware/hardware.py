@@ -51,7 +51,7 @@ class Battery(Protocol):
         ...
 
     def charging(self) -> bool:
-        """True while the robot sits on a charger and charges."""
+        """True while the robot sits on a working charger (a full battery there stays full)."""
         ...
 
 
