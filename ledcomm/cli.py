@@ -209,8 +209,9 @@ def run_encode(args: argparse.Namespace) -> int:
             raise UsageError(f"{signal.cli_name} carries a state: use --state, not --arg")
         message = Message(signal, _parse_state(args.state or "", args.quantize))
     else:
-        if args.state is not None:
-            raise UsageError(f"{signal.cli_name} carries an argument: use --arg, not --state")
+        if args.state is not None or args.quantize:
+            flag = "--state" if args.state is not None else "--quantize"
+            raise UsageError(f"{signal.cli_name} carries an argument: use --arg, not {flag}")
         if args.arg is None:
             raise UsageError(f"{signal.cli_name} needs --arg in 0..{signal.arg_count - 1}")
         message = Message(signal, arg=args.arg)

@@ -44,3 +44,8 @@ class TestEncodeQuantize:
     def test_it_rounds_only_values_in_the_unit_interval(self, capsys, state, message):
         code, _, err = encode(capsys, "--state", state, "--quantize")
         assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_quantize_with_an_argument_signal_is_refused(capsys):
+    assert main(["encode", "--signal", "inactive", "--arg", "1", "--quantize"]) == 2
+    assert "inactive carries an argument: use --arg, not --quantize" in capsys.readouterr().err
