@@ -34,8 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="nominal", metavar="NAME|FILE.yaml",
                         help="render preset (nominal, hard) or a YAML config file (default: nominal)")
     parser.add_argument("--workers", type=int, default=1, metavar="K",
-                        help="rendering processes (default: 1); labels are identical for any K, images but for a rare "
-                             "pixel one level off (README)")
+                        help="rendering processes (default: 1); files are identical for any K")
     parser.add_argument("--split", type=float, default=0.9, metavar="F",
                         help="share of images that go to train, in (0, 1] (default: 0.9)")
     parser.add_argument("--overwrite", action="store_true",

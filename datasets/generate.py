@@ -92,8 +92,7 @@ class DatasetSpec:
         return range(shard * shard_size, min((shard + 1) * shard_size, self.n_images))
 
     def identity(self) -> dict:
-        """The JSON-ready spec stored in the card: two datasets with equal identities hold the same labels and
-        images (but for a rare pixel one level off: see `datasets.manifest`)."""
+        """The JSON-ready spec stored in the card: two datasets with equal identities are byte-identical."""
         return json.loads(json.dumps({
             "generator": generator_versions(),
             "format_version": FORMAT_VERSION,

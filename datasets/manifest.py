@@ -5,9 +5,8 @@ Layout of the card:
 * `format`, `format_version` — this file's own format.
 * `spec` — everything that determines the content: generator (ledcomm version and the
   versions of the libraries that change pixels), seed, image count, train fraction, the
-  full render configuration and the crop geometry. Two folders with equal specs hold the
-  same labels and, but for a rare pixel one level off (pybullet's renderer keeps state between
-  renders, see the README), byte-identical images (`path` in `data.yaml` is absolute).
+  full render configuration and the crop geometry. Two folders with equal specs hold
+  byte-identical files (except the absolute `path` in `data.yaml`).
 * `preset` — the name or file the configuration came from (informative).
 * `classes`, `counts`, `histograms` — class order, counts per split, histograms of
   classes, row symbols and of the conditions that made the crops and images.

@@ -155,9 +155,8 @@ def render_sample(seed: int, config: RenderConfig) -> Sample:
     messages or raw frames with off rows, some dead LEDs, and per-frame sensor effects.
 
     Args:
-        seed: any int; the sample is a function of (seed, config), but for a rare pixel one
-            level off that depends on what this process rendered before (pybullet's
-            TinyRenderer keeps state between renders that `World` does not fully reset).
+        seed: any int; the sample is a pure function of (seed, config), whatever this
+            process rendered before (see `World._raw_render`).
         config: the render configuration.
 
     Returns:

@@ -212,7 +212,6 @@ class World:
         self.grain: list[int] = []
         self.chargers: list[int] = []
         self.timings = RenderTimings()
-        self._camera_calls = 0  # getCameraImage calls on this client (see `_raw_render`)
         self._build_arena(rng)
         self.lighting = draw_lighting(config, rng)
 
@@ -621,17 +620,17 @@ class World:
     def _raw_render(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """`raw_render` plus the CPU seconds `getCameraImage` itself took.
 
-        pybullet's TinyRenderer alternates between two states from one call to the next: the
-        same scene comes out a unit off in a few pixels on every other call. So every image is
-        taken on an even call, after a 1×1 one where needed (~2 ms against ~20–40 ms): an image
-        is then the same whatever this process rendered before it (a resumed dataset, another
-        split over render workers).
+        pybullet's TinyRenderer renormalises a body's vertex normals in place each time it
+        shades it (`Model::normal` calls `normalize()` on the stored normal), and some float
+        normals flip between two values under that: a body's shading depends on how many
+        renders it took part in. Bodies hidden with alpha 0 are skipped, so that count differs
+        between bodies and with the process's history. Each image is therefore followed by a
+        1×1 render of the same scene (same shadow flag: the shadow pass shades every body,
+        hidden ones included): every body is shaded an even number of times per image, so its
+        normals are back to their build-time values before the next one (~2 ms), and an image
+        is the same whatever this process rendered before it.
         """
         light = self.lighting
-        if self._camera_calls % 2:
-            pb.getCameraImage(1, 1, renderer=pb.ER_TINY_RENDERER, physicsClientId=self.client)
-            self._camera_calls += 1
-        self._camera_calls += 1
         start = time.process_time()
         amb = 1.0 - light.diffuse
         _, _, rgba, depth, seg = pb.getCameraImage(
@@ -651,6 +650,7 @@ class World:
             physicsClientId=self.client,
         )
         seconds = time.process_time() - start
+        pb.getCameraImage(1, 1, renderer=pb.ER_TINY_RENDERER, shadow=int(light.shadow), physicsClientId=self.client)
         rgb = cv2.cvtColor(np.asarray(rgba, np.uint8).reshape(camera.height, camera.width, 4), cv2.COLOR_RGBA2RGB)
         depth = depth_from_buffer(np.asarray(depth).reshape(camera.height, camera.width), camera.near, camera.far)
         return rgb, depth, np.asarray(seg, np.int32).reshape(camera.height, camera.width), seconds

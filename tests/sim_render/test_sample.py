@@ -38,6 +38,22 @@ class TestDeterminism:
         b = render_sample(3, tiny)
         assert a.image.tobytes() == b.image.tobytes()
 
+    def test_a_body_shown_after_being_hidden_shades_as_in_a_fresh_world(self) -> None:
+        """Seed 7's sample 20 after sample 19: a robot hidden since the world was built is shown; TinyRenderer
+        renormalises a body's normals each time it shades it, so its pixels used to depend on how many renders
+        it took part in (one pixel one level off here)."""
+        from datasets.seeds import sample_seed
+        from sim_render.config import load_config
+
+        nominal = load_config("nominal")
+        key = (nominal.arena, nominal.scene.geometries)
+        if key in sample_module._WORLDS:
+            sample_module._WORLDS.pop(key).world.close()
+        fresh = render_sample(sample_seed(7, 20), nominal).image
+        sample_module._WORLDS.pop(key).world.close()
+        render_sample(sample_seed(7, 19), nominal)
+        assert render_sample(sample_seed(7, 20), nominal).image.tobytes() == fresh.tobytes()
+
     def test_other_seed_other_image(self, tiny: RenderConfig) -> None:
         assert render_sample(1, tiny).image.tobytes() != render_sample(2, tiny).image.tobytes()
 
