@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from detectors.types import ImageError, Observation, is_integer
+from detectors.types import ImageError, Observation
 from ledcomm.errors import ConfigError
 from ledcomm.frame import LedFrame, as_frame
 from ledcomm.palette import PALETTE
+from ledcomm.values import is_integer
 
 _KIND_COLOURS = {"robot": (255, 255, 255), "rat": (255, 80, 80), "grain": (230, 200, 60), "charger": (80, 200, 255)}
 

@@ -23,10 +23,11 @@ import numpy as np
 from datasets.crops import CropGeometry, complete_clipped_box, cut_edges
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
-from detectors.types import OBSERVATION_KINDS, Detection, Observation, is_integer, is_real, overlaps_frame
+from detectors.types import OBSERVATION_KINDS, Detection, Observation, overlaps_frame
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, DecodeError, WeightsError
 from ledcomm.frame import LedFrame
+from ledcomm.values import is_integer, is_real
 from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
 
 CUT_TOWER_ASPECT = 0.5

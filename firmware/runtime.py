@@ -22,7 +22,7 @@ import numpy as np
 
 from agent.fuzzify import Readings
 from agent.state import FuzzyState
-from detectors.types import Observation, is_real
+from detectors.types import Observation
 from firmware.behaviours import Behaviour, encircle_point, patrol_waypoints, wheel_speeds, wrap
 from firmware.config import ArenaMap, RuntimeConfig
 from firmware.hardware import Hardware
@@ -32,6 +32,7 @@ from ledcomm.errors import ConfigError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.message import Message, SignalType
 from ledcomm.palette import Symbol
+from ledcomm.values import is_real
 
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
 

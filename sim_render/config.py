@@ -26,7 +26,7 @@ PRESET_DIR = Path(__file__).with_name("presets")
 
 def _check_range(where: str, value: Any, low: float, high: float = math.inf) -> Range:
     """Validate a `(low, high)` pair inside the allowed bounds; return it as floats."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if is_number(value):
         value = (value, value)
     if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(is_number(v) for v in value):
         raise ConfigError(f"{where}: expected a range [low, high] of two numbers, got {value!r}")  # "12" is no range

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from firmware.config import RuntimeConfig, check_range
+from firmware.config import RuntimeConfig, check_count, check_range
 from ledcomm.cores import available_cores
 from ledcomm.errors import ConfigError, document_fields
 
@@ -215,10 +215,8 @@ class WorldConfig:
 
     def __post_init__(self) -> None:
         o = "world"
-        check_range(o, "robots", self.robots, 1, 64)
-        check_range(o, "rats", self.rats, 0, 64)
-        if not isinstance(self.robots, int) or not isinstance(self.rats, int):
-            raise ConfigError("world.robots and world.rats must be integers")
+        object.__setattr__(self, "robots", check_count(o, "robots", self.robots, 1, 64))
+        object.__setattr__(self, "rats", check_count(o, "rats", self.rats, 0, 64))
         side = 3.0 if self.robots <= 5 else 4.0
         # which sides were left to the robot count (not a field: `with_overrides` reads it, `replace` drops it)
         object.__setattr__(self, "_auto_sides", (self.width_m is None, self.height_m is None))
