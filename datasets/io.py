@@ -1,19 +1,20 @@
-"""Atomic file writes: every file appears complete or not at all.
+"""The dataset's files: atomic writes that return the SHA-256 the manifest records, PNGs, JSON forms.
 
-A file is written to a temporary name in its own folder (`.NAME.PID.tmp`) and moved into
-place with `os.replace`, which is atomic on POSIX. A process killed at any moment
-leaves at most a stray temporary file, which `remove_temp_files` clears on the next run.
-Files are not fsync'ed: this protects against a killed process, not against power loss.
+Files are written with `ledcomm.atomic` (a temporary name beside the target, `.NAME.XXXX.tmp`,
+then `os.replace`), so every file appears complete or not at all. A process killed at any
+moment leaves at most a stray temporary file, which `remove_temp_files` clears on the next
+run. Files are not fsync'ed: this protects against a killed process, not against power loss.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
+
+from ledcomm import atomic
 
 TEMP_SUFFIX = ".tmp"
 PNG_COMPRESSION = 3
@@ -35,16 +36,8 @@ def sha256_file(path: Path) -> str:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> str:
-    """Write `data` to `path` atomically; returns its SHA-256."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}{TEMP_SUFFIX}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write `data` to `path` atomically (`ledcomm.atomic`); returns its SHA-256."""
+    atomic.atomic_write_bytes(path, data)
     return sha256_bytes(data)
 
 
@@ -57,12 +50,12 @@ class AtomicTextFile:
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self.tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}{TEMP_SUFFIX}")
         self.sha256 = ""
         self._digest = hashlib.sha256()
 
     def __enter__(self) -> AtomicTextFile:
-        self._file = open(self.tmp, "wb")  # noqa: SIM115 - closed in __exit__
+        self._place = atomic.atomic_path(self.path)
+        self._file = open(self._place.__enter__(), "wb")  # noqa: SIM115 - closed in __exit__
         return self
 
     def write(self, text: str) -> None:
@@ -72,11 +65,9 @@ class AtomicTextFile:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self._file.close()
-        if exc_type is not None:
-            self.tmp.unlink(missing_ok=True)
-            return
-        os.replace(self.tmp, self.path)
-        self.sha256 = self._digest.hexdigest()
+        self._place.__exit__(exc_type, exc, tb)
+        if exc_type is None:
+            self.sha256 = self._digest.hexdigest()
 
 
 def atomic_write_text(path: Path, text: str) -> str:
