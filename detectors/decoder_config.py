@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
+from detectors.safetensors_io import config_inside
 from ledcomm.errors import ConfigError, WeightsError
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
@@ -122,7 +123,7 @@ def read_config(weights: Path) -> DecoderConfig:
     weights = Path(weights)
     if not weights.is_file():  # before its config: the JSON beside a missing file is not what is missing
         raise WeightsError(f"decoder weights {weights} " + ("is a folder" if weights.is_dir() else "not found"))
-    inside = _config_inside(weights)
+    inside = config_inside(weights, "decoder weights")
     if inside is not None:
         return DecoderConfig.from_json(inside)
     path = config_path(weights)
@@ -133,29 +134,3 @@ def read_config(weights: Path) -> DecoderConfig:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise WeightsError(f"decoder config {path} is not valid JSON: {err}") from None
     return DecoderConfig.from_json(data)
-
-
-def _config_inside(weights: Path) -> dict | None:
-    """The config a `.safetensors` file carries in its metadata, or None (none there, or not a `.safetensors` file).
-
-    Raises:
-        WeightsError: a `.safetensors` file that is truncated or not safetensors, or whose config is not JSON.
-    """
-    if weights.suffix != ".safetensors" or not weights.is_file():
-        return None
-    from safetensors import SafetensorError, safe_open
-
-    try:
-        with safe_open(str(weights), framework="pt") as fh:
-            text = (fh.metadata() or {}).get("config")
-    except (SafetensorError, OSError, ValueError) as err:
-        raise WeightsError(f"decoder weights {weights} are truncated or not safetensors: {err}") from None
-    if text is None:
-        return None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise WeightsError(f"decoder weights {weights}: the config inside is not valid JSON: {err}") from None
-    if not isinstance(data, dict):
-        raise WeightsError(f"decoder weights {weights}: the config inside is not a JSON object")
-    return data

@@ -8,8 +8,8 @@ real or mirror image from the renders' ground truth (`mirror_labels`); it looks 
 cut with a margin and scaled to a small square, and boxes it takes for mirror images with
 probability >= `tau` are dropped (`MirrorFilter.keep`, `FilteredDetector`).
 
-Weights: safetensors (torch) or ONNX (`export_mirror_onnx`; ONNX Runtime, no torch), with a JSON
-config beside them (`x.safetensors` / `x.onnx` → `x.json`).
+Weights: safetensors (torch; the config inside, in the metadata) or ONNX (`export_mirror_onnx`; ONNX
+Runtime, no torch), with a JSON config beside them (`x.safetensors` / `x.onnx` → `x.json`).
 
 `ledcomm train-mirror-filter` trains one. The shipped one (`detectors/weights/mirror.*`) stands behind
 the shipped detector by default (`detectors.shipped.load_default_detector`), so the pipeline,
@@ -195,13 +195,14 @@ class MirrorFilter:
         return out
 
     def save(self, path: Path) -> Path:
-        """Weights to `path` (safetensors) and the config beside it, each written atomically."""
+        """Weights to `path` (safetensors, the config in its metadata: the file alone is always whole) and
+        the config beside it (for people and the ONNX export), each written atomically."""
         from detectors.safetensors_io import state_bytes
 
         path = Path(path)
-        atomic_write_bytes(path, state_bytes(self.net.state_dict()))
-        atomic_write_text(config_path(path), json.dumps(
-            {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self.config)}, indent=2) + "\n")
+        doc = {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self.config)}
+        atomic_write_bytes(path, state_bytes(self.net.state_dict(), {"config": json.dumps(doc, sort_keys=True)}))
+        atomic_write_text(config_path(path), json.dumps(doc, indent=2) + "\n")
         return path
 
 
@@ -277,23 +278,25 @@ class FilteredDetector(Detector):
 
 def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
     """A `MirrorFilter` from safetensors (torch) or ONNX (`OnnxMirrorFilter`, ONNX Runtime with `threads`),
-    with the JSON config beside it.
+    with the config a `.safetensors` file carries inside, else the JSON beside it (`.onnx` files, older weights).
 
     Raises:
         WeightsError: a missing, truncated or foreign file, or tensors that do not fit the config.
     """
-    from detectors.safetensors_io import load_state
+    from detectors.safetensors_io import config_inside, load_state
 
     path = Path(path)
     if not path.is_file():
         raise WeightsError(f"mirror filter weights {path} not found")
-    cfg_file = config_path(path)
-    try:
-        doc = json.loads(cfg_file.read_text())
-    except FileNotFoundError:
-        raise WeightsError(f"mirror filter config {cfg_file} not found (it must sit beside {path.name})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise WeightsError(f"mirror filter config {cfg_file} is not valid JSON: {err}") from None
+    doc = config_inside(path, "mirror filter weights")
+    cfg_file = path if doc is not None else config_path(path)
+    if doc is None:
+        try:
+            doc = json.loads(cfg_file.read_text())
+        except FileNotFoundError:
+            raise WeightsError(f"mirror filter config {cfg_file} not found (it must sit beside {path.name})") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise WeightsError(f"mirror filter config {cfg_file} is not valid JSON: {err}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise WeightsError(f"{cfg_file} is not a mirror filter config (format {FORMAT!r})")
     if doc.get("format_version") != FORMAT_VERSION:

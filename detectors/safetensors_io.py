@@ -1,5 +1,6 @@
 """A torch network's weights as safetensors, one way for every network we ship (decoder, mirror filter):
-`state_bytes` writes them (the same bytes for the same tensors), `load_state` reads them back."""
+`state_bytes` writes them (the same bytes for the same tensors, the network's config in the metadata,
+so weights and config are replaced together), `load_state` reads them back, `config_inside` their config."""
 
 from __future__ import annotations
 
@@ -60,3 +61,36 @@ def load_state(net, path: Path, what: str):
             raise WeightsError(f"{what} {path}: tensor {name} holds NaN or infinite values (a diverged training?)")
     net.load_state_dict(state)
     return net.eval()
+
+
+def config_inside(weights: Path, what: str) -> dict | None:
+    """The config a `.safetensors` file carries in its metadata (key "config"), or None (none there, or
+    not a `.safetensors` file: `.onnx` files and older weights keep theirs in the JSON beside them).
+
+    Args:
+        weights: the weights file.
+        what: how errors name the file, e.g. "decoder weights".
+
+    Raises:
+        WeightsError: a `.safetensors` file that is truncated or not safetensors, or whose config is not a
+            JSON object.
+    """
+    weights = Path(weights)
+    if weights.suffix != ".safetensors" or not weights.is_file():
+        return None
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(weights), framework="pt") as fh:
+            text = (fh.metadata() or {}).get("config")
+    except (SafetensorError, OSError, ValueError) as err:
+        raise WeightsError(f"{what} {weights} are truncated or not safetensors: {err}") from None
+    if text is None:
+        return None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise WeightsError(f"{what} {weights}: the config inside is not valid JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise WeightsError(f"{what} {weights}: the config inside is not a JSON object")
+    return data

@@ -19,6 +19,7 @@ from detectors.mirror_filter import (
     train_mirror_filter,
     training_boxes,
 )
+from detectors.safetensors_io import state_bytes
 from detectors.scoring import ImageTruth
 from ledcomm.errors import ConfigError, WeightsError
 from sim_render.classes import GRAIN, LED_TOWER, RAT, ROBOT
@@ -127,8 +128,8 @@ class TestWeights:
         cut.with_suffix(".json").write_text(path.with_suffix(".json").read_text())
         with pytest.raises(WeightsError, match="truncated"):
             load_mirror_filter(cut)
-        alone = tmp_path / "alone.safetensors"
-        alone.write_bytes(path.read_bytes())
+        alone = tmp_path / "alone.safetensors"  # weights written before the config went inside them
+        alone.write_bytes(state_bytes(load_mirror_filter(path).net.state_dict()))
         with pytest.raises(WeightsError, match="config .* not found"):
             load_mirror_filter(alone)
         alone.with_suffix(".json").write_text(json.dumps({"format": "ledcomm-led-decoder"}))
@@ -141,6 +142,21 @@ class TestWeights:
         alone.with_suffix(".json").write_text(json.dumps({**doc, "tau": 3}))
         with pytest.raises(WeightsError, match="tau"):
             load_mirror_filter(alone)
+
+
+    def test_weights_carry_their_config(self, trained, tmp_path):
+        """A run killed between writing the weights and their JSON leaves weights that load with their own config."""
+        mirror, _, path = trained
+        alone = tmp_path / "alone.safetensors"
+        alone.write_bytes(path.read_bytes())
+        assert load_mirror_filter(alone).config == mirror.config
+        doc = json.loads(path.with_suffix(".json").read_text())
+        alone.with_suffix(".json").write_text(json.dumps({**doc, "width": 8, "tau": 0.9}))  # an older run's
+        assert load_mirror_filter(alone).config == mirror.config
+        cut = tmp_path / "cut.safetensors"
+        cut.write_bytes(path.read_bytes()[:-40])
+        with pytest.raises(WeightsError, match="truncated"):
+            load_mirror_filter(cut)
 
 
 class TestOnnx:
