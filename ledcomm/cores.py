@@ -23,11 +23,37 @@ def available_cores() -> int:
     return max(1, cores)
 
 
+PR_SET_PDEATHSIG = 1
+"""Linux prctl option: the signal the kernel sends this process when its parent dies."""
+
+
 def worker_process_init() -> None:
     """What a worker process does first: leave Ctrl-C to the parent (which stops the pool and says
-    "interrupted" once, instead of each worker printing a traceback) and run OpenCV on one thread
-    (the workers are the parallelism)."""
+    "interrupted" once, instead of each worker printing a traceback), die with the parent, and run
+    OpenCV on one thread (the workers are the parallelism)."""
     import cv2
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
     cv2.setNumThreads(1)
+
+
+def die_with_parent() -> None:
+    """Have the kernel stop this process (SIGTERM) when its parent dies (Linux; elsewhere nothing).
+
+    A parent killed with SIGKILL cannot stop its pool: without this, its workers would finish the
+    task in hand (seconds to minutes of a core) and then fail on the closed pipe. A multiprocessing
+    worker whose parent died before this call exits at once.
+    """
+    import ctypes
+    import multiprocessing
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+            return
+    except (OSError, AttributeError):  # not Linux
+        return
+    parent = multiprocessing.parent_process()
+    if parent is not None and os.getppid() != parent.pid:
+        os._exit(1)

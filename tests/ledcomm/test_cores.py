@@ -23,7 +23,6 @@ class TestAvailableCores:
         assert cores.available_cores() == 16
 
 
-
 def test_pool_workers_leave_ctrl_c_to_the_parent():
     import multiprocessing
     import signal
@@ -33,3 +32,48 @@ def test_pool_workers_leave_ctrl_c_to_the_parent():
     with multiprocessing.get_context("spawn").Pool(1, initializer=worker_process_init) as pool:
         # a worker ignores SIGINT, so it prints no KeyboardInterrupt traceback of its own
         assert pool.apply(signal.getsignal, (signal.SIGINT,)) == signal.SIG_IGN
+
+
+PARENT = """
+import multiprocessing, sys, time
+from ledcomm.cores import worker_process_init
+
+if __name__ == "__main__":
+    with multiprocessing.get_context("spawn").Pool(2, initializer=worker_process_init) as pool:
+        pool.map_async(time.sleep, [60, 60])
+        time.sleep(1.5)
+        print(" ".join(str(p.pid) for p in multiprocessing.active_children() if "Pool" in p.name), flush=True)
+        time.sleep(60)
+"""
+
+
+def test_pool_workers_die_with_a_killed_parent(tmp_path):
+    """A parent killed with SIGKILL cannot stop its pool: its workers, busy for a minute, stop within seconds."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        workers = [int(pid) for pid in parent.stdout.readline().split()]
+        assert len(workers) == 2 and all(_alive(pid) for pid in workers)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 10
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in workers)
+    finally:
+        parent.kill()
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
