@@ -192,6 +192,9 @@ class RuntimeConfig:
             (the initial knowledge must fit).
         clock_jump_s: a clock reading this far past the last one (or any step back) is a
             glitch: a sensor fault that counts as no time, seconds (> the control period).
+        gauge_lost_s: a battery gauge without a good reading this long counts as lost: the robot
+            takes its battery for empty-but-alive (it goes to a charger and waits there for the gauge),
+            seconds.
     """
 
     radius_m: float = 0.0745
@@ -216,6 +219,7 @@ class RuntimeConfig:
     search_s: float = 8.0
     memory: int = 64
     clock_jump_s: float = 10.0
+    gauge_lost_s: float = 20.0
 
     def __post_init__(self) -> None:
         o = "runtime"
@@ -237,6 +241,7 @@ class RuntimeConfig:
         check_range(o, "grain_certain", self.grain_certain, 0.5, 1.0, open_lo=True)
         check_count(o, "memory", self.memory, 6, 100000)
         check_range(o, "clock_jump_s", self.clock_jump_s, 0.0, 3600.0, open_lo=True)
+        check_range(o, "gauge_lost_s", self.gauge_lost_s, 0.0, 3600.0, open_lo=True)
 
     @classmethod
     def from_dict(cls, data: dict) -> RuntimeConfig:

@@ -192,6 +192,8 @@ class Runtime:
         self.task = _Task()
         self.dead = False
         self.empty_reads = 0  # zero battery readings in a row
+        self.gauge_read_t: float | None = None  # time of the last good battery reading
+        self.gauge_lost = False  # no good battery reading for `gauge_lost_s`
         self.good: dict[str, object] = {}  # sensor → its last good reading
         self.clock_raw: float | None = None  # the last good clock reading
         self.clock_pending: float | None = None  # the last glitch reading (a reset, if the next agrees)
@@ -280,6 +282,7 @@ class Runtime:
         else:
             self.empty_reads = 0
             battery = self._checked("battery", level, ok, events)
+        battery = self._gauge(battery, ok, t, events)
         raw = _read(self.hw.odometry.pose)
         ok = isinstance(raw, (tuple, list)) and len(raw) == 3
         ok = ok and is_real(raw[0]) and is_real(raw[1]) and is_real(raw[2])
@@ -300,6 +303,27 @@ class Runtime:
             self._read_arguments(robots, pose, t, events)
         self._ctx = (t, battery, percept, pose, seen, robots, rats, events)
         return self._readings(robots, rats, battery, t)
+
+    def _gauge(self, battery: float | None, ok: bool, t: float | None, events: list[dict]) -> float | None:
+        """The battery level to act on. A gauge with no good reading for `gauge_lost_s` is lost (a
+        `gauge_lost` event, once): the last good level may be far too high, and a robot that runs its
+        battery empty in the field has to be fetched, so the level counts as 0 (critical: the robot
+        goes to a charger, shows low battery, and waits there) until a good reading comes again (a
+        `gauge_back` event)."""
+        if t is None or battery is None:
+            return battery
+        if ok:
+            self.gauge_read_t = t
+            if self.gauge_lost:
+                self.gauge_lost = False
+                events.append({"event": "gauge_back", "level": battery})
+            return battery
+        if self.gauge_read_t is None:  # its good readings came while the clock failed: count from now
+            self.gauge_read_t = t
+        if not self.gauge_lost and t - self.gauge_read_t >= self.config.gauge_lost_s:
+            self.gauge_lost = True
+            events.append({"event": "gauge_lost", "last_level": battery, "since_s": t - self.gauge_read_t})
+        return 0.0 if self.gauge_lost else battery
 
     def _time(self, now, events: list[dict]) -> float | None:
         """The runtime's time from a clock reading: the clock's, less every step no clock takes.

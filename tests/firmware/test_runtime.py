@@ -360,6 +360,25 @@ class TestSensorFaults:
         assert faults(rec) == [{"event": "sensor_fault", "sensor": "battery", "value": repr(bad)}]
         assert rec.state == good.state and rec.behaviour == Behaviour.PATROL and not rt.dead
 
+    def test_a_gauge_lost_for_long_sends_the_robot_to_charge_until_it_reads_again(self):
+        rt, sensors, _ = faulty(battery=0.8, t=0.0)
+        rt.tick(Percept())
+        sensors.battery = math.nan  # the gauge stops answering: the last level (0.8) stands in for a while
+        events = []
+        for k in range(1, 90):  # 0.25 s ticks, 22 s
+            sensors.t = 0.25 * k
+            rec = rt.tick(Percept())
+            events += rec.events
+            if sensors.t < rt.config.gauge_lost_s:
+                assert rec.behaviour == Behaviour.PATROL and not rt.gauge_lost
+        lost = [e for e in events if e["event"] == "gauge_lost"]
+        assert lost == [{"event": "gauge_lost", "last_level": 0.8, "since_s": rt.config.gauge_lost_s}]
+        assert rec.behaviour == Behaviour.RECHARGE and not rt.dead
+        sensors.battery, sensors.t = 0.8, sensors.t + 0.25  # it reads again: the robot believes it
+        rec = rt.tick(Percept())
+        assert [e for e in rec.events if e["event"] == "gauge_back"] == [{"event": "gauge_back", "level": 0.8}]
+        assert not rt.gauge_lost
+
     def test_bad_battery_with_no_good_level_stops_the_wheels(self):
         rt, _, commands = faulty(battery=math.nan)
         rec = rt.tick(Percept())
