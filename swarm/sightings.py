@@ -377,7 +377,8 @@ class RatSightings:
 
 
 def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
-            mirror_filter: str | None = "shipped", progress: bool = False) -> RatSightings:
+            mirror_filter: str | None = "shipped", progress: bool = False,
+            resume: str | Path | None = None) -> RatSightings:
     """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a table.
 
     Policies alternate with the seed (empathetic on even seeds), so both policies' ways of
@@ -389,6 +390,11 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
         detector, decoder: camera mode's weights (None: the shipped ones).
         mirror_filter: the mirror-image filter behind the detector (`EpisodeConfig.mirror_filter`).
         progress: show a progress bar over the episodes.
+        resume: a file that keeps each finished episode's counts (rewritten atomically after each
+            one), so a killed run goes on where it stopped; the caller removes it when done.
+
+    Raises:
+        ConfigError: no seeds, or a `resume` file from other settings (weights, duration), named.
     """
     from tqdm import tqdm
 
@@ -399,17 +405,55 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
 
     if not seeds:
         raise ConfigError("rat sightings: measure needs at least one seed")
-    docs = []
-    for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
-        policy = "empathetic" if seed % 2 == 0 else "egoistic"
-        cfg = EpisodeConfig(mode="camera", policy=policy, seed=int(seed), duration_s=duration_s,
-                            detector=detector, decoder=decoder, mirror_filter=mirror_filter)
-        docs.append(run_episode(cfg).metrics["rat_sightings"])
     weights = Path(detector) if detector else DETECTOR_ONNX
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
               f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, mirror filter {mirror_filter or 'none'}, "
               f"decoder {decoder or 'shipped cnn'}")
-    return RatSightings.from_counts(SightingCounts.total(docs), source)
+    settings = {"duration_s": duration_s, "detector": _identity(weights), "decoder": _identity(decoder),
+                "mirror_filter": _identity(mirror_filter)}
+    done = _finished_episodes(Path(resume), settings) if resume else {}
+    for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
+        if str(seed) in done:
+            continue
+        policy = "empathetic" if seed % 2 == 0 else "egoistic"
+        cfg = EpisodeConfig(mode="camera", policy=policy, seed=int(seed), duration_s=duration_s,
+                            detector=detector, decoder=decoder, mirror_filter=mirror_filter)
+        done[str(seed)] = run_episode(cfg).metrics["rat_sightings"]
+        if resume:
+            atomic_write_text(resume, json.dumps({"format": PARTIAL_FORMAT, "settings": settings,
+                                                  "episodes": done}) + "\n")
+    return RatSightings.from_counts(SightingCounts.total([done[str(seed)] for seed in seeds]), source)
+
+
+PARTIAL_FORMAT = "swarm.rat_sightings.episodes"
+"""Format of `measure`'s resume file: the settings and each finished episode's counts."""
+
+
+def _identity(weights: str | Path | None) -> str | None:
+    """How a resume file names weights: a name ("shipped", "cnn") as it is, a file by its SHA-256."""
+    from datasets.io import sha256_file
+
+    if weights is None or not Path(weights).is_file():
+        return None if weights is None else str(weights)
+    return f"{Path(weights).name} sha256 {sha256_file(Path(weights))}"
+
+
+def _finished_episodes(path: Path, settings: dict) -> dict[str, dict]:
+    """The episodes a resume file holds (none when there is no file).
+
+    Raises:
+        ConfigError: the file is not a resume file, or was made with other settings (named).
+    """
+    if not path.exists():
+        return {}
+    doc = load_json_mapping(path, "rat sightings resume file")
+    if doc.get("format") != PARTIAL_FORMAT or not isinstance(doc.get("episodes"), dict):
+        raise ConfigError(f"{path}: not a rat sightings resume file; remove it to start afresh")
+    differ = [k for k in settings if doc.get("settings", {}).get(k) != settings[k]]
+    if differ:
+        raise ConfigError(f"{path} holds episodes measured with other {', '.join(differ)}; remove it or run with "
+                          f"the same settings")
+    return doc["episodes"]
 
 
 def sightings_table(table: RatSightings) -> str:
@@ -441,6 +485,11 @@ def _seeds(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"seeds {text!r}: expected FIRST-LAST or a comma list") from None
 
 
+def resume_path(out: Path) -> Path:
+    """Where the command keeps its finished episodes until it has written `out`: `.NAME.episodes.json` beside it."""
+    return Path(out).with_name(f".{Path(out).name}.episodes.json")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from ledcomm.atomic import output_path
 
@@ -449,7 +498,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Measure in camera mode how often the detector spots a rat in view (by distance and "
                     "bearing), how long its misses last and how far off it takes a rat, and write the "
                     "rat_sightings.json channel mode draws its rat sightings from.")
-    parser.add_argument("--out", type=output_path, required=True, help="rat_sightings.json to write (atomically)")
+    parser.add_argument("--out", type=output_path, required=True,
+                        help="rat_sightings.json to write (atomically); a killed run started again with the same "
+                             "--out and settings goes on from its last finished episode")
     parser.add_argument("--seeds", type=_seeds, default=list(MEASURE_SEEDS),
                         help="episode seeds, FIRST-LAST or a comma list (default 100-107: not the seeds "
                              "bench_modes compares the modes on)")
@@ -463,11 +514,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.duration > 0:
             raise ConfigError(f"--duration {args.duration}: must be > 0")
         table = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder,
-                        mirror_filter=mirror_filter_choice(args), progress=True)
+                        mirror_filter=mirror_filter_choice(args), progress=True, resume=resume_path(args.out))
+        table.save(args.out)
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    table.save(args.out)
+    resume_path(args.out).unlink(missing_ok=True)
     print(sightings_table(table))
     print(f"persistence {table.persistence:.2f}; rat detections matching no rat in view: {table.counts.unmatched}; "
           f"wrote {args.out}")

@@ -260,8 +260,31 @@ def test_run_command_takes_a_rat_sightings_file(tmp_path):
 def test_measure_command_counts_camera_mode_sightings(tmp_path, capsys):
     assert main(["--out", str(tmp_path / "s.json"), "--seeds", "0", "--duration", "2"]) == 0
     assert "in view" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]  # the resume file is gone once it is written
     table = RatSightings.load(tmp_path / "s.json")
     c = table.counts
     assert c.in_view.sum() > 0 and (c.spotted <= c.in_view).all() and "seeds [0]" in table.source
     assert "mirror filter shipped" in table.source
     assert np.allclose(table.p_spot, np.where(c.in_view > 0, c.spotted / np.maximum(c.in_view, 1), 0.0))
+
+
+def test_a_killed_measurement_goes_on_from_its_last_episode(tmp_path, monkeypatch):
+    import swarm.episode
+    from swarm.sightings import measure
+
+    resume = tmp_path / "episodes.json"
+    first = measure([0], 1.0, resume=resume)  # a run killed after its first episode leaves this file
+    kept = json.loads(resume.read_text())["episodes"]
+    assert list(kept) == ["0"] and SightingCounts.from_json(kept["0"]).in_view.sum() == first.counts.in_view.sum()
+    ran, real = [], swarm.episode.run_episode
+    monkeypatch.setattr(swarm.episode, "run_episode", lambda cfg: ran.append(cfg.seed) or real(cfg))
+    again = measure([0, 1], 1.0, resume=resume)
+    assert ran == [1]  # seed 0 came from the file
+    episodes = json.loads(resume.read_text())["episodes"]
+    assert episodes["0"] == kept["0"] and again.counts.to_json() == SightingCounts.total(
+        [episodes["0"], episodes["1"]]).to_json()
+    with pytest.raises(ConfigError, match="other duration_s"):
+        measure([0, 1], 2.0, resume=resume)
+    resume.write_text('{"format": "something else"}')
+    with pytest.raises(ConfigError, match="not a rat sightings resume file"):
+        measure([0], 1.0, resume=resume)
