@@ -11,7 +11,8 @@ A killed run resumes: after every epoch the network, optimizer, random-generator
 and history go to `.NAME.resume.safetensors` beside `out` (tensors in safetensors, the rest
 as JSON metadata: nothing is unpickled). The same command with the same settings and data
 continues after the last finished epoch and ends with the same weights as a run never
-interrupted; other settings or data start afresh.
+interrupted; other settings or data start afresh. A run killed while it publishes its weights
+(`.NAME.publish.json` says what it was publishing) is finished by the next one, without training.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
-from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path
+from datasets.io import sha256_file
+from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path, read_config
 from detectors.devices import torch_device
 from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.message import Message
@@ -406,6 +408,11 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     settings = {**asdict(config), "init": None if config.init is None else str(config.init)}
     run = [settings, [str(f.absolute()) for f in folders], len(train), len(val), asdict(net_config)]
     fingerprint = hashlib.sha256(json.dumps(run).encode()).hexdigest()
+    publishing = out.with_name(f".{out.stem}.publish.json")
+    finished = _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+    if finished is not None:  # killed while publishing: the weights are trained, only the files are left to move
+        print(f"train-decoder: the run was killed while publishing {out}: finished publishing", file=sys.stderr)
+        return finished
     history: list[dict] = []
     best_epoch, best_key, stale, done = 0, (-math.inf, -math.inf), 0, 0
     state = _read_resume(resume_path, fingerprint, staging)
@@ -479,14 +486,46 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
               "history": history, "train_crops": len(train), "val_crops": len(val)}
     if halved is not None:
         report["half_weights"] = halved
-    # Publish: the weights carry their config, so `out` is whole after this first step whatever
-    # follows; the resume state goes last, so a run killed on the way trains again instead of
-    # leaving a report or config that belongs to other weights.
-    os.replace(staging, out)
-    os.replace(config_path(staging), config_path(out))
+    atomic_write_bytes(publishing, json.dumps({"format": PUBLISH_FORMAT, "fingerprint": fingerprint,
+                                               "sha256": sha256_file(staging), "report": report}).encode())
+    return _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+
+
+PUBLISH_FORMAT = "ledcomm-decoder-publish-1"
+
+
+def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: Path,
+                       resume_path: Path) -> TrainResult | None:
+    """Publish the staged best weights as `publishing` (a JSON note written first) describes them; None
+    when there is no note of this run (other settings or data), or its weights are gone.
+
+    The steps: the weights onto `out` (they carry their config, so `out` is whole from here on
+    whatever follows), the JSON config beside them, the training report, then the resume state
+    and the note go. A run killed on the way is finished by the next run with the same settings,
+    which finds the note and the weights it names (by SHA-256), instead of training again.
+    """
+    from detectors.network_decoder import write_config
+    from ledcomm.atomic import atomic_write_bytes
+
+    try:
+        note = json.loads(publishing.read_text())
+    except (OSError, ValueError):
+        note = None
+    if not isinstance(note, dict) or note.get("format") != PUBLISH_FORMAT or note.get("fingerprint") != fingerprint:
+        publishing.unlink(missing_ok=True)
+        return None
+    if staging.is_file():
+        os.replace(staging, out)
+    if not out.is_file() or sha256_file(out) != note["sha256"]:  # not the weights it names: train again
+        publishing.unlink(missing_ok=True)
+        return None
+    write_config(out, read_config(out))
+    config_path(staging).unlink(missing_ok=True)
+    report = note["report"]
     atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
     resume_path.unlink(missing_ok=True)
-    return TrainResult(out, best_epoch, history)
+    publishing.unlink()
+    return TrainResult(out, report["best_epoch"], report["history"])
 
 
 RESUME_FORMAT = "ledcomm-decoder-resume-1"

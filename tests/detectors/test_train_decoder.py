@@ -240,10 +240,38 @@ class TestTrainDecoder:
                 train_decoder(dataset, out, config, progress=False)
         net = load_network(out)  # the stale JSON beside it is not read: the weights hold their own config
         assert net.config.width == config.width != before
-        again = train_decoder(dataset, out, config, progress=False)  # no report was written: it trains again
-        assert "starting afresh" in capsys.readouterr().err and again.best_epoch == 1
+        trained = out.read_bytes()
+        ran = []
+        with monkeypatch.context() as m:
+            m.setattr(td, "_predict", lambda *a, **k: ran.append(1))  # a second training would call it
+            again = train_decoder(dataset, out, config, progress=False)  # it finishes the publishing
+        assert "finished publishing" in capsys.readouterr().err and not ran
+        assert out.read_bytes() == trained and again.best_epoch == 1 and len(again.history) == 1
         beside = DecoderConfig.from_json(json.loads(out.with_suffix(".json").read_text()))
         assert beside == load_network(out).config  # the JSON beside caught up
+        assert json.loads(out.with_suffix(".train.json").read_text())["history"] == again.history
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no resume, no note
+
+    def test_a_note_that_names_other_weights_is_not_finished(self, dataset, tmp_path, monkeypatch, capsys):
+        import detectors.train_decoder as td
+
+        out = tmp_path / "w.safetensors"
+        config = TrainConfig(epochs=1, batch_size=16, seed=3)
+        real = td.os.replace
+
+        def dying(src, dst):
+            if Path(dst) == out:  # killed before the weights moved
+                raise KeyboardInterrupt
+            real(src, dst)
+
+        with monkeypatch.context() as m:
+            m.setattr(td.os, "replace", dying)
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, config, progress=False)
+        assert (tmp_path / ".w.publish.json").is_file() and not out.exists()
+        (tmp_path / ".w.partial.safetensors").unlink()  # the staged weights are gone: nothing to publish
+        again = train_decoder(dataset, out, config, progress=False)
+        assert "finished publishing" not in capsys.readouterr().err and again.best_epoch == 1 and out.is_file()
 
     def test_resume_state_of_other_settings_is_not_used(self, dataset, tmp_path, monkeypatch, capsys):
         out = tmp_path / "w.safetensors"
