@@ -85,6 +85,10 @@ class Outcome(IntEnum):
     MISSED = 3
 
 
+_OUTCOMES: tuple[Outcome, ...] = tuple(Outcome)
+"""Every outcome, by its value."""
+
+
 @dataclass(frozen=True)
 class Conditions:
     """Viewing conditions of one tower from one camera.
@@ -113,13 +117,8 @@ class Conditions:
             object.__setattr__(self, name, v)
 
 
-def _draw(weights: np.ndarray, rng: np.random.Generator) -> int:
-    """One index drawn with probability proportional to `weights` (>= 0, not all 0)."""
-    return _draw_cumulative(np.cumsum(weights).tolist(), rng)
-
-
 def _draw_cumulative(cum: list[float], rng: np.random.Generator) -> int:
-    """`_draw` of weights given as their running sums."""
+    """One index drawn with probability proportional to weights (>= 0, not all 0) given as their running sums."""
     return min(bisect.bisect_right(cum, rng.random() * cum[-1]), len(cum) - 1)
 
 
@@ -276,6 +275,7 @@ class ChannelModel:
                 p[shown] = 0.0
             wrong.append(np.cumsum(p).tolist())
         object.__setattr__(self, "_wrong_cumulative", tuple(wrong))
+        object.__setattr__(self, "_row_cumulatives", {})  # frame symbols -> `_row_cumulative` (a cache)
         self._build_tables()
 
     # -- probabilities -------------------------------------------------------------------
@@ -362,7 +362,7 @@ class ChannelModel:
         outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
         out = []
         for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
-            out.append(self._corrupt(Outcome(outcome), as_frame(frame), rng))
+            out.append(self._corrupt(_OUTCOMES[outcome], as_frame(frame), rng))
         return out
 
     def _corrupt(self, outcome: Outcome, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
@@ -370,37 +370,45 @@ class ChannelModel:
             return ChannelSample(outcome, None)
         if outcome == Outcome.CORRECT:
             return ChannelSample(outcome, frame)
-        symbols = np.array(frame.symbols, dtype=np.int64)
         if outcome == Outcome.DETECTED_WRONG:
-            return ChannelSample(outcome, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
-        bad = self._undetected_error(symbols, rng)
+            return ChannelSample(outcome, LedFrame(self._detected_error(frame.symbols, rng)))
+        bad = self._undetected_error(np.array(frame.symbols, dtype=np.int64), rng)
         if bad is None:  # frame was no message (off rows): no valid neighbour to confuse it with
-            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(self._detected_error(frame.symbols, rng)))
         return ChannelSample(outcome, LedFrame(tuple(bad.tolist())))
 
     def _wrong_symbol(self, shown: int, rng: np.random.Generator) -> int:
         """A symbol other than `shown`, drawn by the row confusions (uniform where they have none)."""
         return _draw_cumulative(self._wrong_cumulative[shown], rng)  # type: ignore[attr-defined]
 
-    def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
-        err = self._row_error[symbols]  # type: ignore[attr-defined]
-        total = err.sum()
-        return err / total if total > 0 else np.full(len(symbols), 1.0 / len(symbols))
+    def _row_cumulative(self, symbols: tuple[int, ...]) -> list[float]:
+        """Running sums of the chance that each row of a frame showing `symbols` is the one read wrong (each
+        row's error rate by its symbol, normalised); kept per frame, as towers show the same few frames."""
+        cum = self._row_cumulatives.get(symbols)  # type: ignore[attr-defined]
+        if cum is None:
+            err = self._row_error[np.array(symbols, dtype=np.int64)]  # type: ignore[attr-defined]
+            total = err.sum()
+            weights = err / total if total > 0 else np.full(len(symbols), 1.0 / len(symbols))
+            cum = np.cumsum(weights).tolist()
+            if len(self._row_cumulatives) >= 4096:  # type: ignore[attr-defined]
+                self._row_cumulatives.clear()  # type: ignore[attr-defined]
+            self._row_cumulatives[symbols] = cum  # type: ignore[attr-defined]
+        return cum
 
-    def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def _detected_error(self, symbols: tuple[int, ...], rng: np.random.Generator) -> tuple[int, ...]:
         """One row read wrong (always caught by the check), drawn from the row confusions."""
-        out = symbols.copy()
-        row = _draw(self._row_weights(symbols), rng)
-        out[row] = self._wrong_symbol(int(symbols[row]), rng)
-        return out
+        row = _draw_cumulative(self._row_cumulative(symbols), rng)
+        out = list(symbols)
+        out[row] = self._wrong_symbol(symbols[row], rng)
+        return tuple(out)
 
     def _undetected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
         """Two rows read wrong so that the check still holds and the code is a used one."""
         if (symbols >= N_DATA_SYMBOLS).any():
             return None
-        weights = self._row_weights(symbols)
+        cum = self._row_cumulative(tuple(symbols.tolist()))
         for _ in range(64):
-            i = _draw(weights, rng)
+            i = _draw_cumulative(cum, rng)
             new = self._wrong_symbol(int(symbols[i]), rng)
             if new >= N_DATA_SYMBOLS:
                 continue

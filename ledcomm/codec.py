@@ -175,6 +175,9 @@ def _encode(message: Message) -> LedFrame:  # both immutable: a robot shows the 
 def decode(frame: LedFrame | Sequence[int]) -> Message:
     """The message an LED frame shows.
 
+    One frame at a time in plain integers (a robot decodes a handful of towers a tick, where
+    numpy's per-call cost would dominate); the same rules as `symbols_to_codes`.
+
     Args:
         frame: an `LedFrame` or 8 ints (row symbols, top row first).
 
@@ -183,16 +186,19 @@ def decode(frame: LedFrame | Sequence[int]) -> Message:
             reserved code.
     """
     frame = as_frame(frame)
-    (code,), (status,) = symbols_to_codes(np.array([frame.symbols]))
-    if status == Status.BAD_SYMBOL:
-        row = next(i for i, s in enumerate(frame.symbols) if s >= N_DATA_SYMBOLS)
+    symbols = frame.symbols  # validated: ints in 0..6
+    if max(symbols) >= N_DATA_SYMBOLS:
+        row = next(i for i, s in enumerate(symbols) if s >= N_DATA_SYMBOLS)
         raise DecodeError(f"row {row} is off / not visible: a message uses data colours only")
-    if status == Status.CHECK_FAILED:
+    data = symbols[:N_DATA_ROWS]
+    if (sum(data) + 1) % N_DATA_SYMBOLS != symbols[N_DATA_ROWS]:
         raise DecodeError(f"check symbol failed for frame {frame.letters}")
-    if status == Status.RESERVED:
-        data = np.array(frame.symbols[:N_DATA_ROWS]) @ _WEIGHTS
-        raise DecodeError(f"reserved code {int(data)} (valid codes are 0..{N_USED_CODES - 1})")
-    return code_to_message(int(code))
+    code = 0
+    for digit in data:  # row 0 most significant
+        code = code * N_DATA_SYMBOLS + digit
+    if code >= N_USED_CODES:
+        raise DecodeError(f"reserved code {code} (valid codes are 0..{N_USED_CODES - 1})")
+    return code_to_message(code)
 
 
 def random_message(rng: np.random.Generator) -> Message:
