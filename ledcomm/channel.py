@@ -290,14 +290,25 @@ class ChannelModel:
         Raises:
             ConfigError: conditions of another shape, or a value out of its range (NaN included).
         """
-        c = _condition_rows(conditions)
-        k = len(c)
+        return self._bin_probabilities(self._bins(_condition_rows(conditions)))
+
+    def _bins(self, c: np.ndarray) -> np.ndarray:
+        """The bin of each validated condition row (K, 6) on each of the model's axes: int (K, len(axes))."""
+        bins = np.empty((len(c), len(self._tables)), dtype=np.int64)  # type: ignore[attr-defined]
+        for a, (name, t) in enumerate(self._tables.items()):  # type: ignore[attr-defined]
+            bins[:, a] = np.searchsorted(t["inner_edges"], c[:, CONDITION_AXES.index(name)], side="right")
+        return bins  # below / above all inner edges: the end bins
+
+    def _bin_probabilities(self, bins: np.ndarray) -> np.ndarray:
+        """The four outcome probabilities (K, 4) of conditions in `bins` (K, len(axes)): a function of the bins
+        alone, since every axis is a step function."""
+        k = len(bins)
         p_detect = np.full(k, self.nominal_detect)
         p_correct = np.full(k, self.nominal_outcomes[0])
         wrong = np.zeros(k)
         undetected = np.zeros(k)
-        for name, t in self._tables.items():  # type: ignore[attr-defined]
-            i = np.searchsorted(t["inner_edges"], c[:, CONDITION_AXES.index(name)], side="right")  # bin, ends open
+        for a, t in enumerate(self._tables.values()):  # type: ignore[attr-defined]
+            i = bins[:, a]
             p_detect = p_detect * t["detect_ratio"][i]
             p_correct = p_correct * t["correct_ratio"][i]
             wrong = wrong + t["wrong"][i]
@@ -310,6 +321,19 @@ class ChannelModel:
         miss = 1.0 - p_correct
         return np.stack([p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share,
                          1.0 - p_detect], axis=1)
+
+    def _cumulative(self, c: np.ndarray) -> list[tuple[float, ...]]:
+        """The running sums of the outcome probabilities of each validated condition row (K, 6), kept per
+        combination of bins (few come up: a swarm's towers are seen at similar conditions again and again)."""
+        cache = self._cumulatives  # type: ignore[attr-defined]
+        keys = [tuple(row) for row in self._bins(c).tolist()]
+        missing = sorted({key for key in keys if key not in cache})
+        if missing:
+            if len(cache) + len(missing) > 100_000:
+                cache.clear()
+            cum = np.cumsum(self._bin_probabilities(np.array(missing, dtype=np.int64)), axis=1)
+            cache.update(zip(missing, map(tuple, cum.tolist()), strict=True))
+        return [cache[key] for key in keys]
 
     def _build_tables(self) -> None:
         tables = {}
@@ -325,6 +349,7 @@ class ChannelModel:
                 "undetected": out[:, 2],
             }
         object.__setattr__(self, "_tables", tables)
+        object.__setattr__(self, "_cumulatives", {})  # bins -> running sums of the outcome probabilities (a cache)
 
     # -- sampling ------------------------------------------------------------------------
 
@@ -356,12 +381,11 @@ class ChannelModel:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
                             f"got {type(rng).__name__}")
-        probs = self.probabilities_many(conditions)
-        cum = np.cumsum(probs, axis=1)
-        u = rng.random(len(probs)) * cum[:, -1]
-        outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
+        cums = self._cumulative(_condition_rows(conditions))
         out = []
-        for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
+        for cum, u, frame in zip(cums, rng.random(len(cums)).tolist(), frames, strict=True):
+            x = u * cum[-1]  # the outcome whose cumulative span holds x
+            outcome = (x >= cum[0]) + (x >= cum[1]) + (x >= cum[2])
             out.append(self._corrupt(_OUTCOMES[outcome], as_frame(frame), rng))
         return out
 
