@@ -8,6 +8,7 @@ broadcasts; knowledge, similarity and `Message` states use the other nine, in th
 from __future__ import annotations
 
 import functools
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -23,6 +24,9 @@ BROADCAST_INDEX: tuple[int, ...] = tuple(PARAMS.index(name) for name in STATE_PA
 """Positions of the 9 broadcast parameters (`STATE_PARAMS`) inside `PARAMS`."""
 
 E_INDEX = PARAMS.index("e")
+
+_broadcast_of = operator.itemgetter(*BROADCAST_INDEX)
+"""The 9 broadcast values of a sequence of 10 (`PARAMS` order)."""
 
 
 def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -> np.ndarray:
@@ -194,9 +198,9 @@ class FuzzyState:
         Raises:
             StateError: unknown signal name, or an argument signal.
         """
-        signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        values = self.values.tolist()
-        return _state_message(signal, tuple(quantise(values[i]) for i in BROADCAST_INDEX))
+        if not isinstance(signal, SignalType):
+            signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
+        return _state_message(signal, tuple(map(quantise, _broadcast_of(self.values.tolist()))))
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

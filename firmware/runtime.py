@@ -59,6 +59,17 @@ ZONE_ARGUMENTS: frozenset[SignalType] = frozenset(
 )
 """Argument signals this runtime acts on whose argument is a zone id (checked against the map first)."""
 
+ACTIVITY_SIGNALS: dict[Behaviour, SignalType] = {
+    Behaviour.CHASE: SignalType.CHASING,
+    Behaviour.ENCIRCLE: SignalType.ENCIRCLING,
+    Behaviour.HELP: SignalType.HELPING,
+    Behaviour.VERIFY_GRAIN: SignalType.HELPING,
+    Behaviour.SEARCH: SignalType.SEARCHING,
+    Behaviour.RECHARGE: SignalType.LOW_BATTERY,
+}
+"""The state signal a tower shows for the current behaviour (`PATROLLING` for the others), when no
+announcement, request or call for help goes first."""
+
 STALL_S = 3.0
 """Seconds without 5 cm of progress after which a moving robot backs off sideways."""
 BUMP_S = 1.0
@@ -79,6 +90,9 @@ CHARGER_QUEUE_M = 0.45
 """How far from a taken charger a robot waits for it, metres."""
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
+GRAIN_DOUBT = 0.35
+"""A grain reading at or above this (and below `RuntimeConfig.grain_certain`) is an uncertain anomaly that an
+empathetic robot asks a neighbour to check; below it the stack looks normal."""
 
 
 class _Raised:
@@ -771,6 +785,8 @@ class Runtime:
             return
         x, y, yaw = pose
         for g in percept.grain:
+            if g.anomaly < GRAIN_DOUBT:
+                continue  # looks normal: nothing to report or ask about
             gx = x + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.cos(yaw + g.bearing_rad)
             gy = y + (g.distance_m + GRAIN_RADIUS_GUESS_M) * math.sin(yaw + g.bearing_rad)
             if any(math.dist(p, (gx, gy)) < 0.5 for p in self.reported) or not self._mine(gx, gy, t):
@@ -780,7 +796,7 @@ class Runtime:
                 self._announce(Message(SignalType.GRAIN_ANOMALY_CERTAIN, arg=self.zone_id), t)
                 if self.doubt is not None and math.dist(self.doubt, (gx, gy)) < 0.5:
                     self.doubt = None
-            elif g.anomaly >= 0.35 and self.policy == "empathetic" and self.request is None and self.doubt is None:
+            elif self.policy == "empathetic" and self.request is None and self.doubt is None:  # an uncertain one
                 if SignalType.GRAIN_ANOMALY_UNCERTAIN in self.request_done:
                     continue
                 self.doubt = (gx, gy)
@@ -809,14 +825,7 @@ class Runtime:
         ):
             signal = SignalType.CALL_FOR_HELP
         else:
-            signal = {
-                Behaviour.CHASE: SignalType.CHASING,
-                Behaviour.ENCIRCLE: SignalType.ENCIRCLING,
-                Behaviour.HELP: SignalType.HELPING,
-                Behaviour.VERIFY_GRAIN: SignalType.HELPING,
-                Behaviour.SEARCH: SignalType.SEARCHING,
-                Behaviour.RECHARGE: SignalType.LOW_BATTERY,
-            }.get(b, SignalType.PATROLLING)
+            signal = ACTIVITY_SIGNALS.get(b, SignalType.PATROLLING)
         return own.to_message(signal)
 
     def _evaluate(self, outcome: tuple[float, float, float, float]) -> None:

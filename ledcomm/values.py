@@ -15,6 +15,8 @@ def is_number(value) -> bool:
 
 def is_real(value) -> bool:
     """True for a finite real number (Python or numpy, not a bool)."""
+    if type(value) is float:  # the common case, without the call to is_number
+        return math.isfinite(value)
     return is_number(value) and math.isfinite(value)
 
 
