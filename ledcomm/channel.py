@@ -296,7 +296,7 @@ class ChannelModel:
         """The bin of each validated condition row (K, 6) on each of the model's axes: int (K, len(axes))."""
         bins = np.empty((len(c), len(self._tables)), dtype=np.int64)  # type: ignore[attr-defined]
         for a, (name, t) in enumerate(self._tables.items()):  # type: ignore[attr-defined]
-            bins[:, a] = np.searchsorted(t["inner_edges"], c[:, CONDITION_AXES.index(name)], side="right")
+            bins[:, a] = t["inner_edges"].searchsorted(c[:, CONDITION_AXES.index(name)], side="right")
         return bins  # below / above all inner edges: the end bins
 
     def _bin_probabilities(self, bins: np.ndarray) -> np.ndarray:

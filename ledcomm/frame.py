@@ -43,12 +43,14 @@ class LedFrame:
         symbols = tuple(self.symbols)
         if len(symbols) != N_ROWS:
             raise DecodeError(f"an LED frame has {N_ROWS} rows, got {len(symbols)}")
-        for row, s in enumerate(symbols):
-            if isinstance(s, bool) or not isinstance(s, (int, np.integer)):
-                raise DecodeError(f"row {row}: symbol must be an int in 0..{N_CLASSES - 1}, got {s!r}")
-            if not 0 <= int(s) < N_CLASSES:
-                raise DecodeError(f"row {row}: symbol {int(s)} out of range 0..{N_CLASSES - 1}")
-        object.__setattr__(self, "symbols", tuple(int(s) for s in symbols))
+        if not all(type(s) is int and 0 <= s < N_CLASSES for s in symbols):  # else the common case is done
+            for row, s in enumerate(symbols):
+                if isinstance(s, bool) or not isinstance(s, (int, np.integer)):
+                    raise DecodeError(f"row {row}: symbol must be an int in 0..{N_CLASSES - 1}, got {s!r}")
+                if not 0 <= int(s) < N_CLASSES:
+                    raise DecodeError(f"row {row}: symbol {int(s)} out of range 0..{N_CLASSES - 1}")
+            symbols = tuple(int(s) for s in symbols)
+        object.__setattr__(self, "symbols", symbols)
 
     @classmethod
     def from_letters(cls, text: str) -> LedFrame:

@@ -85,45 +85,55 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     """
     c = world.config
     n = len(world.robot_pos)
-    act = np.flatnonzero(world.rat_active)
-    target_kinds = ["robot"] * n + ["rat"] * len(act) + ["grain"] * len(world.grain) + ["charger"] * len(world.chargers)
-    index = [*range(n), *act.tolist(), *range(len(world.grain)), *range(len(world.chargers))]
-    if not target_kinds:
-        return [[] for _ in range(n)]
-    tpos = np.concatenate([world.robot_pos, world.rat_pos[act], world.grain[:, :2], world.chargers]).reshape(-1, 2)
-    trad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m), world.grain[:, 2],
-                           np.full(len(world.chargers), c.charger_radius_m)])
-    reach = np.full(len(target_kinds), range_m)
-    reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
     yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
     if yaw.shape != (n,):  # the compiled table does not check its indices
         raise ConfigError(f"heading: shape {yaw.shape}, expected ({n},)")
-    grain = np.array([k == "grain" for k in target_kinds])
-    wanted = np.array([k in kinds for k in target_kinds])
-    n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
-    eye, target, bearing, surface, cover = _in_view(
-        np.ascontiguousarray(tpos), trad, reach, grain, wanted, np.ascontiguousarray(yaw), world.alive, n, n_block,
-        math.radians(fov_deg) / 2)
+    eye, kind, index, bearing, surface, cover = _in_view(
+        world.robot_pos, yaw, world.alive, world.rat_pos, world.rat_active, world.grain, world.chargers,
+        np.array([c.robot_radius_m, c.rat.radius_m, c.charger_radius_m]),
+        np.array([range_m, range_m if rat_range_m is None else rat_range_m]),
+        np.array([k in kinds for k in KINDS]), math.radians(fov_deg) / 2)
     out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
-    for i, j, b, s, o in zip(eye.tolist(), target.tolist(), bearing.tolist(), surface.tolist(), cover.tolist(),
-                             strict=True):
-        out[i].append((target_kinds[j], index[j], b, max(s, 1e-3), o))
+    for i, k, j, b, s, o in zip(eye.tolist(), kind.tolist(), index.tolist(), bearing.tolist(), surface.tolist(),
+                                cover.tolist(), strict=True):
+        out[i].append((KINDS[k], j, b, max(s, 1e-3), o))
     return out
 
 
-@numba.njit(numba.types.Tuple((numba.int64[:], numba.int64[:], numba.float64[:], numba.float64[:], numba.float64[:]))(
-    numba.float64[:, :], numba.float64[:], numba.float64[:], numba.boolean[:], numba.boolean[:], numba.float64[:],
-    numba.boolean[:], numba.int64, numba.int64, numba.float64), cache=True)  # compiled (or loaded) on import
-def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov):
+_I1, _F1, _F2, _B1 = numba.int64[:], numba.float64[:], numba.float64[:, :], numba.boolean[:]  # any layout
+
+
+@numba.njit(numba.types.Tuple((_I1, _I1, _I1, _F1, _F1, _F1))(
+    _F2, _F1, _B1, _F2, _B1, _F2, _F2, _F1, _F1, _B1, numba.float64), cache=True)  # compiled (or loaded) on import
+def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius, reach_m, wanted_kind, half_fov):
     """Every (eye, wanted target) pair in view, compiled: in range and field of view, less than half covered.
 
-    `tpos` (T, 2) and `trad` (T,) are the targets (the first `n` are the eyes, the first `n_block`
-    can cover others); `grain` and `wanted` (T,) bool mark grain stacks and the targets to list;
-    `yaw` (n,) where each eye looks. A blocker covers the part of a target it
-    overlaps seen along the ray from the eye, when it stands between the two. Returns
-    (eye, target, bearing, surface distance, cover) arrays, in (eye, target) order.
+    The targets are the robots (the eyes, looking along `yaw`), the active rats, the grain stacks
+    (x, y, radius) and the chargers, in that order; `radius` holds the robots', rats' and chargers'
+    radii, `reach_m` the range of everything but rats and that of rats, `wanted_kind` which of
+    `KINDS` to list. Robots, rats and stacks cover the part of a target they overlap seen along
+    the ray from the eye, when they stand between the two (chargers are floor pads). Returns
+    (eye, kind in `KINDS`, index among its kind, bearing, surface distance, cover) arrays, in
+    (eye, target) order.
     """
-    t_n = len(tpos)
+    n, g_n, c_n = len(robot_pos), len(grain), len(chargers)
+    rats = np.flatnonzero(rat_active)
+    n_block = n + len(rats) + g_n
+    t_n = n_block + c_n
+    tpos, trad, reach = np.empty((t_n, 2)), np.empty(t_n), np.full(t_n, reach_m[0])
+    kinds, index = np.empty(t_n, np.int64), np.empty(t_n, np.int64)
+    for j in range(t_n):
+        if j < n:
+            tpos[j], trad[j], kinds[j], index[j] = robot_pos[j], radius[0], 0, j
+        elif j < n + len(rats):
+            r = rats[j - n]
+            tpos[j], trad[j], reach[j], kinds[j], index[j] = rat_pos[r], radius[1], reach_m[1], 1, r
+        elif j < n_block:
+            q = j - n - len(rats)
+            tpos[j], trad[j], kinds[j], index[j] = grain[q, :2], grain[q, 2], 2, q
+        else:
+            q = j - n_block
+            tpos[j], trad[j], kinds[j], index[j] = chargers[q], radius[2], 3, q
     eye, target = np.empty(n * t_n, np.int64), np.empty(n * t_n, np.int64)
     bearing, surface, cover = np.empty(n * t_n), np.empty(n * t_n), np.empty(n * t_n)
     k = 0
@@ -132,7 +142,7 @@ def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov)
             continue
         ex, ey = tpos[i, 0], tpos[i, 1]
         for j in range(t_n):
-            if j == i or not wanted[j]:
+            if j == i or not wanted_kind[kinds[j]]:
                 continue
             rx, ry = tpos[j, 0] - ex, tpos[j, 1] - ey
             dist = np.hypot(rx, ry)
@@ -152,9 +162,9 @@ def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov)
                     cov = max(cov, min(max((trad[q] - perp + trad[j]) / (2 * trad[j]), 0.0), 1.0))
             if cov < 0.5:
                 eye[k], target[k], bearing[k], cover[k] = i, j, b, cov
-                surface[k] = dist - trad[j] if grain[j] else dist
+                surface[k] = dist - trad[j] if kinds[j] == 2 else dist
                 k += 1
-    return eye[:k], target[:k], bearing[:k], surface[:k], cover[:k]
+    return eye[:k], kinds[target[:k]], index[target[:k]], bearing[:k], surface[:k], cover[:k]
 
 
 def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, inspect_m: float) -> GrainReading:
@@ -322,19 +332,17 @@ class GeometricPerception:
         w, c = self.world, self.world.config
         if not reads:
             return []
-        _, _, j, bearing, dist, occ, _ = (np.array(col) for col in zip(*reads, strict=True))
-        x, y = w.robot_pos[j, 0], w.robot_pos[j, 1]
-        near_wall = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4
-        cond = np.stack([
-            dist,
-            np.degrees(bearing),
-            np.degrees(np.arctan2(c.tower_height_m - c.camera_height_m, dist)),
-            np.full(len(reads), c.ambient),
-            np.minimum(occ, 1.0),
-            near_wall.astype(float),
-        ], axis=1)
-        frames = [encode(self._last_shown[k]) for k in j.tolist()]
-        return self.channel.sample_many(cond, frames, rng)
+        j = [r[2] for r in reads]
+        bearing, dist, occ = np.array([r[3:6] for r in reads], dtype=np.float64).T
+        x, y = w.robot_pos[j].T
+        cond = np.empty((len(reads), 6))  # columns in CONDITION_AXES order
+        cond[:, 0] = dist
+        cond[:, 1] = np.degrees(bearing)
+        cond[:, 2] = np.degrees(np.arctan2(c.tower_height_m - c.camera_height_m, dist))
+        cond[:, 3] = c.ambient
+        cond[:, 4] = np.minimum(occ, 1.0)
+        cond[:, 5] = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4  # near a wall
+        return self.channel.sample_many(cond, [encode(self._last_shown[k]) for k in j], rng)
 
     def _decode(self, frame: LedFrame) -> Message | str:
         hit = self._decoded.get(frame.symbols)

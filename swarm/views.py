@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import chain
 
 TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
 """Turret offsets a patrolling robot cycles through: 4 × 60° = 240°."""
@@ -60,4 +61,4 @@ class ViewSchedule:
         mem[turret] = (now, tuple(observations))
         for key in [k for k, (t, _) in mem.items() if now - t > MEMORY_S]:
             del mem[key]
-        return tuple(o for _, (_, seen) in sorted(mem.items()) for o in seen)
+        return tuple(chain.from_iterable(seen for _, (_, seen) in sorted(mem.items())))
