@@ -302,19 +302,15 @@ class ChannelModel:
     def _bin_probabilities(self, bins: np.ndarray) -> np.ndarray:
         """The four outcome probabilities (K, 4) of conditions in `bins` (K, len(axes)): a function of the bins
         alone, since every axis is a step function."""
-        k = len(bins)
-        p_detect = np.full(k, self.nominal_detect)
-        p_correct = np.full(k, self.nominal_outcomes[0])
-        wrong = np.zeros(k)
-        undetected = np.zeros(k)
+        ratio = np.empty((len(bins), 2))  # P(detect), P(correct | detected): the nominal ones times each axis' ratio
+        ratio[:, 0], ratio[:, 1] = self.nominal_detect, self.nominal_outcomes[0]
+        total = np.zeros((len(bins), 2))  # wrong and undetected-wrong mass, summed over the axes
         for a, t in enumerate(self._tables.values()):  # type: ignore[attr-defined]
             i = bins[:, a]
-            p_detect = p_detect * t["detect_ratio"][i]
-            p_correct = p_correct * t["correct_ratio"][i]
-            wrong = wrong + t["wrong"][i]
-            undetected = undetected + t["undetected"][i]
-        p_detect = np.minimum(np.maximum(p_detect, 0.0), 1.0)
-        p_correct = np.minimum(np.maximum(p_correct, 0.0), 1.0)
+            ratio = ratio * t["ratios"][i]
+            total = total + t["sums"][i]
+        p_detect, p_correct = np.minimum(np.maximum(ratio, 0.0), 1.0).T
+        wrong, undetected = total.T
         dw, uw = self.nominal_outcomes[1:]
         fallback = uw / (dw + uw) if dw + uw > 0 else 0.0
         share = np.where(wrong > 0, undetected / np.where(wrong > 0, wrong, 1.0), fallback)
@@ -343,10 +339,9 @@ class ChannelModel:
             out = np.asarray(curve.outcomes, dtype=np.float64)
             tables[name] = {
                 "inner_edges": np.asarray(curve.edges[1:-1], dtype=np.float64),  # below / above all: end bins
-                "detect_ratio": detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
-                "correct_ratio": out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out)),
-                "wrong": out[:, 1] + out[:, 2],
-                "undetected": out[:, 2],
+                "ratios": np.stack([detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
+                                    out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out))], axis=1),
+                "sums": np.stack([out[:, 1] + out[:, 2], out[:, 2]], axis=1),  # wrong, undetected-wrong
             }
         object.__setattr__(self, "_tables", tables)
         object.__setattr__(self, "_cumulatives", {})  # bins -> running sums of the outcome probabilities (a cache)
