@@ -153,11 +153,11 @@ class SightingCounts:
             seen = np.array([r[4] is not None for r in rats])
             k, inside = _bins(self.edges_m, dist)
             b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(bearing)), clip_high=True)
-            np.add.at(self.in_view, (k[inside], b[inside]), 1)
-            hit = inside & seen.astype(bool)
-            np.add.at(self.spotted, (k[hit], b[hit]), 1)
-            for (observer, rat, true_m, _, est_m), kk, ok, now in zip(rats, k.tolist(), inside.tolist(),
-                                                                         seen.tolist(), strict=True):
+            bins = zip(k.tolist(), b.tolist(), inside.tolist(), seen.tolist(), strict=True)
+            for (observer, rat, true_m, _, est_m), (kk, bb, ok, now) in zip(rats, bins, strict=True):
+                if ok:  # a handful of rats a frame: counted one by one, not with np.add.at
+                    self.in_view[kk, bb] += 1
+                    self.spotted[kk, bb] += now
                 if ok and now and est_m > 0 and true_m > 0:
                     r = math.log(est_m / true_m)
                     self.log_ratio[kk] += (1.0, r, r * r)
