@@ -277,7 +277,6 @@ class Episode:
             self.recorder(self)
             self.video_s += time.perf_counter() - t2
         t3 = time.perf_counter()
-        charging = w.charging.copy()
         for _ in range(cfg.steps_per_frame):
             report = w.step(cfg.physics_dt_s, self.commands, self.rng_physics)
             for rat, catchers in report.neutralised:
@@ -289,9 +288,8 @@ class Episode:
                 self.shown[r] = None  # dark from now on: no neighbour reads it in the next frame
             for g, kind in report.anomalies:
                 self.log("grain_anomaly", grain=g, kind=kind)
-            for r in np.flatnonzero(w.charging & ~charging):
-                self.log("charging", robot=int(r), battery=round(float(w.battery[r]), 4))
-            charging = w.charging.copy()
+            for r in report.charging:
+                self.log("charging", robot=r, battery=round(float(w.battery[r]), 4))
             if self.time_to_goal is None and w.goal_reached:
                 self.time_to_goal = w.time_s
                 self.log("goal_reached")

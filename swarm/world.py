@@ -36,12 +36,14 @@ class StepReport:
         depleted: robots whose battery ran empty this step.
         grain_eaten: grain units eaten this step, summed over stacks.
         anomalies: (stack index, kind) of anomalies that appeared this step.
+        charging: robots that began to charge this step.
     """
 
     neutralised: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
     depleted: list[int] = field(default_factory=list)
     grain_eaten: float = 0.0
     anomalies: list[tuple[int, str]] = field(default_factory=list)
+    charging: list[int] = field(default_factory=list)
 
 
 def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -> tuple[tuple[float, float], ...]:
@@ -61,7 +63,8 @@ def _wrap(a: float) -> float:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@numba.njit(numba.types.Tuple((numba.boolean[::1], numba.boolean[:, ::1], numba.boolean[::1], numba.float64))(
+@numba.njit(numba.types.Tuple((numba.int64[::1], numba.boolean[:, ::1], numba.int64[::1], numba.int64[::1],
+                               numba.float64))(
     numba.float64, _F2, _F2, _F1, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1, _B1, _F1, _F1, _F2, _F1, _F2,
     numba.types.UniTuple(numba.float64, 18), numba.boolean), cache=True)  # compiled (or loaded) on import
 def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
@@ -70,8 +73,8 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
     """One physics step in place, compiled: robots, rats, collisions, catches, eating, batteries.
 
     `params` holds the world's numbers in the order `World2D.__init__` packs them; `slip` (N, 2)
-    and `noise` (M,) are the step's standard-normal draws. Returns (caught (M,) bool, catchers
-    (M, N) bool, depleted (N,) bool, grain eaten).
+    and `noise` (M,) are the step's standard-normal draws. Returns (the rats caught, catchers
+    (M, N) bool, the robots whose battery ran empty, the robots that began to charge, grain eaten).
     """
     (top, wheel_base, robot_r, width, height, rat_speed, rat_r, flee_m, wander, damage, catch_m, catch_s,
      catch_pair_s, charger_r, idle_share, runtime_s, charge_s, slip_sigma) = params
@@ -216,10 +219,12 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
             eaten += bite
     # batteries: drain with motion, charge on a charger
     depleted = np.zeros(n, dtype=np.bool_)
+    started = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         on = False
         for h in range(len(chargers)):
             on |= np.hypot(robot_pos[i, 0] - chargers[h, 0], robot_pos[i, 1] - chargers[h, 1]) <= charger_r
+        started[i] = on and alive[i] and not charging[i]
         charging[i] = on and alive[i]  # a full battery on a charger stays full, and stays charging
         if charging[i]:
             level = battery[i] + dt / charge_s
@@ -231,7 +236,7 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
         if alive[i] and not battery[i] > 0.0:
             alive[i] = False
             depleted[i] = True
-    return caught, catchers, depleted, eaten
+    return np.flatnonzero(caught), catchers, np.flatnonzero(depleted), np.flatnonzero(started), eaten
 
 
 class World2D:
@@ -357,15 +362,13 @@ class World2D:
         self._anomalies(dt, rng, report)
         slip = rng.standard_normal(wheels.shape)
         noise = rng.standard_normal(len(self.rat_pos)) if len(self.rat_pos) else np.zeros(0)
-        caught, catchers, depleted, eaten = _advance(
+        caught, catchers, depleted, started, eaten = _advance(
             dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
             self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
             self.pair_s, self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
-        if caught.any():
-            report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
-                                      for r in np.flatnonzero(caught))
-        if depleted.any():
-            report.depleted.extend(int(i) for i in np.flatnonzero(depleted))
+        report.neutralised.extend((r, tuple(np.flatnonzero(catchers[r]).tolist())) for r in caught.tolist())
+        report.depleted.extend(depleted.tolist())
+        report.charging.extend(started.tolist())
         self.grain_lost += eaten
         report.grain_eaten = eaten
         return report
