@@ -37,7 +37,7 @@ from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
 from swarm.scene import HFOV_DEG
 from swarm.sightings import RatSightings
-from swarm.views import ViewSchedule, wrap
+from swarm.views import ViewSchedule
 from swarm.world import NO_ANOMALY, World2D
 
 COLOUR_RANGE_M = 1.2
@@ -167,6 +167,11 @@ def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius
     return eye[:k], kinds[target[:k]], index[target[:k]], bearing[:k], surface[:k], cover[:k]
 
 
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """`swarm.views.wrap` of every angle (numpy's float `%` is Python's, bit for bit)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
 def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, inspect_m: float) -> GrainReading:
     """The colour reading of one grain stack in view (see the module docstring)."""
     kind = int(world.anomaly[stack])
@@ -247,28 +252,31 @@ class GeometricPerception:
         stats = ReadStats([])
         if noisy:
             table = self._sight_rats(table, rng, stats)
-            entries = [(kind, d) for seen in table for kind, _j, _b, d, _o in seen]
-            z = rng.standard_normal(len(entries))
-            rat = np.array([kind == "rat" for kind, _ in entries], dtype=bool)
-            true_m = np.array([d for _, d in entries], dtype=np.float64)
+        flat = [entry for seen in table for entry in seen]
+        kinds, _, bearing, dist, _ = (list(col) for col in zip(*flat, strict=True)) if flat else ([],) * 5
+        bearing_m, dist_m = np.array(bearing, dtype=np.float64), np.array(dist, dtype=np.float64)
+        if noisy:
+            z = rng.standard_normal(len(flat))
+            rat = np.array([kind == "rat" for kind in kinds], dtype=bool)
             # rats: as far as the camera would judge them (swarm.sightings); the rest 5 % off
-            noisy_m = np.where(rat, self.sightings.estimate_distance(true_m, z), true_m * (1.0 + 0.05 * z))
-            bearing_noise = math.radians(1.0) * rng.standard_normal(len(entries))
+            noisy_m = np.where(rat, self.sightings.estimate_distance(dist_m, z), dist_m * (1.0 + 0.05 * z))
+            dist_m = np.maximum(noisy_m, 1e-3)
+            bearing_m = _wrap(bearing_m + math.radians(1.0) * rng.standard_normal(len(flat)))
+        turret = np.repeat(turrets, [len(seen) for seen in table])
+        bearings, dists = bearing_m.tolist(), dist_m.tolist()
+        turned_all = _wrap(bearing_m + turret).tolist()  # the camera's bearing in the robot's frame
         # robot observations: tower reads, drawn through the channel in one batch
-        reads = []  # (observer, position in obs list, target, bearing, dist, occlusion)
+        reads = []  # (observer, position in obs list, target, bearing, dist, occlusion, turned bearing)
         lists: list[list] = []
         grains: list[list] = []
         k = 0
         for i, seen in enumerate(table):
             obs, grain = [], []
-            for kind, j, bearing, dist, occ in seen:
-                if noisy:
-                    if kind == "rat":  # a rat spotted: recorded with the distance it is taken for
-                        stats.rats.append((i, j, dist, bearing, max(1e-3, float(noisy_m[k]))))
-                    dist = max(1e-3, float(noisy_m[k]))
-                    bearing = wrap(bearing + float(bearing_noise[k]))
+            for kind, j, true_b, true_d, occ in seen:
+                bearing, dist, turned = bearings[k], dists[k], turned_all[k]
                 k += 1
-                turned = wrap(bearing + turrets[i])  # the camera's bearing in the robot's frame
+                if noisy and kind == "rat":  # a rat spotted: recorded with the distance it is taken for
+                    stats.rats.append((i, j, true_d, true_b, dist))
                 if kind == "grain":
                     if self.schedule is None:
                         grain.append(grain_reading(w, j, turned, dist, self.inspect_m))
