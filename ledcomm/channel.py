@@ -290,46 +290,39 @@ class ChannelModel:
         Raises:
             ConfigError: conditions of another shape, or a value out of its range (NaN included).
         """
-        return self._bin_probabilities(self._bins(_condition_rows(conditions)))
+        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
+        return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
-    def _bins(self, c: np.ndarray) -> np.ndarray:
-        """The bin of each validated condition row (K, 6) on each of the model's axes: int (K, len(axes))."""
+    def _bins(self, c: np.ndarray) -> list[tuple[int, ...]]:
+        """The bin of each validated condition row (K, 6) on each of the model's axes, in `axes` order."""
         bins = np.empty((len(c), len(self._tables)), dtype=np.int64)  # type: ignore[attr-defined]
         for a, (name, t) in enumerate(self._tables.items()):  # type: ignore[attr-defined]
             bins[:, a] = t["inner_edges"].searchsorted(c[:, CONDITION_AXES.index(name)], side="right")
-        return bins  # below / above all inner edges: the end bins
+        return [tuple(row) for row in bins.tolist()]  # below / above all inner edges: the end bins
 
-    def _bin_probabilities(self, bins: np.ndarray) -> np.ndarray:
-        """The four outcome probabilities (K, 4) of conditions in `bins` (K, len(axes)): a function of the bins
-        alone, since every axis is a step function."""
-        ratio = np.empty((len(bins), 2))  # P(detect), P(correct | detected): the nominal ones times each axis' ratio
-        ratio[:, 0], ratio[:, 1] = self.nominal_detect, self.nominal_outcomes[0]
-        total = np.zeros((len(bins), 2))  # wrong and undetected-wrong mass, summed over the axes
-        for a, t in enumerate(self._tables.values()):  # type: ignore[attr-defined]
-            i = bins[:, a]
-            ratio = ratio * t["ratios"][i]
-            total = total + t["sums"][i]
-        p_detect, p_correct = np.minimum(np.maximum(ratio, 0.0), 1.0).T
-        wrong, undetected = total.T
-        dw, uw = self.nominal_outcomes[1:]
-        fallback = uw / (dw + uw) if dw + uw > 0 else 0.0
-        share = np.where(wrong > 0, undetected / np.where(wrong > 0, wrong, 1.0), fallback)
-        miss = 1.0 - p_correct
-        return np.stack([p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share,
-                         1.0 - p_detect], axis=1)
-
-    def _cumulative(self, c: np.ndarray) -> list[tuple[float, ...]]:
-        """The running sums of the outcome probabilities of each validated condition row (K, 6), kept per
-        combination of bins (few come up: a swarm's towers are seen at similar conditions again and again)."""
-        cache = self._cumulatives  # type: ignore[attr-defined]
-        keys = [tuple(row) for row in self._bins(c).tolist()]
-        missing = sorted({key for key in keys if key not in cache})
-        if missing:
-            if len(cache) + len(missing) > 100_000:
+    def _bin_probabilities(self, bins: tuple[int, ...]) -> tuple[float, float, float, float]:
+        """The four outcome probabilities of conditions in `bins` (one per axis): a function of the bins alone,
+        since every axis is a step function, so they are kept per combination of bins (a swarm's towers are
+        seen at similar conditions again and again)."""
+        cache = self._probabilities  # type: ignore[attr-defined]
+        row = cache.get(bins)
+        if row is None:
+            p_detect, p_correct = self.nominal_detect, self.nominal_outcomes[0]
+            wrong = undetected = 0.0
+            for t, i in zip(self._tables.values(), bins, strict=True):  # type: ignore[attr-defined]
+                detect_ratio, correct_ratio = t["ratios"][i]
+                bin_wrong, bin_undetected = t["sums"][i]
+                p_detect, p_correct = p_detect * detect_ratio, p_correct * correct_ratio
+                wrong, undetected = wrong + bin_wrong, undetected + bin_undetected
+            p_detect, p_correct = min(max(p_detect, 0.0), 1.0), min(max(p_correct, 0.0), 1.0)
+            dw, uw = self.nominal_outcomes[1:]
+            share = undetected / wrong if wrong > 0 else (uw / (dw + uw) if dw + uw > 0 else 0.0)
+            miss = 1.0 - p_correct
+            row = (p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share, 1.0 - p_detect)
+            if len(cache) >= 100_000:
                 cache.clear()
-            cum = np.cumsum(self._bin_probabilities(np.array(missing, dtype=np.int64)), axis=1)
-            cache.update(zip(missing, map(tuple, cum.tolist()), strict=True))
-        return [cache[key] for key in keys]
+            cache[bins] = row
+        return row
 
     def _build_tables(self) -> None:
         tables = {}
@@ -339,12 +332,13 @@ class ChannelModel:
             out = np.asarray(curve.outcomes, dtype=np.float64)
             tables[name] = {
                 "inner_edges": np.asarray(curve.edges[1:-1], dtype=np.float64),  # below / above all: end bins
-                "ratios": np.stack([detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
-                                    out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out))], axis=1),
-                "sums": np.stack([out[:, 1] + out[:, 2], out[:, 2]], axis=1),  # wrong, undetected-wrong
+                "ratios": list(zip((detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect)).tolist(),
+                                   (out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out))).tolist(),
+                                   strict=True)),  # per bin: P(detect), P(correct | detected) over the nominal ones
+                "sums": list(zip((out[:, 1] + out[:, 2]).tolist(), out[:, 2].tolist(), strict=True)),  # wrong masses
             }
         object.__setattr__(self, "_tables", tables)
-        object.__setattr__(self, "_cumulatives", {})  # bins -> running sums of the outcome probabilities (a cache)
+        object.__setattr__(self, "_probabilities", {})  # bins -> outcome probabilities (a cache)
 
     # -- sampling ------------------------------------------------------------------------
 
@@ -376,11 +370,14 @@ class ChannelModel:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
                             f"got {type(rng).__name__}")
-        cums = self._cumulative(_condition_rows(conditions))
+        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
         out = []
-        for cum, u, frame in zip(cums, rng.random(len(cums)).tolist(), frames, strict=True):
-            x = u * cum[-1]  # the outcome whose cumulative span holds x
-            outcome = (x >= cum[0]) + (x >= cum[1]) + (x >= cum[2])
+        for (p0, p1, p2, p3), u, frame in zip(rows, rng.random(len(rows)).tolist(), frames, strict=True):
+            c0 = p0  # running sums: the outcome whose span holds u times the total
+            c1 = c0 + p1
+            c2 = c1 + p2
+            x = u * (c2 + p3)
+            outcome = (x >= c0) + (x >= c1) + (x >= c2)
             out.append(self._corrupt(_OUTCOMES[outcome], as_frame(frame), rng))
         return out
 
