@@ -303,16 +303,14 @@ class Runtime:
         if t is None or battery is None or pose is None:
             self._actuate("drive", self.hw.drive.set_wheel_speeds, (0.0, 0.0), events)
             return TickRecord(stamp, self.task.behaviour, self.shown, None, events=events)
-        seen = self._place(percept, pose)
-        robots = [s for s in seen if s.obs.kind == "robot"]
-        rats = sorted((s for s in seen if s.obs.kind == "rat"), key=lambda s: s.obs.distance_m)
+        robots, rats, obstacles = self._split(self._place(percept, pose))
         if percept.neutralised:
             events.append({"event": "catch"})
             self._evaluate((1.0, 1.0, 1.0 - battery, 1.0 if self.task.behaviour == Behaviour.ENCIRCLE else 0.0))
             self._set(Behaviour.PATROL, t, events)
         if self.policy == "empathetic":
             self._read_arguments(robots, pose, t, events)
-        self._ctx = (t, battery, percept, pose, seen, robots, rats, events)
+        self._ctx = (t, battery, percept, pose, obstacles, robots, rats, events)
         return self._readings(robots, rats, battery, t)
 
     def _time(self, now, events: list[dict]) -> float | None:
@@ -379,7 +377,7 @@ class Runtime:
         Args:
             own: the fuzzified own state (from this tick's `sense` readings).
         """
-        t, battery, percept, pose, seen, robots, rats, events = self._ctx
+        t, battery, percept, pose, obstacles, robots, rats, events = self._ctx
         self.agent.observe(own)
         decision, signals = self._decide(own, robots, t, events)
         self._choose(t, battery, rats, robots, percept, pose, decision, signals, events)
@@ -387,7 +385,7 @@ class Runtime:
         if message != self.shown and self._actuate("tower", self.hw.tower.show, (encode(message),), events):
             events.append({"event": "signal", "message": str(message)})
             self.shown = message  # a tower that failed keeps what it showed; the next tick tries again
-        wheels = self._drive(pose, seen, rats, t)
+        wheels = self._drive(pose, robots, obstacles, t)
         wheels = self._unstick(pose, wheels, t, events)
         if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
             events.append({"event": "drive_fault", "wheels": repr(wheels)})
@@ -406,6 +404,22 @@ class Runtime:
             d = o.distance_m + (GRAIN_RADIUS_GUESS_M if o.kind == "grain" else 0.0)  # grain: surface → centre
             out.append(Seen(o, x + d * math.cos(a), y + d * math.sin(a)))
         return out
+
+    def _split(self, seen: list[Seen]) -> tuple[list[Seen], list[Seen], list[tuple[float, float, float]]]:
+        """The robots and the rats (nearest first) among what it sees, and the circles (x, y, radius) to keep
+        clear of: robots and grain stacks, in the order seen (one pass: a tick sees a dozen things)."""
+        robots, rats, obstacles = [], [], []
+        for s in seen:
+            kind = s.obs.kind
+            if kind == "robot":
+                robots.append(s)
+                obstacles.append((s.x, s.y, self.config.radius_m))
+            elif kind == "rat":
+                rats.append(s)
+            elif kind == "grain":
+                obstacles.append((s.x, s.y, GRAIN_RADIUS_GUESS_M))
+        rats.sort(key=lambda s: s.obs.distance_m)
+        return robots, rats, obstacles
 
     def _zones(self, t: float) -> set[int]:
         if self.extra_zones:
@@ -831,17 +845,16 @@ class Runtime:
     def _evaluate(self, outcome: tuple[float, float, float, float]) -> None:
         self.agent.evaluate(np.clip(np.asarray(outcome, dtype=np.float64), 0.0, 1.0))
 
-    def _drive(self, pose, seen: list[Seen], rats: list[Seen], t: float) -> tuple[float, float]:
+    def _drive(self, pose, robots: list[Seen], obstacles: list[tuple[float, float, float]],
+               t: float) -> tuple[float, float]:
         cfg, task, b = self.config, self.task, self.task.behaviour
-        obstacles = [(s.x, s.y, cfg.radius_m if s.obs.kind == "robot" else GRAIN_RADIUS_GUESS_M)
-                     for s in seen if s.obs.kind in ("robot", "grain")]
         me = (pose[0], pose[1])
         goal: tuple[float, float] | None
         speed, arrive = 1.0, 0.05
         if b == Behaviour.DEAD or b == Behaviour.WAIT:
             return (0.0, 0.0)
         if b == Behaviour.RECHARGE:
-            goal, free = self._charger(me, [s for s in seen if s.obs.kind == "robot"], t)
+            goal, free = self._charger(me, robots, t)
             arrive = 0.02 if free else 0.05
             if goal is not None and math.dist(me, goal) <= arrive:
                 return (0.0, 0.0)  # on the charger, or first in its queue: stand (a wall's push would spin it)

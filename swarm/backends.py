@@ -80,8 +80,8 @@ class SimOdometry:
         self.world, self.index = world, index
 
     def pose(self) -> tuple[float, float, float]:
-        x, y = self.world.robot_pos[self.index]
-        return (float(x), float(y), float(self.world.robot_yaw[self.index]))
+        x, y = self.world.robot_pos[self.index].tolist()
+        return (x, y, float(self.world.robot_yaw[self.index]))
 
 
 class SimCamera:
