@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -44,6 +45,7 @@ COLOUR_RANGE_M = 1.2
 """Farthest a camera can judge a grain stack's colour, metres (surface distance)."""
 
 KINDS = ("robot", "rat", "grain", "charger")
+ROBOT, RAT, GRAIN, CHARGER = range(len(KINDS))
 
 MISSED = "tower not detected"
 """The read error of a lit tower in view that perception did not find (counted as `towers_missed`)."""
@@ -66,19 +68,34 @@ class ReadStats:
     rats_unmatched: int = 0
 
 
-def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
-                  heading: np.ndarray | None = None,
-                  kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
-    """What each robot's camera can see (all observers at once; the pairs in a compiled loop).
+class Visible(NamedTuple):
+    """Every (robot, thing) pair in view, as arrays in (robot, thing) order (`visible_pairs`).
+
+    Attributes:
+        eye: int (P,), the robot that sees it.
+        kind: int (P,), the thing's kind, an index into `KINDS`.
+        index: int (P,), the thing's index among its kind.
+        bearing: float (P,), rad from the camera's axis.
+        distance: float (P,), metres, at least 1e-3 (to the surface for grain stacks).
+        occlusion: float (P,), the share of it hidden, below 0.5.
+    """
+
+    eye: np.ndarray
+    kind: np.ndarray
+    index: np.ndarray
+    bearing: np.ndarray
+    distance: np.ndarray
+    occlusion: np.ndarray
+
+
+def visible_pairs(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
+                  heading: np.ndarray | None = None, kinds: Sequence[str] = KINDS) -> Visible:
+    """What each robot's camera can see (all observers at once, in a compiled loop), as arrays.
 
     Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
     yaw); bearings are relative to it. Only things of `kinds` are listed (all of them hide
-    what is behind them all the same).
-
-    Returns:
-        per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
-        things in view (distance to the surface for grain stacks); dead robots see nothing.
+    what is behind them all the same). Dead robots see nothing.
 
     Raises:
         ConfigError: `heading` is not (N,).
@@ -93,10 +110,25 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
         np.array([c.robot_radius_m, c.rat.radius_m, c.charger_radius_m]),
         np.array([range_m, range_m if rat_range_m is None else rat_range_m]),
         np.array([k in kinds for k in KINDS]), math.radians(fov_deg) / 2)
-    out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
-    for i, k, j, b, s, o in zip(eye.tolist(), kind.tolist(), index.tolist(), bearing.tolist(), surface.tolist(),
-                                cover.tolist(), strict=True):
-        out[i].append((KINDS[k], j, b, max(s, 1e-3), o))
+    return Visible(eye, kind, index, bearing, np.maximum(surface, 1e-3), cover)
+
+
+def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
+                  heading: np.ndarray | None = None,
+                  kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
+    """`visible_pairs` as one list a robot.
+
+    Returns:
+        per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
+        things in view (distance to the surface for grain stacks); dead robots see nothing.
+
+    Raises:
+        ConfigError: `heading` is not (N,).
+    """
+    seen = visible_pairs(world, fov_deg, range_m, rat_range_m, heading, kinds)
+    out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(len(world.robot_pos))]
+    for i, k, j, b, d, o in zip(*(col.tolist() for col in seen), strict=True):
+        out[i].append((KINDS[k], j, b, d, o))
     return out
 
 
@@ -193,8 +225,12 @@ def sweep_grain_readings(world: World2D, inspect_m: float) -> list[tuple[GrainRe
     `channel` mode on the turret schedule).
     """
     c = world.config
-    return [tuple(grain_reading(world, j, b, d, inspect_m) for _kind, j, b, d, _ in seen)
-            for seen in visible_table(world, c.fov_deg, c.range_m, kinds=("grain",))]
+    seen = visible_pairs(world, c.fov_deg, c.range_m, kinds=("grain",))
+    out: list[list[GrainReading]] = [[] for _ in range(len(world.robot_pos))]
+    for i, j, b, d in zip(seen.eye.tolist(), seen.index.tolist(), seen.bearing.tolist(), seen.distance.tolist(),
+                          strict=True):
+        out[i].append(grain_reading(world, j, b, d, inspect_m))
+    return [tuple(readings) for readings in out]
 
 
 class GeometricPerception:
@@ -244,53 +280,41 @@ class GeometricPerception:
         rat_reach = min(self.sightings.reach_m, c.range_m) if noisy else c.rat_range_m
         if self.schedule is None:
             turrets = [0.0] * c.robots
-            table = visible_table(w, c.fov_deg, c.range_m, rat_reach)
+            seen = visible_pairs(w, c.fov_deg, c.range_m, rat_reach)
         else:  # one camera view a robot, on camera mode's schedule; grain colour read over the whole turret sweep
             turrets = self.schedule.turrets(self.behaviours())
-            table = visible_table(w, HFOV_DEG, c.range_m, rat_reach, heading=w.robot_yaw + np.array(turrets))
+            seen = visible_pairs(w, HFOV_DEG, c.range_m, rat_reach, heading=w.robot_yaw + np.array(turrets))
             sweep = sweep_grain_readings(w, self.inspect_m)
         stats = ReadStats([])
         if noisy:
-            table = self._sight_rats(table, rng, stats)
-        flat = [entry for seen in table for entry in seen]
-        kinds, _, bearing, dist, _ = (list(col) for col in zip(*flat, strict=True)) if flat else ([],) * 5
-        bearing_m, dist_m = np.array(bearing, dtype=np.float64), np.array(dist, dtype=np.float64)
+            seen = self._sight_rats(seen, rng, stats)
+        bearing, dist = seen.bearing, seen.distance
         if noisy:
-            z = rng.standard_normal(len(flat))
-            rat = np.array([kind == "rat" for kind in kinds], dtype=bool)
+            z = rng.standard_normal(len(dist))
             # rats: as far as the camera would judge them (swarm.sightings); the rest 5 % off
-            noisy_m = np.where(rat, self.sightings.estimate_distance(dist_m, z), dist_m * (1.0 + 0.05 * z))
-            dist_m = np.maximum(noisy_m, 1e-3)
-            bearing_m = _wrap(bearing_m + math.radians(1.0) * rng.standard_normal(len(flat)))
-        turret = np.repeat(turrets, [len(seen) for seen in table])
-        bearings, dists = bearing_m.tolist(), dist_m.tolist()
-        turned_all = _wrap(bearing_m + turret).tolist()  # the camera's bearing in the robot's frame
+            noisy_m = np.where(seen.kind == RAT, self.sightings.estimate_distance(dist, z), dist * (1.0 + 0.05 * z))
+            dist = np.maximum(noisy_m, 1e-3)
+            bearing = _wrap(bearing + math.radians(1.0) * rng.standard_normal(len(dist)))
+        turned = _wrap(bearing + np.array(turrets)[seen.eye])  # the camera's bearing in the robot's frame
         # robot observations: tower reads, drawn through the channel in one batch
         reads = []  # (observer, position in obs list, target, bearing, dist, occlusion, turned bearing)
-        lists: list[list] = []
-        grains: list[list] = []
-        k = 0
-        for i, seen in enumerate(table):
-            obs, grain = [], []
-            for kind, j, true_b, true_d, occ in seen:
-                bearing, dist, turned = bearings[k], dists[k], turned_all[k]
-                k += 1
-                if noisy and kind == "rat":  # a rat spotted: recorded with the distance it is taken for
-                    stats.rats.append((i, j, true_d, true_b, dist))
-                if kind == "grain":
-                    if self.schedule is None:
-                        grain.append(grain_reading(w, j, turned, dist, self.inspect_m))
-                    obs.append(Observation("grain", turned, dist))
-                elif kind == "robot":
-                    reads.append((i, len(obs), j, bearing, dist, occ, turned))
-                    obs.append(None)
-                else:
-                    obs.append(Observation(kind, turned, dist))
-            lists.append(obs)
-            grains.append(tuple(grain) if self.schedule is None else sweep[i])
-        if not noisy:
-            stats.rats.extend((i, j, d, b, d) for i, seen in enumerate(table) for kind, j, b, d, _o in seen
-                              if kind == "rat")
+        lists: list[list] = [[] for _ in range(c.robots)]
+        grains: list[list] = [[] for _ in range(c.robots)]
+        for i, kind, j, true_b, true_d, occ, b, d, turn in zip(
+                *(col.tolist() for col in seen), bearing.tolist(), dist.tolist(), turned.tolist(), strict=True):
+            obs = lists[i]
+            if kind == RAT:
+                stats.rats.append((i, j, true_d, true_b, d))  # a rat spotted, with the distance it is taken for
+                obs.append(Observation("rat", turn, d))
+            elif kind == GRAIN:
+                if self.schedule is None:
+                    grains[i].append(grain_reading(w, j, turn, d, self.inspect_m))
+                obs.append(Observation("grain", turn, d))
+            elif kind == ROBOT:
+                reads.append((i, len(obs), j, b, d, occ, turn))
+                obs.append(None)
+            else:
+                obs.append(Observation(KINDS[kind], turn, d))
         lit = [r for r in reads if shown[r[2]] is not None]
         samples = self._channel(lit, rng) if noisy else [None] * len(lit)
         for (i, pos, j, _bearing, dist, _occ, turned), sample in zip(lit, samples, strict=True):
@@ -299,41 +323,35 @@ class GeometricPerception:
             if shown[j] is None:
                 lists[i][pos] = Observation("robot", turned, dist, track_id=j, decode_error="tower dark")
         percepts = []
-        for i, (obs, g) in enumerate(zip(lists, grains, strict=True)):
+        for i, (obs, g) in enumerate(zip(lists, grains if self.schedule is None else sweep, strict=True)):
             if self.schedule is not None and w.alive[i]:
                 obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
-            percepts.append(Percept(tuple(obs), g, i in neutralised))
+            percepts.append(Percept(tuple(obs), tuple(g), i in neutralised))
         return percepts, stats
 
-    def _sight_rats(self, table: list[list[tuple]], rng: np.random.Generator, stats: ReadStats) -> list[list[tuple]]:
-        """The view tables with each rat in view kept as `sightings` draws it (those missed recorded in `stats`).
+    def _sight_rats(self, seen: Visible, rng: np.random.Generator, stats: ReadStats) -> Visible:
+        """The pairs in view less the rats `sightings` misses (recorded in `stats`).
 
         A robot that had the rat in view the frame before keeps that outcome with probability
         `sightings.persistence`, else draws afresh (`swarm.sightings`).
         """
         self._frame += 1
-        rats = [(d, b) for seen in table for kind, _j, b, d, _o in seen if kind == "rat"]
-        if not rats:
-            return table
-        dist, bearing = zip(*rats, strict=True)
-        fresh = iter((rng.random(len(rats)) < self.sightings.probability(dist, bearing)).tolist())
-        keep = iter((rng.random(len(rats)) < self.sightings.persistence).tolist())
-        out = []
-        for i, seen in enumerate(table):
-            kept = []
-            for entry in seen:
-                if entry[0] == "rat":
-                    key, hit, stay = (i, entry[1]), next(fresh), next(keep)
-                    before = self._spots.get(key)
-                    if stay and before is not None and before[0] == self._frame - 1:
-                        hit = before[1]
-                    self._spots[key] = (self._frame, hit)
-                    if not hit:
-                        stats.rats.append((i, entry[1], entry[3], entry[2], None))
-                        continue
-                kept.append(entry)
-            out.append(kept)
-        return out
+        rats = np.flatnonzero(seen.kind == RAT)
+        if not len(rats):
+            return seen
+        fresh = rng.random(len(rats)) < self.sightings.probability(seen.distance[rats], seen.bearing[rats])
+        keep = rng.random(len(rats)) < self.sightings.persistence
+        missed = []
+        for e, hit, stay in zip(rats.tolist(), fresh.tolist(), keep.tolist(), strict=True):
+            key = (int(seen.eye[e]), int(seen.index[e]))
+            before = self._spots.get(key)
+            if stay and before is not None and before[0] == self._frame - 1:
+                hit = before[1]
+            self._spots[key] = (self._frame, hit)
+            if not hit:
+                stats.rats.append((*key, float(seen.distance[e]), float(seen.bearing[e]), None))
+                missed.append(e)
+        return Visible(*(np.delete(col, missed) for col in seen)) if missed else seen
 
     def _channel(self, reads, rng: np.random.Generator):
         """Draw every tower read of this frame through the channel model in one call."""

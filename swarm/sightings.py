@@ -92,7 +92,7 @@ def _bins(edges: Sequence[float], values, clip_high: bool = False) -> tuple[np.n
     if clip_high:
         k = np.where(v >= edges[-1], last, k)
     inside = (k >= 0) & (k <= last)
-    return np.clip(k, 0, last), inside
+    return np.minimum(np.maximum(k, 0), last), inside  # np.clip's checks of the integer bounds cost more
 
 
 @dataclass
