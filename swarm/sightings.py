@@ -51,6 +51,7 @@ last bearing bin. Run `python -m swarm.sightings --help`.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import sys
@@ -93,6 +94,15 @@ def _bins(edges: Sequence[float], values, clip_high: bool = False) -> tuple[np.n
         k = np.where(v >= edges[-1], last, k)
     inside = (k >= 0) & (k <= last)
     return np.minimum(np.maximum(k, 0), last), inside  # np.clip's checks of the integer bounds cost more
+
+
+def _bin(edges: Sequence[float], value: float, clip_high: bool = False) -> tuple[int, bool]:
+    """`_bins` of one value (finite)."""
+    k = bisect.bisect_right(edges, value) - 1
+    last = len(edges) - 2
+    if clip_high and value >= edges[-1]:
+        k = last
+    return min(max(k, 0), last), 0 <= k <= last
 
 
 @dataclass
@@ -147,24 +157,20 @@ class SightingCounts:
         Distances outside the edges are left out.
         """
         self._frame += 1
-        if rats:
-            dist = np.array([r[2] for r in rats], np.float64)
-            bearing = np.array([r[3] for r in rats], np.float64)
-            seen = np.array([r[4] is not None for r in rats])
-            k, inside = _bins(self.edges_m, dist)
-            b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(bearing)), clip_high=True)
-            bins = zip(k.tolist(), b.tolist(), inside.tolist(), seen.tolist(), strict=True)
-            for (observer, rat, true_m, _, est_m), (kk, bb, ok, now) in zip(rats, bins, strict=True):
-                if ok:  # a handful of rats a frame: counted one by one, not with np.add.at
-                    self.in_view[kk, bb] += 1
-                    self.spotted[kk, bb] += now
-                if ok and now and est_m > 0 and true_m > 0:
-                    r = math.log(est_m / true_m)
-                    self.log_ratio[kk] += (1.0, r, r * r)
-                before = self._last.get((observer, rat))
-                if ok and before is not None and before[0] == self._frame - 1:
-                    self.transitions[kk, 2 * (not before[1]) + (not now)] += 1
-                self._last[(observer, rat)] = (self._frame, bool(now))
+        for observer, rat, true_m, bearing, est_m in rats:  # a handful a frame: one by one, in plain floats
+            kk, ok = _bin(self.edges_m, true_m)
+            bb, _ = _bin(self.bearing_edges_deg, math.degrees(abs(bearing)), clip_high=True)
+            now = est_m is not None
+            if ok:
+                self.in_view[kk, bb] += 1
+                self.spotted[kk, bb] += now
+            if ok and now and est_m > 0 and true_m > 0:
+                r = math.log(est_m / true_m)
+                self.log_ratio[kk] += (1.0, r, r * r)
+            before = self._last.get((observer, rat))
+            if ok and before is not None and before[0] == self._frame - 1:
+                self.transitions[kk, 2 * (not before[1]) + (not now)] += 1
+            self._last[(observer, rat)] = (self._frame, now)
         self.unmatched += int(unmatched)
 
     def persistence(self) -> float:
