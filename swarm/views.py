@@ -58,7 +58,9 @@ class ViewSchedule:
         mem = self.memory[robot]
         if turret == 0.0:
             mem.clear()
-        mem[turret] = (now, tuple(observations))
+        view = mem[turret] = (now, tuple(observations))
+        if len(mem) == 1:  # looking ahead, or the first view: nothing older to drop or to add
+            return view[1]
         for key in [k for k, (t, _) in mem.items() if now - t > MEMORY_S]:
             del mem[key]
         return tuple(chain.from_iterable(seen for _, (_, seen) in sorted(mem.items())))
