@@ -34,7 +34,8 @@ class SimDrive:
         self.commands, self.index = commands, index
 
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
-        self.commands[self.index] = (left_mps, right_mps)
+        self.commands[self.index, 0] = left_mps  # two scalar writes: cheaper than a row from a tuple
+        self.commands[self.index, 1] = right_mps
 
 
 class SimTower:

@@ -257,9 +257,10 @@ class Episode:
         states = FuzzyState.many(fuzzify_many([readings[i] for i in live], self.fuzzify_params))
         for k, i in enumerate(live):
             readings[i] = self.runtimes[i].act(states[k])
+        alive = w.alive.tolist()
         for i, record in enumerate(readings):
             self.last[i] = record
-            shown = record.shown if w.alive[i] else None  # an empty battery powers no LEDs, whatever the runtime set
+            shown = record.shown if alive[i] else None  # an empty battery powers no LEDs, whatever the runtime set
             if shown is not None and shown != self.shown[i]:
                 self.counts["shown"] += 1
             self.shown[i] = shown

@@ -323,8 +323,9 @@ class GeometricPerception:
             if shown[j] is None:
                 lists[i][pos] = Observation("robot", turned, dist, track_id=j, decode_error="tower dark")
         percepts = []
+        alive = w.alive.tolist()
         for i, (obs, g) in enumerate(zip(lists, grains if self.schedule is None else sweep, strict=True)):
-            if self.schedule is not None and w.alive[i]:
+            if self.schedule is not None and alive[i]:
                 obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
             percepts.append(Percept(tuple(obs), tuple(g), i in neutralised))
         return percepts, stats
