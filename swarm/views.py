@@ -17,6 +17,7 @@ from itertools import chain
 
 TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
 """Turret offsets a patrolling robot cycles through: 4 × 60° = 240°."""
+_TURRET_RAD = tuple(math.radians(a) for a in TURRET_DEG)
 
 MEMORY_S = 1.05
 """Observations from other turret directions are kept this long, seconds."""
@@ -43,7 +44,7 @@ class ViewSchedule:
 
     def turrets(self, behaviours: Sequence[str]) -> list[float]:
         """This frame's turret angle of each robot, radians (0: straight ahead); advances the schedule."""
-        out = [0.0 if b in FORWARD else math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
+        out = [0.0 if b in FORWARD else _TURRET_RAD[(self.step + i) % len(_TURRET_RAD)]
                for i, b in enumerate(behaviours)]
         self.step += 1
         return out
