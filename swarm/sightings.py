@@ -292,6 +292,12 @@ class RatSightings:
                 raise ConfigError(f"rat sightings {name}={list(values)}: needs {k} finite values "
                                   f"{'> 0' if lo == 0 else '>= 0'}")
             object.__setattr__(self, name, values)
+        # the tables as arrays, made once: they are looked up every frame
+        object.__setattr__(self, "_edges", np.asarray(self.edges_m, dtype=np.float64))
+        object.__setattr__(self, "_bearing_edges", np.asarray(self.bearing_edges_deg, dtype=np.float64))
+        object.__setattr__(self, "_p_spot", np.asarray(self.p_spot))
+        object.__setattr__(self, "_ratio", np.asarray(self.distance_ratio))
+        object.__setattr__(self, "_log_sd", np.asarray(self.distance_log_sd))
 
     @property
     def reach_m(self) -> float:
@@ -300,10 +306,10 @@ class RatSightings:
 
     def probability(self, dist_m, bearing_rad) -> np.ndarray:
         """P(spotted) of rats at `dist_m` (metres) and `bearing_rad` from the camera's axis (array-likes)."""
-        k, inside = _bins(self.edges_m, dist_m)
-        b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64))),
-                     clip_high=True)
-        return np.where(inside, np.asarray(self.p_spot)[k, b], 0.0)
+        bearing_deg = np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64)))
+        k, inside = _bins(self._edges, dist_m)  # type: ignore[attr-defined]
+        b, _ = _bins(self._bearing_edges, bearing_deg, clip_high=True)  # type: ignore[attr-defined]
+        return np.where(inside, self._p_spot[k, b], 0.0)  # type: ignore[attr-defined]
 
     def estimate_distance(self, dist_m, z) -> np.ndarray:
         """What the camera would take for rats at `dist_m` (metres): the bin's ratio times exp(log sd * z).
@@ -313,8 +319,8 @@ class RatSightings:
             z: standard normal draws, one per distance.
         """
         d = np.asarray(dist_m, dtype=np.float64)
-        k, _ = _bins(self.edges_m, d)
-        return d * np.asarray(self.distance_ratio)[k] * np.exp(np.asarray(self.distance_log_sd)[k] * np.asarray(z))
+        k, _ = _bins(self._edges, d)  # type: ignore[attr-defined]
+        return d * self._ratio[k] * np.exp(self._log_sd[k] * np.asarray(z))  # type: ignore[attr-defined]
 
     @classmethod
     def geometric(cls, near_m: float, far_m: float) -> RatSightings:
