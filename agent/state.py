@@ -114,10 +114,13 @@ class FuzzyState:
             raise StateError(f"states: needs shape (N, {len(PARAMS)}), got {arr.shape}")
         arr = arr.copy()
         arr.flags.writeable = False  # its rows, each state's values, are read-only views
+        # every state's `levels` in one array operation: floor(2v + 0.5) / 2 is `quantise`, float for float
+        levels = (np.floor(arr[:, list(BROADCAST_INDEX)] * 2 + 0.5) / 2).tolist()
         states = []
-        for row in arr:
+        for row, row_levels in zip(arr, levels, strict=True):
             state = object.__new__(cls)
             object.__setattr__(state, "values", row)
+            object.__setattr__(state, "levels", tuple(row_levels))
             states.append(state)
         return states
 
@@ -192,15 +195,21 @@ class FuzzyState:
         """The 9 broadcast degrees, float64 array (9,) in `STATE_PARAMS` order (a copy)."""
         return self.values[list(BROADCAST_INDEX)]
 
+    @functools.cached_property
+    def levels(self) -> tuple[float, ...]:
+        """The 9 broadcast degrees quantised to the levels {0, 0.5, 1} (`STATE_PARAMS` order): what its
+        state signals carry."""
+        return tuple(map(quantise, _broadcast_of(self.values.tolist())))
+
     def to_message(self, signal: SignalType | str) -> Message:
-        """A state signal carrying this state quantised to the levels {0, 0.5, 1}.
+        """A state signal carrying this state quantised to the levels {0, 0.5, 1} (`levels`).
 
         Raises:
             StateError: unknown signal name, or an argument signal.
         """
         if not isinstance(signal, SignalType):
             signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        return _state_message(signal, tuple(map(quantise, _broadcast_of(self.values.tolist()))))
+        return _state_message(signal, self.levels)
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

@@ -3,7 +3,7 @@ import pytest
 
 from agent.state import BROADCAST_INDEX, PARAMS, FuzzyState, as_matrix, as_queries, check_unit_array
 from ledcomm.errors import StateError
-from ledcomm.message import STATE_PARAMS, Message, SignalType
+from ledcomm.message import STATE_PARAMS, Message, SignalType, quantise
 
 
 class TestFuzzyState:
@@ -42,6 +42,15 @@ class TestFuzzyState:
             levels = tuple(float(np.floor(v * 2 + 0.5) / 2) for v in state.broadcast)
             assert message == Message(SignalType.CHASING, levels)
             assert str(message) == str(Message(message.signal, message.state))
+
+    def test_many_quantises_the_block_as_quantise_does(self, rng):
+        ties = [0.0, 0.25, 0.75, 1.0, np.nextafter(0.25, 0), np.nextafter(0.25, 1), np.nextafter(0.75, 0),
+                np.nextafter(0.75, 1), 5e-324, np.nextafter(1.0, 0)]
+        block = rng.random((300, 10))
+        block.flat[rng.integers(0, block.size, 600)] = rng.choice(ties, 600)
+        for state, values in zip(FuzzyState.many(block), block, strict=True):
+            assert state.levels == FuzzyState(values).levels == tuple(quantise(v) for v in state.broadcast)
+            assert all(type(v) is float for v in state.levels)
 
     def test_broadcast_drops_e_and_keeps_message_order(self):
         state = FuzzyState.from_dict({"a": 0.1, "e": 1.0, "h": 0.9})
