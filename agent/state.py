@@ -115,12 +115,12 @@ class FuzzyState:
         arr = arr.copy()
         arr.flags.writeable = False  # its rows, each state's values, are read-only views
         # every state's `levels` in one array operation: floor(2v + 0.5) / 2 is `quantise`, float for float
-        levels = (np.floor(arr[:, list(BROADCAST_INDEX)] * 2 + 0.5) / 2).tolist()
+        levels = map(_broadcast_of, (np.floor(arr * 2 + 0.5) / 2).tolist())
         states = []
         for row, row_levels in zip(arr, levels, strict=True):
             state = object.__new__(cls)
             object.__setattr__(state, "values", row)
-            object.__setattr__(state, "levels", tuple(row_levels))
+            object.__setattr__(state, "levels", row_levels)
             states.append(state)
         return states
 
