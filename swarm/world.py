@@ -360,8 +360,9 @@ class World2D:
         c, report = self.config, StepReport()
         self.time_s += dt
         self._anomalies(dt, rng, report)
-        slip = rng.standard_normal(wheels.shape)
-        noise = rng.standard_normal(len(self.rat_pos)) if len(self.rat_pos) else np.zeros(0)
+        n = len(wheels)  # one draw: the wheel slip (N, 2), then the rats' wander (M,), as two draws in a row give
+        draws = rng.standard_normal(2 * n + len(self.rat_pos))
+        slip, noise = draws[:2 * n].reshape(n, 2), draws[2 * n:]
         caught, catchers, depleted, started, eaten = _advance(
             dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
             self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
