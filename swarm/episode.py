@@ -278,24 +278,23 @@ class Episode:
             self.recorder(self)
             self.video_s += time.perf_counter() - t2
         t3 = time.perf_counter()
-        for _ in range(cfg.steps_per_frame):
-            report = w.step(cfg.physics_dt_s, self.commands, self.rng_physics)
+        until_goal = cfg.stop_at_goal and self.time_to_goal is None  # the episode ends at the goal, mid-frame
+        for report in w.advance(cfg.physics_dt_s, cfg.steps_per_frame, self.commands, self.rng_physics, until_goal):
+            t = report.t_s
             for rat, catchers in report.neutralised:
-                self.log("rat_neutralised", rat=rat, robots=list(catchers))
+                self.log("rat_neutralised", t=t, rat=rat, robots=list(catchers))
                 self.neutralised_by.update(catchers)
             for r in report.depleted:
-                self.log("battery_empty", robot=r)
+                self.log("battery_empty", t=t, robot=r)
                 self.depletions += 1
                 self.shown[r] = None  # dark from now on: no neighbour reads it in the next frame
             for g, kind in report.anomalies:
-                self.log("grain_anomaly", grain=g, kind=kind)
-            for r in report.charging:
-                self.log("charging", robot=r, battery=round(float(w.battery[r]), 4))
-            if self.time_to_goal is None and w.goal_reached:
-                self.time_to_goal = w.time_s
-                self.log("goal_reached")
-                if cfg.stop_at_goal:  # the episode ends here, not at the end of the frame
-                    break
+                self.log("grain_anomaly", t=t, grain=g, kind=kind)
+            for r, level in report.charging:
+                self.log("charging", t=t, robot=r, battery=round(level, 4))
+            if self.time_to_goal is None and report.goal_reached:
+                self.time_to_goal = t
+                self.log("goal_reached", t=t)
         self.timing["physics"] += time.perf_counter() - t3
 
     def _count_reads(self, stats: ReadStats) -> None:

@@ -36,14 +36,18 @@ class StepReport:
         depleted: robots whose battery ran empty this step.
         grain_eaten: grain units eaten this step, summed over stacks.
         anomalies: (stack index, kind) of anomalies that appeared this step.
-        charging: robots that began to charge this step.
+        charging: (robot, battery level after the step) of the robots that began to charge this step.
+        t_s: the world's time after the step, seconds.
+        goal_reached: whether the goal is reached after the step (`World2D.goal_reached`).
     """
 
     neutralised: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
     depleted: list[int] = field(default_factory=list)
     grain_eaten: float = 0.0
     anomalies: list[tuple[int, str]] = field(default_factory=list)
-    charging: list[int] = field(default_factory=list)
+    charging: list[tuple[int, float]] = field(default_factory=list)
+    t_s: float = 0.0
+    goal_reached: bool = False
 
 
 def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -> tuple[tuple[float, float], ...]:
@@ -239,6 +243,46 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
     return np.flatnonzero(caught), catchers, np.flatnonzero(depleted), np.flatnonzero(started), eaten
 
 
+@numba.njit(numba.types.Tuple((numba.int64, numba.int64[::1], numba.boolean[:, ::1], numba.int64[::1],
+                               numba.boolean[:, ::1], numba.float64[:, ::1], numba.float64[::1], numba.boolean[::1]))(
+    numba.float64, numba.int64, _F2, numba.float64[:, :, :], _F2, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1,
+    _B1, _F1, _F1, _F2, _F1, _F2, numba.types.UniTuple(numba.float64, 18), numba.boolean, numba.boolean),
+    cache=True)  # compiled (or loaded) on import
+def _advance_steps(dt, steps, wheels, slips, noises, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
+                   rat_pos, rat_yaw, rat_active, rat_eating, hold_s, pair_s, grain, grain_amount, chargers, params,
+                   seek_grain, until_goal):
+    """`steps` calls of `_advance` with the same wheels, compiled: `slips` (S, N, 2) and `noises` (S, M) are
+    each step's draws; with `until_goal` it stops after the step that leaves no rat active.
+
+    Returns (steps run, the step each rat was caught in or -1, its catchers then (M, N) bool, the step each
+    battery ran empty in or -1, (S, N) bool the robots that began to charge in each step, (S, N) the battery
+    levels after each step, (S,) grain eaten in each step, (S,) bool whether the goal is reached after it).
+    A rat is caught and a battery runs empty at most once.
+    """
+    n, m = len(robot_pos), len(rat_pos)
+    caught_in, catchers_then = np.full(m, -1, np.int64), np.zeros((m, n), np.bool_)
+    empty_in = np.full(n, -1, np.int64)
+    began, levels = np.zeros((steps, n), np.bool_), np.zeros((steps, n))
+    eaten, goal = np.zeros(steps), np.zeros(steps, np.bool_)
+    for s in range(steps):
+        caught, catchers, depleted, started, eaten[s] = _advance(
+            dt, wheels, slips[s], noises[s], robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
+            rat_pos, rat_yaw, rat_active, rat_eating, hold_s, pair_s, grain, grain_amount, chargers, params,
+            seek_grain)
+        for r in caught:
+            caught_in[r] = s
+            catchers_then[r] = catchers[r]
+        for i in depleted:
+            empty_in[i] = s
+        for i in started:
+            began[s, i] = True
+        levels[s] = battery
+        goal[s] = m > 0 and not rat_active.any()
+        if until_goal and goal[s]:
+            return s + 1, caught_in, catchers_then, empty_in, began, levels, eaten, goal
+    return steps, caught_in, catchers_then, empty_in, began, levels, eaten, goal
+
+
 class World2D:
     """State and dynamics of one warehouse.
 
@@ -351,12 +395,7 @@ class World2D:
         Raises:
             ConfigError: `wheels` is not (N, 2) or not finite.
         """
-        wheels = np.ascontiguousarray(wheels, dtype=float)
-        if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
-            raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
-        if not np.isfinite(wheels).all():  # the compiled step would carry NaN into every pose it touches
-            bad = np.flatnonzero(~np.isfinite(wheels).all(axis=1)).tolist()
-            raise ConfigError(f"wheels: non-finite speeds for robots {bad}: {wheels[bad].tolist()}")
+        wheels = self._checked_wheels(wheels)
         c, report = self.config, StepReport()
         self.time_s += dt
         self._anomalies(dt, rng, report)
@@ -369,10 +408,68 @@ class World2D:
             self.pair_s, self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
         report.neutralised.extend((r, tuple(np.flatnonzero(catchers[r]).tolist())) for r in caught.tolist())
         report.depleted.extend(depleted.tolist())
-        report.charging.extend(started.tolist())
+        report.charging.extend((i, float(self.battery[i])) for i in started.tolist())
         self.grain_lost += eaten
         report.grain_eaten = eaten
+        report.t_s, report.goal_reached = self.time_s, self.goal_reached
         return report
+
+    def advance(self, dt: float, steps: int, wheels: np.ndarray, rng: np.random.Generator,
+                until_goal: bool = False) -> list[StepReport]:
+        """`steps` calls of `step` with the same wheels (what an episode runs between two camera frames),
+        stopping after the step that reaches the goal with `until_goal`: the same draws, states and reports.
+
+        Where no anomaly can appear in them (none scheduled, no random ones) the steps run in one compiled
+        call, with the draws of all of them taken first (so `until_goal` may leave drawn numbers unused).
+
+        Raises:
+            ConfigError: `wheels` is not (N, 2) or not finite.
+        """
+        if self._pending or (self.config.anomaly_rate_per_s > 0 and len(self.grain)):
+            reports: list[StepReport] = []
+            for _ in range(steps):
+                reports.append(self.step(dt, wheels, rng))
+                if until_goal and reports[-1].goal_reached:
+                    break
+            return reports
+        wheels = self._checked_wheels(wheels)
+        n, m = len(wheels), len(self.rat_pos)
+        draws = rng.standard_normal((steps, 2 * n + m))  # each step's slip (N, 2), then wander (M,), as `step`
+        done, caught_in, catchers_then, empty_in, began, levels, eaten, goal = _advance_steps(
+            dt, steps, wheels, draws[:, :2 * n].reshape(steps, n, 2), draws[:, 2 * n:], self.robot_pos,
+            self.robot_yaw, self.robot_v, self.alive, self.battery, self.charging, self.contact, self.rat_pos,
+            self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s, self.pair_s, self.grain, self.grain_amount,
+            self.chargers, self._params, bool(self.config.rat.seek_grain), until_goal)
+        caught_in, empty_in = caught_in.tolist(), empty_in.tolist()
+        reports = []
+        for s, (grain_eaten, reached, started, level) in enumerate(zip(
+                eaten[:done].tolist(), goal[:done].tolist(), began[:done].tolist(), levels[:done].tolist(),
+                strict=True)):
+            self.time_s += dt
+            self.grain_lost += grain_eaten
+            reports.append(StepReport(
+                neutralised=[(r, tuple(np.flatnonzero(catchers_then[r]).tolist()))
+                             for r, when in enumerate(caught_in) if when == s],
+                depleted=[i for i, when in enumerate(empty_in) if when == s],
+                grain_eaten=grain_eaten,
+                charging=[(i, level[i]) for i, on in enumerate(started) if on],
+                t_s=self.time_s,
+                goal_reached=reached))
+        return reports
+
+    def _checked_wheels(self, wheels: np.ndarray) -> np.ndarray:
+        """`wheels` as a C-contiguous float (N, 2) array.
+
+        Raises:
+            ConfigError: not (N, 2), or a speed that is not finite.
+        """
+        wheels = np.ascontiguousarray(wheels, dtype=float)
+        if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
+            raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
+        if not np.isfinite(wheels).all():  # the compiled step would carry NaN into every pose it touches
+            bad = np.flatnonzero(~np.isfinite(wheels).all(axis=1)).tolist()
+            raise ConfigError(f"wheels: non-finite speeds for robots {bad}: {wheels[bad].tolist()}")
+        return wheels
 
     def _anomalies(self, dt: float, rng: np.random.Generator, report: StepReport) -> None:
         while self._pending and self._pending[0].t_s <= self.time_s:

@@ -177,6 +177,72 @@ class TestAnomalies:
         assert [r.anomalies for r in reports if r.anomalies] == [[(0, "subtle")]] and w.anomaly[0] == 1
 
 
+class TestAdvance:
+    STATE = ("robot_pos", "robot_yaw", "robot_v", "alive", "battery", "charging", "contact", "rat_pos", "rat_yaw",
+             "rat_active", "rat_eating", "hold_s", "pair_s", "grain_amount", "anomaly", "time_s", "grain_lost")
+
+    @staticmethod
+    def layout(seed, grain=(), **kw):
+        """Robots by still rats, on the chargers and with nearly empty batteries, nudged about at random: catches,
+        empty batteries, charging and the goal all come up."""
+        rng = np.random.default_rng(seed)
+        rats = ((0.5, 0.5), (1.5, 1.5), (0.5, 1.5))
+        robots = [(x + dx, y + dy, 0.0) for x, y in rats for dx, dy in ((0.15, 0.0), (-0.1, 0.1))]
+        robots += [(*spot, 0.0) for spot in charger_positions(2.0, 2.0, 2)]
+        cfg = WorldConfig(robots=len(robots), rats=len(rats), width_m=2.0, height_m=2.0, chargers=2, rat=STILL_RAT,
+                          battery=BatteryConfig(runtime_s=20.0),
+                          placement=Placement(robots=tuple(robots), rats=rats, grain=grain,
+                                              battery=tuple(rng.uniform(0.0, 0.1, len(robots)))), **kw)
+        return World2D(cfg, rng)
+
+    def frames(self, seed, frames=60, steps=5, until_goal=False, **kw):
+        """Two copies of a world, one stepped `steps` times a frame and one advanced `steps` steps a frame with
+        the same wheels and draws: yields their reports and whether the worlds agree, frame by frame, then the
+        next number of each generator."""
+        a, b = self.layout(seed, **kw), self.layout(seed, **kw)
+        ra, rb, wheels = np.random.default_rng(seed + 1), np.random.default_rng(seed + 1), np.random.default_rng(seed)
+        for _ in range(frames):
+            command = wheels.uniform(-0.05, 0.05, (8, 2))
+            stepped = []
+            for _ in range(steps):
+                stepped.append(a.step(0.05, command, ra))
+                if until_goal and stepped[-1].goal_reached:
+                    break
+            advanced = b.advance(0.05, steps, command, rb, until_goal)
+            yield stepped, advanced, all(np.array_equal(getattr(a, name), getattr(b, name)) for name in self.STATE)
+        yield ra.random(), rb.random()
+
+    def test_is_as_many_steps_in_a_row(self):
+        seen = set()
+        for seed in range(6):
+            *frames, (next_a, next_b) = self.frames(seed)
+            for stepped, advanced, same in frames:
+                assert advanced == stepped and same
+                seen.update(k for k in ("neutralised", "depleted", "charging", "goal_reached")
+                            for r in advanced if getattr(r, k))
+            assert next_a == next_b
+        assert seen == {"neutralised", "depleted", "charging", "goal_reached"}
+
+    def test_stops_after_the_step_that_reaches_the_goal(self):
+        for stepped, advanced, same in self.frames(1, steps=3, until_goal=True):  # the last catch is mid-frame
+            assert advanced == stepped and same
+            if any(r.goal_reached for r in advanced):  # an episode ends here (advance drew for the steps not run)
+                break
+        assert len(advanced) < 3 and advanced[-1].goal_reached and not any(r.goal_reached for r in advanced[:-1])
+
+    def test_with_random_anomalies_it_steps_one_by_one(self):
+        *frames, (next_a, next_b) = self.frames(3, frames=40, grain=((1.0, 1.0, 0.15),), anomaly_rate_per_s=0.5)
+        assert all(advanced == stepped and same for stepped, advanced, same in frames)
+        assert any(r.anomalies for _stepped, advanced, _same in frames for r in advanced)
+        assert next_a == next_b
+
+    def test_bad_wheels_are_refused_before_anything_moves(self):
+        w = world()
+        with pytest.raises(ConfigError, match=r"wheels: non-finite speeds for robots \[0\]"):
+            w.advance(0.05, 5, np.array([[np.nan, 0.2]]), np.random.default_rng(0))
+        assert w.time_s == 0.0 and w.robot_pos.tolist() == [[1.0, 1.0]]
+
+
 class TestCollisionEdges:
     def test_robots_on_the_same_point_are_pushed_apart(self):
         w = world(robots=((1.5, 1.5, 0.0), (1.5, 1.5, math.pi)))
