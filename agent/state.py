@@ -8,6 +8,7 @@ broadcasts; knowledge, similarity and `Message` states use the other nine, in th
 from __future__ import annotations
 
 import functools
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -23,6 +24,9 @@ BROADCAST_INDEX: tuple[int, ...] = tuple(PARAMS.index(name) for name in STATE_PA
 """Positions of the 9 broadcast parameters (`STATE_PARAMS`) inside `PARAMS`."""
 
 E_INDEX = PARAMS.index("e")
+
+_broadcast_of = operator.itemgetter(*BROADCAST_INDEX)
+"""The 9 broadcast values of a sequence of 10 (`PARAMS` order)."""
 
 
 def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -> np.ndarray:
@@ -110,10 +114,13 @@ class FuzzyState:
             raise StateError(f"states: needs shape (N, {len(PARAMS)}), got {arr.shape}")
         arr = arr.copy()
         arr.flags.writeable = False  # its rows, each state's values, are read-only views
+        # every state's `levels` in one array operation: floor(2v + 0.5) / 2 is `quantise`, float for float
+        levels = map(_broadcast_of, (np.floor(arr * 2 + 0.5) / 2).tolist())
         states = []
-        for row in arr:
+        for row, row_levels in zip(arr, levels, strict=True):
             state = object.__new__(cls)
             object.__setattr__(state, "values", row)
+            object.__setattr__(state, "levels", row_levels)
             states.append(state)
         return states
 
@@ -188,15 +195,21 @@ class FuzzyState:
         """The 9 broadcast degrees, float64 array (9,) in `STATE_PARAMS` order (a copy)."""
         return self.values[list(BROADCAST_INDEX)]
 
+    @functools.cached_property
+    def levels(self) -> tuple[float, ...]:
+        """The 9 broadcast degrees quantised to the levels {0, 0.5, 1} (`STATE_PARAMS` order): what its
+        state signals carry."""
+        return tuple(map(quantise, _broadcast_of(self.values.tolist())))
+
     def to_message(self, signal: SignalType | str) -> Message:
-        """A state signal carrying this state quantised to the levels {0, 0.5, 1}.
+        """A state signal carrying this state quantised to the levels {0, 0.5, 1} (`levels`).
 
         Raises:
             StateError: unknown signal name, or an argument signal.
         """
-        signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        values = self.values.tolist()
-        return _state_message(signal, tuple(quantise(values[i]) for i in BROADCAST_INDEX))
+        if not isinstance(signal, SignalType):
+            signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
+        return _state_message(signal, self.levels)
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

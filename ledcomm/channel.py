@@ -85,6 +85,10 @@ class Outcome(IntEnum):
     MISSED = 3
 
 
+_OUTCOMES: tuple[Outcome, ...] = tuple(Outcome)
+"""Every outcome, by its value."""
+
+
 @dataclass(frozen=True)
 class Conditions:
     """Viewing conditions of one tower from one camera.
@@ -113,13 +117,8 @@ class Conditions:
             object.__setattr__(self, name, v)
 
 
-def _draw(weights: np.ndarray, rng: np.random.Generator) -> int:
-    """One index drawn with probability proportional to `weights` (>= 0, not all 0)."""
-    return _draw_cumulative(np.cumsum(weights).tolist(), rng)
-
-
 def _draw_cumulative(cum: list[float], rng: np.random.Generator) -> int:
-    """`_draw` of weights given as their running sums."""
+    """One index drawn with probability proportional to weights (>= 0, not all 0) given as their running sums."""
     return min(bisect.bisect_right(cum, rng.random() * cum[-1]), len(cum) - 1)
 
 
@@ -276,6 +275,7 @@ class ChannelModel:
                 p[shown] = 0.0
             wrong.append(np.cumsum(p).tolist())
         object.__setattr__(self, "_wrong_cumulative", tuple(wrong))
+        object.__setattr__(self, "_row_cumulatives", {})  # frame symbols -> `_row_cumulative` (a cache)
         self._build_tables()
 
     # -- probabilities -------------------------------------------------------------------
@@ -290,26 +290,39 @@ class ChannelModel:
         Raises:
             ConfigError: conditions of another shape, or a value out of its range (NaN included).
         """
-        c = _condition_rows(conditions)
-        k = len(c)
-        p_detect = np.full(k, self.nominal_detect)
-        p_correct = np.full(k, self.nominal_outcomes[0])
-        wrong = np.zeros(k)
-        undetected = np.zeros(k)
-        for name, t in self._tables.items():  # type: ignore[attr-defined]
-            i = np.searchsorted(t["inner_edges"], c[:, CONDITION_AXES.index(name)], side="right")  # bin, ends open
-            p_detect = p_detect * t["detect_ratio"][i]
-            p_correct = p_correct * t["correct_ratio"][i]
-            wrong = wrong + t["wrong"][i]
-            undetected = undetected + t["undetected"][i]
-        p_detect = np.minimum(np.maximum(p_detect, 0.0), 1.0)
-        p_correct = np.minimum(np.maximum(p_correct, 0.0), 1.0)
-        dw, uw = self.nominal_outcomes[1:]
-        fallback = uw / (dw + uw) if dw + uw > 0 else 0.0
-        share = np.where(wrong > 0, undetected / np.where(wrong > 0, wrong, 1.0), fallback)
-        miss = 1.0 - p_correct
-        return np.stack([p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share,
-                         1.0 - p_detect], axis=1)
+        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
+        return np.array(rows, dtype=np.float64).reshape(-1, 4)
+
+    def _bins(self, c: np.ndarray) -> list[tuple[int, ...]]:
+        """The bin of each validated condition row (K, 6) on each of the model's axes, in `axes` order."""
+        bins = np.empty((len(c), len(self._tables)), dtype=np.int64)  # type: ignore[attr-defined]
+        for a, (name, t) in enumerate(self._tables.items()):  # type: ignore[attr-defined]
+            bins[:, a] = t["inner_edges"].searchsorted(c[:, CONDITION_AXES.index(name)], side="right")
+        return [tuple(row) for row in bins.tolist()]  # below / above all inner edges: the end bins
+
+    def _bin_probabilities(self, bins: tuple[int, ...]) -> tuple[float, float, float, float]:
+        """The four outcome probabilities of conditions in `bins` (one per axis): a function of the bins alone,
+        since every axis is a step function, so they are kept per combination of bins (a swarm's towers are
+        seen at similar conditions again and again)."""
+        cache = self._probabilities  # type: ignore[attr-defined]
+        row = cache.get(bins)
+        if row is None:
+            p_detect, p_correct = self.nominal_detect, self.nominal_outcomes[0]
+            wrong = undetected = 0.0
+            for t, i in zip(self._tables.values(), bins, strict=True):  # type: ignore[attr-defined]
+                detect_ratio, correct_ratio = t["ratios"][i]
+                bin_wrong, bin_undetected = t["sums"][i]
+                p_detect, p_correct = p_detect * detect_ratio, p_correct * correct_ratio
+                wrong, undetected = wrong + bin_wrong, undetected + bin_undetected
+            p_detect, p_correct = min(max(p_detect, 0.0), 1.0), min(max(p_correct, 0.0), 1.0)
+            dw, uw = self.nominal_outcomes[1:]
+            share = undetected / wrong if wrong > 0 else (uw / (dw + uw) if dw + uw > 0 else 0.0)
+            miss = 1.0 - p_correct
+            row = (p_detect * p_correct, p_detect * miss * (1.0 - share), p_detect * miss * share, 1.0 - p_detect)
+            if len(cache) >= 100_000:
+                cache.clear()
+            cache[bins] = row
+        return row
 
     def _build_tables(self) -> None:
         tables = {}
@@ -319,12 +332,13 @@ class ChannelModel:
             out = np.asarray(curve.outcomes, dtype=np.float64)
             tables[name] = {
                 "inner_edges": np.asarray(curve.edges[1:-1], dtype=np.float64),  # below / above all: end bins
-                "detect_ratio": detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect),
-                "correct_ratio": out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out)),
-                "wrong": out[:, 1] + out[:, 2],
-                "undetected": out[:, 2],
+                "ratios": list(zip((detect / detect[i0] if detect[i0] > 0 else np.ones_like(detect)).tolist(),
+                                   (out[:, 0] / out[i0, 0] if out[i0, 0] > 0 else np.ones(len(out))).tolist(),
+                                   strict=True)),  # per bin: P(detect), P(correct | detected) over the nominal ones
+                "sums": list(zip((out[:, 1] + out[:, 2]).tolist(), out[:, 2].tolist(), strict=True)),  # wrong masses
             }
         object.__setattr__(self, "_tables", tables)
+        object.__setattr__(self, "_probabilities", {})  # bins -> outcome probabilities (a cache)
 
     # -- sampling ------------------------------------------------------------------------
 
@@ -356,13 +370,15 @@ class ChannelModel:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
                             f"got {type(rng).__name__}")
-        probs = self.probabilities_many(conditions)
-        cum = np.cumsum(probs, axis=1)
-        u = rng.random(len(probs)) * cum[:, -1]
-        outcomes = (u[:, None] >= cum[:, :-1]).sum(axis=1)
+        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
         out = []
-        for outcome, frame in zip(outcomes.tolist(), frames, strict=True):
-            out.append(self._corrupt(Outcome(outcome), as_frame(frame), rng))
+        for (p0, p1, p2, p3), u, frame in zip(rows, rng.random(len(rows)).tolist(), frames, strict=True):
+            c0 = p0  # running sums: the outcome whose span holds u times the total
+            c1 = c0 + p1
+            c2 = c1 + p2
+            x = u * (c2 + p3)
+            outcome = (x >= c0) + (x >= c1) + (x >= c2)
+            out.append(self._corrupt(_OUTCOMES[outcome], as_frame(frame), rng))
         return out
 
     def _corrupt(self, outcome: Outcome, frame: LedFrame, rng: np.random.Generator) -> ChannelSample:
@@ -370,37 +386,45 @@ class ChannelModel:
             return ChannelSample(outcome, None)
         if outcome == Outcome.CORRECT:
             return ChannelSample(outcome, frame)
-        symbols = np.array(frame.symbols, dtype=np.int64)
         if outcome == Outcome.DETECTED_WRONG:
-            return ChannelSample(outcome, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
-        bad = self._undetected_error(symbols, rng)
+            return ChannelSample(outcome, LedFrame(self._detected_error(frame.symbols, rng)))
+        bad = self._undetected_error(np.array(frame.symbols, dtype=np.int64), rng)
         if bad is None:  # frame was no message (off rows): no valid neighbour to confuse it with
-            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(tuple(self._detected_error(symbols, rng).tolist())))
+            return ChannelSample(Outcome.DETECTED_WRONG, LedFrame(self._detected_error(frame.symbols, rng)))
         return ChannelSample(outcome, LedFrame(tuple(bad.tolist())))
 
     def _wrong_symbol(self, shown: int, rng: np.random.Generator) -> int:
         """A symbol other than `shown`, drawn by the row confusions (uniform where they have none)."""
         return _draw_cumulative(self._wrong_cumulative[shown], rng)  # type: ignore[attr-defined]
 
-    def _row_weights(self, symbols: np.ndarray) -> np.ndarray:
-        err = self._row_error[symbols]  # type: ignore[attr-defined]
-        total = err.sum()
-        return err / total if total > 0 else np.full(len(symbols), 1.0 / len(symbols))
+    def _row_cumulative(self, symbols: tuple[int, ...]) -> list[float]:
+        """Running sums of the chance that each row of a frame showing `symbols` is the one read wrong (each
+        row's error rate by its symbol, normalised); kept per frame, as towers show the same few frames."""
+        cum = self._row_cumulatives.get(symbols)  # type: ignore[attr-defined]
+        if cum is None:
+            err = self._row_error[np.array(symbols, dtype=np.int64)]  # type: ignore[attr-defined]
+            total = err.sum()
+            weights = err / total if total > 0 else np.full(len(symbols), 1.0 / len(symbols))
+            cum = np.cumsum(weights).tolist()
+            if len(self._row_cumulatives) >= 4096:  # type: ignore[attr-defined]
+                self._row_cumulatives.clear()  # type: ignore[attr-defined]
+            self._row_cumulatives[symbols] = cum  # type: ignore[attr-defined]
+        return cum
 
-    def _detected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def _detected_error(self, symbols: tuple[int, ...], rng: np.random.Generator) -> tuple[int, ...]:
         """One row read wrong (always caught by the check), drawn from the row confusions."""
-        out = symbols.copy()
-        row = _draw(self._row_weights(symbols), rng)
-        out[row] = self._wrong_symbol(int(symbols[row]), rng)
-        return out
+        row = _draw_cumulative(self._row_cumulative(symbols), rng)
+        out = list(symbols)
+        out[row] = self._wrong_symbol(symbols[row], rng)
+        return tuple(out)
 
     def _undetected_error(self, symbols: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
         """Two rows read wrong so that the check still holds and the code is a used one."""
         if (symbols >= N_DATA_SYMBOLS).any():
             return None
-        weights = self._row_weights(symbols)
+        cum = self._row_cumulative(tuple(symbols.tolist()))
         for _ in range(64):
-            i = _draw(weights, rng)
+            i = _draw_cumulative(cum, rng)
             new = self._wrong_symbol(int(symbols[i]), rng)
             if new >= N_DATA_SYMBOLS:
                 continue

@@ -34,7 +34,8 @@ class SimDrive:
         self.commands, self.index = commands, index
 
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
-        self.commands[self.index] = (left_mps, right_mps)
+        self.commands[self.index, 0] = left_mps  # two scalar writes: cheaper than a row from a tuple
+        self.commands[self.index, 1] = right_mps
 
 
 class SimTower:
@@ -80,8 +81,8 @@ class SimOdometry:
         self.world, self.index = world, index
 
     def pose(self) -> tuple[float, float, float]:
-        x, y = self.world.robot_pos[self.index]
-        return (float(x), float(y), float(self.world.robot_yaw[self.index]))
+        x, y = self.world.robot_pos[self.index].tolist()
+        return (x, y, float(self.world.robot_yaw[self.index]))
 
 
 class SimCamera:

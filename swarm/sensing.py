@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -37,13 +38,14 @@ from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
 from swarm.scene import HFOV_DEG
 from swarm.sightings import RatSightings
-from swarm.views import ViewSchedule, wrap
+from swarm.views import ViewSchedule
 from swarm.world import NO_ANOMALY, World2D
 
 COLOUR_RANGE_M = 1.2
 """Farthest a camera can judge a grain stack's colour, metres (surface distance)."""
 
 KINDS = ("robot", "rat", "grain", "charger")
+ROBOT, RAT, GRAIN, CHARGER = range(len(KINDS))
 
 MISSED = "tower not detected"
 """The read error of a lit tower in view that perception did not find (counted as `towers_missed`)."""
@@ -66,15 +68,55 @@ class ReadStats:
     rats_unmatched: int = 0
 
 
-def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
-                  heading: np.ndarray | None = None,
-                  kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
-    """What each robot's camera can see (all observers at once; the pairs in a compiled loop).
+class Visible(NamedTuple):
+    """Every (robot, thing) pair in view, as arrays in (robot, thing) order (`visible_pairs`).
+
+    Attributes:
+        eye: int (P,), the robot that sees it.
+        kind: int (P,), the thing's kind, an index into `KINDS`.
+        index: int (P,), the thing's index among its kind.
+        bearing: float (P,), rad from the camera's axis.
+        distance: float (P,), metres, at least 1e-3 (to the surface for grain stacks).
+        occlusion: float (P,), the share of it hidden, below 0.5.
+    """
+
+    eye: np.ndarray
+    kind: np.ndarray
+    index: np.ndarray
+    bearing: np.ndarray
+    distance: np.ndarray
+    occlusion: np.ndarray
+
+
+def visible_pairs(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
+                  heading: np.ndarray | None = None, kinds: Sequence[str] = KINDS) -> Visible:
+    """What each robot's camera can see (all observers at once, in a compiled loop), as arrays.
 
     Rats are seen up to `rat_range_m` (default: `range_m`), everything else up to `range_m`.
     `heading` (N,) is where each camera looks, rad in the world frame (default: the robots'
     yaw); bearings are relative to it. Only things of `kinds` are listed (all of them hide
-    what is behind them all the same).
+    what is behind them all the same). Dead robots see nothing.
+
+    Raises:
+        ConfigError: `heading` is not (N,).
+    """
+    c = world.config
+    n = len(world.robot_pos)
+    yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
+    if yaw.shape != (n,):  # the compiled table does not check its indices
+        raise ConfigError(f"heading: shape {yaw.shape}, expected ({n},)")
+    eye, kind, index, bearing, surface, cover = _in_view(
+        world.robot_pos, yaw, world.alive, world.rat_pos, world.rat_active, world.grain, world.chargers,
+        np.array([c.robot_radius_m, c.rat.radius_m, c.charger_radius_m]),
+        np.array([range_m, range_m if rat_range_m is None else rat_range_m]),
+        np.array([k in kinds for k in KINDS]), math.radians(fov_deg) / 2)
+    return Visible(eye, kind, index, bearing, np.maximum(surface, 1e-3), cover)
+
+
+def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: float | None = None,
+                  heading: np.ndarray | None = None,
+                  kinds: Sequence[str] = KINDS) -> list[list[tuple[str, int, float, float, float]]]:
+    """`visible_pairs` as one list a robot.
 
     Returns:
         per robot, a list of (kind, index, bearing_rad, distance_m, occlusion) for the
@@ -83,47 +125,47 @@ def visible_table(world: World2D, fov_deg: float, range_m: float, rat_range_m: f
     Raises:
         ConfigError: `heading` is not (N,).
     """
-    c = world.config
-    n = len(world.robot_pos)
-    act = np.flatnonzero(world.rat_active)
-    target_kinds = ["robot"] * n + ["rat"] * len(act) + ["grain"] * len(world.grain) + ["charger"] * len(world.chargers)
-    index = [*range(n), *act.tolist(), *range(len(world.grain)), *range(len(world.chargers))]
-    if not target_kinds:
-        return [[] for _ in range(n)]
-    tpos = np.concatenate([world.robot_pos, world.rat_pos[act], world.grain[:, :2], world.chargers]).reshape(-1, 2)
-    trad = np.concatenate([np.full(n, c.robot_radius_m), np.full(len(act), c.rat.radius_m), world.grain[:, 2],
-                           np.full(len(world.chargers), c.charger_radius_m)])
-    reach = np.full(len(target_kinds), range_m)
-    reach[n:n + len(act)] = range_m if rat_range_m is None else rat_range_m
-    yaw = world.robot_yaw if heading is None else np.asarray(heading, dtype=float)
-    if yaw.shape != (n,):  # the compiled table does not check its indices
-        raise ConfigError(f"heading: shape {yaw.shape}, expected ({n},)")
-    grain = np.array([k == "grain" for k in target_kinds])
-    wanted = np.array([k in kinds for k in target_kinds])
-    n_block = n + len(act) + len(world.grain)  # chargers are floor pads: they hide nothing
-    eye, target, bearing, surface, cover = _in_view(
-        np.ascontiguousarray(tpos), trad, reach, grain, wanted, np.ascontiguousarray(yaw), world.alive, n, n_block,
-        math.radians(fov_deg) / 2)
-    out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(n)]
-    for i, j, b, s, o in zip(eye.tolist(), target.tolist(), bearing.tolist(), surface.tolist(), cover.tolist(),
-                             strict=True):
-        out[i].append((target_kinds[j], index[j], b, max(s, 1e-3), o))
+    seen = visible_pairs(world, fov_deg, range_m, rat_range_m, heading, kinds)
+    out: list[list[tuple[str, int, float, float, float]]] = [[] for _ in range(len(world.robot_pos))]
+    for i, k, j, b, d, o in zip(*(col.tolist() for col in seen), strict=True):
+        out[i].append((KINDS[k], j, b, d, o))
     return out
 
 
-@numba.njit(numba.types.Tuple((numba.int64[:], numba.int64[:], numba.float64[:], numba.float64[:], numba.float64[:]))(
-    numba.float64[:, :], numba.float64[:], numba.float64[:], numba.boolean[:], numba.boolean[:], numba.float64[:],
-    numba.boolean[:], numba.int64, numba.int64, numba.float64), cache=True)  # compiled (or loaded) on import
-def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov):
+_I1, _F1, _F2, _B1 = numba.int64[:], numba.float64[:], numba.float64[:, :], numba.boolean[:]  # any layout
+
+
+@numba.njit(numba.types.Tuple((_I1, _I1, _I1, _F1, _F1, _F1))(
+    _F2, _F1, _B1, _F2, _B1, _F2, _F2, _F1, _F1, _B1, numba.float64), cache=True)  # compiled (or loaded) on import
+def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius, reach_m, wanted_kind, half_fov):
     """Every (eye, wanted target) pair in view, compiled: in range and field of view, less than half covered.
 
-    `tpos` (T, 2) and `trad` (T,) are the targets (the first `n` are the eyes, the first `n_block`
-    can cover others); `grain` and `wanted` (T,) bool mark grain stacks and the targets to list;
-    `yaw` (n,) where each eye looks. A blocker covers the part of a target it
-    overlaps seen along the ray from the eye, when it stands between the two. Returns
-    (eye, target, bearing, surface distance, cover) arrays, in (eye, target) order.
+    The targets are the robots (the eyes, looking along `yaw`), the active rats, the grain stacks
+    (x, y, radius) and the chargers, in that order; `radius` holds the robots', rats' and chargers'
+    radii, `reach_m` the range of everything but rats and that of rats, `wanted_kind` which of
+    `KINDS` to list. Robots, rats and stacks cover the part of a target they overlap seen along
+    the ray from the eye, when they stand between the two (chargers are floor pads). Returns
+    (eye, kind in `KINDS`, index among its kind, bearing, surface distance, cover) arrays, in
+    (eye, target) order.
     """
-    t_n = len(tpos)
+    n, g_n, c_n = len(robot_pos), len(grain), len(chargers)
+    rats = np.flatnonzero(rat_active)
+    n_block = n + len(rats) + g_n
+    t_n = n_block + c_n
+    tpos, trad, reach = np.empty((t_n, 2)), np.empty(t_n), np.full(t_n, reach_m[0])
+    kinds, index = np.empty(t_n, np.int64), np.empty(t_n, np.int64)
+    for j in range(t_n):
+        if j < n:
+            tpos[j], trad[j], kinds[j], index[j] = robot_pos[j], radius[0], 0, j
+        elif j < n + len(rats):
+            r = rats[j - n]
+            tpos[j], trad[j], reach[j], kinds[j], index[j] = rat_pos[r], radius[1], reach_m[1], 1, r
+        elif j < n_block:
+            q = j - n - len(rats)
+            tpos[j], trad[j], kinds[j], index[j] = grain[q, :2], grain[q, 2], 2, q
+        else:
+            q = j - n_block
+            tpos[j], trad[j], kinds[j], index[j] = chargers[q], radius[2], 3, q
     eye, target = np.empty(n * t_n, np.int64), np.empty(n * t_n, np.int64)
     bearing, surface, cover = np.empty(n * t_n), np.empty(n * t_n), np.empty(n * t_n)
     k = 0
@@ -132,7 +174,7 @@ def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov)
             continue
         ex, ey = tpos[i, 0], tpos[i, 1]
         for j in range(t_n):
-            if j == i or not wanted[j]:
+            if j == i or not wanted_kind[kinds[j]]:
                 continue
             rx, ry = tpos[j, 0] - ex, tpos[j, 1] - ey
             dist = np.hypot(rx, ry)
@@ -152,9 +194,14 @@ def _in_view(tpos, trad, reach, grain, wanted, yaw, alive, n, n_block, half_fov)
                     cov = max(cov, min(max((trad[q] - perp + trad[j]) / (2 * trad[j]), 0.0), 1.0))
             if cov < 0.5:
                 eye[k], target[k], bearing[k], cover[k] = i, j, b, cov
-                surface[k] = dist - trad[j] if grain[j] else dist
+                surface[k] = dist - trad[j] if kinds[j] == 2 else dist
                 k += 1
-    return eye[:k], target[:k], bearing[:k], surface[:k], cover[:k]
+    return eye[:k], kinds[target[:k]], index[target[:k]], bearing[:k], surface[:k], cover[:k]
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """`swarm.views.wrap` of every angle (numpy's float `%` is Python's, bit for bit)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
 def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, inspect_m: float) -> GrainReading:
@@ -178,8 +225,12 @@ def sweep_grain_readings(world: World2D, inspect_m: float) -> list[tuple[GrainRe
     `channel` mode on the turret schedule).
     """
     c = world.config
-    return [tuple(grain_reading(world, j, b, d, inspect_m) for _kind, j, b, d, _ in seen)
-            for seen in visible_table(world, c.fov_deg, c.range_m, kinds=("grain",))]
+    seen = visible_pairs(world, c.fov_deg, c.range_m, kinds=("grain",))
+    out: list[list[GrainReading]] = [[] for _ in range(len(world.robot_pos))]
+    for i, j, b, d in zip(seen.eye.tolist(), seen.index.tolist(), seen.bearing.tolist(), seen.distance.tolist(),
+                          strict=True):
+        out[i].append(grain_reading(world, j, b, d, inspect_m))
+    return [tuple(readings) for readings in out]
 
 
 class GeometricPerception:
@@ -229,50 +280,41 @@ class GeometricPerception:
         rat_reach = min(self.sightings.reach_m, c.range_m) if noisy else c.rat_range_m
         if self.schedule is None:
             turrets = [0.0] * c.robots
-            table = visible_table(w, c.fov_deg, c.range_m, rat_reach)
+            seen = visible_pairs(w, c.fov_deg, c.range_m, rat_reach)
         else:  # one camera view a robot, on camera mode's schedule; grain colour read over the whole turret sweep
             turrets = self.schedule.turrets(self.behaviours())
-            table = visible_table(w, HFOV_DEG, c.range_m, rat_reach, heading=w.robot_yaw + np.array(turrets))
+            seen = visible_pairs(w, HFOV_DEG, c.range_m, rat_reach, heading=w.robot_yaw + np.array(turrets))
             sweep = sweep_grain_readings(w, self.inspect_m)
         stats = ReadStats([])
         if noisy:
-            table = self._sight_rats(table, rng, stats)
-            entries = [(kind, d) for seen in table for kind, _j, _b, d, _o in seen]
-            z = rng.standard_normal(len(entries))
-            rat = np.array([kind == "rat" for kind, _ in entries], dtype=bool)
-            true_m = np.array([d for _, d in entries], dtype=np.float64)
+            seen = self._sight_rats(seen, rng, stats)
+        bearing, dist = seen.bearing, seen.distance
+        if noisy:
+            z = rng.standard_normal(len(dist))
             # rats: as far as the camera would judge them (swarm.sightings); the rest 5 % off
-            noisy_m = np.where(rat, self.sightings.estimate_distance(true_m, z), true_m * (1.0 + 0.05 * z))
-            bearing_noise = math.radians(1.0) * rng.standard_normal(len(entries))
+            noisy_m = np.where(seen.kind == RAT, self.sightings.estimate_distance(dist, z), dist * (1.0 + 0.05 * z))
+            dist = np.maximum(noisy_m, 1e-3)
+            bearing = _wrap(bearing + math.radians(1.0) * rng.standard_normal(len(dist)))
+        turned = _wrap(bearing + np.array(turrets)[seen.eye])  # the camera's bearing in the robot's frame
         # robot observations: tower reads, drawn through the channel in one batch
-        reads = []  # (observer, position in obs list, target, bearing, dist, occlusion)
-        lists: list[list] = []
-        grains: list[list] = []
-        k = 0
-        for i, seen in enumerate(table):
-            obs, grain = [], []
-            for kind, j, bearing, dist, occ in seen:
-                if noisy:
-                    if kind == "rat":  # a rat spotted: recorded with the distance it is taken for
-                        stats.rats.append((i, j, dist, bearing, max(1e-3, float(noisy_m[k]))))
-                    dist = max(1e-3, float(noisy_m[k]))
-                    bearing = wrap(bearing + float(bearing_noise[k]))
-                k += 1
-                turned = wrap(bearing + turrets[i])  # the camera's bearing in the robot's frame
-                if kind == "grain":
-                    if self.schedule is None:
-                        grain.append(grain_reading(w, j, turned, dist, self.inspect_m))
-                    obs.append(Observation("grain", turned, dist))
-                elif kind == "robot":
-                    reads.append((i, len(obs), j, bearing, dist, occ, turned))
-                    obs.append(None)
-                else:
-                    obs.append(Observation(kind, turned, dist))
-            lists.append(obs)
-            grains.append(tuple(grain) if self.schedule is None else sweep[i])
-        if not noisy:
-            stats.rats.extend((i, j, d, b, d) for i, seen in enumerate(table) for kind, j, b, d, _o in seen
-                              if kind == "rat")
+        reads = []  # (observer, position in obs list, target, bearing, dist, occlusion, turned bearing)
+        lists: list[list] = [[] for _ in range(c.robots)]
+        grains: list[list] = [[] for _ in range(c.robots)]
+        for i, kind, j, true_b, true_d, occ, b, d, turn in zip(
+                *(col.tolist() for col in seen), bearing.tolist(), dist.tolist(), turned.tolist(), strict=True):
+            obs = lists[i]
+            if kind == RAT:
+                stats.rats.append((i, j, true_d, true_b, d))  # a rat spotted, with the distance it is taken for
+                obs.append(Observation("rat", turn, d))
+            elif kind == GRAIN:
+                if self.schedule is None:
+                    grains[i].append(grain_reading(w, j, turn, d, self.inspect_m))
+                obs.append(Observation("grain", turn, d))
+            elif kind == ROBOT:
+                reads.append((i, len(obs), j, b, d, occ, turn))
+                obs.append(None)
+            else:
+                obs.append(Observation(KINDS[kind], turn, d))
         lit = [r for r in reads if shown[r[2]] is not None]
         samples = self._channel(lit, rng) if noisy else [None] * len(lit)
         for (i, pos, j, _bearing, dist, _occ, turned), sample in zip(lit, samples, strict=True):
@@ -281,60 +323,53 @@ class GeometricPerception:
             if shown[j] is None:
                 lists[i][pos] = Observation("robot", turned, dist, track_id=j, decode_error="tower dark")
         percepts = []
-        for i, (obs, g) in enumerate(zip(lists, grains, strict=True)):
-            if self.schedule is not None and w.alive[i]:
+        alive = w.alive.tolist()
+        for i, (obs, g) in enumerate(zip(lists, grains if self.schedule is None else sweep, strict=True)):
+            if self.schedule is not None and alive[i]:
                 obs = self.schedule.remember(i, turrets[i], w.time_s, obs)
-            percepts.append(Percept(tuple(obs), g, i in neutralised))
+            percepts.append(Percept(tuple(obs), tuple(g), i in neutralised))
         return percepts, stats
 
-    def _sight_rats(self, table: list[list[tuple]], rng: np.random.Generator, stats: ReadStats) -> list[list[tuple]]:
-        """The view tables with each rat in view kept as `sightings` draws it (those missed recorded in `stats`).
+    def _sight_rats(self, seen: Visible, rng: np.random.Generator, stats: ReadStats) -> Visible:
+        """The pairs in view less the rats `sightings` misses (recorded in `stats`).
 
         A robot that had the rat in view the frame before keeps that outcome with probability
         `sightings.persistence`, else draws afresh (`swarm.sightings`).
         """
         self._frame += 1
-        rats = [(d, b) for seen in table for kind, _j, b, d, _o in seen if kind == "rat"]
-        if not rats:
-            return table
-        dist, bearing = zip(*rats, strict=True)
-        fresh = iter((rng.random(len(rats)) < self.sightings.probability(dist, bearing)).tolist())
-        keep = iter((rng.random(len(rats)) < self.sightings.persistence).tolist())
-        out = []
-        for i, seen in enumerate(table):
-            kept = []
-            for entry in seen:
-                if entry[0] == "rat":
-                    key, hit, stay = (i, entry[1]), next(fresh), next(keep)
-                    before = self._spots.get(key)
-                    if stay and before is not None and before[0] == self._frame - 1:
-                        hit = before[1]
-                    self._spots[key] = (self._frame, hit)
-                    if not hit:
-                        stats.rats.append((i, entry[1], entry[3], entry[2], None))
-                        continue
-                kept.append(entry)
-            out.append(kept)
-        return out
+        rats = np.flatnonzero(seen.kind == RAT)
+        if not len(rats):
+            return seen
+        fresh = rng.random(len(rats)) < self.sightings.probability(seen.distance[rats], seen.bearing[rats])
+        keep = rng.random(len(rats)) < self.sightings.persistence
+        missed = []
+        for e, hit, stay in zip(rats.tolist(), fresh.tolist(), keep.tolist(), strict=True):
+            key = (int(seen.eye[e]), int(seen.index[e]))
+            before = self._spots.get(key)
+            if stay and before is not None and before[0] == self._frame - 1:
+                hit = before[1]
+            self._spots[key] = (self._frame, hit)
+            if not hit:
+                stats.rats.append((*key, float(seen.distance[e]), float(seen.bearing[e]), None))
+                missed.append(e)
+        return Visible(*(np.delete(col, missed) for col in seen)) if missed else seen
 
     def _channel(self, reads, rng: np.random.Generator):
         """Draw every tower read of this frame through the channel model in one call."""
         w, c = self.world, self.world.config
         if not reads:
             return []
-        _, _, j, bearing, dist, occ, _ = (np.array(col) for col in zip(*reads, strict=True))
-        x, y = w.robot_pos[j, 0], w.robot_pos[j, 1]
-        near_wall = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4
-        cond = np.stack([
-            dist,
-            np.degrees(bearing),
-            np.degrees(np.arctan2(c.tower_height_m - c.camera_height_m, dist)),
-            np.full(len(reads), c.ambient),
-            np.minimum(occ, 1.0),
-            near_wall.astype(float),
-        ], axis=1)
-        frames = [encode(self._last_shown[k]) for k in j.tolist()]
-        return self.channel.sample_many(cond, frames, rng)
+        j = [r[2] for r in reads]
+        bearing, dist, occ = np.array([r[3:6] for r in reads], dtype=np.float64).T
+        x, y = w.robot_pos[j].T
+        cond = np.empty((len(reads), 6))  # columns in CONDITION_AXES order
+        cond[:, 0] = dist
+        cond[:, 1] = np.degrees(bearing)
+        cond[:, 2] = np.degrees(np.arctan2(c.tower_height_m - c.camera_height_m, dist))
+        cond[:, 3] = c.ambient
+        cond[:, 4] = np.minimum(occ, 1.0)
+        cond[:, 5] = np.minimum(np.minimum(x, y), np.minimum(c.width_m - x, c.height_m - y)) < 0.4  # near a wall
+        return self.channel.sample_many(cond, [encode(self._last_shown[k]) for k in j], rng)
 
     def _decode(self, frame: LedFrame) -> Message | str:
         hit = self._decoded.get(frame.symbols)

@@ -51,6 +51,7 @@ last bearing bin. Run `python -m swarm.sightings --help`.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import sys
@@ -92,7 +93,16 @@ def _bins(edges: Sequence[float], values, clip_high: bool = False) -> tuple[np.n
     if clip_high:
         k = np.where(v >= edges[-1], last, k)
     inside = (k >= 0) & (k <= last)
-    return np.clip(k, 0, last), inside
+    return np.minimum(np.maximum(k, 0), last), inside  # np.clip's checks of the integer bounds cost more
+
+
+def _bin(edges: Sequence[float], value: float, clip_high: bool = False) -> tuple[int, bool]:
+    """`_bins` of one value (finite)."""
+    k = bisect.bisect_right(edges, value) - 1
+    last = len(edges) - 2
+    if clip_high and value >= edges[-1]:
+        k = last
+    return min(max(k, 0), last), 0 <= k <= last
 
 
 @dataclass
@@ -147,24 +157,20 @@ class SightingCounts:
         Distances outside the edges are left out.
         """
         self._frame += 1
-        if rats:
-            dist = np.array([r[2] for r in rats], np.float64)
-            bearing = np.array([r[3] for r in rats], np.float64)
-            seen = np.array([r[4] is not None for r in rats])
-            k, inside = _bins(self.edges_m, dist)
-            b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(bearing)), clip_high=True)
-            np.add.at(self.in_view, (k[inside], b[inside]), 1)
-            hit = inside & seen.astype(bool)
-            np.add.at(self.spotted, (k[hit], b[hit]), 1)
-            for (observer, rat, true_m, _, est_m), kk, ok, now in zip(rats, k.tolist(), inside.tolist(),
-                                                                         seen.tolist(), strict=True):
-                if ok and now and est_m > 0 and true_m > 0:
-                    r = math.log(est_m / true_m)
-                    self.log_ratio[kk] += (1.0, r, r * r)
-                before = self._last.get((observer, rat))
-                if ok and before is not None and before[0] == self._frame - 1:
-                    self.transitions[kk, 2 * (not before[1]) + (not now)] += 1
-                self._last[(observer, rat)] = (self._frame, bool(now))
+        for observer, rat, true_m, bearing, est_m in rats:  # a handful a frame: one by one, in plain floats
+            kk, ok = _bin(self.edges_m, true_m)
+            bb, _ = _bin(self.bearing_edges_deg, math.degrees(abs(bearing)), clip_high=True)
+            now = est_m is not None
+            if ok:
+                self.in_view[kk, bb] += 1
+                self.spotted[kk, bb] += now
+            if ok and now and est_m > 0 and true_m > 0:
+                r = math.log(est_m / true_m)
+                self.log_ratio[kk] += (1.0, r, r * r)
+            before = self._last.get((observer, rat))
+            if ok and before is not None and before[0] == self._frame - 1:
+                self.transitions[kk, 2 * (not before[1]) + (not now)] += 1
+            self._last[(observer, rat)] = (self._frame, now)
         self.unmatched += int(unmatched)
 
     def persistence(self) -> float:
@@ -286,6 +292,12 @@ class RatSightings:
                 raise ConfigError(f"rat sightings {name}={list(values)}: needs {k} finite values "
                                   f"{'> 0' if lo == 0 else '>= 0'}")
             object.__setattr__(self, name, values)
+        # the tables as arrays, made once: they are looked up every frame
+        object.__setattr__(self, "_edges", np.asarray(self.edges_m, dtype=np.float64))
+        object.__setattr__(self, "_bearing_edges", np.asarray(self.bearing_edges_deg, dtype=np.float64))
+        object.__setattr__(self, "_p_spot", np.asarray(self.p_spot))
+        object.__setattr__(self, "_ratio", np.asarray(self.distance_ratio))
+        object.__setattr__(self, "_log_sd", np.asarray(self.distance_log_sd))
 
     @property
     def reach_m(self) -> float:
@@ -294,10 +306,10 @@ class RatSightings:
 
     def probability(self, dist_m, bearing_rad) -> np.ndarray:
         """P(spotted) of rats at `dist_m` (metres) and `bearing_rad` from the camera's axis (array-likes)."""
-        k, inside = _bins(self.edges_m, dist_m)
-        b, _ = _bins(self.bearing_edges_deg, np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64))),
-                     clip_high=True)
-        return np.where(inside, np.asarray(self.p_spot)[k, b], 0.0)
+        bearing_deg = np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64)))
+        k, inside = _bins(self._edges, dist_m)  # type: ignore[attr-defined]
+        b, _ = _bins(self._bearing_edges, bearing_deg, clip_high=True)  # type: ignore[attr-defined]
+        return np.where(inside, self._p_spot[k, b], 0.0)  # type: ignore[attr-defined]
 
     def estimate_distance(self, dist_m, z) -> np.ndarray:
         """What the camera would take for rats at `dist_m` (metres): the bin's ratio times exp(log sd * z).
@@ -307,8 +319,8 @@ class RatSightings:
             z: standard normal draws, one per distance.
         """
         d = np.asarray(dist_m, dtype=np.float64)
-        k, _ = _bins(self.edges_m, d)
-        return d * np.asarray(self.distance_ratio)[k] * np.exp(np.asarray(self.distance_log_sd)[k] * np.asarray(z))
+        k, _ = _bins(self._edges, d)  # type: ignore[attr-defined]
+        return d * self._ratio[k] * np.exp(self._log_sd[k] * np.asarray(z))  # type: ignore[attr-defined]
 
     @classmethod
     def geometric(cls, near_m: float, far_m: float) -> RatSightings:

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import chain
 
 TURRET_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0)
 """Turret offsets a patrolling robot cycles through: 4 × 60° = 240°."""
+_TURRET_RAD = tuple(math.radians(a) for a in TURRET_DEG)
 
 MEMORY_S = 1.05
 """Observations from other turret directions are kept this long, seconds."""
@@ -42,7 +44,7 @@ class ViewSchedule:
 
     def turrets(self, behaviours: Sequence[str]) -> list[float]:
         """This frame's turret angle of each robot, radians (0: straight ahead); advances the schedule."""
-        out = [0.0 if b in FORWARD else math.radians(TURRET_DEG[(self.step + i) % len(TURRET_DEG)])
+        out = [0.0 if b in FORWARD else _TURRET_RAD[(self.step + i) % len(_TURRET_RAD)]
                for i, b in enumerate(behaviours)]
         self.step += 1
         return out
@@ -57,7 +59,9 @@ class ViewSchedule:
         mem = self.memory[robot]
         if turret == 0.0:
             mem.clear()
-        mem[turret] = (now, tuple(observations))
+        view = mem[turret] = (now, tuple(observations))
+        if len(mem) == 1:  # looking ahead, or the first view: nothing older to drop or to add
+            return view[1]
         for key in [k for k, (t, _) in mem.items() if now - t > MEMORY_S]:
             del mem[key]
-        return tuple(o for _, (_, seen) in sorted(mem.items()) for o in seen)
+        return tuple(chain.from_iterable(seen for _, (_, seen) in sorted(mem.items())))

@@ -36,12 +36,18 @@ class StepReport:
         depleted: robots whose battery ran empty this step.
         grain_eaten: grain units eaten this step, summed over stacks.
         anomalies: (stack index, kind) of anomalies that appeared this step.
+        charging: (robot, battery level after the step) of the robots that began to charge this step.
+        t_s: the world's time after the step, seconds.
+        goal_reached: whether the goal is reached after the step (`World2D.goal_reached`).
     """
 
     neutralised: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
     depleted: list[int] = field(default_factory=list)
     grain_eaten: float = 0.0
     anomalies: list[tuple[int, str]] = field(default_factory=list)
+    charging: list[tuple[int, float]] = field(default_factory=list)
+    t_s: float = 0.0
+    goal_reached: bool = False
 
 
 def charger_positions(width: float, height: float, n: int, inset: float = 0.2) -> tuple[tuple[float, float], ...]:
@@ -61,7 +67,8 @@ def _wrap(a: float) -> float:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@numba.njit(numba.types.Tuple((numba.boolean[::1], numba.boolean[:, ::1], numba.boolean[::1], numba.float64))(
+@numba.njit(numba.types.Tuple((numba.int64[::1], numba.boolean[:, ::1], numba.int64[::1], numba.int64[::1],
+                               numba.float64))(
     numba.float64, _F2, _F2, _F1, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1, _B1, _F1, _F1, _F2, _F1, _F2,
     numba.types.UniTuple(numba.float64, 18), numba.boolean), cache=True)  # compiled (or loaded) on import
 def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
@@ -70,8 +77,8 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
     """One physics step in place, compiled: robots, rats, collisions, catches, eating, batteries.
 
     `params` holds the world's numbers in the order `World2D.__init__` packs them; `slip` (N, 2)
-    and `noise` (M,) are the step's standard-normal draws. Returns (caught (M,) bool, catchers
-    (M, N) bool, depleted (N,) bool, grain eaten).
+    and `noise` (M,) are the step's standard-normal draws. Returns (the rats caught, catchers
+    (M, N) bool, the robots whose battery ran empty, the robots that began to charge, grain eaten).
     """
     (top, wheel_base, robot_r, width, height, rat_speed, rat_r, flee_m, wander, damage, catch_m, catch_s,
      catch_pair_s, charger_r, idle_share, runtime_s, charge_s, slip_sigma) = params
@@ -216,10 +223,12 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
             eaten += bite
     # batteries: drain with motion, charge on a charger
     depleted = np.zeros(n, dtype=np.bool_)
+    started = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         on = False
         for h in range(len(chargers)):
             on |= np.hypot(robot_pos[i, 0] - chargers[h, 0], robot_pos[i, 1] - chargers[h, 1]) <= charger_r
+        started[i] = on and alive[i] and not charging[i]
         charging[i] = on and alive[i]  # a full battery on a charger stays full, and stays charging
         if charging[i]:
             level = battery[i] + dt / charge_s
@@ -231,7 +240,47 @@ def _advance(dt, wheels, slip, noise, robot_pos, robot_yaw, robot_v, alive, batt
         if alive[i] and not battery[i] > 0.0:
             alive[i] = False
             depleted[i] = True
-    return caught, catchers, depleted, eaten
+    return np.flatnonzero(caught), catchers, np.flatnonzero(depleted), np.flatnonzero(started), eaten
+
+
+@numba.njit(numba.types.Tuple((numba.int64, numba.int64[::1], numba.boolean[:, ::1], numba.int64[::1],
+                               numba.boolean[:, ::1], numba.float64[:, ::1], numba.float64[::1], numba.boolean[::1]))(
+    numba.float64, numba.int64, _F2, numba.float64[:, :, :], _F2, _F2, _F1, _F1, _B1, _F1, _B1, _B1, _F2, _F1, _B1,
+    _B1, _F1, _F1, _F2, _F1, _F2, numba.types.UniTuple(numba.float64, 18), numba.boolean, numba.boolean),
+    cache=True)  # compiled (or loaded) on import
+def _advance_steps(dt, steps, wheels, slips, noises, robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
+                   rat_pos, rat_yaw, rat_active, rat_eating, hold_s, pair_s, grain, grain_amount, chargers, params,
+                   seek_grain, until_goal):
+    """`steps` calls of `_advance` with the same wheels, compiled: `slips` (S, N, 2) and `noises` (S, M) are
+    each step's draws; with `until_goal` it stops after the step that leaves no rat active.
+
+    Returns (steps run, the step each rat was caught in or -1, its catchers then (M, N) bool, the step each
+    battery ran empty in or -1, (S, N) bool the robots that began to charge in each step, (S, N) the battery
+    levels after each step, (S,) grain eaten in each step, (S,) bool whether the goal is reached after it).
+    A rat is caught and a battery runs empty at most once.
+    """
+    n, m = len(robot_pos), len(rat_pos)
+    caught_in, catchers_then = np.full(m, -1, np.int64), np.zeros((m, n), np.bool_)
+    empty_in = np.full(n, -1, np.int64)
+    began, levels = np.zeros((steps, n), np.bool_), np.zeros((steps, n))
+    eaten, goal = np.zeros(steps), np.zeros(steps, np.bool_)
+    for s in range(steps):
+        caught, catchers, depleted, started, eaten[s] = _advance(
+            dt, wheels, slips[s], noises[s], robot_pos, robot_yaw, robot_v, alive, battery, charging, contact,
+            rat_pos, rat_yaw, rat_active, rat_eating, hold_s, pair_s, grain, grain_amount, chargers, params,
+            seek_grain)
+        for r in caught:
+            caught_in[r] = s
+            catchers_then[r] = catchers[r]
+        for i in depleted:
+            empty_in[i] = s
+        for i in started:
+            began[s, i] = True
+        levels[s] = battery
+        goal[s] = m > 0 and not rat_active.any()
+        if until_goal and goal[s]:
+            return s + 1, caught_in, catchers_then, empty_in, began, levels, eaten, goal
+    return steps, caught_in, catchers_then, empty_in, began, levels, eaten, goal
 
 
 class World2D:
@@ -346,29 +395,81 @@ class World2D:
         Raises:
             ConfigError: `wheels` is not (N, 2) or not finite.
         """
+        wheels = self._checked_wheels(wheels)
+        c, report = self.config, StepReport()
+        self.time_s += dt
+        self._anomalies(dt, rng, report)
+        n = len(wheels)  # one draw: the wheel slip (N, 2), then the rats' wander (M,), as two draws in a row give
+        draws = rng.standard_normal(2 * n + len(self.rat_pos))
+        slip, noise = draws[:2 * n].reshape(n, 2), draws[2 * n:]
+        caught, catchers, depleted, started, eaten = _advance(
+            dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
+            self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
+            self.pair_s, self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
+        report.neutralised.extend((r, tuple(np.flatnonzero(catchers[r]).tolist())) for r in caught.tolist())
+        report.depleted.extend(depleted.tolist())
+        report.charging.extend((i, float(self.battery[i])) for i in started.tolist())
+        self.grain_lost += eaten
+        report.grain_eaten = eaten
+        report.t_s, report.goal_reached = self.time_s, self.goal_reached
+        return report
+
+    def advance(self, dt: float, steps: int, wheels: np.ndarray, rng: np.random.Generator,
+                until_goal: bool = False) -> list[StepReport]:
+        """`steps` calls of `step` with the same wheels (what an episode runs between two camera frames),
+        stopping after the step that reaches the goal with `until_goal`: the same draws, states and reports.
+
+        Where no anomaly can appear in them (none scheduled, no random ones) the steps run in one compiled
+        call, with the draws of all of them taken first (so `until_goal` may leave drawn numbers unused).
+
+        Raises:
+            ConfigError: `wheels` is not (N, 2) or not finite.
+        """
+        if self._pending or (self.config.anomaly_rate_per_s > 0 and len(self.grain)):
+            reports: list[StepReport] = []
+            for _ in range(steps):
+                reports.append(self.step(dt, wheels, rng))
+                if until_goal and reports[-1].goal_reached:
+                    break
+            return reports
+        wheels = self._checked_wheels(wheels)
+        n, m = len(wheels), len(self.rat_pos)
+        draws = rng.standard_normal((steps, 2 * n + m))  # each step's slip (N, 2), then wander (M,), as `step`
+        done, caught_in, catchers_then, empty_in, began, levels, eaten, goal = _advance_steps(
+            dt, steps, wheels, draws[:, :2 * n].reshape(steps, n, 2), draws[:, 2 * n:], self.robot_pos,
+            self.robot_yaw, self.robot_v, self.alive, self.battery, self.charging, self.contact, self.rat_pos,
+            self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s, self.pair_s, self.grain, self.grain_amount,
+            self.chargers, self._params, bool(self.config.rat.seek_grain), until_goal)
+        caught_in, empty_in = caught_in.tolist(), empty_in.tolist()
+        reports = []
+        for s, (grain_eaten, reached, started, level) in enumerate(zip(
+                eaten[:done].tolist(), goal[:done].tolist(), began[:done].tolist(), levels[:done].tolist(),
+                strict=True)):
+            self.time_s += dt
+            self.grain_lost += grain_eaten
+            reports.append(StepReport(
+                neutralised=[(r, tuple(np.flatnonzero(catchers_then[r]).tolist()))
+                             for r, when in enumerate(caught_in) if when == s],
+                depleted=[i for i, when in enumerate(empty_in) if when == s],
+                grain_eaten=grain_eaten,
+                charging=[(i, level[i]) for i, on in enumerate(started) if on],
+                t_s=self.time_s,
+                goal_reached=reached))
+        return reports
+
+    def _checked_wheels(self, wheels: np.ndarray) -> np.ndarray:
+        """`wheels` as a C-contiguous float (N, 2) array.
+
+        Raises:
+            ConfigError: not (N, 2), or a speed that is not finite.
+        """
         wheels = np.ascontiguousarray(wheels, dtype=float)
         if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
             raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
         if not np.isfinite(wheels).all():  # the compiled step would carry NaN into every pose it touches
             bad = np.flatnonzero(~np.isfinite(wheels).all(axis=1)).tolist()
             raise ConfigError(f"wheels: non-finite speeds for robots {bad}: {wheels[bad].tolist()}")
-        c, report = self.config, StepReport()
-        self.time_s += dt
-        self._anomalies(dt, rng, report)
-        slip = rng.standard_normal(wheels.shape)
-        noise = rng.standard_normal(len(self.rat_pos)) if len(self.rat_pos) else np.zeros(0)
-        caught, catchers, depleted, eaten = _advance(
-            dt, wheels, slip, noise, self.robot_pos, self.robot_yaw, self.robot_v, self.alive, self.battery,
-            self.charging, self.contact, self.rat_pos, self.rat_yaw, self.rat_active, self.rat_eating, self.hold_s,
-            self.pair_s, self.grain, self.grain_amount, self.chargers, self._params, bool(c.rat.seek_grain))
-        if caught.any():
-            report.neutralised.extend((int(r), tuple(int(i) for i in np.flatnonzero(catchers[r])))
-                                      for r in np.flatnonzero(caught))
-        if depleted.any():
-            report.depleted.extend(int(i) for i in np.flatnonzero(depleted))
-        self.grain_lost += eaten
-        report.grain_eaten = eaten
-        return report
+        return wheels
 
     def _anomalies(self, dt: float, rng: np.random.Generator, report: StepReport) -> None:
         while self._pending and self._pending[0].t_s <= self.time_s:
