@@ -296,7 +296,7 @@ class Runtime:
         else:
             self.empty_reads = 0
             battery = self._checked("battery", level, ok, events)
-        battery = self._gauge(battery, ok, t, events)
+        battery = self._gauge(battery, ok and level != 0.0, t, events)  # a zero is no level: a sag, or empty
         raw = _read(self.hw.odometry.pose)
         ok = isinstance(raw, (tuple, list)) and len(raw) == 3
         ok = ok and is_real(raw[0]) and is_real(raw[1]) and is_real(raw[2])

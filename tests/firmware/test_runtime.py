@@ -374,6 +374,9 @@ class TestSensorFaults:
         lost = [e for e in events if e["event"] == "gauge_lost"]
         assert lost == [{"event": "gauge_lost", "last_level": 0.8, "since_s": rt.config.gauge_lost_s}]
         assert rec.behaviour == Behaviour.RECHARGE and not rt.dead
+        sensors.battery, sensors.t = 0.0, sensors.t + 0.25  # one zero is no reading (a sag): still lost
+        rec = rt.tick(Percept())
+        assert rt.gauge_lost and not [e for e in rec.events if e["event"] == "gauge_back"]
         sensors.battery, sensors.t = 0.8, sensors.t + 0.25  # it reads again: the robot believes it
         rec = rt.tick(Percept())
         assert [e for e in rec.events if e["event"] == "gauge_back"] == [{"event": "gauge_back", "level": 0.8}]
