@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 from pathlib import Path
 
 CGROUP_CPU_MAX = Path("/sys/fs/cgroup/cpu.max")
@@ -43,16 +44,22 @@ def die_with_parent() -> None:
 
     A parent killed with SIGKILL cannot stop its pool: without this, its workers would finish the
     task in hand (seconds to minutes of a core) and then fail on the closed pipe. A multiprocessing
-    worker whose parent died before this call exits at once.
+    worker whose parent died before this call exits at once (a `RenderPool` worker, started with
+    `subprocess`, ends when its socket closes).
+
+    The kernel sends the signal when the *thread* that started the worker ends, so a pool must be
+    started from a thread that outlives it (ledcomm starts every pool from the main thread).
     """
     import ctypes
     import multiprocessing
 
+    if not sys.platform.startswith("linux"):
+        return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
             return
-    except (OSError, AttributeError):  # not Linux
+    except (OSError, AttributeError):  # a libc without prctl
         return
     parent = multiprocessing.parent_process()
     if parent is not None and os.getppid() != parent.pid:

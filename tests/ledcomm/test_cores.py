@@ -49,6 +49,7 @@ if __name__ == "__main__":
 
 def test_pool_workers_die_with_a_killed_parent(tmp_path):
     """A parent killed with SIGKILL cannot stop its pool: its workers, busy for a minute, stop within seconds."""
+    import select
     import signal
     import subprocess
     import sys
@@ -58,6 +59,7 @@ def test_pool_workers_die_with_a_killed_parent(tmp_path):
     script.write_text(PARENT)
     parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     try:
+        assert select.select([parent.stdout], [], [], 120)[0], "the parent never named its workers"
         workers = [int(pid) for pid in parent.stdout.readline().split()]
         assert len(workers) == 2 and all(_alive(pid) for pid in workers)
         parent.send_signal(signal.SIGKILL)
