@@ -33,7 +33,7 @@ from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from datasets.io import sha256_file
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path, read_config
 from detectors.devices import torch_device
-from ledcomm.errors import ConfigError, DatasetError
+from ledcomm.errors import ConfigError, DatasetError, OutputError
 from ledcomm.message import Message
 
 
@@ -488,10 +488,14 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         report["half_weights"] = halved
     atomic_write_bytes(publishing, json.dumps({"format": PUBLISH_FORMAT, "fingerprint": fingerprint,
                                                "sha256": sha256_file(staging), "report": report}).encode())
-    return _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+    published = _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+    if published is None:  # the note was written from these very weights a moment ago
+        raise OutputError(f"{out}: the staged weights {staging} changed while they were published")
+    return published
 
 
 PUBLISH_FORMAT = "ledcomm-decoder-publish-1"
+"""Format of the note (`.NAME.publish.json`) a run writes before it publishes its weights."""
 
 
 def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: Path,
@@ -514,9 +518,9 @@ def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: P
     if not isinstance(note, dict) or note.get("format") != PUBLISH_FORMAT or note.get("fingerprint") != fingerprint:
         publishing.unlink(missing_ok=True)
         return None
-    if staging.is_file():
+    if staging.is_file() and sha256_file(staging) == note["sha256"]:
         os.replace(staging, out)
-    if not out.is_file() or sha256_file(out) != note["sha256"]:  # not the weights it names: train again
+    elif not out.is_file() or sha256_file(out) != note["sha256"]:  # not the weights it names: train again
         publishing.unlink(missing_ok=True)
         return None
     write_config(out, read_config(out))

@@ -273,6 +273,31 @@ class TestTrainDecoder:
         again = train_decoder(dataset, out, config, progress=False)
         assert "finished publishing" not in capsys.readouterr().err and again.best_epoch == 1 and out.is_file()
 
+    def test_staged_weights_that_are_not_the_noted_ones_never_replace_good_weights(self, dataset, tmp_path,
+                                                                                    monkeypatch):
+        import detectors.train_decoder as td
+
+        out = tmp_path / "w.safetensors"
+        train_decoder(dataset, out, TrainConfig(epochs=1, batch_size=16, seed=1), progress=False)
+        good = out.read_bytes()
+        config = TrainConfig(epochs=1, batch_size=16, seed=3)
+        real = td.os.replace
+
+        def dying(src, dst):
+            if Path(dst) == out:  # killed before the weights moved
+                raise KeyboardInterrupt
+            real(src, dst)
+
+        with monkeypatch.context() as m:
+            m.setattr(td.os, "replace", dying)
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, config, progress=False)
+        staged = tmp_path / ".w.partial.safetensors"
+        staged.write_bytes(staged.read_bytes()[:300])  # something else where the noted weights were
+        with pytest.raises(WeightsError):
+            train_decoder(dataset, out, config, progress=False)
+        assert out.read_bytes() == good
+
     def test_resume_state_of_other_settings_is_not_used(self, dataset, tmp_path, monkeypatch, capsys):
         out = tmp_path / "w.safetensors"
         with monkeypatch.context() as m:
