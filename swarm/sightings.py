@@ -411,7 +411,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     from tqdm import tqdm
 
     from datasets.io import sha256_file
-    from detectors.shipped import DETECTOR_ONNX
+    from detectors.shipped import CNN_ONNX, CNN_WEIGHTS, DETECTOR_ONNX, MIRROR_ONNX, MIRROR_WEIGHTS
     from swarm.config import EpisodeConfig
     from swarm.episode import run_episode
 
@@ -421,8 +421,11 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
               f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, mirror filter {mirror_filter or 'none'}, "
               f"decoder {decoder or 'shipped cnn'}")
-    settings = {"duration_s": duration_s, "detector": _identity(weights), "decoder": _identity(decoder),
-                "mirror_filter": _identity(mirror_filter)}
+    shipped_decoder = (CNN_WEIGHTS, CNN_ONNX) if decoder in (None, "cnn") else ()
+    shipped_mirror = (MIRROR_WEIGHTS, MIRROR_ONNX) if mirror_filter == "shipped" else ()
+    settings = {"duration_s": duration_s, "detector": _identity(weights),
+                "decoder": _identity(decoder, shipped_decoder),
+                "mirror_filter": _identity(mirror_filter, shipped_mirror)}
     done = _finished_episodes(Path(resume), settings) if resume else {}
     for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
         if str(seed) in done:
@@ -441,13 +444,15 @@ PARTIAL_FORMAT = "swarm.rat_sightings.episodes"
 """Format of `measure`'s resume file: the settings and each finished episode's counts."""
 
 
-def _identity(weights: str | Path | None) -> str | None:
-    """How a resume file names weights: a name ("shipped", "cnn") as it is, a file by its SHA-256."""
+def _identity(weights: str | Path | None, files: Sequence[Path] = ()) -> str:
+    """How a resume file names weights: a file by its SHA-256, a name ("shipped", "cnn") with the SHA-256s of
+    the shipped `files` it stands for (a `git pull` between a kill and its resume may change them)."""
     from datasets.io import sha256_file
 
-    if weights is None or not Path(weights).is_file():
-        return None if weights is None else str(weights)
-    return f"{Path(weights).name} sha256 {sha256_file(Path(weights))}"
+    if weights is not None and Path(weights).is_file():
+        return f"{Path(weights).name} sha256 {sha256_file(Path(weights))}"
+    shas = [f"{f.name} sha256 {sha256_file(f)}" for f in files if f.is_file()]
+    return " ".join([str(weights), *shas])
 
 
 def _finished_episodes(path: Path, settings: dict) -> dict[str, dict]:
