@@ -77,6 +77,35 @@ class TestErrorDetection:
                 decode([c] * 8)
 
 
+class TestOneFrameAgreesWithTheBatch:
+    """`decode` reads one frame in plain integers; `symbols_to_codes` is the batch rule it must follow."""
+
+    @given(st.lists(st.integers(0, 6), min_size=8, max_size=8))
+    @settings(max_examples=3000, deadline=None)
+    def test_any_frame(self, symbols):
+        codes, status = symbols_to_codes(np.array([symbols]))
+        try:
+            got = message_to_code(decode(LedFrame(tuple(symbols))))
+        except DecodeError:
+            got = None
+        assert got == (int(codes[0]) if status[0] == Status.OK else None)
+
+    def test_frames_near_messages(self, rng):  # random frames almost never pass the check: change real ones
+        frames = codes_to_symbols(rng.integers(0, N_CODEWORDS, size=2000))
+        rows, values = rng.integers(0, 8, size=2000), rng.integers(0, 7, size=2000)
+        frames[np.arange(1000), rows[:1000]] = values[:1000]  # one row changed (or kept) in the first half
+        codes, status = symbols_to_codes(frames)
+        counts = {s: int((status == s).sum()) for s in (Status.OK, Status.RESERVED, Status.CHECK_FAILED,
+                                                        Status.BAD_SYMBOL)}
+        assert min(counts.values()) >= 50, counts  # every outcome well represented
+        for frame, code, st_ in zip(frames.tolist(), codes.tolist(), status.tolist(), strict=True):
+            try:
+                got = message_to_code(decode(LedFrame(tuple(frame))))
+            except DecodeError:
+                got = None
+            assert got == (code if st_ == Status.OK else None)
+
+
 class TestMalformed:
     def test_off_row_rejected(self):
         symbols = list(encode(Message(SignalType.PATROLLING, (0.0,) * 9)).symbols)
