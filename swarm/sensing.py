@@ -38,7 +38,7 @@ from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
 from swarm.scene import HFOV_DEG
 from swarm.sightings import RatSightings
-from swarm.views import ViewSchedule
+from swarm.views import ViewSchedule, wrap
 from swarm.world import NO_ANOMALY, World2D
 
 COLOUR_RANGE_M = 1.2
@@ -199,11 +199,6 @@ def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius
     return eye[:k], kinds[target[:k]], index[target[:k]], bearing[:k], surface[:k], cover[:k]
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """`swarm.views.wrap` of every angle (numpy's float `%` is Python's, bit for bit)."""
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def grain_reading(world: World2D, stack: int, bearing: float, surface_m: float, inspect_m: float) -> GrainReading:
     """The colour reading of one grain stack in view (see the module docstring)."""
     kind = int(world.anomaly[stack])
@@ -294,8 +289,8 @@ class GeometricPerception:
             # rats: as far as the camera would judge them (swarm.sightings); the rest 5 % off
             noisy_m = np.where(seen.kind == RAT, self.sightings.estimate_distance(dist, z), dist * (1.0 + 0.05 * z))
             dist = np.maximum(noisy_m, 1e-3)
-            bearing = _wrap(bearing + math.radians(1.0) * rng.standard_normal(len(dist)))
-        turned = _wrap(bearing + np.array(turrets)[seen.eye])  # the camera's bearing in the robot's frame
+            bearing = wrap(bearing + math.radians(1.0) * rng.standard_normal(len(dist)))
+        turned = wrap(bearing + np.array(turrets)[seen.eye])  # the camera's bearing in the robot's frame
         # robot observations: tower reads, drawn through the channel in one batch
         reads = []  # (observer, position in obs list, target, bearing, dist, occlusion, turned bearing)
         lists: list[list] = [[] for _ in range(c.robots)]
