@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ledcomm.atomic import atomic_path
 from ledcomm.errors import WeightsError
 
 
@@ -80,6 +80,5 @@ def store_weights_half(path: Path) -> None:
     del graph.node[:]
     graph.node.extend(casts + nodes)
     onnx.checker.check_model(model)
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}")
-    onnx.save(model, str(tmp))
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".tmp.onnx") as tmp:
+        onnx.save(model, str(tmp))
