@@ -12,12 +12,13 @@ far the crop completion (`complete_clipped_box` with the decoder's geometry) put
 it really is (`tower_view` of the unclipped tower), in row pitches.
 
 Reported per dataset: row accuracy; rows and errors by visible share (< 30 %, 30–70 %, >= 70 %) and
-errors by what mainly hides the row; the cause table (each wrong row gets the first cause that fits,
-in the order of `CAUSES`; counts and shares over the errors outside the 30–70 % band and over all);
-rows that show a colour, are at least half visible and have a dead LED facing the camera, by lit
-share; rows of frame-cut towers by how far the completion misplaces them; the true aspect (width /
-height) of towers cut by the left or right edge only, and by the top or bottom only, against the one
-the completion assumes.
+errors by what mainly hides the row; rows of uncut towers that show a colour fully visible and lit;
+rows of towers cut by the left or right edge only at 45–55 % visible (the label's line); the cause
+table (each wrong row gets the first cause that fits, in the order of `CAUSES`; counts and shares
+over the errors outside the 30–70 % band and over all); rows that show a colour, are at least half
+visible and have a dead LED facing the camera, by lit share; rows of frame-cut towers by how far the
+completion misplaces them; the true aspect (width / height) of towers cut by the left or right edge
+only, and by the top or bottom only, against the one the completion assumes.
 
 The evaluation sets were rendered before the renderer fix that made an image independent of what its
 process rendered before, so a few images re-render a pixel or so off (8 of 3,322 nominal, 4 of 3,524
@@ -258,6 +259,8 @@ def analyse(folder: Path, decoder) -> dict:
     box, full = np.array([r["box"] for r in records], float), facts["full_box"]
     true_aspect = (full[:, 2] - full[:, 0]) / (full[:, 3] - full[:, 1])
     side, end = scored & (left ^ right) & ~top & ~bottom, scored & (top ^ bottom) & ~left & ~right
+    out["clean"] = tally(rows & ~cut[:, None] & (frame != NOT_VISIBLE) & (visible >= 0.999) & (lit >= 0.999))
+    out["side_cut_at_the_line"] = tally(rows & side[:, None] & (visible >= 0.45) & (visible < 0.55))
     g = decoder.geometry
     out["aspect"] = {
         "cut_left_right": {"true": _spread(true_aspect[side]), "completion": _spread(
@@ -296,6 +299,9 @@ def print_report(r: dict) -> None:
           f"lit share < 0.5 (labelled not visible): {nv['rows']} rows, {nv['errors']} wrong")
     print("    by lit share (wrong/rows): " + "  ".join(
         f"{_lit_bin(*b['lit'])} {b['errors']}/{b['rows']}" for b in d["by_lit_share"]))
+    c, e = r["clean"], r["side_cut_at_the_line"]
+    print(f"  uncut towers, rows showing a colour fully visible and lit: {c['rows']} rows, {c['errors']} wrong; "
+          f"towers cut by the left or right edge only, rows 45-55 % visible: {e['rows']} rows, {e['errors']} wrong")
     g, m = r["registration"], r["registration"]["misplaced"]
     print(f"  frame-cut towers, rows partly in view: {g['rows']} rows, {g['errors']} wrong; >= {MISPLACED_PITCH} pitch "
           f"from where the completion puts them: {m['rows']} rows, {m['errors']} wrong")

@@ -425,7 +425,11 @@ class World2D:
 
         Raises:
             ConfigError: `wheels` is not (N, 2) or not finite.
+            ValueError: `steps` is not a positive integer.
         """
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise ValueError(f"advance: steps must be a positive integer, got {steps!r}")
+        steps = int(steps)
         if self._pending or (self.config.anomaly_rate_per_s > 0 and len(self.grain)):
             reports: list[StepReport] = []
             for _ in range(steps):

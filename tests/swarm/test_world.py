@@ -242,6 +242,13 @@ class TestAdvance:
             w.advance(0.05, 5, np.array([[np.nan, 0.2]]), np.random.default_rng(0))
         assert w.time_s == 0.0 and w.robot_pos.tolist() == [[1.0, 1.0]]
 
+    @pytest.mark.parametrize("steps", [0, -1, 2.0, True])
+    def test_a_step_count_that_is_no_positive_integer_is_refused(self, steps):
+        w = world()
+        with pytest.raises(ValueError, match="steps must be a positive integer"):
+            w.advance(0.05, steps, np.zeros((1, 2)), np.random.default_rng(0))
+        assert w.time_s == 0.0
+
 
 class TestCollisionEdges:
     def test_robots_on_the_same_point_are_pushed_apart(self):
