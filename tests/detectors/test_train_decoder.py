@@ -227,17 +227,7 @@ class TestTrainDecoder:
         shutil.copyfile(tiny_decoder.weights.with_suffix(".json"), out.with_suffix(".json"))
         before = load_network(out).config.width
         config = TrainConfig(epochs=1, batch_size=16, seed=3, width=2 * before)
-        real = td.os.replace
-
-        def dying(src, dst):
-            if Path(dst) == out.with_suffix(".json"):  # the weights moved, their config not yet
-                raise KeyboardInterrupt
-            real(src, dst)
-
-        with monkeypatch.context() as m:
-            m.setattr(td.os, "replace", dying)
-            with pytest.raises(KeyboardInterrupt):
-                train_decoder(dataset, out, config, progress=False)
+        self._killed_publishing(monkeypatch, dataset, out, config, out.with_suffix(".json"))  # weights moved
         net = load_network(out)  # the stale JSON beside it is not read: the weights hold their own config
         assert net.config.width == config.width != before
         trained = out.read_bytes()
@@ -252,15 +242,14 @@ class TestTrainDecoder:
         assert json.loads(out.with_suffix(".train.json").read_text())["history"] == again.history
         assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no resume, no note
 
-    def test_a_note_that_names_other_weights_is_not_finished(self, dataset, tmp_path, monkeypatch, capsys):
+    def _killed_publishing(self, monkeypatch, dataset, out: Path, config: TrainConfig, at: Path) -> None:
+        """Run a training that dies (KeyboardInterrupt) while publishing, as a file is about to be moved onto `at`."""
         import detectors.train_decoder as td
 
-        out = tmp_path / "w.safetensors"
-        config = TrainConfig(epochs=1, batch_size=16, seed=3)
         real = td.os.replace
 
         def dying(src, dst):
-            if Path(dst) == out:  # killed before the weights moved
+            if Path(dst) == at:
                 raise KeyboardInterrupt
             real(src, dst)
 
@@ -268,6 +257,11 @@ class TestTrainDecoder:
             m.setattr(td.os, "replace", dying)
             with pytest.raises(KeyboardInterrupt):
                 train_decoder(dataset, out, config, progress=False)
+
+    def test_a_note_that_names_other_weights_is_not_finished(self, dataset, tmp_path, monkeypatch, capsys):
+        out = tmp_path / "w.safetensors"
+        config = TrainConfig(epochs=1, batch_size=16, seed=3)
+        self._killed_publishing(monkeypatch, dataset, out, config, out)  # before the weights moved
         assert (tmp_path / ".w.publish.json").is_file() and not out.exists()
         (tmp_path / ".w.partial.safetensors").unlink()  # the staged weights are gone: nothing to publish
         again = train_decoder(dataset, out, config, progress=False)
@@ -275,23 +269,11 @@ class TestTrainDecoder:
 
     def test_staged_weights_that_are_not_the_noted_ones_never_replace_good_weights(self, dataset, tmp_path,
                                                                                     monkeypatch):
-        import detectors.train_decoder as td
-
         out = tmp_path / "w.safetensors"
         train_decoder(dataset, out, TrainConfig(epochs=1, batch_size=16, seed=1), progress=False)
         good = out.read_bytes()
         config = TrainConfig(epochs=1, batch_size=16, seed=3)
-        real = td.os.replace
-
-        def dying(src, dst):
-            if Path(dst) == out:  # killed before the weights moved
-                raise KeyboardInterrupt
-            real(src, dst)
-
-        with monkeypatch.context() as m:
-            m.setattr(td.os, "replace", dying)
-            with pytest.raises(KeyboardInterrupt):
-                train_decoder(dataset, out, config, progress=False)
+        self._killed_publishing(monkeypatch, dataset, out, config, out)  # before the weights moved
         staged = tmp_path / ".w.partial.safetensors"
         staged.write_bytes(staged.read_bytes()[:300])  # something else where the noted weights were
         with pytest.raises(WeightsError):
