@@ -99,13 +99,11 @@ def run_train_decoder(args: argparse.Namespace) -> int:
                          max_train_crops=args.max_train_crops, seed=args.seed, device=args.device,
                          init=args.init, crops=args.crops, half_weights=args.half_weights,
                          visibility_weight=args.visibility_weight)
-    result = train_decoder(args.data, args.out, config)
+    result = train_decoder(args.data, args.out, config, export_onnx=args.export == "onnx", half_onnx=args.half_onnx)
     data = {"weights": str(result.weights), "best_epoch": result.best_epoch, "best": result.best,
             "epochs_run": len(result.history)}
-    if args.export == "onnx":
-        from detectors.network_decoder import export_onnx
-
-        data["onnx"] = str(export_onnx(result.weights, half_weights=args.half_onnx))
+    if result.onnx is not None:
+        data["onnx"] = str(result.onnx)
     best = result.best
     text = (f"{result.weights}: best epoch {result.best_epoch}/{len(result.history)}, "
             f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")

@@ -12,7 +12,8 @@ and history go to `.NAME.resume.safetensors` beside `out` (tensors in safetensor
 as JSON metadata: nothing is unpickled). The same command with the same settings and data
 continues after the last finished epoch and ends with the same weights as a run never
 interrupted; other settings or data start afresh. A run killed while it publishes its weights
-(`.NAME.publish.json` says what it was publishing) is finished by the next one, without training.
+or exports them to ONNX (`.NAME.publish.json` says what it was publishing) is finished by the
+next one, without training.
 """
 
 from __future__ import annotations
@@ -257,11 +258,13 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class TrainResult:
-    """Outcome of `train_decoder`: weights path, best epoch (1-based) and per-epoch history."""
+    """Outcome of `train_decoder`: weights path, best epoch (1-based), per-epoch history, and the ONNX export
+    (None when none was asked for)."""
 
     weights: Path
     best_epoch: int
     history: list[dict]
+    onnx: Path | None = None
 
     @property
     def best(self) -> dict:
@@ -321,7 +324,7 @@ def quick_scores(pred: np.ndarray, data: CropSet, min_height_px: float) -> dict:
 
 
 def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = TrainConfig(),
-                  progress: bool = True) -> TrainResult:
+                  progress: bool = True, export_onnx: bool = False, half_onnx: bool = False) -> TrainResult:
     """Train a network decoder on `DIR/crops/train`, validating on `DIR/crops/val`.
 
     Args:
@@ -330,6 +333,10 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
             beside it, and a training report `NAME.train.json`).
         config: training settings.
         progress: show a tqdm bar on stderr.
+        export_onnx: also export the weights to ONNX beside them (`network_decoder.export_onnx`, checked
+            against torch) as the last step of publishing, so a run killed while exporting is finished by
+            the next one without training again.
+        half_onnx: store the ONNX weights as float16.
 
     Returns:
         The `TrainResult`.
@@ -409,7 +416,8 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     run = [settings, [str(f.absolute()) for f in folders], len(train), len(val), asdict(net_config)]
     fingerprint = hashlib.sha256(json.dumps(run).encode()).hexdigest()
     publishing = out.with_name(f".{out.stem}.publish.json")
-    finished = _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+    exporting = {"onnx": export_onnx, "half_onnx": half_onnx}
+    finished = _finish_publishing(publishing, fingerprint, staging, out, resume_path, **exporting)
     if finished is not None:  # killed while publishing: the weights are trained, only the files are left to move
         print(f"train-decoder: the run was killed while publishing {out}: finished publishing", file=sys.stderr)
         return finished
@@ -488,7 +496,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         report["half_weights"] = halved
     atomic_write_bytes(publishing, json.dumps({"format": PUBLISH_FORMAT, "fingerprint": fingerprint,
                                                "sha256": sha256_file(staging), "report": report}).encode())
-    published = _finish_publishing(publishing, fingerprint, staging, out, resume_path)
+    published = _finish_publishing(publishing, fingerprint, staging, out, resume_path, **exporting)
     if published is None:  # the note was written from these very weights a moment ago
         raise OutputError(f"{out}: the staged weights {staging} changed while they were published")
     return published
@@ -498,17 +506,18 @@ PUBLISH_FORMAT = "ledcomm-decoder-publish-1"
 """Format of the note (`.NAME.publish.json`) a run writes before it publishes its weights."""
 
 
-def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: Path,
-                       resume_path: Path) -> TrainResult | None:
+def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: Path, resume_path: Path,
+                       onnx: bool, half_onnx: bool) -> TrainResult | None:
     """Publish the staged best weights as `publishing` (a JSON note written first) describes them; None
     when there is no note of this run (other settings or data), or its weights are gone.
 
     The steps: the weights onto `out` (they carry their config, so `out` is whole from here on
-    whatever follows), the JSON config beside them, the training report, then the resume state
-    and the note go. A run killed on the way is finished by the next run with the same settings,
-    which finds the note and the weights it names (by SHA-256), instead of training again.
+    whatever follows), the JSON config beside them, the training report, the ONNX export if asked
+    for, then the resume state and the note go. A run killed on the way is finished by the next
+    run with the same settings, which finds the note and the weights it names (by SHA-256),
+    instead of training again.
     """
-    from detectors.network_decoder import write_config
+    from detectors.network_decoder import export_onnx, write_config
     from ledcomm.atomic import atomic_write_bytes
 
     try:
@@ -527,9 +536,10 @@ def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: P
     config_path(staging).unlink(missing_ok=True)
     report = note["report"]
     atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
+    exported = export_onnx(out, half_weights=half_onnx) if onnx else None
     resume_path.unlink(missing_ok=True)
     publishing.unlink()
-    return TrainResult(out, report["best_epoch"], report["history"])
+    return TrainResult(out, report["best_epoch"], report["history"], exported)
 
 
 RESUME_FORMAT = "ledcomm-decoder-resume-1"

@@ -258,6 +258,26 @@ class TestTrainDecoder:
             with pytest.raises(KeyboardInterrupt):
                 train_decoder(dataset, out, config, progress=False)
 
+    def test_a_run_killed_while_exporting_onnx_is_finished_without_training(self, dataset, tmp_path, monkeypatch,
+                                                                               capsys):
+        import detectors.network_decoder as nd
+        import detectors.train_decoder as td
+
+        out = tmp_path / "w.safetensors"
+        config = TrainConfig(epochs=1, batch_size=16, seed=3)
+        with monkeypatch.context() as m:
+            m.setattr(nd, "export_onnx", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+            with pytest.raises(KeyboardInterrupt):
+                train_decoder(dataset, out, config, progress=False, export_onnx=True)
+        assert out.is_file() and not out.with_suffix(".onnx").exists()
+        trained, ran = out.read_bytes(), []
+        with monkeypatch.context() as m:
+            m.setattr(td, "_predict", lambda *a, **k: ran.append(1))  # a second training would call it
+            again = train_decoder(dataset, out, config, progress=False, export_onnx=True)
+        assert "finished publishing" in capsys.readouterr().err and not ran and out.read_bytes() == trained
+        assert again.onnx == out.with_suffix(".onnx") and again.onnx.is_file()
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
     def test_a_note_that_names_other_weights_is_not_finished(self, dataset, tmp_path, monkeypatch, capsys):
         out = tmp_path / "w.safetensors"
         config = TrainConfig(epochs=1, batch_size=16, seed=3)
