@@ -156,16 +156,16 @@ def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius
     kinds, index = np.empty(t_n, np.int64), np.empty(t_n, np.int64)
     for j in range(t_n):
         if j < n:
-            tpos[j], trad[j], kinds[j], index[j] = robot_pos[j], radius[0], 0, j
+            tpos[j], trad[j], kinds[j], index[j] = robot_pos[j], radius[0], ROBOT, j
         elif j < n + len(rats):
             r = rats[j - n]
-            tpos[j], trad[j], reach[j], kinds[j], index[j] = rat_pos[r], radius[1], reach_m[1], 1, r
+            tpos[j], trad[j], reach[j], kinds[j], index[j] = rat_pos[r], radius[1], reach_m[1], RAT, r
         elif j < n_block:
             q = j - n - len(rats)
-            tpos[j], trad[j], kinds[j], index[j] = grain[q, :2], grain[q, 2], 2, q
+            tpos[j], trad[j], kinds[j], index[j] = grain[q, :2], grain[q, 2], GRAIN, q
         else:
             q = j - n_block
-            tpos[j], trad[j], kinds[j], index[j] = chargers[q], radius[2], 3, q
+            tpos[j], trad[j], kinds[j], index[j] = chargers[q], radius[2], CHARGER, q
     eye, target = np.empty(n * t_n, np.int64), np.empty(n * t_n, np.int64)
     bearing, surface, cover = np.empty(n * t_n), np.empty(n * t_n), np.empty(n * t_n)
     k = 0
@@ -194,7 +194,7 @@ def _in_view(robot_pos, yaw, alive, rat_pos, rat_active, grain, chargers, radius
                     cov = max(cov, min(max((trad[q] - perp + trad[j]) / (2 * trad[j]), 0.0), 1.0))
             if cov < 0.5:
                 eye[k], target[k], bearing[k], cover[k] = i, j, b, cov
-                surface[k] = dist - trad[j] if kinds[j] == 2 else dist
+                surface[k] = dist - trad[j] if kinds[j] == GRAIN else dist
                 k += 1
     return eye[:k], kinds[target[:k]], index[target[:k]], bearing[:k], surface[:k], cover[:k]
 

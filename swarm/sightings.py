@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import functools
 import json
 import math
 import sys
@@ -292,12 +293,13 @@ class RatSightings:
                 raise ConfigError(f"rat sightings {name}={list(values)}: needs {k} finite values "
                                   f"{'> 0' if lo == 0 else '>= 0'}")
             object.__setattr__(self, name, values)
-        # the tables as arrays, made once: they are looked up every frame
-        object.__setattr__(self, "_edges", np.asarray(self.edges_m, dtype=np.float64))
-        object.__setattr__(self, "_bearing_edges", np.asarray(self.bearing_edges_deg, dtype=np.float64))
-        object.__setattr__(self, "_p_spot", np.asarray(self.p_spot))
-        object.__setattr__(self, "_ratio", np.asarray(self.distance_ratio))
-        object.__setattr__(self, "_log_sd", np.asarray(self.distance_log_sd))
+
+    @functools.cached_property
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The distance and bearing edges, p_spot, distance ratios and log spreads as arrays, made once (they
+        are looked up every frame)."""
+        return (np.asarray(self.edges_m, dtype=np.float64), np.asarray(self.bearing_edges_deg, dtype=np.float64),
+                np.asarray(self.p_spot), np.asarray(self.distance_ratio), np.asarray(self.distance_log_sd))
 
     @property
     def reach_m(self) -> float:
@@ -306,10 +308,10 @@ class RatSightings:
 
     def probability(self, dist_m, bearing_rad) -> np.ndarray:
         """P(spotted) of rats at `dist_m` (metres) and `bearing_rad` from the camera's axis (array-likes)."""
-        bearing_deg = np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64)))
-        k, inside = _bins(self._edges, dist_m)  # type: ignore[attr-defined]
-        b, _ = _bins(self._bearing_edges, bearing_deg, clip_high=True)  # type: ignore[attr-defined]
-        return np.where(inside, self._p_spot[k, b], 0.0)  # type: ignore[attr-defined]
+        edges, bearing_edges, p_spot, _, _ = self._arrays
+        k, inside = _bins(edges, dist_m)
+        b, _ = _bins(bearing_edges, np.degrees(np.abs(np.asarray(bearing_rad, dtype=np.float64))), clip_high=True)
+        return np.where(inside, p_spot[k, b], 0.0)
 
     def estimate_distance(self, dist_m, z) -> np.ndarray:
         """What the camera would take for rats at `dist_m` (metres): the bin's ratio times exp(log sd * z).
@@ -319,8 +321,9 @@ class RatSightings:
             z: standard normal draws, one per distance.
         """
         d = np.asarray(dist_m, dtype=np.float64)
-        k, _ = _bins(self._edges, d)  # type: ignore[attr-defined]
-        return d * self._ratio[k] * np.exp(self._log_sd[k] * np.asarray(z))  # type: ignore[attr-defined]
+        edges, _, _, ratio, log_sd = self._arrays
+        k, _ = _bins(edges, d)
+        return d * ratio[k] * np.exp(log_sd[k] * np.asarray(z))
 
     @classmethod
     def geometric(cls, near_m: float, far_m: float) -> RatSightings:
@@ -418,12 +421,13 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     if not seeds:
         raise ConfigError("rat sightings: measure needs at least one seed")
     weights = Path(detector) if detector else DETECTOR_ONNX
+    weights_sha = sha256_file(weights)
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
-              f"detector {weights.name} sha256 {sha256_file(weights)[:12]}, mirror filter {mirror_filter or 'none'}, "
+              f"detector {weights.name} sha256 {weights_sha[:12]}, mirror filter {mirror_filter or 'none'}, "
               f"decoder {decoder or 'shipped cnn'}")
     shipped_decoder = (CNN_WEIGHTS, CNN_ONNX) if decoder in (None, "cnn") else ()
     shipped_mirror = (MIRROR_WEIGHTS, MIRROR_ONNX) if mirror_filter == "shipped" else ()
-    settings = {"duration_s": duration_s, "detector": _identity(weights),
+    settings = {"duration_s": duration_s, "detector": f"{weights.name} sha256 {weights_sha}",
                 "decoder": _identity(decoder, shipped_decoder),
                 "mirror_filter": _identity(mirror_filter, shipped_mirror)}
     done = _finished_episodes(Path(resume), settings) if resume else {}
