@@ -290,8 +290,11 @@ class ChannelModel:
         Raises:
             ConfigError: conditions of another shape, or a value out of its range (NaN included).
         """
-        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
-        return np.array(rows, dtype=np.float64).reshape(-1, 4)
+        return np.array(self._outcome_rows(conditions), dtype=np.float64).reshape(-1, 4)
+
+    def _outcome_rows(self, conditions) -> list[tuple[float, float, float, float]]:
+        """The four outcome probabilities of each condition row, validated (`_condition_rows`), as plain floats."""
+        return [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
 
     def _bins(self, c: np.ndarray) -> list[tuple[int, ...]]:
         """The bin of each validated condition row (K, 6) on each of the model's axes, in `axes` order."""
@@ -370,7 +373,7 @@ class ChannelModel:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
                             f"got {type(rng).__name__}")
-        rows = [self._bin_probabilities(key) for key in self._bins(_condition_rows(conditions))]
+        rows = self._outcome_rows(conditions)
         out = []
         for (p0, p1, p2, p3), u, frame in zip(rows, rng.random(len(rows)).tolist(), frames, strict=True):
             c0 = p0  # running sums: the outcome whose span holds u times the total
