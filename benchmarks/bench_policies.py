@@ -5,8 +5,8 @@ The source model ran 10 episodes per cell with random placement and reported mea
 Here every seed runs both policies on the same layout, so the policies' difference is
 paired: per robot count, each policy's share of goals reached and mean time to goal (95 %
 bootstrap interval over seeds; an episode that misses the goal counts at its duration),
-grain lost, and empathetic − egoistic on the same seed with its interval, beside the
-reference's relative difference. `channel` mode by default: it is the mode for statistics,
+grain lost, stalls (times a robot backed off from a dead end) per episode, and empathetic −
+egoistic on the same seed with its interval, beside the reference's relative difference. `channel` mode by default: it is the mode for statistics,
 and `benchmarks/bench_modes.py` measures how far it sits from camera mode (5 robots).
 Writes the JSON (every episode's metrics and the summary) and a plot of the time-to-goal
 distributions.
@@ -54,7 +54,8 @@ def summarise(runs: list[dict], rng: np.random.Generator) -> dict:
             cell[policy] = {"episodes": len(figs), "goal_reached": float(np.mean([f["goal_reached"] for f in figs])),
                             "time_to_goal_s": float(t.mean()), "ci95": [lo, hi],
                             "median_s": float(np.median(t)),
-                            "grain_lost": float(np.mean([f["grain_lost"] for f in figs]))}
+                            "grain_lost": float(np.mean([f["grain_lost"] for f in figs])),
+                            "stalls": float(np.mean([m["stalls"] for m in group if m["policy"] == policy]))}
         effect = policy_effects([m | {"mode": "all"} for m in group], rng=rng)["all"]
         ego = cell["egoistic"]["time_to_goal_s"]
         cell["empathetic_minus_egoistic"] = effect | {
@@ -71,14 +72,14 @@ def report(summary: dict, mode: str, arena_m: float | None = None) -> None:
     where = "" if arena_m is None else f", {arena_m:g} m arena"
     print(f"\n{mode} mode, 4 rats{where}; time to goal censored at the duration (mean, 95 % CI over seeds)")
     print(f"{'robots':>6}  {'policy':10}  {'episodes':>8}  {'goal':>5}  {'time to goal (s)':>24}  {'median':>6}  "
-          f"{'grain lost':>10}  {'reference (s)':>13}")
+          f"{'grain lost':>10}  {'stalls':>6}  {'reference (s)':>13}")
     for robots, cell in summary.items():
         for policy in POLICIES:
             c = cell[policy]
             ref = cell["reference"][policy] if cell["reference"] else float("nan")
             print(f"{robots:>6}  {policy:10}  {c['episodes']:8d}  {c['goal_reached']:5.2f}  "
                   f"{c['time_to_goal_s']:8.2f} [{c['ci95'][0]:6.2f}, {c['ci95'][1]:6.2f}]  {c['median_s']:6.2f}  "
-                  f"{c['grain_lost']:10.3f}  {ref:13.1f}")
+                  f"{c['grain_lost']:10.3f}  {c['stalls']:6.2f}  {ref:13.1f}")
         e = cell["empathetic_minus_egoistic"]
         t, g = e["time_to_goal_s"], e["grain_lost"]
         ref = cell["reference"]

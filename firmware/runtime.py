@@ -88,6 +88,11 @@ CHARGER_BUSY_M = 0.15
 0.1 m, and a seen robot's place is off by a few centimetres."""
 CHARGER_QUEUE_M = 0.45
 """How far from a taken charger a robot waits for it, metres."""
+SEARCH_REACH_M = 0.3
+"""A searching robot this close to where it looks for the rat stops and turns on the spot, metres: the camera
+sweeps the place instead of staring one way (and robots searching the same place do not crowd onto it)."""
+SEARCH_TURN = 0.5
+"""Wheel speed of that turn, as a share of the top speed (3 s a turn with the default wheels)."""
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
 GRAIN_DOUBT = 0.35
@@ -890,6 +895,9 @@ class Runtime:
         elif b == Behaviour.ENCIRCLE and task.target is not None:
             goal = encircle_point(task.target, task.partner, me, 0.12)
             arrive = 0.03
+        elif self._scanning(me):
+            turn = SEARCH_TURN * cfg.max_speed_mps
+            return (-turn, turn)
         elif b in (Behaviour.HELP, Behaviour.SEARCH, Behaviour.VERIFY_GRAIN) and task.target is not None:
             goal = task.target
             arrive = 0.35 if b == Behaviour.HELP else 0.1
@@ -926,7 +934,8 @@ class Runtime:
         touches something) → back off turning for a second."""
         if self.escape_until > t:
             return (-0.3 * self.config.max_speed_mps, 0.6 * self.config.max_speed_mps)
-        wants_to_move = self.task.behaviour not in (Behaviour.WAIT, Behaviour.DEAD)  # zero wheels may be a dead end
+        # zero wheels may be a dead end; a search turning on the spot goes nowhere on purpose
+        wants_to_move = self.task.behaviour not in (Behaviour.WAIT, Behaviour.DEAD) and not self._scanning(pose)
         if self.progress is None or math.dist(self.progress[:2], pose[:2]) > 0.05 or not wants_to_move:
             self.progress = (pose[0], pose[1], t)
             return wheels
@@ -942,6 +951,12 @@ class Runtime:
             if self.task.behaviour == Behaviour.PATROL:
                 self.waypoint += 1
         return wheels
+
+    def _scanning(self, me) -> bool:
+        """True while a search stands at its place (within `SEARCH_REACH_M`) and turns to look round it."""
+        task = self.task
+        return (task.behaviour == Behaviour.SEARCH and task.target is not None
+                and math.dist(me[:2], task.target) <= SEARCH_REACH_M)
 
     @staticmethod
     def _stand_off(me: tuple[float, float], goal: tuple[float, float], d: float) -> tuple[float, float]:

@@ -149,7 +149,7 @@ class Episode:
         self.events: list[dict] = []
         self.traj = Trajectories()
         self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
-        self.counts = {"shown": 0, "read": 0, "misread": 0, "undecoded": 0, "missed": 0, "faults": 0}
+        self.counts = {"shown": 0, "read": 0, "misread": 0, "undecoded": 0, "missed": 0, "faults": 0, "stalls": 0}
         self.decisions = {"egoistic": 0, "empathetic": 0}
         self.rat_counts = SightingCounts()
         self.last: list[TickRecord | None] = [None] * n
@@ -270,6 +270,8 @@ class Episode:
                     self.decisions[ev["mode"]] += 1
                 elif name in FAULT_EVENTS:
                     self.counts["faults"] += 1
+                elif name == "stalled":
+                    self.counts["stalls"] += 1
                 self.log(name, t=record.t, robot=i, **ev)
         t2 = time.perf_counter()
         self.timing["agent"] += t2 - t1
@@ -342,6 +344,7 @@ class Episode:
             "towers_missed": self.counts["missed"],
             "decisions": dict(self.decisions),
             "faults": self.counts["faults"],
+            "stalls": self.counts["stalls"],
             "camera": None if cfg.mode != "camera" else {
                 "resolution": list(cfg.resolution), "detector": cfg.detector or "shipped",
                 "mirror_filter": cfg.mirror_filter, "decoder": cfg.decoder or "shipped cnn"},

@@ -9,7 +9,8 @@ Metric keys (one dict per episode):
     messages_misread (decoded to another message: undetected errors), messages_undecoded
     (read but failed to decode), towers_missed (in view, not detected), decisions
     ({egoistic, empathetic}: decisions taken on incoming request signals), faults
-    (perception failures survived), camera (camera mode: {resolution, detector, mirror_filter,
+    (perception failures survived), stalls (a robot that meant to move made no progress and
+    backed off: its `stalled` events), camera (camera mode: {resolution, detector, mirror_filter,
     decoder} it read the towers with; null otherwise), channel_model (channel mode: the model file, or the
     built-in placeholder), rat_sightings ({edges_m, in_view, spotted, unmatched}: rats in
     view per distance bin, those spotted, rat detections matching none; `swarm.sightings`),
@@ -33,7 +34,7 @@ from swarm.episode import Episode, EpisodeResult
 METRIC_KEYS: tuple[str, ...] = (
     "scenario", "seed", "policy", "mode", "robots", "rats", "arena_m", "goal_reached", "time_to_goal_s", "duration_s",
     "rats_neutralised", "grain_lost", "battery_depletions", "messages_shown", "messages_read", "messages_misread",
-    "messages_undecoded", "towers_missed", "decisions", "faults", "camera", "channel_model", "rat_sightings",
+    "messages_undecoded", "towers_missed", "decisions", "faults", "stalls", "camera", "channel_model", "rat_sightings",
     "rat_sightings_model", "sim_time_s", "wall_time_s", "real_time_factor", "time_share",
 )
 
@@ -120,6 +121,7 @@ def comparison_table(metrics: Sequence[dict]) -> str:
         ("messages shown", lambda m: str(m["messages_shown"])),
         ("read right / misread", lambda m: f"{m['messages_read']} / {m['messages_misread']}"),
         ("undecoded / missed", lambda m: f"{m['messages_undecoded']} / {m['towers_missed']}"),
+        ("stalls", lambda m: str(m["stalls"])),
         ("real-time factor", lambda m: f"{m['real_time_factor']:.1f}x" if m["real_time_factor"] else "-"),
     ]
     cells = [[name] + [fn(m) for m in metrics] for name, fn in rows]

@@ -11,7 +11,7 @@ from detectors.types import Observation
 from firmware.behaviours import Behaviour
 from firmware.config import RuntimeConfig
 from firmware.percept import GrainReading, Percept
-from firmware.runtime import FAULT_EVENTS, OFF_FRAME, Runtime, bearing_to
+from firmware.runtime import FAULT_EVENTS, OFF_FRAME, STALL_S, Runtime, bearing_to
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import Message, SignalType
@@ -128,6 +128,31 @@ class TestTick:
             sensors.t = 0.25 * k
             events += [e["event"] for e in rt.tick(None).events]
         assert "target_lost" in events and rt.task.behaviour == Behaviour.SEARCH
+
+    def test_a_search_at_its_place_turns_on_the_spot_and_is_no_stall(self):
+        rt, sensors, _ = faulty()
+        rt.tick(Percept((Observation("rat", 0.0, 0.25),)))  # 0.25 m ahead: the search place is within reach
+        records, k = [], 1
+        while rt.task.behaviour != Behaviour.SEARCH:
+            sensors.t, k = 0.25 * k, k + 1
+            rt.tick(Percept())
+        searching_since = sensors.t
+        while sensors.t - searching_since < STALL_S + 2.0:  # it stands where it is: no progress, on purpose
+            sensors.t, k = 0.25 * k, k + 1
+            records.append(rt.tick(Percept()))
+        assert all(r.behaviour == Behaviour.SEARCH for r in records)
+        assert all(r.wheels[0] < 0 < r.wheels[1] and r.wheels[0] == -r.wheels[1] for r in records)
+        assert "stalled" not in [e["event"] for r in records for e in r.events]
+
+    def test_a_search_far_from_its_place_drives_there(self):
+        rt, sensors, _ = faulty()
+        rt.tick(Percept((Observation("rat", 0.0, 1.0),)))
+        k = 1
+        while rt.task.behaviour != Behaviour.SEARCH:
+            sensors.t, k = 0.25 * k, k + 1
+            rec = rt.tick(Percept())
+        left, right = rec.wheels
+        assert left > 0 and right > 0  # the rat was lost 1 m ahead: it drives on towards that place
 
     def test_a_failed_tick_does_not_replay_a_catch(self):
         rt, sensors, _ = faulty()

@@ -165,7 +165,7 @@ class TestTable:
              "time_to_goal_s": None, "duration_s": 180.0, "rats_neutralised": 3, "grain_lost": 0.5,
              "battery_depletions": 0, "decisions": {"egoistic": 3, "empathetic": 0}, "messages_shown": 4,
              "messages_read": 9, "messages_misread": 0, "messages_undecoded": 1, "towers_missed": 0,
-             "real_time_factor": 50.0}
+             "stalls": 2, "real_time_factor": 50.0}
         assert "not reached (> 180)" in comparison_table([m])
         assert "not reached (> 0.25)" in comparison_table([m | {"duration_s": 0.25}])  # not "(> 0)"
 

@@ -21,6 +21,11 @@ class TestRun:
         assert m["messages_shown"] > 0 and m["messages_read"] > 0 and m["messages_misread"] == 0
         assert m["real_time_factor"] > 1.0 and m["sim_time_s"] <= 25.0
 
+    def test_stalls_count_the_stalled_events(self):
+        r = run_episode(EpisodeConfig(world=WorldConfig(robots=5, rats=4), mode="channel", policy="egoistic", seed=1))
+        stalled = [e for e in r.events if e["event"] == "stalled"]
+        assert r.metrics["stalls"] == len(stalled) > 0  # five robots in 3 m: some bump into each other
+
     def test_goal_or_censored(self):
         m = run_episode(SMALL).metrics
         if m["goal_reached"]:
