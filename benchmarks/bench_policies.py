@@ -6,10 +6,10 @@ Here every seed runs both policies on the same layout, so the policies' differen
 paired: per robot count, each policy's share of goals reached and mean time to goal (95 %
 bootstrap interval over seeds; an episode that misses the goal counts at its duration),
 grain lost, stalls (times a robot backed off from a dead end) per episode, and empathetic −
-egoistic on the same seed with its interval, beside the reference's relative difference. `channel` mode by default: it is the mode for statistics,
-and `benchmarks/bench_modes.py` measures how far it sits from camera mode (5 robots).
-Writes the JSON (every episode's metrics and the summary) and a plot of the time-to-goal
-distributions.
+egoistic on the same seed with its interval, beside the reference's relative difference.
+`channel` mode by default: it is the mode for statistics, and `benchmarks/bench_modes.py`
+measures how far it sits from camera mode (5 robots). Writes the JSON (every episode's
+metrics and the summary) and a plot of the time-to-goal distributions.
 
     OMP_NUM_THREADS=2 python benchmarks/bench_policies.py --seeds 100 --out benchmarks/results/bench_policies.json \\
         --plot docs/images/policies.png
