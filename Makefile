@@ -30,7 +30,7 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up), twelve decoder stages and the
+# Five detector stages (each continues the last, without warm-up), thirteen decoder stages and the
 # mirror-image filter (on the shipped detector's boxes; it stands behind that detector by default).
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
@@ -39,6 +39,7 @@ SETS9 = $(SETS6) data/train_hard4 data/train_nominal4 data/train_hard5
 SETS12 = $(SETS9) data/train_hard6 data/train_nominal5 data/train_hard7
 SETS14 = $(SETS12) data/train_close_nominal data/train_close_hard
 SETS16 = $(SETS14) data/train_close_nominal2 data/train_close_hard2
+SETS18 = $(SETS16) data/train_close_nominal3 data/train_close_hard3
 weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_nominal  --images 2000 --seed 1001 --preset nominal
 	$(BIN)/ledcomm render --out data/train_hard     --images 2000 --seed 1002 --preset hard
@@ -56,6 +57,8 @@ weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_close_hard    --images 2500 --seed 1014 --preset configs/render/close_hard.yaml
 	$(BIN)/ledcomm render --out data/train_close_nominal2 --images 2000 --seed 1015 --preset configs/render/close_nominal.yaml
 	$(BIN)/ledcomm render --out data/train_close_hard2    --images 3000 --seed 1016 --preset configs/render/close_hard.yaml
+	$(BIN)/ledcomm render --out data/train_close_nominal3 --images 2000 --seed 1025 --preset configs/render/close_nominal.yaml
+	$(BIN)/ledcomm render --out data/train_close_hard3    --images 3000 --seed 1026 --preset configs/render/close_hard.yaml
 	$(BIN)/ledcomm train-detector --data $(SETS2) --out data/weights/yolo_stage1.pt \
 	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage2.pt --init data/weights/yolo_stage1.pt \
@@ -87,8 +90,10 @@ weights: $(STAMP)
 	    --init data/weights/cnn_stage8.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 8
 	$(BIN)/ledcomm train-decoder --data $(SETS14) --out data/weights/cnn_stage10.safetensors --crops corners \
 	    --init data/weights/cnn_stage9.safetensors --epochs 15 --lr 5e-4 --patience 15 --seed 9
-	$(BIN)/ledcomm train-decoder --data $(SETS16) --out detectors/weights/cnn.safetensors --crops corners \
-	    --init data/weights/cnn_stage10.safetensors --epochs 10 --lr 5e-4 --patience 10 --seed 10 --export onnx --half-onnx
+	$(BIN)/ledcomm train-decoder --data $(SETS16) --out data/weights/cnn_stage11.safetensors --crops corners \
+	    --init data/weights/cnn_stage10.safetensors --epochs 10 --lr 5e-4 --patience 10 --seed 10
+	$(BIN)/ledcomm train-decoder --data $(SETS18) --out detectors/weights/cnn.safetensors --crops corners \
+	    --init data/weights/cnn_stage11.safetensors --epochs 10 --lr 5e-4 --patience 10 --seed 11 --export onnx --half-onnx
 	$(BIN)/ledcomm render --out data/refl_hard    --images 3000 --seed 1023 --preset hard    --workers 2
 	$(BIN)/ledcomm render --out data/refl_nominal --images 1000 --seed 1024 --preset nominal --workers 2
 	$(BIN)/ledcomm train-mirror-filter --data data/refl_hard data/refl_nominal \

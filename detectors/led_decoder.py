@@ -18,18 +18,18 @@ from ledcomm.errors import WeightsError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
 
-MIN_ROW_CONFIDENCE = 0.75
+MIN_ROW_CONFIDENCE = 0.7
 """Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`),
 unless one alone in its frame (`read_symbols`).
 
 An unsure row then makes the frame fail to decode instead of, now and then, giving a wrong
-message that passes the check symbol. 0.75 is the smallest multiple of 0.05 at which the
-shipped decoder lets at most 0.1 % of the crops through with a wrong message (the target) in
-each preset on 13,100 validation crops rendered for it (`make row-confidence`, seeds
-1019–1022, never trained on: nominal 0 of 3,955, hard 8 of 9,145; at 0.7 hard lets 10
-through). Read without the lone-row rule, 0.6 was the smallest (hard 7), with fewer messages
-read: nominal 96.2 vs 97.0 %, hard 79.2 vs 80.8 %. The evaluation renders were not used to
-choose it.
+message that passes the check symbol. 0.7 is the smallest multiple of 0.05 at which the
+shipped decoder (stage 12) lets at most 0.1 % of the crops through with a wrong message (the
+target) in each preset on 13,100 validation crops rendered for it (`make row-confidence`, seeds
+1019–1022, never trained on: nominal 0 of 3,955, hard 9 of 9,145; at 0.65 hard lets 11
+through). For stage 11 it was 0.75 (hard 8; 10 at 0.7). Read without the lone-row rule, stage
+11 asked 0.6 (hard 7), with fewer messages read: nominal 96.2 vs 97.0 %, hard 79.2 vs 80.8 %.
+The evaluation renders were not used to choose it.
 """
 
 DECODER_NAMES: tuple[str, ...] = ("cnn", "vgg16", "classical")
