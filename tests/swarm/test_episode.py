@@ -22,9 +22,11 @@ class TestRun:
         assert m["real_time_factor"] > 1.0 and m["sim_time_s"] <= 25.0
 
     def test_stalls_count_the_stalled_events(self):
-        r = run_episode(EpisodeConfig(world=WorldConfig(robots=5, rats=4), mode="channel", policy="egoistic", seed=1))
+        crawling = WorldConfig(robots=3, rats=2, robot_speed_mps=0.01)  # 3 cm in STALL_S: never 5 cm of progress
+        r = run_episode(EpisodeConfig(world=crawling, duration_s=20.0))
         stalled = [e for e in r.events if e["event"] == "stalled"]
-        assert r.metrics["stalls"] == len(stalled) > 0  # five robots in 3 m: some bump into each other
+        assert r.metrics["stalls"] == len(stalled) > 0
+        assert run_episode(SMALL).metrics["stalls"] < r.metrics["stalls"]
 
     def test_goal_or_censored(self):
         m = run_episode(SMALL).metrics
