@@ -34,6 +34,7 @@ from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from datasets.io import sha256_file
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path, read_config
 from detectors.devices import torch_device
+from ledcomm.atomic import atomic_write_bytes, check_output_file
 from ledcomm.errors import ConfigError, DatasetError, OutputError
 from ledcomm.message import Message
 
@@ -350,7 +351,6 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     from detectors.cnn import build_network, crops_to_tensor, widen
     from detectors.network_decoder import load_network, save_network
     from detectors.scoring import SCORED_MIN_HEIGHT_PX
-    from ledcomm.atomic import atomic_write_bytes, check_output_file
 
     out = Path(out)
     if out.suffix == "" and not out.is_dir():
@@ -518,7 +518,6 @@ def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: P
     instead of training again.
     """
     from detectors.network_decoder import export_onnx, write_config
-    from ledcomm.atomic import atomic_write_bytes
 
     try:
         note = json.loads(publishing.read_text())
@@ -550,7 +549,6 @@ def _write_resume(path: Path, fingerprint: str, net, opt, generator, progress: d
     import torch
 
     from detectors.safetensors_io import state_bytes
-    from ledcomm.atomic import atomic_write_bytes
 
     tensors = {f"net.{k}": v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
     opt_state = opt.state_dict()

@@ -33,8 +33,9 @@ class Behaviour(StrEnum):
     DEAD = "dead"
 
 
-def wrap(angle: float) -> float:
-    """Angle wrapped to [-π, π)."""
+def wrap(angle):
+    """Angle in radians (a float or a numpy array of them) wrapped to [-π, π); numpy's float `%` is
+    Python's, bit for bit (`swarm.world._wrap` is the compiled twin)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 

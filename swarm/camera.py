@@ -35,11 +35,12 @@ from pathlib import Path
 import numpy as np
 
 from detectors.types import Observation
+from firmware.behaviours import wrap
 from firmware.percept import Percept
 from swarm.render_pool import RenderPool, View, generator_from_state, render_views, show
 from swarm.scene import HFOV_DEG, RenderScene, camera_model, robot_geometry
 from swarm.sensing import MISSED, ReadStats, sweep_grain_readings, visible_table
-from swarm.views import ViewSchedule, wrap
+from swarm.views import ViewSchedule
 from swarm.world import World2D
 
 DETECT_THREADS: int | None = 1

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from detectors.types import Observation
+from firmware.behaviours import wrap
 from firmware.percept import GrainReading, Percept
 from ledcomm.channel import ChannelModel, Outcome
 from ledcomm.codec import decode, encode
@@ -38,7 +39,7 @@ from ledcomm.message import Message
 from swarm.config import ANOMALY_KINDS
 from swarm.scene import HFOV_DEG
 from swarm.sightings import RatSightings
-from swarm.views import ViewSchedule, wrap
+from swarm.views import ViewSchedule
 from swarm.world import NO_ANOMALY, World2D
 
 COLOUR_RANGE_M = 1.2

@@ -26,12 +26,6 @@ FORWARD = frozenset({"chase", "encircle", "help", "verify_grain", "search", "rec
 """Behaviours during which the turret looks straight ahead."""
 
 
-def wrap(angle):
-    """`angle` in radians (a float or a numpy array of them) wrapped to [-pi, pi); numpy's float `%` is
-    Python's, bit for bit (`swarm.world._wrap` is the compiled twin)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 class ViewSchedule:
     """The turret directions of every robot's camera, and each robot's memory of recent views.
 

@@ -64,7 +64,7 @@ _F1, _F2, _B1 = numba.float64[:], numba.float64[:, :], numba.boolean[:]  # any l
 
 @numba.njit(numba.float64(numba.float64), cache=True)
 def _wrap(a: float) -> float:
-    """`swarm.views.wrap`, compiled for the step."""
+    """`firmware.behaviours.wrap`, compiled for the step."""
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
