@@ -119,11 +119,6 @@ def _read(device_call):
         return _Raised(err)
 
 
-def _sensor_fault(sensor: str, value, events: list[dict]) -> None:
-    """Log a reading of `sensor` that failed its check (or raised) as this tick's `sensor_fault` event."""
-    events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
-
-
 class Seen(NamedTuple):
     """One observation placed in the arena frame (a tuple: a tick makes dozens)."""
 
@@ -145,8 +140,11 @@ class TickRecord:
         signals: the messages weighed (same order as `decision.r_signals`).
         wheels: (left, right) commanded speeds, m/s.
         events: event dicts raised this tick (`{"event": name, ...}`); faults are events too:
-            `sensor_fault` (a bad device reading, the last good one used), `perception_error`
-            (`step` only) and `drive_fault` (a non-finite wheel speed, the wheels stopped).
+            `sensor_fault` (a bad device reading, the last good one used; the first of a run,
+            `sensor_back` ends it), `perception_error` (`step` only), `drive_fault` /
+            `tower_fault` (an actuator that raised, the first of a run; `drive_back` /
+            `tower_back` end it) and `drive_fault` with `wheels` (a non-finite wheel speed, the
+            wheels stopped).
     """
 
     t: float
@@ -214,6 +212,7 @@ class Runtime:
         self.gauge_read_t: float | None = None  # time of the last good battery reading
         self.gauge_lost = False  # no good battery reading for `gauge_lost_s`
         self.good: dict[str, object] = {}  # sensor → its last good reading
+        self.failing: dict[str, int] = {}  # device → bad readings (failed calls) in a row, while it fails
         self.clock_raw: float | None = None  # the last good clock reading
         self.clock_pending: float | None = None  # the last glitch reading (a reset, if the next agrees)
         self.clock_offset = 0.0  # the clock's resets so far (the runtime's time is the clock's less this)
@@ -294,6 +293,7 @@ class Runtime:
         level = _read(self.hw.battery.level)
         ok = is_real(level) and 0.0 <= level <= 1.0
         if ok and level == 0.0:
+            self._device_ok("battery", events)
             self.empty_reads += 1
             if self.empty_reads >= EMPTY_READS:
                 return self._die(stamp, events)
@@ -352,7 +352,7 @@ class Runtime:
         fault too and leaves the time as it was (None when there is none yet).
         """
         if not is_real(now):
-            _sensor_fault("clock", now, events)
+            self._sensor_fault("clock", now, events)
             return self.good.get("clock")
         now, jump = float(now), self.config.clock_jump_s
         if self.clock_raw is None:
@@ -363,11 +363,12 @@ class Runtime:
             self.clock_offset = now - (self.good["clock"] + (now - self.clock_pending))  # the time goes on from it
             self.clock_raw, self.clock_pending = now, None
         else:  # a glitch (or a second one): no time passes, until a reading agrees with one of the two
-            _sensor_fault("clock", now, events)
+            self._sensor_fault("clock", now, events)
             self.clock_pending = now
             return self.good["clock"]
         t = now - self.clock_offset  # exactly the clock's reading while it has not been reset
         self.good["clock"] = t
+        self._device_ok("clock", events)
         return t
 
     def _checked(self, sensor: str, value, ok: bool, events: list[dict]):
@@ -375,19 +376,42 @@ class Runtime:
         reading of `sensor` (None when there is none) and a `sensor_fault` event."""
         if ok:
             self.good[sensor] = value
+            self._device_ok(sensor, events)
             return value
-        _sensor_fault(sensor, value, events)
+        self._sensor_fault(sensor, value, events)
         return self.good.get(sensor)
 
-    @staticmethod
-    def _actuate(device: str, call, args: tuple, events: list[dict]) -> bool:
+    def _sensor_fault(self, sensor: str, value, events: list[dict]) -> None:
+        """A reading of `sensor` failed its check (or raised): a `sensor_fault` event when it is the first
+        of a run; the run's length is told when the sensor reads well again (`_device_ok`)."""
+        if sensor not in self.failing:
+            events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
+        self.failing[sensor] = self.failing.get(sensor, 0) + 1
+
+    def _device_ok(self, device: str, events: list[dict]) -> None:
+        """`device` read (or took a command) well: if it had been failing, the run of faults is over (a
+        `sensor_back` event for a sensor, `drive_back` / `tower_back` for an actuator, with how many
+        readings or calls failed). A device that stays broken is one fault, not one a tick."""
+        if not self.failing:  # the usual case, several times a tick
+            return
+        failed = self.failing.pop(device, None)
+        if failed is not None:
+            if device in ("drive", "tower"):
+                events.append({"event": f"{device}_back", "failed_calls": failed})
+            else:
+                events.append({"event": "sensor_back", "sensor": device, "bad_readings": failed})
+
+    def _actuate(self, device: str, call, args: tuple, events: list[dict]) -> bool:
         """`call(*args)` on an actuator; True when it went through. One that raises is a
-        `drive_fault` / `tower_fault` event, and the robot goes on."""
+        `drive_fault` / `tower_fault` event (the first of a run of failed calls), and the robot goes on."""
         try:
             call(*args)
         except Exception as err:  # noqa: BLE001 - a motor board or LED strip error must not end the robot's loop
-            events.append({"event": f"{device}_fault", "error": f"{type(err).__name__}: {err}"})
+            if device not in self.failing:
+                events.append({"event": f"{device}_fault", "error": f"{type(err).__name__}: {err}"})
+            self.failing[device] = self.failing.get(device, 0) + 1
             return False
+        self._device_ok(device, events)
         return True
 
     def _die(self, t: float, events: list[dict]) -> TickRecord:
@@ -941,8 +965,10 @@ class Runtime:
             return wheels
         touching = _read(self.hw.contact.touching)
         if isinstance(touching, _Raised):  # a bumper that cannot be read counts as not touching
-            _sensor_fault("contact", touching, events)
+            self._sensor_fault("contact", touching, events)
             touching = False
+        else:
+            self._device_ok("contact", events)
         limit = BUMP_S if touching else STALL_S
         if t - self.progress[2] > limit and self.task.behaviour not in (Behaviour.ENCIRCLE, Behaviour.RECHARGE):
             events.append({"event": "stalled", "behaviour": self.task.behaviour.value, "bumped": limit == BUMP_S})

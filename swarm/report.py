@@ -1,23 +1,22 @@
 """A run folder: `metrics.json`, `events.jsonl`, `trajectories.png`, `episode.mp4`, and the side-by-side table.
 
 Metric keys (one dict per episode):
-    scenario, seed, policy, mode, robots, rats, goal_reached, time_to_goal_s (null when not
-    reached: censored at duration_s), duration_s, rats_neutralised, grain_lost (grain units
-    eaten, one unit per full stack), battery_depletions (batteries run empty during the episode:
-    its `battery_empty` events), messages_shown (tower changes to a
-    new message), messages_read (towers in view decoded to the shown message),
-    messages_misread (decoded to another message: undetected errors), messages_undecoded
-    (read but failed to decode), towers_missed (in view, not detected), decisions
-    ({egoistic, empathetic}: decisions taken on incoming request signals), faults
-    (perception failures survived), stalls (a robot that meant to move made no progress and
-    backed off: its `stalled` events), camera (camera mode: {resolution, detector, mirror_filter,
-    decoder} it read the towers with; null otherwise), channel_model (channel mode: the model file, or the
-    built-in placeholder), rat_sightings ({edges_m, in_view, spotted, unmatched}: rats in
-    view per distance bin, those spotted, rat detections matching none; `swarm.sightings`),
-    rat_sightings_model (channel mode: where its rat sightings curve came from), sim_time_s
-    (simulated time: the goal's when the episode stops there, else the whole camera frames
-    that fit in duration_s), wall_time_s, real_time_factor, time_share (share of wall time in physics, perception,
-    render, detect, decode, agent).
+    scenario, seed, policy, mode, robots, rats, goal_reached, time_to_goal_s (null when not reached:
+    censored at duration_s), duration_s, rats_neutralised, grain_lost (grain units eaten, one unit
+    per full stack), battery_depletions (batteries run empty during the episode: its `battery_empty`
+    events), messages_shown (tower changes to a new message), messages_read (towers in view decoded
+    to the shown message), messages_misread (decoded to another message: undetected errors),
+    messages_undecoded (read but failed to decode), towers_missed (in view, not detected), decisions
+    ({egoistic, empathetic}: decisions taken on incoming request signals), faults (perception
+    failures and device faults survived: a device that stays broken counts once), stalls (a robot
+    that meant to move made no progress and backed off: its `stalled` events), camera (camera mode:
+    {resolution, detector, mirror_filter, decoder} it read the towers with; null otherwise),
+    channel_model (channel mode: the model file, or the built-in placeholder), rat_sightings
+    ({edges_m, in_view, spotted, unmatched}: rats in view per distance bin, those spotted, rat
+    detections matching none; `swarm.sightings`), rat_sightings_model (channel mode: where its rat
+    sightings curve came from), sim_time_s (simulated time: the goal's when the episode stops there,
+    else the whole camera frames that fit in duration_s), wall_time_s, real_time_factor, time_share
+    (share of wall time in physics, perception, render, detect, decode, agent).
 """
 
 from __future__ import annotations

@@ -330,11 +330,38 @@ class TestDeviceFailures:
         assert rec.state == good.state and not rt.dead and commands.any()
 
     def test_a_drive_that_raises_is_a_fault_and_the_robot_goes_on(self):
-        rt, _, _ = faulty()
+        rt, sensors, _ = faulty()
+        working = rt.hw.drive
         rt.hw = dataclasses.replace(rt.hw, drive=Broken(OSError("serial timeout")))
-        for _ in range(3):
-            rec = rt.tick(Percept())
-            assert faults(rec) == [{"event": "drive_fault", "error": "OSError: serial timeout"}]
+        recs = []
+        for k in range(4):
+            sensors.t = 0.25 * k
+            recs.append(rt.tick(Percept()))
+        assert faults(recs[0]) == [{"event": "drive_fault", "error": "OSError: serial timeout"}]
+        assert [faults(r) for r in recs[1:]] == [[], [], []]  # one fault for the run, not one a tick
+        rt.hw = dataclasses.replace(rt.hw, drive=working)
+        sensors.t = 1.0
+        rec = rt.tick(Percept())
+        assert [e for e in rec.events if e["event"] == "drive_back"] == [{"event": "drive_back", "failed_calls": 4}]
+        rt.hw = dataclasses.replace(rt.hw, drive=Broken(OSError("serial timeout")))
+        sensors.t = 1.25
+        assert [e["event"] for e in faults(rt.tick(Percept()))] == ["drive_fault"]  # a new run is logged again
+
+    def test_a_sensor_that_stays_broken_is_one_fault_until_it_reads_again(self):
+        rt, sensors, _ = faulty(battery=0.8)
+        rt.tick(Percept())
+        sensors.battery = math.nan
+        events = []
+        for k in range(1, 11):
+            sensors.t = 0.25 * k
+            events += rt.tick(Percept()).events
+        assert [e for e in events if e["event"] in FAULT_EVENTS] == [
+            {"event": "sensor_fault", "sensor": "battery", "value": "nan"}]
+        sensors.battery, sensors.t = 0.7, 3.0
+        rec = rt.tick(Percept())
+        assert [e for e in rec.events if e["event"] == "sensor_back"] == [
+            {"event": "sensor_back", "sensor": "battery", "bad_readings": 10}]
+        assert rt.failing == {}
 
     def test_a_tower_that_raises_keeps_what_it_showed_and_tries_again(self):
         rt, _, _ = faulty()
