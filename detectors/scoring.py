@@ -300,14 +300,21 @@ class ImageTruth:
     reflected_towers: np.ndarray
 
 
-def _average_precision(tp: np.ndarray, scores: np.ndarray, n_truth: int) -> float:
+def _average_precision(tp: np.ndarray, scores: np.ndarray, n_truth: float,
+                       weights: np.ndarray | None = None) -> float:
+    """101-point interpolated AP of detections `tp` (hit or not) ranked by `scores` against `n_truth`
+    true boxes; `weights` count each detection that many times (a bootstrap resample of images)."""
     if n_truth == 0:
         return float("nan")
     if len(tp) == 0:
         return 0.0
     order = np.argsort(-scores, kind="stable")
     tp = tp[order].astype(np.float64)
-    ctp, cfp = np.cumsum(tp), np.cumsum(1.0 - tp)
+    if weights is None:
+        ctp, cfp = np.cumsum(tp), np.cumsum(1.0 - tp)
+    else:
+        w = np.asarray(weights, np.float64)[order]
+        ctp, cfp = np.cumsum(w * tp), np.cumsum(w * (1.0 - tp))
     recall = ctp / n_truth
     precision = ctp / np.maximum(ctp + cfp, 1e-12)
     envelope = np.maximum.accumulate(precision[::-1])[::-1]
@@ -316,20 +323,39 @@ def _average_precision(tp: np.ndarray, scores: np.ndarray, n_truth: int) -> floa
     return float(np.mean(np.where(idx < len(envelope), envelope[np.minimum(idx, len(envelope) - 1)], 0.0)))
 
 
-def map50(
-    detections: Sequence[ImageDetections], truths: Sequence[ImageTruth], n_classes: int = len(CLASS_NAMES)
-) -> dict:
-    """Mean average precision at IoU 0.5, over classes that occur in the truth.
+@dataclass(frozen=True)
+class ClassMatches:
+    """One class's detections over a set of images, each matched to the truth of its own image.
 
-    Returns:
-        `{"map50": float, "per_class": {name: AP or None}}`.
+    Attributes:
+        tp: (D,) bool, the detection hit a true box of the class (IoU ≥ 0.5, each box once, in score order).
+        scores: (D,) its confidence.
+        image: (D,) the index of its image.
+        n_truth: (I,) true boxes of the class per image.
     """
-    per_class: dict[str, float | None] = {}
+
+    tp: np.ndarray
+    scores: np.ndarray
+    image: np.ndarray
+    n_truth: np.ndarray
+
+    def average_precision(self, counts: np.ndarray | None = None) -> float:
+        """AP50 over the images, each taken `counts[i]` times (default once); NaN without true boxes."""
+        if counts is None:
+            return _average_precision(self.tp, self.scores, int(self.n_truth.sum()))
+        counts = np.asarray(counts, np.float64)
+        return _average_precision(self.tp, self.scores, float((counts * self.n_truth).sum()), counts[self.image])
+
+
+def match_classes(detections: Sequence[ImageDetections], truths: Sequence[ImageTruth],
+                  n_classes: int = len(CLASS_NAMES)) -> list[ClassMatches]:
+    """Every class's detections matched to their image's truth (the work `map50` does before ranking)."""
+    out = []
     for c in range(n_classes):
-        tps, scores, n_truth = [], [], 0
-        for det, gt in zip(detections, truths, strict=True):
+        tps, scores, images, n_truth = [], [], [], []
+        for i, (det, gt) in enumerate(zip(detections, truths, strict=True)):
             g = gt.boxes[gt.classes == c]
-            n_truth += len(g)
+            n_truth.append(len(g))
             d_mask = det.classes == c
             d_boxes, d_scores = det.boxes[d_mask], det.scores[d_mask]
             order = np.argsort(-d_scores, kind="stable")
@@ -344,10 +370,31 @@ def map50(
                         taken[j] = hit = True
                 tps.append(hit)
                 scores.append(d_scores[order[k]])
-        ap = _average_precision(np.array(tps, dtype=bool), np.array(scores, dtype=np.float64), n_truth)
+                images.append(i)
+        out.append(ClassMatches(np.array(tps, dtype=bool), np.array(scores, dtype=np.float64),
+                                np.array(images, dtype=np.int64), np.array(n_truth, dtype=np.int64)))
+    return out
+
+
+def map50_of(matches: Sequence[ClassMatches], counts: np.ndarray | None = None) -> dict:
+    """`map50`'s result from matched detections, the images taken `counts` times (default once)."""
+    per_class: dict[str, float | None] = {}
+    for c, m in enumerate(matches):
+        ap = m.average_precision(counts)
         per_class[CLASS_NAMES[c]] = None if math.isnan(ap) else ap
     present = [v for v in per_class.values() if v is not None]
     return {"map50": float(np.mean(present)) if present else float("nan"), "per_class": per_class}
+
+
+def map50(
+    detections: Sequence[ImageDetections], truths: Sequence[ImageTruth], n_classes: int = len(CLASS_NAMES)
+) -> dict:
+    """Mean average precision at IoU 0.5, over classes that occur in the truth.
+
+    Returns:
+        `{"map50": float, "per_class": {name: AP or None}}`.
+    """
+    return map50_of(match_classes(detections, truths, n_classes))
 
 
 def reflection_false_positives(detections: Sequence[ImageDetections], truths: Sequence[ImageTruth],

@@ -15,6 +15,8 @@ from detectors.scoring import (
     box_iou,
     cut_kinds,
     map50,
+    map50_of,
+    match_classes,
     reflection_false_positives,
     row_error_breakdown,
     row_truth,
@@ -204,6 +206,54 @@ class TestMap50:
         truth = [_truth([[0, 0, 10, 10]], [ROBOT])]
         out = map50([_det([[50, 50, 60, 60], [0, 0, 10, 10]], [0.9, 0.5], [ROBOT, ROBOT])], truth)
         assert 0.4 < out["map50"] < 0.6
+
+
+class TestResampledMap50:
+    @staticmethod
+    def _images(seed):
+        rng = np.random.default_rng(seed)
+        dets, truths = [], []
+        for _ in range(12):
+            n = int(rng.integers(0, 4))
+            xy = rng.uniform(0, 200, (n, 2))
+            boxes = np.concatenate([xy, xy + rng.uniform(10, 30, (n, 2))], axis=1)
+            cls = rng.choice([ROBOT, RAT, LED_TOWER], n)
+            keep = rng.random(n) < 0.7  # some truth missed
+            jitter = boxes[keep] + rng.normal(0, 3, (int(keep.sum()), 4))
+            fp = rng.uniform(0, 200, (2, 2))
+            det_boxes = np.concatenate([jitter, np.concatenate([fp, fp + 15], axis=1)])
+            det_cls = np.concatenate([cls[keep], rng.choice([ROBOT, RAT], 2)])
+            dets.append(_det(det_boxes, rng.random(len(det_boxes)), det_cls))
+            truths.append(_truth(boxes, cls))
+        return dets, truths
+
+    def test_counts_of_one_give_map50_and_counts_act_as_copies_of_images(self):
+        dets, truths = self._images(3)
+        matches = match_classes(dets, truths)
+        def same(a, b):
+            assert a["map50"] == pytest.approx(b["map50"]) and a["per_class"].keys() == b["per_class"].keys()
+            for k, v in b["per_class"].items():
+                got = a["per_class"][k]
+                assert (got is None) == (v is None) and (v is None or got == pytest.approx(v))
+
+        plain = map50(dets, truths)
+        assert map50_of(matches) == plain
+        same(map50_of(matches, np.ones(12)), plain)
+        counts = np.array([2, 0, 1, 3, 0, 1, 1, 0, 2, 1, 1, 0])
+        copies = [i for i, c in enumerate(counts) for _ in range(c)]
+        resampled = map50_of(matches, counts)
+        same(resampled, map50([dets[i] for i in copies], [truths[i] for i in copies]))
+        assert resampled["map50"] != pytest.approx(plain["map50"])  # the resample does change it
+
+    def test_paired_difference_of_a_detector_with_itself_is_zero_and_a_worse_one_is_below(self, benchmark_script):
+        bench = benchmark_script("detector_compare")
+        dets, truths = self._images(5)
+        base = match_classes(dets, truths)
+        same = bench.paired_differences(base, base, 12, np.random.default_rng(0), 50)
+        assert same["map50"] == {"diff": 0.0, "ci95": [0.0, 0.0]}
+        worse_dets = [_det(d.boxes + 40.0, d.scores, d.classes) for d in dets]  # every box off its object
+        worse = bench.paired_differences(base, match_classes(worse_dets, truths), 12, np.random.default_rng(0), 50)
+        assert worse["map50"]["diff"] < 0 and worse["map50"]["ci95"][1] < 0
 
 
 class TestReflectionFalsePositives:

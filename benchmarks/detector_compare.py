@@ -1,0 +1,129 @@
+"""Detectors side by side on the same images: mAP50, per-class AP50, reflections, paired differences.
+
+Every detector sees every image of each dataset (both splits, as `ledcomm evaluate` scores the
+detector: mAP50 at IoU 0.5 over the classes present, detections down to confidence 0.001).
+Against the first detector, paired by image, the difference in mAP50 and in each class's AP50
+with a 95 % percentile bootstrap interval: the images are resampled with replacement and both
+detectors are scored on the same resample, so the interval holds only the difference's own
+noise, not the noise the two share. Also the reflection false-positive rate (`ledcomm
+evaluate`'s rule, confidence ≥ 0.25) and the wall time per image.
+
+Each `--weights` is a YOLO `.pt` or `.onnx`; `--mirror-filter` names one filter per detector
+(`none` for the bare detector; default: the shipped filter behind the shipped detector, none
+behind others, as `ledcomm evaluate`).
+
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/detector_compare.py \\
+        --weights detectors/weights/yolo.onnx data/weights/yolo_stage6.onnx \\
+        --mirror-filter detectors/weights/mirror.onnx detectors/weights/mirror.onnx \\
+        --data data/eval_nominal_big data/eval_hard_big --out benchmarks/results/detector_compare.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def detections(detector, data: Path, progress: bool = True):
+    """The detector's boxes on every image of `data` (both splits) and the images' truth."""
+    from tqdm import tqdm
+
+    from datasets.io import read_png
+    from detectors.evaluate import MAP_CONF, load_detection_truth
+    from detectors.scoring import ImageDetections
+
+    dets, truths = [], []
+    for split in ("train", "val"):
+        paths, t = load_detection_truth(data, split)
+        truths += t
+        for p in tqdm(paths, desc=f"{data.name} {split}", file=sys.stderr, disable=not progress, unit="img"):
+            boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
+            dets.append(ImageDetections(boxes, scores, classes))
+    return dets, truths
+
+
+def paired_differences(base, other, n_images: int, rng: np.random.Generator, n_boot: int) -> dict:
+    """mAP50 and per-class AP50 of `other` less `base` (`ClassMatches` lists on the same images),
+    with 95 % intervals from `n_boot` resamples of the images."""
+    from detectors.scoring import map50_of
+
+    a, b = map50_of(base), map50_of(other)
+    keys = ["map50"] + [k for k, v in a["per_class"].items() if v is not None]
+
+    def diff(ra: dict, rb: dict) -> list[float]:
+        return [rb["map50"] - ra["map50"]] + [rb["per_class"][k] - ra["per_class"][k] for k in keys[1:]]
+
+    point = diff(a, b)
+    boots = np.empty((n_boot, len(keys)))
+    for k in range(n_boot):
+        counts = np.bincount(rng.integers(0, n_images, n_images), minlength=n_images)
+        boots[k] = diff(map50_of(base, counts), map50_of(other, counts))
+    lo, hi = np.nanquantile(boots, 0.025, axis=0), np.nanquantile(boots, 0.975, axis=0)
+    return {key: {"diff": round(float(point[i]), 4), "ci95": [round(float(lo[i]), 4), round(float(hi[i]), 4)]}
+            for i, key in enumerate(keys)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--weights", nargs="+", required=True, help="detectors (.pt or .onnx); the first is the base")
+    parser.add_argument("--mirror-filter", nargs="+", default=None,
+                        help="one per detector: a filter (.safetensors, .onnx) or none (default: as ledcomm evaluate)")
+    parser.add_argument("--data", nargs="+", required=True, help="rendered dataset folders")
+    parser.add_argument("--boots", type=int, default=1000, help="bootstrap resamples (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the resamples (default 0)")
+    parser.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    args = parser.parse_args(argv)
+    from detectors.scoring import map50_of, match_classes, reflection_false_positives
+    from detectors.shipped import SHIPPED, load_default_detector
+
+    filters = args.mirror_filter or [SHIPPED] * len(args.weights)
+    if len(filters) != len(args.weights):
+        parser.error(f"--mirror-filter names {len(filters)} filters for {len(args.weights)} detectors")
+    filters = [None if f == "none" else f for f in filters]
+    detectors = [load_default_detector(Path(w), mirror_filter=f) for w, f in zip(args.weights, filters, strict=True)]
+    rng = np.random.default_rng(args.seed)
+    out: dict = {"weights": args.weights, "mirror_filters": [str(f) for f in filters], "boots": args.boots,
+                 "seed": args.seed, "datasets": {}}
+    for folder in map(Path, args.data):
+        entry: dict = {"detectors": [], "vs_first": []}
+        matched = []
+        for w, det in zip(args.weights, detectors, strict=True):
+            t0 = time.perf_counter()
+            dets, truths = detections(det, folder)
+            ms = 1000.0 * (time.perf_counter() - t0) / len(truths)
+            m = match_classes(dets, truths)
+            matched.append(m)
+            score = map50_of(m)
+            refl = reflection_false_positives(dets, truths)
+            entry["detectors"].append({
+                "weights": w, "images": len(truths), "map50": round(score["map50"], 4),
+                "per_class_ap50": {k: None if v is None else round(v, 4) for k, v in score["per_class"].items()},
+                "reflection_fp_rate": refl["value"], "reflection_fp_ci95": refl["ci95"],
+                "reflection_fp": refl["fooled"], "reflected_robots": refl["n"], "ms_per_image": round(ms, 1)})
+        for m in matched[1:]:
+            entry["vs_first"].append(paired_differences(matched[0], m, len(truths), rng, args.boots))
+        out["datasets"][folder.name] = entry
+        print(f"\n{folder.name} ({len(truths)} images)")
+        for k, d in enumerate(entry["detectors"]):
+            per = " ".join(f"{c} {v:.3f}" for c, v in d["per_class_ap50"].items() if v is not None)
+            line = (f"  {d['weights']}: mAP50 {d['map50']:.4f} ({per}); reflections {d['reflection_fp_rate']:.2%} "
+                    f"({d['reflection_fp']}/{d['reflected_robots']}); {d['ms_per_image']} ms/img")
+            if k:
+                v = entry["vs_first"][k - 1]["map50"]
+                line += f"\n    vs first: mAP50 {v['diff']:+.4f} [{v['ci95'][0]:+.4f}, {v['ci95'][1]:+.4f}]"
+            print(line)
+    if args.out is not None:
+        from ledcomm.atomic import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n")
+        print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
