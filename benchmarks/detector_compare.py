@@ -2,7 +2,9 @@
 
 Every detector sees every image of each dataset (both splits, as `ledcomm evaluate` scores the
 detector: mAP50 at IoU 0.5 over the classes present, detections down to confidence 0.001).
-Against the first detector, paired by image, the difference in mAP50 and in each class's AP50
+Per class, the recall at the pipeline's confidence 0.25 by
+the true box's shorter side (small objects are what a 320-px detector misses). Against the first
+detector, paired by image, the difference in mAP50 and in each class's AP50
 with a 95 % percentile bootstrap interval: the images are resampled with replacement and both
 detectors are scored on the same resample, so the interval holds only the difference's own
 noise, not the noise the two share. Also the reflection false-positive rate (`ledcomm
@@ -45,6 +47,36 @@ def detections(detector, data: Path, progress: bool = True):
             boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
             dets.append(ImageDetections(boxes, scores, classes))
     return dets, truths
+
+
+SIZE_EDGES_PX = (0, 4, 8, 12, 16, 24, 48)
+"""Bins of a true box's shorter side, px, for the recall by size."""
+
+
+def recall_by_size(dets, truths, conf: float = 0.25) -> dict:
+    """Per class and bin of the true box's shorter side (`SIZE_EDGES_PX`): true boxes, and the share a
+    detection of the class (confidence ≥ `conf`, the pipeline's) overlaps with IoU ≥ 0.5."""
+    from detectors.scoring import IOU_MATCH, box_iou
+    from sim_render.classes import CLASS_NAMES
+
+    edges = np.array(SIZE_EDGES_PX, np.float64)
+    hit = np.zeros((len(CLASS_NAMES), len(edges)))
+    total = np.zeros_like(hit)
+    for d, t in zip(dets, truths, strict=True):
+        keep = d.scores >= conf
+        for c in np.unique(t.classes).tolist():
+            g = t.boxes[t.classes == c]
+            side = np.minimum(g[:, 2] - g[:, 0], g[:, 3] - g[:, 1])
+            b = np.searchsorted(edges, side, side="right") - 1
+            mine = d.boxes[keep & (d.classes == c)]
+            found = box_iou(g, mine).max(axis=1) >= IOU_MATCH if len(mine) else np.zeros(len(g), bool)
+            np.add.at(total[c], b, 1)
+            np.add.at(hit[c], b, found)
+    bounds = zip(SIZE_EDGES_PX[:-1], SIZE_EDGES_PX[1:], strict=True)
+    labels = [f"{a}-{b}" for a, b in bounds] + [f">={SIZE_EDGES_PX[-1]}"]
+    return {name: {lab: {"boxes": int(n), "recall": round(float(h / n), 4) if n else None}
+                   for lab, h, n in zip(labels, hit[c], total[c], strict=True)}
+            for c, name in enumerate(CLASS_NAMES)}
 
 
 def paired_differences(base, other, n_images: int, rng: np.random.Generator, n_boot: int) -> dict:
@@ -104,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
                 "weights": w, "images": len(truths), "map50": round(score["map50"], 4),
                 "per_class_ap50": {k: None if v is None else round(v, 4) for k, v in score["per_class"].items()},
                 "reflection_fp_rate": refl["value"], "reflection_fp_ci95": refl["ci95"],
-                "reflection_fp": refl["fooled"], "reflected_robots": refl["n"], "ms_per_image": round(ms, 1)})
+                "reflection_fp": refl["fooled"], "reflected_robots": refl["n"], "ms_per_image": round(ms, 1),
+                "recall_by_size": recall_by_size(dets, truths)})
         for m in matched[1:]:
             entry["vs_first"].append(paired_differences(matched[0], m, len(truths), rng, args.boots))
         out["datasets"][folder.name] = entry
@@ -117,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
                 v = entry["vs_first"][k - 1]["map50"]
                 line += f"\n    vs first: mAP50 {v['diff']:+.4f} [{v['ci95'][0]:+.4f}, {v['ci95'][1]:+.4f}]"
             print(line)
+            for c, bins in d["recall_by_size"].items():
+                print(f"    {c:9s} recall by shorter side (px): "
+                      + "  ".join(f"{lab} {v['recall']:.2f} ({v['boxes']})" for lab, v in bins.items() if v["boxes"]))
     if args.out is not None:
         from ledcomm.atomic import atomic_write_text
 
