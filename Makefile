@@ -30,7 +30,7 @@ run: $(STAMP)
 	$(BIN)/ledcomm run
 
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
-# Five detector stages (each continues the last, without warm-up), thirteen decoder stages and the
+# Six detector stages (each continues the last, without warm-up), thirteen decoder stages and the
 # mirror-image filter (on the shipped detector's boxes; it stands behind that detector by default).
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
@@ -67,8 +67,10 @@ weights: $(STAMP)
 	    --imgsz 320 --hours 1.7 --batch 16 --workers 2 --seed 2
 	$(BIN)/ledcomm train-detector --data $(SETS6) --out data/weights/yolo_stage4.pt --init data/weights/yolo_stage3.pt \
 	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 3
-	$(BIN)/ledcomm train-detector --data $(SETS6) --out detectors/weights/yolo.pt --init data/weights/yolo_stage4.pt \
-	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 4 --export onnx --half-onnx
+	$(BIN)/ledcomm train-detector --data $(SETS6) --out data/weights/yolo_stage5.pt --init data/weights/yolo_stage4.pt \
+	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 4
+	$(BIN)/ledcomm train-detector --data $(SETS6) --out detectors/weights/yolo.pt --init data/weights/yolo_stage5.pt \
+	    --imgsz 320 --hours 1.4 --batch 16 --workers 2 --seed 5 --export onnx --half-onnx
 	$(BIN)/ledcomm train-decoder --data $(SETS2) --out data/weights/cnn_stage1.safetensors --epochs 30 --seed 0
 	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage2.safetensors \
 	    --init data/weights/cnn_stage1.safetensors --epochs 15 --lr 1.5e-3 --seed 1
@@ -97,7 +99,7 @@ weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/refl_hard    --images 3000 --seed 1023 --preset hard    --workers 2
 	$(BIN)/ledcomm render --out data/refl_nominal --images 1000 --seed 1024 --preset nominal --workers 2
 	$(BIN)/ledcomm train-mirror-filter --data data/refl_hard data/refl_nominal \
-	    --out detectors/weights/mirror.safetensors --export onnx
+	    --out detectors/weights/mirror.safetensors --tau 0.35 --export onnx
 
 # The published robustness figures and the shipped channel model: the shipped decoder behind the
 # shipped detector, as camera mode reads towers (about 6 minutes on 2 cores).

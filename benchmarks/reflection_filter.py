@@ -68,8 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=12)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--save", type=Path, default=None, metavar="PATH.safetensors", help="keep the filter here")
+    parser.add_argument("--taus", type=float, nargs="+", default=list(TAUS), metavar="TAU",
+                        help=f"thresholds to score (default {' '.join(map(str, TAUS))})")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reflection_filter.json"))
     args = parser.parse_args(argv)
+    if not all(0.0 < t <= 1.0 for t in args.taus):
+        parser.error(f"--taus must lie in (0, 1], got {args.taus}")
     detector = load_default_detector(mirror_filter=None)  # the filter learns and judges the detector's own boxes
     config = MirrorFilterConfig()
     t0 = time.perf_counter()
@@ -83,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     report = {"benchmark": "reflection_filter", "train": [str(f) for f in args.train], "boxes": len(y),
               "mirror_images": int(y.sum()), "losses": losses, "train_accuracy": train_acc, "eval": {}}
     for folder in args.eval:
-        rows = evaluate(mirror, detector, folder)
+        rows = evaluate(mirror, detector, folder, tuple(args.taus))
         report["eval"][folder.name] = rows
         for r in rows:
             tau = "off" if r["tau"] is None else f"{r['tau']:.2f}"

@@ -59,7 +59,10 @@ def store_weights_half(path: Path) -> None:
 
     Each large float32 initializer becomes a float16 initializer followed by a `Cast` back
     to float32, so the graph still computes in float32 (ONNX Runtime folds the casts when
-    it loads the model); only the stored precision drops (relative error ~5e-4).
+    it loads the model); only the stored precision drops (relative error ~5e-4). The graph's
+    intermediate shape annotations (`value_info`) are dropped too: ONNX Runtime infers shapes when it
+    loads the model, and the exporter writes more or fewer of them from one run to the next
+    (0.9 MB of the detector's file).
     """
     import onnx
     from onnx import TensorProto, helper, numpy_helper
@@ -76,6 +79,7 @@ def store_weights_half(path: Path) -> None:
             inits.append(init)
     del graph.initializer[:]
     graph.initializer.extend(inits)
+    del graph.value_info[:]
     nodes = list(graph.node)
     del graph.node[:]
     graph.node.extend(casts + nodes)

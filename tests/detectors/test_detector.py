@@ -160,9 +160,17 @@ class TestTrainDetector:
                 np.testing.assert_array_equal(ours, alone)
 
     def test_half_weights_onnx_is_smaller_and_checked(self, tiny_detector, tmp_path):
+        import onnx
+
         out = export_detector_onnx(tiny_detector[0], tmp_path / "half.onnx", imgsz=64, half_weights=True)
         assert out.stat().st_size < 0.6 * tiny_detector[1].stat().st_size
         assert OnnxDetector(out).imgsz == 64
+        assert len(onnx.load(str(out)).graph.value_info) == 0  # shape notes ONNX Runtime infers itself
+        import onnxruntime as ort
+
+        x = np.random.default_rng(0).random((1, 3, 64, 64), dtype=np.float32)
+        full, half = (ort.InferenceSession(str(p)).run(None, {"images": x})[0] for p in (tiny_detector[1], out))
+        np.testing.assert_allclose(half, full, rtol=0.02, atol=0.05)  # the same outputs, to float16 storage
 
     def test_second_stage_continues_the_first(self, tiny_detector, dataset, tmp_path):
         import torch

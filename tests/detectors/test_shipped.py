@@ -157,7 +157,7 @@ class TestShippedMirrorFilter:
 
         torch_filter, onnx_filter = load_mirror_filter(MIRROR_WEIGHTS), load_mirror_filter(MIRROR_ONNX)
         assert isinstance(onnx_filter, OnnxMirrorFilter) and onnx_filter.config == torch_filter.config
-        assert torch_filter.config.tau == 0.5
+        assert torch_filter.config.tau == 0.35  # make weights: --tau 0.35, chosen on validation renders
         import numpy as np
 
         frame = np.random.default_rng(0).integers(0, 256, (240, 320, 3), dtype=np.uint8)

@@ -84,12 +84,12 @@ def test_reflection_filter_learns_and_only_removes_boxes(hard_dataset, tmp_path,
     dataset = hard_dataset
     out = tmp_path / "rf.json"
     benchmark_script("reflection_filter").main(["--train", str(dataset), "--eval", str(dataset), "--epochs", "4",
-                                                "--out", str(out)])
+                                                "--taus", "0.3", "0.5", "0.7", "0.97", "--out", str(out)])
     doc = json.loads(out.read_text())
     assert doc["boxes"] > 100 and 0 < doc["mirror_images"] < doc["boxes"]
     assert doc["losses"][-1] < doc["losses"][0]  # it learned
     rows = doc["eval"][dataset.name]
-    assert [r["tau"] for r in rows] == [None, 0.5, 0.7, 0.9, 0.97]
+    assert [r["tau"] for r in rows] == [None, 0.3, 0.5, 0.7, 0.97]
     plain = evaluate_detector(load_default_detector(mirror_filter=None), dataset, progress=False)
     assert rows[0]["map50"] == pytest.approx(plain["map50"]) and rows[0]["reflection_fp"] == plain["reflection_fp"]
     fooled = [r["reflection_fp"]["fooled"] for r in rows[1:]]
