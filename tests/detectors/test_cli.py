@@ -147,8 +147,12 @@ class TestEvaluateCommand:
         assert main(["evaluate", str(hard_dataset), "--no-mirror-filter"]) == 0
         plain = capsys.readouterr().out
         assert "mirror filter" not in plain
+        from detectors.mirror_filter import load_mirror_filter
+        from detectors.shipped import MIRROR_ONNX
+
         assert main(["evaluate", str(hard_dataset)]) == 0
-        assert "through the mirror filter (tau 0.5)" in capsys.readouterr().out
+        tau = load_mirror_filter(MIRROR_ONNX).config.tau  # the shipped filter's threshold (make weights sets it)
+        assert f"through the mirror filter (tau {tau:g})" in capsys.readouterr().out
         with pytest.raises(SystemExit) as stop:
             main(["evaluate", str(hard_dataset), "--no-mirror-filter", "--mirror-filter", "m.onnx"])
         assert stop.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
