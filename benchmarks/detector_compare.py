@@ -88,7 +88,11 @@ def paired_differences(base, other, n_images: int, rng: np.random.Generator, n_b
     keys = ["map50"] + [k for k, v in a["per_class"].items() if v is not None]
 
     def diff(ra: dict, rb: dict) -> list[float]:
-        return [rb["map50"] - ra["map50"]] + [rb["per_class"][k] - ra["per_class"][k] for k in keys[1:]]
+        def ap(r, k):  # a class whose boxes a resample happens to leave out has no AP there: NaN, skipped
+            v = r["per_class"][k]
+            return float("nan") if v is None else v
+
+        return [rb["map50"] - ra["map50"]] + [ap(rb, k) - ap(ra, k) for k in keys[1:]]
 
     point = diff(a, b)
     boots = np.empty((n_boot, len(keys)))
