@@ -30,25 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-
-def detections(detector, data: Path, progress: bool = True):
-    """The detector's boxes on every image of `data` (both splits) and the images' truth."""
-    from tqdm import tqdm
-
-    from datasets.io import read_png
-    from detectors.evaluate import MAP_CONF, load_detection_truth
-    from detectors.scoring import ImageDetections
-
-    dets, truths = [], []
-    for split in ("train", "val"):
-        paths, t = load_detection_truth(data, split)
-        truths += t
-        for p in tqdm(paths, desc=f"{data.name} {split}", file=sys.stderr, disable=not progress, unit="img"):
-            boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
-            dets.append(ImageDetections(boxes, scores, classes))
-    return dets, truths
-
-
 SIZE_EDGES_PX = (0, 4, 8, 12, 16, 24, 48)
 """Bins of a true box's shorter side, px, for the recall by size."""
 
@@ -114,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the resamples (default 0)")
     parser.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     args = parser.parse_args(argv)
+    from detectors.evaluate import detect_dataset
     from detectors.scoring import map50_of, match_classes, reflection_false_positives
     from detectors.shipped import SHIPPED, load_default_detector
 
@@ -130,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         matched = []
         for w, det in zip(args.weights, detectors, strict=True):
             t0 = time.perf_counter()
-            dets, truths = detections(det, folder)
+            dets, truths = detect_dataset(det, folder, desc=folder.name)
             ms = 1000.0 * (time.perf_counter() - t0) / len(truths)
             m = match_classes(dets, truths)
             matched.append(m)

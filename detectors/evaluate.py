@@ -90,8 +90,13 @@ def load_detection_truth(data: Path, split: str) -> tuple[list[Path], list[Image
     return paths, truths
 
 
-def evaluate_detector(detector, data: Path, split: str = "all", progress: bool = True) -> dict:
-    """mAP50 (all classes and per class) and reflection false-positive rate of a detector on a dataset."""
+def detect_dataset(detector, data: Path, split: str = "all", progress: bool = True, desc: str = "detector"):
+    """The detector's boxes (down to `MAP_CONF`) on every image of `split` and the images' truth:
+    `(list[ImageDetections], list[ImageTruth])`, in the same order.
+
+    Raises:
+        DatasetError: no images, or an image the detector cannot read.
+    """
     from tqdm import tqdm
 
     from datasets.io import read_png
@@ -101,7 +106,7 @@ def evaluate_detector(detector, data: Path, split: str = "all", progress: bool =
     for s in _splits(split):
         paths, t = load_detection_truth(data, s)
         truths += t
-        for p in tqdm(paths, desc=f"detector {s}", file=sys.stderr, disable=not progress, unit="img"):
+        for p in tqdm(paths, desc=f"{desc} {s}", file=sys.stderr, disable=not progress, unit="img"):
             try:
                 boxes, scores, classes = detector.detect_arrays(read_png(p), conf=MAP_CONF)[0]
             except ImageError as err:
@@ -109,6 +114,12 @@ def evaluate_detector(detector, data: Path, split: str = "all", progress: bool =
             dets.append(ImageDetections(boxes, scores, classes))
     if not truths:
         raise DatasetError(f"{data}: no images to evaluate the detector on")
+    return dets, truths
+
+
+def evaluate_detector(detector, data: Path, split: str = "all", progress: bool = True) -> dict:
+    """mAP50 (all classes and per class) and reflection false-positive rate of a detector on a dataset."""
+    dets, truths = detect_dataset(detector, data, split, progress)
     result = map50(dets, truths)
     return {"map50": result["map50"], "per_class_ap50": result["per_class"],
             "reflection_fp": reflection_false_positives(dets, truths), "images": len(truths)}
