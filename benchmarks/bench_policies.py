@@ -127,15 +127,23 @@ def plot(runs: list[dict], summary: dict, path: str | Path, mode: str, arena_m: 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="episodes per policy and robot count: seeds 0..N-1")
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="start the seeds here (default 0): --first-seed 100 --seeds 200 runs seeds 100..299")
     parser.add_argument("--robots", type=int, nargs="+", default=[5, 10], help="robot counts (default 5 10)")
     parser.add_argument("--mode", choices=("channel", "oracle", "camera"), default="channel",
                         help="perception mode (default channel; camera takes about a minute per episode)")
     parser.add_argument("--duration", type=float, default=180.0, help="simulated seconds at most (default 180)")
     parser.add_argument("--arena", type=float, default=None, metavar="M",
                         help="square arena side, m (default: the warehouse's, 3 m up to 5 robots, 4 m above)")
+    parser.add_argument("--keep-chase", action="store_true",
+                        help="empathetic chasers keep chasing a rat that runs into a neighbour's zone "
+                             "(runtime.keep_chase; default: leave it to that zone's robot, as scenario collaboration "
+                             "has it)")
     parser.add_argument("--out", default="benchmarks/results/bench_policies.json")
     parser.add_argument("--plot", default="benchmarks/results/bench_policies.png")
     args = parser.parse_args(argv)
+    if args.first_seed < 0:
+        parser.error("--first-seed: a seed is at least 0")
     if args.seeds < 2:
         parser.error("--seeds: at least 2 (the intervals are over seeds)")
     if args.arena is not None and not 1.0 <= args.arena <= 50.0:
@@ -149,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     from swarm.report import study_json
 
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
-    jobs = [(robots, seed, policy) for robots in args.robots for seed in range(args.seeds) for policy in POLICIES]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [(robots, seed, policy) for robots in args.robots for seed in seeds for policy in POLICIES]
     runs = []
     t0 = time.perf_counter()
     for robots, seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
@@ -157,13 +166,16 @@ def main(argv: list[str] | None = None) -> int:
                              duration_s=args.duration)
         if args.arena is not None:
             cfg = replace(cfg, world=replace(cfg.world, width_m=args.arena, height_m=args.arena))
+        if args.keep_chase:
+            cfg = replace(cfg, runtime=replace(cfg.runtime, keep_chase=True))
         runs.append({k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT})
     summary = summarise(runs, np.random.default_rng(0))
     report(summary, args.mode, args.arena)
     result = {"benchmark": "bench_policies", "command": command, "wall_s": round(time.perf_counter() - t0, 1),
               "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
-              "settings": {"seeds": args.seeds, "robots": args.robots, "rats": 4, "mode": args.mode,
-                           "duration_s": args.duration, "arena_m": args.arena},
+              "settings": {"seeds": args.seeds, "first_seed": args.first_seed, "robots": args.robots, "rats": 4,
+                           "mode": args.mode, "duration_s": args.duration, "arena_m": args.arena,
+                           "keep_chase": args.keep_chase},
               "summary": summary, "runs": runs}
     atomic_write_text(args.out, study_json(result))
     plot(runs, summary, args.plot, args.mode, args.arena)

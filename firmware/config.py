@@ -179,6 +179,10 @@ class RuntimeConfig:
         call_after_s: chasing this long without a catch → calls for help, seconds.
         handover_timeout_s: a rat outside the own zone, handed over to that zone's robot in
             view, that nobody takes within this time is chased by the robot that saw it, seconds.
+        keep_chase: an empathetic robot whose rat runs into a neighbour's zone announces it there
+            and chases on beside that zone's robot, instead of leaving the rat to it once that
+            robot is seen chasing it (False: the rule of scenario `collaboration`, where the zone's
+            robot makes the catch).
         announce_s: argument signals (zone hand-overs, grants, check results) are shown this long, seconds.
         wait_s: a request (recharge, grain check, zone exchange) waits this long for an answer, seconds.
         help_commit_s: a helper keeps helping at least this long unless the job ends, seconds.
@@ -208,6 +212,7 @@ class RuntimeConfig:
     full_battery: float = 0.95
     call_after_s: float = 6.0
     handover_timeout_s: float = 5.0
+    keep_chase: bool = False
     announce_s: float = 2.0
     wait_s: float = 20.0
     help_commit_s: float = 6.0
@@ -236,6 +241,8 @@ class RuntimeConfig:
                      "lost_target_s", "search_s"):
             check_range(o, name, getattr(self, name), 0.0, 3600.0, open_lo=True)
         check_range(o, "announce_s", self.announce_s, 0.0, 60.0, open_lo=True)
+        if not isinstance(self.keep_chase, bool):
+            raise ConfigError(f"runtime.keep_chase={self.keep_chase!r} must be true or false")
         check_count(o, "exchange_after_passes", self.exchange_after_passes, 0, 1000)
         check_range(o, "inspect_m", self.inspect_m, 0.0, 2.0, open_lo=True)
         check_range(o, "grain_certain", self.grain_certain, 0.5, 1.0, open_lo=True)

@@ -716,7 +716,14 @@ class Runtime:
         self._hunt(t, rats, robots, events)
 
     def _hunt(self, t: float, rats: list[Seen], robots: list[Seen], events: list[dict]) -> None:
-        """The egoistic controller's pursuit logic: chase, hand over, search, patrol."""
+        """The pursuit logic: chase, hand over, search, patrol.
+
+        Egoistic robots chase any rat they see. Empathetic ones leave a rat seen in a neighbour's
+        zone to that zone's robot (announced on the tower, unless that robot is seen chasing it
+        already), and a rat they chase that runs into a neighbour's zone is announced there and
+        left to that zone's robot once it is seen chasing it; with `keep_chase` they chase on
+        beside it (BENCHMARKS.md, "The chase that runs into a neighbour's zone").
+        """
         cfg, task = self.config, self.task
         empathetic = self.policy == "empathetic"
         chasing = task.behaviour in (Behaviour.CHASE, Behaviour.ENCIRCLE)
@@ -746,13 +753,13 @@ class Runtime:
                         return
                     self._set(Behaviour.HANDOVER, t, events)
                     return
-            if chasing and not mine and empathetic:
-                owner = self._owner_chasing(robots, zone, rat)
+            if chasing and not mine and empathetic:  # its rat ran into a neighbour's zone: tell the zone's robot
+                owner = not cfg.keep_chase and self._owner_chasing(robots, zone, rat)
                 self._announce(Message(SignalType.RAT_SPOTTED_YOUR_AREA, arg=zone), t)
                 if zone not in self.handover:
                     self.handover[zone] = t
                     events.append({"event": "handover", "zone": zone})
-                if owner:
+                if owner:  # it has the rat: leave it, patrol on
                     self.owner_chasing[zone] = t
                     events.append({"event": "chase_handed_over", "zone": zone})
                     self._set(Behaviour.PATROL, t, events, target=None)

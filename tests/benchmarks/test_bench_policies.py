@@ -39,3 +39,15 @@ def test_arena_sets_the_warehouse_size(tmp_path, capsys, benchmark_script):
     assert "5 m arena" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         bench.main(["--seeds", "2", "--arena", "0.2", "--out", str(out)])
+
+
+def test_first_seed_and_keep_chase(tmp_path, benchmark_script):
+    bench = benchmark_script("bench_policies")
+    out = tmp_path / "p.json"
+    assert bench.main(["--seeds", "2", "--first-seed", "5", "--robots", "3", "--mode", "oracle", "--duration", "20",
+                       "--keep-chase", "--out", str(out), "--plot", str(tmp_path / "p.png")]) == 0
+    doc = json.loads(out.read_text())
+    assert {m["seed"] for m in doc["runs"]} == {5, 6}
+    assert doc["settings"]["first_seed"] == 5 and doc["settings"]["keep_chase"] is True
+    with pytest.raises(SystemExit):
+        bench.main(["--seeds", "2", "--first-seed", "-1", "--out", str(out)])

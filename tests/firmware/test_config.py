@@ -101,6 +101,8 @@ class TestRuntimeConfig:
             ("exchange_after_passes", 1.5, "runtime.exchange_after_passes must be an integer, got 1.5"),
             ("exchange_after_passes", True, "runtime.exchange_after_passes must be an integer, got True"),
             ("clock_jump_s", 0.0, r"runtime.clock_jump_s=0.0 out of range \(0.0, 3600.0\]"),
+            ("keep_chase", "yes", "runtime.keep_chase='yes' must be true or false"),
+            ("keep_chase", 1, "runtime.keep_chase=1 must be true or false"),
         ],
     )
     def test_bad_values_name_the_field(self, field, value, message):

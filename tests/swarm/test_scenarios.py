@@ -49,6 +49,25 @@ def test_oracle_sequence(name):
     assert result.metrics["faults"] == 0
 
 
+def test_keep_chase_chases_on_beside_the_zones_robot():
+    """`runtime.keep_chase`: in the collaboration layout the first chaser announces the rat in robot 2's
+    zone and chases on instead of leaving it to robot 2 (the default), and the rat is caught sooner."""
+    sc = scenario("collaboration")
+    for seed in (0, 1, 2, 3):
+        cfg = replace(sc.config, seed=seed)
+        runs = {keep: run_episode(replace(cfg, runtime=replace(cfg.runtime, keep_chase=keep)))
+                for keep in (False, True)}
+        first = {keep: [e for e in r.events if e.get("robot") == 0 and e["event"] != "signal"]
+                 for keep, r in runs.items()}
+        handed = [e["event"] for e in first[False]]
+        assert "handover" in handed and "chase_handed_over" in handed, f"seed {seed}: {handed}"
+        kept = first[True]
+        assert any(e["event"] == "handover" for e in kept), f"seed {seed}"
+        assert not any(e["event"] == "chase_handed_over" or e.get("to") == "patrol" for e in kept), f"seed {seed}"
+        t = {keep: r.metrics["time_to_goal_s"] for keep, r in runs.items()}
+        assert t[True] is not None and t[False] is not None and t[True] < t[False], f"seed {seed}: {t}"
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_oracle_sequence_holds_on_other_seeds(name):
     """The story is not one lucky seed's (seed 1 once left the grain checker stalled short of the stack)."""
