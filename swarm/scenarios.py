@@ -141,13 +141,15 @@ def _solitary() -> Scenario:
 
 
 def _handover() -> Scenario:
-    # robot 0 (left zone) sees a rat in robot 1's zone; a grain stack hides it from robot 1
+    # robot 0 (left zone) sees a rat in robot 1's zone, 1 m away; a grain stack hides it from robot 1,
+    # 1 m from robot 0, so that robot 1 can read robot 0's tower with a camera's reach (a layout found
+    # in channel mode: BENCHMARKS.md, "Scenario stories by perception mode")
     placement = Placement(
-        robots=((1.0, 1.8, 0.0), (2.6, 0.6, math.pi)),
-        rats=((2.2, 2.45),),
-        grain=((2.5, 1.6, 0.2),),
+        robots=((1.31, 0.93, 0.68), (2.23, 0.5, 2.9)),
+        rats=((2.01, 1.61),),
+        grain=((2.13, 0.99, 0.18),),
         battery=(1.0, 1.0),
-        rat_headings=(math.pi / 2,),
+        rat_headings=(0.61,),
     )
     cfg = _episode(placement, 90.0, rat=RatConfig(seek_grain=False))
     return Scenario(
