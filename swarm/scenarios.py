@@ -220,9 +220,11 @@ def _grain_change() -> Scenario:
 
 
 def _grain_uncertain(kind: str = "subtle") -> Scenario:
+    # robot 1's view of the stack and robot 2's of robot 1 are short and open: the towers
+    # 1.1 m apart, robot 2 facing robot 1, so cameras read the doubt before the call expires
     placement = Placement(
-        robots=((0.4, 0.6, math.pi / 2), (2.2, 1.5, math.pi)),
-        grain=((0.75, 1.5, 0.15),),
+        robots=((1.25, 1.33, 1.85), (2.14, 1.99, -2.74)),
+        grain=((0.69, 2.22, 0.15),),
         battery=(1.0, 1.0),
     )
     cfg = _episode(placement, 90.0, anomalies=(Anomaly(2.0, 0, kind),))
