@@ -173,13 +173,13 @@ def _handover() -> Scenario:
 
 
 def _collaboration() -> Scenario:
-    # robot 0 chases a rat that runs out of its zone into robot 1's
+    # robot 0 chases a rat that runs out of its zone into robot 1's, which faces it across the border
     placement = Placement(
-        robots=((0.45, 1.5, 0.0), (2.7, 2.7, -3 * math.pi / 4)),
-        rats=((1.15, 1.5),),
-        grain=((0.6, 2.6, 0.15),),
+        robots=((0.37, 1.92, -0.48), (2.73, 2.18, -3.06)),
+        rats=((1.12, 1.64),),
+        grain=((1.01, 0.32, 0.15),),
         battery=(1.0, 1.0),
-        rat_headings=(0.0,),
+        rat_headings=(0.33,),
     )
     cfg = _episode(placement, 90.0, rat=RatConfig(seek_grain=False, flee_m=0.9))
     return Scenario(
