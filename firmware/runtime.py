@@ -91,6 +91,9 @@ CHARGER_QUEUE_M = 0.45
 SEARCH_REACH_M = 0.3
 """A searching robot this close to where it looks for the rat stops and turns on the spot, metres: the camera
 sweeps the place instead of staring one way (and robots searching the same place do not crowd onto it)."""
+EXCHANGE_MEET_M = 0.6
+"""A robot that took a zone swap moves to where it saw the asker and shows its accept again this close to that
+place, metres (well inside the cameras' reading range: the asker may have missed the first showing)."""
 SEARCH_TURN = 0.5
 """Wheel speed of that turn, as a share of the top speed (3 s a turn with the default wheels)."""
 GRAIN_RADIUS_GUESS_M = 0.15
@@ -637,7 +640,7 @@ class Runtime:
             self.zone_id = their_zone
             self.waypoint = 0
             self.passes = 0
-            self._set(Behaviour.EXCHANGE_ZONES, t, events)
+            self._set(Behaviour.EXCHANGE_ZONES, t, events, target=(s.x, s.y))
         elif sig == SignalType.GRAIN_ANOMALY_UNCERTAIN:
             events.append({"event": "help_start", "for": sig.cli_name})
             self._set(Behaviour.VERIFY_GRAIN, t, events, target=(s.x, s.y), signal=sig, partner=(s.x, s.y))
@@ -706,7 +709,8 @@ class Runtime:
             self._helping(t, rats, robots, percept, pose, events)
             return
         if self.task.behaviour == Behaviour.EXCHANGE_ZONES:
-            arrived = self.arena.zone_at(pose[0], pose[1]).id == self.zone_id
+            arrived = (self.arena.zone_at(pose[0], pose[1]).id == self.zone_id
+                       and math.dist(pose[:2], self.task.target) <= EXCHANGE_MEET_M)
             if arrived and self.accepted is not None:  # next to the asker now: it reads the accept if it missed it
                 self._announce(self.accepted, t)
             if arrived or t - self.task.since > cfg.wait_s:
@@ -929,9 +933,10 @@ class Runtime:
         elif self._scanning(me):
             turn = SEARCH_TURN * cfg.max_speed_mps
             return (-turn, turn)
-        elif b in (Behaviour.HELP, Behaviour.SEARCH, Behaviour.VERIFY_GRAIN) and task.target is not None:
+        elif b in (Behaviour.HELP, Behaviour.SEARCH, Behaviour.VERIFY_GRAIN,
+                   Behaviour.EXCHANGE_ZONES) and task.target is not None:
             goal = task.target
-            arrive = 0.35 if b == Behaviour.HELP else 0.1
+            arrive = 0.35 if b in (Behaviour.HELP, Behaviour.EXCHANGE_ZONES) else 0.1
             if b == Behaviour.VERIFY_GRAIN:  # arrive close: 0.1 off the stand-off, the stack can be beyond inspect_m
                 obstacles = [o for o in obstacles if math.dist(o[:2], goal) > 0.05]
                 goal = self._stand_off(me, goal, GRAIN_RADIUS_GUESS_M + cfg.radius_m + 0.05)

@@ -296,6 +296,9 @@ class TestDecisions:
         assert decode(hw.tower.frame) == accept
         world.time_s += 2 * rt.config.announce_s  # on its way to zone 1: its state again
         assert rt.tick(Percept()).behaviour == Behaviour.EXCHANGE_ZONES and decode(hw.tower.frame) != accept
+        world.robot_pos[0] = (1.6, 0.3)  # in zone 1, but 1.3 m from where the asker stood: it goes on
+        world.time_s += 0.25
+        assert rt.tick(Percept()).behaviour == Behaviour.EXCHANGE_ZONES and decode(hw.tower.frame) != accept
         world.robot_pos[0] = (2.2, 1.5)  # arrived, next to the asker: the accept once more
         world.time_s += 0.25
         assert rt.tick(Percept()).behaviour == Behaviour.PATROL and decode(hw.tower.frame) == accept
