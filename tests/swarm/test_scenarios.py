@@ -77,6 +77,16 @@ def test_oracle_sequence_holds_on_other_seeds(name):
         assert ok, f"seed {seed}: {message}"
 
 
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_story_holds_within_the_cameras_reach(name):
+    """The layouts keep each story within what the shipped perception reads (channel mode: one 60° view a
+    frame, towers read to about 1.2 m); BENCHMARKS.md counts the stories over more seeds."""
+    sc = scenario(name)
+    for seed in (0, 1, 2):
+        ok, message = check_events(run_episode(replace(sc.config, mode="channel", seed=seed)).events, sc.expected)
+        assert ok, f"seed {seed}: {message}"
+
+
 def test_grain_doubt_denied_means_no_report():
     sc = grain_denied()
     result = run_episode(sc.config)
