@@ -144,6 +144,8 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json --sim-s 120 \
 	    --camera-sim-s 10 --render-workers 2 0 --repeats 3
 	$(BIN)/python benchmarks/bench_scenarios.py --out benchmarks/results/bench_scenarios.json
+	$(BIN)/python benchmarks/bench_scenarios.py --seeds 32 --camera-seeds 4 \
+	    --out benchmarks/results/bench_scenarios_32x4.json
 	$(BIN)/python benchmarks/bench_modes.py --plot docs/images/mode_gap.png
 	$(BIN)/python benchmarks/bench_policies.py --plot docs/images/policies.png
 	$(BIN)/python benchmarks/bench_policies.py --robots 5 --arena 6 --duration 600 \
