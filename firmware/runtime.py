@@ -91,11 +91,11 @@ CHARGER_QUEUE_M = 0.45
 SEARCH_REACH_M = 0.3
 """A searching robot this close to where it looks for the rat stops and turns on the spot, metres: the camera
 sweeps the place instead of staring one way (and robots searching the same place do not crowd onto it)."""
+SEARCH_TURN = 0.5
+"""Wheel speed of that turn, as a share of the top speed (3 s a turn with the default wheels)."""
 EXCHANGE_MEET_M = 0.6
 """A robot that took a zone swap moves to where it saw the asker and shows its accept again this close to that
 place, metres (well inside the cameras' reading range: the asker may have missed the first showing)."""
-SEARCH_TURN = 0.5
-"""Wheel speed of that turn, as a share of the top speed (3 s a turn with the default wheels)."""
 GRAIN_RADIUS_GUESS_M = 0.15
 """Obstacle radius a robot assumes for a grain stack it sees (stacks vary, this is typical)."""
 GRAIN_DOUBT = 0.35

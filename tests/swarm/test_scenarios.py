@@ -68,23 +68,24 @@ def test_keep_chase_chases_on_beside_the_zones_robot():
         assert t[True] is not None and t[False] is not None and t[True] < t[False], f"seed {seed}: {t}"
 
 
+def assert_story_on_seeds(name: str, mode: str, seeds: tuple[int, ...]) -> None:
+    sc = scenario(name)
+    for seed in seeds:
+        ok, message = check_events(run_episode(replace(sc.config, mode=mode, seed=seed)).events, sc.expected)
+        assert ok, f"{mode} seed {seed}: {message}"
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_oracle_sequence_holds_on_other_seeds(name):
     """The story is not one lucky seed's (seed 1 once left the grain checker stalled short of the stack)."""
-    sc = scenario(name)
-    for seed in (1, 2, 3):
-        ok, message = check_events(run_episode(replace(sc.config, seed=seed)).events, sc.expected)
-        assert ok, f"seed {seed}: {message}"
+    assert_story_on_seeds(name, "oracle", (1, 2, 3))
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_story_holds_within_the_cameras_reach(name):
     """The layouts keep each story within what the shipped perception reads (channel mode: one 60° view a
     frame, towers read to about 1.2 m); BENCHMARKS.md counts the stories over more seeds."""
-    sc = scenario(name)
-    for seed in (0, 1, 2):
-        ok, message = check_events(run_episode(replace(sc.config, mode="channel", seed=seed)).events, sc.expected)
-        assert ok, f"seed {seed}: {message}"
+    assert_story_on_seeds(name, "channel", (0, 1, 2))
 
 
 def test_grain_doubt_denied_means_no_report():
