@@ -70,11 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--save", type=Path, default=None, metavar="PATH.safetensors", help="keep the filter here")
     parser.add_argument("--taus", type=float, nargs="+", default=list(TAUS), metavar="TAU",
                         help=f"thresholds to score (default {' '.join(map(str, TAUS))})")
+    parser.add_argument("--detector-weights", type=Path, default=None, metavar="PATH",
+                        help="detector .pt or .onnx whose boxes the filter learns and judges (default: shipped)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reflection_filter.json"))
     args = parser.parse_args(argv)
     if not all(0.0 < t <= 1.0 for t in args.taus):
         parser.error(f"--taus must lie in (0, 1], got {args.taus}")
-    detector = load_default_detector(mirror_filter=None)  # the filter learns and judges the detector's own boxes
+    # the filter learns and judges the detector's own boxes
+    detector = load_default_detector(args.detector_weights, mirror_filter=None)
     config = MirrorFilterConfig()
     t0 = time.perf_counter()
     x, y = training_boxes(detector, args.train, config)
