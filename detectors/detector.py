@@ -437,6 +437,7 @@ def train_detector(
         atomic_write_json(work / "settings.json", settings)
         data_yaml = combined_data_yaml(folders, work / "data.yaml")
         model = YOLO("yolo11n.yaml", task="detect")
+        _use_every_core(model, device)
         model.train(
             data=str(data_yaml),
             epochs=epochs,
@@ -470,6 +471,27 @@ def train_detector(
         os.replace(staged, out.with_suffix(".results.csv"))
     shutil.rmtree(work, ignore_errors=True)
     return out
+
+
+def _use_every_core(model, device: str) -> None:
+    """Train on every CPU core: ultralytics sets torch to one thread fewer than the cores (one on a 2-core machine).
+
+    Its device selection calls `torch.set_num_threads(cpu_count - 1)` for CPU training, which on
+    this project's 2-core machine trains on one core while the data loading runs in the main
+    process too (ultralytics uses no loader workers on a CPU). The callback runs after that
+    selection, before the first batch, and again at each epoch (the validator selects too).
+    """
+    if device != "cpu":
+        return
+    import torch
+
+    cores = os.cpu_count() or 1
+
+    def every_core(_trainer) -> None:
+        torch.set_num_threads(cores)
+
+    for event in ("on_pretrain_routine_start", "on_train_epoch_start"):
+        model.add_callback(event, every_core)
 
 
 def _check_training_folders(folders: list[Path]) -> None:
@@ -521,6 +543,7 @@ def _resume(last: Path, device: str, workers: int):
         print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
         return model
     print(f"train-detector: resuming {last}", file=sys.stderr)
+    _use_every_core(model, device)
     try:
         model.train(resume=True, device=device, workers=workers)
     except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable

@@ -229,6 +229,29 @@ class TestTrainDetector:
         assert not work.exists()  # a finished run leaves only its weights and history
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
+    def test_training_and_its_resume_use_every_core(self, dataset, tmp_path, monkeypatch):
+        """ultralytics sets torch to cpu_count - 1 threads for CPU training: one on a 2-core machine."""
+        import os
+
+        import torch
+        from ultralytics.engine.trainer import BaseTrainer
+
+        threads = []
+        real = BaseTrainer.optimizer_step
+
+        def counted(trainer):
+            threads.append(torch.get_num_threads())
+            real(trainer)
+
+        monkeypatch.setattr(BaseTrainer, "optimizer_step", counted)
+        out = tmp_path / "yolo.pt"
+        kwargs = dict(imgsz=64, epochs=2, batch=8, workers=0, device="cpu", seed=3)
+        self._killed_after_first_save(monkeypatch, dataset, out, kwargs)
+        fresh = len(threads)
+        assert train_detector(dataset, out, **kwargs) == out.absolute()
+        assert 0 < fresh < len(threads)  # steps of the first run and of the resumed one
+        assert set(threads) == {os.cpu_count()}
+
     def test_a_run_killed_after_its_training_ended_publishes_its_best(self, dataset, tmp_path, monkeypatch, capsys):
         """ultralytics marks last.pt finished (epoch -1) before its final validation; a kill from there on left
         a run that resuming could not go on with."""
