@@ -145,6 +145,9 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hours", type=_positive(float), default=None,
                    help="train for this many hours instead of --epochs (the schedule fits the time)")
     p.add_argument("--device", default=None, help="cpu, 0, ... (default: the GPU when present)")
+    p.add_argument("--threads", type=_positive(int), default=None,
+                   help="torch threads when training on the CPU (default: every core; ultralytics alone takes "
+                        "one fewer)")
     p.add_argument("--export", choices=("onnx",), default=None, help="also export ONNX (checked against torch)")
     p.add_argument("--half-onnx", action="store_true", help="store the ONNX weights as float16 (half the size)")
     p.add_argument("--init", type=Path, default=None, metavar="FILE.pt",
@@ -161,7 +164,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
                          seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,
-                         time_hours=args.hours, init=args.init)
+                         time_hours=args.hours, init=args.init, threads=args.threads)
     data = {"weights": str(out)}
     if args.export == "onnx":
         data["onnx"] = str(export_detector_onnx(out, imgsz=args.imgsz, half_weights=args.half_onnx))

@@ -361,6 +361,7 @@ def train_detector(
     patience: int = 20,
     time_hours: float | None = None,
     init: Path | None = None,
+    threads: int | None = None,
 ) -> Path:
     """Train YOLO11n from scratch (`yolo11n.yaml`, no pretrained weights), or continue an earlier stage, offline.
 
@@ -383,6 +384,8 @@ def train_detector(
             training stage, without warm-up: ultralytics' warm-up starts the biases at a
             learning rate of 0.1, which would undo the earlier stage); None: random weights
             from `yolo11n.yaml`. It is an ultralytics pickle, so only a path the user names.
+        threads: torch threads of CPU training (None: every core this process may use; ultralytics
+            alone would take one fewer). Speed only: not part of the settings a resume compares.
 
     Returns:
         `out`.
@@ -402,6 +405,8 @@ def train_detector(
         raise ConfigError(f"epochs {epochs}: must be >= 1")
     if time_hours is not None and not time_hours > 0:
         raise ConfigError(f"time_hours {time_hours}: must be > 0")
+    if threads is not None and threads < 1:
+        raise ConfigError(f"threads {threads}: must be >= 1")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     if not folders:
         raise DatasetError("train_detector needs at least one dataset folder")
@@ -426,7 +431,7 @@ def train_detector(
     model = None
     earlier = _read_json(work / "settings.json") if last.is_file() else None
     if earlier == settings:
-        model = _resume(last, device, workers)
+        model = _resume(last, device, workers, threads)
     elif earlier is not None:  # a killed run of other settings: say what it loses
         differ = sorted(k for k in settings.keys() | earlier.keys() if settings.get(k) != earlier.get(k))
         print(f"train-detector: {work} holds a killed run of other settings (differs in: {', '.join(differ)}); "
@@ -437,7 +442,7 @@ def train_detector(
         atomic_write_json(work / "settings.json", settings)
         data_yaml = combined_data_yaml(folders, work / "data.yaml")
         model = YOLO("yolo11n.yaml", task="detect")
-        _use_every_core(model, device)
+        _cpu_threads(model, device, threads)
         model.train(
             data=str(data_yaml),
             epochs=epochs,
@@ -473,25 +478,27 @@ def train_detector(
     return out
 
 
-def _use_every_core(model, device: str) -> None:
-    """Train on every CPU core: ultralytics sets torch to one thread fewer than the cores (one on a 2-core machine).
+def _cpu_threads(model, device: str, threads: int | None) -> None:
+    """Train on `threads` torch threads (None: every core) where ultralytics would take one core fewer.
 
-    Its device selection calls `torch.set_num_threads(cpu_count - 1)` for CPU training, which on
-    this project's 2-core machine trains on one core while the data loading runs in the main
-    process too (ultralytics uses no loader workers on a CPU). The callback runs after that
-    selection, before the first batch, and again at each epoch (the validator selects too).
+    ultralytics' device selection calls `torch.set_num_threads(cpu_count - 1)` for CPU training,
+    which on a 2-core machine trains on one core, and it loads the data in the main process too
+    (no loader workers on a CPU). These callbacks run after that selection, before the first
+    batch, and again at each epoch (its validator selects the device too).
     """
     if device != "cpu":
         return
     import torch
 
-    cores = os.cpu_count() or 1
+    from ledcomm.cores import available_cores
 
-    def every_core(_trainer) -> None:
-        torch.set_num_threads(cores)
+    count = threads or available_cores()
+
+    def set_threads(_trainer) -> None:
+        torch.set_num_threads(count)
 
     for event in ("on_pretrain_routine_start", "on_train_epoch_start"):
-        model.add_callback(event, every_core)
+        model.add_callback(event, set_threads)
 
 
 def _check_training_folders(folders: list[Path]) -> None:
@@ -513,7 +520,7 @@ def _read_json(path: Path):
         return None
 
 
-def _resume(last: Path, device: str, workers: int):
+def _resume(last: Path, device: str, workers: int, threads: int | None):
     """Go on with a killed `train_detector` run from its `last.pt`; the model, or None if nothing is left to resume
     (a `last.pt` the kill left half-written, too: ultralytics writes it in place).
 
@@ -543,7 +550,7 @@ def _resume(last: Path, device: str, workers: int):
         print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
         return model
     print(f"train-detector: resuming {last}", file=sys.stderr)
-    _use_every_core(model, device)
+    _cpu_threads(model, device, threads)
     try:
         model.train(resume=True, device=device, workers=workers)
     except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable

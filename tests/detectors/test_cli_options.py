@@ -89,6 +89,15 @@ class TestTrainDetectorCommand:
             train_detector(dataset, tmp_path / "yolo.pt", imgsz=64, epochs=1, time_hours=hours)
         assert not list(tmp_path.iterdir())
 
+    def test_threads_below_one_are_refused(self, dataset, tmp_path, capsys):
+        with pytest.raises(SystemExit) as stop:
+            main(["train-detector", "--data", str(dataset), "--out", str(tmp_path / "yolo.pt"), "--threads", "0"])
+        assert stop.value.code == 2
+        assert one_line_error(capsys.readouterr().err, "argument --threads: must be > 0, got 0")
+        with pytest.raises(ConfigError, match="threads 0: must be >= 1"):
+            train_detector(dataset, tmp_path / "yolo.pt", imgsz=64, epochs=1, threads=0)
+        assert not list(tmp_path.iterdir())
+
 
 def train(dataset, out, *extra) -> int:
     return main(["train-decoder", "--data", str(dataset), "--out", str(out), "--epochs", "1", "--seed", "3", *extra])
