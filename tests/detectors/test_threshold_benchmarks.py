@@ -1,5 +1,5 @@
-"""Tests of benchmarks/corner_completion.py, detector_threshold.py, check_repair.py and reflection_filter.py
-on real renders."""
+"""Tests of benchmarks/corner_completion.py, detector_threshold.py, check_repair.py, reflection_filter.py and
+bench_detector_train.py on real renders."""
 
 import json
 
@@ -97,7 +97,23 @@ def test_reflection_filter_learns_and_only_removes_boxes(hard_dataset, tmp_path,
     assert "reflection FP" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold", "check_repair", "reflection_filter"])
+@pytest.mark.parametrize("name", ["corner_completion", "detector_threshold", "check_repair", "reflection_filter",
+                                  "bench_detector_train"])
 def test_needs_data(name, benchmark_script):
     with pytest.raises(SystemExit):
         benchmark_script(name).main([])
+
+
+def test_detector_training_speed_at_one_thread_and_every_core(dataset, tmp_path, capsys, benchmark_script):
+    from ledcomm.cores import available_cores
+
+    out = tmp_path / "train.json"
+    assert benchmark_script("bench_detector_train").main(["--data", str(dataset), "--imgsz", "64", "--batch", "8",
+                                                          "--epochs", "1", "--repeats", "1", "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    counts = sorted(int(n) for n in report["runs"])
+    assert counts == sorted({1, available_cores()})
+    for n in counts:
+        (run,) = report["runs"][str(n)]
+        assert run["threads"] == n and run["epochs"] == 1 and 0 < run["epochs_s"] < run["wall_s"]
+    assert report["speedup"] > 0 and "every core is" in capsys.readouterr().out
