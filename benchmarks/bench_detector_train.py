@@ -8,7 +8,7 @@ alternating for `--repeats` rounds, and reports each run's wall time, the time u
 for its epochs (`results.csv`), and the ratio of the medians.
 
     .venv/bin/ledcomm render --out data/bench_train --images 300 --seed 1100 --preset hard --workers 2
-    .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train \
+    .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train \\
         --out benchmarks/results/bench_detector_train.json
 """
 
