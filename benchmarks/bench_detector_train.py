@@ -1,11 +1,12 @@
-"""Detector training speed on the CPU: one torch thread (what ultralytics alone takes on a 2-core
-machine) against every core (train-detector's default), side by side.
+"""Detector training speed on the CPU: ultralytics' own CPU settings against train-detector's, side by side.
 
-ultralytics sets `torch.set_num_threads(cpu_count - 1)` for CPU training; `train-detector` sets the
-threads back to every core this process may use (`--threads`). This trains the same short run
-(`yolo11n.yaml`, seed 0, the dataset's own validation after each epoch) at each thread count,
-alternating for `--repeats` rounds, and reports each run's wall time, the time ultralytics logs
-for its epochs (`results.csv`), and the ratio of the medians.
+For CPU training ultralytics sets `torch.set_num_threads(cpu_count - 1)` (one thread on a 2-core
+machine) and loads the images in the main process (`workers = 0`); `train-detector` sets every core
+this process may use (`--threads`) and keeps its loader workers (`--workers`, default 2). This trains
+the same short run (`yolo11n.yaml`, seed 0, the dataset's own validation after each epoch) as
+ultralytics would (1 thread, no workers), with every core and no workers, and with every core and
+`--workers` workers, alternating for `--repeats` rounds; it reports each run's wall time, the time
+ultralytics logs for its epochs (`results.csv`), and each variant's median against the first.
 
     .venv/bin/ledcomm render --out data/bench_train --images 300 --seed 1100 --preset hard --workers 2
     .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train \\
@@ -26,20 +27,20 @@ from ledcomm.atomic import atomic_write_text
 from ledcomm.cores import available_cores
 
 
-def one_run(data: Path, threads: int, epochs: int, imgsz: int, batch: int) -> dict:
+def one_run(data: Path, threads: int, workers: int, epochs: int, imgsz: int, batch: int) -> dict:
     """Train once in a scratch folder; its wall time and the epoch time ultralytics logged."""
     from detectors.detector import train_detector
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "yolo.pt"
         t0 = time.perf_counter()
-        train_detector(data, out, imgsz=imgsz, epochs=epochs, batch=batch, workers=0, device="cpu", seed=0,
+        train_detector(data, out, imgsz=imgsz, epochs=epochs, batch=batch, workers=workers, device="cpu", seed=0,
                        patience=epochs, threads=threads)
         wall = time.perf_counter() - t0
         with out.with_suffix(".results.csv").open() as fh:
             rows = list(csv.DictReader(fh, skipinitialspace=True))
-    return {"threads": threads, "wall_s": wall, "epochs_s": float(rows[-1]["time"]), "epochs": len(rows),
-            "map50": float(rows[-1]["metrics/mAP50(B)"])}
+    return {"threads": threads, "workers": workers, "wall_s": wall, "epochs_s": float(rows[-1]["time"]),
+            "epochs": len(rows), "map50": float(rows[-1]["metrics/mAP50(B)"])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,27 +49,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=2, help="epochs a run (default 2)")
     parser.add_argument("--imgsz", type=int, default=320, help="image size (default 320, as make weights)")
     parser.add_argument("--batch", type=int, default=16, help="batch size (default 16, as make weights)")
-    parser.add_argument("--repeats", type=int, default=2, help="rounds, each one run at each thread count")
+    parser.add_argument("--workers", type=int, default=2, help="loader workers of the last variant (default 2)")
+    parser.add_argument("--repeats", type=int, default=2, help="rounds, each one run of every variant")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_detector_train.json"))
     args = parser.parse_args(argv)
-    if args.epochs < 1 or args.repeats < 1:
-        parser.error("--epochs and --repeats must be >= 1")
+    if args.epochs < 1 or args.repeats < 1 or args.workers < 0:
+        parser.error("--epochs and --repeats must be >= 1, --workers >= 0")
     cores = available_cores()
-    counts = [1, cores] if cores > 1 else [1]
-    runs: dict[int, list[dict]] = {n: [] for n in counts}
+    variants = {"ultralytics (1 thread, no workers)": (1, 0), f"{cores} threads, no workers": (cores, 0),
+                f"{cores} threads, {args.workers} workers": (cores, args.workers)}
+    runs: dict[str, list[dict]] = {name: [] for name in variants}
     for r in range(args.repeats):
-        for n in counts:
-            run = one_run(args.data, n, args.epochs, args.imgsz, args.batch)
-            runs[n].append(run)
-            print(f"round {r + 1}: {n} thread(s): {run['wall_s']:.1f} s wall, {run['epochs_s']:.1f} s in "
+        for name, (threads, workers) in variants.items():
+            run = one_run(args.data, threads, workers, args.epochs, args.imgsz, args.batch)
+            runs[name].append(run)
+            print(f"round {r + 1}: {name}: {run['wall_s']:.1f} s wall, {run['epochs_s']:.1f} s in "
                   f"{run['epochs']} epoch(s), val mAP50 {run['map50']:.3f}", flush=True)
-    median = {n: statistics.median(x["epochs_s"] for x in runs[n]) for n in counts}
+    median = {name: statistics.median(x["epochs_s"] for x in runs[name]) for name in variants}
+    base = next(iter(variants))
+    speedup = {name: median[base] / median[name] for name in variants}
     report = {"benchmark": "bench_detector_train", "data": str(args.data), "cores": cores, "epochs": args.epochs,
-              "imgsz": args.imgsz, "batch": args.batch, "runs": {str(n): runs[n] for n in counts},
-              "median_epochs_s": {str(n): median[n] for n in counts},
-              "speedup": median[1] / median[cores] if cores > 1 else 1.0}
-    print(f"median epoch time: {', '.join(f'{n} thread(s) {median[n]:.1f} s' for n in counts)}; "
-          f"every core is {report['speedup']:.2f}x faster")
+              "imgsz": args.imgsz, "batch": args.batch, "runs": runs, "median_epochs_s": median,
+              "speedup": speedup}
+    for name in variants:
+        print(f"{name}: median {median[name]:.1f} s, {speedup[name]:.2f}x ultralytics' own")
     atomic_write_text(args.out, json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0

@@ -376,7 +376,8 @@ def train_detector(
         out: target `.pt` file.
         imgsz: training and inference size in pixels (multiple of 32).
         epochs: epochs (>= 1). batch: batch size. seed: training seed.
-        workers: data-loader workers. device: `cpu`, `0`, ...; default: the GPU when present.
+        workers: data-loader processes (on a CPU too, where ultralytics alone would load in the main
+            process). device: `cpu`, `0`, ...; default: the GPU when present.
         patience: early-stopping patience in epochs.
         time_hours: train for this long instead (ultralytics fits the epoch count and the
             learning-rate schedule to the time after the first epoch); None: `epochs`.
@@ -385,7 +386,8 @@ def train_detector(
             learning rate of 0.1, which would undo the earlier stage); None: random weights
             from `yolo11n.yaml`. It is an ultralytics pickle, so only a path the user names.
         threads: torch threads of CPU training (None: every core this process may use; ultralytics
-            alone would take one fewer). Speed only: not part of the settings a resume compares.
+            alone would take one fewer). Speed only: not part of the settings a resume compares
+            (nor is `workers`).
 
     Returns:
         `out`.
@@ -442,7 +444,7 @@ def train_detector(
         atomic_write_json(work / "settings.json", settings)
         data_yaml = combined_data_yaml(folders, work / "data.yaml")
         model = YOLO("yolo11n.yaml", task="detect")
-        _cpu_threads(model, device, threads)
+        _cpu_training(model, device, threads, workers)
         model.train(
             data=str(data_yaml),
             epochs=epochs,
@@ -478,13 +480,14 @@ def train_detector(
     return out
 
 
-def _cpu_threads(model, device: str, threads: int | None) -> None:
-    """Train on `threads` torch threads (None: every core) where ultralytics would take one core fewer.
+def _cpu_training(model, device: str, threads: int | None, workers: int) -> None:
+    """Train on `threads` torch threads (None: every core) and `workers` loader processes on a CPU too.
 
-    ultralytics' device selection calls `torch.set_num_threads(cpu_count - 1)` for CPU training,
-    which on a 2-core machine trains on one core, and it loads the data in the main process too
-    (no loader workers on a CPU). These callbacks run after that selection, before the first
-    batch, and again at each epoch (its validator selects the device too).
+    For CPU training ultralytics calls `torch.set_num_threads(cpu_count - 1)` in its device
+    selection (one thread on a 2-core machine) and drops the loader workers (`workers = 0`: the
+    images are decoded and augmented in the main process, between the steps). These callbacks
+    undo both after that selection, before the loaders are built, and set the threads again at
+    each epoch (its validator selects the device too).
     """
     if device != "cpu":
         return
@@ -494,11 +497,15 @@ def _cpu_threads(model, device: str, threads: int | None) -> None:
 
     count = threads or available_cores()
 
-    def set_threads(_trainer) -> None:
+    def setup(trainer) -> None:
+        torch.set_num_threads(count)
+        trainer.args.workers = workers
+
+    def each_epoch(_trainer) -> None:
         torch.set_num_threads(count)
 
-    for event in ("on_pretrain_routine_start", "on_train_epoch_start"):
-        model.add_callback(event, set_threads)
+    model.add_callback("on_pretrain_routine_start", setup)
+    model.add_callback("on_train_epoch_start", each_epoch)
 
 
 def _check_training_folders(folders: list[Path]) -> None:
@@ -550,7 +557,7 @@ def _resume(last: Path, device: str, workers: int, threads: int | None):
         print("train-detector: the killed run had finished training; taking its best checkpoint", file=sys.stderr)
         return model
     print(f"train-detector: resuming {last}", file=sys.stderr)
-    _cpu_threads(model, device, threads)
+    _cpu_training(model, device, threads, workers)
     try:
         model.train(resume=True, device=device, workers=workers)
     except (AssertionError, FileNotFoundError) as err:  # finished before it was killed, or nothing usable

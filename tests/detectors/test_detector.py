@@ -229,28 +229,28 @@ class TestTrainDetector:
         assert not work.exists()  # a finished run leaves only its weights and history
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
-    def test_training_uses_every_core_and_a_resume_the_threads_asked_for(self, dataset, tmp_path, monkeypatch):
-        """ultralytics sets torch to cpu_count - 1 threads for CPU training: one on a 2-core machine."""
+    def test_cpu_training_uses_every_core_and_the_loader_workers_asked_for(self, dataset, tmp_path, monkeypatch):
+        """ultralytics alone trains on cpu_count - 1 torch threads (one on a 2-core machine) and no loader workers."""
         import torch
         from ultralytics.engine.trainer import BaseTrainer
 
         from ledcomm.cores import available_cores
 
-        threads = []
+        steps = []
         real = BaseTrainer.optimizer_step
 
         def counted(trainer):
-            threads.append(torch.get_num_threads())
+            steps.append((torch.get_num_threads(), trainer.train_loader.num_workers))
             real(trainer)
 
         monkeypatch.setattr(BaseTrainer, "optimizer_step", counted)
         out = tmp_path / "yolo.pt"
-        kwargs = dict(imgsz=64, epochs=2, batch=8, workers=0, device="cpu", seed=3)
-        self._killed_after_first_save(monkeypatch, dataset, out, kwargs)
-        fresh = len(threads)
-        assert train_detector(dataset, out, **kwargs, threads=1) == out.absolute()
-        assert 0 < fresh < len(threads)  # steps of the first run and of the resumed one
-        assert set(threads[:fresh]) == {available_cores()} and set(threads[fresh:]) == {1}
+        kwargs = dict(imgsz=64, epochs=2, batch=8, device="cpu", seed=3)
+        self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1})
+        fresh = len(steps)
+        assert train_detector(dataset, out, **kwargs, workers=0, threads=1) == out.absolute()
+        assert 0 < fresh < len(steps)  # steps of the first run and of the resumed one
+        assert set(steps[:fresh]) == {(available_cores(), 1)} and set(steps[fresh:]) == {(1, 0)}
 
     def test_a_run_killed_after_its_training_ended_publishes_its_best(self, dataset, tmp_path, monkeypatch, capsys):
         """ultralytics marks last.pt finished (epoch -1) before its final validation; a kill from there on left

@@ -104,16 +104,17 @@ def test_needs_data(name, benchmark_script):
         benchmark_script(name).main([])
 
 
-def test_detector_training_speed_at_one_thread_and_every_core(dataset, tmp_path, capsys, benchmark_script):
+def test_detector_training_speed_of_ultralytics_settings_and_ours(dataset, tmp_path, capsys, benchmark_script):
     from ledcomm.cores import available_cores
 
     out = tmp_path / "train.json"
     assert benchmark_script("bench_detector_train").main(["--data", str(dataset), "--imgsz", "64", "--batch", "8",
-                                                          "--epochs", "1", "--repeats", "1", "--out", str(out)]) == 0
+                                                          "--epochs", "1", "--repeats", "1", "--workers", "1",
+                                                          "--out", str(out)]) == 0
     report = json.loads(out.read_text())
-    counts = sorted(int(n) for n in report["runs"])
-    assert counts == sorted({1, available_cores()})
-    for n in counts:
-        (run,) = report["runs"][str(n)]
-        assert run["threads"] == n and run["epochs"] == 1 and 0 < run["epochs_s"] < run["wall_s"]
-    assert report["speedup"] > 0 and "every core is" in capsys.readouterr().out
+    cores = available_cores()
+    runs = [run for name in report["runs"] for run in report["runs"][name]]
+    assert [(r["threads"], r["workers"]) for r in runs] == [(1, 0), (cores, 0), (cores, 1)]
+    assert all(r["epochs"] == 1 and 0 < r["epochs_s"] < r["wall_s"] for r in runs)
+    assert list(report["speedup"].values())[0] == 1.0 and all(v > 0 for v in report["speedup"].values())
+    assert "ultralytics' own" in capsys.readouterr().out
