@@ -32,6 +32,9 @@ run: $(STAMP)
 # Reproduces detectors/weights/ (see its README.md, the model card). Hours on a CPU.
 # Six detector stages (each continues the last, without warm-up), thirteen decoder stages and the
 # mirror-image filter (on the shipped detector's boxes; it stands behind that detector by default).
+# The detector stages ran with ultralytics' own CPU settings on a 2-core machine (one torch thread,
+# images loaded in the main process); --threads 1 --workers 0 keeps them so. train-detector's
+# defaults (every core, 2 loader workers) train faster: BENCHMARKS.md, "Detector training on a CPU".
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3
@@ -60,17 +63,17 @@ weights: $(STAMP)
 	$(BIN)/ledcomm render --out data/train_close_nominal3 --images 2000 --seed 1025 --preset configs/render/close_nominal.yaml
 	$(BIN)/ledcomm render --out data/train_close_hard3    --images 3000 --seed 1026 --preset configs/render/close_hard.yaml
 	$(BIN)/ledcomm train-detector --data $(SETS2) --out data/weights/yolo_stage1.pt \
-	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --seed 0
+	    --imgsz 320 --hours 1.55 --batch 16 --workers 0 --threads 1 --seed 0
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage2.pt --init data/weights/yolo_stage1.pt \
-	    --imgsz 320 --hours 1.25 --batch 16 --workers 2 --seed 1
+	    --imgsz 320 --hours 1.25 --batch 16 --workers 0 --threads 1 --seed 1
 	$(BIN)/ledcomm train-detector --data $(SETS4) --out data/weights/yolo_stage3.pt --init data/weights/yolo_stage2.pt \
-	    --imgsz 320 --hours 1.7 --batch 16 --workers 2 --seed 2
+	    --imgsz 320 --hours 1.7 --batch 16 --workers 0 --threads 1 --seed 2
 	$(BIN)/ledcomm train-detector --data $(SETS6) --out data/weights/yolo_stage4.pt --init data/weights/yolo_stage3.pt \
-	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 3
+	    --imgsz 320 --hours 2.0 --batch 16 --workers 0 --threads 1 --seed 3
 	$(BIN)/ledcomm train-detector --data $(SETS6) --out data/weights/yolo_stage5.pt --init data/weights/yolo_stage4.pt \
-	    --imgsz 320 --hours 2.0 --batch 16 --workers 2 --seed 4
+	    --imgsz 320 --hours 2.0 --batch 16 --workers 0 --threads 1 --seed 4
 	$(BIN)/ledcomm train-detector --data $(SETS6) --out detectors/weights/yolo.pt --init data/weights/yolo_stage5.pt \
-	    --imgsz 320 --hours 1.4 --batch 16 --workers 2 --seed 5 --export onnx --half-onnx
+	    --imgsz 320 --hours 1.4 --batch 16 --workers 0 --threads 1 --seed 5 --export onnx --half-onnx
 	$(BIN)/ledcomm train-decoder --data $(SETS2) --out data/weights/cnn_stage1.safetensors --epochs 30 --seed 0
 	$(BIN)/ledcomm train-decoder --data $(SETS4) --out data/weights/cnn_stage2.safetensors \
 	    --init data/weights/cnn_stage1.safetensors --epochs 15 --lr 1.5e-3 --seed 1

@@ -1,15 +1,17 @@
 """Detector training speed on the CPU: ultralytics' own CPU settings against train-detector's, side by side.
 
 For CPU training ultralytics sets `torch.set_num_threads(cpu_count - 1)` (one thread on a 2-core
-machine) and loads the images in the main process (`workers = 0`); `train-detector` sets every core
-this process may use (`--threads`) and keeps its loader workers (`--workers`, default 2). This trains
+machine) and loads the images in the main process (`workers = 0`, whatever was asked);
+`train-detector` sets every core this process may use (`--threads`) and honours an explicit
+`--workers` (on a CPU its default is none, which this measured faster on 2 cores). This trains
 the same short run (`yolo11n.yaml`, seed 0, the dataset's own validation after each epoch) as
 ultralytics would (1 thread, no workers), with every core and no workers, and with every core and
-`--workers` workers, alternating for `--repeats` rounds; it reports each run's wall time, the time
-ultralytics logs for its epochs (`results.csv`), and each variant's median against the first.
+`--workers` workers, alternating for `--repeats` rounds after one untimed epoch; it reports each
+run's wall time, the time ultralytics logs for its epochs (`results.csv`), and each variant's
+median against the first.
 
     .venv/bin/ledcomm render --out data/bench_train --images 300 --seed 1100 --preset hard --workers 2
-    .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train \\
+    .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train --repeats 3 \\
         --out benchmarks/results/bench_detector_train.json
 """
 
@@ -59,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     variants = {"ultralytics (1 thread, no workers)": (1, 0), f"{cores} threads, no workers": (cores, 0),
                 f"{cores} threads, {args.workers} workers": (cores, args.workers)}
     runs: dict[str, list[dict]] = {name: [] for name in variants}
+    # an untimed epoch first: the process's one-time costs (imports, first calls, the file cache) are not timed
+    one_run(args.data, 1, 0, 1, args.imgsz, args.batch)
     for r in range(args.repeats):
         for name, (threads, workers) in variants.items():
             run = one_run(args.data, threads, workers, args.epochs, args.imgsz, args.batch)

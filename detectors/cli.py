@@ -140,7 +140,9 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--imgsz", type=_positive(int), default=320, help="image size, multiple of 32 (default 320)")
     p.add_argument("--epochs", type=_positive(int), default=30, help="epochs (default 30)")
     p.add_argument("--batch", type=_positive(int), default=32, help="batch size (default 32)")
-    p.add_argument("--workers", type=int, default=2, help="data-loader workers (default 2)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="data-loader processes (default: 2 on a GPU, none on a CPU, where loading in the main "
+                        "process is faster on 2 cores)")
     p.add_argument("--patience", type=_positive(int), default=20, help="early-stopping patience (default 20)")
     p.add_argument("--hours", type=_positive(float), default=None,
                    help="train for this many hours instead of --epochs (the schedule fits the time)")
@@ -160,7 +162,7 @@ def run_train_detector(args: argparse.Namespace) -> int:
 
     _half_needs_export(args)
     _distinct_data(args)
-    if args.workers < 0:
+    if args.workers is not None and args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
                          seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,

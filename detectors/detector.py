@@ -356,7 +356,7 @@ def train_detector(
     epochs: int = 30,
     batch: int = 32,
     seed: int = 0,
-    workers: int = 2,
+    workers: int | None = None,
     device: str | None = None,
     patience: int = 20,
     time_hours: float | None = None,
@@ -376,8 +376,10 @@ def train_detector(
         out: target `.pt` file.
         imgsz: training and inference size in pixels (multiple of 32).
         epochs: epochs (>= 1). batch: batch size. seed: training seed.
-        workers: data-loader processes (on a CPU too, where ultralytics alone would load in the main
-            process). device: `cpu`, `0`, ...; default: the GPU when present.
+        workers: data-loader processes; None: 2 on a GPU, none on a CPU (the images are loaded in the
+            main process, between the steps: on 2 cores faster than loader processes beside the
+            training's threads, BENCHMARKS.md "Detector training on a CPU"). device: `cpu`, `0`, ...;
+            default: the GPU when present.
         patience: early-stopping patience in epochs.
         time_hours: train for this long instead (ultralytics fits the epoch count and the
             learning-rate schedule to the time after the first epoch); None: `epochs`.
@@ -409,6 +411,8 @@ def train_detector(
         raise ConfigError(f"time_hours {time_hours}: must be > 0")
     if threads is not None and threads < 1:
         raise ConfigError(f"threads {threads}: must be >= 1")
+    if workers is not None and workers < 0:
+        raise ConfigError(f"workers {workers}: must be >= 0")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     if not folders:
         raise DatasetError("train_detector needs at least one dataset folder")
@@ -417,6 +421,8 @@ def train_detector(
         raise ConfigError(f"detector output {out}: must end in .pt (ultralytics format)")
     check_output_file(out, "detector output")
     device = ultralytics_device(device)
+    if workers is None:
+        workers = 0 if device == "cpu" else 2
     _check_training_folders(folders)
     import_ultralytics()
     from ultralytics import YOLO
@@ -481,13 +487,12 @@ def train_detector(
 
 
 def _cpu_training(model, device: str, threads: int | None, workers: int) -> None:
-    """Train on `threads` torch threads (None: every core) and `workers` loader processes on a CPU too.
+    """Train on `threads` torch threads (None: every core) and `workers` loader processes on a CPU.
 
     For CPU training ultralytics calls `torch.set_num_threads(cpu_count - 1)` in its device
-    selection (one thread on a 2-core machine) and drops the loader workers (`workers = 0`: the
-    images are decoded and augmented in the main process, between the steps). These callbacks
-    undo both after that selection, before the loaders are built, and set the threads again at
-    each epoch (its validator selects the device too).
+    selection (one thread on a 2-core machine) and sets `workers = 0`, whatever was asked. These
+    callbacks set both as asked after that selection, before the loaders are built, and the
+    threads again at each epoch (its validator selects the device too).
     """
     if device != "cpu":
         return

@@ -230,7 +230,8 @@ class TestTrainDetector:
         assert len(load_detector(out).detect([np.zeros((64, 64, 3), np.uint8)])) == 1  # loads and runs
 
     def test_cpu_training_uses_every_core_and_the_loader_workers_asked_for(self, dataset, tmp_path, monkeypatch):
-        """ultralytics alone trains on cpu_count - 1 torch threads (one on a 2-core machine) and no loader workers."""
+        """ultralytics alone trains on cpu_count - 1 torch threads (one on a 2-core machine) and no loader workers,
+        whatever was asked."""
         import torch
         from ultralytics.engine.trainer import BaseTrainer
 
@@ -248,7 +249,7 @@ class TestTrainDetector:
         kwargs = dict(imgsz=64, epochs=2, batch=8, device="cpu", seed=3)
         self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1})
         fresh = len(steps)
-        assert train_detector(dataset, out, **kwargs, workers=0, threads=1) == out.absolute()
+        assert train_detector(dataset, out, **kwargs, threads=1) == out.absolute()  # default: no workers on a CPU
         assert 0 < fresh < len(steps)  # steps of the first run and of the resumed one
         assert set(steps[:fresh]) == {(available_cores(), 1)} and set(steps[fresh:]) == {(1, 0)}
 
