@@ -142,6 +142,9 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/bench_reward.py
 	$(BIN)/python benchmarks/bench_render.py --samples 100 --repeats 3
 	$(BIN)/python benchmarks/bench_generate.py
+	$(BIN)/ledcomm render --out data/bench_train --images 300 --seed 1100 --preset hard --workers 2
+	$(BIN)/python benchmarks/bench_detector_train.py --data data/bench_train --repeats 3 \
+	    --out benchmarks/results/bench_detector_train.json
 	$(BIN)/python benchmarks/bench_perception.py --frames 12 --repeats 3 --temporal-trials 10 \
 	    --out benchmarks/results/perception_temporal.json
 	$(BIN)/python benchmarks/bench_swarm.py --out benchmarks/results/bench_swarm.json --sim-s 120 \
