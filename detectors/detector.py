@@ -425,6 +425,7 @@ def train_detector(
         workers = 0 if device == "cpu" else 2
     _check_training_folders(folders)
     import_ultralytics()
+    import torch
     from ultralytics import YOLO
 
     if init is not None:
@@ -436,41 +437,45 @@ def train_detector(
                 "seed": seed, "patience": patience, "time_hours": time_hours, "init": start or None}
     work = out.with_name(f".{out.stem}-train")
     last = work / "run" / "weights" / "last.pt"
-    model = None
-    earlier = _read_json(work / "settings.json") if last.is_file() else None
-    if earlier == settings:
-        model = _resume(last, device, workers, threads)
-    elif earlier is not None:  # a killed run of other settings: say what it loses
-        differ = sorted(k for k in settings.keys() | earlier.keys() if settings.get(k) != earlier.get(k))
-        print(f"train-detector: {work} holds a killed run of other settings (differs in: {', '.join(differ)}); "
-              "starting afresh", file=sys.stderr)
-    if model is None:
-        shutil.rmtree(work, ignore_errors=True)
-        work.mkdir(parents=True)
-        atomic_write_json(work / "settings.json", settings)
-        data_yaml = combined_data_yaml(folders, work / "data.yaml")
-        model = YOLO("yolo11n.yaml", task="detect")
-        _cpu_training(model, device, threads, workers)
-        model.train(
-            data=str(data_yaml),
-            epochs=epochs,
-            imgsz=imgsz,
-            batch=batch,
-            device=device,
-            workers=workers,
-            seed=seed,
-            deterministic=True,
-            pretrained=start,
-            amp=False,
-            plots=False,
-            patience=patience,
-            time=time_hours,
-            **({"warmup_epochs": 0.0, "warmup_bias_lr": 0.0} if init is not None else {}),
-            project=str(work),
-            name="run",
-            exist_ok=True,
-            verbose=False,
-        )
+    threads_before = torch.get_num_threads()  # ultralytics' device selection sets them for the process
+    try:
+        model = None
+        earlier = _read_json(work / "settings.json") if last.is_file() else None
+        if earlier == settings:
+            model = _resume(last, device, workers, threads)
+        elif earlier is not None:  # a killed run of other settings: say what it loses
+            differ = sorted(k for k in settings.keys() | earlier.keys() if settings.get(k) != earlier.get(k))
+            print(f"train-detector: {work} holds a killed run of other settings (differs in: {', '.join(differ)}); "
+                  "starting afresh", file=sys.stderr)
+        if model is None:
+            shutil.rmtree(work, ignore_errors=True)
+            work.mkdir(parents=True)
+            atomic_write_json(work / "settings.json", settings)
+            data_yaml = combined_data_yaml(folders, work / "data.yaml")
+            model = YOLO("yolo11n.yaml", task="detect")
+            _cpu_training(model, device, threads, workers)
+            model.train(
+                data=str(data_yaml),
+                epochs=epochs,
+                imgsz=imgsz,
+                batch=batch,
+                device=device,
+                workers=workers,
+                seed=seed,
+                deterministic=True,
+                pretrained=start,
+                amp=False,
+                plots=False,
+                patience=patience,
+                time=time_hours,
+                **({"warmup_epochs": 0.0, "warmup_bias_lr": 0.0} if init is not None else {}),
+                project=str(work),
+                name="run",
+                exist_ok=True,
+                verbose=False,
+            )
+    finally:
+        torch.set_num_threads(threads_before)
     best = work / "run" / "weights" / "best.pt"
     if not best.is_file():
         raise DatasetError(f"training on {', '.join(map(str, folders))} produced no checkpoint")

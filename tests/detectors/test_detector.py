@@ -247,9 +247,16 @@ class TestTrainDetector:
         monkeypatch.setattr(BaseTrainer, "optimizer_step", counted)
         out = tmp_path / "yolo.pt"
         kwargs = dict(imgsz=64, epochs=2, batch=8, device="cpu", seed=3)
-        self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1})
-        fresh = len(steps)
-        assert train_detector(dataset, out, **kwargs, threads=1) == out.absolute()  # default: no workers on a CPU
+        caller = torch.get_num_threads()
+        torch.set_num_threads(available_cores() + 1)  # the caller's own setting, neither ours nor ultralytics'
+        try:
+            self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1})
+            assert torch.get_num_threads() == available_cores() + 1  # given back after the kill too
+            fresh = len(steps)
+            assert train_detector(dataset, out, **kwargs, threads=1) == out.absolute()  # default: no CPU workers
+            assert torch.get_num_threads() == available_cores() + 1
+        finally:
+            torch.set_num_threads(caller)
         assert 0 < fresh < len(steps)  # steps of the first run and of the resumed one
         assert set(steps[:fresh]) == {(available_cores(), 1)} and set(steps[fresh:]) == {(1, 0)}
 
