@@ -250,15 +250,15 @@ class TestTrainDetector:
         caller = torch.get_num_threads()
         torch.set_num_threads(available_cores() + 1)  # the caller's own setting, neither ours nor ultralytics'
         try:
-            self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1})
+            self._killed_after_first_save(monkeypatch, dataset, out, {**kwargs, "workers": 1, "threads": 1})
             assert torch.get_num_threads() == available_cores() + 1  # given back after the kill too
             fresh = len(steps)
-            assert train_detector(dataset, out, **kwargs, threads=1) == out.absolute()  # default: no CPU workers
+            assert train_detector(dataset, out, **kwargs) == out.absolute()  # defaults: every core, no CPU workers
             assert torch.get_num_threads() == available_cores() + 1
         finally:
             torch.set_num_threads(caller)
         assert 0 < fresh < len(steps)  # steps of the first run and of the resumed one
-        assert set(steps[:fresh]) == {(available_cores(), 1)} and set(steps[fresh:]) == {(1, 0)}
+        assert set(steps[:fresh]) == {(1, 1)} and set(steps[fresh:]) == {(available_cores(), 0)}
 
     def test_a_run_killed_after_its_training_ended_publishes_its_best(self, dataset, tmp_path, monkeypatch, capsys):
         """ultralytics marks last.pt finished (epoch -1) before its final validation; a kill from there on left
