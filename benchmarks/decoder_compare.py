@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from detectors.scoring import paired_difference
+
 
 def multiply_adds(net, input_size: tuple[int, int]) -> int:
     """Multiply-adds of one crop through `net`'s conv and linear layers (forward hooks on a zero crop)."""
@@ -114,17 +116,6 @@ class ViewAverage:
 
         probs = self.decoder.decode(np.concatenate([VIEWS[v](crops) for v in self.views])).probs
         return DecoderOutput(probs.reshape(len(self.views), len(crops), *probs.shape[1:]).mean(axis=0))
-
-
-def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> dict:
-    """Mean of b − a over crops (rows of the arrays) with a percentile bootstrap 95 % interval."""
-    a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
-    diff = (b - a).sum(axis=1)
-    per = a.shape[1]
-    idx = rng.integers(0, len(diff), size=(n_boot, len(diff)))
-    means = diff[idx].sum(axis=1) / (per * len(diff))
-    return {"value": float(diff.sum() / (per * len(diff))), "ci95": [float(np.quantile(means, 0.025)),
-                                                                      float(np.quantile(means, 0.975))]}
 
 
 HALF_VISIBLE = (0.3, 0.7)

@@ -83,6 +83,18 @@ def bootstrap_interval(
     return (float(np.quantile(means, alpha)), float(np.quantile(means, 1.0 - alpha)))
 
 
+def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> dict:
+    """Mean of b − a over all entries with a percentile bootstrap 95 % interval, resampling items (rows of
+    the arrays: crops, each of one or more rows read) in pairs: `{"value", "ci95"}`."""
+    a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
+    diff = (b - a).sum(axis=1)
+    per = a.shape[1]
+    idx = rng.integers(0, len(diff), size=(n_boot, len(diff)))
+    means = diff[idx].sum(axis=1) / (per * len(diff))
+    return {"value": float(diff.sum() / (per * len(diff))), "ci95": [float(np.quantile(means, 0.025)),
+                                                                      float(np.quantile(means, 0.975))]}
+
+
 @dataclass(frozen=True)
 class Rate:
     """A proportion with its confidence interval."""
