@@ -52,7 +52,10 @@ def fit_aspect(folders: list[Path], hfov_deg: float) -> list[float]:
 
     features, targets = [], []
     for folder in folders:
-        width, height = frame_size(folder)
+        size = frame_size(folder)
+        if size is None:
+            raise DatasetError(f"{folder}: its dataset card names no camera frame size")
+        width, height = size
         for split in ("train", "val"):
             for r in crop_records(folder, split):
                 x1, y1, x2, y2 = r["box"]
