@@ -10,6 +10,7 @@ pybullet.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
 import re
@@ -23,6 +24,9 @@ from ledcomm.errors import LedcommError, StateError
 from ledcomm.message import STATE_PARAMS, SignalType
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+
+PATH_ERRNOS = frozenset({errno.ENAMETOOLONG, errno.ELOOP})
+"""OS errors that say a path the user named cannot name a file at all (a user error, wherever it is met)."""
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
 
 
@@ -139,6 +143,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ledcomm {command.name}: interrupted", file=sys.stderr)
         return 130
     except Exception as err:  # a failure inside: say so, keep the traceback for the report
+        if isinstance(err, OSError) and err.errno in PATH_ERRNOS:  # no file can have the name the user gave
+            print(f"ledcomm {command.name}: error: {err.strerror}: {err.filename}", file=sys.stderr)
+            return EXIT_USAGE
         traceback.print_exc()
         print(f"ledcomm {command.name}: internal failure: {type(err).__name__}: {err}", file=sys.stderr)
         return EXIT_FAILURE

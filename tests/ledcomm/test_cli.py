@@ -59,6 +59,15 @@ class TestErrors:
 
         assert re.search(match, err)
 
+    @pytest.mark.parametrize("argv", [["decode", "{long}.png"], ["evaluate", "{long}"],
+                                      ["run", "--mode", "oracle", "--out", "{long}"]])
+    def test_a_path_no_file_can_have_is_a_user_error(self, capsys, tmp_path, argv):
+        long = str(tmp_path / ("a" * 300))  # over the 255 bytes a file name may have
+        code, _, err = run(capsys, *(a.format(long=long) for a in argv))
+        assert code == 2
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+        assert "File name too long" in err and long in err
+
     def test_bad_arguments_exit_2_without_traceback(self):
         proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "encode", "--frobnicate"],
                               capture_output=True, text=True)
