@@ -32,6 +32,7 @@ import numpy as np
 
 from datasets.crops import CORNER_GEOMETRY, DEFAULT_GEOMETRY, TAPERED_GEOMETRY
 from datasets.io import sha256_file
+from detectors.decoder_config import FORMAT as CONFIG_FORMAT
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path, read_config
 from detectors.devices import torch_device
 from ledcomm.atomic import atomic_write_bytes, check_output_file
@@ -356,6 +357,7 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     if out.suffix == "" and not out.is_dir():
         out = out.with_name(out.name + ".safetensors")
     check_output_file(out, "decoder weights", (".safetensors",))  # before the training, not after it
+    _check_beside(out)
     device = torch_device(config.device)
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     from datasets.manifest import verify_if_finished
@@ -500,6 +502,27 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
     if published is None:  # the note was written from these very weights a moment ago
         raise OutputError(f"{out}: the staged weights {staging} changed while they were published")
     return published
+
+
+def _check_beside(out: Path) -> None:
+    """Refuse weights `out` when a file publishing writes beside them (the JSON config, the training
+    report) is there and is not one: someone's own file, which would be overwritten.
+
+    Raises:
+        OutputError: names the file.
+    """
+    for path, what, keys in ((config_path(out), "a decoder config", {"format"}),
+                             (out.with_suffix(".train.json"), "a decoder training report", {"config", "history"})):
+        if not path.exists():
+            continue
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, ValueError):
+            doc = None
+        own = isinstance(doc, dict) and keys <= doc.keys() and doc.get("format", CONFIG_FORMAT) == CONFIG_FORMAT
+        if not own:
+            raise OutputError(f"{path} is not {what}, and training weights {out.name} would overwrite it; "
+                              "move it or choose another --out")
 
 
 PUBLISH_FORMAT = "ledcomm-decoder-publish-1"

@@ -13,7 +13,7 @@ from datasets.manifest import crop_geometry
 from detectors.decoder_config import DecoderConfig
 from detectors.network_decoder import TorchDecoder, load_network
 from detectors.train_decoder import TrainConfig, augment_batch, load_crops, train_decoder
-from ledcomm.errors import ConfigError, DatasetError, WeightsError
+from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError
 
 
 def _recut_copy(dataset, out, geometry):
@@ -184,6 +184,25 @@ class TestTrainDecoder:
         with pytest.raises(DatasetError, match=r"val\.jsonl: content differs from the dataset card"):
             train_decoder(broken, good, TrainConfig(epochs=1), progress=False)
         assert good.read_bytes() == before
+
+    @pytest.mark.parametrize("beside, text", [(".json", '{"format": "ledcomm-dataset", "counts": {}}'),
+                                              (".json", "my notes"), (".train.json", '{"mine": true}')])
+    def test_a_file_of_someone_elses_where_the_config_or_report_goes_is_never_overwritten(
+            self, dataset, tmp_path, beside, text):
+        out = tmp_path / "manifest.safetensors"
+        theirs = out.with_suffix(beside)
+        theirs.write_text(text)
+        with pytest.raises(OutputError, match=f"{theirs.name} is not a decoder"):
+            train_decoder(dataset, out, TrainConfig(epochs=1), progress=False)
+        assert theirs.read_text() == text and not out.exists()
+
+    def test_a_decoders_own_config_and_report_beside_the_weights_are_replaced(self, tiny_decoder, dataset, tmp_path):
+        out = tmp_path / "again.safetensors"
+        shutil.copyfile(tiny_decoder.weights.with_suffix(".json"), out.with_suffix(".json"))
+        shutil.copyfile(tiny_decoder.weights.with_suffix(".train.json"), out.with_suffix(".train.json"))
+        result = train_decoder(dataset, out, TrainConfig(epochs=1, seed=5), progress=False)
+        assert json.loads(out.with_suffix(".train.json").read_text())["config"]["seed"] == 5
+        assert result.weights == out
 
     def _killed_in_epoch(self, monkeypatch, epoch: int) -> None:
         """Make the next training run die (KeyboardInterrupt) while validating epoch `epoch`."""
