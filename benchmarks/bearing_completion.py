@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import datasets.crops as crop_module
-from ledcomm.atomic import atomic_write_text, output_path
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 
 DEFAULT_COMPLETION = crop_module.complete_clipped_box
 
@@ -154,7 +154,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 0.0 < args.hfov < 170.0:
         parser.error(f"--hfov {args.hfov}: must be in (0, 170)")
+    if not (args.epochs >= 1 and math.isfinite(args.lr) and args.lr > 0 and 0 <= args.seed < 2**32):
+        parser.error("--epochs must be >= 1, --lr a finite number > 0, --seed in [0, 2^32)")
     try:
+        if args.out is not None:
+            check_output_file(args.out, "--out", (".json",))  # before the training, not after it
         coefficients = fit_aspect(args.fit, args.hfov)
         new = bearing_completion(coefficients, args.hfov)
         config = TrainConfig(epochs=args.epochs, lr=args.lr, patience=args.epochs, seed=args.seed, crops="corners",
@@ -172,9 +176,19 @@ def main(argv: list[str] | None = None) -> int:
             reads = {name: read(w, folder, f) for name, (w, f) in arms.items()}
             result["sets"][str(folder)] = {name: summary(r, reads["control"] if name != "control" else None, rng)
                                            for name, r in reads.items()}
+        report(result)
+        if args.out is not None:
+            atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+            print(f"wrote {args.out}")
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    return 0
+
+
+def report(result: dict) -> None:
+    """Print the fit and each arm's figures per set."""
+    coefficients = result["aspect_coefficients"]
     print("aspect fit: log(w/h) = {:.4f} {:+.4f} log cos(bearing) {:+.4f} h/H".format(*coefficients))
     for folder, arms_read in result["sets"].items():
         print(folder)
@@ -185,10 +199,6 @@ def main(argv: list[str] | None = None) -> int:
             cuts = ", ".join(f"{k} {100 * v:.2f} %" for k, v in s["row_accuracy_by_cut"].items())
             print(f"  {name}: rows {100 * s['row_accuracy']:.2f} %, messages {100 * s['message_accuracy']:.2f} %"
                   f"{vs} ({cuts})")
-    if args.out is not None:
-        atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
-        print(f"wrote {args.out}")
-    return 0
 
 
 if __name__ == "__main__":

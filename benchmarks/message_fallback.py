@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ledcomm.atomic import atomic_write_text, output_path
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from ledcomm.palette import N_DATA_SYMBOLS
 
 
@@ -132,15 +132,17 @@ def main(argv: list[str] | None = None) -> int:
     if not all(0.0 <= p <= 1.0 for p in [args.row_confidence, *args.fallbacks]):
         parser.error("--row-confidence and --fallbacks must be in [0, 1]")
     try:
+        if args.out is not None:
+            check_output_file(args.out, "--out", (".json",))  # before the work, not after it
         result = measure(load_decoder(args.decoder, args.weights), args.data, args.row_confidence,
                          args.fallbacks, args.split)
+        print(table(result))
+        if args.out is not None:
+            atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+            print(f"wrote {args.out}")
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(table(result))
-    if args.out is not None:
-        atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
-        print(f"wrote {args.out}")
     return 0
 
 

@@ -69,9 +69,19 @@ def test_a_run_fits_the_aspect_fine_tunes_both_arms_and_reads_each_its_own_way(d
     assert "aspect fit" in capsys.readouterr().out
 
 
-def test_a_field_of_view_out_of_range_is_refused(dataset, tmp_path, benchmark_script):
+@pytest.mark.parametrize("bad", [["--hfov", "200"], ["--seed", "-1"], ["--lr", "inf"], ["--epochs", "0"]])
+def test_bad_settings_are_refused_before_any_training(dataset, tmp_path, benchmark_script, bad):
     with pytest.raises(SystemExit) as exit_info:
         benchmark_script("bearing_completion").main(["--init", str(SHIPPED_DECODER), "--fit", str(dataset),
                                                      "--train", str(dataset), "--eval", str(dataset),
-                                                     "--workdir", str(tmp_path), "--hfov", "200"])
-    assert exit_info.value.code == 2
+                                                     "--workdir", str(tmp_path / "arms"), *bad])
+    assert exit_info.value.code == 2 and not (tmp_path / "arms").exists()
+
+
+def test_an_out_that_cannot_be_written_is_refused_before_any_training(dataset, tmp_path, benchmark_script):
+    (tmp_path / "blocker").write_text("a file")
+    code = benchmark_script("bearing_completion").main(["--init", str(SHIPPED_DECODER), "--fit", str(dataset),
+                                                        "--train", str(dataset), "--eval", str(dataset),
+                                                        "--workdir", str(tmp_path / "arms"),
+                                                        "--out", str(tmp_path / "blocker" / "b.json")])
+    assert code == 2 and not (tmp_path / "arms").exists()

@@ -74,3 +74,11 @@ def test_a_probability_out_of_range_is_refused(dataset, benchmark_script):
     with pytest.raises(SystemExit) as exit_info:
         benchmark_script("message_fallback").main(["--data", str(dataset), "--fallbacks", "1.5"])
     assert exit_info.value.code == 2
+
+
+def test_an_out_that_cannot_be_written_is_refused_before_the_work(dataset, tmp_path, capsys, benchmark_script):
+    (tmp_path / "blocker").write_text("a file")
+    assert benchmark_script("message_fallback").main(["--data", str(dataset),
+                                                      "--out", str(tmp_path / "blocker" / "f.json")]) == 2
+    out = capsys.readouterr()
+    assert "blocker" in out.err and "rule alone" not in out.out
