@@ -30,7 +30,7 @@ from datasets.io import sha256_file
 from detectors.bench_metrics import row_string
 from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
-from ledcomm.atomic import output_folder
+from ledcomm.atomic import output_folder, refuse_others_files
 from ledcomm.errors import ConfigError, WeightsError
 
 BENCH_VERSION = 3
@@ -544,6 +544,7 @@ def run_bench(config: BenchConfig) -> BenchResult:
     decoders = resolve_decoders(config)
     detector, detector_sha = resolve_detector(config)
     entries, points = plan(config)
+    refuse_others_files(config.out, "bench output folder", ours="points")  # a bench's stored points: resume
     with output_folder(config.out, "bench output folder"):  # kept if any point was stored (a resume needs it)
         started = time.perf_counter()
         docs, timing = render_points(points, config, decoders, detector, detector_sha)

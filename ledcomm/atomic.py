@@ -109,6 +109,20 @@ def check_output_folder(path: str | Path, what: str = "output folder") -> Path:
     return path
 
 
+def refuse_others_files(path: str | Path, what: str, ours: str | None = None) -> None:
+    """Refuse an output folder that already holds files, unless it holds `ours` (a subfolder or file
+    only this command writes: an earlier run of it, to resume or redo): its outputs would overwrite
+    whatever else is there under the same names.
+
+    Raises:
+        OutputError: names the folder.
+    """
+    path = Path(path)
+    if path.is_dir() and any(path.iterdir()) and not (ours is not None and (path / ours).exists()):
+        mine = "" if ours is None else f" and is no earlier run of this command (no {ours})"
+        raise OutputError(f"{what} {path} already holds files{mine}; give a new or empty folder")
+
+
 def claim_folder(root: str | Path, name: str, what: str = "output folder") -> Path:
     """Create `root/name` — or `name-2`, `name-3`, ... when that exists — and return it.
 

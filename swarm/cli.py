@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from ledcomm.atomic import claim_folder, output_folder
+    from ledcomm.atomic import claim_folder, output_folder, refuse_others_files
     from ledcomm.errors import OutputError
     from swarm.report import comparison_table, write_run
 
@@ -163,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out)
         if (out / "metrics.json").exists():
             raise OutputError(f"--out {out} holds an earlier run (metrics.json); give another folder or remove it")
+        refuse_others_files(out, "--out")
     else:
         out = claim_folder(Path("runs"), time.strftime("%Y%m%d-%H%M%S"), "runs/<time>")
     with output_folder(out, "--out", claimed=args.out is None):  # a failed run leaves no empty folder

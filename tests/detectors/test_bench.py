@@ -363,3 +363,12 @@ class TestEndToEnd:
         assert ("through the mirror-image filter" in model.source) == (mirror is not None)
         assert result.results["detector"]["mirror_filter"] == (None if mirror is None else str(MIRROR_ONNX))
         assert ("+mirror:" in result.results["detector"]["sha256"]) == (mirror is not None)
+
+
+def test_a_folder_of_someone_elses_files_is_not_written_into(tmp_path):
+    from ledcomm.errors import OutputError
+
+    (tmp_path / "summary.md").write_text("my notes")
+    with pytest.raises(OutputError, match="no earlier run of this command"):
+        run_bench(BenchConfig(out=tmp_path, quick=True, decoders=("classical",), end_to_end=False))
+    assert (tmp_path / "summary.md").read_text() == "my notes" and not (tmp_path / "points").exists()

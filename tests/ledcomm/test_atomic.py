@@ -12,6 +12,7 @@ from ledcomm.atomic import (
     check_output_folder,
     claim_folder,
     output_folder,
+    refuse_others_files,
 )
 from ledcomm.errors import OutputError
 
@@ -112,3 +113,16 @@ def test_an_empty_out_is_refused_not_taken_for_the_current_folder(command, tmp_p
         main([*command, "--out", ""])
     assert stop.value.code == 2 and "--out: empty path" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
+
+
+def test_an_output_folder_holding_others_files_is_refused_unless_it_is_an_earlier_run(tmp_path):
+    refuse_others_files(tmp_path / "new", "--out")  # not there yet: fine
+    refuse_others_files(tmp_path, "--out")  # there and empty: fine
+    (tmp_path / "events.jsonl").write_text("mine")
+    with pytest.raises(OutputError, match="already holds files; give a new or empty folder"):
+        refuse_others_files(tmp_path, "--out")
+    with pytest.raises(OutputError, match=r"no earlier run of this command \(no points\)"):
+        refuse_others_files(tmp_path, "bench output folder", ours="points")
+    (tmp_path / "points").mkdir()
+    refuse_others_files(tmp_path, "bench output folder", ours="points")
+    assert (tmp_path / "events.jsonl").read_text() == "mine"

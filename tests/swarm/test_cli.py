@@ -70,6 +70,13 @@ class TestRun:
             cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1", "--seed", "9",
                           "--out", str(first), "--no-video"))
         assert (first / "metrics.json").read_bytes() == before
+        theirs = tmp_path / "theirs"
+        theirs.mkdir()
+        (theirs / "events.jsonl").write_text("my own log")
+        with pytest.raises(OutputError, match="already holds files"):
+            cli.run(parse("--mode", "oracle", "--robots", "2", "--rats", "1", "--duration", "1",
+                          "--out", str(theirs), "--no-video"))
+        assert (theirs / "events.jsonl").read_text() == "my own log"
 
     def test_a_config_files_seed_policy_and_mode_are_used_unless_a_flag_is_given(self, tmp_path, capsys):
         path = tmp_path / "c.yaml"
