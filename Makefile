@@ -34,7 +34,8 @@ run: $(STAMP)
 # mirror-image filter (on the shipped detector's boxes; it stands behind that detector by default).
 # The detector stages ran with ultralytics' own CPU settings on a 2-core machine (one torch thread,
 # images loaded in the main process); --threads 1 --workers 0 keeps them so. train-detector's
-# defaults (every core) train short runs 1.55x faster here: BENCHMARKS.md, "Detector training on a CPU".
+# defaults (every core) train short runs 1.55x faster on free cores, 1.6x slower beside another job:
+# BENCHMARKS.md, "Detector training on a CPU".
 SETS2 = data/train_nominal data/train_hard
 SETS4 = $(SETS2) data/train_nominal2 data/train_hard2
 SETS6 = $(SETS4) data/train_nominal3 data/train_hard3

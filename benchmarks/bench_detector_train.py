@@ -8,7 +8,8 @@ the same short run (`yolo11n.yaml`, seed 0, the dataset's own validation after e
 ultralytics would (1 thread, no workers), with every core and no workers, and with every core and
 `--workers` workers, alternating for `--repeats` rounds after one untimed epoch; it reports each
 run's wall time, the time ultralytics logs for its epochs (`results.csv`), and each variant's
-median against the first.
+median against the first. `--busy N` keeps N more processes spinning on the CPU meanwhile, as
+another job on a shared machine would.
 
     .venv/bin/ledcomm render --out data/bench_train --images 300 --seed 1100 --preset hard --workers 2
     .venv/bin/python benchmarks/bench_detector_train.py --data data/bench_train --repeats 3 \\
@@ -18,8 +19,10 @@ median against the first.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
+import multiprocessing
 import statistics
 import tempfile
 import time
@@ -45,6 +48,25 @@ def one_run(data: Path, threads: int, workers: int, epochs: int, imgsz: int, bat
             "epochs": len(rows), "map50": float(rows[-1]["metrics/mAP50(B)"])}
 
 
+def _spin() -> None:
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def busy_cores(n: int):
+    """`n` processes spinning on the CPU for the block (another job on the machine)."""
+    spinners = [multiprocessing.get_context("fork").Process(target=_spin, daemon=True) for _ in range(n)]
+    for p in spinners:
+        p.start()
+    try:
+        yield
+    finally:
+        for p in spinners:
+            p.terminate()
+            p.join()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="a rendered dataset (ledcomm render)")
@@ -53,26 +75,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch", type=int, default=16, help="batch size (default 16, as make weights)")
     parser.add_argument("--workers", type=int, default=2, help="loader workers of the last variant (default 2)")
     parser.add_argument("--repeats", type=int, default=2, help="rounds, each one run of every variant")
+    parser.add_argument("--busy", type=int, default=0,
+                        help="processes kept spinning meanwhile, each on a core: another job (default 0)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_detector_train.json"))
     args = parser.parse_args(argv)
-    if args.epochs < 1 or args.repeats < 1 or args.workers < 0:
-        parser.error("--epochs and --repeats must be >= 1, --workers >= 0")
+    if args.epochs < 1 or args.repeats < 1 or args.workers < 0 or args.busy < 0:
+        parser.error("--epochs and --repeats must be >= 1, --workers and --busy >= 0")
     cores = available_cores()
     variants = {"ultralytics (1 thread, no workers)": (1, 0), f"{cores} threads, no workers": (cores, 0),
                 f"{cores} threads, {args.workers} workers": (cores, args.workers)}
     runs: dict[str, list[dict]] = {name: [] for name in variants}
     # an untimed epoch first: the process's one-time costs (imports, first calls, the file cache) are not timed
     one_run(args.data, 1, 0, 1, args.imgsz, args.batch)
-    for r in range(args.repeats):
-        for name, (threads, workers) in variants.items():
-            run = one_run(args.data, threads, workers, args.epochs, args.imgsz, args.batch)
-            runs[name].append(run)
-            print(f"round {r + 1}: {name}: {run['wall_s']:.1f} s wall, {run['epochs_s']:.1f} s in "
-                  f"{run['epochs']} epoch(s), val mAP50 {run['map50']:.3f}", flush=True)
+    with busy_cores(args.busy):
+        for r in range(args.repeats):
+            for name, (threads, workers) in variants.items():
+                run = one_run(args.data, threads, workers, args.epochs, args.imgsz, args.batch)
+                runs[name].append(run)
+                print(f"round {r + 1}: {name}: {run['wall_s']:.1f} s wall, {run['epochs_s']:.1f} s in "
+                      f"{run['epochs']} epoch(s), val mAP50 {run['map50']:.3f}", flush=True)
     median = {name: statistics.median(x["epochs_s"] for x in runs[name]) for name in variants}
     base = next(iter(variants))
     speedup = {name: median[base] / median[name] for name in variants}
-    report = {"benchmark": "bench_detector_train", "data": str(args.data), "cores": cores, "epochs": args.epochs,
+    report = {"benchmark": "bench_detector_train", "data": str(args.data), "cores": cores, "busy": args.busy,
+              "epochs": args.epochs,
               "imgsz": args.imgsz, "batch": args.batch, "runs": runs, "median_epochs_s": median,
               "speedup": speedup}
     for name in variants:
