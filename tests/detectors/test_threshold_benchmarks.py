@@ -118,3 +118,13 @@ def test_detector_training_speed_of_ultralytics_settings_and_ours(dataset, tmp_p
     assert all(r["epochs"] == 1 and 0 < r["epochs_s"] < r["wall_s"] for r in runs)
     assert list(report["speedup"].values())[0] == 1.0 and all(v > 0 for v in report["speedup"].values())
     assert "ultralytics' own" in capsys.readouterr().out
+
+
+def test_busy_cores_spin_for_the_block_only(benchmark_script):
+    import multiprocessing
+
+    bench = benchmark_script("bench_detector_train")
+    with bench.busy_cores(2):
+        spinning = multiprocessing.active_children()
+        assert len(spinning) == 2 and all(p.is_alive() for p in spinning)
+    assert not any(p.is_alive() for p in spinning) and not multiprocessing.active_children()
