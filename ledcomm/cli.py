@@ -27,6 +27,7 @@ EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
 PATH_ERRNOS = frozenset({errno.ENAMETOOLONG, errno.ELOOP})
 """OS errors that say a path the user named cannot name a file at all (a user error, wherever it is met)."""
+
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
 
 
