@@ -36,7 +36,8 @@ def load_state(net, path: Path, what: str):
 
     Raises:
         WeightsError: a truncated or foreign file, missing or unexpected tensors, a tensor
-            whose shape is not the one `net` has, or one holding NaN or infinite values.
+            whose shape is not the one `net` has, integers where `net` has floats (or floats where
+            it has integers), or a tensor holding NaN or infinite values.
     """
     from safetensors import SafetensorError
     from safetensors.torch import load
@@ -57,6 +58,10 @@ def load_state(net, path: Path, what: str):
         if tuple(tensor.shape) != tuple(expected[name].shape):
             raise WeightsError(f"{what} {path}: tensor {name} has shape {tuple(tensor.shape)}, "
                                f"the config needs {tuple(expected[name].shape)}")
+        if tensor.is_floating_point() != expected[name].is_floating_point():
+            stored, needed = (str(t.dtype).removeprefix("torch.") for t in (tensor, expected[name]))
+            raise WeightsError(f"{what} {path}: tensor {name} is stored as {stored}, the network needs {needed} "
+                               "(a foreign file?)")
         if tensor.is_floating_point() and not bool(tensor.isfinite().all()):
             raise WeightsError(f"{what} {path}: tensor {name} holds NaN or infinite values (a diverged training?)")
     net.load_state_dict(state)

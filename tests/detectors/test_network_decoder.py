@@ -186,6 +186,18 @@ class TestSafetensors:
         with pytest.raises(WeightsError, match=f"tensor {name} holds NaN or infinite values"):
             load_network(w)
 
+    def test_weights_stored_as_integers_are_refused(self, saved_cnn, tmp_path):
+        from safetensors.torch import load, save
+
+        state = load(saved_cnn.read_bytes())
+        name = next(k for k, v in state.items() if v.is_floating_point())
+        state[name] = state[name].to(torch.int32)
+        w = tmp_path / "ints.safetensors"
+        w.write_bytes(save(state))
+        (tmp_path / "ints.json").write_text(saved_cnn.with_suffix(".json").read_text())
+        with pytest.raises(WeightsError, match=f"tensor {name} is stored as int32, the network needs float32"):
+            load_network(w)
+
     def test_config_does_not_fit(self, saved_cnn, tmp_path):
         from safetensors.torch import load, save
 
