@@ -8,8 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import sys
 from pathlib import Path
 
 from ledcomm.atomic import check_output_file, output_path
@@ -158,31 +156,6 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
                    help="continue from the weights of an earlier train-detector run (a second stage)")
 
 
-BUSY_LOAD = 0.75
-"""Load average (over a minute) from which a machine counts as busy with other jobs."""
-
-
-def busy_machine_note(threads: int | None, device: str | None) -> str | None:
-    """A warning when CPU training is about to take every core (`threads` None) of a machine other jobs
-    keep busy: beside them, torch threads on every core train slower than one thread (BENCHMARKS.md,
-    "Detector training on a CPU"); None otherwise. The default stays every core, so that a command
-    trains on the same threads however busy the machine is."""
-    from ledcomm.cores import available_cores
-
-    if threads is not None or device not in (None, "cpu"):
-        return None
-    if device is None:
-        import torch
-
-        if torch.cuda.is_available():
-            return None
-    cores, load = available_cores(), os.getloadavg()[0]
-    if cores < 2 or load < BUSY_LOAD:
-        return None
-    return (f"the machine is busy (load {load:.1f} on {cores} cores): beside other jobs, training on every core "
-            f"is slower than on one (0.62x measured on 2 cores with one of them taken); --threads 1 avoids it")
-
-
 def run_train_detector(args: argparse.Namespace) -> int:
     """`ledcomm train-detector`."""
     from detectors.detector import export_detector_onnx, train_detector
@@ -191,8 +164,6 @@ def run_train_detector(args: argparse.Namespace) -> int:
     _distinct_data(args)
     if args.workers is not None and args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
-    if (note := busy_machine_note(args.threads, args.device)) is not None:
-        print(f"ledcomm train-detector: warning: {note}", file=sys.stderr)
     out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
                          seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,
                          time_hours=args.hours, init=args.init, threads=args.threads)

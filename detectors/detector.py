@@ -432,6 +432,8 @@ def train_detector(
         if Path(init).suffix != ".pt":
             raise ConfigError(f"--init {init}: training continues from an ultralytics .pt checkpoint")
         UltralyticsDetector(Path(init))  # a foreign or broken checkpoint is named before the training starts
+    if (note := busy_machine_note(threads, device)) is not None:  # every input checked: the training starts
+        print(f"train-detector: warning: {note}", file=sys.stderr)
     start = str(Path(init)) if init is not None else False  # ultralytics' `pretrained`: weights or none
     settings = {"data": [str(f.absolute()) for f in folders], "imgsz": imgsz, "epochs": epochs, "batch": batch,
                 "seed": seed, "patience": patience, "time_hours": time_hours, "init": start or None}
@@ -489,6 +491,31 @@ def train_detector(
         os.replace(staged, out.with_suffix(".results.csv"))
     shutil.rmtree(work, ignore_errors=True)
     return out
+
+
+BUSY_LOAD = 0.75
+"""Load average (over a minute) from which a machine counts as busy with other jobs."""
+
+
+def busy_machine_note(threads: int | None, device: str) -> str | None:
+    """A warning when CPU training is about to take every core (`threads` None) of a machine other jobs
+    keep busy: beside them, torch threads on every core train slower than one thread (BENCHMARKS.md,
+    "Detector training on a CPU"); None otherwise. The default stays every core, so that a command
+    trains on the same threads however busy the machine is.
+
+    Args:
+        threads: the torch threads asked for (None: every core).
+        device: ultralytics' device, `cpu` or a GPU's index.
+    """
+    from ledcomm.cores import available_cores
+
+    if threads is not None or device != "cpu":
+        return None
+    cores, load = available_cores(), os.getloadavg()[0]
+    if cores < 2 or load < BUSY_LOAD:
+        return None
+    return (f"the machine is busy (load {load:.1f} on {cores} cores): beside other jobs, training on every core "
+            f"is slower than on one (0.62x measured on 2 cores with one of them taken); --threads 1 avoids it")
 
 
 def _cpu_training(model, device: str, threads: int | None, workers: int) -> None:

@@ -194,17 +194,17 @@ class TestTrainDecoderOptions:
 
 
 def test_a_busy_machine_is_named_before_cpu_training_takes_every_core(monkeypatch):
-    import detectors.cli as cli
+    import detectors.detector as detector
     import ledcomm.cores
 
     monkeypatch.setattr(ledcomm.cores, "available_cores", lambda: 2)
-    monkeypatch.setattr(cli.os, "getloadavg", lambda: (1.4, 1.0, 0.5))
-    note = cli.busy_machine_note(None, "cpu")
+    monkeypatch.setattr(detector.os, "getloadavg", lambda: (1.4, 1.0, 0.5))
+    note = detector.busy_machine_note(None, "cpu")
     assert note is not None and "load 1.4 on 2 cores" in note and "--threads 1" in note
-    assert cli.busy_machine_note(1, "cpu") is None  # threads asked for
-    assert cli.busy_machine_note(None, "0") is None  # a GPU
-    monkeypatch.setattr(cli.os, "getloadavg", lambda: (0.2, 0.2, 0.2))
-    assert cli.busy_machine_note(None, "cpu") is None
+    assert detector.busy_machine_note(1, "cpu") is None  # threads asked for
+    assert detector.busy_machine_note(None, "0") is None  # a GPU
+    monkeypatch.setattr(detector.os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    assert detector.busy_machine_note(None, "cpu") is None
     monkeypatch.setattr(ledcomm.cores, "available_cores", lambda: 1)
-    monkeypatch.setattr(cli.os, "getloadavg", lambda: (3.0, 3.0, 3.0))
-    assert cli.busy_machine_note(None, "cpu") is None  # one core: one thread anyway
+    monkeypatch.setattr(detector.os, "getloadavg", lambda: (3.0, 3.0, 3.0))
+    assert detector.busy_machine_note(None, "cpu") is None  # one core: one thread anyway
