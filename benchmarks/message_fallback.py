@@ -77,14 +77,14 @@ def _figures(symbols: np.ndarray, messages, scored: np.ndarray, in_view: np.ndar
 
 def measure(decoder, groups: list[list[Path]], min_confidence: float, fallbacks: list[float], split: str) -> dict:
     """The module docstring's figures per group: `{"presets": {name: {..., "rule": {...}, "fallbacks": [...]}}}`."""
+    from detectors.evaluate import load_split_crops
     from detectors.row_confidence import group_name
     from detectors.scoring import SCORED_MIN_HEIGHT_PX, message_in_view
-    from detectors.train_decoder import concat_crops, load_crops
+    from detectors.train_decoder import concat_crops
 
-    splits = {"val": ("val",), "train": ("train",), "all": ("train", "val")}[split]
     out = {"split": split, "min_row_confidence": min_confidence, "presets": {}}
     for members in groups:
-        crops = concat_crops([load_crops(f, s, geometry=decoder.geometry) for f in members for s in splits])
+        crops = concat_crops([load_split_crops(f, split, decoder.geometry) for f in members])
         scored = crops.heights_px >= SCORED_MIN_HEIGHT_PX
         in_view = scored & message_in_view(crops.rows, crops.messages)
         probs = decoder.predict_proba(crops.images)
