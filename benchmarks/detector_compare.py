@@ -12,12 +12,16 @@ evaluate`'s rule, confidence ≥ 0.25) and the wall time per image.
 
 Each `--weights` is a YOLO `.pt` or `.onnx`; `--mirror-filter` names one filter per detector
 (`none` for the bare detector; default: the shipped filter behind the shipped detector, none
-behind others, as `ledcomm evaluate`).
+behind others, as `ledcomm evaluate`); `--imgsz` one input size per detector (default: each
+one's trained size), so one set of weights can be set against itself at other sizes.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/detector_compare.py \\
         --weights detectors/weights/yolo.onnx data/weights/yolo_stage6.onnx \\
         --mirror-filter detectors/weights/mirror.onnx detectors/weights/mirror.onnx \\
         --data data/eval_nominal_big data/eval_hard_big --out benchmarks/results/detector_compare.json
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/detector_compare.py \
+        --weights detectors/weights/yolo.onnx detectors/weights/yolo.onnx --imgsz 320 480 \
+        --data data/val_nominal7 --out benchmarks/results/detector_imgsz.json
 """
 
 from __future__ import annotations
@@ -90,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--weights", nargs="+", required=True, help="detectors (.pt or .onnx); the first is the base")
     parser.add_argument("--mirror-filter", nargs="+", default=None,
                         help="one per detector: a filter (.safetensors, .onnx) or none (default: as ledcomm evaluate)")
+    parser.add_argument("--imgsz", nargs="+", type=int, default=None, metavar="PX",
+                        help="one input size per detector, a multiple of 32 (default: each one's trained size)")
     parser.add_argument("--data", nargs="+", required=True, help="rendered dataset folders")
     parser.add_argument("--boots", type=int, default=1000, help="bootstrap resamples (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the resamples (default 0)")
@@ -103,10 +109,14 @@ def main(argv: list[str] | None = None) -> int:
     if len(filters) != len(args.weights):
         parser.error(f"--mirror-filter names {len(filters)} filters for {len(args.weights)} detectors")
     filters = [None if f == "none" else f for f in filters]
-    detectors = [load_default_detector(Path(w), mirror_filter=f) for w, f in zip(args.weights, filters, strict=True)]
+    sizes = args.imgsz or [None] * len(args.weights)
+    if len(sizes) != len(args.weights):
+        parser.error(f"--imgsz gives {len(sizes)} sizes for {len(args.weights)} detectors")
+    detectors = [load_default_detector(Path(w), mirror_filter=f, imgsz=s)
+                 for w, f, s in zip(args.weights, filters, sizes, strict=True)]
     rng = np.random.default_rng(args.seed)
-    out: dict = {"weights": args.weights, "mirror_filters": [str(f) for f in filters], "boots": args.boots,
-                 "seed": args.seed, "datasets": {}}
+    out: dict = {"weights": args.weights, "mirror_filters": [str(f) for f in filters],
+                 "imgsz": [d.imgsz for d in detectors], "boots": args.boots, "seed": args.seed, "datasets": {}}
     for folder in map(Path, args.data):
         entry: dict = {"detectors": [], "vs_first": []}
         matched = []
@@ -119,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             score = map50_of(m)
             refl = reflection_false_positives(dets, truths)
             entry["detectors"].append({
-                "weights": w, "images": len(truths), "map50": round(score["map50"], 4),
+                "weights": w, "imgsz": det.imgsz, "images": len(truths), "map50": round(score["map50"], 4),
                 "per_class_ap50": {k: None if v is None else round(v, 4) for k, v in score["per_class"].items()},
                 "reflection_fp_rate": refl["value"], "reflection_fp_ci95": refl["ci95"],
                 "reflection_fp": refl["fooled"], "reflected_robots": refl["n"], "ms_per_image": round(ms, 1),
@@ -130,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{folder.name} ({len(truths)} images)")
         for k, d in enumerate(entry["detectors"]):
             per = " ".join(f"{c} {v:.3f}" for c, v in d["per_class_ap50"].items() if v is not None)
-            line = (f"  {d['weights']}: mAP50 {d['map50']:.4f} ({per}); reflections {d['reflection_fp_rate']:.2%} "
+            line = (f"  {d['weights']} at {d['imgsz']} px: mAP50 {d['map50']:.4f} ({per}); reflections {d['reflection_fp_rate']:.2%} "
                     f"({d['reflection_fp']}/{d['reflected_robots']}); {d['ms_per_image']} ms/img")
             if k:
                 v = entry["vs_first"][k - 1]["map50"]

@@ -234,6 +234,9 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     p.add_argument("--no-detector", action="store_true", help="score the decoder only")
+    p.add_argument("--imgsz", type=int, default=None, metavar="PX",
+                   help="the detector's input size, a multiple of 32 (default: the size its weights were trained "
+                        "at, 320 for the shipped ones); a larger one finds more small objects and takes longer")
     add_mirror_filter_arguments(p, "they are scored", "--detector-weights")
     p.add_argument("--min-row-confidence", type=float, default=None, metavar="P",
                    help="rows read with less confidence count as not visible when messages are decoded, "
@@ -296,12 +299,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """`ledcomm evaluate`."""
     from detectors.evaluate import evaluate
 
-    if args.no_detector and (args.detector_weights is not None or args.mirror_filter is not None):
-        raise ConfigError("--no-detector scores the decoder only: drop --detector-weights / --mirror-filter")
+    if args.no_detector and (args.detector_weights is not None or args.mirror_filter is not None
+                             or args.imgsz is not None):
+        raise ConfigError("--no-detector scores the decoder only: drop --detector-weights / --mirror-filter / --imgsz")
     mirror = mirror_filter_choice(args)
     result = evaluate(args.data, decoder=args.decoder, weights=args.weights, detector_weights=args.detector_weights,
                       split=args.split, seed=args.seed, with_detector=not args.no_detector, progress=True,
-                      min_row_confidence=args.min_row_confidence, mirror_filter=mirror)
+                      min_row_confidence=args.min_row_confidence, mirror_filter=mirror, detector_imgsz=args.imgsz)
     d = result["decoder"]["details"]
     lines = [
         f"decoder {args.decoder} on {d['crops']} scored crops (tower >= {d['min_height_px']:.0f} px):",
@@ -326,7 +330,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         det = result["detector"]
         rf = det["reflection_fp"]
         lines += [
-            f"detector on {det['images']} images: mAP50 {det['map50']:.3f}  per class "
+            f"detector on {det['images']} images at imgsz {det['imgsz']}: mAP50 {det['map50']:.3f}  per class "
             + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3f}'}" for k, v in det["per_class_ap50"].items()),
             f"  reflection false positives {_pct(rf['value'])}  CI95 [{_pct(rf['ci95'][0])}, {_pct(rf['ci95'][1])}]"
             f"  ({rf['fooled']} of {rf['n']} reflected robots)"

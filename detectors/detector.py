@@ -119,6 +119,17 @@ class Detector(ABC):
         return out
 
 
+def check_imgsz(imgsz) -> int:
+    """`imgsz` when it is a network input size YOLO takes: an int, a multiple of 32 in 32..1280.
+
+    Raises:
+        ConfigError: anything else.
+    """
+    if isinstance(imgsz, bool) or not isinstance(imgsz, int) or imgsz % 32 or not 32 <= imgsz <= 1280:
+        raise ConfigError(f"imgsz {imgsz!r}: must be a multiple of 32 in 32..1280")
+    return imgsz
+
+
 def _check_pt(path: Path) -> Path:
     path = Path(path)
     if not path.is_file():
@@ -129,11 +140,16 @@ def _check_pt(path: Path) -> Path:
 
 
 class UltralyticsDetector(Detector):
-    """ultralytics YOLO from a `.pt` checkpoint (a pickle: only from paths the user names or the shipped one)."""
+    """ultralytics YOLO from a `.pt` checkpoint (a pickle: only from paths the user names or the shipped one).
 
-    def __init__(self, path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None) -> None:
+    `imgsz`: the longer side frames are scaled to (None: the size the checkpoint was trained at).
+    """
+
+    def __init__(self, path: Path, imgsz: int | None = None, device: str | None = None) -> None:
         from detectors.yolo_env import import_ultralytics
 
+        if imgsz is not None:
+            check_imgsz(imgsz)
         path = _check_pt(path)
         import_ultralytics()
         from ultralytics import YOLO
@@ -145,6 +161,9 @@ class UltralyticsDetector(Detector):
         names = tuple(self.model.names[i] for i in sorted(self.model.names))
         if names != CLASS_NAMES:
             raise WeightsError(f"detector {path} has classes {names}; expected {CLASS_NAMES}")
+        trained = self.model.overrides.get("imgsz")  # what ultralytics keeps of the training arguments
+        if imgsz is None:
+            imgsz = trained if isinstance(trained, int) and trained % 32 == 0 and 32 <= trained <= 1280 else DEFAULT_IMGSZ
         self.imgsz = imgsz
         self.device = device or _default_device()
         self.path = path
@@ -240,9 +259,14 @@ class OnnxDetector(Detector):
     frame padded only to the next multiple of the stride, as ultralytics does for `.pt`
     models (320×240 runs at 320×256, a fifth less work than 320×320); a fixed-size export
     gets square frames.
+
+    `imgsz`: the longer side frames are scaled to (None: the export's own, the size it was trained
+    at); a fixed-size export runs at its size only.
     """
 
-    def __init__(self, path: Path, threads: int | None = None) -> None:
+    def __init__(self, path: Path, threads: int | None = None, imgsz: int | None = None) -> None:
+        if imgsz is not None:
+            check_imgsz(imgsz)
         path = Path(path)
         self.session = open_session(path, "ONNX detector", threads)
         inp = self.session.get_inputs()[0]
@@ -253,6 +277,11 @@ class OnnxDetector(Detector):
         else:
             self.imgsz = _meta_int(meta.get("imgsz"), DEFAULT_IMGSZ)
             self.stride = _meta_int(meta.get("stride"), 32)
+            if imgsz is not None:
+                self.imgsz = imgsz
+        if imgsz is not None and imgsz != self.imgsz:
+            raise ConfigError(f"ONNX detector {path} is a fixed-size export: it runs at imgsz {self.imgsz} only, "
+                              f"not {imgsz}")
         out_shape = self.session.get_outputs()[0].shape
         if len(out_shape) != 3 or out_shape[1] != 4 + len(CLASS_NAMES):
             raise WeightsError(f"ONNX detector {path} output {out_shape} is not a {len(CLASS_NAMES)}-class YOLO head")
@@ -301,19 +330,22 @@ def _default_device() -> str:
     return "0" if torch.cuda.is_available() else "cpu"
 
 
-def load_detector(path: Path, imgsz: int = DEFAULT_IMGSZ, device: str | None = None,
+def load_detector(path: Path, imgsz: int | None = None, device: str | None = None,
                   threads: int | None = None) -> Detector:
     """A detector from `.pt` (ultralytics, torch) or `.onnx` (ONNX Runtime).
 
     Args:
+        imgsz: the longer side frames are scaled to before the network (None: the size the
+            weights were trained at). A larger size finds more small objects and takes longer.
         threads: ONNX Runtime intra-op threads (None: its default, one per core).
 
     Raises:
         WeightsError: unknown suffix, missing, truncated or foreign file.
+        ConfigError: a bad `imgsz`, or one a fixed-size ONNX export cannot run at.
     """
     path = Path(path)
     if path.suffix == ".onnx":
-        return OnnxDetector(path, threads)
+        return OnnxDetector(path, threads, imgsz)
     if path.suffix == ".pt":
         return UltralyticsDetector(path, imgsz=imgsz, device=device)
     raise WeightsError(f"detector weights {path}: expected a .pt (ultralytics) or .onnx file")
@@ -403,8 +435,7 @@ def train_detector(
     from detectors.yolo_env import import_ultralytics
     from ledcomm.atomic import check_output_file
 
-    if imgsz % 32 or not 32 <= imgsz <= 1280:
-        raise ConfigError(f"imgsz {imgsz}: must be a multiple of 32 in 32..1280")
+    check_imgsz(imgsz)
     if epochs < 1:
         raise ConfigError(f"epochs {epochs}: must be >= 1")
     if time_hours is not None and not time_hours > 0:

@@ -167,8 +167,11 @@ def weights_record(weights: Path | None) -> dict | str:
 
 def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, detector_weights: Path | None = None,
              split: str = "all", seed: int = 0, with_detector: bool = True, progress: bool = True,
-             min_row_confidence: float | None = None, mirror_filter: Path | str | None = "shipped") -> dict:
+             min_row_confidence: float | None = None, mirror_filter: Path | str | None = "shipped",
+             detector_imgsz: int | None = None) -> dict:
     """Everything `ledcomm evaluate` reports.
+
+    `detector_imgsz`: the detector's input size (None: the size its weights were trained at).
 
     `mirror_filter`: the mirror-image filter the detector's robot and tower boxes pass before they
     are scored, as `detectors.shipped.load_default_detector` takes it (default: the shipped one
@@ -184,7 +187,8 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
     data = Path(data)
     verify_dataset(data)  # a finished dataset, every file as its card lists it: the figures are of that dataset
     # bad weights fail before the long part
-    detector = load_default_detector(detector_weights, mirror_filter=mirror_filter) if with_detector else None
+    detector = (load_default_detector(detector_weights, mirror_filter=mirror_filter, imgsz=detector_imgsz)
+                if with_detector else None)
     dec = load_decoder(decoder, weights)
     out = evaluate_decoder(dec, data, split, seed, min_row_confidence)
     result = {
@@ -202,6 +206,7 @@ def evaluate(data: Path, decoder: str = "cnn", weights: Path | None = None, dete
         from detectors.mirror_filter import FilteredDetector
 
         det = evaluate_detector(detector, data, split, progress)
+        det["imgsz"] = detector.imgsz
         det["mirror_filter"] = ({"weights": str(detector.mirror.path), "tau": detector.mirror.config.tau}
                                 if isinstance(detector, FilteredDetector) else None)
         result["map50"] = det["map50"]

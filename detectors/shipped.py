@@ -116,7 +116,7 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
 
 
 def load_default_detector(weights: Path | None = None, runtime: str = "auto", threads: int | None = None,
-                          mirror_filter: str | Path | None = SHIPPED):
+                          mirror_filter: str | Path | None = SHIPPED, imgsz: int | None = None):
     """The shipped YOLO detector (or `weights`), its robot and tower boxes passed through a mirror-image filter.
 
     `auto` takes the ONNX export on a CPU (ONNX Runtime at the stride-padded frame size runs
@@ -126,6 +126,8 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
 
     Args:
         threads: ONNX Runtime intra-op threads (None: one per core).
+        imgsz: the detector's input size, as `detectors.detector.load_detector` takes it (None: the
+            size the weights were trained at).
         mirror_filter: `SHIPPED` (the string `"shipped"`): the shipped filter when the detector is the
             shipped one, by default or named by its path (it learned that detector's boxes; `.pt` gets the
             torch filter, `.onnx` the ONNX one), none behind other weights; any other path
@@ -150,7 +152,7 @@ def load_default_detector(weights: Path | None = None, runtime: str = "auto", th
         from detectors.mirror_filter import load_mirror_filter
 
         mirror = load_mirror_filter(Path(mirror_filter), threads=threads)  # a bad filter fails before the detector
-    detector = load_detector(Path(weights), threads=threads)
+    detector = load_detector(Path(weights), imgsz=imgsz, threads=threads)
     if mirror_filter is None:
         return detector
     from detectors.mirror_filter import FilteredDetector

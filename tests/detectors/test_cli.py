@@ -74,6 +74,23 @@ class TestEvaluateCommand:
 
         weights = tiny_decoder.weights.absolute()
         assert result["decoder_weights"] == {"path": str(weights), "sha256": sha256_file(weights)}  # which decoder
+        assert result["detector"]["imgsz"] == 64  # the size the tiny detector was trained at
+
+    def test_the_detector_runs_at_the_size_asked_for(self, dataset, tiny_decoder, capsys):
+        from detectors.shipped import DETECTOR_ONNX
+
+        args = ["evaluate", str(dataset), "--weights", str(tiny_decoder.weights), "--detector-weights",
+                str(DETECTOR_ONNX), "--json"]
+        assert main(args) == 0
+        trained = json.loads(capsys.readouterr().out)["detector"]
+        assert trained["imgsz"] == 320 and trained["map50"] > 0.3
+        assert main([*args, "--imgsz", "128"]) == 0
+        larger = json.loads(capsys.readouterr().out)["detector"]
+        assert larger["imgsz"] == 128 and larger["images"] == trained["images"]
+        assert larger["map50"] != trained["map50"]  # other boxes: the frames went in at another size
+        assert main([*args, "--imgsz", "100"]) == 2
+        err = capsys.readouterr().err
+        assert "imgsz 100: must be a multiple of 32 in 32..1280" in err and "Traceback" not in err
 
     def test_figures_over_no_crops_are_null_in_strict_json(self, capsys):
         import argparse
@@ -103,6 +120,8 @@ class TestEvaluateCommand:
 
     def test_detector_options_without_the_detector(self, dataset, capsys):
         assert main(["evaluate", str(dataset), "--no-detector", "--mirror-filter", "m.onnx"]) == 2
+        assert "--no-detector scores the decoder only" in capsys.readouterr().err
+        assert main(["evaluate", str(dataset), "--no-detector", "--imgsz", "416"]) == 2
         assert "--no-detector scores the decoder only" in capsys.readouterr().err
 
     def test_vgg16_without_weights(self, dataset, capsys):

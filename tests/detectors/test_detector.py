@@ -146,6 +146,41 @@ class TestTrainDetector:
         assert k >= 5
         np.testing.assert_allclose(ours[:k], theirs[:k], rtol=1e-3, atol=1e-6)
 
+    def test_both_runtimes_take_the_trained_size_unless_told_another(self, tiny_detector, dataset):
+        from datasets.io import read_png
+
+        pt, onnx_path = tiny_detector
+        assert load_detector(pt).imgsz == 64 and load_detector(onnx_path).imgsz == 64
+        frame = read_png(next((dataset / "images" / "val").glob("*.png")))
+        big = load_detector(onnx_path, imgsz=128)
+        h, w = frame.shape[:2]
+        assert big.imgsz == 128 and big.letterbox(frame)[0].shape[:2] == (-(-round(h * 128 / w) // 32) * 32, 128)
+        ours = sorted((d.confidence for d in big.detect(frame, conf=0.0)[0]), reverse=True)
+        theirs = sorted((d.confidence for d in load_detector(pt, imgsz=128).detect(frame, conf=0.0)[0]), reverse=True)
+        at_64 = sorted((d.confidence for d in load_detector(onnx_path).detect(frame, conf=0.0)[0]), reverse=True)
+        assert len(ours) >= 5 and len(theirs) >= 5
+        # torch and ONNX at 128 alike (an untrained net's near-equal scores may swap boxes in NMS: compare the best)
+        np.testing.assert_allclose(ours[:2], theirs[:2], rtol=1e-3, atol=1e-6)
+        assert not np.allclose(ours[:2], at_64[:2], rtol=1e-2)  # and not what 64 gives
+
+    @pytest.mark.parametrize("imgsz", [100, 0, 2048, True, 320.0])
+    def test_an_input_size_yolo_cannot_take_is_refused(self, tiny_detector, imgsz):
+        for weights in tiny_detector:
+            with pytest.raises(ConfigError, match=r"imgsz .*: must be a multiple of 32 in 32\.\.1280"):
+                load_detector(weights, imgsz=imgsz)
+
+    def test_a_fixed_size_export_runs_at_its_size_only(self, tiny_detector, tmp_path):
+        import onnx
+
+        model = onnx.load(str(tiny_detector[1]))
+        for d, v in zip(model.graph.input[0].type.tensor_type.shape.dim, (1, 3, 64, 64), strict=True):
+            d.dim_value = v  # the height and width fixed, as a non-dynamic export has them
+        fixed = tmp_path / "fixed.onnx"
+        onnx.save(model, str(fixed))
+        assert load_detector(fixed).imgsz == 64 and load_detector(fixed, imgsz=64).imgsz == 64
+        with pytest.raises(ConfigError, match="fixed-size export: it runs at imgsz 64 only, not 128"):
+            load_detector(fixed, imgsz=128)
+
     def test_onnx_batches_give_the_boxes_of_one_frame_at_a_time(self, tiny_detector, dataset):
         """Frames of one size run as one batch, others in their own: each frame's boxes as if run alone."""
         from datasets.io import read_png

@@ -35,3 +35,26 @@ def test_recall_by_size_bins_true_boxes_by_their_shorter_side(benchmark_script):
     assert got["robot"]["24-48"] == {"boxes": 1, "recall": 1.0}
     assert got["rat"]["4-8"] == {"boxes": 1, "recall": 0.0}  # under the pipeline's confidence
     assert got["grain"]["0-4"] == {"boxes": 0, "recall": None}
+
+
+def test_one_detector_against_itself_at_another_input_size(dataset, tmp_path, capsys, benchmark_script):
+    bench = benchmark_script("detector_compare")
+    out = tmp_path / "s.json"
+    args = ["--weights", str(DETECTOR_ONNX), str(DETECTOR_ONNX), "--mirror-filter", "none", "none",
+            "--imgsz", "320", "416", "--data", str(dataset), "--boots", "20", "--out", str(out)]
+    assert bench.main(args) == 0
+    report = json.loads(out.read_text())
+    (entry,) = report["datasets"].values()
+    first, second = entry["detectors"]
+    assert report["imgsz"] == [320, 416] and (first["imgsz"], second["imgsz"]) == (320, 416)
+    assert first["map50"] != second["map50"] and entry["vs_first"][0]["map50"]["diff"] != 0.0
+    assert "at 416 px: mAP50" in capsys.readouterr().out
+
+
+def test_input_sizes_must_match_the_detectors(dataset, tmp_path, capsys, benchmark_script):
+    import pytest
+
+    bench = benchmark_script("detector_compare")
+    with pytest.raises(SystemExit):
+        bench.main(["--weights", str(DETECTOR_ONNX), "--imgsz", "320", "416", "--data", str(dataset)])
+    assert "--imgsz gives 2 sizes for 1 detectors" in capsys.readouterr().err
