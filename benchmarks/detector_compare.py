@@ -140,8 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{folder.name} ({len(truths)} images)")
         for k, d in enumerate(entry["detectors"]):
             per = " ".join(f"{c} {v:.3f}" for c, v in d["per_class_ap50"].items() if v is not None)
-            line = (f"  {d['weights']} at {d['imgsz']} px: mAP50 {d['map50']:.4f} ({per}); reflections {d['reflection_fp_rate']:.2%} "
-                    f"({d['reflection_fp']}/{d['reflected_robots']}); {d['ms_per_image']} ms/img")
+            line = (f"  {d['weights']} at {d['imgsz']} px: mAP50 {d['map50']:.4f} ({per}); "
+                    f"reflections {d['reflection_fp_rate']:.2%} ({d['reflection_fp']}/{d['reflected_robots']}); "
+                    f"{d['ms_per_image']} ms/img")
             if k:
                 v = entry["vs_first"][k - 1]["map50"]
                 line += f"\n    vs first: mAP50 {v['diff']:+.4f} [{v['ci95'][0]:+.4f}, {v['ci95'][1]:+.4f}]"

@@ -161,9 +161,10 @@ class UltralyticsDetector(Detector):
         names = tuple(self.model.names[i] for i in sorted(self.model.names))
         if names != CLASS_NAMES:
             raise WeightsError(f"detector {path} has classes {names}; expected {CLASS_NAMES}")
-        trained = self.model.overrides.get("imgsz")  # what ultralytics keeps of the training arguments
-        if imgsz is None:
-            imgsz = trained if isinstance(trained, int) and trained % 32 == 0 and 32 <= trained <= 1280 else DEFAULT_IMGSZ
+        if imgsz is None:  # the size it was trained at: ultralytics keeps it of the training arguments
+            trained = self.model.overrides.get("imgsz")
+            fits = isinstance(trained, int) and trained % 32 == 0 and 32 <= trained <= 1280
+            imgsz = trained if fits else DEFAULT_IMGSZ
         self.imgsz = imgsz
         self.device = device or _default_device()
         self.path = path
