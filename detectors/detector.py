@@ -162,9 +162,10 @@ class UltralyticsDetector(Detector):
         if names != CLASS_NAMES:
             raise WeightsError(f"detector {path} has classes {names}; expected {CLASS_NAMES}")
         if imgsz is None:  # the size it was trained at: ultralytics keeps it of the training arguments
-            trained = self.model.overrides.get("imgsz")
-            fits = isinstance(trained, int) and trained % 32 == 0 and 32 <= trained <= 1280
-            imgsz = trained if fits else DEFAULT_IMGSZ
+            try:
+                imgsz = check_imgsz(self.model.overrides.get("imgsz"))
+            except ConfigError:  # none kept, or one of a checkpoint not made by train-detector
+                imgsz = DEFAULT_IMGSZ
         self.imgsz = imgsz
         self.device = device or _default_device()
         self.path = path
