@@ -16,6 +16,7 @@ in the JSON) when they are missing.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import platform
@@ -35,13 +36,15 @@ def _cpu_s() -> float:
 
 
 def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, int], camera_hz: float,
-        detector: str | None = None, decoder: str | None = None, render_workers: int | None = None) -> dict:
+        detector: str | None = None, decoder: str | None = None, render_workers: int | None = None,
+        detector_imgsz: int | None = None) -> dict:
     from swarm.config import EpisodeConfig, WorldConfig
     from swarm.episode import run_episode
 
     cfg = EpisodeConfig(world=WorldConfig(robots=robots, rats=4), mode=mode, policy="empathetic", seed=seed,
                         duration_s=sim_s, stop_at_goal=False, resolution=resolution, camera_hz=camera_hz,
-                        detector=detector, decoder=decoder, render_workers=render_workers)
+                        detector=detector, decoder=decoder, render_workers=render_workers,
+                        detector_imgsz=detector_imgsz)
     if mode != "camera":  # one simulated second first: what a process does once (lazy imports) is not timed
         run_episode(EpisodeConfig(world=cfg.world, mode=mode, seed=seed + 1, duration_s=1.0))
     t0, c0 = time.perf_counter(), _cpu_s()
@@ -60,6 +63,7 @@ def run(mode: str, robots: int, sim_s: float, seed: int, resolution: tuple[int, 
         "camera_hz": camera_hz,
         "resolution": list(resolution) if mode == "camera" else None,
         "render_workers": cfg.workers if mode == "camera" else None,
+        "detector_imgsz": m["camera"]["detector_imgsz"] if mode == "camera" else None,
         "messages_read": m["messages_read"],
         "messages_misread": m["messages_misread"],
         "messages_undecoded": m["messages_undecoded"],
@@ -82,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--decoder", default=None, help="decoder name or weights (camera mode; default: shipped cnn)")
     parser.add_argument("--render-workers", type=int, nargs="+", default=[None],
                         help="camera mode render processes, each measured (default: the machine's choice)")
+    parser.add_argument("--detector-imgsz", type=int, nargs="+", default=[None],
+                        help="camera mode detector input sizes, each measured (default: the trained size)")
     args = parser.parse_args(argv)
     resolution = tuple(int(v) for v in args.resolution.split("x"))
     from swarm.robot_sim import shipped_weights_present
@@ -92,17 +98,19 @@ def main(argv: list[str] | None = None) -> int:
             skipped.append({"mode": "camera", "reason": "no shipped detector / decoder weights in detectors/weights/"})
             continue
         for robots in args.robots:
-            for workers in (args.render_workers if mode == "camera" else [None]):
-                sim_s = args.camera_sim_s if mode == "camera" else args.sim_s
+            camera = mode == "camera"
+            for workers, imgsz in itertools.product(args.render_workers if camera else [None],
+                                                    args.detector_imgsz if camera else [None]):
+                sim_s = args.camera_sim_s if camera else args.sim_s
                 tries = [run(mode, robots, sim_s, args.seed, resolution, args.camera_hz, args.detector, args.decoder,
-                             workers) for _ in range(1 if mode == "camera" else max(1, args.repeats))]
+                             workers, imgsz) for _ in range(1 if camera else max(1, args.repeats))]
                 row = max(tries, key=lambda r: r["real_time_factor"])
                 row["real_time_factor_runs"] = [r["real_time_factor"] for r in tries]
                 row["detector"] = args.detector or "shipped"
                 row["decoder"] = args.decoder or "shipped cnn"
                 rows.append(row)
                 shares = ", ".join(f"{k} {v:.0%}" for k, v in row["time_share"].items() if v > 0)
-                label = f"{mode} ({row['render_workers']} workers)" if mode == "camera" else mode
+                label = f"{mode} ({row['render_workers']} workers, {row['detector_imgsz']} px)" if camera else mode
                 print(f"{label:20s} {robots:2d} robots: {row['real_time_factor']:8.1f}x real time "
                       f"({row['real_time_factor_cpu']:.1f}x per CPU s; {row['sim_s']:.0f} sim s in "
                       f"{row['wall_s']:.2f} s; {shares})")

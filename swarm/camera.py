@@ -105,6 +105,7 @@ class CameraPerception:
         perception: a `detectors.perception.Perception` (None: build one from `detector` / `decoder`).
         detector: YOLO weights path, or None for the shipped detector.
         mirror_filter: the filter behind it, as `detectors.shipped.load_default_detector` takes it.
+        detector_imgsz: the detector's input size (None: the size its weights were trained at).
         decoder: decoder name or weights path, or None for the shipped cnn.
         workers: render processes (0: render in this process). A given `perception`'s
             detector runs only here, so it needs 0.
@@ -112,7 +113,7 @@ class CameraPerception:
 
     def __init__(self, world: World2D, resolution: tuple[int, int], inspect_m: float, rng: np.random.Generator,
                  behaviours=None, perception=None, detector: str | None = None, decoder: str | None = None,
-                 workers: int = 0, mirror_filter: str | None = "shipped") -> None:
+                 workers: int = 0, mirror_filter: str | None = "shipped", detector_imgsz: int | None = None) -> None:
         from detectors.perception import Perception
         from detectors.shipped import load_default_detector
 
@@ -128,18 +129,20 @@ class CameraPerception:
         self.timing: dict[str, float] = {}
         if perception is None:
             yolo = load_default_detector(None if detector is None else Path(detector), threads=DETECT_THREADS,
-                                         mirror_filter=mirror_filter)
+                                         mirror_filter=mirror_filter, imgsz=detector_imgsz)
             perception = Perception(detector=yolo, decoder=decoder, camera=camera_model(resolution),
                                     tower_height_m=robot_geometry().tower_height_m,
                                     tower_radius_m=robot_geometry().tower_radius_m, temporal_k=1)
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
+        self.detector_imgsz = getattr(perception.detector, "imgsz", None)  # the size it runs at (the metrics say)
         self.threads = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
         reader = dict(decoder=decoder, camera=perception.camera, tower_height_m=perception.tower_height_m,
                       tower_radius_m=perception.tower_radius_m, conf=perception.conf,
                       min_tower_px=perception.min_tower_px, min_row_confidence=perception.min_row_confidence)
         self.pool = (RenderPool(world, resolution, self._build_state, detector, reader, workers,
-                                threads=DETECT_THREADS or 1, mirror_filter=mirror_filter) if workers else None)
+                                threads=DETECT_THREADS or 1, mirror_filter=mirror_filter,
+                                detector_imgsz=detector_imgsz) if workers else None)
         self.pool_error: Exception | None = None
         self.schedule = ViewSchedule(world.config.robots)
 

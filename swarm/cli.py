@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rat_sightings.json for channel mode (default: the shipped one measured in camera mode "
                              "by make sightings)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
+    parser.add_argument("--detector-imgsz", type=int, default=None, metavar="PX",
+                        help="camera mode: the detector's input size, a multiple of 32 (default: the size its weights "
+                             "were trained at, 320 for the shipped ones); larger finds more small objects, slower")
     add_mirror_filter_arguments(parser, "camera mode reads them", "--detector")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--render-workers", type=int, default=None,
@@ -64,7 +67,8 @@ def _resolution(text: str | None) -> tuple[int, int] | None:
 
 
 MODE_OPTIONS = {
-    "camera": ("resolution", "detector", "mirror_filter", "no_mirror_filter", "decoder", "render_workers"),
+    "camera": ("resolution", "detector", "detector_imgsz", "mirror_filter", "no_mirror_filter", "decoder",
+               "render_workers"),
     "channel": ("channel", "rat_sightings"),
 }
 """Options only one perception mode reads (attribute names; the flag is `--` plus dashes)."""
@@ -118,6 +122,7 @@ def build_config(args: argparse.Namespace, policy: str, base=None):
         channel_path=args.channel,
         sightings_path=args.rat_sightings,
         detector=args.detector,
+        detector_imgsz=getattr(args, "detector_imgsz", None),
         mirror_filter=getattr(args, "mirror_filter", None),
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),

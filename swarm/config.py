@@ -313,6 +313,8 @@ class EpisodeConfig:
         mirror_filter: the mirror-image filter behind `camera` mode's detector: `"shipped"` (the
             shipped one behind the shipped detector, none behind other weights), a weights path, or
             None (the detector's boxes as they come).
+        detector_imgsz: the input size `camera` mode's detector runs at, a multiple of 32 (None: the
+            size its weights were trained at; larger finds more small objects and takes longer).
         decoder: LED decoder for `camera` mode (`cnn`, `classical`, or a weights path), or None for the shipped cnn.
         name: scenario name, or "warehouse".
         render_workers: processes rendering `camera` mode's views (0: in the episode's own
@@ -335,6 +337,7 @@ class EpisodeConfig:
     sightings_path: str | None = None
     detector: str | None = None
     mirror_filter: str | None = "shipped"
+    detector_imgsz: int | None = None
     decoder: str | None = None
     name: str = "warehouse"
     render_workers: int | None = None
@@ -376,6 +379,14 @@ class EpisodeConfig:
             self._check_renderable()
         if self.mirror_filter is not None and not isinstance(self.mirror_filter, str):
             raise ConfigError(f"episode.mirror_filter={self.mirror_filter!r} must be \"shipped\", a path or null")
+        if self.detector_imgsz is not None:
+            from detectors.detector import check_imgsz
+
+            try:
+                check_imgsz(self.detector_imgsz)
+            except ConfigError:
+                raise ConfigError(f"episode.detector_imgsz={self.detector_imgsz!r} must be a multiple of 32 in "
+                                  "32..1280, or null") from None
         for name in ("channel_path", "sightings_path", "detector", "decoder"):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
                 raise ConfigError(f"episode.{name}={getattr(self, name)!r} must be a path (a string) or null")

@@ -173,6 +173,7 @@ class Episode:
                 behaviours=self.behaviours,
                 detector=cfg.detector,
                 mirror_filter=cfg.mirror_filter,
+                detector_imgsz=cfg.detector_imgsz,
                 decoder=cfg.decoder,
                 workers=cfg.workers,
             )
@@ -347,7 +348,8 @@ class Episode:
             "stalls": self.counts["stalls"],
             "camera": None if cfg.mode != "camera" else {
                 "resolution": list(cfg.resolution), "detector": cfg.detector or "shipped",
-                "mirror_filter": cfg.mirror_filter, "decoder": cfg.decoder or "shipped cnn"},
+                "detector_imgsz": self.perception.detector_imgsz, "mirror_filter": cfg.mirror_filter,
+                "decoder": cfg.decoder or "shipped cnn"},
             "channel_model": self.channel_source,
             "rat_sightings": self.rat_counts.to_json(),
             "rat_sightings_model": self._sightings_source(),

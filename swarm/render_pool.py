@@ -172,11 +172,11 @@ def serve(fd: int) -> None:
 
     worker_process_init()  # Ctrl-C is the parent's to handle: it closes the pool
     conn = Connection(fd)
-    world, resolution, build_state, detector, mirror_filter, reader, threads = conn.recv()
+    world, resolution, build_state, detector, mirror_filter, imgsz, reader, threads = conn.recv()
     try:
         scene = RenderScene(world, tuple(resolution), generator_from_state(build_state))
         yolo = load_default_detector(None if detector is None else Path(detector), threads=threads,
-                                     mirror_filter=mirror_filter)
+                                     mirror_filter=mirror_filter, imgsz=imgsz)
         perception = Perception(detector=yolo, **reader)
     except Exception as err:  # noqa: BLE001 - reported to the parent, which raises it
         conn.send(("error", _portable(err)))
@@ -227,6 +227,7 @@ class RenderPool:
         workers: number of processes (>= 1).
         threads: ONNX Runtime threads per worker.
         mirror_filter: the filter behind the detector, as `detectors.shipped.load_default_detector` takes it.
+        detector_imgsz: the detector's input size (None: the size its weights were trained at).
 
     Raises:
         RuntimeError: a worker failed to start (its error is chained).
@@ -234,7 +235,7 @@ class RenderPool:
 
     def __init__(self, world: World2D, resolution: tuple[int, int], build_state: dict,
                  detector: str | None, reader: dict, workers: int, threads: int = 1,
-                 mirror_filter: str | None = "shipped") -> None:
+                 mirror_filter: str | None = "shipped", detector_imgsz: int | None = None) -> None:
         if workers < 1:
             raise ValueError(f"workers={workers}: at least one")
         if reader.get("temporal_k", 1) != 1:
@@ -256,7 +257,7 @@ class RenderPool:
                 conn = Connection(ours.detach())
                 self.conns.append(conn)
                 self.procs.append(proc)
-                conn.send((world, resolution, build_state, detector, mirror_filter, reader, threads))
+                conn.send((world, resolution, build_state, detector, mirror_filter, detector_imgsz, reader, threads))
             for conn in self.conns:
                 if not conn.poll(START_TIMEOUT_S):
                     raise RuntimeError(f"a render worker did not start within {START_TIMEOUT_S:.0f} s")

@@ -10,7 +10,7 @@ Metric keys (one dict per episode):
     ({egoistic, empathetic}: decisions taken on incoming request signals), faults (perception
     failures and device faults survived: a device that stays broken counts once), stalls (a robot
     that meant to move made no progress and backed off: its `stalled` events), camera (camera mode:
-    {resolution, detector, mirror_filter, decoder} it read the towers with; null otherwise),
+    {resolution, detector, detector_imgsz, mirror_filter, decoder} it read the towers with; null otherwise),
     channel_model (channel mode: the model file, or the built-in placeholder), rat_sightings
     ({edges_m, in_view, spotted, unmatched}: rats in view per distance bin, those spotted, rat
     detections matching none; `swarm.sightings`), rat_sightings_model (channel mode: where its rat

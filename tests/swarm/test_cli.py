@@ -153,6 +153,8 @@ class TestRun:
             cli.build_config(parse("--mode", "channel", "--detector", "y.onnx", "--decoder", "classical"), "egoistic")
         with pytest.raises(ConfigError, match=r"--no-mirror-filter: only camera mode reads it, this run is in oracle"):
             cli.build_config(parse("--mode", "oracle", "--no-mirror-filter"), "egoistic")
+        with pytest.raises(ConfigError, match=r"--detector-imgsz: only camera mode reads it, this run is in oracle"):
+            cli.build_config(parse("--mode", "oracle", "--detector-imgsz", "416"), "egoistic")
         with pytest.raises(ConfigError, match=r"--rat-sightings: only channel mode reads it, this run is in camera"):
             cli.build_config(parse("--mode", "camera", "--rat-sightings", "s.json"), "egoistic")
         path = tmp_path / "e.yaml"
@@ -245,8 +247,26 @@ def test_a_camera_run_records_the_models_it_read_with(tmp_path, capsys):
                          "160x120", "--decoder", str(CNN_WEIGHTS), "--render-workers", "0", "--policy", "egoistic",
                          "--no-video", "--out", str(out), "--json")) == 0
     camera = json.loads(capsys.readouterr().out)["camera"]
-    assert camera == {"resolution": [160, 120], "detector": "shipped", "mirror_filter": "shipped",
-                      "decoder": str(CNN_WEIGHTS)}
+    assert camera == {"resolution": [160, 120], "detector": "shipped", "detector_imgsz": 320,
+                      "mirror_filter": "shipped", "decoder": str(CNN_WEIGHTS)}
+
+
+def test_camera_modes_detector_runs_at_the_input_size_asked_for(tmp_path, capsys):
+    """In the episode's own process and in its render workers alike. At 64 px the frames shrink so far that the
+    rat in view is not found, as it is at the shipped 320: the workers' episode is the one of that size."""
+    def events(imgsz: str, workers: str) -> list[str]:
+        out = tmp_path / f"{imgsz}_{workers}"
+        assert cli.run(parse("--mode", "camera", "--robots", "2", "--rats", "1", "--duration", "1", "--resolution",
+                             "160x120", "--detector-imgsz", imgsz, "--render-workers", workers, "--policy",
+                             "egoistic", "--no-video", "--out", str(out), "--json")) == 0
+        assert json.loads(capsys.readouterr().out)["camera"]["detector_imgsz"] == int(imgsz)
+        return [json.loads(line)["event"] for line in (out / "events.jsonl").read_text().splitlines()]
+
+    small = events("64", "0")
+    assert small == events("64", "1") and "rat_spotted" not in small
+    assert "rat_spotted" in events("320", "1")
+    with pytest.raises(ConfigError, match=r"episode.detector_imgsz=400 must be a multiple of 32 in 32..1280"):
+        cli.build_config(parse("--mode", "camera", "--detector-imgsz", "400"), "egoistic")
 
 
 def test_a_missing_decoder_file_is_named_not_its_config(tmp_path):
