@@ -19,8 +19,8 @@ one's trained size), so one set of weights can be set against itself at other si
         --weights detectors/weights/yolo.onnx data/weights/yolo_stage6.onnx \\
         --mirror-filter detectors/weights/mirror.onnx detectors/weights/mirror.onnx \\
         --data data/eval_nominal_big data/eval_hard_big --out benchmarks/results/detector_compare.json
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/detector_compare.py \
-        --weights detectors/weights/yolo.onnx detectors/weights/yolo.onnx --imgsz 320 480 \
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/detector_compare.py \\
+        --weights detectors/weights/yolo.onnx detectors/weights/yolo.onnx --imgsz 320 480 \\
         --data data/val_nominal7 --out benchmarks/results/detector_imgsz.json
 """
 
