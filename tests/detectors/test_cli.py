@@ -85,9 +85,9 @@ class TestEvaluateCommand:
         trained = json.loads(capsys.readouterr().out)["detector"]
         assert trained["imgsz"] == 320 and trained["map50"] > 0.3
         assert main([*args, "--imgsz", "128"]) == 0
-        larger = json.loads(capsys.readouterr().out)["detector"]
-        assert larger["imgsz"] == 128 and larger["images"] == trained["images"]
-        assert larger["map50"] != trained["map50"]  # other boxes: the frames went in at another size
+        smaller = json.loads(capsys.readouterr().out)["detector"]
+        assert smaller["imgsz"] == 128 and smaller["images"] == trained["images"]
+        assert smaller["map50"] < trained["map50"]  # frames shrunk to 128 px: fewer small objects found
         assert main([*args, "--imgsz", "100"]) == 2
         err = capsys.readouterr().err
         assert "imgsz 100: must be a multiple of 32 in 32..1280" in err and "Traceback" not in err
