@@ -276,14 +276,12 @@ class OnnxDetector(Detector):
         meta = self.session.get_modelmeta().custom_metadata_map
         if isinstance(inp.shape[2], int):
             self.imgsz, self.stride = int(inp.shape[2]), None
+            if imgsz not in (None, self.imgsz):
+                raise ConfigError(f"ONNX detector {path} is a fixed-size export: it runs at imgsz {self.imgsz} only, "
+                                  f"not {imgsz}")
         else:
-            self.imgsz = _meta_int(meta.get("imgsz"), DEFAULT_IMGSZ)
+            self.imgsz = _meta_int(meta.get("imgsz"), DEFAULT_IMGSZ) if imgsz is None else imgsz
             self.stride = _meta_int(meta.get("stride"), 32)
-            if imgsz is not None:
-                self.imgsz = imgsz
-        if imgsz is not None and imgsz != self.imgsz:
-            raise ConfigError(f"ONNX detector {path} is a fixed-size export: it runs at imgsz {self.imgsz} only, "
-                              f"not {imgsz}")
         out_shape = self.session.get_outputs()[0].shape
         if len(out_shape) != 3 or out_shape[1] != 4 + len(CLASS_NAMES):
             raise WeightsError(f"ONNX detector {path} output {out_shape} is not a {len(CLASS_NAMES)}-class YOLO head")

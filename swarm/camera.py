@@ -135,7 +135,6 @@ class CameraPerception:
                                     tower_radius_m=robot_geometry().tower_radius_m, temporal_k=1)
         perception.decoder = _Timed(perception.decoder, "predict_proba", self.timing, "decode")
         self.perception = perception
-        self.detector_imgsz = getattr(perception.detector, "imgsz", None)  # the size it runs at (the metrics say)
         self.threads = ThreadPoolExecutor(max_workers=1, thread_name_prefix="detect")
         reader = dict(decoder=decoder, camera=perception.camera, tower_height_m=perception.tower_height_m,
                       tower_radius_m=perception.tower_radius_m, conf=perception.conf,
@@ -145,6 +144,11 @@ class CameraPerception:
                                 detector_imgsz=detector_imgsz) if workers else None)
         self.pool_error: Exception | None = None
         self.schedule = ViewSchedule(world.config.robots)
+
+    @property
+    def detector_imgsz(self) -> int | None:
+        """The input size its detector runs at (the episode's metrics name it)."""
+        return getattr(self.perception.detector, "imgsz", None)
 
     @property
     def scene(self) -> RenderScene:
