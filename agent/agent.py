@@ -22,7 +22,7 @@ from agent.learning import DEFAULT_GOAL_WEIGHTS, Evaluation, Learner, check_goal
 from agent.memory import Memory, check_capacity, check_full_policy, check_learning_rate, check_threshold
 from agent.similarity import check_order, get_measure
 from agent.state import FuzzyState
-from ledcomm.errors import ConfigError, StateError
+from ledcomm.errors import ConfigError, StateError, reject_unknown
 from ledcomm.message import Message, SignalType
 from ledcomm.yamlfile import load_yaml_mapping
 
@@ -100,12 +100,7 @@ class AgentConfig:
         """
         data = dict(mapping)
         base = cls.preset(data.pop("preset")) if "preset" in data else cls()
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise ConfigError(
-                f"agent config: unknown key(s) {', '.join(unknown)}; allowed: preset, {', '.join(allowed)}"
-            )
+        reject_unknown(data, ["preset", *(f.name for f in fields(cls))], "agent config")
         if isinstance(data.get("fuzzify"), Mapping):
             data["fuzzify"] = FuzzifyParams.from_dict(data["fuzzify"])
         return cls(**{**{f.name: getattr(base, f.name) for f in fields(cls)}, **data})

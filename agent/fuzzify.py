@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from agent.state import PARAMS, FuzzyState
-from ledcomm.errors import ConfigError, StateError
+from ledcomm.errors import ConfigError, StateError, reject_unknown
 from ledcomm.values import is_integer, is_real
 
 
@@ -153,10 +153,7 @@ class FuzzifyParams:
         Raises:
             ConfigError: unknown key or bad value.
         """
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(mapping) - set(allowed))
-        if unknown:
-            raise ConfigError(f"fuzzify: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")
+        reject_unknown(mapping, [f.name for f in fields(cls)], "fuzzify")
         return cls(**dict(mapping))
 
     def variables(self) -> dict[str, LinguisticVariable]:

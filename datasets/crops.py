@@ -31,11 +31,11 @@ move toward their places; without it, such a box is cut as it is.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, reject_unknown
 
 
 @dataclass(frozen=True)
@@ -116,11 +116,7 @@ class CropGeometry:
             ConfigError: unknown keys or invalid values.
         """
         data = {"tower_aspect": None, "aspect_taper": 0.0, "complete_corners": False, **data}
-        allowed = ("width", "height", "margin", "pad_value", "tower_aspect", "aspect_taper", "complete_corners")
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            allowed = ", ".join(allowed)
-            raise ConfigError(f"unknown crop geometry key(s) {', '.join(unknown)}; allowed: {allowed}")
+        reject_unknown(data, [f.name for f in fields(cls)], "crop geometry")
         return cls(**data)
 
 

@@ -19,7 +19,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields, replace
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, reject_unknown
 
 LAYOUTS: tuple[str, ...] = ("open", "wall", "occluder")
 
@@ -121,10 +121,7 @@ class ScenePoint:
         Raises:
             ConfigError: unknown fields or invalid values.
         """
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ConfigError(f"scene point: unknown field(s) {unknown}; allowed: {', '.join(sorted(names))}")
+        reject_unknown(data, sorted(f.name for f in fields(cls)), "scene point")
         return cls(**data)
 
 

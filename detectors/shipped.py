@@ -16,7 +16,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from detectors.led_decoder import DECODER_NAMES, LedDecoder
-from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.errors import ConfigError, WeightsError, reject_unknown
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CNN_WEIGHTS = WEIGHTS_DIR / "cnn.safetensors"
@@ -82,11 +82,8 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
                                "mapping") from None
         if not isinstance(thresholds, dict):
             raise WeightsError(f"classical decoder thresholds {path}: 'thresholds' must be a mapping")
-        allowed = [f.name for f in fields(ClassicalConfig)]
-        unknown = sorted(set(thresholds) - set(allowed))
-        if unknown:
-            raise WeightsError(f"classical decoder thresholds {path}: unknown field(s) {', '.join(unknown)}; "
-                               f"allowed: {', '.join(allowed)}")
+        reject_unknown(thresholds, [f.name for f in fields(ClassicalConfig)], f"classical decoder thresholds {path}",
+                       WeightsError)
         try:
             return ClassicalDecoder(ClassicalConfig(**thresholds))
         except ConfigError as err:

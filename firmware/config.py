@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, reject_unknown
 from ledcomm.message import N_ZONES
 from ledcomm.values import is_integer, is_number
 
@@ -260,9 +260,6 @@ def build(cls, data: dict, owner: str):
     """Construct the frozen dataclass `cls` from a mapping, rejecting unknown keys by name."""
     if not isinstance(data, dict):
         raise ConfigError(f"{owner}: expected a mapping, got {type(data).__name__}")
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ConfigError(f"{owner}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
+    reject_unknown(data, sorted(f.name for f in fields(cls)), owner)
     return cls(**data)
 

@@ -4,7 +4,7 @@ Each error names what is wrong and, where there is one, the allowed range, so th
 CLI can print it as a one-line message without a traceback.
 """
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 
 
@@ -55,3 +55,21 @@ def document_fields(what: str) -> Iterator[None]:
         raise
     except (TypeError, ValueError, AttributeError) as err:  # e.g. a list where an object belongs
         raise ConfigError(f"{what}: malformed value ({err})") from None
+
+
+def reject_unknown(keys: Iterable, allowed: Iterable[str], what: str, error: type[LedcommError] = ConfigError) -> None:
+    """Refuse a mapping's keys that are not among `allowed`: a typo in an optional key must not pass as its default.
+
+    Args:
+        keys: the keys given (a mapping works).
+        allowed: the keys that may be given, in the order the message lists them.
+        what: the mapping, for messages ("runtime", "channel model", ...).
+        error: the error to raise (`WeightsError` for a weights file's config).
+
+    Raises:
+        error: `{what}: unknown key(s) a, b; allowed: x, y, z`.
+    """
+    allowed = list(allowed)
+    unknown = sorted(str(k) for k in set(keys) - set(allowed))
+    if unknown:
+        raise error(f"{what}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ledcomm.errors import ConfigError
+from ledcomm.errors import ConfigError, reject_unknown
 from ledcomm.values import is_number
 from ledcomm.yamlfile import load_yaml_mapping
 
@@ -514,10 +514,7 @@ class RenderConfig:
         if not isinstance(data, dict):
             raise ConfigError(f"a render config must be a mapping, got {type(data).__name__}")
         base = base if base is not None else cls()
-        unknown = set(data) - set(_SECTIONS) - {"name", "preset"}
-        if unknown:
-            allowed = ", ".join(["name", "preset", *_SECTIONS])
-            raise ConfigError(f"unknown config section(s) {sorted(unknown)}; allowed: {allowed}")
+        reject_unknown(data, ["name", "preset", *_SECTIONS], "render config")
         kwargs: dict[str, Any] = {"name": data.get("name", base.name)}
         for key, section_cls in _SECTIONS.items():
             current = getattr(base, key)
@@ -526,9 +523,7 @@ class RenderConfig:
             if not isinstance(given, dict):
                 raise ConfigError(f"{key}: expected a mapping of fields, got {type(given).__name__}")
             names = {f.name for f in dataclasses.fields(section_cls)}
-            bad = set(given) - names
-            if bad:
-                raise ConfigError(f"{key}: unknown field(s) {sorted(bad)}; allowed: {', '.join(sorted(names))}")
+            reject_unknown(given, sorted(names), key)
             values = {n: getattr(current, n) for n in names}
             values.update(given)
             if key == "scene" and isinstance(values["geometries"], list):

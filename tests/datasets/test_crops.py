@@ -56,7 +56,7 @@ class TestCropGeometry:
         assert CropGeometry.from_dict(CORNER_GEOMETRY.to_dict()) == CORNER_GEOMETRY != DEFAULT_GEOMETRY
 
     def test_unknown_key(self):
-        with pytest.raises(ConfigError, match="unknown crop geometry key"):
+        with pytest.raises(ConfigError, match=r"crop geometry: unknown key\(s\) [a-z_]+; allowed: width, height"):
             CropGeometry.from_dict({"width": 32, "depth": 3})
 
 

@@ -49,7 +49,7 @@ class TestScenePoint:
         assert text in str(err.value)
 
     def test_unknown_json_field(self):
-        with pytest.raises(ConfigError, match="unknown field"):
+        with pytest.raises(ConfigError, match=r"scene point: unknown key\(s\) "):
             ScenePoint.from_json({"speed": 1.0})
 
 

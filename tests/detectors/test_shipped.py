@@ -25,7 +25,7 @@ class TestLoadDecoder:
     @pytest.mark.parametrize(("content", "message"), [
         (b"\x83\x00binary", "not a JSON file with a 'thresholds' mapping"),
         (b'{"thresholds": [1]}', "'thresholds' must be a mapping"),
-        (b'{"thresholds": {"foo": 1}}', "unknown field.s. foo; allowed: lit_value"),
+        (b'{"thresholds": {"foo": 1}}', "unknown key.s. foo; allowed: lit_value"),
         (b'{"thresholds": {"tower_aspect": Infinity}}', "tower_aspect=inf must be a finite number"),
         (b'{"thresholds": {"refine_px": 2.5}}', "refine_px=2.5 must be an integer"),
         (b'{"thresholds": {"margin": "0.2"}}', "margin='0.2' must be a finite number"),

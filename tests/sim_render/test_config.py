@@ -109,7 +109,7 @@ class TestValidation:
             RenderConfig.from_dict({"reflection": {"p_glossy": 1.5}})
 
     def test_unknown_field(self) -> None:
-        with pytest.raises(ConfigError, match=r"sensor: unknown field\(s\) \['blurr'\]"):
+        with pytest.raises(ConfigError, match=r"sensor: unknown key\(s\) blurr; allowed: "):
             RenderConfig.from_dict({"sensor": {"blurr": [0, 1]}})
 
     def test_unknown_geometry(self) -> None:
