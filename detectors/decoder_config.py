@@ -11,7 +11,7 @@ from pathlib import Path
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.safetensors_io import config_inside
-from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.errors import ConfigError, WeightsError, reject_unknown
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
 
@@ -94,7 +94,8 @@ class DecoderConfig:
         if data.get("format_version") != FORMAT_VERSION:
             version = data.get("format_version")
             raise WeightsError(f"decoder config format_version {version}; supported: {FORMAT_VERSION}")
-        names = {f.name for f in fields(cls)}
+        names = [f.name for f in fields(cls)]
+        reject_unknown(data, ["format", "format_version", *names], "decoder config", WeightsError)
         values = {k: v for k, v in data.items() if k in names}
         try:
             if "crop_geometry" in values:

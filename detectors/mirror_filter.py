@@ -20,7 +20,7 @@ the trade-off).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +29,7 @@ from detectors.decoder_config import config_path
 from detectors.detector import Detector, check_onnx_output, prepare_frame
 from detectors.types import is_box, overlaps_frame
 from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
-from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.errors import ConfigError, WeightsError, reject_unknown
 from sim_render.classes import LED_TOWER, ROBOT
 
 FORMAT = "ledcomm-mirror-filter"
@@ -302,9 +302,10 @@ def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
     if doc.get("format_version") != FORMAT_VERSION:
         raise WeightsError(f"{cfg_file}: format_version {doc.get('format_version')!r}, this ledcomm reads "
                            f"{FORMAT_VERSION}")
-    fields = {k: v for k, v in doc.items() if k not in ("format", "format_version")}
+    names = [f.name for f in fields(MirrorFilterConfig)]
+    reject_unknown(doc, ["format", "format_version", *names], str(cfg_file), WeightsError)
     try:
-        config = MirrorFilterConfig(**fields)
+        config = MirrorFilterConfig(**{k: v for k, v in doc.items() if k in names})
     except (TypeError, ConfigError) as err:
         raise WeightsError(f"{cfg_file}: {err}") from None
     if path.suffix == ".onnx":

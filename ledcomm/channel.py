@@ -59,7 +59,7 @@ import numpy as np
 
 from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, symbols_to_codes
-from ledcomm.errors import ConfigError, document_fields
+from ledcomm.errors import ConfigError, document_fields, reject_unknown
 from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
 from ledcomm.yamlfile import load_json_mapping
@@ -489,10 +489,17 @@ class ChannelModel:
             raise ConfigError(f"channel model: 'placeholder' must be true or false, got {placeholder!r}")
         if not isinstance(source, str):
             raise ConfigError(f"channel model: 'source' must be a string, got {source!r}")
+        reject_unknown(data, ["format", "version", "placeholder", "source", "nominal", "axes", "row_confusion"],
+                       "channel model")
         with document_fields("channel model"):
             nominal, axes_doc = data["nominal"], data.get("axes", {})
             _objects(("nominal", nominal), ("axes", axes_doc))
             _objects(*((f"axes.{k}", v) for k, v in axes_doc.items()))
+            reject_unknown(nominal, ["conditions", "detect", "outcomes"], "channel model nominal")
+            _objects(("nominal.conditions", nominal.get("conditions", {})))
+            reject_unknown(nominal.get("conditions", {}), CONDITION_AXES, "channel model nominal.conditions")
+            for name, c in axes_doc.items():
+                reject_unknown(c, ["edges", "detect", "outcomes", "counts"], f"channel model axes.{name}")
             axes = {
                 name: AxisCurve(
                     edges=tuple(float(v) for v in c["edges"]),

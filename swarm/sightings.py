@@ -64,10 +64,14 @@ import numpy as np
 
 from detectors.cli import add_mirror_filter_arguments, mirror_filter_choice
 from ledcomm.atomic import atomic_write_text
-from ledcomm.errors import ConfigError, LedcommError, document_fields
+from ledcomm.errors import ConfigError, LedcommError, document_fields, reject_unknown
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT, VERSION = "swarm.rat_sightings", 1
+
+DOCUMENT_KEYS = ("format", "version", "source", "edges_m", "bearing_edges_deg", "p_spot", "persistence",
+                 "distance_ratio", "distance_log_sd", "in_view", "spotted", "unmatched", "transitions", "log_ratio")
+"""The keys a `rat_sightings.json` may hold: the table's, then the counts it was measured from (optional)."""
 
 EDGES_M: tuple[float, ...] = (0.0, 0.15, 0.27, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
 """Distance bins sightings are counted in, metres: fine near the robot (the blind zone ends about 0.27 m out)."""
@@ -370,6 +374,7 @@ class RatSightings:
             raise ConfigError(f"rat sightings: 'format' must be {FORMAT!r}")
         if data.get("version") != VERSION:
             raise ConfigError(f"rat sightings: version {data.get('version')!r} unsupported (this reader: {VERSION})")
+        reject_unknown(data, DOCUMENT_KEYS, "rat sightings")
         with document_fields("rat sightings"):
             counts = SightingCounts.from_json(data) if "in_view" in data else None
             return cls(tuple(float(v) for v in data["edges_m"]), tuple(float(v) for v in data["bearing_edges_deg"]),

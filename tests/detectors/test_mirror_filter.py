@@ -142,6 +142,9 @@ class TestWeights:
         alone.with_suffix(".json").write_text(json.dumps({**doc, "tau": 3}))
         with pytest.raises(WeightsError, match="tau"):
             load_mirror_filter(alone)
+        alone.with_suffix(".json").write_text(json.dumps({**doc, "tua": 0.4}))  # a typo must not pass as the default
+        with pytest.raises(WeightsError, match=r"alone.json: unknown key\(s\) tua; allowed: format, format_version, "):
+            load_mirror_filter(alone)
 
 
     def test_weights_carry_their_config(self, trained, tmp_path):

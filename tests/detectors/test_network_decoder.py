@@ -52,6 +52,11 @@ class TestDecoderConfig:
         with pytest.raises(WeightsError, match="not a ledcomm LED decoder config"):
             DecoderConfig.from_json({"arch": "cnn"})
 
+    def test_unknown_keys_are_named(self):
+        doc = DecoderConfig().to_json() | {"input_heigth": 64}  # a typo must not leave the default in its place
+        with pytest.raises(WeightsError, match=r"decoder config: unknown key\(s\) input_heigth; allowed: format, "):
+            DecoderConfig.from_json(doc)
+
     def test_crop_geometry_defaults_to_the_datasets_at_the_input_size(self):
         assert DecoderConfig().crop_geometry == DEFAULT_GEOMETRY
         assert DecoderConfig(input_height=64, input_width=24).crop_geometry == replace(DEFAULT_GEOMETRY, height=64,

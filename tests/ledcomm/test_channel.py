@@ -173,6 +173,21 @@ class TestFile:
         with pytest.raises(ConfigError, match="axes.distance_m.outcomes"):
             ChannelModel.from_json(data)
 
+    @pytest.mark.parametrize("where, message", [
+        ((), r"channel model: unknown key\(s\) extra; allowed: format, version, "),
+        (("nominal",), r"channel model nominal: unknown key\(s\) extra; allowed: conditions, detect, outcomes"),
+        (("nominal", "conditions"), r"nominal.conditions: unknown key\(s\) extra; allowed: distance_m, "),
+        (("axes", "distance_m"), r"channel model axes.distance_m: unknown key\(s\) extra; allowed: edges, "),
+    ])
+    def test_unknown_keys_are_named(self, where, message):
+        data = default_model().to_json()
+        part = data
+        for key in where:
+            part = part[key]
+        part["extra"] = 1
+        with pytest.raises(ConfigError, match=message):
+            ChannelModel.from_json(data)
+
     def test_unknown_axis(self):
         data = default_model().to_json()
         data["axes"]["humidity"] = data["axes"]["distance_m"]

@@ -147,6 +147,8 @@ class TestCurve:
         ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1], "bearing_edges_deg": [0, 30]}',
          "missing field 'p_spot'"),
         ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1], "bearing_edges_deg": [0, 30],'
+         ' "p_spot": [[1.0]], "persistance": 0.5}', r"rat sightings: unknown key\(s\) persistance; allowed: format, "),
+        ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1], "bearing_edges_deg": [0, 30],'
          ' "p_spot": [["x"]]}', "malformed"),
         ('{"format": "swarm.rat_sightings", "version": 1, "edges_m": [0, 1], "bearing_edges_deg": [0, 30],'
          ' "p_spot": [[1.0]], "in_view": [[1]], "spotted": [[2]]}', "spotted <= in_view"),
