@@ -43,6 +43,10 @@ if TYPE_CHECKING:
     from sim_render.config import RenderConfig
 
 SHARD_SIZE = 16
+
+DISK_BYTES_PER_PIXEL = 2.0
+"""Disk a rendered sample takes per pixel of its frame: the PNG, its tower crops and labels (about 156 KB at
+320×240, measured on the nominal and hard presets). A render that would not fit on its disk is refused."""
 """Default samples per shard: the unit of parallel work and of resumption."""
 
 
@@ -244,6 +248,24 @@ def _lock(layout: DatasetLayout):
     return handle
 
 
+def _check_space(root: Path, spec: DatasetSpec) -> None:
+    """Refuse a dataset that would not fit on the disk of `root` (`DISK_BYTES_PER_PIXEL`). The files already in
+    `root` count as room: a dataset there is finished, resumed or replaced (else refused later).
+
+    Raises:
+        DatasetError: the estimate exceeds the free space, both named.
+    """
+    camera = spec.config.camera
+    need = spec.n_images * camera.width * camera.height * DISK_BYTES_PER_PIXEL
+    free = shutil.disk_usage(next(p for p in (root, *root.parents) if p.exists())).free
+    if need > free and root.is_dir():  # only then the walk through the folder
+        free += sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+    if need > free:
+        raise DatasetError(f"{root}: {spec.n_images} images at {camera.width}x{camera.height} need about "
+                           f"{need / 1e9:,.1f} GB, {free / 1e9:,.1f} GB is free there (render fewer --images, or "
+                           "make room)")
+
+
 def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
     """Decide what to do with the folder; returns `"fresh"`, `"resume"` or `"complete"`.
 
@@ -418,12 +440,14 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
     Raises:
         ConfigError: bad `workers`.
         DatasetError: the folder holds another dataset (without `overwrite`), is corrupt or
-            not writable. Raised before anything is rendered or deleted.
+            not writable, or the dataset would not fit on its disk. Raised before anything is
+            rendered or deleted.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers: must be an integer >= 1, got {workers!r}")
     if isinstance(shard_size, bool) or not isinstance(shard_size, int) or shard_size < 1:
         raise ConfigError(f"shard_size: must be an integer >= 1, got {shard_size!r}")
+    _check_space(Path(out), spec)
     started = time.monotonic()
     started_utc = datetime.now(UTC).isoformat(timespec="seconds")
     layout = DatasetLayout(Path(out))

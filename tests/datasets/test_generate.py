@@ -3,6 +3,7 @@ SIGKILL, refusal of foreign folders, and errors before anything is rendered."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from datasets.generate import DatasetSpec, generate
+from datasets.generate import DISK_BYTES_PER_PIXEL, DatasetSpec, generate
 from datasets.layout import DatasetLayout
 from datasets.manifest import load_manifest, verify_dataset
 from ledcomm.errors import ConfigError, DatasetError
@@ -183,6 +184,22 @@ class TestGenerate:
         with pytest.raises(DatasetError, match="cannot write the output folder"):
             generate(make_spec(n_images=2), tmp_path / "file" / "ds")
 
+    def test_a_dataset_its_disk_cannot_hold_is_refused_and_nothing_is_touched(self, make_spec, dataset, tmp_path):
+        n = 2 * int(shutil.disk_usage(tmp_path).free / (160 * 120 * DISK_BYTES_PER_PIXEL)) + 100
+        gb = r"[0-9,]+\.[0-9] GB"
+        with pytest.raises(DatasetError, match=rf"{n} images at 160x120 need about {gb}, {gb} is free there "
+                                               r"\(render fewer --images"):
+            generate(make_spec(n_images=n), tmp_path / "ds")
+        assert not (tmp_path / "ds").exists()
+        before = tree(dataset)
+        with pytest.raises(DatasetError, match="GB is free there"):  # the dataset it would replace stays
+            generate(make_spec(n_images=n), dataset, overwrite=True)
+        assert tree(dataset) == before
+
+    def test_the_disk_estimate_is_near_what_a_render_takes(self, make_spec, dataset):
+        per_image = sum(len(b) for b in tree(dataset).values()) / make_spec().n_images
+        assert 0.5 < per_image / (160 * 120 * DISK_BYTES_PER_PIXEL) < 1.5
+
     @pytest.mark.parametrize("kwargs, text", [({"workers": 0}, "workers: must be an integer >= 1"),
                                               ({"shard_size": 0}, "shard_size: must be an integer >= 1")])
     def test_bad_arguments(self, make_spec, tmp_path, kwargs, text):
@@ -193,7 +210,7 @@ class TestGenerate:
 
 _CHILD = """
 import json, sys
-from datasets.generate import DatasetSpec, generate
+from datasets.generate import DISK_BYTES_PER_PIXEL, DatasetSpec, generate
 from sim_render.config import RenderConfig
 spec = json.loads(sys.argv[1])
 spec["config"] = RenderConfig.from_dict(spec["config"])
