@@ -244,6 +244,13 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
                         f"(default {MIN_ROW_CONFIDENCE}, as the perception pipeline; 0 keeps every row)")
 
 
+def add_detector_imgsz_argument(parser: argparse.ArgumentParser, who: str) -> None:
+    """`--detector-imgsz PX`, the camera detector's input size (`ledcomm run` and `ledcomm robot`)."""
+    parser.add_argument("--detector-imgsz", type=int, default=None, metavar="PX",
+                        help=f"{who}: the detector's input size, a multiple of 32 (default: the size its weights "
+                             "were trained at, 320 for the shipped ones); larger finds more small objects, slower")
+
+
 def add_mirror_filter_arguments(p: argparse.ArgumentParser, use: str, detector_flag: str) -> None:
     """`--mirror-filter PATH` / `--no-mirror-filter` (exclusive); `mirror_filter_choice` reads them.
 

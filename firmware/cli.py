@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from detectors.cli import add_mirror_filter_arguments
+from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments
 
 BACKENDS: dict[str, str] = {"sim": "swarm.robot_sim:run_robot"}
 """Backend name → "module:function"; the function takes the parsed arguments, returns a summary dict."""
@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", choices=("egoistic", "empathetic"), default="empathetic",
                         help="decision policy (default empathetic)")
     parser.add_argument("--detector", default=None, help="sim camera: YOLO weights (default: the shipped ones)")
+    add_detector_imgsz_argument(parser, "sim camera")
     add_mirror_filter_arguments(parser, "the sim camera reads them", "--detector")
     parser.add_argument("--decoder", default=None, help="sim camera: decoder name or weights (default: shipped cnn)")
 

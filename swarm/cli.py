@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from detectors.cli import add_mirror_filter_arguments
+from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments
 from ledcomm.atomic import output_path
 
 DEFAULT_MODE = "camera"
@@ -42,9 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rat_sightings.json for channel mode (default: the shipped one measured in camera mode "
                              "by make sightings)")
     parser.add_argument("--detector", default=None, help="YOLO weights for camera mode (default: the shipped ones)")
-    parser.add_argument("--detector-imgsz", type=int, default=None, metavar="PX",
-                        help="camera mode: the detector's input size, a multiple of 32 (default: the size its weights "
-                             "were trained at, 320 for the shipped ones); larger finds more small objects, slower")
+    add_detector_imgsz_argument(parser, "camera mode")
     add_mirror_filter_arguments(parser, "camera mode reads them", "--detector")
     parser.add_argument("--decoder", default=None, help="camera mode decoder: cnn, classical or a weights file")
     parser.add_argument("--render-workers", type=int, default=None,

@@ -74,6 +74,7 @@ def run_robot(args: argparse.Namespace) -> dict:
         duration_s=args.duration,
         stop_at_goal=False,
         detector=getattr(args, "detector", None),
+        detector_imgsz=getattr(args, "detector_imgsz", None),
         mirror_filter=mirror_filter_choice(args),
         decoder=getattr(args, "decoder", None),
         render_workers=0,  # the firmware's loop renders its one camera itself
@@ -114,6 +115,7 @@ def run_robot(args: argparse.Namespace) -> dict:
         "backend": "sim",
         "perception": mode,
         "mirror_filter": None if mirror is None else str(mirror.path),
+        "detector_imgsz": episode.perception.detector_imgsz if mode == "camera" else None,
         "sim_time_s": round(float(w.time_s), 3),
         "wall_time_s": round(wall, 3),
         "rats_neutralised": int((~w.rat_active).sum()),

@@ -159,6 +159,11 @@ def test_robot_command_runs_the_firmware_camera_loop(detector, capsys):
     assert robot_cli.run(parser.parse_args(argv)) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["perception"] == "camera" and sum(out["ticks_per_behaviour"].values()) == 4
+    assert out["detector_imgsz"] == (320 if detector is None else 64)  # the size the weights were trained at
+    assert robot_cli.run(parser.parse_args([*argv, "--detector-imgsz", "256"])) == 0
+    assert json.loads(capsys.readouterr().out)["detector_imgsz"] == 256
+    with pytest.raises(ConfigError, match=r"episode.detector_imgsz=300 must be a multiple of 32"):
+        robot_cli.run(parser.parse_args([*argv, "--detector-imgsz", "300"]))
 
 
 class _FailsEveryThirdFrame:
