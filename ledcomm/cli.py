@@ -94,6 +94,25 @@ def _load(command: Command, attr: str) -> Callable | None:
     return getattr(module, attr, None)
 
 
+DESCRIPTION = """\
+ledcomm: swarm robots that talk with light. Each robot shows its state on an LED tower
+(8 rows x 3 RGB LEDs); neighbours read it through a camera (a YOLO detector finds the
+tower, a CNN decodes the row colours) and a fuzzy empathy agent decides whether to keep
+its own task or help."""
+
+WORKFLOWS = """\
+workflows:
+  ledcomm run                                              the main job: both policies, 5 robots, camera mode
+  ledcomm run --mode channel --robots 10 --duration 600    a fast episode, perception from the channel model
+  ledcomm render --out data/mine --images 2000             a dataset: renders, labels, tower crops
+  ledcomm train-decoder --data data/mine --out runs/cnn.safetensors
+  ledcomm evaluate data/mine --weights runs/cnn.safetensors
+  ledcomm bench --out runs/bench --quick                   robustness sweeps, plots, a channel model
+  ledcomm encode --signal call_for_help --state a=0.5,n=1,c=1
+  ledcomm decode g,y,r,b,g,y,r,m                           (or a tower crop or camera image)
+
+Each command has --help, --seed and --json. User errors print one line and exit 2."""
+
 MAX_SEED = 2**63 - 1
 """Largest `--seed` (numpy takes any integer >= 0, torch's generator one that fits 64 bits)."""
 
@@ -111,7 +130,7 @@ def seed_value(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full `ledcomm` parser with every available subcommand."""
-    parser = _Parser(prog="ledcomm", description=__doc__.split("\n\n")[0],
+    parser = _Parser(prog="ledcomm", description=DESCRIPTION, epilog=WORKFLOWS,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for command in COMMANDS:

@@ -78,6 +78,19 @@ class TestErrors:
         proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "--help"], capture_output=True, text=True)
         assert proc.returncode == 0 and "encode" in proc.stdout and "decode" in proc.stdout
 
+    def test_the_workflows_of_the_help_are_commands_it_takes(self, capsys):
+        """Every example `ledcomm --help` shows parses, and the encode example shows the frame the decode one reads."""
+        from ledcomm.cli import WORKFLOWS, build_parser
+
+        lines = [line.split("  ")[1].split() for line in WORKFLOWS.splitlines() if line.startswith("  ledcomm ")]
+        assert {argv[1] for argv in lines} >= {"run", "render", "train-decoder", "evaluate", "bench", "encode"}
+        parser = build_parser()
+        for argv in lines:
+            parser.parse_args(argv[1:])  # exits 2 on an option the command does not have
+        encode = next(argv for argv in lines if argv[1] == "encode")
+        decode = next(argv for argv in lines if argv[1] == "decode")
+        assert run(capsys, *encode[1:])[1].splitlines()[0] == decode[2]
+
     def test_encode_help_lists_signals(self):
         proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "encode", "--help"], capture_output=True,
                               text=True)
