@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from detectors.cli import add_mirror_filter_arguments, mirror_filter_choice
+from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments, mirror_filter_choice
 from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError, LedcommError, document_fields, reject_unknown
 from ledcomm.yamlfile import load_json_mapping
@@ -397,7 +397,7 @@ class RatSightings:
 
 
 def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = None, decoder: str | None = None,
-            mirror_filter: str | None = "shipped", progress: bool = False,
+            mirror_filter: str | None = "shipped", detector_imgsz: int | None = None, progress: bool = False,
             resume: str | Path | None = None) -> RatSightings:
     """Run the default warehouse in `camera` mode on `seeds` and turn its rat sightings into a table.
 
@@ -409,12 +409,14 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
         duration_s: simulated seconds at most per episode (> 0).
         detector, decoder: camera mode's weights (None: the shipped ones).
         mirror_filter: the mirror-image filter behind the detector (`EpisodeConfig.mirror_filter`).
+        detector_imgsz: the detector's input size (None: the size its weights were trained at).
         progress: show a progress bar over the episodes.
         resume: a file that keeps each finished episode's counts (rewritten atomically after each
             one), so a killed run goes on where it stopped; the caller removes it when done.
 
     Raises:
-        ConfigError: no seeds, or a `resume` file from other settings (weights, duration), named.
+        ConfigError: no seeds, a bad `detector_imgsz`, or a `resume` file from other settings (weights, size,
+            duration), named.
     """
     from tqdm import tqdm
 
@@ -427,22 +429,24 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
         raise ConfigError("rat sightings: measure needs at least one seed")
     weights = Path(detector) if detector else DETECTOR_ONNX
     weights_sha = sha256_file(weights)
+    size = "" if detector_imgsz is None else f" at imgsz {detector_imgsz}"
     source = (f"camera mode, default warehouse, seeds {list(seeds)}, up to {duration_s:g} s each; "
-              f"detector {weights.name} sha256 {weights_sha[:12]}, mirror filter {mirror_filter or 'none'}, "
+              f"detector {weights.name}{size} sha256 {weights_sha[:12]}, mirror filter {mirror_filter or 'none'}, "
               f"decoder {decoder or 'shipped cnn'}")
     shipped_decoder = (CNN_WEIGHTS, CNN_ONNX) if decoder in (None, "cnn") else ()
     shipped_mirror = (MIRROR_WEIGHTS, MIRROR_ONNX) if mirror_filter == "shipped" else ()
-    settings = {"duration_s": duration_s, "detector": f"{weights.name} sha256 {weights_sha}",
+    settings = {"duration_s": duration_s, "detector": f"{weights.name}{size} sha256 {weights_sha}",
                 "decoder": _identity(decoder, shipped_decoder),
                 "mirror_filter": _identity(mirror_filter, shipped_mirror)}
+    configs = {seed: EpisodeConfig(mode="camera", policy="empathetic" if seed % 2 == 0 else "egoistic", seed=int(seed),
+                                   duration_s=duration_s, detector=detector, decoder=decoder,
+                                   mirror_filter=mirror_filter, detector_imgsz=detector_imgsz)
+               for seed in seeds}  # every setting checked before the first episode
     done = _finished_episodes(Path(resume), settings) if resume else {}
     for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
         if str(seed) in done:
             continue
-        policy = "empathetic" if seed % 2 == 0 else "egoistic"
-        cfg = EpisodeConfig(mode="camera", policy=policy, seed=int(seed), duration_s=duration_s,
-                            detector=detector, decoder=decoder, mirror_filter=mirror_filter)
-        done[str(seed)] = run_episode(cfg).metrics["rat_sightings"]
+        done[str(seed)] = run_episode(configs[seed]).metrics["rat_sightings"]
         if resume:
             atomic_write_text(resume, json.dumps({"format": PARTIAL_FORMAT, "settings": settings,
                                                   "episodes": done}) + "\n")
@@ -533,6 +537,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0,
                         help="simulated seconds per episode at most (default 60)")
     parser.add_argument("--detector", default=None, help="YOLO weights (default: the shipped ones)")
+    add_detector_imgsz_argument(parser, "the robots' cameras")
     add_mirror_filter_arguments(parser, "the robots read them", "--detector")
     parser.add_argument("--decoder", default=None, help="cnn, classical or a weights file (default: the shipped cnn)")
     args = parser.parse_args(argv)
@@ -540,7 +545,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.duration > 0:
             raise ConfigError(f"--duration {args.duration}: must be > 0")
         table = measure(args.seeds, args.duration, detector=args.detector, decoder=args.decoder,
-                        mirror_filter=mirror_filter_choice(args), progress=True, resume=resume_path(args.out))
+                        mirror_filter=mirror_filter_choice(args), detector_imgsz=args.detector_imgsz,
+                        progress=True, resume=resume_path(args.out))
         table.save(args.out)
     except LedcommError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -237,6 +237,9 @@ def test_measure_command_refuses_bad_arguments(tmp_path, capsys):
         main(["--out", str(tmp_path / "s.json"), "--mirror-filter", "m.onnx", "--no-mirror-filter"])
     assert main(["--out", str(tmp_path / "s.json"), "--seeds", "0", "--mirror-filter", str(tmp_path / "m.onnx")]) == 2
     assert "mirror filter weights" in capsys.readouterr().err and not (tmp_path / "s.json").exists()
+    assert main(["--out", str(tmp_path / "s.json"), "--seeds", "0", "--detector-imgsz", "300"]) == 2
+    assert "detector_imgsz=300 must be a multiple of 32" in capsys.readouterr().err
+    assert not (tmp_path / "s.json").exists()
 
 
 def test_channel_mode_loads_the_shipped_measured_table_by_default():
@@ -287,6 +290,14 @@ def test_a_killed_measurement_goes_on_from_its_last_episode(tmp_path, monkeypatc
         [episodes["0"], episodes["1"]]).to_json()
     with pytest.raises(ConfigError, match="other duration_s"):
         measure([0, 1], 2.0, resume=resume)
+    with pytest.raises(ConfigError, match="other detector"):  # counts of another input size are other counts
+        measure([0, 1], 1.0, detector_imgsz=256, resume=resume)
+    small = measure([0], 1.0, detector_imgsz=64)  # frames shrunk to 64 px: most rats in view go unseen
+    assert "yolo.onnx at imgsz 64" in small.source
+    def share(table: RatSightings) -> float:
+        return table.counts.spotted.sum() / table.counts.in_view.sum()
+
+    assert share(small) < share(first)
     resume.write_text('{"format": "something else"}')
     with pytest.raises(ConfigError, match="not a rat sightings resume file"):
         measure([0], 1.0, resume=resume)
