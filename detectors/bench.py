@@ -74,19 +74,22 @@ class DetectorSpec:
     Attributes:
         weights: detector weights (.pt / .onnx).
         mirror: mirror-image filter weights (.safetensors / .onnx), or None for the bare detector.
+        imgsz: the detector's input size; None: the size its weights were trained at.
     """
 
     weights: Path
     mirror: Path | None = None
+    imgsz: int | None = None
 
     def load(self):
         """The detector (a `detectors.mirror_filter.FilteredDetector` when a filter stands behind it)."""
         from detectors.shipped import load_default_detector
 
-        return load_default_detector(self.weights, mirror_filter=self.mirror)
+        return load_default_detector(self.weights, mirror_filter=self.mirror, imgsz=self.imgsz)
 
     def __str__(self) -> str:
-        return str(self.weights) if self.mirror is None else f"{self.weights} + mirror filter {self.mirror}"
+        size = "" if self.imgsz is None else f" at imgsz {self.imgsz}"
+        return f"{self.weights}{size}" + ("" if self.mirror is None else f" + mirror filter {self.mirror}")
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,7 @@ class BenchConfig:
         mirror_filter: the mirror-image filter behind the detector, as
             `detectors.shipped.load_default_detector` takes it (default "shipped": the shipped filter
             behind the shipped detector, as camera mode reads towers; none behind other weights).
+        detector_imgsz: the detector's input size; None: the size its weights were trained at.
         end_to_end: run the detector (False: decoders on true boxes only, no recall figures).
         factors: factor and grid names; None: all.
         samples: samples per point (>= 1); None: 8 with `quick`, 100 otherwise.
@@ -120,6 +124,7 @@ class BenchConfig:
     weights: dict[str, Path] = field(default_factory=dict)
     detector: Path | None = None
     mirror_filter: str | Path | None = "shipped"
+    detector_imgsz: int | None = None
     end_to_end: bool = True
     factors: tuple[str, ...] | None = None
     samples: int | None = None
@@ -159,6 +164,12 @@ class BenchConfig:
                 raise ConfigError(f"{name}: must be an integer >= {low}, got {value!r}")
         if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps) and self.fps > 0):
             raise ConfigError(f"fps: must be a number > 0, got {self.fps!r}")
+        if self.detector_imgsz is not None:
+            from detectors.detector import check_imgsz
+
+            if not self.end_to_end:
+                raise ConfigError("detector_imgsz: the bench runs no detector (end_to_end is off)")
+            check_imgsz(self.detector_imgsz)
 
     @property
     def decoder_names(self) -> tuple[str, ...]:
@@ -185,7 +196,7 @@ class BenchConfig:
             "weights": {k: str(v) for k, v in self.weights.items()},
             "detector": None if self.detector is None else str(self.detector),
             "mirror_filter": None if self.mirror_filter is None else str(self.mirror_filter),
-            "end_to_end": self.end_to_end,
+            "detector_imgsz": self.detector_imgsz, "end_to_end": self.end_to_end,
             "factors": list(self.factors), "samples": self.n_samples, "seed": self.seed,
             "channel_decoder": self.channel_name, "temporal": self.temporal, "fps": self.fps,
             "check_draws": self.check_draws,
@@ -221,7 +232,8 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
 
 
 def resolve_detector(config: BenchConfig) -> tuple[DetectorSpec | None, str]:
-    """The detector to use (None when `end_to_end` is off) and a hash of its weights and filter.
+    """The detector to use (None when `end_to_end` is off) and a key of its weights, input size (when one is
+    asked for) and filter.
 
     Raises:
         WeightsError: no detector weights (the message says how to bench without one), or bad ones.
@@ -240,11 +252,11 @@ def resolve_detector(config: BenchConfig) -> tuple[DetectorSpec | None, str]:
             mirror = MIRROR_WEIGHTS if path == DETECTOR_PT else MIRROR_ONNX  # the detector's runtime
     if mirror == SHIPPED:
         mirror = None
-    spec = DetectorSpec(Path(path), None if mirror is None else Path(mirror))
+    spec = DetectorSpec(Path(path), None if mirror is None else Path(mirror), config.detector_imgsz)
     if not spec.weights.is_file():
         raise WeightsError(f"detector weights {spec.weights} not found")
     spec.load()  # a missing or bad filter is named here, before any work
-    sha = sha256_file(spec.weights)
+    sha = sha256_file(spec.weights) + ("" if spec.imgsz is None else f"+imgsz:{spec.imgsz}")
     return spec, sha if spec.mirror is None else f"{sha}+mirror:{sha256_file(spec.mirror)}"
 
 

@@ -40,8 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="detector weights (.pt or .onnx; default: the shipped detector)")
     p.add_argument("--no-detector", action="store_true",
                    help="bench the decoders on true tower boxes only (no recall or end-to-end figures)")
-    from detectors.cli import add_mirror_filter_arguments
+    from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments
 
+    add_detector_imgsz_argument(p, "end to end")
     add_mirror_filter_arguments(p, "their towers are read", "--detector")
     p.add_argument("--factors", type=_names, default=None, metavar="A,B", help="factors and grids (default: all)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
@@ -67,10 +68,12 @@ def config_from_args(args: argparse.Namespace):
         raise ConfigError("--detector and --no-detector exclude each other")
     if args.no_detector and args.mirror_filter is not None:
         raise ConfigError("--mirror-filter and --no-detector exclude each other")
+    if args.no_detector and args.detector_imgsz is not None:
+        raise ConfigError("--detector-imgsz and --no-detector exclude each other")
     return BenchConfig(
         out=args.out, quick=args.quick, decoders=None if args.decoders is None else tuple(args.decoders),
         weights=weights, detector=args.detector, mirror_filter=mirror_filter_choice(args),
-        end_to_end=not args.no_detector,
+        detector_imgsz=args.detector_imgsz, end_to_end=not args.no_detector,
         factors=None if args.factors is None else tuple(args.factors), samples=args.samples, workers=args.workers,
         seed=args.seed, channel_decoder=args.channel_decoder, temporal=not args.no_temporal, fps=args.fps,
         progress=True,

@@ -232,6 +232,7 @@ def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoin
     source = (f"ledcomm bench ({'quick' if config.quick else 'full'}, {config.n_samples} samples/point, seed "
               f"{config.seed}); decoder {channel_name}{f' (weights sha256 {sha[:16]})' if sha else ''}"
               f"{f' behind the detector (sha256 {detector_sha[:16]})' if config.end_to_end else ''}"
+              f"{'' if config.detector_imgsz is None else f' at imgsz {config.detector_imgsz}'}"
               f"{_mirror_note(detector, detector_sha)}"
               f"{'' if config.end_to_end else ' on true boxes (no detector: P(detect)=1 in view)'}"
               f"; versions {generator_versions()}")
@@ -247,6 +248,7 @@ def write_outputs(config, entries: Sequence[SweepEntry], docs: Mapping[ScenePoin
         "decoders": [d.to_json() for d in decoders],
         "detector": {"weights": None if detector is None else str(detector.weights),
                      "mirror_filter": None if detector is None or detector.mirror is None else str(detector.mirror),
+                     "imgsz": None if detector is None else detector.imgsz,  # None: the size it was trained at
                      "sha256": detector_sha or None},
         "sweeps": sweeps,
         "channel": {"decoder": channel_name, "file": "channel.json", "check": check.to_json()},

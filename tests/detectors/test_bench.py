@@ -88,6 +88,8 @@ class TestConfig:
         ({"fps": 0.0}, ConfigError, "fps: must be a number > 0"),
         ({"weights": {"resnet": "x"}}, ConfigError, "weights: unknown decoder 'resnet'"),
         ({"decoders": ("classical",), "weights": {"vgg16": "x"}}, ConfigError, "weights given for vgg16"),
+        ({"detector_imgsz": 300}, ConfigError, "imgsz 300: must be a multiple of 32 in 32..1280"),
+        ({"detector_imgsz": 416, "end_to_end": False}, ConfigError, "the bench runs no detector"),
     ])
     def test_bad_config(self, tmp_path, kwargs, error, text):
         with pytest.raises(error) as err:
@@ -130,6 +132,9 @@ class TestConfig:
         assert own.mirror is None  # the shipped filter learned the shipped detector's boxes, not these
         named, _ = resolve_detector(BenchConfig(out=tmp_path, detector=tiny_detector[1], mirror_filter=MIRROR_ONNX))
         assert named.mirror == MIRROR_ONNX
+        larger, larger_sha = resolve_detector(BenchConfig(out=tmp_path, detector_imgsz=416))
+        assert larger.imgsz == 416 and larger.load().imgsz == 416  # the filter's detector runs at that size
+        assert larger_sha == f"{sha256_file(DETECTOR_PT)}+imgsz:416+mirror:{sha256_file(MIRROR_WEIGHTS)}"
 
     def test_missing_mirror_filter_before_any_work(self, tmp_path):
         out = tmp_path / "b"
@@ -284,6 +289,9 @@ class TestCli:
     def test_detector_flags_exclusive(self, tmp_path):
         with pytest.raises(ConfigError, match="exclude each other"):
             self._parse(["--out", str(tmp_path), "--detector", "y.pt", "--no-detector"])
+        with pytest.raises(ConfigError, match="--detector-imgsz and --no-detector exclude each other"):
+            self._parse(["--out", str(tmp_path), "--detector-imgsz", "416", "--no-detector"])
+        assert self._parse(["--out", str(tmp_path), "--detector-imgsz", "416"]).detector_imgsz == 416
 
     def test_mirror_filter_flags(self, tmp_path):
         out = ["--out", str(tmp_path)]
@@ -345,8 +353,9 @@ class TestEndToEnd:
 
         _, onnx = tiny_detector
         mirror = None if mirror is None else MIRROR_ONNX
+        imgsz = None if mirror is None else 96  # the second run also asks for an input size
         config = BenchConfig(out=tmp_path, quick=True, decoders=("classical",), detector=onnx, mirror_filter=mirror,
-                             factors=("reflection",), samples=2, progress=False)
+                             detector_imgsz=imgsz, factors=("reflection",), samples=2, progress=False)
         result = run_bench(config)
         points = result.results["sweeps"]["reflection"]["points"]
         fp = [p["metrics"]["end_to_end"]["reflection_false_positive_rate"] for p in points]
@@ -363,6 +372,7 @@ class TestEndToEnd:
         assert ("through the mirror-image filter" in model.source) == (mirror is not None)
         assert result.results["detector"]["mirror_filter"] == (None if mirror is None else str(MIRROR_ONNX))
         assert ("+mirror:" in result.results["detector"]["sha256"]) == (mirror is not None)
+        assert result.results["detector"]["imgsz"] == imgsz and ("at imgsz 96" in model.source) == (imgsz is not None)
 
 
 def test_a_folder_of_someone_elses_files_is_not_written_into(tmp_path):
