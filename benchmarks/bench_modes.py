@@ -57,9 +57,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
+    from ledcomm.errors import ConfigError
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
     from swarm.mode_gap import plot_gaps
+    from swarm.resume import EpisodeStore, code_identity, resume_path
 
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
     out = Path(args.out)
@@ -83,24 +85,35 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"--reuse: {out} has no episodes of {sorted(set(args.reuse) - {m['mode'] for m in runs})}")
         jobs = [(m, seed, policy) for m in modes if m[0] not in args.reuse
                 for seed in range(args.seeds) for policy in args.policies]
+        try:  # a resume file of other settings is named, not mixed in
+            store = EpisodeStore(resume_path(out), {**settings, "code": code_identity()}, what="bench_modes")
+        except ConfigError as err:
+            parser.error(str(err))
+        resumed = store.resumed([f"{m[0]}/{seed}/{policy}" for m, seed, policy in jobs])
         t0 = time.perf_counter()
         for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
+            key = f"{label}/{seed}/{policy}"
+            if store.get(key) is not None:
+                runs.append(store.get(key))
+                continue
             cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode,
                                  seed=seed, duration_s=args.duration)
             cfg = replace(cfg, world=replace(cfg.world, **world))
-            runs.append(run_episode(cfg).metrics | {"mode": label})
+            runs.append(store.put(key, run_episode(cfg).metrics | {"mode": label}))
         order = {label: k for k, (label, _, _) in enumerate(modes)}
         runs.sort(key=lambda m: order[m["mode"]])
         result = report(runs, args.modes[0], [label for label, _, _ in modes[1:]])
         result |= {"command": command, "wall_s": round(time.perf_counter() - t0, 1),
                    "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                "platform": platform.platform()},
-                   "settings": settings}
+                   "settings": settings, "resumed_episodes": resumed}
     from ledcomm.atomic import atomic_write_text
     from swarm.report import study_json
 
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out, study_json({"benchmark": "bench_modes", **result}))
+    if not args.report_only:
+        store.close()
     plot_gaps(result["runs"], args.plot, modes=[m for m in args.modes[1:] if m in result["gaps"]], base=result["base"])
     print(f"wrote {out} and {args.plot}")
     return 0

@@ -68,11 +68,19 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from ledcomm.atomic import atomic_write_bytes, check_output_file
+    from ledcomm.errors import ConfigError
+    from swarm.resume import EpisodeStore, code_identity, resume_path
 
     check_output_file(args.out, "--out", (".json",))
     jobs = [(name, mode, seed) for mode in args.modes for name in args.scenarios
             for seed in range(args.camera_seeds if mode == "camera" else args.seeds)]
-    runs = [run_story(name, mode, seed, args.render_workers)
+    try:  # a resume file of other settings is named, not mixed in
+        store = EpisodeStore(resume_path(args.out), {"code": code_identity()}, what="bench_scenarios")
+    except ConfigError as err:
+        p.error(str(err))
+    resumed = store.resumed([f"{name}/{mode}/{seed}" for name, mode, seed in jobs])
+    runs = [store.get(f"{name}/{mode}/{seed}") or store.put(f"{name}/{mode}/{seed}",
+                                                            run_story(name, mode, seed, args.render_workers))
             for name, mode, seed in tqdm(jobs, desc="scenarios", unit="episode", file=sys.stderr)]
     rows = summarise(runs)
     print(f"{'scenario':26s} {'mode':8s} {'story held':>11s} {'goal':>6s}  first event missing (runs)")
@@ -82,8 +90,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['goals']:>3d}/{r['runs']:<2d}  {missing}")
     doc = {"benchmark": "bench_scenarios",
            "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
-           "rows": rows, "runs": runs}
+           "rows": rows, "runs": runs, "resumed_episodes": resumed}
     atomic_write_bytes(args.out, (json.dumps(doc, indent=2) + "\n").encode())
+    store.close()
     print(f"wrote {args.out}")
     return 0
 

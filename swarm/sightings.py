@@ -66,6 +66,7 @@ from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_argumen
 from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError, LedcommError, document_fields, reject_unknown
 from ledcomm.yamlfile import load_json_mapping
+from swarm.resume import EpisodeStore, resume_path
 
 FORMAT, VERSION = "swarm.rat_sightings", 1
 
@@ -442,15 +443,15 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
                                    duration_s=duration_s, detector=detector, decoder=decoder,
                                    mirror_filter=mirror_filter, detector_imgsz=detector_imgsz)
                for seed in seeds}  # every setting checked before the first episode
-    done = _finished_episodes(Path(resume), settings) if resume else {}
+    store = EpisodeStore(resume, settings, fmt=PARTIAL_FORMAT, what="rat sightings") if resume else None
+    done = {}
     for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
-        if str(seed) in done:
-            continue
-        done[str(seed)] = run_episode(configs[seed]).metrics["rat_sightings"]
-        if resume:
-            atomic_write_text(resume, json.dumps({"format": PARTIAL_FORMAT, "settings": settings,
-                                                  "episodes": done}) + "\n")
-    return RatSightings.from_counts(SightingCounts.total([done[str(seed)] for seed in seeds]), source)
+        done[seed] = store.get(str(seed)) if store is not None else None
+        if done[seed] is None:
+            done[seed] = run_episode(configs[seed]).metrics["rat_sightings"]
+            if store is not None:
+                store.put(str(seed), done[seed])
+    return RatSightings.from_counts(SightingCounts.total([done[seed] for seed in seeds]), source)
 
 
 PARTIAL_FORMAT = "swarm.rat_sightings.episodes"
@@ -466,24 +467,6 @@ def _identity(weights: str | Path | None, files: Sequence[Path] = ()) -> str:
         return f"{Path(weights).name} sha256 {sha256_file(Path(weights))}"
     shas = [f"{f.name} sha256 {sha256_file(f)}" for f in files if f.is_file()]
     return " ".join([str(weights), *shas])
-
-
-def _finished_episodes(path: Path, settings: dict) -> dict[str, dict]:
-    """The episodes a resume file holds (none when there is no file).
-
-    Raises:
-        ConfigError: the file is not a resume file, or was made with other settings (named).
-    """
-    if not path.exists():
-        return {}
-    doc = load_json_mapping(path, "rat sightings resume file")
-    if doc.get("format") != PARTIAL_FORMAT or not isinstance(doc.get("episodes"), dict):
-        raise ConfigError(f"{path}: not a rat sightings resume file; remove it to start afresh")
-    differ = [k for k in settings if doc.get("settings", {}).get(k) != settings[k]]
-    if differ:
-        raise ConfigError(f"{path} holds episodes measured with other {', '.join(differ)}; remove it or run with "
-                          f"the same settings")
-    return doc["episodes"]
 
 
 def sightings_table(table: RatSightings) -> str:
@@ -513,11 +496,6 @@ def _seeds(text: str) -> list[int]:
         return [int(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"seeds {text!r}: expected FIRST-LAST or a comma list") from None
-
-
-def resume_path(out: Path) -> Path:
-    """Where the command keeps its finished episodes until it has written `out`: `.NAME.episodes.json` beside it."""
-    return Path(out).with_name(f".{Path(out).name}.episodes.json")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

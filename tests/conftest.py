@@ -45,3 +45,31 @@ def file_size_limit():
             resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
 
     return limit
+
+
+class Killed(BaseException):
+    """What `kill_after` raises in place of a run's next episode: the process was killed there."""
+
+
+@pytest.fixture
+def kill_after(monkeypatch):
+    """`ran = kill_after(n)`: from now `swarm.episode.run_episode` runs `n` episodes, then raises
+    `kill_after.Killed` (None: it never does); `ran` lists the configs of the episodes it ran."""
+    import swarm.episode
+
+    real = swarm.episode.run_episode
+
+    def arm(n: int | None) -> list:
+        ran = []
+
+        def run_episode(config, **kwargs):
+            if n is not None and len(ran) >= n:
+                raise Killed
+            ran.append(config)
+            return real(config, **kwargs)
+
+        monkeypatch.setattr(swarm.episode, "run_episode", run_episode)
+        return ran
+
+    arm.Killed = Killed
+    return arm

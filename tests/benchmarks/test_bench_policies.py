@@ -4,6 +4,10 @@ import json
 
 import pytest
 
+from swarm.resume import resume_path
+
+TIMING = ("wall_time_s", "real_time_factor", "time_share")
+
 
 def test_runs_both_policies_on_the_same_seeds_and_pairs_them(tmp_path, capsys, benchmark_script):
     bench = benchmark_script("bench_policies")
@@ -51,3 +55,23 @@ def test_first_seed_and_keep_chase(tmp_path, benchmark_script):
     assert doc["settings"]["first_seed"] == 5 and doc["settings"]["keep_chase"] is True
     with pytest.raises(SystemExit):
         bench.main(["--seeds", "2", "--first-seed", "-1", "--out", str(out)])
+
+
+def test_a_killed_run_goes_on_from_its_last_episode(tmp_path, benchmark_script, kill_after):
+    bench = benchmark_script("bench_policies")
+    argv = ["--seeds", "2", "--robots", "2", "--mode", "oracle", "--duration", "20", "--plot", str(tmp_path / "p.png")]
+    whole, out = tmp_path / "whole.json", tmp_path / "p.json"
+    assert bench.main([*argv, "--out", str(whole)]) == 0
+    kill_after(3)
+    with pytest.raises(kill_after.Killed):
+        bench.main([*argv, "--out", str(out)])
+    assert not out.exists() and len(json.loads(resume_path(out).read_text())["episodes"]) == 3
+    with pytest.raises(SystemExit):  # other settings: the file is named, not mixed in
+        bench.main([*argv[:-2], "--duration", "25", "--out", str(out)])
+    ran = kill_after(None)
+    assert bench.main([*argv, "--out", str(out)]) == 0
+    assert len(ran) == 1 and not resume_path(out).exists()
+    a, b = json.loads(whole.read_text()), json.loads(out.read_text())
+    assert (a["resumed_episodes"], b["resumed_episodes"]) == (0, 3) and a["summary"] == b["summary"]
+    assert [{k: v for k, v in r.items() if k not in TIMING} for r in a["runs"]] == [
+        {k: v for k, v in r.items() if k not in TIMING} for r in b["runs"]]

@@ -2,6 +2,9 @@
 
 import json
 
+import pytest
+
+from swarm.resume import resume_path
 from swarm.scenarios import check_events, first_missing, scenario
 
 
@@ -35,3 +38,18 @@ def test_first_missing_is_the_event_check_events_names():
     assert not ok and first_missing(events, sc.expected) == sc.expected[0]
     assert f"expected '{sc.expected[0]}'" in message
     assert first_missing([], []) is None
+
+
+def test_a_killed_run_goes_on_from_its_last_episode(tmp_path, benchmark_script, kill_after):
+    bench = benchmark_script("bench_scenarios")
+    argv = ["--scenarios", "solitary_pursuit", "--modes", "oracle", "channel", "--seeds", "2"]
+    whole, out = tmp_path / "whole.json", tmp_path / "s.json"
+    assert bench.main([*argv, "--out", str(whole)]) == 0
+    kill_after(3)
+    with pytest.raises(kill_after.Killed):
+        bench.main([*argv, "--out", str(out)])
+    ran = kill_after(None)
+    assert bench.main([*argv, "--out", str(out)]) == 0
+    assert [(c.mode, c.seed) for c in ran] == [("channel", 1)] and not resume_path(out).exists()
+    a, b = json.loads(whole.read_text()), json.loads(out.read_text())
+    assert (a["rows"], a["runs"], b["resumed_episodes"]) == (b["rows"], b["runs"], 3)
