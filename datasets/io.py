@@ -122,7 +122,10 @@ def read_png(path: Path) -> np.ndarray:
     import cv2
 
     data = np.fromfile(str(path), dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    try:
+        image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    except cv2.error:  # OpenCV refuses a header that declares more pixels than it decodes (a decompression bomb)
+        raise OSError(f"{path}: not a readable image (its header declares more pixels than OpenCV reads)") from None
     if image is None:
         raise OSError(f"{path}: not a readable image")
     return image[:, :, ::-1].copy()

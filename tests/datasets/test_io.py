@@ -81,6 +81,21 @@ class TestPng:
         with pytest.raises(OSError, match="not a readable image"):
             read_png(tmp_path / "bad.png")
 
+    def test_a_header_that_declares_too_many_pixels_is_unreadable(self, tmp_path):
+        """A 100000 x 100000 PNG of a few bytes (a decompression bomb): refused like any unreadable image."""
+        import struct
+        import zlib
+
+        def chunk(kind: bytes, data: bytes) -> bytes:
+            return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+        header = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0)
+        bomb = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(
+            b"IEND", b"")
+        (tmp_path / "bomb.png").write_bytes(bomb)
+        with pytest.raises(OSError, match="bomb.png: not a readable image"):
+            read_png(tmp_path / "bomb.png")
+
 
 class TestJson:
     def test_to_jsonable(self):
