@@ -13,6 +13,7 @@ import argparse
 import errno
 import importlib
 import json
+import os
 import re
 import sys
 import traceback
@@ -24,6 +25,8 @@ from ledcomm.errors import LedcommError, StateError
 from ledcomm.message import STATE_PARAMS, SignalType
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+EXIT_SIGPIPE = 141
+"""What a shell shows for a process a SIGPIPE ended (128 + 13): stdout's reader had gone."""
 
 PATH_ERRNOS = frozenset({errno.ENAMETOOLONG, errno.ELOOP})
 """OS errors that say a path the user named cannot name a file at all (a user error, wherever it is met)."""
@@ -162,6 +165,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ledcomm {command.name}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`ledcomm ... | head`): stop quietly, as a SIGPIPE would
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush at exit has nowhere to fail now
+        return EXIT_SIGPIPE
     except Exception as err:  # a failure inside: say so, keep the traceback for the report
         if isinstance(err, OSError) and err.errno in PATH_ERRNOS:  # no file can have the name the user gave
             print(f"ledcomm {command.name}: error: {err.strerror}: {err.filename}", file=sys.stderr)

@@ -74,6 +74,14 @@ class TestErrors:
         assert proc.returncode == 2
         assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
+    def test_a_reader_that_goes_away_ends_it_quietly(self):
+        """`ledcomm encode ... | head -c 1`: no traceback, the exit status a SIGPIPE gives."""
+        proc = subprocess.Popen([sys.executable, "-m", "ledcomm.cli", "encode", "--signal", "patrolling"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        proc.stdout.close()  # before the command writes: its first line meets a closed pipe
+        err = proc.stderr.read().decode()
+        assert proc.wait() == 141 and err == ""
+
     def test_help_lists_commands(self):
         proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "--help"], capture_output=True, text=True)
         assert proc.returncode == 0 and "encode" in proc.stdout and "decode" in proc.stdout
