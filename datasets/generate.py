@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from datasets.io import AtomicTextFile, atomic_write_json, atomic_write_text, dump_json_line, remove_temp_files
-from datasets.layout import DATASET_ENTRIES, SPLITS, DatasetLayout, index_digits
+from datasets.layout import DATASET_ENTRIES, LOCK_NAME, SPLITS, DatasetLayout, index_digits
 from datasets.manifest import FORMAT_VERSION, CardBuilder, load_manifest, verify_dataset
 from datasets.seeds import sample_seed, split_of
 from datasets.yolo import data_yaml_text
@@ -257,7 +257,10 @@ def _check_space(root: Path, spec: DatasetSpec) -> None:
     """
     camera = spec.config.camera
     need = spec.n_images * camera.width * camera.height * DISK_BYTES_PER_PIXEL
-    free = shutil.disk_usage(next(p for p in (root, *root.parents) if p.exists())).free
+    usage = shutil.disk_usage(next(p for p in (root, *root.parents) if p.exists()))
+    if usage.total == 0:  # no disk (/proc): nothing can be written there, which `_lock` says
+        return
+    free = usage.free
     if need > free and root.is_dir():  # only then the walk through the folder
         free += sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
     if need > free:
@@ -305,6 +308,12 @@ def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
         if not overwrite:
             raise DatasetError(f"{root} holds dataset files but no dataset card{hint}")
         state = "overwrite"
+    else:
+        others = sorted(p.name for p in root.iterdir() if p.name != LOCK_NAME)
+        if others:  # someone else's folder (a run's, a checkout): a dataset is not mixed in among its files
+            listed = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+            raise DatasetError(f"{root} holds other files ({listed}) and no dataset; render into a new or empty "
+                               "folder")
 
     if not os.access(root, os.W_OK | os.X_OK):
         raise DatasetError(f"{root}: output folder is not writable")

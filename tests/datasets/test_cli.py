@@ -84,6 +84,7 @@ class TestRender:
         (["--out", "{tmp}/ds", "--images", "2", "--preset", "{tmp}/negative.yaml"], "sensor.blur_px: range [-1.0"),
         (["--out", "{tmp}/file/ds", "--images", "2"], "cannot write the output folder"),
         (["--out", "{tmp}/ds", "--images", "1000000000000"], "GB is free there (render fewer --images"),
+        (["--out", "/proc/ds", "--images", "2"], "/proc/ds: cannot write the output folder"),
         (["--preview", "{tmp}/sheet.jpg"], "must end in .png"),
         (["--preview", "{tmp}/file/sheet.png"], "is a file, not a folder"),
         (["--preview", "{tmp}/file"], "must end in .png"),

@@ -165,6 +165,21 @@ class TestGenerate:
         with pytest.raises(DatasetError, match="holds dataset files but no dataset card"):
             generate(make_spec(n_images=2), tmp_path / "ds")
 
+    @pytest.mark.parametrize("overwrite", [False, True])
+    def test_a_folder_of_other_files_is_not_rendered_into(self, make_spec, tmp_path, overwrite):
+        run = tmp_path / "run"
+        run.mkdir()
+        for name in ("metrics.json", "events.jsonl", "trajectories.png", "episode.mp4"):
+            (run / name).write_text(name)
+        with pytest.raises(DatasetError, match=r"run holds other files \(episode.mp4, events.jsonl, metrics.json, "
+                                               r"\.\.\.\) and no dataset; render into a new or empty folder"):
+            generate(make_spec(n_images=2), run, overwrite=overwrite)
+        assert sorted(p.name for p in run.iterdir()) == [".ledcomm-lock", "episode.mp4", "events.jsonl",
+                                                         "metrics.json", "trajectories.png"]
+        empty = tmp_path / "empty"
+        empty.mkdir()
+        assert generate(make_spec(n_images=2), empty).rendered == 2  # an empty folder is a new one
+
     def test_one_writer_at_a_time(self, make_spec, tmp_path):
         import fcntl
 
