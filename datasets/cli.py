@@ -59,6 +59,9 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.seed < 0:
         raise ConfigError(f"--seed: must be >= 0 for a dataset, got {args.seed}")
     if args.preview is not None:
+        if args.out is not None and args.preview.expanduser().resolve().is_relative_to(args.out.expanduser().resolve()):
+            raise ConfigError(f"--preview {args.preview}: inside the dataset folder --out {args.out}, where it could "
+                              "replace a dataset file; write the sheet elsewhere")
         check_output_file(args.preview.expanduser(), "--preview (the contact sheet)", (".png",))
 
 

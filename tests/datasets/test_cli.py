@@ -89,6 +89,9 @@ class TestRender:
         (["--preview", "{tmp}/file/sheet.png"], "is a file, not a folder"),
         (["--preview", "{tmp}/file"], "must end in .png"),
         (["--preview", "/proc/sheet.png"], "cannot be written"),
+        (["--out", "{tmp}/ds", "--images", "2", "--preview", "{tmp}/ds/images/train/000000.png"],
+         "inside the dataset folder --out"),
+        (["--out", "{tmp}/ds", "--images", "2", "--preview", "{tmp}/ds/../ds/sheet.png"], "inside the dataset folder"),
     ])
     def test_user_errors_exit_2_before_rendering(self, capsys, tmp_path, argv, message):
         (tmp_path / "file").write_text("x")
