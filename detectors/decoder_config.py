@@ -11,7 +11,7 @@ from pathlib import Path
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.safetensors_io import config_inside
-from ledcomm.errors import ConfigError, WeightsError, reject_unknown
+from ledcomm.errors import ConfigError, WeightsError, in_file, reject_unknown
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
 
@@ -126,7 +126,8 @@ def read_config(weights: Path) -> DecoderConfig:
         raise WeightsError(f"decoder weights {weights} " + ("is a folder" if weights.is_dir() else "not found"))
     inside = config_inside(weights, "decoder weights")
     if inside is not None:
-        return DecoderConfig.from_json(inside)
+        with in_file(weights):
+            return DecoderConfig.from_json(inside)
     path = config_path(weights)
     if not path.is_file():
         raise WeightsError(f"decoder config {path} not found (it must sit beside {Path(weights).name})")
@@ -134,4 +135,5 @@ def read_config(weights: Path) -> DecoderConfig:
         data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise WeightsError(f"decoder config {path} is not valid JSON: {err}") from None
-    return DecoderConfig.from_json(data)
+    with in_file(path):
+        return DecoderConfig.from_json(data)

@@ -59,7 +59,7 @@ import numpy as np
 
 from ledcomm.atomic import atomic_write_text
 from ledcomm.codec import N_USED_CODES, symbols_to_codes
-from ledcomm.errors import ConfigError, document_fields, reject_unknown
+from ledcomm.errors import ConfigError, document_fields, in_file, reject_unknown
 from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
 from ledcomm.yamlfile import load_json_mapping
@@ -527,7 +527,8 @@ class ChannelModel:
             ConfigError: the file is missing, not JSON, or not a valid model.
         """
         data = load_json_mapping(path, "channel model")
-        return cls.from_json(data)
+        with in_file(path):
+            return cls.from_json(data)
 
     def save(self, path: str | Path) -> Path:
         """Write the model atomically (temp file in the same folder, then `os.replace`)."""

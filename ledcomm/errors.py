@@ -57,6 +57,18 @@ def document_fields(what: str) -> Iterator[None]:
         raise ConfigError(f"{what}: malformed value ({err})") from None
 
 
+@contextmanager
+def in_file(path) -> Iterator[None]:
+    """Name the file in front of an error met while building something from its contents (a config, a
+    weights file's config): `{path}: {error}`, the error's type kept; an error that names it already passes."""
+    try:
+        yield
+    except LedcommError as err:
+        if str(path) in str(err):
+            raise
+        raise type(err)(f"{path}: {err}") from None
+
+
 def reject_unknown(keys: Iterable, allowed: Iterable[str], what: str, error: type[LedcommError] = ConfigError) -> None:
     """Refuse a mapping's keys that are not among `allowed`: a typo in an optional key must not pass as its default.
 

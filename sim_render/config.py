@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ledcomm.errors import ConfigError, reject_unknown
+from ledcomm.errors import ConfigError, in_file, reject_unknown
 from ledcomm.values import is_number
 from ledcomm.yamlfile import load_yaml_mapping
 
@@ -559,12 +559,14 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
     if not path.is_file():
         raise ConfigError(f"render preset file {path} " + ("is a folder" if path.is_dir() else "not found"))
     data = load_yaml_mapping(path, "render config")
-    base = None
-    if "preset" in data:
-        if not isinstance(data["preset"], str) or data["preset"] not in PRESETS:
-            raise ConfigError(f"preset: unknown render preset {data['preset']!r}; allowed: {', '.join(preset_names())}")
-        base = PRESETS[data["preset"]]
-    return RenderConfig.from_dict(data, base=base)
+    with in_file(path):
+        base = None
+        if "preset" in data:
+            if not isinstance(data["preset"], str) or data["preset"] not in PRESETS:
+                raise ConfigError(f"preset: unknown render preset {data['preset']!r}; allowed: "
+                                  f"{', '.join(preset_names())}")
+            base = PRESETS[data["preset"]]
+        return RenderConfig.from_dict(data, base=base)
 
 
 def _load_presets() -> dict[str, RenderConfig]:

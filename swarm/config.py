@@ -543,7 +543,9 @@ def read_episode_config(path) -> tuple[EpisodeConfig, frozenset[str]]:
     Raises:
         ConfigError: as `load_episode_config`.
     """
+    from ledcomm.errors import in_file
     from ledcomm.yamlfile import load_yaml_mapping
 
     data = load_yaml_mapping(path, "episode config", empty_ok=True)
-    return episode_from_dict(data), frozenset(data)
+    with in_file(path):
+        return episode_from_dict(data), frozenset(data)

@@ -64,7 +64,7 @@ import numpy as np
 
 from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments, mirror_filter_choice
 from ledcomm.atomic import atomic_write_text
-from ledcomm.errors import ConfigError, LedcommError, document_fields, reject_unknown
+from ledcomm.errors import ConfigError, LedcommError, document_fields, in_file, reject_unknown
 from ledcomm.yamlfile import load_json_mapping
 from swarm.resume import EpisodeStore, resume_path
 
@@ -390,7 +390,9 @@ class RatSightings:
         Raises:
             ConfigError: the file is missing, not JSON, or not a valid table.
         """
-        return cls.from_json(load_json_mapping(path, "rat sightings"))
+        data = load_json_mapping(path, "rat sightings")
+        with in_file(path):
+            return cls.from_json(data)
 
     def save(self, path: str | Path) -> Path:
         """Write the table atomically (temp file in the same folder, then `os.replace`)."""

@@ -157,6 +157,12 @@ class TestSafetensors:
         with pytest.raises(WeightsError, match="truncated or not safetensors"):
             load_network(bad)
 
+    def test_weights_of_something_else_are_named(self, tmp_path):
+        (tmp_path / "m.onnx").write_bytes(b"onnx")
+        (tmp_path / "m.json").write_text(json.dumps({"format": "ledcomm-mirror-filter", "format_version": 1}))
+        with pytest.raises(WeightsError, match=r"m.json: not a ledcomm LED decoder config"):
+            read_config(tmp_path / "m.onnx")
+
     def test_foreign_file(self, tmp_path):
         bad = tmp_path / "x.safetensors"
         bad.write_bytes(b"PK\x03\x04 this is a zip, not safetensors")

@@ -156,6 +156,12 @@ class TestFile:
         with pytest.raises(ConfigError, match="not JSON"):
             ChannelModel.load(p)
 
+    def test_a_bad_file_is_named(self, tmp_path):
+        path = tmp_path / "c.json"
+        path.write_text(json.dumps(default_model().to_json() | {"version": 99}))
+        with pytest.raises(ConfigError, match=r"c.json: channel model: version 99 unsupported"):
+            ChannelModel.load(path)
+
     def test_wrong_version(self):
         data = default_model().to_json() | {"version": 99}
         with pytest.raises(ConfigError, match="version 99 unsupported"):

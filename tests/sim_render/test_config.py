@@ -32,6 +32,11 @@ class TestPresets:
         with pytest.raises(ConfigError, match=r"render preset file .*d.yaml is a folder"):
             load_config(str(tmp_path / "d.yaml"))
 
+    def test_a_bad_value_in_a_preset_file_is_named_with_the_file(self, tmp_path) -> None:
+        (tmp_path / "p.yaml").write_text("preset: nominal\nsensor: {blurr: 1}\n")
+        with pytest.raises(ConfigError, match=r"p.yaml: sensor: unknown key\(s\) blurr"):
+            load_config(str(tmp_path / "p.yaml"))
+
 
 class TestRoundTrip:
     @pytest.mark.parametrize("name", ["nominal", "hard"])

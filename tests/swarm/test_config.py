@@ -160,8 +160,8 @@ class TestEpisodeConfig:
 
         path = tmp_path / "episode.yaml"
         path.write_text("runtime: {max_speed_mps: 3}\n")
-        with pytest.raises(ConfigError, match=r"runtime.max_speed_mps=3: .* from world.robot_speed_mps \(0.25\); set "
-                                              r"that instead"):
+        with pytest.raises(ConfigError, match=r"episode.yaml: runtime.max_speed_mps=3: .* from world.robot_speed_mps "
+                                              r"\(0.25\); set that instead"):  # the file is named first
             load_episode_config(path)
         path.write_text("world: {catch_m: 0.3}\nruntime: {catch_m: 0.3}\n")  # the same value is no conflict
         assert load_episode_config(path).runtime.catch_m == 0.3

@@ -158,8 +158,9 @@ class TestCurve:
     def test_bad_files_fail_with_a_named_reason(self, tmp_path, text, match):
         path = tmp_path / "rat_sightings.json"
         path.write_text(text)
-        with pytest.raises(ConfigError, match=match):
+        with pytest.raises(ConfigError, match=match) as err:
             RatSightings.load(path)
+        assert str(path) in str(err.value)  # the file is named
         with pytest.raises(ConfigError, match="cannot read"):
             RatSightings.load(tmp_path / "missing.json")
 
