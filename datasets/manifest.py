@@ -27,7 +27,7 @@ import numpy as np
 from datasets.io import sha256_file
 from datasets.layout import SPLITS, DatasetLayout
 from datasets.yolo import check_yolo_folder
-from ledcomm.errors import ConfigError, DatasetError
+from ledcomm.errors import ConfigError, DatasetError, require_folder
 from ledcomm.palette import N_DATA_SYMBOLS, NOT_VISIBLE, PALETTE
 from sim_render.classes import CLASS_NAMES
 
@@ -140,7 +140,7 @@ def load_manifest(root: Path) -> dict:
     Raises:
         DatasetError: missing, not JSON, or not a ledcomm dataset card.
     """
-    path = DatasetLayout(root).manifest
+    path = DatasetLayout(require_folder(root, "dataset folder")).manifest
     if not path.is_file():
         raise DatasetError(f"{path}: missing (no finished ledcomm dataset in {path.parent})")
     try:
@@ -222,8 +222,7 @@ def crop_geometry(root: Path):
     """
     from datasets.crops import CropGeometry
 
-    if not Path(root).is_dir():
-        raise DatasetError(f"dataset folder {root} not found")
+    require_folder(root, "dataset folder")
     data = load_manifest(root)
     recut = data.get("recropped")
     geometry = recut.get("crop_geometry") if isinstance(recut, dict) else data["spec"].get("crop_geometry")

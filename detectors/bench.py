@@ -31,7 +31,7 @@ from detectors.bench_metrics import row_string
 from detectors.bench_store import PointStore, identity_hash
 from detectors.bench_sweeps import NOMINAL, ScenePoint, SweepEntry, check_names, distinct_points, plan_sweeps
 from ledcomm.atomic import output_folder, refuse_others_files
-from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.errors import ConfigError, WeightsError, require_file
 
 BENCH_VERSION = 3
 """Bumped whenever `run_point`'s per-sample records change (invalidates stored points).
@@ -221,8 +221,8 @@ def resolve_decoders(config: BenchConfig) -> list[DecoderSpec]:
                 raise WeightsError(f"shipped cnn weights {CNN_WEIGHTS} not found: pass --weights cnn=PATH or "
                                    "bench other decoders (--decoders classical)")
             weights = CNN_WEIGHTS
-        if weights is not None and not Path(weights).is_file():
-            raise WeightsError(f"{name} weights {weights} not found")
+        if weights is not None:
+            require_file(weights, f"{name} weights")
         load_decoder(name, weights=weights)
         specs.append(DecoderSpec(name, None if weights is None else Path(weights),
                                  "" if weights is None else sha256_file(Path(weights))))
@@ -253,8 +253,7 @@ def resolve_detector(config: BenchConfig) -> tuple[DetectorSpec | None, str]:
     if mirror == SHIPPED:
         mirror = None
     spec = DetectorSpec(Path(path), None if mirror is None else Path(mirror), config.detector_imgsz)
-    if not spec.weights.is_file():
-        raise WeightsError(f"detector weights {spec.weights} not found")
+    require_file(spec.weights, "detector weights")
     spec.load()  # a missing or bad filter is named here, before any work
     sha = sha256_file(spec.weights) + ("" if spec.imgsz is None else f"+imgsz:{spec.imgsz}")
     return spec, sha if spec.mirror is None else f"{sha}+mirror:{sha256_file(spec.mirror)}"

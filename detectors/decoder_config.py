@@ -11,7 +11,7 @@ from pathlib import Path
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.safetensors_io import config_inside
-from ledcomm.errors import ConfigError, WeightsError, in_file, reject_unknown
+from ledcomm.errors import ConfigError, WeightsError, in_file, reject_unknown, require_file
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
 
@@ -121,9 +121,7 @@ def read_config(weights: Path) -> DecoderConfig:
     Raises:
         WeightsError: the weights file or its config is missing, not JSON, or not a decoder config.
     """
-    weights = Path(weights)
-    if not weights.is_file():  # before its config: the JSON beside a missing file is not what is missing
-        raise WeightsError(f"decoder weights {weights} " + ("is a folder" if weights.is_dir() else "not found"))
+    weights = require_file(weights, "decoder weights")  # before its config: the JSON beside is not what is missing
     inside = config_inside(weights, "decoder weights")
     if inside is not None:
         with in_file(weights):

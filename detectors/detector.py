@@ -22,7 +22,7 @@ import numpy as np
 
 from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
-from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError
+from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError, require_file
 from sim_render.classes import CLASS_NAMES
 
 DEFAULT_IMGSZ = 320
@@ -131,9 +131,7 @@ def check_imgsz(imgsz) -> int:
 
 
 def _check_pt(path: Path) -> Path:
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"detector weights {path} not found")
+    path = require_file(path, "detector weights")
     if not zipfile.is_zipfile(path):
         raise WeightsError(f"detector weights {path} are truncated or not an ultralytics checkpoint (.pt zip)")
     return path

@@ -29,7 +29,7 @@ from detectors.decoder_config import config_path
 from detectors.detector import Detector, check_onnx_output, prepare_frame
 from detectors.types import is_box, overlaps_frame
 from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
-from ledcomm.errors import ConfigError, WeightsError, reject_unknown
+from ledcomm.errors import ConfigError, WeightsError, reject_unknown, require_file
 from sim_render.classes import LED_TOWER, ROBOT
 
 FORMAT = "ledcomm-mirror-filter"
@@ -285,9 +285,7 @@ def load_mirror_filter(path: Path, threads: int | None = None) -> MirrorFilter:
     """
     from detectors.safetensors_io import config_inside, load_state
 
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"mirror filter weights {path} not found")
+    path = require_file(path, "mirror filter weights")
     doc = config_inside(path, "mirror filter weights")
     cfg_file = path if doc is not None else config_path(path)
     if doc is None:

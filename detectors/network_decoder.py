@@ -18,7 +18,7 @@ from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder, prepare_crops
 from detectors.onnx_session import open_session, store_weights_half
 from ledcomm.atomic import atomic_write_bytes
-from ledcomm.errors import WeightsError
+from ledcomm.errors import WeightsError, require_file
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
 
@@ -71,9 +71,7 @@ def load_network(path: Path):
     from detectors.cnn import build_network
     from detectors.safetensors_io import load_state
 
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"decoder weights {path} " + ("is a folder" if path.is_dir() else "not found"))
+    path = require_file(path, "decoder weights")
     if path.suffix != ".safetensors":
         raise WeightsError(f"decoder weights {path}: torch loads a .safetensors file (an .onnx export is for "
                            "running, not for training on)")

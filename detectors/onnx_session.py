@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ledcomm.atomic import atomic_path
-from ledcomm.errors import WeightsError
+from ledcomm.errors import WeightsError, require_file
 
 
 def open_session(path: Path, what: str, threads: int | None = None,
@@ -27,9 +27,7 @@ def open_session(path: Path, what: str, threads: int | None = None,
     """
     import onnxruntime as ort
 
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"{what} {path} not found")
+    path = require_file(path, what)
     options = ort.SessionOptions()
     # idle threads sleep instead of spinning: they would take the core from the renderer (or another session)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")

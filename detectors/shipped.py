@@ -16,7 +16,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from detectors.led_decoder import DECODER_NAMES, LedDecoder
-from ledcomm.errors import ConfigError, WeightsError, reject_unknown
+from ledcomm.errors import ConfigError, WeightsError, reject_unknown, require_file
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CNN_WEIGHTS = WEIGHTS_DIR / "cnn.safetensors"
@@ -72,9 +72,7 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
 
         if weights is None:
             return ClassicalDecoder()
-        path = Path(weights)
-        if not path.is_file():
-            raise WeightsError(f"classical decoder thresholds {path} not found")
+        path = require_file(weights, "classical decoder thresholds")
         try:
             thresholds = json.loads(path.read_text())["thresholds"]
         except (ValueError, KeyError, TypeError):  # ValueError: not UTF-8 or not JSON

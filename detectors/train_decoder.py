@@ -36,7 +36,7 @@ from detectors.decoder_config import FORMAT as CONFIG_FORMAT
 from detectors.decoder_config import NETWORK_ARCHS, DecoderConfig, config_path, read_config
 from detectors.devices import torch_device
 from ledcomm.atomic import atomic_write_bytes, check_output_file
-from ledcomm.errors import ConfigError, DatasetError, OutputError
+from ledcomm.errors import ConfigError, DatasetError, OutputError, require_folder
 from ledcomm.message import Message
 
 
@@ -96,8 +96,7 @@ def load_crops(root: Path, split: str, geometry=None) -> CropSet:
     from datasets.records import crop_records, row_labels, true_message
 
     layout = DatasetLayout(root)
-    if not layout.root.is_dir():
-        raise DatasetError(f"dataset folder {layout.root} not found")
+    require_folder(layout.root, "dataset folder")
     records = crop_records(layout.root, split)
     if geometry is not None and records and datasets_geometry([layout.root]) != geometry:
         images = _recut(layout, split, records, geometry)

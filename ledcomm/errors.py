@@ -6,6 +6,7 @@ CLI can print it as a one-line message without a traceback.
 
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 
 class LedcommError(Exception):
@@ -55,6 +56,23 @@ def document_fields(what: str) -> Iterator[None]:
         raise
     except (TypeError, ValueError, AttributeError) as err:  # e.g. a list where an object belongs
         raise ConfigError(f"{what}: malformed value ({err})") from None
+
+
+def require_file(path, what: str, error: type[LedcommError] | None = None) -> Path:
+    """`path` when it is a file, else `error` (default `WeightsError`): `{what} {path} is a folder` or `not found`."""
+    path = Path(path)
+    if not path.is_file():
+        raise (error or WeightsError)(f"{what} {path} " + ("is a folder" if path.is_dir() else "not found"))
+    return path
+
+
+def require_folder(path, what: str, error: type[LedcommError] | None = None) -> Path:
+    """`path` when it is a folder, else `error` (default `DatasetError`): `{what} {path} is a file, not a folder` or
+    `not found`."""
+    path = Path(path)
+    if not path.is_dir():
+        raise (error or DatasetError)(f"{what} {path} " + ("is a file, not a folder" if path.exists() else "not found"))
+    return path
 
 
 @contextmanager
