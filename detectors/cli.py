@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ledcomm.atomic import check_output_file, output_path
 from ledcomm.errors import ConfigError, OutputError
+from ledcomm.values import json_safe
 
 CROP_MAX_ASPECT = 0.6
 """An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
@@ -19,17 +20,6 @@ CROP_MAX_ASPECT = 0.6
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
     print(json.dumps(json_safe(data), allow_nan=False) if getattr(args, "json", False) else text)
-
-
-def json_safe(value):
-    """`value` with every NaN or infinite float (a figure over no crops) replaced by None: strict JSON."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _positive(kind):

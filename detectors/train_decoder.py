@@ -38,6 +38,7 @@ from detectors.devices import torch_device
 from ledcomm.atomic import atomic_write_bytes, check_output_file
 from ledcomm.errors import ConfigError, DatasetError, OutputError, require_folder
 from ledcomm.message import Message
+from ledcomm.values import json_safe
 
 
 @dataclass(frozen=True)
@@ -490,9 +491,9 @@ def train_decoder(data: Path | list[Path], out: Path, config: TrainConfig = Trai
         bar.close()
     best = load_network(staging)  # a staged checkpoint that does not load back must not replace good weights
     halved = _store_half(best, staging, val, device, loss_fn) if config.half_weights else None
-    report = {"config": settings, "data": [str(f.absolute()) for f in folders],
-              "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
-              "history": history, "train_crops": len(train), "val_crops": len(val)}
+    report = json_safe({"config": settings, "data": [str(f.absolute()) for f in folders],
+                        "dataset_seeds": [_dataset_seed(f) for f in folders], "best_epoch": best_epoch,
+                        "history": history, "train_crops": len(train), "val_crops": len(val)})  # strict JSON
     if halved is not None:
         report["half_weights"] = halved
     atomic_write_bytes(publishing, json.dumps({"format": PUBLISH_FORMAT, "fingerprint": fingerprint,
@@ -556,7 +557,7 @@ def _finish_publishing(publishing: Path, fingerprint: str, staging: Path, out: P
     write_config(out, read_config(out))
     config_path(staging).unlink(missing_ok=True)
     report = note["report"]
-    atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2) + "\n").encode())
+    atomic_write_bytes(out.with_suffix(".train.json"), (json.dumps(report, indent=2, allow_nan=False) + "\n").encode())
     exported = export_onnx(out, half_weights=half_onnx) if onnx else None
     resume_path.unlink(missing_ok=True)
     publishing.unlink()

@@ -1,4 +1,5 @@
-"""Checks of single values that every package makes: a number, a finite one, an integer (numpy's too, never a bool)."""
+"""Checks of single values that every package makes: a number, a finite one, an integer (numpy's too, never a bool);
+and `json_safe`, strict JSON of figures that may be NaN."""
 
 from __future__ import annotations
 
@@ -23,3 +24,14 @@ def is_real(value) -> bool:
 def is_integer(value) -> bool:
     """True for an integer (Python or numpy, not a bool)."""
     return type(value) is int or (isinstance(value, numbers.Integral) and not isinstance(value, bool))
+
+
+def json_safe(value):
+    """`value` with every NaN or infinite float (a figure over no crops) replaced by None: strict JSON."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -50,7 +50,12 @@ class TestTrainDecoder:
         scored = val.heights_px >= 24 if (val.heights_px >= 24).any() else np.ones(len(val), bool)
         assert (pred[scored] == val.rows[scored]).mean() == pytest.approx(best["row_accuracy"], abs=1e-6)
         assert tiny_decoder.weights.with_suffix(".json").is_file()
-        assert tiny_decoder.weights.with_suffix(".train.json").is_file()
+        report = tiny_decoder.weights.with_suffix(".train.json").read_text()
+
+        def refuse(name):
+            raise ValueError(f"{name} is not JSON")
+
+        assert json.loads(report, parse_constant=refuse)["best_epoch"] == tiny_decoder.best_epoch  # strict JSON
 
     def test_seeded(self, dataset, tmp_path):
         config = TrainConfig(epochs=1, batch_size=16, seed=11)

@@ -42,3 +42,14 @@ def test_an_error_met_in_a_file_names_it_first_and_keeps_its_type():
         raise ConfigError("w.json is broken")
     with pytest.raises(KeyError), in_file("w.json"):  # not ours: untouched
         raise KeyError("x")
+
+
+def test_json_safe_turns_figures_over_nothing_into_null():
+    import json
+    import math
+
+    from ledcomm.values import json_safe
+
+    doc = json_safe({"a": [1.0, math.nan, (math.inf, "x")], "b": {"c": -math.inf, "d": 2}})
+    assert doc == {"a": [1.0, None, [None, "x"]], "b": {"c": None, "d": 2}}
+    assert json.dumps(doc, allow_nan=False)
