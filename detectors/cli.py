@@ -117,6 +117,9 @@ def _half_needs_export(args: argparse.Namespace) -> None:
 
 # ---- train-detector --------------------------------------------------------------------------
 
+DETECTOR_EPOCHS = 30
+"""`train-detector`'s epochs without --epochs or --hours."""
+
 
 def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of `ledcomm train-detector`."""
@@ -128,7 +131,7 @@ def add_train_detector_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=output_path, required=True, metavar="FILE.pt",
                    help="trained weights (ultralytics .pt)")
     p.add_argument("--imgsz", type=_positive(int), default=320, help="image size, multiple of 32 (default 320)")
-    p.add_argument("--epochs", type=_positive(int), default=30, help="epochs (default 30)")
+    p.add_argument("--epochs", type=_positive(int), default=None, help="epochs (default 30; not with --hours)")
     p.add_argument("--batch", type=_positive(int), default=32, help="batch size (default 32)")
     p.add_argument("--workers", type=int, default=None,
                    help="data-loader processes (default: 2 on a GPU, none on a CPU, where loading in the main "
@@ -154,7 +157,10 @@ def run_train_detector(args: argparse.Namespace) -> int:
     _distinct_data(args)
     if args.workers is not None and args.workers < 0:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
-    out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=args.epochs, batch=args.batch,
+    if args.hours is not None and args.epochs is not None:
+        raise ConfigError("--epochs and --hours: give one (a --hours run fits its epochs to the time)")
+    epochs = DETECTOR_EPOCHS if args.epochs is None else args.epochs
+    out = train_detector(args.data, args.out, imgsz=args.imgsz, epochs=epochs, batch=args.batch,
                          seed=args.seed, workers=args.workers, device=args.device, patience=args.patience,
                          time_hours=args.hours, init=args.init, threads=args.threads)
     data = {"weights": str(out)}

@@ -11,6 +11,7 @@ import torch
 from datasets.crops import CORNER_GEOMETRY
 from datasets.manifest import crop_geometry
 from datasets.records import crop_records
+from detectors.cli import DETECTOR_EPOCHS
 from detectors.cnn import Vgg16DecoderNet
 from detectors.decoder_config import read_config
 from detectors.detector import UltralyticsDetector, train_detector
@@ -43,18 +44,19 @@ class TestTrainDetectorCommand:
 
     def test_hours_bounds_the_run_by_time_instead_of_epochs(self, dataset, tmp_path, capsys):
         out = tmp_path / "yolo.pt"
-        # 0.0002 h is 0.72 s: ultralytics refits the epochs to the time after the first one, far fewer than 50
-        assert main(["train-detector", "--data", str(dataset), "--out", str(out), "--epochs", "50",
-                     "--hours", "0.0002", *TINY_DETECTOR]) == 0
+        # 0.0002 h is 0.72 s: ultralytics refits the epochs to the time after the first one, far fewer than 30
+        assert main(["train-detector", "--data", str(dataset), "--out", str(out), "--hours", "0.0002",
+                     *TINY_DETECTOR]) == 0
         assert capsys.readouterr().out.strip() == f"weights: {out}"
         rows = results_rows(out)
-        assert 1 <= len(rows) < 50 and out.is_file()
+        assert 1 <= len(rows) < DETECTOR_EPOCHS and out.is_file()
 
     @pytest.mark.parametrize("extra, message", [
         (["--imgsz", "50"], "imgsz 50: must be a multiple of 32 in 32..1280"),
         (["--imgsz", "2048"], "imgsz 2048: must be a multiple of 32 in 32..1280"),
         (["--workers", "-1"], "--workers must be >= 0, got -1"),
         (["--half-onnx"], "give --export onnx with it"),
+        (["--hours", "0.5"], "--epochs and --hours: give one"),
     ])
     def test_bad_values_exit_2_with_one_line(self, dataset, tmp_path, capsys, extra, message):
         out = tmp_path / "yolo.pt"
