@@ -12,7 +12,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as pb
+
+from sim_render.bullet import pb
 
 
 def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], sigma: float) -> np.ndarray:

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-import pybullet as pb
 
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import Symbol
 from sim_render.annotate import annotate
+from sim_render.bullet import pb
 from sim_render.camera import Camera, depth_from_buffer, look_pose
 from sim_render.classes import CHARGER, GRAIN, RAT, ROBOT
 from sim_render.config import ArenaConfig, RenderConfig, RobotGeometry

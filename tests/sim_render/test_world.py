@@ -194,3 +194,13 @@ class TestErrors:
     def test_dead_mask_shape(self, scene: World) -> None:
         with pytest.raises(StateError, match=r"mask must have shape \(8, 3\), got \(8,\)"):
             scene.set_dead_leds(scene.robots[1], np.zeros(8, bool))
+
+
+def test_importing_the_renderer_prints_nothing():
+    """pybullet's build-time banner stays off stderr (it would be a second line before every one-line error)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", "import sim_render.world, sim_render.textures"], capture_output=True,
+                          text=True)
+    assert (proc.returncode, proc.stdout, proc.stderr) == (0, "", "")
