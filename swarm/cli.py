@@ -6,6 +6,7 @@ Light at import time: everything heavy is imported inside `run`.
 from __future__ import annotations
 
 import argparse
+from contextlib import contextmanager
 
 from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_arguments
 from ledcomm.atomic import output_path
@@ -105,11 +106,40 @@ def build_config(args: argparse.Namespace, policy: str, base=None):
     (default: `base_config`'s)."""
     from dataclasses import replace
 
+    base = base_config(args)[0] if base is None else base
+    with _named_by_flag(args):
+        config = _overridden(args, replace(base, policy=policy))
+    check_mode_options(args, config.mode)
+    return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
+
+
+FLAG_FIELDS = {"world.robots": "robots", "world.rats": "rats", "episode.duration_s": "duration",
+               "episode.camera_hz": "camera_hz", "episode.resolution": "resolution",
+               "episode.detector_imgsz": "detector_imgsz", "episode.render_workers": "render_workers"}
+"""Config fields that a flag sets (the flag is `--` plus the attribute with dashes)."""
+
+
+@contextmanager
+def _named_by_flag(args: argparse.Namespace):
+    """A bad value a flag gave is named by the flag first: `--duration: episode.duration_s=0.0 out of range ...`
+    (the config file and scenario were valid, so a field the flags changed is the flag's)."""
+    from ledcomm.errors import ConfigError
+
+    try:
+        yield
+    except ConfigError as err:
+        text = str(err)
+        for field_name, attr in FLAG_FIELDS.items():
+            if text.startswith(field_name) and getattr(args, attr, None) is not None:
+                raise ConfigError(f"--{attr.replace('_', '-')}: {text}") from None
+        raise
+
+
+def _overridden(args: argparse.Namespace, base):
     from swarm.config import with_overrides
 
-    base = base_config(args)[0] if base is None else base
-    config = with_overrides(
-        replace(base, policy=policy),
+    return with_overrides(
+        base,
         robots=args.robots,
         rats=args.rats,
         mode=args.mode,
@@ -125,8 +155,6 @@ def build_config(args: argparse.Namespace, policy: str, base=None):
         decoder=args.decoder,
         render_workers=getattr(args, "render_workers", None),
     )
-    check_mode_options(args, config.mode)
-    return replace(config, mirror_filter=None) if getattr(args, "no_mirror_filter", False) else config
 
 
 def fill_choices(args: argparse.Namespace, base, given: frozenset[str]) -> None:

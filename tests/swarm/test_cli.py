@@ -55,6 +55,21 @@ class TestRun:
             cli.run(parse("--robots", "0", "--mode", "oracle", "--out", str(tmp_path / "x")))
         assert not (tmp_path / "x").exists()
 
+    @pytest.mark.parametrize("argv, message", [
+        (["--duration", "0"], r"^--duration: episode.duration_s=0.0 out of range"),
+        (["--robots", "0"], r"^--robots: world.robots=0 out of range"),
+        (["--camera-hz", "100"], r"^--camera-hz: episode.camera_hz=100.0 out of range"),
+        (["--resolution", "8x8"], r"^--resolution: episode.resolution\[0\]=8 out of range"),
+    ])
+    def test_a_bad_value_a_flag_gave_is_named_by_the_flag(self, argv, message):
+        with pytest.raises(ConfigError, match=message):
+            cli.build_config(parse("--mode", "oracle", *argv), "egoistic")
+
+    def test_a_bad_value_of_a_config_file_is_not_put_on_a_flag(self, tmp_path):
+        (tmp_path / "c.yaml").write_text("duration_s: 0\n")
+        with pytest.raises(ConfigError, match=r"^/.*c.yaml: episode.duration_s=0 out of range"):
+            cli.build_config(parse("--mode", "oracle", "--config", str(tmp_path / "c.yaml")), "egoistic")
+
     def test_out_is_checked_and_an_earlier_run_kept(self, tmp_path):
         (tmp_path / "file").write_text("x")
         for out, message in ((tmp_path / "file", "is a file, not a folder"),
