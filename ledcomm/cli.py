@@ -145,14 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=seed_value, default=0, help=command.seed_help)
         p.add_argument("--json", action="store_true", help="print machine-readable JSON on stdout")
         add(p)
-        p.set_defaults(_command=command)
+        p.set_defaults(_command=command, _parser=p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `ledcomm` console script; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(_frames_as_values(list(sys.argv[1:] if argv is None else argv)))
+    args, extra = parser.parse_known_args(_frames_as_values(list(sys.argv[1:] if argv is None else argv)))
+    if extra:  # named by the command that did not take them, not by `ledcomm`
+        getattr(args, "_parser", parser).error(f"unrecognized arguments: {' '.join(extra)}")
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

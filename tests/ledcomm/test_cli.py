@@ -82,6 +82,12 @@ class TestErrors:
         err = proc.stderr.read().decode()
         assert proc.wait() == 141 and err == ""
 
+    def test_an_unknown_option_is_named_by_its_command(self, capsys):
+        with pytest.raises(SystemExit) as exit_:
+            main(["encode", "--signal", "patrolling", "--frobnicate"])
+        assert exit_.value.code == 2
+        assert capsys.readouterr().err == "ledcomm encode: error: unrecognized arguments: --frobnicate (see --help)\n"
+
     def test_help_lists_commands(self):
         proc = subprocess.run([sys.executable, "-m", "ledcomm.cli", "--help"], capture_output=True, text=True)
         assert proc.returncode == 0 and "encode" in proc.stdout and "decode" in proc.stdout
