@@ -66,7 +66,7 @@ from detectors.cli import add_detector_imgsz_argument, add_mirror_filter_argumen
 from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError, LedcommError, document_fields, in_file, reject_unknown
 from ledcomm.yamlfile import load_json_mapping
-from swarm.resume import EpisodeStore, resume_path
+from swarm.resume import EpisodeStore, code_identity, resume_path
 
 FORMAT, VERSION = "swarm.rat_sightings", 1
 
@@ -419,7 +419,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
 
     Raises:
         ConfigError: no seeds, a bad `detector_imgsz`, or a `resume` file from other settings (weights, size,
-            duration), named.
+            duration, code), named.
     """
     from tqdm import tqdm
 
@@ -440,7 +440,7 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
     shipped_mirror = (MIRROR_WEIGHTS, MIRROR_ONNX) if mirror_filter == "shipped" else ()
     settings = {"duration_s": duration_s, "detector": f"{weights.name}{size} sha256 {weights_sha}",
                 "decoder": _identity(decoder, shipped_decoder),
-                "mirror_filter": _identity(mirror_filter, shipped_mirror)}
+                "mirror_filter": _identity(mirror_filter, shipped_mirror), "code": code_identity()}
     configs = {seed: EpisodeConfig(mode="camera", policy="empathetic" if seed % 2 == 0 else "egoistic", seed=int(seed),
                                    duration_s=duration_s, detector=detector, decoder=decoder,
                                    mirror_filter=mirror_filter, detector_imgsz=detector_imgsz)
