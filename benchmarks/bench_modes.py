@@ -57,11 +57,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
-    from ledcomm.errors import ConfigError
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
     from swarm.mode_gap import plot_gaps
-    from swarm.resume import EpisodeStore, code_identity, resume_path
+    from swarm.resume import code_identity, study_store
 
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
     out = Path(args.out)
@@ -85,21 +84,18 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"--reuse: {out} has no episodes of {sorted(set(args.reuse) - {m['mode'] for m in runs})}")
         jobs = [(m, seed, policy) for m in modes if m[0] not in args.reuse
                 for seed in range(args.seeds) for policy in args.policies]
-        try:  # a resume file of other settings is named, not mixed in
-            store = EpisodeStore(resume_path(out), {**settings, "code": code_identity()}, what="bench_modes")
-        except ConfigError as err:
-            parser.error(str(err))
+        store = study_store(parser, out, {**settings, "code": code_identity()}, "bench_modes")
+
+        def labelled_metrics(cfg: EpisodeConfig, label: str) -> dict:
+            return run_episode(cfg).metrics | {"mode": label}
+
         resumed = store.resumed([f"{m[0]}/{seed}/{policy}" for m, seed, policy in jobs])
         t0 = time.perf_counter()
         for (label, mode, world), seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
-            key = f"{label}/{seed}/{policy}"
-            if store.get(key) is not None:
-                runs.append(store.get(key))
-                continue
             cfg = with_overrides(EpisodeConfig(policy=policy), robots=args.robots, rats=args.rats, mode=mode,
                                  seed=seed, duration_s=args.duration)
             cfg = replace(cfg, world=replace(cfg.world, **world))
-            runs.append(store.put(key, run_episode(cfg).metrics | {"mode": label}))
+            runs.append(store.run(f"{label}/{seed}/{policy}", labelled_metrics, cfg, label))
         order = {label: k for k, (label, _, _) in enumerate(modes)}
         runs.sort(key=lambda m: order[m["mode"]])
         result = report(runs, args.modes[0], [label for label, _, _ in modes[1:]])

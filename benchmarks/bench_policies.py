@@ -152,36 +152,32 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from ledcomm.atomic import atomic_write_text
-    from ledcomm.errors import ConfigError
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
     from swarm.report import study_json
-    from swarm.resume import EpisodeStore, code_identity, resume_path
+    from swarm.resume import code_identity, study_store
 
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     jobs = [(robots, seed, policy) for robots in args.robots for seed in seeds for policy in POLICIES]
     settings = {"mode": args.mode, "duration_s": args.duration, "arena_m": args.arena, "keep_chase": args.keep_chase,
                 "code": code_identity()}
-    try:  # a resume file of other settings is named, not mixed in
-        store = EpisodeStore(resume_path(args.out), settings, what="bench_policies")
-    except ConfigError as err:
-        parser.error(str(err))
+    store = study_store(parser, args.out, settings, "bench_policies")
+
+    def kept_metrics(cfg: EpisodeConfig) -> dict:
+        return {k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT}
+
     resumed = store.resumed([f"{robots}/{seed}/{policy}" for robots, seed, policy in jobs])
     runs = []
     t0 = time.perf_counter()
     for robots, seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
-        key = f"{robots}/{seed}/{policy}"
-        if store.get(key) is not None:
-            runs.append(store.get(key))
-            continue
         cfg = with_overrides(EpisodeConfig(policy=policy), robots=robots, rats=4, mode=args.mode, seed=seed,
                              duration_s=args.duration)
         if args.arena is not None:
             cfg = replace(cfg, world=replace(cfg.world, width_m=args.arena, height_m=args.arena))
         if args.keep_chase:
             cfg = replace(cfg, runtime=replace(cfg.runtime, keep_chase=True))
-        runs.append(store.put(key, {k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT}))
+        runs.append(store.run(f"{robots}/{seed}/{policy}", kept_metrics, cfg))
     summary = summarise(runs, np.random.default_rng(0))
     report(summary, args.mode, args.arena)
     result = {"benchmark": "bench_policies", "command": command, "wall_s": round(time.perf_counter() - t0, 1),

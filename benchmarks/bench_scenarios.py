@@ -68,19 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from ledcomm.atomic import atomic_write_bytes, check_output_file
-    from ledcomm.errors import ConfigError
-    from swarm.resume import EpisodeStore, code_identity, resume_path
+    from swarm.resume import code_identity, study_store
 
     check_output_file(args.out, "--out", (".json",))
     jobs = [(name, mode, seed) for mode in args.modes for name in args.scenarios
             for seed in range(args.camera_seeds if mode == "camera" else args.seeds)]
-    try:  # a resume file of other settings is named, not mixed in
-        store = EpisodeStore(resume_path(args.out), {"code": code_identity()}, what="bench_scenarios")
-    except ConfigError as err:
-        p.error(str(err))
+    store = study_store(p, args.out, {"code": code_identity()}, "bench_scenarios")
     resumed = store.resumed([f"{name}/{mode}/{seed}" for name, mode, seed in jobs])
-    runs = [store.get(f"{name}/{mode}/{seed}") or store.put(f"{name}/{mode}/{seed}",
-                                                            run_story(name, mode, seed, args.render_workers))
+    runs = [store.run(f"{name}/{mode}/{seed}", run_story, name, mode, seed, args.render_workers)
             for name, mode, seed in tqdm(jobs, desc="scenarios", unit="episode", file=sys.stderr)]
     rows = summarise(runs)
     print(f"{'scenario':26s} {'mode':8s} {'story held':>11s} {'goal':>6s}  first event missing (runs)")

@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ledcomm.atomic import atomic_write_text
@@ -103,6 +103,20 @@ class EpisodeStore:
                                                  "episodes": self.episodes}) + "\n")
         return self.episodes[key]
 
+    def run(self, key: str, episode: Callable[..., dict], *args) -> dict:
+        """The result of episode `key`: an earlier run's, else `episode(*args)`'s, kept (`put`)."""
+        done = self.get(key)
+        return done if done is not None else self.put(key, episode(*args))
+
     def close(self) -> None:
         """The study's output is written: the episodes are no longer needed."""
         self.path.unlink(missing_ok=True)
+
+
+def study_store(parser, out: str | Path, settings: dict, what: str) -> EpisodeStore:
+    """A benchmark script's `EpisodeStore` beside its output `out`; a resume file it may not use is the script's
+    usage error (`parser.error`: the message, exit 2), not a traceback."""
+    try:
+        return EpisodeStore(resume_path(out), settings, what=what)
+    except ConfigError as err:
+        parser.error(str(err))

@@ -446,13 +446,12 @@ def measure(seeds: Sequence[int], duration_s: float, *, detector: str | None = N
                                    mirror_filter=mirror_filter, detector_imgsz=detector_imgsz)
                for seed in seeds}  # every setting checked before the first episode
     store = EpisodeStore(resume, settings, fmt=PARTIAL_FORMAT, what="rat sightings") if resume else None
+    def counts(cfg: EpisodeConfig) -> dict:
+        return run_episode(cfg).metrics["rat_sightings"]
+
     done = {}
     for seed in tqdm(list(seeds), desc="camera episodes", unit="episode", disable=not progress):
-        done[seed] = store.get(str(seed)) if store is not None else None
-        if done[seed] is None:
-            done[seed] = run_episode(configs[seed]).metrics["rat_sightings"]
-            if store is not None:
-                store.put(str(seed), done[seed])
+        done[seed] = counts(configs[seed]) if store is None else store.run(str(seed), counts, configs[seed])
     return RatSightings.from_counts(SightingCounts.total([done[seed] for seed in seeds]), source)
 
 

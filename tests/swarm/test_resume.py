@@ -48,3 +48,25 @@ def test_a_foreign_or_broken_file_is_refused(tmp_path, text, message):
 
 def test_code_identity_is_a_stable_digest():
     assert code_identity() == code_identity() and len(code_identity()) == 64
+
+
+def test_run_gives_an_earlier_result_or_runs_and_keeps_the_episode(tmp_path):
+    path, ran = tmp_path / "r.json", []
+
+    def episode(seed: int) -> dict:
+        ran.append(seed)
+        return {"seed": seed}
+
+    assert EpisodeStore(path, {}).run("a", episode, 1) == {"seed": 1}
+    assert EpisodeStore(path, {}).run("a", episode, 2) == {"seed": 1} and ran == [1]  # kept: not run again
+
+
+def test_a_scripts_store_it_may_not_use_is_its_usage_error(tmp_path, capsys):
+    import argparse
+
+    from swarm.resume import study_store
+
+    resume_path(tmp_path / "out.json").write_text('{"format": "other"}')
+    with pytest.raises(SystemExit) as exit_:
+        study_store(argparse.ArgumentParser(prog="bench_x"), tmp_path / "out.json", {}, "bench_x")
+    assert exit_.value.code == 2 and "not a bench_x resume file; remove it" in capsys.readouterr().err
