@@ -387,8 +387,8 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
             raise OutputError(f"--annotate {annotate} is the image being decoded; give another file")
     try:
         image = read_png(path)
-    except OSError:
-        raise ImageError(f"{path}: not a readable image") from None
+    except OSError as err:  # its message names the file and, where it can, why
+        raise ImageError(str(err) if str(path) in str(err) else f"{path}: not a readable image") from None
     h, w = image.shape[:2]
     grey = bool((image[..., 0] == image[..., 1]).all() and (image[..., 1] == image[..., 2]).all())
     dec = load_decoder(decoder, weights)
@@ -409,11 +409,15 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
         if annotate is not None:
             picture = annotate_crop(image, frame, str(message) if message is not None else f"failed: {error}")
     else:
+        from detectors.detector import MIN_FRAME_PX
         from detectors.perception import CameraModel, Perception
 
         given = {"hfov_deg": hfov_deg, "mount_height_m": camera_height_m, "pitch_deg": pitch_deg}
         camera = CameraModel(width=w, height=h, **{k: v for k, v in given.items() if v is not None})
         perception = Perception(detector=detector_weights, decoder=dec, camera=camera)
+        if min(h, w) < MIN_FRAME_PX:  # a camera frame (not a tall crop): the detector needs some height
+            raise ImageError(f"{path}: {w}x{h} is too small for a camera frame (at least {MIN_FRAME_PX} px each "
+                             "way) and too wide for a tower crop")
         observations = perception.perceive(image)[0]
         towers, objects, text = [], [], []
         for ob in observations:

@@ -29,6 +29,8 @@ DEFAULT_IMGSZ = 320
 NMS_IOU = 0.7
 MAX_DETECTIONS = 300
 LETTERBOX_FILL = 114
+MIN_FRAME_PX = 8
+"""The smallest frame side the detector takes, pixels."""
 
 
 def prepare_frames(frames) -> list[np.ndarray]:
@@ -52,8 +54,9 @@ def prepare_frames(frames) -> list[np.ndarray]:
             raise ImageError(f"frame {i} must be (H, W, 3) uint8 RGB, got shape {f.shape}")
         if f.dtype != np.uint8:
             raise ImageError(f"frame {i} must be uint8 RGB (0..255), got dtype {f.dtype}")
-        if f.shape[0] < 8 or f.shape[1] < 8:
-            raise ImageError(f"frame {i} is empty or too small ({f.shape[1]}x{f.shape[0]}; at least 8x8)")
+        if f.shape[0] < MIN_FRAME_PX or f.shape[1] < MIN_FRAME_PX:
+            raise ImageError(f"frame {i} is empty or too small ({f.shape[1]}x{f.shape[0]}; at least "
+                             f"{MIN_FRAME_PX}x{MIN_FRAME_PX})")
         out.append(np.ascontiguousarray(f))
     return out
 

@@ -258,6 +258,14 @@ class TestDecodeImage:
         assert main(["decode", str(bad)]) == 2
         assert "not a readable image" in capsys.readouterr().err
 
+    def test_a_strip_too_flat_for_a_frame_and_too_wide_for_a_crop_is_named(self, tmp_path, capsys):
+        from datasets.io import write_png
+
+        write_png(tmp_path / "strip.png", np.zeros((4, 500, 3), np.uint8))
+        assert main(["decode", str(tmp_path / "strip.png")]) == 2
+        assert capsys.readouterr().err == (f"ledcomm decode: error: {tmp_path / 'strip.png'}: 500x4 is too small for a "
+                                           "camera frame (at least 8 px each way) and too wide for a tower crop\n")
+
     def test_grayscale_png_is_read_as_rgb(self, tmp_path, tiny_decoder):
         path = tmp_path / "g.png"
         write_png(path, np.repeat(np.full((96, 32, 1), 90, np.uint8), 3, axis=2))
