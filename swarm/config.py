@@ -217,6 +217,14 @@ class WorldConfig:
         o = "world"
         object.__setattr__(self, "robots", check_count(o, "robots", self.robots, 1, 64))
         object.__setattr__(self, "rats", check_count(o, "rats", self.rats, 0, 64))
+        _of_type(o, "rat", self.rat, RatConfig)
+        _of_type(o, "battery", self.battery, BatteryConfig)
+        _of_type(o, "placement", self.placement, Placement, optional=True)
+        if not isinstance(self.anomalies, (tuple, list)):
+            raise ConfigError(f"world.anomalies must be a sequence of Anomaly, got {type(self.anomalies).__name__}")
+        object.__setattr__(self, "anomalies", tuple(self.anomalies))  # frozen: a list becomes a tuple
+        for i, a in enumerate(self.anomalies):
+            _of_type(o, f"anomalies[{i}]", a, Anomaly)
         side = 3.0 if self.robots <= 5 else 4.0
         # which sides were left to the robot count (not a field: `with_overrides` reads it, `replace` drops it)
         object.__setattr__(self, "_auto_sides", (self.width_m is None, self.height_m is None))
@@ -224,9 +232,9 @@ class WorldConfig:
         object.__setattr__(self, "height_m", side if self.height_m is None else self.height_m)
         check_range(o, "width_m", self.width_m, 0.5, 50.0)
         check_range(o, "height_m", self.height_m, 0.5, 50.0)
-        check_range(o, "grain_stacks", self.grain_stacks, 0, 20)
+        object.__setattr__(self, "grain_stacks", check_count(o, "grain_stacks", self.grain_stacks, 0, 20))
         _low_high(o, "grain_radius_m", self.grain_radius_m, 0.0, 1.0, open_lo=True)
-        check_range(o, "chargers", self.chargers, 0, 8)
+        object.__setattr__(self, "chargers", check_count(o, "chargers", self.chargers, 0, 8))
         check_range(o, "charger_radius_m", self.charger_radius_m, 0.0, 1.0, open_lo=True)
         check_range(o, "robot_radius_m", self.robot_radius_m, 0.0, 1.0, open_lo=True)
         check_range(o, "wheel_base_m", self.wheel_base_m, 0.0, 1.0, open_lo=True)
@@ -344,6 +352,8 @@ class EpisodeConfig:
 
     def __post_init__(self) -> None:
         o = "episode"
+        _of_type(o, "world", self.world, WorldConfig)
+        _of_type(o, "runtime", self.runtime, RuntimeConfig)
         if self.mode not in MODES:
             raise ConfigError(f"episode.mode={self.mode!r} unknown; allowed: {', '.join(MODES)}")
         if self.policy not in POLICIES:
@@ -455,6 +465,14 @@ def _low_high(owner: str, name: str, value, lo: float, hi: float, *, open_lo: bo
     a, b = (check_range(owner, f"{name}[{i}]", v, lo, hi, open_lo=open_lo) for i, v in enumerate(value))
     if a > b:
         raise ConfigError(f"{owner}.{name}=({a}, {b}): low must be <= high")
+
+
+def _of_type(owner: str, name: str, value, cls: type, optional: bool = False) -> None:
+    """Refuse a section of the wrong kind by name (a mapping where a `RatConfig` belongs, None for the battery)."""
+    if not (isinstance(value, cls) or (optional and value is None)):
+        article = "an" if cls.__name__[0] in "AEIOU" else "a"
+        raise ConfigError(f"{owner}.{name} must be {article} {cls.__name__}{' or None' if optional else ''}, "
+                          f"got {type(value).__name__}")
 
 
 def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:

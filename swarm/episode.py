@@ -120,6 +120,9 @@ class Episode:
     """
 
     def __init__(self, config: EpisodeConfig, perception=None, recorder=None) -> None:
+        if not isinstance(config, EpisodeConfig):  # a mapping is `swarm.config.episode_from_dict`'s to read
+            raise TypeError(f"an episode runs an EpisodeConfig, got {type(config).__name__} (a mapping: "
+                            "swarm.config.episode_from_dict(...))")
         self.config = config
         seeds = np.random.SeedSequence(config.seed).spawn(4)
         self.rng_layout, self.rng_physics, self.rng_perception, self.rng_agents = (

@@ -36,6 +36,13 @@ class TestWorldConfig:
             ({"rat_near_m": 2.0}, r"world.rat_near_m=2.0 out of range \[0.0, 1.5\]"),
             ({"grain_radius_m": (0.3, 0.1)}, r"world.grain_radius_m=\(0.3, 0.1\): low must be <= high"),
             ({"anomalies": (Anomaly(1.0, 7, "certain"),)}, r"anomaly.grain=7 out of range 0..2"),
+            ({"chargers": 2.0}, r"world.chargers must be an integer, got 2.0"),  # the world slices by it
+            ({"grain_stacks": 2.5}, r"world.grain_stacks must be an integer, got 2.5"),
+            ({"battery": None}, r"world.battery must be a BatteryConfig, got NoneType"),
+            ({"rat": {"speed_mps": 1}}, r"world.rat must be a RatConfig, got dict"),
+            ({"placement": {}}, r"world.placement must be a Placement or None, got dict"),
+            ({"anomalies": (1,)}, r"world.anomalies\[0\] must be an Anomaly, got int"),
+            ({"anomalies": Anomaly(1.0, 0, "certain")}, r"world.anomalies must be a sequence of Anomaly, got Anomaly"),
         ],
     )
     def test_bad_values(self, kwargs, message):
@@ -100,6 +107,17 @@ class TestParts:
 
 
 class TestEpisodeConfig:
+    def test_sections_of_the_wrong_kind_are_named(self):
+        from swarm.episode import run_episode
+
+        with pytest.raises(ConfigError, match=r"episode.world must be a WorldConfig, got dict"):
+            EpisodeConfig(world={})
+        with pytest.raises(ConfigError, match=r"episode.runtime must be a RuntimeConfig, got NoneType"):
+            EpisodeConfig(runtime=None)
+        with pytest.raises(TypeError, match=r"an episode runs an EpisodeConfig, got dict"):
+            run_episode({})
+        assert WorldConfig(anomalies=[Anomaly(1.0, 0, "certain")]).anomalies == (Anomaly(1.0, 0, "certain"),)
+
     @pytest.mark.parametrize(
         ("kwargs", "message"),
         [
