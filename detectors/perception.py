@@ -432,7 +432,8 @@ class Perception:
 
 
 def _check_detections(detections, frames: list[np.ndarray]) -> None:
-    """Detections handed to `Perception.perceive`: one list of `Detection`s per frame, boxes touching their frame."""
+    """Detections handed to `Perception.perceive`: one list of `Detection`s per frame, boxes touching their frame
+    and reaching no further beyond it than its own size."""
     if len(detections) != len(frames):
         raise ConfigError(f"detections has {len(detections)} entries for {len(frames)} frames")
     for f, (dets, frame) in enumerate(zip(detections, frames, strict=True)):
@@ -446,6 +447,10 @@ def _check_detections(detections, frames: list[np.ndarray]) -> None:
                                   f"gives); detections[{f}][{j}] is a {type(d).__name__}")
             if not overlaps_frame(d.box, w, h):
                 raise ConfigError(f"detections[{f}][{j}] box {d.box} lies wholly outside the {w}x{h} frame {f}")
+            x0, y0, x1, y1 = d.box
+            if x0 < -w or y0 < -h or x1 > 2 * w or y1 > 2 * h:  # its crop would be that large: memory, not a tower
+                raise ConfigError(f"detections[{f}][{j}] box {d.box} reaches more than the frame's own size beyond "
+                                  f"the {w}x{h} frame {f} (boxes are pixel coordinates in their frame)")
 
 
 def _wrap(angle: float) -> float:

@@ -208,6 +208,10 @@ class TestPerceptionInputs:
         ([[TOWER, Detection(LED_TOWER, (1000.0, 500.0, 1020.0, 540.0), 0.9)]],
          r"detections\[0\]\[1\] box \(1000.0, 500.0, 1020.0, 540.0\) lies wholly outside the 320x240 frame 0"),
         ([[TOWER], [TOWER]], "detections has 2 entries for 1 frames"),
+        ([[Detection(LED_TOWER, (100.0, -1e5, 110.0, 100.0), 0.9)]],  # its crop would take about 20 GB
+         r"detections\[0\]\[0\] box \(100.0, -100000.0, 110.0, 100.0\) reaches more than the frame's own size "
+         r"beyond the 320x240 frame 0"),
+        ([[Detection(LED_TOWER, (-1e6, -1e6, 1e6, 1e6), 0.9)]], r"reaches more than the frame's own size"),
     ])
     def test_malformed_detections_are_named(self, decoder, detections, message):
         with pytest.raises(ConfigError, match=message):
