@@ -506,15 +506,25 @@ class RenderConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], base: RenderConfig | None = None) -> RenderConfig:
-        """Build a config from a (possibly partial) dict, over `base` (default: built-in defaults).
+        """Build a config from a (possibly partial) dict, over `base` (default: the preset the dict names under
+        `preset`, else the built-in defaults).
 
         Raises:
             ConfigError: unknown sections or fields, or invalid values.
         """
         if not isinstance(data, dict):
             raise ConfigError(f"a render config must be a mapping, got {type(data).__name__}")
-        base = base if base is not None else cls()
         reject_unknown(data, ["name", "preset", *_SECTIONS], "render config")
+        if "preset" in data:  # the preset it starts from, as in a .yaml file
+            if not isinstance(data["preset"], str) or data["preset"] not in PRESETS:
+                raise ConfigError(f"preset: unknown render preset {data['preset']!r}; allowed: "
+                                  f"{', '.join(preset_names())}")
+            if base is not None and base != PRESETS[data["preset"]]:
+                raise ConfigError(f"preset: {data['preset']!r} and another base config given; give one")
+            base = PRESETS[data["preset"]]
+        base = base if base is not None else cls()
+        if not isinstance(base, RenderConfig):
+            raise ConfigError(f"base must be a RenderConfig, got {type(base).__name__}")
         kwargs: dict[str, Any] = {"name": data.get("name", base.name)}
         for key, section_cls in _SECTIONS.items():
             current = getattr(base, key)
@@ -560,13 +570,7 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
         raise ConfigError(f"render preset file {path} " + ("is a folder" if path.is_dir() else "not found"))
     data = load_yaml_mapping(path, "render config")
     with in_file(path):
-        base = None
-        if "preset" in data:
-            if not isinstance(data["preset"], str) or data["preset"] not in PRESETS:
-                raise ConfigError(f"preset: unknown render preset {data['preset']!r}; allowed: "
-                                  f"{', '.join(preset_names())}")
-            base = PRESETS[data["preset"]]
-        return RenderConfig.from_dict(data, base=base)
+        return RenderConfig.from_dict(data)
 
 
 def _load_presets() -> dict[str, RenderConfig]:

@@ -17,6 +17,7 @@ import numpy as np
 from ledcomm.codec import encode, random_frame, random_message
 from ledcomm.errors import ConfigError
 from ledcomm.frame import N_ROWS
+from ledcomm.values import is_integer
 from sim_render.config import GEOMETRIES, RenderConfig, RobotGeometry
 from sim_render.effects import draw_lighting, uniform
 from sim_render.labels import NOT_VISIBLE_LABEL, ObjectLabel, TowerLabel
@@ -155,15 +156,21 @@ def render_sample(seed: int, config: RenderConfig) -> Sample:
     messages or raw frames with off rows, some dead LEDs, and per-frame sensor effects.
 
     Args:
-        seed: any int; the sample is a pure function of (seed, config), whatever this
-            process rendered before (see `World._raw_render`).
+        seed: an integer >= 0 (numpy's too); the sample is a pure function of (seed, config),
+            whatever this process rendered before (see `World._raw_render`).
         config: the render configuration.
 
     Returns:
         The `Sample`.
+
+    Raises:
+        ConfigError: `seed` is not an integer >= 0 (a float such as 1.7 would be read as another
+            seed), or `config` is not a `RenderConfig`.
     """
     if not isinstance(config, RenderConfig):
         raise ConfigError(f"render_sample takes a RenderConfig, got {type(config).__name__}")
+    if not is_integer(seed) or seed < 0:
+        raise ConfigError(f"render_sample: seed={seed!r} must be an integer >= 0")
     rng = np.random.default_rng(int(seed))
     pool = _pool(config)
     world = pool.world

@@ -32,6 +32,16 @@ class TestPresets:
         with pytest.raises(ConfigError, match=r"render preset file .*d.yaml is a folder"):
             load_config(str(tmp_path / "d.yaml"))
 
+    def test_a_mapping_starts_from_the_preset_it_names(self) -> None:
+        assert RenderConfig.from_dict({"preset": "hard"}) == PRESETS["hard"]  # it was the defaults before
+        assert RenderConfig.from_dict({"preset": "hard", "camera": {"width": 64}}).sensor == PRESETS["hard"].sensor
+        with pytest.raises(ConfigError, match=r"preset: unknown render preset 'dusk'; allowed: hard, nominal"):
+            RenderConfig.from_dict({"preset": "dusk"})
+        with pytest.raises(ConfigError, match=r"preset: 'hard' and another base config given"):
+            RenderConfig.from_dict({"preset": "hard"}, base=PRESETS["nominal"])
+        with pytest.raises(ConfigError, match=r"base must be a RenderConfig, got dict"):
+            RenderConfig.from_dict({}, base={})
+
     def test_a_bad_value_in_a_preset_file_is_named_with_the_file(self, tmp_path) -> None:
         (tmp_path / "p.yaml").write_text("preset: nominal\nsensor: {blurr: 1}\n")
         with pytest.raises(ConfigError, match=r"p.yaml: sensor: unknown key\(s\) blurr"):

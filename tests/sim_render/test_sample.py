@@ -57,6 +57,15 @@ class TestDeterminism:
     def test_other_seed_other_image(self, tiny: RenderConfig) -> None:
         assert render_sample(1, tiny).image.tobytes() != render_sample(2, tiny).image.tobytes()
 
+    @pytest.mark.parametrize("seed", [1.7, True, "1", -1, float("nan"), None])
+    def test_a_seed_that_is_no_integer_is_refused(self, tiny: RenderConfig, seed) -> None:
+        """1.7 would have rendered seed 1's image, and -1 failed inside numpy."""
+        with pytest.raises(ConfigError, match=r"render_sample: seed=.* must be an integer >= 0"):
+            render_sample(seed, tiny)
+
+    def test_a_numpy_integer_seed_is_its_value(self, tiny: RenderConfig) -> None:
+        assert render_sample(np.int64(3), tiny).image.tobytes() == render_sample(3, tiny).image.tobytes()
+
 
 class TestLabels:
     def test_shapes(self, samples: list[Sample], tiny: RenderConfig) -> None:
