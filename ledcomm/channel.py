@@ -62,6 +62,7 @@ from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError, document_fields, in_file, reject_unknown
 from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
+from ledcomm.values import check_rng
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT = "ledcomm.channel"
@@ -367,13 +368,13 @@ class ChannelModel:
 
         Raises:
             TypeError: `rng` is not a `numpy.random.Generator`.
-            ConfigError: malformed conditions (see `probabilities_many`).
+            ConfigError: malformed conditions (see `probabilities_many`), or not one frame per condition row.
             DecodeError: a frame that is not 8 symbols.
         """
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
-                            f"got {type(rng).__name__}")
+        check_rng(rng)
         rows = self._outcome_rows(conditions)
+        if len(frames) != len(rows):  # before any draw
+            raise ConfigError(f"sample_many: {len(rows)} condition rows for {len(frames)} frames")
         out = []
         for (p0, p1, p2, p3), u, frame in zip(rows, rng.random(len(rows)).tolist(), frames, strict=True):
             c0 = p0  # running sums: the outcome whose span holds u times the total

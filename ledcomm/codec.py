@@ -37,7 +37,7 @@ from ledcomm.message import (
     SignalType,
 )
 from ledcomm.palette import N_DATA_SYMBOLS
-from ledcomm.values import is_integer
+from ledcomm.values import check_rng, is_integer, is_real
 
 N_DATA_ROWS = N_ROWS - 1
 N_CODEWORDS = N_DATA_SYMBOLS**N_DATA_ROWS
@@ -202,12 +202,25 @@ def decode(frame: LedFrame | Sequence[int]) -> Message:
 
 
 def random_message(rng: np.random.Generator) -> Message:
-    """A message drawn uniformly over all valid codewords."""
+    """A message drawn uniformly over all valid codewords.
+
+    Raises:
+        TypeError: `rng` is not a `numpy.random.Generator`.
+    """
+    check_rng(rng)
     return code_to_message(int(rng.integers(N_USED_CODES)))
 
 
 def random_frame(rng: np.random.Generator, p_off: float = 0.0) -> LedFrame:
-    """A raw frame: each row uniform over the 6 data colours, or off with probability `p_off`."""
+    """A raw frame: each row uniform over the 6 data colours, or off with probability `p_off`.
+
+    Raises:
+        TypeError: `rng` is not a `numpy.random.Generator`.
+        ValueError: `p_off` is not a probability in [0, 1].
+    """
+    check_rng(rng)
+    if not (is_real(p_off) and 0.0 <= p_off <= 1.0):
+        raise ValueError(f"p_off={p_off!r} must be a probability in [0, 1]")
     symbols = rng.integers(N_DATA_SYMBOLS, size=N_ROWS)
     symbols[rng.random(N_ROWS) < p_off] = N_DATA_SYMBOLS
     return LedFrame(tuple(int(s) for s in symbols))

@@ -1,5 +1,5 @@
 """Checks of single values that every package makes: a number, a finite one, an integer (numpy's too, never a bool);
-and `json_safe`, strict JSON of figures that may be NaN."""
+a seeded generator (`check_rng`); and `json_safe`, strict JSON of figures that may be NaN."""
 
 from __future__ import annotations
 
@@ -35,3 +35,15 @@ def json_safe(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def check_rng(rng) -> None:
+    """Refuse a source of random draws that is not a seeded `numpy.random.Generator` (every draw comes from one).
+
+    Raises:
+        TypeError: `rng` is something else (None, a seed, a legacy `RandomState`), named.
+    """
+    import numpy as np
+
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), got {type(rng).__name__}")

@@ -125,6 +125,13 @@ class TestSample:
         with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
             default_model().sample(Conditions(), encode(random_message(np.random.default_rng(0))), rng)
 
+    def test_one_frame_per_condition_row_is_checked_before_any_draw(self):
+        rng = np.random.default_rng(0)
+        frame = encode(random_message(np.random.default_rng(1)))
+        with pytest.raises(ConfigError, match="sample_many: 2 condition rows for 1 frames"):
+            default_model().sample_many([Conditions(), Conditions()], [frame], rng)
+        assert rng.random() == np.random.default_rng(0).random()  # the generator was not advanced
+
     def test_deterministic_for_seed(self):
         m = default_model()
         frame = encode(random_message(np.random.default_rng(5)))

@@ -177,6 +177,18 @@ class TestRandom:
         b = [random_message(np.random.default_rng(3)) for _ in range(3)]
         assert a == b
 
+    @pytest.mark.parametrize("rng", [0, None, np.random.RandomState(0)])
+    def test_random_draws_need_a_generator(self, rng):
+        with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+            random_message(rng)
+        with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+            random_frame(rng)
+
+    @pytest.mark.parametrize("p_off", [float("nan"), -0.1, 2, "0.5"])
+    def test_p_off_is_a_probability(self, rng, p_off):
+        with pytest.raises(ValueError, match=r"p_off=.* must be a probability in \[0, 1\]"):
+            random_frame(rng, p_off=p_off)
+
     def test_random_frame_off_rows(self, rng):
         frames = [random_frame(rng, p_off=0.5) for _ in range(200)]
         share = np.mean([s == 6 for f in frames for s in f.symbols])
