@@ -25,8 +25,9 @@ from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
 from detectors.types import OBSERVATION_KINDS, Detection, Observation, overlaps_frame
 from ledcomm.codec import decode
-from ledcomm.errors import ConfigError, DecodeError, WeightsError
-from ledcomm.frame import LedFrame
+from ledcomm.errors import ConfigError, DecodeError, StateError, WeightsError
+from ledcomm.frame import N_ROWS, LedFrame
+from ledcomm.palette import N_CLASSES
 from ledcomm.values import is_integer, is_real
 from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
 
@@ -162,8 +163,8 @@ class TemporalFilter:
     def __post_init__(self) -> None:
         if not is_integer(self.k) or self.k < 1:
             raise ConfigError(f"temporal filter k {self.k!r}: must be an integer >= 1")
-        if not 0.0 < self.min_iou <= 1.0:
-            raise ConfigError(f"temporal filter min_iou {self.min_iou}: must be in (0, 1]")
+        if not (is_real(self.min_iou) and 0.0 < self.min_iou <= 1.0):
+            raise ConfigError(f"temporal filter min_iou {self.min_iou!r}: must be in (0, 1]")
         if not is_integer(self.max_missed) or self.max_missed < 0:
             raise ConfigError(f"temporal filter max_missed {self.max_missed!r}: must be an integer >= 0")
         self.k, self.max_missed = int(self.k), int(self.max_missed)
@@ -183,7 +184,13 @@ class TemporalFilter:
 
         Returns:
             track ids and voted probabilities (8, 7), one per input tower.
+
+        Raises:
+            StateError: not one probability table per box, a box that is not 4 finite numbers, or a table
+                that is not (8, 7) probabilities in [0, 1] (each named by its index); the tracks are left as
+                they were.
         """
+        probs = _checked_towers(boxes, probs)
         ids: list[int | None] = [None] * len(boxes)
         if self._tracks and boxes:
             iou = box_iou(np.array(boxes), np.array([t.box for t in self._tracks]))
@@ -208,7 +215,7 @@ class TemporalFilter:
                 track = self._tracks[ids[i]]
                 track.box = box
                 track.missed = 0
-            track.history.append(np.asarray(p, dtype=np.float64))
+            track.history.append(p)
             seen.add(track.track_id)
             logp = np.log(np.clip(np.stack(track.history), 1e-6, 1.0)).sum(axis=0)
             e = np.exp(logp - logp.max(axis=1, keepdims=True))
@@ -219,6 +226,22 @@ class TemporalFilter:
                 t.missed += 1
         self._tracks = [t for t in self._tracks if t.missed <= self.max_missed]
         return out_ids, voted
+
+
+def _checked_towers(boxes, probs) -> list[np.ndarray]:
+    """`TemporalFilter.update`'s input checked (see there), the tables as float arrays."""
+    if len(boxes) != len(probs):
+        raise StateError(f"temporal filter: {len(boxes)} boxes for {len(probs)} probability tables")
+    tables = []
+    for i, (box, p) in enumerate(zip(boxes, probs, strict=True)):
+        if len(box) != 4 or not all(is_real(v) for v in box):
+            raise StateError(f"temporal filter: box {i} must be 4 finite numbers (x0, y0, x1, y1), got {box!r}")
+        p = np.asarray(p, dtype=np.float64)
+        if p.shape != (N_ROWS, N_CLASSES) or not (np.isfinite(p).all() and (p >= 0).all() and (p <= 1).all()):
+            raise StateError(f"temporal filter: probabilities {i} must be ({N_ROWS}, {N_CLASSES}) in [0, 1], got "
+                             f"shape {p.shape}" + ("" if p.shape != (N_ROWS, N_CLASSES) else " with values outside"))
+        tables.append(p)
+    return tables
 
 
 def _match_robots(towers: list[tuple], robots: list[tuple]) -> list[int | None]:

@@ -8,7 +8,7 @@ import pytest
 from detectors.detector import Detector
 from detectors.perception import CUT_TOWER_ASPECT, CameraModel, Perception, TemporalFilter, whole_tower_box
 from detectors.types import Detection, ImageError, Observation
-from ledcomm.errors import ConfigError, WeightsError
+from ledcomm.errors import ConfigError, StateError, WeightsError
 from sim_render.classes import LED_TOWER
 
 
@@ -100,6 +100,25 @@ class TestTemporalFilter:
             TemporalFilter(k=2.5)
         with pytest.raises(ConfigError, match="max_missed 1.5: must be an integer >= 0"):
             TemporalFilter(max_missed=1.5)
+        with pytest.raises(ConfigError, match="min_iou '0.3': must be in"):
+            TemporalFilter(min_iou="0.3")
+
+    @pytest.mark.parametrize(("boxes", "probs", "message"), [
+        ([(0, 0, 10, 10)], [], "1 boxes for 0 probability tables"),
+        ([(0, 0, 10)], [np.full((8, 7), 1 / 7)], r"box 0 must be 4 finite numbers .*got \(0, 0, 10\)"),
+        ([(0, 0, 10, math.nan)], [np.full((8, 7), 1 / 7)], "box 0 must be 4 finite numbers"),
+        ([(0, 0, 10, 10)], [np.zeros((3, 3))], r"probabilities 0 must be \(8, 7\) in \[0, 1\], got shape \(3, 3\)"),
+        ([(0, 0, 10, 10)], [np.full((8, 7), math.nan)], r"got shape \(8, 7\) with values outside"),
+        ([(0, 0, 10, 10)], [np.full((8, 7), -0.1)], "with values outside"),
+    ])
+    def test_bad_towers_are_named_and_leave_the_tracks(self, boxes, probs, message):
+        filt = TemporalFilter(k=3)
+        good = _probs([3] * 8, 0.9)
+        filt.update([(0.0, 0.0, 5.0, 5.0)], [good])
+        with pytest.raises(StateError, match=message):
+            filt.update(boxes, probs)
+        ids, voted = filt.update([(0.0, 0.0, 5.0, 5.0)], [good])
+        assert ids == [0] and np.argmax(voted[0], axis=1).tolist() == [3] * 8  # the same track goes on
 
 
 class TestPerception:
