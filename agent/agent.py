@@ -228,7 +228,7 @@ class Agent:
             StateError: unknown signal, a state signal before any own state is known, or
                 a bad / missing argument.
         """
-        signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
+        signal = SignalType.of(signal)
         if not signal.carries_state:
             return Message(signal, arg=arg)
         if arg is not None:

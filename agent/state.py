@@ -41,13 +41,16 @@ def check_unit_array(values, what: str, names: tuple[str, ...] = STATE_PARAMS) -
         float64 array, same shape (a copy only where a conversion was needed).
 
     Raises:
-        StateError: wrong last-axis length, NaN or a value outside [0, 1]; the message
-            names the offending row, parameter and value.
+        StateError: not numbers (strings and bools are refused, not converted), wrong last-axis length,
+            NaN or a value outside [0, 1]; the message names the offending row, parameter and value.
     """
     try:
-        arr = np.asarray(values, dtype=np.float64)
+        arr = np.asarray(values)
     except (TypeError, ValueError) as exc:
         raise StateError(f"{what}: not an array of numbers ({exc})") from None
+    if arr.dtype.kind not in "fiu":  # "0.5" and True are no degrees, though numpy would convert them
+        raise StateError(f"{what}: not an array of numbers (got {arr.dtype.name} values)")
+    arr = arr.astype(np.float64, copy=False)
     if arr.ndim == 0 or arr.shape[-1] != len(names):
         raise StateError(f"{what}: last axis must have {len(names)} values ({','.join(names)}), got shape {arr.shape}")
     bad = ~((arr >= 0.0) & (arr <= 1.0))  # NaN fails both comparisons
@@ -207,9 +210,7 @@ class FuzzyState:
         Raises:
             StateError: unknown signal name, or an argument signal.
         """
-        if not isinstance(signal, SignalType):
-            signal = SignalType.from_name(signal) if isinstance(signal, str) else SignalType(signal)
-        return _state_message(signal, self.levels)
+        return _state_message(SignalType.of(signal), self.levels)
 
     def replace(self, **changes: float) -> FuzzyState:
         """A copy with some degrees changed, e.g. `state.replace(c=1.0)`."""

@@ -77,6 +77,22 @@ class SignalType(IntEnum):
         return ARG_COUNTS.get(self, 0)
 
     @classmethod
+    def of(cls, signal) -> SignalType:
+        """A signal given as a `SignalType`, its name or its number (numpy's too; never a bool or a float).
+
+        Raises:
+            StateError: anything else, or an unknown name or number.
+        """
+        if isinstance(signal, SignalType):
+            return signal
+        if isinstance(signal, str):
+            return cls.from_name(signal)
+        if is_integer(signal) and signal in cls._value2member_map_:
+            return cls(signal)
+        raise StateError(f"message signal {signal!r}: give a SignalType, its name (e.g. 'chasing') or its "
+                         "number (0-9 state signals, 20-28 argument signals)")
+
+    @classmethod
     def from_name(cls, name: str) -> SignalType:
         """Look a signal up by its snake_case (or enum) name.
 
@@ -137,16 +153,8 @@ class Message:
     arg: int | None = None
 
     def __post_init__(self) -> None:
-        signal = self.signal
-        if not isinstance(signal, SignalType):
-            if isinstance(signal, str):
-                signal = SignalType.from_name(signal)
-            elif is_integer(signal) and signal in SignalType._value2member_map_:
-                signal = SignalType(signal)
-            else:
-                raise StateError(f"message signal {signal!r}: give a SignalType, its name (e.g. 'chasing') or its "
-                                 "number (0-9 state signals, 20-28 argument signals)")
-            object.__setattr__(self, "signal", signal)
+        signal = SignalType.of(self.signal)
+        object.__setattr__(self, "signal", signal)
         if signal.carries_state:
             if self.arg is not None:
                 raise StateError(f"{signal.cli_name} carries a state, not an argument")

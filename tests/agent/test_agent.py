@@ -115,6 +115,16 @@ class TestAgent:
         message = agent.broadcast("patrolling")
         assert message == Message(SignalType.PATROLLING, (0.5, 0, 0, 1.0, 0, 0, 0, 0, 0))
 
+    @pytest.mark.parametrize("signal", [True, 3.0, 99])
+    def test_broadcast_refuses_what_is_no_signal(self, signal):
+        """True was CHASING and 3.0 CALL_FOR_HELP (Message refused both)."""
+        agent = Agent()
+        agent.observe(LOW)
+        with pytest.raises(StateError, match=r"message signal .*: give a SignalType, its name"):
+            agent.broadcast(signal)
+        with pytest.raises(StateError, match=r"message signal .*: give a SignalType, its name"):
+            agent.state.to_message(signal)
+
     def test_broadcast_argument_signal(self):
         agent = Agent()
         assert agent.broadcast("recharge_granted", arg=7) == Message(SignalType.RECHARGE_GRANTED, arg=7)

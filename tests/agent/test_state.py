@@ -108,6 +108,8 @@ class TestFuzzyState:
             (np.r_[np.full(9, 0.5), np.nan], r"state h=nan: must be in \[0, 1\]"),
             (np.r_[np.full(5, 0.5), -0.1, np.full(4, 0.5)], r"state d=-0.1: must be in \[0, 1\]"),
             (["x"] * 10, "not an array of numbers"),
+            (["0.5"] * 10, r"not an array of numbers \(got str"),  # numpy would have read 0.5
+            ([True] * 10, r"not an array of numbers \(got bool values\)"),
         ],
     )
     def test_bad_values(self, values, message):
