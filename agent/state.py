@@ -16,6 +16,7 @@ import numpy as np
 
 from ledcomm.errors import StateError
 from ledcomm.message import STATE_PARAMS, Message, SignalType, quantise
+from ledcomm.values import is_real
 
 PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "e", "d", "p", "l", "f", "h")
 """The 10 parameters of Table 1, in order."""
@@ -145,9 +146,11 @@ class FuzzyState:
             StateError: unknown or missing parameter, NaN, or (without `clip`) a value
                 outside [0, 1].
         """
-        unknown = sorted(set(mapping) - set(PARAMS))
+        unknown = sorted(str(k) for k in set(mapping) - set(PARAMS))
         if unknown:
             raise StateError(f"unknown state parameter(s) {', '.join(unknown)}; allowed: {','.join(PARAMS)}")
+        if default is not None and not is_real(default):
+            raise StateError(f"state default={default!r}: must be a number in [0, 1] or None")
         values = np.empty(len(PARAMS))
         for i, name in enumerate(PARAMS):
             if name in mapping:

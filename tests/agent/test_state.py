@@ -121,6 +121,10 @@ class TestFuzzyState:
             FuzzyState.from_dict({"z": 0.1, "q": 0.2})
         with pytest.raises(StateError, match="state parameter n is missing"):
             FuzzyState.from_dict({"a": 0.1}, default=None)
+        with pytest.raises(StateError, match="unknown state parameter.*1, zz; allowed"):  # keys of mixed types
+            FuzzyState.from_dict({1: 0.0, "zz": 0.0})
+        with pytest.raises(StateError, match="state default='x': must be a number in"):
+            FuzzyState.from_dict({}, default="x")
 
     def test_from_broadcast_sets_e(self):
         state = FuzzyState.from_broadcast(np.full(9, 1.0), e=0.25)
