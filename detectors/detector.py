@@ -23,6 +23,7 @@ import numpy as np
 from detectors.onnx_session import open_session, store_weights_half
 from detectors.types import Detection, ImageError
 from ledcomm.errors import ConfigError, DatasetError, OutputError, WeightsError, require_file
+from ledcomm.values import is_real
 from sim_render.classes import CLASS_NAMES
 
 DEFAULT_IMGSZ = 320
@@ -105,8 +106,10 @@ class Detector(ABC):
             frames: uint8 RGB (H, W, 3), (N, H, W, 3) or a list of frames.
             conf: lowest confidence kept, in [0, 1].
         """
-        if not 0.0 <= conf <= 1.0:
-            raise ConfigError(f"detector conf {conf} out of [0, 1]")
+        if not (is_real(conf) and 0.0 <= conf <= 1.0):
+            raise ConfigError(f"detector conf {conf!r}: must be a number in [0, 1]")
+        if frames is None:
+            raise ImageError("frames: got None; give an (H, W, 3) uint8 RGB frame, a batch or a list of them")
         checked = prepare_frames(frames)
         return self._detect(checked, conf) if checked else []
 

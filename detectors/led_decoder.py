@@ -14,9 +14,10 @@ import numpy as np
 
 from datasets.crops import DEFAULT_GEOMETRY, CropGeometry
 from detectors.types import ImageError
-from ledcomm.errors import WeightsError
+from ledcomm.errors import ConfigError, WeightsError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import N_CLASSES, NOT_VISIBLE
+from ledcomm.values import is_real
 
 MIN_ROW_CONFIDENCE = 0.7
 """Rows read with less confidence count as not visible when a frame is decoded (`DecoderOutput.read`),
@@ -43,6 +44,8 @@ def read_symbols(probs: np.ndarray, min_confidence: float = MIN_ROW_CONFIDENCE) 
     then accepts or rejects the guess, and a wrong guess passes it only if another row is
     wrong as well. Two or more unsure colour rows are all read as not visible.
     """
+    if not (is_real(min_confidence) and 0.0 <= min_confidence <= 1.0):
+        raise ConfigError(f"min_confidence {min_confidence!r}: must be a number in [0, 1]")
     probs = np.asarray(probs)
     best = probs.argmax(axis=-1)
     unsure = (probs.max(axis=-1) < min_confidence) & (best != NOT_VISIBLE)

@@ -385,6 +385,8 @@ class Perception:
                                   f"Perception(camera=CameraModel(width={w}, height={h}, ...))")
         if stream_ids is None:
             stream_ids = list(range(len(frames)))
+        if not isinstance(stream_ids, (list, tuple)) or not all(is_integer(s) for s in stream_ids):
+            raise ConfigError(f"stream_ids must be a list of integers, one camera id per frame, got {stream_ids!r}")
         if len(stream_ids) != len(frames):
             raise ConfigError(f"stream_ids has {len(stream_ids)} entries for {len(frames)} frames")
         if detections is None:

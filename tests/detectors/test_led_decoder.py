@@ -70,6 +70,9 @@ class TestDecoderOutput:
         assert out.read()[2].tolist() == [6, 3, 3, 3, 3, 0, 3, 6]  # unsure not-visible rows do not count
         assert out.read(0.0).tolist() == out.symbols.tolist()
         assert out.read(0.95).tolist() == [[6] * 8] * 3
+        for bad in (float("nan"), 1.5, "0.7"):  # NaN read every row as sure
+            with pytest.raises(ConfigError, match=r"min_confidence .*: must be a number in \[0, 1\]"):
+                out.read(bad)
 
     def test_bad_shape(self):
         with pytest.raises(ImageError, match=r"\(N, 8, 7\)"):

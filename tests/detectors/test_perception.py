@@ -179,6 +179,13 @@ class TestPerception:
             perception.perceive(np.zeros((240, 320, 3), np.float32))
         with pytest.raises(ConfigError, match="stream_ids"):
             perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=[0, 1])
+        for ids in (0, [[1]], ["a"]):
+            with pytest.raises(ConfigError, match="stream_ids must be a list of integers, one camera id per frame"):
+                perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=ids)
+        with pytest.raises(ConfigError, match="detector conf '0.5': must be a number in"):
+            perception.detector.detect(np.zeros((240, 320, 3), np.uint8), conf="0.5")
+        with pytest.raises(ImageError, match="frames: got None"):
+            perception.detector.detect(None)
         with pytest.raises(ConfigError, match="min_row_confidence 1.5"):
             Perception(detector=tiny_detector[1], decoder=tiny_decoder.weights, min_row_confidence=1.5)
         with pytest.raises(ConfigError, match="decoder 'foo': expected cnn, classical, or a weights file"):
