@@ -43,11 +43,11 @@ if TYPE_CHECKING:
     from sim_render.config import RenderConfig
 
 SHARD_SIZE = 16
+"""Default samples per shard: the unit of parallel work and of resumption."""
 
 DISK_BYTES_PER_PIXEL = 2.0
 """Disk a rendered sample takes per pixel of its frame: the PNG, its tower crops and labels (about 156 KB at
 320×240, measured on the nominal and hard presets). A render that would not fit on its disk is refused."""
-"""Default samples per shard: the unit of parallel work and of resumption."""
 
 
 @dataclass(frozen=True)
