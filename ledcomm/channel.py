@@ -62,7 +62,7 @@ from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError, document_fields, in_file, reject_unknown
 from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
-from ledcomm.values import check_rng
+from ledcomm.values import check_rng, is_number
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT = "ledcomm.channel"
@@ -112,7 +112,10 @@ class Conditions:
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in zip(CONDITION_AXES, _LIMITS, strict=True):
-            v = float(getattr(self, name))
+            v = getattr(self, name)
+            if not is_number(v):  # "2" and True are no distances, though float() would take them
+                raise ConfigError(f"channel condition {name}={v!r} must be a number")
+            v = float(v)
             if math.isnan(v) or not lo <= v <= hi or (name == "distance_m" and v <= 0):
                 raise ConfigError(f"channel condition {name}={v} out of range [{lo}, {hi}]")
             object.__setattr__(self, name, v)

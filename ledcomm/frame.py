@@ -14,6 +14,7 @@ import numpy as np
 
 from ledcomm.errors import DecodeError
 from ledcomm.palette import N_CLASSES, PALETTE, Symbol, symbol_from_letter
+from ledcomm.values import is_real
 
 N_ROWS = 8
 LEDS_PER_ROW = 3
@@ -82,7 +83,12 @@ class LedFrame:
         return [PALETTE[s].name for s in self.symbols]
 
     def current_ma(self, brightness: float = 1.0) -> float:
-        """Current the tower draws showing this frame at `brightness` (0..1), in mA."""
+        """Current the tower draws showing this frame at `brightness` (0..1), in mA.
+
+        Raises:
+            ValueError: brightness is not a number in [0, 1].
+        """
+        _check_brightness(brightness)
         drive = sum(sum(PALETTE[s].drive_rgb) for s in self.symbols) * LEDS_PER_ROW
         return IDLE_CURRENT_MA * N_LEDS + CHANNEL_CURRENT_MA * brightness * drive / 255.0
 
@@ -101,10 +107,9 @@ class LedFrame:
                 tower draws at most `MAX_TOWER_CURRENT_MA`.
 
         Raises:
-            ValueError: brightness is NaN or outside [0, 1].
+            ValueError: brightness is not a number in [0, 1] (NaN included).
         """
-        if not (0.0 <= brightness <= 1.0):
-            raise ValueError(f"brightness must be in [0, 1], got {brightness}")
+        _check_brightness(brightness)
         scale = min(float(brightness), self.max_brightness())
         out = bytearray()
         for s in self.symbols:
@@ -116,6 +121,11 @@ class LedFrame:
     def has_off_rows(self) -> bool:
         """True when any row is off (such a frame is never a valid message)."""
         return any(s == Symbol.OFF for s in self.symbols)
+
+
+def _check_brightness(brightness) -> None:
+    if not (is_real(brightness) and 0.0 <= brightness <= 1.0):
+        raise ValueError(f"brightness must be a number in [0, 1], got {brightness!r}")
 
 
 def as_frame(frame: LedFrame | Sequence[int]) -> LedFrame:

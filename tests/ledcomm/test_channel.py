@@ -163,6 +163,11 @@ class TestFile:
         with pytest.raises(ConfigError, match="not JSON"):
             ChannelModel.load(p)
 
+    @pytest.mark.parametrize("value", ["2", True, None])
+    def test_a_condition_that_is_no_number_is_named(self, value):
+        with pytest.raises(ConfigError, match=r"channel condition distance_m=.* must be a number"):
+            Conditions(distance_m=value)
+
     def test_a_bad_file_is_named(self, tmp_path):
         path = tmp_path / "c.json"
         path.write_text(json.dumps(default_model().to_json() | {"version": 99}))

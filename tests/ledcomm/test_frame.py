@@ -43,10 +43,12 @@ class TestLedBuffer:
         assert frame.max_brightness() < 0.6
         assert frame.current_ma(frame.max_brightness()) == pytest.approx(500.0)
 
-    @pytest.mark.parametrize("value", [-0.1, 1.1, float("nan")])
+    @pytest.mark.parametrize("value", [-0.1, 1.1, float("nan"), True, "1"])
     def test_brightness_range(self, value):
-        with pytest.raises(ValueError, match=r"brightness must be in \[0, 1\]"):
+        with pytest.raises(ValueError, match=r"brightness must be a number in \[0, 1\]"):
             LedFrame((0,) * 8).to_led_buffer(value)
+        with pytest.raises(ValueError, match=r"brightness must be a number in \[0, 1\]"):  # -5 drew -3276 mA
+            LedFrame((0,) * 8).current_ma(value)
 
 
 class TestLetters:
