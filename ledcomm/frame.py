@@ -41,7 +41,10 @@ class LedFrame:
     symbols: tuple[int, ...]
 
     def __post_init__(self) -> None:
-        symbols = tuple(self.symbols)
+        try:
+            symbols = tuple(self.symbols)
+        except TypeError:  # an int, None: no sequence of rows
+            raise DecodeError(f"an LED frame is {N_ROWS} row symbols, got {self.symbols!r}") from None
         if len(symbols) != N_ROWS:
             raise DecodeError(f"an LED frame has {N_ROWS} rows, got {len(symbols)}")
         if not all(type(s) is int and 0 <= s < N_CLASSES for s in symbols):  # else the common case is done
@@ -60,6 +63,8 @@ class LedFrame:
         Raises:
             DecodeError: wrong number of rows, an empty row (`r,,g` or a trailing comma) or an unknown letter.
         """
+        if not isinstance(text, str):
+            raise DecodeError(f"frame letters must be a string such as 'r,g,b,y,c,m,r,g', got {text!r}")
         text = text.strip()
         if "," in text or any(c.isspace() for c in text):
             letters = re.split(r"\s*,\s*|\s+", text)
@@ -130,4 +135,4 @@ def _check_brightness(brightness) -> None:
 
 def as_frame(frame: LedFrame | Sequence[int]) -> LedFrame:
     """Accept an `LedFrame` or a sequence of 8 ints and return an `LedFrame`."""
-    return frame if isinstance(frame, LedFrame) else LedFrame(tuple(frame))
+    return frame if isinstance(frame, LedFrame) else LedFrame(frame)

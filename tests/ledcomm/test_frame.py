@@ -71,3 +71,19 @@ def test_letters_may_be_spaced_commaed_or_packed(text):
 def test_an_empty_row_is_named(text):
     with pytest.raises(DecodeError, match="an empty row"):
         LedFrame.from_letters(text)
+
+
+@pytest.mark.parametrize("rows", [5, None, 2.5])
+def test_a_frame_of_no_rows_is_a_decode_error(rows):
+    """An int or None used to give Python's own "object is not iterable"."""
+    from ledcomm.codec import decode
+
+    with pytest.raises(DecodeError, match=r"an LED frame is 8 row symbols, got "):
+        LedFrame(rows)
+    with pytest.raises(DecodeError, match=r"an LED frame is 8 row symbols, got "):
+        decode(rows)
+
+
+def test_letters_must_be_a_string():
+    with pytest.raises(DecodeError, match=r"frame letters must be a string such as 'r,g,b,y,c,m,r,g', got 5"):
+        LedFrame.from_letters(5)
