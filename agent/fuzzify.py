@@ -176,6 +176,10 @@ class FuzzifyParams:
         return {v.name: v for v in variables}
 
 
+MAX_NEIGHBOURS = 1_000_000
+"""Most robots a count of neighbours can hold (far more than a swarm has; an int beyond floats is refused)."""
+
+
 @dataclass(frozen=True)
 class Readings:
     """What a robot measures in one tick, before fuzzification.
@@ -208,8 +212,8 @@ class Readings:
 
     def __post_init__(self) -> None:
         count = self.neighbours_near
-        if not is_integer(count) or count < 0:
-            raise StateError(f"readings neighbours_near={count!r}: must be an integer >= 0")
+        if not is_integer(count) or not 0 <= count <= MAX_NEIGHBOURS:
+            raise StateError(f"readings neighbours_near={count!r}: must be an integer in 0..{MAX_NEIGHBOURS}")
         for name in ("contact_time_s", "search_time_s", "calling_time_s", "helping_time_s"):
             value = getattr(self, name)
             if not (is_real(value) and value >= 0):

@@ -18,7 +18,10 @@ def is_real(value) -> bool:
     """True for a finite real number (Python or numpy, not a bool)."""
     if type(value) is float:  # the common case, without the call to is_number
         return math.isfinite(value)
-    return is_number(value) and math.isfinite(value)
+    try:
+        return is_number(value) and math.isfinite(value)
+    except OverflowError:  # an int too large for a float (10**400): no finite real a robot can use
+        return False
 
 
 def is_integer(value) -> bool:

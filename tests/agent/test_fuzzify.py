@@ -180,9 +180,11 @@ class TestReadingsValidation:
     @pytest.mark.parametrize(
         ("field", "value", "message"),
         [
-            ("neighbours_near", -1, "neighbours_near=-1: must be an integer >= 0"),
-            ("neighbours_near", 1.5, "neighbours_near=1.5: must be an integer >= 0"),
+            ("neighbours_near", -1, r"neighbours_near=-1: must be an integer in 0..1000000"),
+            ("neighbours_near", 1.5, r"neighbours_near=1.5: must be an integer in 0..1000000"),
+            ("neighbours_near", 10**400, r"neighbours_near=1000.*: must be an integer in 0..1000000"),  # no float
             ("contact_time_s", -0.1, "contact_time_s=-0.1: must be a finite number of seconds >= 0"),
+            ("contact_time_s", 10**400, "contact_time_s=1000.*: must be a finite number of seconds >= 0"),
             ("search_time_s", math.nan, "search_time_s=nan"),
             ("helping_time_s", math.inf, "helping_time_s=inf"),
             ("neutralised_signal", 1, "neutralised_signal=1: must be True or False"),

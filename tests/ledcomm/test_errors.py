@@ -53,3 +53,9 @@ def test_json_safe_turns_figures_over_nothing_into_null():
     doc = json_safe({"a": [1.0, math.nan, (math.inf, "x")], "b": {"c": -math.inf, "d": 2}})
     assert doc == {"a": [1.0, None, [None, "x"]], "b": {"c": None, "d": 2}}
     assert json.dumps(doc, allow_nan=False)
+
+
+def test_an_int_too_large_for_a_float_is_no_finite_real():
+    from ledcomm.values import is_real
+
+    assert not is_real(10**400) and is_real(10**300) and not is_real(True)  # 10**400 raised OverflowError
