@@ -93,11 +93,14 @@ class Observation:
     def __post_init__(self) -> None:
         if self.kind not in OBSERVATION_KINDS:
             raise StateError(f"observation kind {self.kind!r}; allowed: {', '.join(OBSERVATION_KINDS)}")
-        b, d, c = float(self.bearing_rad), float(self.distance_m), self.confidence
-        if math.isnan(b) or not -math.pi <= b <= math.pi:
-            raise StateError(f"observation bearing_rad {self.bearing_rad} out of [-pi, pi]")
-        if not math.isfinite(d) or d <= 0:
-            raise StateError(f"observation distance_m {self.distance_m} must be finite and > 0")
+        b, d, c = self.bearing_rad, self.distance_m, self.confidence
+        if not is_real(b) or not -math.pi <= b <= math.pi:
+            raise StateError(f"observation bearing_rad {self.bearing_rad!r}: must be a number in [-pi, pi]")
+        if not is_real(d) or d <= 0:
+            raise StateError(f"observation distance_m {self.distance_m!r}: must be a finite number > 0")
+        if type(b) is not float or type(d) is not float:  # numpy's, ints: plain floats from here on
+            object.__setattr__(self, "bearing_rad", float(b))
+            object.__setattr__(self, "distance_m", float(d))
         if not is_real(c) or not 0.0 <= c <= 1.0:
             raise StateError(f"observation confidence {self.confidence!r}: must be a number in [0, 1]")
         if self.box is not None and not is_box(self.box):

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from detectors.types import Observation
 from ledcomm.errors import StateError
+from ledcomm.values import is_real
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,12 @@ class GrainReading:
     anomaly: float
 
     def __post_init__(self) -> None:
-        if math.isnan(self.bearing_rad) or not -math.pi <= self.bearing_rad <= math.pi:
-            raise StateError(f"grain reading bearing_rad {self.bearing_rad} out of [-pi, pi]")
-        if not math.isfinite(self.distance_m) or self.distance_m < 0:
-            raise StateError(f"grain reading distance_m {self.distance_m} must be finite and >= 0")
-        if math.isnan(self.anomaly) or not 0.0 <= self.anomaly <= 1.0:
-            raise StateError(f"grain reading anomaly {self.anomaly} out of [0, 1]")
+        if not is_real(self.bearing_rad) or not -math.pi <= self.bearing_rad <= math.pi:
+            raise StateError(f"grain reading bearing_rad {self.bearing_rad!r} out of [-pi, pi]")
+        if not is_real(self.distance_m) or self.distance_m < 0:
+            raise StateError(f"grain reading distance_m {self.distance_m!r} must be finite and >= 0")
+        if not is_real(self.anomaly) or not 0.0 <= self.anomaly <= 1.0:
+            raise StateError(f"grain reading anomaly {self.anomaly!r} out of [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,20 @@ class Percept:
     observations: tuple[Observation, ...] = ()
     grain: tuple[GrainReading, ...] = ()
     neutralised: bool = False
+
+    def __post_init__(self) -> None:
+        for name, kind in (("observations", Observation), ("grain", GrainReading)):
+            items = getattr(self, name)
+            if type(items) is not tuple:  # a list is taken as its tuple; anything else is no percept
+                if not isinstance(items, (list, tuple)):
+                    raise StateError(f"percept {name} must be a tuple of {kind.__name__}, got {type(items).__name__}")
+                items = tuple(items)
+                object.__setattr__(self, name, items)
+            if not all(type(o) is kind for o in items) and not all(isinstance(o, kind) for o in items):
+                bad = next(o for o in items if not isinstance(o, kind))
+                raise StateError(f"percept {name} must hold {kind.__name__}s, got a {type(bad).__name__}")
+        if type(self.neutralised) is not bool:  # "no" would count as a catch every tick
+            raise StateError(f"percept neutralised must be True or False, got {self.neutralised!r}")
 
     def of_kind(self, kind: str) -> list[Observation]:
         """Observations of one kind (robot, rat, grain, charger), nearest first."""

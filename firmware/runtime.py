@@ -144,10 +144,11 @@ class TickRecord:
         wheels: (left, right) commanded speeds, m/s.
         events: event dicts raised this tick (`{"event": name, ...}`); faults are events too:
             `sensor_fault` (a bad device reading, the last good one used; the first of a run,
-            `sensor_back` ends it), `perception_error` (`step` only), `drive_fault` /
-            `tower_fault` (an actuator that raised, the first of a run; `drive_back` /
-            `tower_back` end it) and `drive_fault` with `wheels` (a non-finite wheel speed, the
-            wheels stopped).
+            `sensor_back` ends it), `perception_error` (`step` only; the first of a run,
+            `perception_back` ends it), `drive_fault` / `tower_fault` (an actuator that raised,
+            the first of a run; `drive_back` / `tower_back` end it; a dead robot retries its stop
+            until one goes through) and `drive_fault` with `wheels` (a non-finite wheel speed, the
+            wheels stopped; the first of a run, `wheels_back` ends it).
     """
 
     t: float
@@ -259,9 +260,13 @@ class Runtime:
                 raise TypeError(f"perceive returned {type(percept).__name__}, not a Percept")
         except Exception as err:  # noqa: BLE001 - a robot whose camera or perception fails ticks on seeing nothing
             record = self.tick(None)
-            record.events.insert(0, {"event": "perception_error", "error": f"{type(err).__name__}: {err}"})
+            if "perception" not in self.failing:  # the first of a run; `perception_back` ends it
+                record.events.insert(0, {"event": "perception_error", "error": f"{type(err).__name__}: {err}"})
+            self.failing["perception"] = self.failing.get("perception", 0) + 1
             return record
-        return self.tick(percept)
+        record = self.tick(percept)
+        self._device_ok("perception", record.events)
+        return record
 
     def tick(self, percept: Percept | None) -> TickRecord:
         """One control tick: `sense` then `act` on the fuzzified readings.
@@ -269,7 +274,12 @@ class Runtime:
         Args:
             percept: this tick's perception, or None when perception failed (nothing is seen
                 this tick; the failure is on the caller's log).
+
+        Raises:
+            TypeError: `percept` is neither a `Percept` nor None (a caller's mistake, not a device's).
         """
+        if percept is not None and not isinstance(percept, Percept):
+            raise TypeError(f"tick takes a Percept or None, got {type(percept).__name__}")
         readings = self.sense(percept)
         if isinstance(readings, TickRecord):
             return readings
@@ -292,6 +302,10 @@ class Runtime:
         t = self._time(_read(self.hw.clock.now), events)
         stamp = 0.0 if t is None else t  # the record's time
         if self.dead:
+            if "drive" in self.failing:  # the stop did not go through: a dead robot must not drive on
+                self._actuate("drive", self.hw.drive.set_wheel_speeds, (0.0, 0.0), events)
+            if "tower" in self.failing:
+                self._actuate("tower", self.hw.tower.show, (OFF_FRAME,), events)
             return TickRecord(stamp, Behaviour.DEAD, None, None, events=events)
         level = _read(self.hw.battery.level)
         ok = is_real(level) and 0.0 <= level <= 1.0
@@ -401,6 +415,10 @@ class Runtime:
         if failed is not None:
             if device in ("drive", "tower"):
                 events.append({"event": f"{device}_back", "failed_calls": failed})
+            elif device == "perception":
+                events.append({"event": "perception_back", "failed_frames": failed})
+            elif device == "wheels":
+                events.append({"event": "wheels_back", "bad_ticks": failed})
             else:
                 events.append({"event": "sensor_back", "sensor": device, "bad_readings": failed})
 
@@ -444,8 +462,12 @@ class Runtime:
         wheels = self._drive(pose, robots, obstacles, t)
         wheels = self._unstick(pose, wheels, t, events)
         if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
-            events.append({"event": "drive_fault", "wheels": repr(wheels)})
+            if "wheels" not in self.failing:  # the first of a run; `wheels_back` ends it
+                events.append({"event": "drive_fault", "wheels": repr(wheels)})
+            self.failing["wheels"] = self.failing.get("wheels", 0) + 1
             wheels = (0.0, 0.0)
+        else:
+            self._device_ok("wheels", events)
         self._actuate("drive", self.hw.drive.set_wheel_speeds, wheels, events)
         return TickRecord(t, self.task.behaviour, self.shown, own, decision, signals, wheels, events)
 

@@ -37,9 +37,14 @@ class TestObservation:
     def test_valid(self):
         ob = Observation("robot", 0.1, 1.0, np.float32(0.5), frame=LedFrame((0,) * 8), box=np.array([1, 2, 3, 4.0]))
         assert ob.confidence == 0.5
+        ob = Observation("rat", np.float64(0.2), 1)  # numbers of any kind are kept as plain floats
+        assert (type(ob.bearing_rad), type(ob.distance_m), ob.distance_m) == (float, float, 1.0)
 
     @pytest.mark.parametrize(("kwargs", "message"), [
-        ({"distance_m": math.inf}, "distance_m inf must be finite and > 0"),
+        ({"distance_m": math.inf}, "distance_m inf: must be a finite number > 0"),
+        ({"distance_m": "1.0"}, "distance_m '1.0': must be a finite number > 0"),  # stored as a str, it broke tick
+        ({"distance_m": 10**400}, "distance_m 1000.*: must be a finite number > 0"),
+        ({"bearing_rad": True}, r"bearing_rad True: must be a number in \[-pi, pi\]"),
         ({"confidence": "0.5"}, "confidence '0.5': must be a number in"),
         ({"confidence": math.nan}, "confidence nan: must be a number in"),
         ({"box": (1, 2)}, r"box must be \(x1, y1, x2, y2\), finite, with x1 < x2, y1 < y2, got \(1, 2\)"),

@@ -377,6 +377,38 @@ class TestDeviceFailures:
         rec = rt.tick(Percept())
         assert rec.shown is not None and not faults(rec)
 
+    def test_a_dead_robot_whose_stop_failed_tries_it_again(self):
+        """The battery empties while the motor board does not answer: the robot must not drive on, dead."""
+        rt, sensors, commands = faulty(battery=0.8)
+        rt.tick(Percept((Observation("rat", 0.1, 0.5),)))  # chasing: the wheels turn
+        working = rt.hw.drive
+        rt.hw = dataclasses.replace(rt.hw, drive=Broken(OSError("serial timeout")))
+        sensors.battery = 0.0
+        for k in range(1, 4):
+            sensors.t = 0.25 * k
+            rt.tick(Percept())
+        assert rt.dead and commands[0].any()  # the stop has not gone through
+        rt.hw = dataclasses.replace(rt.hw, drive=working)
+        sensors.t = 1.0
+        rec = rt.tick(Percept())
+        assert not commands[0].any() and {"event": "drive_back", "failed_calls": 3} in rec.events
+        assert rt.failing == {}
+
+    def test_wheel_speeds_that_are_not_finite_stop_the_wheels_and_are_one_fault(self):
+        rt, sensors, commands = faulty()
+        working = rt._drive
+        rt._drive = lambda *args: (math.nan, 0.1)  # a controller bug: the last guard must hold
+        events = []
+        for k in range(6):
+            sensors.t = 0.25 * k
+            rec = rt.tick(Percept())
+            assert rec.wheels == (0.0, 0.0) and not commands[0].any()
+            events += faults(rec)
+        assert events == [{"event": "drive_fault", "wheels": "(nan, 0.1)"}]  # was one a tick
+        rt._drive = working
+        sensors.t = 2.0
+        assert {"event": "wheels_back", "bad_ticks": 6} in rt.tick(Percept()).events
+
     def test_a_bumper_that_raises_is_a_fault(self):
         rt, sensors, _ = faulty()
         rt.hw = dataclasses.replace(rt.hw, contact=Broken(OSError("gpio")))
@@ -543,6 +575,22 @@ class TestStep:
         error = "TypeError: perceive returned list, not a Percept"
         assert faults(rec) == [{"event": "perception_error", "error": error}]
 
+    def test_a_camera_that_stays_broken_is_one_fault_until_it_sees_again(self):
+        class Unplugged:
+            def capture(self):
+                raise OSError("no camera")
+
+        rt, sensors, _ = faulty(camera=Unplugged())
+        events = []
+        for k in range(10):
+            sensors.t = 0.25 * k
+            events += rt.step(lambda img: Percept()).events
+        assert [e for e in events if e["event"] in FAULT_EVENTS] == [
+            {"event": "perception_error", "error": "OSError: no camera"}]  # was one a tick
+        rt.hw = dataclasses.replace(rt.hw, camera=Camera())
+        sensors.t = 3.0
+        assert {"event": "perception_back", "failed_frames": 10} in rt.step(lambda img: Percept()).events
+
 
 class TestUnknownZones:
     @pytest.mark.parametrize("signal", [SignalType.ZONE_EXCHANGE_ACCEPT, SignalType.RECHARGE_GRANTED,
@@ -575,6 +623,24 @@ class TestErrors:
     def test_bad_grain_reading(self):
         with pytest.raises(StateError, match="anomaly 2.0 out of"):
             GrainReading(0.0, 1.0, 2.0)
+        with pytest.raises(StateError, match="bearing_rad '0.1' out of"):
+            GrainReading("0.1", 1.0, 0.0)
+
+    @pytest.mark.parametrize(("kwargs", "message"), [
+        ({"observations": None}, "percept observations must be a tuple of Observation, got NoneType"),
+        ({"observations": (1, 2)}, "percept observations must hold Observations, got a int"),
+        ({"grain": ("g",)}, "percept grain must hold GrainReadings, got a str"),
+        ({"neutralised": "no"}, "percept neutralised must be True or False, got 'no'"),  # was a catch every tick
+    ])
+    def test_a_malformed_percept_is_named(self, kwargs, message):
+        with pytest.raises(StateError, match=message):
+            Percept(**kwargs)
+        assert Percept(observations=[caller()]).observations == (caller(),)  # a list is taken as its tuple
+
+    def test_tick_takes_a_percept(self):
+        rt, *_ = robot()
+        with pytest.raises(TypeError, match="tick takes a Percept or None, got dict"):
+            rt.tick({})
 
 
 class TestHelpers:
