@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ledcomm.errors import ConfigError, reject_unknown
+from ledcomm.values import is_number
 
 
 @dataclass(frozen=True)
@@ -195,9 +196,12 @@ def check_box(box) -> tuple[float, float, float, float]:
         ConfigError: the box is not 4 finite numbers with positive width and height.
     """
     try:
-        x1, y1, x2, y2 = (float(v) for v in box)
-    except (TypeError, ValueError):
-        raise ConfigError(f"tower box must be 4 numbers (x1, y1, x2, y2), got {box!r}") from None
+        values = tuple(box) if not isinstance(box, (str, bytes)) else ()  # "1234" is no box
+    except TypeError:
+        values = ()
+    if len(values) != 4 or not all(is_number(v) for v in values):
+        raise ConfigError(f"tower box must be 4 numbers (x1, y1, x2, y2), got {box!r}")
+    x1, y1, x2, y2 = (float(v) for v in values)
     if not all(math.isfinite(v) for v in (x1, y1, x2, y2)) or not (x1 < x2 and y1 < y2):
         raise ConfigError(f"tower box must be finite with x1 < x2 and y1 < y2, got {box!r}")
     return x1, y1, x2, y2
@@ -214,6 +218,11 @@ def crop_region(box, geometry: CropGeometry = DEFAULT_GEOMETRY) -> tuple[int, in
         ConfigError: the box is not 4 finite numbers with positive width and height.
     """
     return _region(check_box(box), geometry)
+
+
+MAX_REGION_FRAMES = 4
+"""A crop region may be at most this many times the frame's longer side, either way (a tower the frame edge cuts
+is completed to at most 2.1 times the longer side in four rendered sets; beyond this the box is not a tower)."""
 
 
 def _region(box: tuple[float, float, float, float], geometry: CropGeometry) -> tuple[int, int, int, int]:
@@ -242,7 +251,9 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
         uint8 array (geometry.height, geometry.width, 3), RGB.
 
     Raises:
-        ConfigError: the image is not uint8 (H, W, 3) or the box is degenerate.
+        ConfigError: the image is not uint8 (H, W, 3), the box is degenerate, or its crop region would be
+            more than `MAX_REGION_FRAMES` times the frame's longer side (not a tower of this frame: a bad
+            box, whose padded region would take gigabytes).
     """
     import cv2
 
@@ -253,6 +264,10 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
     box = check_box(box)
     box = complete_clipped_box(box, width, height, geometry)
     rx1, ry1, rx2, ry2 = _region(box, geometry)
+    limit = MAX_REGION_FRAMES * max(height, width)
+    if rx2 - rx1 > limit or ry2 - ry1 > limit:
+        raise ConfigError(f"crop_tower: box {box} makes a {rx2 - rx1}x{ry2 - ry1} crop region, more than "
+                          f"{MAX_REGION_FRAMES} times the {width}x{height} frame's longer side")
     region = np.full((ry2 - ry1, rx2 - rx1, 3), geometry.pad_value, dtype=np.uint8)
     sx1, sy1, sx2, sy2 = max(rx1, 0), max(ry1, 0), min(rx2, width), min(ry2, height)
     if sx1 < sx2 and sy1 < sy2:

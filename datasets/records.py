@@ -20,12 +20,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from datasets.crops import check_box
 from datasets.layout import DatasetLayout
 from datasets.manifest import load_manifest
-from ledcomm.errors import DatasetError
+from ledcomm.errors import ConfigError, DatasetError
 from ledcomm.frame import N_ROWS
 from ledcomm.message import Message
 from ledcomm.palette import N_DATA_SYMBOLS, NOT_VISIBLE
+from ledcomm.values import is_integer, is_real
 
 CROP_KEYS: tuple[str, ...] = ("crop", "image", "rows", "row_visibility", "valid_message", "message", "height_px",
                               "conditions")
@@ -73,11 +75,23 @@ def _check_crop(item: dict, where: str) -> dict:
         raise DatasetError(f"{where}: crop line lacks {', '.join(missing)}")
     rows = item["rows"]
     if not (isinstance(rows, list) and len(rows) == N_ROWS
-            and all(isinstance(r, int) and -1 <= r < N_DATA_SYMBOLS for r in rows)):
+            and all(is_integer(r) and -1 <= r < N_DATA_SYMBOLS for r in rows)):  # true is no row label
         raise DatasetError(f"{where}: rows must be {N_ROWS} ints in -1..{N_DATA_SYMBOLS - 1}, got {rows!r}")
     vis = item["row_visibility"]
-    if not (isinstance(vis, list) and len(vis) == N_ROWS and all(isinstance(v, (int, float)) for v in vis)):
-        raise DatasetError(f"{where}: row_visibility must be {N_ROWS} numbers")
+    if not (isinstance(vis, list) and len(vis) == N_ROWS and all(is_real(v) and 0 <= v <= 1 for v in vis)):
+        raise DatasetError(f"{where}: row_visibility must be {N_ROWS} shares in [0, 1], got {vis!r}")
+    height = item["height_px"]
+    if not (is_real(height) and height >= 0):  # NaN or -5 dropped the crop from scoring without a word
+        raise DatasetError(f"{where}: height_px must be a finite number >= 0, got {height!r}")
+    if not isinstance(item["crop"], str) or Path(item["crop"]).name != item["crop"]:
+        raise DatasetError(f"{where}: crop must be a file name in its split's crop folder, got {item['crop']!r}")
+    if not isinstance(item["conditions"], dict):
+        raise DatasetError(f"{where}: conditions must be an object, got {type(item['conditions']).__name__}")
+    if "box" in item:
+        try:
+            check_box(item["box"])
+        except ConfigError as err:
+            raise DatasetError(f"{where}: {err}") from None
     if item["valid_message"] != (item["message"] is not None):
         raise DatasetError(f"{where}: valid_message and message disagree")
     return item

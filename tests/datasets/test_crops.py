@@ -71,7 +71,8 @@ class TestCropRegion:
         x1, y1, x2, y2 = crop_region((0, 0, 60, 30), CropGeometry(margin=0.0))
         assert x2 - x1 == 60 and y2 - y1 == 180
 
-    @pytest.mark.parametrize("box", [(10, 10, 10, 20), (10, 20, 15, 5), (0, 0, float("nan"), 3), (1, 2, 3)])
+    @pytest.mark.parametrize("box", [(10, 10, 10, 20), (10, 20, 15, 5), (0, 0, float("nan"), 3), (1, 2, 3),
+                                     "1234", (True, 2, 3, 4), None])
     def test_degenerate_box(self, box):
         with pytest.raises(ConfigError, match="tower box must be"):
             crop_region(box)
@@ -214,3 +215,11 @@ class TestCompleteClippedBox:
             assert g.tower_width(g.tower_height(w, 240), 240) == pytest.approx(w)
         side = complete_clipped_box((0, 50, 20, 50 + g.tower_height(60, 240)), 320, 240, g)  # cut at the left
         assert side[2] - side[0] == pytest.approx(60)
+
+
+def test_a_box_far_larger_than_the_frame_is_refused_before_its_region_is_allocated():
+    """(0, 0, 30000, 30000) on a 320x240 frame took 14.8 GiB; a tower the edge cuts stays well inside the limit."""
+    frame = np.zeros((240, 320, 3), np.uint8)
+    with pytest.raises(ConfigError, match=r"makes a 42000x126000 crop region, more than 4 times the 320x240 frame"):
+        crop_tower(frame, (0, 0, 30000, 30000))
+    assert crop_tower(frame, (300, 0, 320, 240)).shape == (DEFAULT_GEOMETRY.height, DEFAULT_GEOMETRY.width, 3)

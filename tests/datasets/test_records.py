@@ -51,6 +51,28 @@ class TestCropRecords:
         with pytest.raises(DatasetError, match=r"train\.jsonl:4: rows must be"):  # blank lines still count
             crop_records(tmp_path, "train")
 
+    @pytest.mark.parametrize(("change", "message"), [
+        ({"height_px": float("nan")}, "height_px must be a finite number >= 0, got nan"),  # was dropped unscored
+        ({"height_px": -5}, "height_px must be a finite number >= 0, got -5"),
+        ({"height_px": "big"}, "height_px must be a finite number >= 0, got 'big'"),
+        ({"rows": [True] + [0] * 7}, "rows must be 8 ints"),
+        ({"row_visibility": [float("nan")] + [1.0] * 7}, r"row_visibility must be 8 shares in \[0, 1\]"),
+        ({"row_visibility": [7] + [1.0] * 7}, "row_visibility must be 8 shares"),
+        ({"crop": "../val/a.png"}, "crop must be a file name in its split's crop folder"),
+        ({"crop": 5}, "crop must be a file name"),
+        ({"conditions": [1, 2]}, "conditions must be an object, got list"),
+        ({"box": [1, 2, 3]}, "tower box must be 4 numbers"),
+    ])
+    def test_each_field_of_a_crop_line_is_checked(self, tmp_path, change, message):
+        (tmp_path / "crops").mkdir()
+        good = {"crop": "a.png", "image": "a.png", "rows": [0] * 8, "row_visibility": [1.0] * 8,
+                "valid_message": False, "message": None, "height_px": 3.0, "conditions": {}, "box": [1, 2, 3, 4]}
+        (tmp_path / "crops" / "train.jsonl").write_text(json.dumps(good) + "\n")
+        assert len(crop_records(tmp_path, "train")) == 1
+        (tmp_path / "crops" / "train.jsonl").write_text(json.dumps({**good, **change}) + "\n")
+        with pytest.raises(DatasetError, match=rf"train\.jsonl:1: {message}"):
+            crop_records(tmp_path, "train")
+
     def test_line_count_checked_against_card(self, dataset, tmp_path):
         copy = tmp_path / "copy"
         shutil.copytree(dataset, copy)
