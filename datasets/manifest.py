@@ -29,6 +29,7 @@ from datasets.layout import SPLITS, DatasetLayout
 from datasets.yolo import check_yolo_folder
 from ledcomm.errors import ConfigError, DatasetError, require_folder
 from ledcomm.palette import N_DATA_SYMBOLS, NOT_VISIBLE, PALETTE
+from ledcomm.values import is_integer
 from sim_render.classes import CLASS_NAMES
 
 FORMAT = "ledcomm-dataset"
@@ -152,7 +153,7 @@ def load_manifest(root: Path) -> dict:
     missing = [k for k in REQUIRED_KEYS if k not in data]
     if missing:
         raise DatasetError(f"{path}: corrupt dataset card, missing key(s) {', '.join(missing)}")
-    if data["format_version"] != FORMAT_VERSION:
+    if type(data["format_version"]) is not int or data["format_version"] != FORMAT_VERSION:  # true is no 1
         raise DatasetError(f"{path}: dataset format version {data['format_version']!r}, this ledcomm reads "
                            f"version {FORMAT_VERSION}; regenerate it")
     for key in ("spec", "counts", "files"):
@@ -160,6 +161,11 @@ def load_manifest(root: Path) -> dict:
             raise DatasetError(f"{path}: corrupt dataset card, '{key}' is not an object")
     if not all(isinstance(k, str) and isinstance(v, str) for k, v in data["files"].items()):
         raise DatasetError(f"{path}: corrupt dataset card, 'files' must map paths to sha-256 strings")
+    for name in ("images", "crops"):
+        per_split = data["counts"].get(name, {})
+        if not (isinstance(per_split, dict) and all(is_integer(v) and v >= 0 for v in per_split.values())):
+            raise DatasetError(f"{path}: corrupt dataset card, counts.{name} must map splits to counts, got "
+                               f"{per_split!r}")
     return data
 
 
@@ -176,6 +182,8 @@ def verify_dataset(root: Path) -> dict:
     manifest = load_manifest(layout.root)
     listed = manifest["files"]
     for rel, digest in listed.items():
+        if Path(rel).is_absolute() or ".." in Path(rel).parts:  # a card lists the dataset's own files only
+            raise DatasetError(f"{layout.manifest}: lists {rel!r}, a file outside the dataset folder")
         path = layout.root / rel
         if not path.is_file():
             raise DatasetError(f"{path}: listed in the dataset card but missing")

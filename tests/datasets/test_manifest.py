@@ -63,9 +63,35 @@ class TestLoadManifest:
             load_manifest(tmp_path)
 
 
+    @pytest.mark.parametrize("change, message", [
+        ({"format_version": True}, "dataset format version True"),
+        ({"counts": {"crops": [9, 2]}}, r"counts.crops must map splits to counts, got \[9, 2\]"),
+        ({"counts": {"images": {"train": "5"}}}, "counts.images must map splits to counts"),
+    ])
+    def test_hand_edited_fields(self, dataset, tmp_path, change, message):
+        (tmp_path / "manifest.json").write_text(json.dumps({**load_manifest(dataset), **change}))
+        with pytest.raises(DatasetError, match=message):
+            load_manifest(tmp_path)
+
+
 class TestVerifyDataset:
     def test_good(self, dataset):
         assert verify_dataset(dataset)["spec"]["seed"] == 5
+
+    def test_a_card_listing_a_file_outside_the_folder_is_refused(self, dataset, tmp_path):
+        import shutil
+
+        copy = tmp_path / "ds"
+        shutil.copytree(dataset, copy)
+        card = load_manifest(copy)
+        outside = tmp_path / "elsewhere.txt"
+        outside.write_text("x")
+        from datasets.io import sha256_file
+
+        card["files"]["../elsewhere.txt"] = sha256_file(outside)  # the right hash: it passed before
+        (copy / "manifest.json").write_text(json.dumps(card))
+        with pytest.raises(DatasetError, match=r"lists '../elsewhere.txt', a file outside the dataset folder"):
+            verify_dataset(copy)
 
     def test_changed_and_missing_file(self, dataset, tmp_path):
         copy = tmp_path / "copy"
