@@ -27,7 +27,10 @@ def check_range(
     """
     if not is_number(value):
         raise ConfigError(f"{owner}.{name} must be a number, got {value!r}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond any float (10**400)
+        raise ConfigError(f"{owner}.{name}={value} out of range [{lo}, {hi}]") from None
     bad = math.isnan(v) or v > hi or v < lo or (open_lo and v == lo) or (open_hi and v == hi)
     if bad:
         left, right = "(" if open_lo else "[", ")" if open_hi else "]"
@@ -235,7 +238,7 @@ class RuntimeConfig:
         check_range(o, "catch_m", self.catch_m, 0.0, 5.0, open_lo=True)
         check_range(o, "clearance_m", self.clearance_m, 0.0, 1.0)
         check_range(o, "low_battery", self.low_battery, 0.0, 1.0, open_lo=True, open_hi=True)
-        check_range(o, "critical_battery", self.critical_battery, 0.0, self.low_battery)
+        check_range(o, "critical_battery", self.critical_battery, 0.0, self.low_battery, open_lo=True, open_hi=True)
         check_range(o, "full_battery", self.full_battery, self.low_battery, 1.0, open_lo=True)
         for name in ("call_after_s", "handover_timeout_s", "wait_s", "help_commit_s", "takeover_s",
                      "lost_target_s", "search_s"):

@@ -32,7 +32,7 @@ from ledcomm.errors import ConfigError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.message import Message, SignalType
 from ledcomm.palette import Symbol
-from ledcomm.values import is_real
+from ledcomm.values import is_integer, is_real
 
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
 
@@ -201,6 +201,13 @@ class Runtime:
     ) -> None:
         if policy not in POLICIES:
             raise ConfigError(f"policy {policy!r} unknown; allowed: {', '.join(POLICIES)}")
+        if not is_integer(zone_id):  # True found zone 1, and broke the first report of it
+            raise ConfigError(f"zone_id must be an integer, got {zone_id!r}")
+        if not isinstance(config, RuntimeConfig):
+            raise ConfigError(f"config must be a RuntimeConfig (RuntimeConfig.from_dict for a mapping), got "
+                              f"{type(config).__name__}")
+        if not isinstance(hardware, Hardware):
+            raise ConfigError(f"hardware must be a Hardware of devices, got {type(hardware).__name__}")
         arena.zone(zone_id)
         self.id = robot_id
         self.hw = hardware

@@ -93,7 +93,10 @@ class TestRuntimeConfig:
             ("max_speed_mps", 0.0, r"runtime.max_speed_mps=0.0 out of range \(0.0, 5.0\]"),
             ("low_battery", 1.5, r"runtime.low_battery=1.5 out of range"),
             ("low_battery", 1.0, r"runtime.low_battery=1.0 out of range \(0.0, 1.0\)"),
-            ("critical_battery", 0.5, r"runtime.critical_battery=0.5 out of range \[0.0, 0.25\]"),
+            ("critical_battery", 0.5, r"runtime.critical_battery=0.5 out of range \(0.0, 0.25\)"),
+            ("critical_battery", 0.25, r"runtime.critical_battery=0.25 out of range \(0.0, 0.25\)"),  # as its doc says
+            ("critical_battery", 0, r"runtime.critical_battery=0 out of range \(0.0, 0.25\)"),
+            ("radius_m", 10**400, r"runtime.radius_m=1000.* out of range"),  # was an OverflowError
             ("call_after_s", float("nan"), "runtime.call_after_s=nan"),
             ("memory", "big", "runtime.memory must be an integer, got 'big'"),
             ("memory", 6.5, "runtime.memory must be an integer, got 6.5"),

@@ -610,6 +610,18 @@ class TestErrors:
         with pytest.raises(ConfigError, match="policy 'lazy' unknown"):
             Runtime(0, hw, world.map, 0, RuntimeConfig(), "lazy", None)
 
+    @pytest.mark.parametrize(("change", "message"), [
+        ({"zone_id": True}, "zone_id must be an integer, got True"),
+        ({"zone_id": 1.0}, "zone_id must be an integer, got 1.0"),
+        ({"config": {}}, "config must be a RuntimeConfig .RuntimeConfig.from_dict for a mapping., got dict"),
+        ({"hardware": None}, "hardware must be a Hardware of devices, got NoneType"),
+    ])
+    def test_arguments_of_the_wrong_kind_are_named(self, change, message):
+        rt, world, hw, _ = robot()
+        args = {"hardware": hw, "zone_id": 0, "config": RuntimeConfig(), **change}
+        with pytest.raises(ConfigError, match=message):
+            Runtime(0, args["hardware"], world.map, args["zone_id"], args["config"], "egoistic", None)
+
     def test_unknown_zone(self):
         rt, world, hw, _ = robot()
         with pytest.raises(ConfigError, match="no zone with id 9"):
