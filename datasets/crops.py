@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ledcomm.errors import ConfigError, reject_unknown
-from ledcomm.values import is_number
+from ledcomm.values import is_number, is_real
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class CropGeometry:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ConfigError(f"crop {name} must be an int >= {low}, got {v!r}")
-        if not (isinstance(self.margin, (int, float)) and 0.0 <= self.margin <= 2.0):
+        if not (is_real(self.margin) and 0.0 <= self.margin <= 2.0):  # True is no margin
             raise ConfigError(f"crop margin must be in [0, 2], got {self.margin!r}")
         pv = self.pad_value
         if isinstance(pv, bool) or not isinstance(pv, (int, np.integer)) or not 0 <= pv <= 255:

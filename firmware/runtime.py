@@ -1005,8 +1005,8 @@ class Runtime:
             self.progress = (pose[0], pose[1], t)
             return wheels
         touching = _read(self.hw.contact.touching)
-        if isinstance(touching, _Raised):  # a bumper that cannot be read counts as not touching
-            self._sensor_fault("contact", touching, events)
+        if isinstance(touching, _Raised) or not isinstance(touching, (bool, np.bool_)):  # "no" or NaN is no reading:
+            self._sensor_fault("contact", touching, events)  # a bumper that cannot be read counts as not touching
             touching = False
         else:
             self._device_ok("contact", events)

@@ -35,6 +35,7 @@ class TestCropGeometry:
         ({"width": 2}, "crop width must be an int >= 4"),
         ({"height": 5}, "crop height must be an int >= 8"),
         ({"margin": -0.1}, "crop margin must be in [0, 2]"),
+        ({"margin": True}, "crop margin must be in [0, 2], got True"),
         ({"pad_value": 300}, "crop pad_value must be an int in 0..255"),
         ({"tower_aspect": 0.0}, "crop tower_aspect must be None or a number in [0.05, 20]"),
         ({"aspect_taper": -1.0}, "crop aspect_taper must be a number in [0, 10]"),

@@ -419,6 +419,22 @@ class TestDeviceFailures:
             events += faults(rt.tick(Percept()))
         assert {"event": "sensor_fault", "sensor": "contact", "value": "<raised OSError: gpio>"} in events
 
+    def test_a_bumper_reading_that_is_no_bool_is_a_fault_not_a_touch(self):
+        class Garbled:
+            def touching(self):
+                return "no"  # truthy: it was taken for a touch
+
+        rt, sensors, _ = faulty()
+        rt.hw = dataclasses.replace(rt.hw, contact=Garbled())
+        events = []
+        for k in range(12):
+            rt.task.behaviour = Behaviour.PATROL
+            sensors.t = 0.25 * k
+            events += rt.tick(Percept()).events
+        assert [e for e in events if e["event"] in FAULT_EVENTS] == [
+            {"event": "sensor_fault", "sensor": "contact", "value": "'no'"}]
+        assert not any(e["event"] == "stalled" and e.get("bumped") for e in events)
+
 
 class TestSensorFaults:
     @pytest.mark.parametrize("bad", [(math.nan, 1.5, 0.0), (math.inf, 1.5, 0.0), (1.0, 1.5, math.nan), (1.0, 1.5),
