@@ -20,7 +20,7 @@ from torch.utils.data import Dataset
 
 from datasets.io import read_png
 from datasets.layout import SPLITS, DatasetLayout
-from datasets.manifest import SCORED_MIN_HEIGHT_PX
+from datasets.manifest import SCORED_MIN_HEIGHT_PX, crop_geometry
 from datasets.records import crop_records, row_labels, true_message
 from ledcomm.errors import ConfigError, DatasetError
 
@@ -36,7 +36,8 @@ class CropDataset(Dataset):
 
     Raises:
         ConfigError: unknown split or negative `min_height_px`.
-        DatasetError: missing or malformed `crops/{split}.jsonl`.
+        DatasetError: missing or malformed `crops/{split}.jsonl`; on reading a crop, one that is missing,
+            unreadable, or not the size the dataset card's crop geometry gives (the file named).
     """
 
     def __init__(self, root: Path, split: str = "train", transform: Callable | None = None,
@@ -49,6 +50,11 @@ class CropDataset(Dataset):
         self.split = split
         self.transform = transform
         self.records = [r for r in crop_records(self.layout.root, split) if r["height_px"] >= min_height_px]
+        if self.layout.manifest.is_file():  # a finished dataset: every crop has its card's size
+            geometry = crop_geometry(self.layout.root)
+            self.size: tuple[int, int] | None = (geometry.height, geometry.width)
+        else:
+            self.size = None
 
     def __len__(self) -> int:
         return len(self.records)
@@ -60,6 +66,9 @@ class CropDataset(Dataset):
             image = read_png(path)
         except OSError:
             raise DatasetError(f"{path}: crop image missing or unreadable") from None
+        if self.size is not None and image.shape[:2] != self.size:  # else torch's batching fails, naming no file
+            raise DatasetError(f"{path}: crop is {image.shape[1]}x{image.shape[0]}, the dataset's crops are "
+                               f"{self.size[1]}x{self.size[0]}")
         crop = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))).float().div_(255.0)
         if self.transform is not None:
             crop = self.transform(crop)

@@ -49,3 +49,20 @@ class TestCropDataset:
             CropDataset(dataset, "train", min_height_px=-1)
         with pytest.raises(DatasetError, match=r"train\.jsonl: missing"):
             CropDataset(tmp_path, "train")
+
+    def test_a_crop_of_another_size_is_named(self, dataset, tmp_path):
+        """torch's batching used to fail on it with 'stack expects each tensor to be equal size', naming no file."""
+        import shutil
+
+        import numpy as np
+
+        from datasets.io import write_png
+
+        copy = tmp_path / "ds"
+        shutil.copytree(dataset, copy)
+        ds = CropDataset(copy, "train")
+        path = copy / "crops" / "train" / ds.records[0]["crop"]
+        write_png(path, np.zeros((20, 50, 3), np.uint8))
+        with pytest.raises(DatasetError, match=rf"{path.name}: crop is 50x20, the dataset's crops are 32x96"):
+            ds[0]
+        assert ds[1][0].shape == (3, 96, 32)
