@@ -79,6 +79,10 @@ EMPTY_READS = 2
 """Zero battery readings in a row after which the battery counts as empty (the robot dies):
 one alone may be a voltage sag under load."""
 
+BACK_EVENTS = {"drive": ("drive_back", "failed_calls"), "tower": ("tower_back", "failed_calls"),
+               "perception": ("perception_back", "failed_frames"), "wheels": ("wheels_back", "bad_ticks")}
+"""The event that ends a device's run of faults and the field that counts them; a sensor's is `sensor_back`."""
+
 FAULT_EVENTS = frozenset({"sensor_fault", "perception_error", "drive_fault", "tower_fault"})
 """Events of a tick that report a fault the robot rode out (see `TickRecord.events`)."""
 
@@ -267,9 +271,9 @@ class Runtime:
                 raise TypeError(f"perceive returned {type(percept).__name__}, not a Percept")
         except Exception as err:  # noqa: BLE001 - a robot whose camera or perception fails ticks on seeing nothing
             record = self.tick(None)
-            if "perception" not in self.failing:  # the first of a run; `perception_back` ends it
-                record.events.insert(0, {"event": "perception_error", "error": f"{type(err).__name__}: {err}"})
-            self.failing["perception"] = self.failing.get("perception", 0) + 1
+            faults: list[dict] = []
+            self._fault("perception", {"event": "perception_error", "error": f"{type(err).__name__}: {err}"}, faults)
+            record.events[:0] = faults  # first on the record
             return record
         record = self.tick(percept)
         self._device_ok("perception", record.events)
@@ -408,9 +412,14 @@ class Runtime:
     def _sensor_fault(self, sensor: str, value, events: list[dict]) -> None:
         """A reading of `sensor` failed its check (or raised): a `sensor_fault` event when it is the first
         of a run; the run's length is told when the sensor reads well again (`_device_ok`)."""
-        if sensor not in self.failing:
-            events.append({"event": "sensor_fault", "sensor": sensor, "value": repr(value)})
-        self.failing[sensor] = self.failing.get(sensor, 0) + 1
+        self._fault(sensor, {"event": "sensor_fault", "sensor": sensor, "value": repr(value)}, events)
+
+    def _fault(self, device: str, event: dict, events: list[dict]) -> None:
+        """`device` failed once more: `event` is logged when it is the first of a run, and the run counted
+        (`_device_ok` ends it). A device that stays broken is one fault, not one a tick."""
+        if device not in self.failing:
+            events.append(event)
+        self.failing[device] = self.failing.get(device, 0) + 1
 
     def _device_ok(self, device: str, events: list[dict]) -> None:
         """`device` read (or took a command) well: if it had been failing, the run of faults is over (a
@@ -420,14 +429,9 @@ class Runtime:
             return
         failed = self.failing.pop(device, None)
         if failed is not None:
-            if device in ("drive", "tower"):
-                events.append({"event": f"{device}_back", "failed_calls": failed})
-            elif device == "perception":
-                events.append({"event": "perception_back", "failed_frames": failed})
-            elif device == "wheels":
-                events.append({"event": "wheels_back", "bad_ticks": failed})
-            else:
-                events.append({"event": "sensor_back", "sensor": device, "bad_readings": failed})
+            name, count = BACK_EVENTS.get(device, ("sensor_back", "bad_readings"))
+            extra = {"sensor": device} if name == "sensor_back" else {}
+            events.append({"event": name, **extra, count: failed})
 
     def _actuate(self, device: str, call, args: tuple, events: list[dict]) -> bool:
         """`call(*args)` on an actuator; True when it went through. One that raises is a
@@ -435,9 +439,7 @@ class Runtime:
         try:
             call(*args)
         except Exception as err:  # noqa: BLE001 - a motor board or LED strip error must not end the robot's loop
-            if device not in self.failing:
-                events.append({"event": f"{device}_fault", "error": f"{type(err).__name__}: {err}"})
-            self.failing[device] = self.failing.get(device, 0) + 1
+            self._fault(device, {"event": f"{device}_fault", "error": f"{type(err).__name__}: {err}"}, events)
             return False
         self._device_ok(device, events)
         return True
@@ -469,9 +471,7 @@ class Runtime:
         wheels = self._drive(pose, robots, obstacles, t)
         wheels = self._unstick(pose, wheels, t, events)
         if not (math.isfinite(wheels[0]) and math.isfinite(wheels[1])):  # the last guard: never drive on NaN
-            if "wheels" not in self.failing:  # the first of a run; `wheels_back` ends it
-                events.append({"event": "drive_fault", "wheels": repr(wheels)})
-            self.failing["wheels"] = self.failing.get("wheels", 0) + 1
+            self._fault("wheels", {"event": "drive_fault", "wheels": repr(wheels)}, events)
             wheels = (0.0, 0.0)
         else:
             self._device_ok("wheels", events)
