@@ -412,12 +412,12 @@ def decode_image(path: Path, annotate: Path | None = None, decoder: str = "cnn",
         from detectors.detector import MIN_FRAME_PX
         from detectors.perception import CameraModel, Perception
 
+        if min(h, w) < MIN_FRAME_PX:  # a camera frame (not a tall crop): said before the detector loads
+            raise ImageError(f"{path}: {w}x{h} is too small for a camera frame (at least {MIN_FRAME_PX} px each "
+                             "way) and too wide for a tower crop")
         given = {"hfov_deg": hfov_deg, "mount_height_m": camera_height_m, "pitch_deg": pitch_deg}
         camera = CameraModel(width=w, height=h, **{k: v for k, v in given.items() if v is not None})
         perception = Perception(detector=detector_weights, decoder=dec, camera=camera)
-        if min(h, w) < MIN_FRAME_PX:  # a camera frame (not a tall crop): the detector needs some height
-            raise ImageError(f"{path}: {w}x{h} is too small for a camera frame (at least {MIN_FRAME_PX} px each "
-                             "way) and too wide for a tower crop")
         observations = perception.perceive(image)[0]
         towers, objects, text = [], [], []
         for ob in observations:

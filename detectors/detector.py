@@ -40,6 +40,8 @@ def prepare_frames(frames) -> list[np.ndarray]:
     Raises:
         ImageError: wrong dtype, grayscale, not 3 channels, or empty.
     """
+    if frames is None:
+        raise ImageError("frames: got None; give an (H, W, 3) uint8 RGB frame, a batch or a list of them")
     if isinstance(frames, np.ndarray) and frames.ndim == 4:
         items = list(frames)
     elif isinstance(frames, np.ndarray):
@@ -108,8 +110,6 @@ class Detector(ABC):
         """
         if not (is_real(conf) and 0.0 <= conf <= 1.0):
             raise ConfigError(f"detector conf {conf!r}: must be a number in [0, 1]")
-        if frames is None:
-            raise ImageError("frames: got None; give an (H, W, 3) uint8 RGB frame, a batch or a list of them")
         checked = prepare_frames(frames)
         return self._detect(checked, conf) if checked else []
 

@@ -23,7 +23,7 @@ import numpy as np
 from datasets.crops import CropGeometry, complete_clipped_box, cut_edges
 from detectors.led_decoder import MIN_ROW_CONFIDENCE, LedDecoder, read_symbols
 from detectors.scoring import box_iou
-from detectors.types import OBSERVATION_KINDS, Detection, Observation, overlaps_frame
+from detectors.types import OBSERVATION_KINDS, Detection, Observation, is_box, overlaps_frame
 from ledcomm.codec import decode
 from ledcomm.errors import ConfigError, DecodeError, StateError, WeightsError
 from ledcomm.frame import N_ROWS, LedFrame
@@ -234,8 +234,9 @@ def _checked_towers(boxes, probs) -> list[np.ndarray]:
         raise StateError(f"temporal filter: {len(boxes)} boxes for {len(probs)} probability tables")
     tables = []
     for i, (box, p) in enumerate(zip(boxes, probs, strict=True)):
-        if len(box) != 4 or not all(is_real(v) for v in box):
-            raise StateError(f"temporal filter: box {i} must be 4 finite numbers (x0, y0, x1, y1), got {box!r}")
+        if not is_box(box):
+            raise StateError(f"temporal filter: box {i} must be 4 finite numbers (x0, y0, x1, y1), x0 < x1, y0 < y1, "
+                             f"got {box!r}")
         p = np.asarray(p, dtype=np.float64)
         if p.shape != (N_ROWS, N_CLASSES) or not (np.isfinite(p).all() and (p >= 0).all() and (p <= 1).all()):
             raise StateError(f"temporal filter: probabilities {i} must be ({N_ROWS}, {N_CLASSES}) in [0, 1], got "

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ledcomm.errors import ConfigError, in_file, reject_unknown
+from ledcomm.errors import ConfigError, in_file, reject_unknown, require_file
 from ledcomm.values import is_number
 from ledcomm.yamlfile import load_yaml_mapping
 
@@ -566,8 +566,7 @@ def load_config(source: str | Path | RenderConfig) -> RenderConfig:
     path = Path(text)
     if path.suffix.lower() not in (".yaml", ".yml"):
         raise ConfigError(f"unknown render preset {text!r}; allowed: {', '.join(preset_names())} or a .yaml file")
-    if not path.is_file():
-        raise ConfigError(f"render preset file {path} " + ("is a folder" if path.is_dir() else "not found"))
+    require_file(path, "render preset file", ConfigError)
     data = load_yaml_mapping(path, "render config")
     with in_file(path):
         return RenderConfig.from_dict(data)
