@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ledcomm.errors import ConfigError, reject_unknown
-from ledcomm.values import is_number, is_real
+from ledcomm.values import is_integer, is_number, is_real
 
 
 @dataclass(frozen=True)
@@ -167,10 +167,17 @@ def complete_clipped_box(box, frame_width: int, frame_height: int,
 
     Args:
         box: `(x1, y1, x2, y2)` in pixels of the full frame.
-        frame_width, frame_height: the frame's size in pixels.
+        frame_width, frame_height: the frame's size in pixels, positive integers.
         geometry: the tower's aspect (and its taper with width).
+
+    Raises:
+        ConfigError: the box is not 4 finite numbers with x1 < x2 and y1 < y2 (`check_box`), or the frame
+            size is not two positive integers.
     """
-    x1, y1, x2, y2 = (float(v) for v in box)
+    x1, y1, x2, y2 = box = check_box(box)
+    if not (is_integer(frame_width) and is_integer(frame_height) and frame_width > 0 and frame_height > 0):
+        raise ConfigError(f"complete_clipped_box: the frame size must be two positive integers, "
+                          f"got {frame_width!r} x {frame_height!r}")
     if geometry.tower_aspect is None:
         return x1, y1, x2, y2
     top, bottom, left, right = cut_edges(box, frame_width, frame_height)
@@ -261,7 +268,6 @@ def crop_tower(image: np.ndarray, box, geometry: CropGeometry = DEFAULT_GEOMETRY
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ConfigError(f"crop_tower needs a uint8 (H, W, 3) RGB image, got {image.dtype} {image.shape}")
     height, width = image.shape[:2]
-    box = check_box(box)
     box = complete_clipped_box(box, width, height, geometry)
     rx1, ry1, rx2, ry2 = _region(box, geometry)
     limit = MAX_REGION_FRAMES * max(height, width)

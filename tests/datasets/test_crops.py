@@ -201,6 +201,17 @@ class TestCompleteClippedBox:
         box = (100, 190, 140, 240)
         assert complete_clipped_box(box, 320, 240, CropGeometry(tower_aspect=None)) == box
 
+    @pytest.mark.parametrize("box, size, text", [
+        ((10, 20, 5, 40), (320, 240), "tower box must be finite with x1 < x2"),
+        ((0, float("nan"), 10, 40), (320, 240), "tower box must be finite"),
+        ((0, 20), (320, 240), "tower box must be 4 numbers"),
+        ((0, 20, 10, 40), (0, 240), "frame size must be two positive integers"),
+        ((0, 20, 10, 40), (320.0, 240), "frame size must be two positive integers"),
+    ])
+    def test_a_bad_box_or_frame_size_is_refused(self, box, size, text):
+        with pytest.raises(ConfigError, match=text):
+            complete_clipped_box(box, *size, CORNER_GEOMETRY)
+
     def test_near_towers_are_completed_relatively_taller(self):
         g = TAPERED_GEOMETRY
         far = complete_clipped_box((100, 230, 110, 240), 320, 240, g)   # 10 px wide
