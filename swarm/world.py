@@ -26,6 +26,9 @@ from swarm.config import ANOMALY_KINDS, GRAIN_MARGIN_M, LAYOUT_MARGIN_M, WorldCo
 
 NO_ANOMALY = -1
 
+_GRAIN_TRIES = 200
+"""Random positions tried for each grain stack of a random layout before the arena counts as full."""
+
 
 @dataclass
 class StepReport:
@@ -354,7 +357,7 @@ class World2D:
         c = self.config
         stacks: list[tuple[float, float, float]] = []
         for _ in range(c.grain_stacks):
-            for _try in range(200):
+            for _try in range(_GRAIN_TRIES):
                 r = float(rng.uniform(*c.grain_radius_m))
                 x = float(rng.uniform(GRAIN_MARGIN_M + r, c.width_m - GRAIN_MARGIN_M - r))
                 y = float(rng.uniform(GRAIN_MARGIN_M + r, c.height_m - GRAIN_MARGIN_M - r))
@@ -363,6 +366,11 @@ class World2D:
                 if clear:
                     stacks.append((x, y, r))
                     break
+            else:
+                raise ConfigError(
+                    f"world.grain_stacks={c.grain_stacks}: only {len(stacks)} stacks fit in the {c.width_m:g} x "
+                    f"{c.height_m:g} m arena ({_GRAIN_TRIES} random tries for the next one; stacks keep 0.45 m "
+                    "apart and clear of the chargers): fewer stacks, smaller ones or a larger arena")
         return np.array(stacks, dtype=float).reshape(-1, 3)
 
     def _free_point(self, rng: np.random.Generator, zone, clearance: float) -> tuple[float, float]:

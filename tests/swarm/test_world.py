@@ -271,6 +271,12 @@ class TestLayout:
         for i, z in enumerate(a.zones):
             assert a.map.zone(z).contains(*a.robot_pos[i])
 
+    def test_grain_stacks_that_do_not_fit_are_refused_not_dropped(self):
+        """20 stacks pass the config's 0..20 but the default 3 x 3 m arena holds fewer: an error naming the field,
+        where the world used to hold fewer stacks than asked (and an anomaly on a missing stack failed mid-episode)."""
+        with pytest.raises(ConfigError, match=r"world.grain_stacks=20: only \d+ stacks fit in the 3 x 3 m arena"):
+            World2D(WorldConfig(grain_stacks=20), np.random.default_rng(0))
+
     @pytest.mark.parametrize("seed", range(4))
     def test_a_crowded_layout_places_each_body_where_it_comes_closest_to_clear(self, seed):
         """64 robots and 64 rats in 4 m: no try clears every stack and robot, so the best one is taken, never a
