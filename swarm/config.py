@@ -170,7 +170,7 @@ class WorldConfig:
         range_m: farthest a camera sees a robot's tower (and grain, chargers), m.
         rat_range_m: farthest `oracle` mode sees a rat (small, low, often behind grain), m; also
             `channel` mode's when no measured rat sightings table is given (`swarm.sightings`).
-        rat_near_m: nearest `channel` mode sees a rat, from the robot's centre, m, when no
+        rat_near_m: nearest `channel` mode sees a rat, from the robot's centre, m (below `rat_range_m`), when no
             measured rat sightings table is given: closer, the rat's back is below the bottom of
             the picture (the rendered camera sits 16 cm up with a 47° vertical view;
             `swarm.scene.rat_blind_m` derives it). The cameras of `camera` mode have this blind
@@ -246,7 +246,7 @@ class WorldConfig:
         check_range(o, "fov_deg", self.fov_deg, 0.0, 360.0, open_lo=True)
         check_range(o, "range_m", self.range_m, 0.0, 100.0, open_lo=True)
         check_range(o, "rat_range_m", self.rat_range_m, 0.0, self.range_m, open_lo=True)
-        check_range(o, "rat_near_m", self.rat_near_m, 0.0, self.rat_range_m)
+        check_range(o, "rat_near_m", self.rat_near_m, 0.0, self.rat_range_m, open_hi=True)
         check_range(o, "camera_height_m", self.camera_height_m, 0.0, 2.0)
         check_range(o, "tower_height_m", self.tower_height_m, 0.0, 2.0)
         check_range(o, "ambient", self.ambient, 0.0, 100.0)

@@ -33,7 +33,8 @@ class TestWorldConfig:
             ({"rats": -1}, r"world.rats=-1 out of range"),
             ({"catch_pair_s": 3.0}, r"world.catch_pair_s=3.0 out of range \[0.0, 2.0\]"),
             ({"fov_deg": 400}, r"world.fov_deg=400 out of range"),
-            ({"rat_near_m": 2.0}, r"world.rat_near_m=2.0 out of range \[0.0, 1.5\]"),
+            ({"rat_near_m": 2.0}, r"world.rat_near_m=2.0 out of range \[0.0, 1.5\)"),
+            ({"rat_near_m": 1.5}, r"world.rat_near_m=1.5 out of range \[0.0, 1.5\)"),  # no band for the sightings
             ({"grain_radius_m": (0.3, 0.1)}, r"world.grain_radius_m=\(0.3, 0.1\): low must be <= high"),
             ({"anomalies": (Anomaly(1.0, 7, "certain"),)}, r"anomaly.grain=7 out of range 0..2"),
             ({"chargers": 2.0}, r"world.chargers must be an integer, got 2.0"),  # the world slices by it
