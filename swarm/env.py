@@ -33,7 +33,7 @@ from pettingzoo import ParallelEnv
 from firmware.behaviours import patrol_waypoints, wheel_speeds
 from ledcomm.errors import ConfigError, StateError
 from swarm.config import EpisodeConfig, WorldConfig, episode_from_dict
-from swarm.episode import load_channel
+from swarm.episode import load_channel, load_sightings
 from swarm.sensing import GeometricPerception
 from swarm.world import World2D
 
@@ -52,7 +52,8 @@ class WarehouseEnv(ParallelEnv):
         render_mode: None (no rendering).
 
     Raises:
-        ConfigError: not a configuration, camera mode, an unknown action type, or a render mode.
+        ConfigError: not a configuration, camera mode, an unknown action type, a render mode, or (channel mode)
+            a channel model or rat sightings table that does not load.
     """
 
     metadata = {"name": "ledcomm_warehouse_v0", "render_modes": [], "is_parallelizable": True}
@@ -74,6 +75,9 @@ class WarehouseEnv(ParallelEnv):
             raise ConfigError(f"render_mode {render_mode!r} unsupported: WarehouseEnv renders nothing (use None; "
                               "`ledcomm run` makes videos)")
         self.config = config
+        # channel mode's error model and rat sightings table, as an episode loads them (a missing file fails here)
+        self._channel = load_channel(config.channel_path)[0] if config.mode == "channel" else None
+        self._sightings = load_sightings(config.sightings_path, config.world) if config.mode == "channel" else None
         self.action_type = action_type
         self.render_mode = render_mode
         self.possible_agents = [f"robot_{i}" for i in range(config.world.robots)]
@@ -116,8 +120,8 @@ class WarehouseEnv(ParallelEnv):
         seeds = np.random.SeedSequence(seed).spawn(3)
         self.rng_physics, self.rng_perception = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
         self.world = World2D(cfg.world, np.random.default_rng(seeds[0]))
-        channel = load_channel(cfg.channel_path)[0] if cfg.mode == "channel" else None
-        self.perception = GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, channel)
+        self.perception = GeometricPerception(self.world, cfg.mode, cfg.runtime.inspect_m, self._channel,
+                                              sightings=self._sightings)
         self.agents = list(self.possible_agents)
         self.steps = 0
         self.waypoints = [0] * len(self.agents)

@@ -98,6 +98,21 @@ class TestBehaviour:
         with pytest.raises(ConfigError, match="supports mode oracle or channel"):
             WarehouseEnv(replace(CFG, mode="camera"))
 
+    def test_channel_mode_sees_rats_as_an_episode_does(self):
+        """The env took the geometric rule while an episode of the same config took the shipped measured table."""
+        from swarm.episode import Episode
+
+        cfg = replace(CFG, mode="channel")
+        env = WarehouseEnv(cfg)
+        env.reset(seed=0)
+        assert env.perception.sightings.source == Episode(cfg).perception.sightings.source
+        assert not env.perception.sightings.source.startswith("geometric")
+
+    @pytest.mark.parametrize("field", ["sightings_path", "channel_path"])
+    def test_channel_mode_refuses_a_missing_table_when_built(self, field, tmp_path):
+        with pytest.raises(ConfigError, match="missing.json"):
+            WarehouseEnv(replace(CFG, mode="channel", **{field: str(tmp_path / "missing.json")}))
+
     def test_bad_action_type(self):
         with pytest.raises(ConfigError, match="action_type 'legs' unknown"):
             WarehouseEnv(CFG, action_type="legs")
