@@ -7,7 +7,7 @@ the field and its allowed range.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 
 from ledcomm.errors import ConfigError, reject_unknown
 from ledcomm.message import N_ZONES
@@ -260,9 +260,13 @@ class RuntimeConfig:
 
 
 def build(cls, data: dict, owner: str):
-    """Construct the frozen dataclass `cls` from a mapping, rejecting unknown keys by name."""
+    """Construct the frozen dataclass `cls` from a mapping, rejecting unknown keys and naming missing required ones."""
     if not isinstance(data, dict):
         raise ConfigError(f"{owner}: expected a mapping, got {type(data).__name__}")
     reject_unknown(data, sorted(f.name for f in fields(cls)), owner)
+    required = [f.name for f in fields(cls) if f.init and f.default is MISSING and f.default_factory is MISSING]
+    missing = [name for name in required if name not in data]
+    if missing:
+        raise ConfigError(f"{owner}: missing key(s) {', '.join(missing)}")
     return cls(**data)
 

@@ -81,7 +81,7 @@ class BatteryConfig:
         check_range("battery", "runtime_s", self.runtime_s, 0.0, 1e7, open_lo=True)
         check_range("battery", "idle_share", self.idle_share, 0.0, 1.0)
         check_range("battery", "charge_s", self.charge_s, 0.0, 1e7, open_lo=True)
-        _low_high("battery", "initial", self.initial, 0.0, 1.0)
+        object.__setattr__(self, "initial", _low_high("battery", "initial", self.initial, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -128,6 +128,8 @@ class Placement:
 
     def __post_init__(self) -> None:
         for name, what in (("robots", "(x, y, yaw)"), ("rats", "(x, y)"), ("grain", "(x, y, radius)")):
+            if not isinstance(getattr(self, name), (tuple, list)):
+                raise ConfigError(f"placement.{name}={getattr(self, name)!r}: expected a list of {what}")
             for i, pt in enumerate(getattr(self, name)):
                 if not isinstance(pt, (tuple, list)) or len(pt) != len(what.split(",")):
                     raise ConfigError(f"placement.{name}[{i}]={pt!r}: expected {what}")
@@ -145,6 +147,12 @@ class Placement:
                 raise ConfigError(f"placement.zones[{i}]={z!r} must be a zone id (an integer)")
         for i, yaw in enumerate(self.rat_headings or ()):
             check_range("placement", f"rat_headings[{i}]", yaw, -1e6, 1e6)
+        # frozen, and hashable: tuples of the values checked, not the caller's lists (which could change after)
+        for name in ("robots", "rats", "grain"):
+            object.__setattr__(self, name, tuple(tuple(pt) for pt in getattr(self, name)))
+        for name in ("zones", "battery", "rat_headings"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(getattr(self, name)))
 
 
 @dataclass(frozen=True)
@@ -233,7 +241,8 @@ class WorldConfig:
         check_range(o, "width_m", self.width_m, 0.5, 50.0)
         check_range(o, "height_m", self.height_m, 0.5, 50.0)
         object.__setattr__(self, "grain_stacks", check_count(o, "grain_stacks", self.grain_stacks, 0, 20))
-        _low_high(o, "grain_radius_m", self.grain_radius_m, 0.0, 1.0, open_lo=True)
+        object.__setattr__(self, "grain_radius_m", _low_high(o, "grain_radius_m", self.grain_radius_m, 0.0, 1.0,
+                                                             open_lo=True))
         object.__setattr__(self, "chargers", check_count(o, "chargers", self.chargers, 0, 8))
         check_range(o, "charger_radius_m", self.charger_radius_m, 0.0, 1.0, open_lo=True)
         check_range(o, "robot_radius_m", self.robot_radius_m, 0.0, 1.0, open_lo=True)
@@ -408,6 +417,7 @@ class EpisodeConfig:
             isinstance(v, int) and not isinstance(v, bool) for v in self.resolution
         ):
             raise ConfigError(f"episode.resolution={self.resolution!r} must be [width, height] in pixels")
+        object.__setattr__(self, "resolution", tuple(self.resolution))
         w, h = self.resolution
         check_range(o, "resolution[0]", w, 16, 4096)
         check_range(o, "resolution[1]", h, 16, 4096)
@@ -458,13 +468,15 @@ class EpisodeConfig:
         return self.steps_per_frame * self.physics_dt_s
 
 
-def _low_high(owner: str, name: str, value, lo: float, hi: float, *, open_lo: bool = False) -> None:
-    """Check a [low, high] pair of numbers within [lo, hi] (`check_range` on each), low <= high."""
+def _low_high(owner: str, name: str, value, lo: float, hi: float, *, open_lo: bool = False) -> tuple[float, float]:
+    """Check a [low, high] pair of numbers within [lo, hi] (`check_range` on each), low <= high; returns it as a
+    tuple (a frozen config keeps no list of its caller's, which could change after the check)."""
     if not isinstance(value, (tuple, list)) or len(value) != 2:
         raise ConfigError(f"{owner}.{name}={value!r} must be [low, high]")
     a, b = (check_range(owner, f"{name}[{i}]", v, lo, hi, open_lo=open_lo) for i, v in enumerate(value))
     if a > b:
         raise ConfigError(f"{owner}.{name}=({a}, {b}): low must be <= high")
+    return a, b
 
 
 def _of_type(owner: str, name: str, value, cls: type, optional: bool = False) -> None:

@@ -97,10 +97,27 @@ class TestParts:
         (lambda: Anomaly(1.0, 1.5, "certain"), r"anomaly.grain=1.5 must be a stack index"),
         (lambda: Anomaly(1.0, True, "certain"), r"anomaly.grain=True must be a stack index"),
         (lambda: EpisodeConfig(channel_path=5), r"episode.channel_path=5 must be a path \(a string\) or null"),
+        (lambda: Placement(robots=None), r"placement.robots=None: expected a list of \(x, y, yaw\)"),
+        (lambda: Placement(robots=((1, 1, 0),), rats=3), r"placement.rats=3: expected a list of \(x, y\)"),
+        (lambda: Placement(robots=(), grain=None), r"placement.grain=None: expected a list of \(x, y, radius\)"),
     ])
     def test_values_of_the_wrong_type(self, make, message):
         with pytest.raises(ConfigError, match=message):
             make()
+
+    def test_configs_keep_tuples_not_the_callers_lists(self):
+        """Frozen and checked: the caller's lists are copied to tuples, so a config hashes and a list changed
+        afterwards (to NaN here) changes nothing."""
+        robots = [[1.0, 1.0, 0.0]]
+        battery, grain_radius, resolution = [0.5, 0.9], [0.1, 0.2], [64, 48]
+        world = WorldConfig(robots=1, rats=0, placement=Placement(robots=robots, battery=[0.8]),
+                            battery=BatteryConfig(initial=battery), grain_radius_m=grain_radius)
+        episode = EpisodeConfig(world=world, resolution=resolution)
+        hash(episode)
+        robots[0][0] = battery[0] = grain_radius[0] = resolution[0] = float("nan")
+        assert world.placement.robots == ((1.0, 1.0, 0.0),) and world.placement.battery == (0.8,)
+        assert world.battery.initial == (0.5, 0.9) and world.grain_radius_m == (0.1, 0.2)
+        assert episode.resolution == (64, 48)
 
     def test_anomaly_kind(self):
         with pytest.raises(ConfigError, match="anomaly.kind='mouldy' unknown; allowed: certain, subtle, false_alarm"):
@@ -243,6 +260,9 @@ class TestYaml:
         ("world: {placement: [1]}\n", "world.placement: expected a mapping, got a list"),
         ("world: {anomalies: 5}\n", "world.anomalies: expected a list, got int"),
         ("world: {anomalies: [5]}\n", r"world.anomalies\[0\]: expected a mapping, got int"),
+        ("world: {robots: 1, placement: {rats: []}}\n", r"world.placement: missing key\(s\) robots"),
+        ("world: {anomalies: [{t_s: 1, grain: 0}]}\n", r"world.anomalies\[0\]: missing key\(s\) kind"),
+        ("world: {robots: 1, rats: 0, placement: {robots: null}}\n", r"placement.robots=None: expected a list"),
         ("runtime: 5\n", "runtime: expected a mapping, got int"),
         ("world: {rat: {speed_mps: [1, 2]}}\n", "speed_mps must be a number, got"),
     ])
