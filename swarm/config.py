@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 from firmware.config import RuntimeConfig, check_count, check_range
 from ledcomm.cores import available_cores
 from ledcomm.errors import ConfigError, document_fields
+from ledcomm.values import is_real
 
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
 POLICIES: tuple[str, ...] = ("egoistic", "empathetic")
@@ -302,6 +303,22 @@ class WorldConfig:
                               f"wider than {need:g} m, got {self.width_m:g} x {self.height_m:g} m "
                               "(a larger arena, smaller stacks or grain_stacks: 0)")
 
+    def check_step(self, dt, name: str) -> float:
+        """A physics step of this world, `dt` seconds, as a float.
+
+        Raises:
+            ConfigError: `dt` (named `name`) is not a finite number > 0, or is so long that at top speed a body
+                moves more than half the smallest radius in it (and could pass through another).
+        """
+        if not is_real(dt) or dt <= 0:
+            raise ConfigError(f"{name}={dt!r} must be a finite number of seconds > 0")
+        step_m = max(self.robot_speed_mps, self.rat.speed_mps) * dt
+        body_m = min(self.robot_radius_m, self.rat.radius_m)
+        if step_m > 0.5 * body_m:
+            raise ConfigError(f"{name}={dt:g}: at top speed a body moves {step_m:.3g} m a step, more than half the "
+                              f"smallest radius ({body_m:g} m), and could pass through another; use a shorter step")
+        return float(dt)
+
     @property
     def n_grain(self) -> int:
         """Number of grain stacks (the placement's, or `grain_stacks`)."""
@@ -381,12 +398,7 @@ class EpisodeConfig:
         if self.frames < 1:
             raise ConfigError(f"episode.duration_s={self.duration_s} is shorter than one camera frame "
                               f"({self.frame_dt_s:g} s at camera_hz {self.camera_hz:g})")
-        step_m = max(self.world.robot_speed_mps, self.world.rat.speed_mps) * self.physics_dt_s
-        body_m = min(self.world.robot_radius_m, self.world.rat.radius_m)
-        if step_m > 0.5 * body_m:
-            raise ConfigError(f"episode.physics_dt_s={self.physics_dt_s:g}: at top speed a body moves {step_m:.3g} m "
-                              f"a step, more than half the smallest radius ({body_m:g} m), and could pass through "
-                              "another; use a shorter step")
+        self.world.check_step(self.physics_dt_s, "episode.physics_dt_s")
         if self.frame_dt_s >= self.runtime.clock_jump_s:
             raise ConfigError(f"episode.camera_hz={self.camera_hz:g}: its control period ({self.frame_dt_s:g} s) must "
                               f"be shorter than runtime.clock_jump_s={self.runtime.clock_jump_s:g} (a longer step "

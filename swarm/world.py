@@ -402,8 +402,10 @@ class World2D:
             rng: wheel slip, rat wander and random anomalies.
 
         Raises:
-            ConfigError: `wheels` is not (N, 2) or not finite.
+            ConfigError: `dt` is not a step of this world (`WorldConfig.check_step`), or `wheels` is not
+                (N, 2) real numbers, finite.
         """
+        dt = self.config.check_step(dt, "dt")
         wheels = self._checked_wheels(wheels)
         c, report = self.config, StepReport()
         self.time_s += dt
@@ -432,12 +434,14 @@ class World2D:
         call, with the draws of all of them taken first (so `until_goal` may leave drawn numbers unused).
 
         Raises:
-            ConfigError: `wheels` is not (N, 2) or not finite.
+            ConfigError: `dt` is not a step of this world (`WorldConfig.check_step`), or `wheels` is not
+                (N, 2) real numbers, finite.
             ValueError: `steps` is not a positive integer.
         """
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
             raise ValueError(f"advance: steps must be a positive integer, got {steps!r}")
         steps = int(steps)
+        dt = self.config.check_step(dt, "dt")
         if self._pending or (self.config.anomaly_rate_per_s > 0 and len(self.grain)):
             reports: list[StepReport] = []
             for _ in range(steps):
@@ -474,9 +478,17 @@ class World2D:
         """`wheels` as a C-contiguous float (N, 2) array.
 
         Raises:
-            ConfigError: not (N, 2), or a speed that is not finite.
+            ConfigError: not (N, 2) real numbers (strings, ragged lists, complex numbers), or a speed that is not
+                finite.
         """
-        wheels = np.ascontiguousarray(wheels, dtype=float)
+        try:
+            given = np.asarray(wheels)
+        except ValueError:  # ragged
+            given = None
+        if given is None or given.dtype.kind not in "fiub":
+            what = "a ragged list" if given is None else f"an array of dtype {given.dtype}"
+            raise ConfigError(f"wheels: expected (N, 2) real numbers, got {what}")
+        wheels = np.ascontiguousarray(given, dtype=float)
         if wheels.shape != (len(self.robot_pos), 2):  # the compiled step does not check its indices
             raise ConfigError(f"wheels: shape {wheels.shape}, expected ({len(self.robot_pos)}, 2)")
         if not np.isfinite(wheels).all():  # the compiled step would carry NaN into every pose it touches

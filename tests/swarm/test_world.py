@@ -53,13 +53,31 @@ class TestKinematics:
         ([[0.2, 0.2, 0.2]], r"wheels: shape .* expected \(1, 2\)"),
         ([[np.nan, 0.2]], r"wheels: non-finite speeds for robots \[0\]"),
         ([[np.inf, np.inf]], r"wheels: non-finite speeds for robots \[0\]"),
+        ([["a", "b"]], r"wheels: expected \(N, 2\) real numbers, got an array of dtype <U1"),
+        ([[0.2 + 1j, 0.2]], r"wheels: expected \(N, 2\) real numbers, got an array of dtype complex128"),
+        ([[0.2, 0.2], [0.1]], r"wheels: expected \(N, 2\) real numbers, got a ragged list"),
     ])
     def test_bad_wheels_are_refused_before_anything_moves(self, wheels, message):
         w = world()
         before = (w.robot_pos.copy(), w.time_s)
         with pytest.raises(ConfigError, match=message):
-            w.step(0.05, np.asarray(wheels), np.random.default_rng(0))
+            w.step(0.05, wheels, np.random.default_rng(0))
         assert np.array_equal(w.robot_pos, before[0]) and w.time_s == before[1]
+
+    @pytest.mark.parametrize(("dt", "message"), [
+        (float("nan"), r"dt=nan must be a finite number of seconds > 0"),  # NaN used to empty every battery
+        (-0.05, r"dt=-0.05 must be a finite number of seconds > 0"),  # time ran backwards
+        (0.0, r"dt=0.0 must be a finite number"),
+        (True, r"dt=True must be a finite number"),
+        (10.0, r"dt=10: at top speed a body moves .* and could pass through another"),
+    ])
+    def test_a_step_that_is_no_physics_step_is_refused(self, dt, message):
+        for call in (lambda w: w.step(dt, [[0.2, 0.2]], np.random.default_rng(0)),
+                     lambda w: w.advance(dt, 3, [[0.2, 0.2]], np.random.default_rng(0))):
+            w = world()
+            with pytest.raises(ConfigError, match=message):
+                call(w)
+            assert w.time_s == 0.0 and w.robot_pos.tolist() == [[1.0, 1.0]] and w.battery[0] > 0
 
 
 class TestCollisions:
