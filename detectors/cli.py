@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ledcomm.atomic import check_output_file, output_path
 from ledcomm.errors import ConfigError, OutputError
-from ledcomm.values import json_safe
+from ledcomm.values import is_real, json_safe
 
 CROP_MAX_ASPECT = 0.6
 """An image at most this wide for its height is read as a tower crop; wider ones as camera frames."""
@@ -95,8 +95,10 @@ def run_train_decoder(args: argparse.Namespace) -> int:
     if result.onnx is not None:
         data["onnx"] = str(result.onnx)
     best = result.best
+    messages = best["message_accuracy"]  # None (NaN) where no validation crop shows a whole message
     text = (f"{result.weights}: best epoch {result.best_epoch}/{len(result.history)}, "
-            f"val row accuracy {best['row_accuracy']:.4f}, message accuracy {best['message_accuracy']:.4f}")
+            f"val row accuracy {best['row_accuracy']:.4f}, message accuracy "
+            + (f"{messages:.4f}" if is_real(messages) else "n/a (no validation crop shows a whole message)"))
     _emit(args, data, text + (f"\nONNX: {data['onnx']}" if "onnx" in data else ""))
     return 0
 

@@ -21,6 +21,24 @@ class TestTrainDecoderCommand:
         assert out.is_file() and (tmp_path / "cnn.onnx").is_file() and result["epochs_run"] == 1
         assert "rows_changed" in json.loads(out.with_suffix(".train.json").read_text())["half_weights"]
 
+    def test_a_validation_split_with_no_whole_message_is_reported_not_a_crash(self, tmp_path, capsys):
+        """Its message accuracy is NaN (None in the result): the summary line failed to format it, exit 1 after
+        the weights were written."""
+        from datasets.generate import DatasetSpec, generate
+        from detectors.scoring import message_in_view
+        from detectors.train_decoder import load_crops
+        from sim_render.config import load_config
+
+        data = tmp_path / "few"
+        generate(DatasetSpec(config=load_config("nominal"), n_images=5, seed=3, train_fraction=0.8, preset="nominal"),
+                 data, workers=1)
+        val = load_crops(data, "val")
+        assert len(val) and not message_in_view(val.rows, val.messages).any()  # the case this test is about
+        out = tmp_path / "cnn.safetensors"
+        assert main(["train-decoder", "--data", str(data), "--out", str(out), "--epochs", "1"]) == 0
+        assert "message accuracy n/a (no validation crop shows a whole message)" in capsys.readouterr().out
+        assert out.is_file()
+
     def test_user_error_exit_2(self, tmp_path, capsys):
         code = main(["train-decoder", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
         assert code == 2 and "not found" in capsys.readouterr().err
