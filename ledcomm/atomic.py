@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,11 +18,35 @@ from pathlib import Path
 from ledcomm.errors import OutputError
 
 
-def _file_mode() -> int:
-    """Mode of a new regular file under the current umask (mkstemp makes 0600 files)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
+def _file_mode(path: Path) -> int:
+    """Mode the written file gets: the one `path` has, or a new regular file's under the current umask
+    (mkstemp makes 0600 files)."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+def _writable_target(path: Path) -> Path:
+    """The file `atomic_path` replaces: `path`, or the file a symbolic link at `path` points to (the link stays).
+
+    Raises:
+        OutputError: `path` is something other than a regular file (a folder, a device such as /dev/null, a
+            pipe), which a rename would replace with a file; or a folder above it is a file.
+    """
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a device, pipe or socket)"
+        raise OutputError(f"{path}: cannot write: it is {kind}; give a file name")
+    for folder in path.parents:  # the nearest one that exists must be a folder
+        if folder.exists():
+            if not folder.is_dir():
+                raise OutputError(f"{path}: cannot write ({folder} is a file, not a folder)")
+            break
+    return path
 
 
 @contextmanager
@@ -36,11 +61,15 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
     Yields:
         The temporary path (an empty file) to write to.
 
+    A symbolic link at `path` keeps pointing where it did, at the new file; the file keeps its
+    permissions.
+
     Raises:
         OutputError: the file cannot be written (a full disk, a size limit, no permission: an
-            `OSError` inside the block or while moving the file into place), naming `path`.
+            `OSError` inside the block or while moving the file into place), or `path` is no regular
+            file (a folder, a device such as /dev/null: `os.replace` would put a file in its place), naming `path`.
     """
-    path = Path(path)
+    path = _writable_target(Path(path))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
@@ -50,7 +79,7 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
-        os.chmod(tmp, _file_mode())
+        os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
     except OSError as err:
         tmp.unlink(missing_ok=True)
@@ -178,11 +207,14 @@ def check_output_file(path: str | Path, what: str = "output file", suffixes: tup
         suffixes: the endings allowed (lower case, with the dot), or () for any.
 
     Raises:
-        OutputError: `path` is a folder, has another ending, or its folder cannot be written.
+        OutputError: `path` is a folder or some other file than a regular one (a device such as /dev/null),
+            has another ending, or its folder cannot be written.
     """
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{what} {path} is a folder; give a file name")
+    if path.exists() and not path.is_file():
+        raise OutputError(f"{what} {path} is not a regular file (a device, pipe or socket); give a file name")
     if suffixes and path.suffix.lower() not in suffixes:
         raise OutputError(f"{what} {path} must end in {' or '.join(suffixes)}")
     check_output_folder(path.parent, f"{what} {path}: folder")

@@ -43,6 +43,35 @@ class TestAtomicWrite:
             os.umask(old)
         assert path.stat().st_mode & 0o777 == 0o644
 
+    def test_a_rewritten_file_keeps_its_mode(self, tmp_path):
+        path = atomic_write_text(tmp_path / "secret.json", "old")
+        path.chmod(0o600)
+        atomic_write_text(path, "new")
+        assert path.stat().st_mode & 0o777 == 0o600 and path.read_text() == "new"
+
+    def test_a_symbolic_link_keeps_pointing_at_the_new_file(self, tmp_path):
+        target = atomic_write_text(tmp_path / "real.json", "old")
+        link = tmp_path / "link.json"
+        link.symlink_to(target)
+        atomic_write_text(link, "new")
+        assert link.is_symlink() and target.read_text() == "new"
+
+    def test_something_other_than_a_file_is_never_replaced(self, tmp_path):
+        """A rename onto /dev/null (as root) put a regular file in the device's place; here a pipe stands in."""
+        fifo = tmp_path / "pipe"
+        os.mkfifo(fifo)
+        for write in (lambda: atomic_write_text(fifo, "x"), lambda: check_output_file(fifo)):
+            with pytest.raises(OutputError, match="not a regular file"):
+                write()
+        assert not fifo.is_file() and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+        with pytest.raises(OutputError, match="it is a folder"):
+            atomic_write_text(tmp_path, "x")
+
+    def test_a_file_where_a_folder_belongs_is_named(self, tmp_path):
+        (tmp_path / "afile").write_text("")
+        with pytest.raises(OutputError, match=r"cannot write \(.*afile is a file, not a folder\)"):
+            atomic_write_text(tmp_path / "afile" / "sub" / "o.json", "x")
+
     def test_rejects_text_as_bytes(self, tmp_path):
         with pytest.raises(TypeError, match="takes bytes, got str"):
             atomic_write_bytes(tmp_path / "x", "text")
