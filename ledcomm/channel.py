@@ -62,7 +62,7 @@ from ledcomm.codec import N_USED_CODES, symbols_to_codes
 from ledcomm.errors import ConfigError, document_fields, in_file, reject_unknown
 from ledcomm.frame import N_ROWS, LedFrame, as_frame
 from ledcomm.palette import N_CLASSES, N_DATA_SYMBOLS
-from ledcomm.values import check_rng, is_number
+from ledcomm.values import check_rng, is_integer, is_number
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT = "ledcomm.channel"
@@ -199,8 +199,32 @@ def _objects(*fields: tuple[str, object]) -> None:
             raise ConfigError(f"channel model: '{name}' must be an object, got {type(value).__name__}")
 
 
+def _number(name: str, value) -> float:
+    """A number of the JSON document as a float; a string ("0.9"), a bool or an int beyond any float is refused."""
+    if not is_number(value):
+        raise ConfigError(f"channel model {name}={value!r}: expected a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(f"channel model {name}: the number is too large") from None
+
+
+def _numbers(name: str, values) -> tuple[float, ...]:
+    """A list of numbers of the JSON document (`_number` on each)."""
+    if not isinstance(values, (list, tuple)):
+        raise ConfigError(f"channel model {name}={values!r}: expected a list of numbers")
+    return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+
+def _rows(name: str, rows) -> tuple[tuple[float, ...], ...]:
+    """A list of lists of numbers (`_numbers` on each)."""
+    if not isinstance(rows, (list, tuple)):
+        raise ConfigError(f"channel model {name}={rows!r}: expected a list of lists of numbers")
+    return tuple(_numbers(f"{name}[{i}]", r) for i, r in enumerate(rows))
+
+
 def _probability(name: str, value: float) -> float:
-    v = float(value)
+    v = _number(name, value)
     if math.isnan(v) or not 0.0 <= v <= 1.0:
         raise ConfigError(f"channel model {name}={value}: a probability must be in [0, 1]")
     return v
@@ -486,7 +510,7 @@ class ChannelModel:
         """
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise ConfigError(f"channel model: 'format' must be {FORMAT!r}")
-        if data.get("version") != VERSION:
+        if not is_integer(data.get("version")) or data.get("version") != VERSION:  # true and 1.0 equal 1
             raise ConfigError(f"channel model: version {data.get('version')!r} unsupported (this reader: {VERSION})")
         placeholder, source = data.get("placeholder", False), data.get("source", "")
         if not isinstance(placeholder, bool):
@@ -506,19 +530,19 @@ class ChannelModel:
                 reject_unknown(c, ["edges", "detect", "outcomes", "counts"], f"channel model axes.{name}")
             axes = {
                 name: AxisCurve(
-                    edges=tuple(float(v) for v in c["edges"]),
-                    detect=tuple(float(v) for v in c["detect"]),
-                    outcomes=tuple(tuple(float(v) for v in r) for r in c["outcomes"]),
+                    edges=_numbers(f"axes.{name}.edges", c["edges"]),
+                    detect=_numbers(f"axes.{name}.detect", c["detect"]),
+                    outcomes=_rows(f"axes.{name}.outcomes", c["outcomes"]),
                     counts=tuple(c["counts"]) if "counts" in c else None,
                 )
                 for name, c in axes_doc.items()
             }
             return cls(
                 nominal_conditions=Conditions(**nominal.get("conditions", {})),
-                nominal_detect=float(nominal["detect"]),
-                nominal_outcomes=tuple(float(v) for v in nominal["outcomes"]),
+                nominal_detect=_number("nominal.detect", nominal["detect"]),
+                nominal_outcomes=_numbers("nominal.outcomes", nominal["outcomes"]),
                 axes=axes,
-                row_confusion=tuple(tuple(float(v) for v in r) for r in data["row_confusion"]),
+                row_confusion=_rows("row_confusion", data["row_confusion"]),
                 placeholder=placeholder,
                 source=source,
             )

@@ -179,6 +179,30 @@ class TestFile:
         with pytest.raises(ConfigError, match="version 99 unsupported"):
             ChannelModel.from_json(data)
 
+    @pytest.mark.parametrize("version", [True, 1.0, "1"])
+    def test_a_version_that_only_equals_1_is_refused(self, version):
+        with pytest.raises(ConfigError, match="unsupported"):
+            ChannelModel.from_json(default_model().to_json() | {"version": version})
+
+    @pytest.mark.parametrize("path, value, message", [
+        (("nominal", "detect"), "0.9", r"nominal.detect='0.9': expected a number"),
+        (("nominal", "detect"), True, r"nominal.detect=True: expected a number"),
+        (("nominal", "detect"), 10**400, r"nominal.detect: the number is too large"),
+        (("nominal", "outcomes"), 0.9, r"nominal.outcomes=0.9: expected a list of numbers"),
+        (("axes", "distance_m", "edges"), ["0", "0.5", "1"], r"axes.distance_m.edges\[0\]='0': expected a number"),
+        (("axes", "distance_m", "outcomes"), 5, r"axes.distance_m.outcomes=5: expected a list of lists"),
+        (("row_confusion",), [["0.5"] * 7] * 7, r"row_confusion\[0\]\[0\]='0.5': expected a number"),
+    ])
+    def test_a_number_that_is_a_string_or_bool_is_named(self, path, value, message):
+        """float() took "0.9" and True, so such a file loaded and ran."""
+        data = default_model().to_json()
+        part = data
+        for key in path[:-1]:
+            part = part[key]
+        part[path[-1]] = value
+        with pytest.raises(ConfigError, match=message):
+            ChannelModel.from_json(data)
+
     def test_missing_field(self):
         data = default_model().to_json()
         del data["row_confusion"]
