@@ -61,6 +61,8 @@ def load_yaml_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
             return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
         except yaml.YAMLError as err:
             raise _Malformed(_one_line(err)) from None
+        except (ValueError, RecursionError) as err:
+            raise _Malformed(_hostile(err)) from None
 
     return _read_mapping(path, what, error, parse, "valid YAML", "a mapping", empty_ok)
 
@@ -74,19 +76,41 @@ def load_json_mapping(path, what: str, *, error: type[LedcommError] = ConfigErro
         error: the error class raised.
 
     Raises:
-        `error`: the file cannot be read, is not valid JSON, or does not hold an object.
+        `error`: the file cannot be read, is not valid JSON (a key twice in one object included: a
+            parser would keep the last silently), or does not hold an object.
     """
     def parse(text: str):
         try:
-            return json.loads(text)
+            return json.loads(text, object_pairs_hook=_unique_keys)
         except json.JSONDecodeError as err:
             raise _Malformed(f"{err.msg}, line {err.lineno}") from None
+        except (ValueError, RecursionError) as err:  # _unique_keys, or a hostile document
+            raise _Malformed(_hostile(err)) from None
 
     return _read_mapping(path, what, error, parse, "JSON", "a JSON object")
 
 
 class _Malformed(Exception):
     """A parser's complaint, as one line."""
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    """A JSON object's pairs as a dict, refusing a key given twice (as the YAML loader does)."""
+    data: dict = {}
+    for key, value in pairs:
+        if key in data:
+            raise ValueError(f"duplicate key {key!r}")
+        data[key] = value
+    return data
+
+
+def _hostile(err: ValueError | RecursionError) -> str:
+    """What a parser's ValueError or RecursionError means: nesting too deep, an integer too long (Python's
+    4,300-digit limit), or a duplicate key."""
+    if isinstance(err, RecursionError):
+        return "nested too deeply"
+    text = " ".join(str(err).split())
+    return "an integer with too many digits" if "digits" in text else text
 
 
 def _read_mapping(path, what: str, error: type[LedcommError], parse, language: str, mapping: str,

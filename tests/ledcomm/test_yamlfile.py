@@ -54,3 +54,23 @@ def test_short_exponents_are_numbers(tmp_path):
     path.write_text("a: 1e-3\nb: 1e3\nc: -2E+4\nd: 1.5e3\ne: 1_000\nf: 2e5x\ng: e3\n")
     assert load_yaml_mapping(path, "test config") == {"a": 0.001, "b": 1000.0, "c": -20000.0, "d": 1500.0,
                                                       "e": 1000, "f": "2e5x", "g": "e3"}
+
+
+@pytest.mark.parametrize("suffix, text, match", [
+    (".yaml", "a: " + "9" * 5000 + "\n", r"not valid YAML \(an integer with too many digits\)"),
+    (".yaml", "a: " + "[" * 5000 + "]" * 5000 + "\n", r"not valid YAML \(nested too deeply\)"),
+    (".json", '{"a": ' + "9" * 5000 + "}", r"not JSON \(an integer with too many digits\)"),
+    (".json", '{"a": ' + "[" * 100000 + "]" * 100000 + "}", r"not JSON \(nested too deeply\)"),
+    (".json", '{"version": 2, "version": 1}', r"not JSON \(duplicate key 'version'\)"),
+])
+def test_hostile_or_ambiguous_documents_are_one_line_errors(tmp_path, suffix, text, match):
+    """Python's limit on integer digits and its recursion limit escaped the loaders as tracebacks; JSON kept the
+    last of two equal keys silently."""
+    from ledcomm.yamlfile import load_json_mapping
+
+    path = tmp_path / f"c{suffix}"
+    path.write_text(text)
+    load = load_yaml_mapping if suffix == ".yaml" else load_json_mapping
+    with pytest.raises(ConfigError, match=match) as err:
+        load(path, "test config")
+    assert "\n" not in str(err.value)
