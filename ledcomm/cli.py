@@ -277,12 +277,20 @@ def add_decode_arguments(p: argparse.ArgumentParser) -> None:
                    help="for camera frames: camera tilt, positive up (default 0)")
 
 
+def _exists(path: Path) -> bool:
+    """`path.exists()`, False for a name no file can have (too long: many row letters are no path)."""
+    try:
+        return path.exists()
+    except OSError:
+        return False
+
+
 def run_decode(args: argparse.Namespace) -> int:
     """`ledcomm decode`: print the message a frame, crop or camera image shows."""
     path = Path(args.frame)
     if not args.frame.strip():
         raise UsageError("give row letters (e.g. r,g,b,y,c,m,r,g) or the path of an image")
-    if path.suffix.lower() in IMAGE_SUFFIXES or path.exists():
+    if path.suffix.lower() in IMAGE_SUFFIXES or _exists(path):
         if path.is_dir():
             raise UsageError(f"{path} is a folder; give row letters or the path of an image")
         if not path.is_file():

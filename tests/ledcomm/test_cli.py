@@ -43,6 +43,7 @@ class TestErrors:
         (["encode", "--signal", "patrolling", "--state", "a=1,a=0"], "state parameter a given twice"),
         (["encode", "--signal", "patrolling", "--state", "=1"], "state item '=1' must look like name=value"),
         (["decode", "r,g,b"], "has 8 rows, got 3"),
+        (["decode", "r" * 300], "has 8 rows, got 300"),  # too long a name for a file: letters, not a path
         (["decode", "r,r,r,r,r,r,r,r"], "check symbol failed"),
         (["decode", "-,g,g,r,r,r,y,y"], "row 0 is off / not visible"),  # a frame, not an unknown option
         (["decode", "--json", "-,-,-,-,-,-,-,-"], "row 0 is off / not visible"),
