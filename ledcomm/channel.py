@@ -115,9 +115,13 @@ class Conditions:
             v = getattr(self, name)
             if not is_number(v):  # "2" and True are no distances, though float() would take them
                 raise ConfigError(f"channel condition {name}={v!r} must be a number")
-            v = float(v)
+            try:
+                v = float(v)
+            except OverflowError:  # an int beyond any float (10**400)
+                v = math.inf
             if math.isnan(v) or not lo <= v <= hi or (name == "distance_m" and v <= 0):
-                raise ConfigError(f"channel condition {name}={v} out of range [{lo}, {hi}]")
+                low = f"(0, {hi}]" if name == "distance_m" else f"[{lo}, {hi}]"
+                raise ConfigError(f"channel condition {name}={v} out of range {low}")
             object.__setattr__(self, name, v)
 
 

@@ -113,7 +113,10 @@ def _integers(values, what: str) -> np.ndarray:
     Raises:
         DecodeError: floats, bools or other non-integer values.
     """
-    values = np.asarray(values)
+    try:
+        values = np.asarray(values)
+    except ValueError:  # ragged nested lists
+        raise DecodeError(f"{what} must be integers of one shape, got rows of different lengths") from None
     if values.dtype.kind not in "iu" and values.size:
         raise DecodeError(f"{what} must be integers, got dtype {values.dtype}")
     return values

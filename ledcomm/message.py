@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -212,6 +212,9 @@ def validate_levels(values) -> tuple[float, ...]:
     Raises:
         StateError: wrong length, NaN, out of [0, 1], or not one of the levels.
     """
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise StateError(f"state must be {len(STATE_PARAMS)} values ({','.join(STATE_PARAMS)}) or a mapping, "
+                         f"got {values!r}")
     values = tuple(values)
     if len(values) != len(STATE_PARAMS):
         raise StateError(f"state needs {len(STATE_PARAMS)} values ({','.join(STATE_PARAMS)}), got {len(values)}")
@@ -232,7 +235,10 @@ def _degree(what: str, value) -> float:
     """
     if not is_number(value):
         raise StateError(f"{what}={value!r}: must be a number in [0, 1]")  # a string or a bool is no degree
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond any float (10**400)
+        raise StateError(f"{what}: must be in [0, 1], got an integer too large for a float") from None
     if not 0.0 <= v <= 1.0:  # NaN fails too
         raise StateError(f"{what}={v}: must be in [0, 1]")
     return v

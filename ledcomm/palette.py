@@ -72,6 +72,8 @@ def symbol_from_letter(letter: str) -> Symbol:
     Raises:
         ValueError: the letter is not one of the palette's letters.
     """
+    if not isinstance(letter, str):
+        raise ValueError(f"a colour letter must be a string, got {letter!r}")
     try:
         return _BY_LETTER[letter.strip().lower()]
     except KeyError:

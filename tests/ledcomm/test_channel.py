@@ -23,8 +23,10 @@ class TestConditions:
     def test_bad_value_names_field(self):
         with pytest.raises(ConfigError, match="occlusion=1.5 out of range"):
             Conditions(occlusion=1.5)
-        with pytest.raises(ConfigError, match="distance_m=0.0"):
+        with pytest.raises(ConfigError, match=r"distance_m=0.0 out of range \(0, inf\]"):
             Conditions(distance_m=0.0)
+        with pytest.raises(ConfigError, match=r"occlusion=inf out of range"):
+            Conditions(occlusion=10**400)  # an int beyond any float: OverflowError before
 
 
 class TestProbabilities:

@@ -156,6 +156,10 @@ class TestMalformed:
         with pytest.raises(DecodeError, match="frame symbols must be integers, got dtype float64"):
             symbols_to_codes(symbols)
 
+    def test_ragged_symbols_rejected(self):
+        with pytest.raises(DecodeError, match="frame symbols must be integers of one shape"):
+            symbols_to_codes([[1] * 8, [1] * 7])
+
     def test_empty_batch(self):
         codes, status = symbols_to_codes(np.zeros((0, 8)))
         assert codes.shape == status.shape == (0,)

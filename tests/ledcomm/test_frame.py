@@ -61,6 +61,12 @@ class TestLetters:
         with pytest.raises(DecodeError, match="unknown colour letter 'x'"):
             LedFrame.from_letters("r,g,b,y,c,m,x,r")
 
+    def test_a_letter_that_is_no_string_is_named(self):
+        from ledcomm.palette import symbol_from_letter
+
+        with pytest.raises(ValueError, match="a colour letter must be a string, got 1"):
+            symbol_from_letter(1)
+
 
 @pytest.mark.parametrize("text", ["g y g r r r y y", "g, y, g, r, r, r, y, y", "gygrrryy", " g,y,g,r,r,r,y,y "])
 def test_letters_may_be_spaced_commaed_or_packed(text):

@@ -39,7 +39,8 @@ class TestValidation:
 
     @pytest.mark.parametrize("value, match", [(math.nan, r"state a=nan: must be in \[0, 1\]"),
                                               (1.5, r"state a=1.5: must be in \[0, 1\]"),
-                                              (-0.5, r"must be in \[0, 1\]")])
+                                              (-0.5, r"must be in \[0, 1\]"),
+                                              (10**400, r"state a: must be in \[0, 1\], got an integer too large")])
     def test_state_range(self, value, match):
         with pytest.raises(StateError, match=match):
             Message(SignalType.PATROLLING, (value,) + (0.0,) * 8)
@@ -47,6 +48,11 @@ class TestValidation:
     def test_state_length(self):
         with pytest.raises(StateError, match="state needs 9 values"):
             Message(SignalType.PATROLLING, (0.0,) * 10)
+
+    @pytest.mark.parametrize("state", [5, "aaaaaaaaa"])
+    def test_a_state_that_is_no_sequence_is_named(self, state):
+        with pytest.raises(StateError, match="state must be 9 values .* or a mapping, got"):
+            Message(SignalType.PATROLLING, state)
 
     def test_arg_signal_needs_arg_in_range(self):
         with pytest.raises(StateError, match=r"inactive: argument 4 out of range 0..3"):
