@@ -143,7 +143,7 @@ class TestJson:
             Message.from_json(data)
 
 
-@pytest.mark.parametrize("state", [(True,) * 9, ("0.5",) * 9, "000000000"])
+@pytest.mark.parametrize("state", [(True,) * 9, ("0.5",) * 9])  # a string: a test of its own
 def test_a_state_of_bools_or_strings_is_refused(state):
     with pytest.raises(StateError, match="state a=.*: must be a number in \\[0, 1\\]"):
         Message(SignalType.CHASING, state)
