@@ -13,8 +13,10 @@ from swarm.episode import EpisodeResult
 
 
 def save_figure(fig, path: Path, **kwargs) -> Path:
-    """`fig.savefig` to `path` atomically (a temp file beside it, then renamed)."""
+    """`fig.savefig` to `path` atomically (a temp file beside it, then renamed), in the format its ending names
+    (PNG for a path with none, as `savefig` itself takes it; the temporary name's ending would decide otherwise)."""
     path = Path(path)
+    kwargs.setdefault("format", path.suffix[1:].lower() or "png")
     with atomic_path(path, suffix=f".tmp{path.suffix}") as tmp:
         fig.savefig(tmp, **kwargs)
     return path

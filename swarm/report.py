@@ -69,6 +69,8 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
     from swarm.plots import plot_trajectories
     from swarm.scene import VideoRecorder
 
+    if not configs:
+        raise ConfigError("write_run: no episode configuration given")
     if video and (problem := configs[-1].render_limit()) is not None:  # before the episodes, not after them
         raise ConfigError(f"episode.mp4: the overhead video {problem}; run without the video")
     out = Path(out)

@@ -74,3 +74,22 @@ def test_a_video_that_cannot_be_written_leaves_the_rest_of_the_run(tmp_path, mon
         write_run([cfg], tmp_path / "run")
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["sim_time_s"] == 1.0
     assert (tmp_path / "run" / "events.jsonl").is_file() and (tmp_path / "run" / "trajectories.png").is_file()
+
+
+def test_a_figure_path_without_an_ending_is_a_png(tmp_path):
+    """The temporary name's ending (.tmp) chose the format, so such a path failed ('Format tmp is not supported')."""
+    from swarm.episode import run_episode
+    from swarm.plots import plot_trajectories
+
+    result = run_episode(EpisodeConfig(world=WorldConfig(robots=2, rats=1), duration_s=0.5))
+    path = plot_trajectories(result, tmp_path / "plot")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_run_of_no_episode_is_refused_before_anything_is_written(tmp_path):
+    from ledcomm.errors import ConfigError
+
+    for video in (False, True):
+        with pytest.raises(ConfigError, match="write_run: no episode configuration given"):
+            write_run([], tmp_path / "run", video=video)
+    assert not (tmp_path / "run").exists()
