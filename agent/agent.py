@@ -8,7 +8,6 @@ always keeps its own action).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -20,7 +19,7 @@ from agent.fuzzify import FuzzifyParams, Readings, fuzzify
 from agent.knowledge import INITIAL_KNOWLEDGE, INITIAL_REWARDS
 from agent.learning import DEFAULT_GOAL_WEIGHTS, Evaluation, Learner, check_goal_weights
 from agent.memory import Memory, check_capacity, check_full_policy, check_learning_rate, check_threshold
-from agent.similarity import check_order, get_measure
+from agent.similarity import check_order, get_measure, order_json
 from agent.state import FuzzyState
 from ledcomm.errors import ConfigError, StateError, reject_unknown
 from ledcomm.message import Message, SignalType
@@ -118,8 +117,7 @@ class AgentConfig:
         """JSON / YAML-ready dict (inverse of `from_dict`)."""
         data = asdict(self)
         data["goal_weights"] = list(self.goal_weights)
-        if math.isinf(self.p):
-            data["p"] = "inf"
+        data["p"] = order_json(self.p)
         return data
 
     @classmethod

@@ -27,7 +27,7 @@ import numpy as np
 
 from agent.knowledge import INITIAL_KNOWLEDGE, INITIAL_REWARDS, check_knowledge
 from agent.reward import reward as reward_of
-from agent.similarity import Measure, check_order, get_measure
+from agent.similarity import Measure, check_order, get_measure, order_json
 from agent.state import as_queries
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.message import STATE_PARAMS
@@ -283,7 +283,7 @@ class Memory:
             "capacity": self.capacity,
             "threshold": self.threshold,
             "measure": self.measure,
-            "p": self.p,
+            "p": order_json(self.p),
             "learning_rate": self.learning_rate,
             "full_policy": self.full_policy,
             "compact_to": self.compact_to,

@@ -158,6 +158,11 @@ def check_order(p: float) -> float:
     return order
 
 
+def order_json(p: float) -> float | str:
+    """A Minkowski order as strict JSON holds it: "inf" for an infinite one (`check_order` reads it back)."""
+    return "inf" if math.isinf(p) else p
+
+
 class CheckedMeasure:
     """A custom pairwise measure whose every result is checked against the `Measure` contract.
 

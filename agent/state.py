@@ -236,7 +236,7 @@ class FuzzyState:
         return bool(np.array_equal(self.values, other.values))
 
     def __hash__(self) -> int:
-        return hash(self.values.tobytes())
+        return hash((self.values + 0.0).tobytes())  # + 0.0 turns -0.0 into 0.0: equal states hash alike
 
     def __repr__(self) -> str:
         body = ", ".join(f"{k}={v:g}" for k, v in zip(PARAMS, self.values, strict=True))

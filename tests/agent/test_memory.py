@@ -176,3 +176,12 @@ class TestMemoryJson:
         data["counts"] = [1, 1, 0, 1, 1, 1]
         with pytest.raises(StateError, match="memory counts: need 6 finite values >= 1"):
             Memory.from_json(data)
+
+
+def test_an_infinite_minkowski_order_is_strict_json():
+    """`p=inf` was written as `Infinity`, which strict JSON (and other languages' readers) refuse."""
+    import math
+
+    memory = Memory(measure="minkowski", p=math.inf)
+    text = json.dumps(memory.to_json(), allow_nan=False)
+    assert Memory.from_json(json.loads(text)).p == math.inf

@@ -86,6 +86,10 @@ class TestFuzzyState:
         assert a != a.replace(t=0.5)
         assert a.replace(t=0.5).t == 0.5
 
+    def test_states_equal_with_a_negative_zero_hash_alike(self):
+        a, b = FuzzyState(np.zeros(10)), FuzzyState(-np.zeros(10))
+        assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+
     def test_from_dict_clip_only_when_asked(self):
         with pytest.raises(StateError, match=r"state f=1.5: must be in \[0, 1\]"):
             FuzzyState.from_dict({"f": 1.5})
