@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=output_path, default=None, metavar="DIR",
                         help="dataset folder to write (created if missing)")
     parser.add_argument("--images", type=int, default=None, metavar="N",
-                        help="number of images (required with --out; >= 1)")
+                        help="number of images (required with --out; >= 1); with --preview alone, the samples "
+                             "on the sheet (default 12)")
     parser.add_argument("--preset", default="nominal", metavar="NAME|FILE.yaml",
                         help="render preset (nominal, hard) or a YAML config file (default: nominal)")
     parser.add_argument("--workers", type=int, default=1, metavar="K",
@@ -40,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a dataset of another spec (or a corrupt one) in DIR")
     parser.add_argument("--preview", type=Path, default=None, metavar="FILE.png",
-                        help="also write a contact sheet of the first samples; alone, render 12 samples "
-                             "to the sheet and no dataset")
+                        help="also write a contact sheet of the first samples; alone, render --images samples "
+                             "(default 12) to the sheet and no dataset")
 
 
 def _check_args(args: argparse.Namespace) -> None:

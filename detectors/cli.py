@@ -190,7 +190,8 @@ def add_train_mirror_filter_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector-weights", type=Path, default=None, help="detector .pt or .onnx (default: shipped)")
     p.add_argument("--epochs", type=_positive(int), default=12, help="epochs (default 12)")
     p.add_argument("--tau", type=float, default=0.5,
-                   help="drop boxes whose mirror-image probability is at least this (default 0.5)")
+                   help="drop boxes whose mirror-image probability is at least this (default 0.5; the shipped "
+                        "filter's 0.35 was chosen on validation renders for its detector: choose again for another)")
     p.add_argument("--export", choices=("onnx",), default=None,
                    help="also export ONNX beside the weights (checked against torch; ONNX Runtime, no torch)")
 

@@ -82,7 +82,7 @@ COMMANDS: tuple[Command, ...] = (
     Command("bench", "signal robustness sweeps, plots, report, channel model", "detectors.bench_cli"),
     Command("run", "one warehouse episode, egoistic vs empathetic (the main job)", "swarm.cli",
             seed_help="seed of every random draw (default: the config file's or scenario's, else 0)"),
-    Command("robot", "the robot runtime, on hardware or against the simulator", "firmware.cli"),
+    Command("robot", "the robot runtime against the simulator (hardware backends: a later release)", "firmware.cli"),
 )
 
 
