@@ -97,6 +97,8 @@ class AgentConfig:
         Raises:
             ConfigError: unknown key or preset, or a bad value.
         """
+        if not isinstance(mapping, Mapping):
+            raise ConfigError(f"agent config: expected a mapping, got {type(mapping).__name__}")
         data = dict(mapping)
         base = cls.preset(data.pop("preset")) if "preset" in data else cls()
         reject_unknown(data, ["preset", *(f.name for f in fields(cls))], "agent config")

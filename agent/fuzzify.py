@@ -20,7 +20,7 @@ import numpy as np
 
 from agent.state import PARAMS, FuzzyState
 from ledcomm.errors import ConfigError, StateError, reject_unknown
-from ledcomm.values import is_integer, is_real
+from ledcomm.values import is_integer, is_number, is_real
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,8 @@ class Trapezoid:
 
     def __post_init__(self) -> None:
         points = (self.a, self.b, self.c, self.d)
+        if not all(is_number(x) for x in points):
+            raise ConfigError(f"trapezoid {points}: break points must be numbers")
         if any(math.isnan(float(x)) for x in points) or not self.a <= self.b <= self.c <= self.d:
             raise ConfigError(f"trapezoid {points}: break points must satisfy a <= b <= c <= d (no NaN)")
 

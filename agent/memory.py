@@ -39,10 +39,14 @@ FULL_POLICIES: tuple[str, ...] = ("merge", "kmeans")
 KMEANS_MAX_ITER = 100
 
 
+MAX_CAPACITY = 1_000_000
+"""Most representatives a memory may hold (its arrays are allocated up front: 10**11 asked for terabytes)."""
+
+
 def check_capacity(capacity) -> int:
-    """Raises ConfigError unless `capacity` is an integer >= 1."""
-    if not is_integer(capacity) or capacity < 1:
-        raise ConfigError(f"memory capacity={capacity!r}: must be an integer >= 1")
+    """Raises ConfigError unless `capacity` is an integer in 1..`MAX_CAPACITY`."""
+    if not is_integer(capacity) or not 1 <= capacity <= MAX_CAPACITY:
+        raise ConfigError(f"memory capacity={capacity!r}: must be an integer in 1..{MAX_CAPACITY}")
     return int(capacity)
 
 
@@ -68,9 +72,11 @@ def check_full_policy(policy: str, capacity: int, compact_to: int | None) -> int
     Raises:
         ConfigError: unknown policy, or a k-means target outside 1..capacity-1.
     """
-    if policy not in FULL_POLICIES:
+    if not isinstance(policy, str) or policy not in FULL_POLICIES:
         raise ConfigError(f"memory full_policy={policy!r}: unknown; allowed: {', '.join(FULL_POLICIES)}")
     if policy == "merge":
+        if compact_to is not None and not is_integer(compact_to):
+            raise ConfigError(f"memory compact_to={compact_to!r}: must be an integer (or None)")
         return None
     if capacity < 2:
         raise ConfigError(f"memory full_policy='kmeans' needs capacity >= 2, got {capacity}")

@@ -16,7 +16,7 @@ import numpy as np
 
 from ledcomm.errors import StateError
 from ledcomm.message import STATE_PARAMS, Message, SignalType, quantise
-from ledcomm.values import is_real
+from ledcomm.values import is_number, is_real
 
 PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "e", "d", "p", "l", "f", "h")
 """The 10 parameters of Table 1, in order."""
@@ -154,10 +154,12 @@ class FuzzyState:
         values = np.empty(len(PARAMS))
         for i, name in enumerate(PARAMS):
             if name in mapping:
+                if not is_number(mapping[name]):  # "0.5" and True are no degrees, as check_unit_array has it
+                    raise StateError(f"state {name}={mapping[name]!r}: must be a number in [0, 1]")
                 try:
                     values[i] = float(mapping[name])
-                except (TypeError, ValueError):
-                    raise StateError(f"state {name}={mapping[name]!r}: must be a number in [0, 1]") from None
+                except OverflowError:
+                    raise StateError(f"state {name}: must be a number in [0, 1], got one too large") from None
             elif default is None:
                 raise StateError(f"state parameter {name} is missing")
             else:
@@ -180,6 +182,8 @@ class FuzzyState:
         arr = check_unit_array(values, "broadcast state")
         if arr.ndim != 1:
             raise StateError(f"broadcast state: needs shape ({len(STATE_PARAMS)},), got {arr.shape}")
+        if not is_number(e):
+            raise StateError(f"state e={e!r}: must be a number in [0, 1]")
         full = np.empty(len(PARAMS))
         full[list(BROADCAST_INDEX)] = arr
         full[E_INDEX] = e

@@ -51,7 +51,9 @@ class TestAgentConfig:
     @pytest.mark.parametrize(
         ("kwargs", "message"),
         [
-            ({"capacity": 0}, "capacity=0: must be an integer >= 1"),
+            ({"capacity": 0}, r"capacity=0: must be an integer in 1\.\.1000000"),
+            ({"capacity": 10**11}, r"capacity=100000000000: must be an integer in 1\.\.1000000"),  # MemoryError
+            ({"compact_to": "x"}, "compact_to='x': must be an integer"),  # unchecked under full_policy merge
             ({"capacity": 4}, "capacity=4: must be >= 6 to hold Table 2"),
             ({"threshold": -0.1}, r"threshold=-0.1: must be a similarity in \[0, 1\]"),
             ({"measure": "cosine"}, "measure 'cosine': unknown"),
@@ -72,6 +74,10 @@ class TestAgentConfig:
     def test_unknown_key(self):
         with pytest.raises(ConfigError, match="agent config: unknown key.*speed; allowed: preset, capacity"):
             AgentConfig.from_dict({"speed": 3})
+
+    def test_a_config_that_is_no_mapping_is_named(self):
+        with pytest.raises(ConfigError, match="agent config: expected a mapping, got list"):
+            AgentConfig.from_dict([1])
 
 
 class TestAgent:

@@ -28,6 +28,11 @@ class TestTrapezoid:
     def test_vectorised_shape(self):
         assert Trapezoid(0, 1, 2, 3)(np.zeros((4, 5))).shape == (4, 5)
 
+    @pytest.mark.parametrize("points", [("a", 1, 2, 3), (0, None, 2, 3), (0, 1, "2", 3)])
+    def test_break_points_that_are_no_numbers_are_named(self, points):
+        with pytest.raises(ConfigError, match="break points must be numbers"):
+            Trapezoid(*points)
+
     def test_shoulders_and_triangle(self):
         np.testing.assert_allclose(rising(0, 10)([-1, 0, 2.5, 10, 1e9]), [0, 0, 0.25, 1, 1])
         np.testing.assert_allclose(falling(0, 2)([-5, 0, 0.5, 2, 3]), [1, 1, 0.75, 0, 0])

@@ -32,7 +32,7 @@ class TestMemoryInit:
     @pytest.mark.parametrize(
         ("kwargs", "error", "message"),
         [
-            ({"capacity": 0}, ConfigError, "memory capacity=0: must be an integer >= 1"),
+            ({"capacity": 0}, ConfigError, r"memory capacity=0: must be an integer in 1\.\.1000000"),
             ({"capacity": 2.5}, ConfigError, "memory capacity=2.5"),
             ({"capacity": 5}, ConfigError, "memory capacity=5: smaller than the 6 initial knowledge states"),
             ({"threshold": 1.5}, ConfigError, r"memory threshold=1.5: must be a similarity in \[0, 1\]"),

@@ -96,9 +96,15 @@ class TestFuzzyState:
         clipped = FuzzyState.from_dict({"f": 1.5, "a": -0.2}, clip=True)
         assert (clipped.f, clipped.a) == (1.0, 0.0)
 
-    def test_non_number(self):
-        with pytest.raises(StateError, match=r"state c='high': must be a number in \[0, 1\]"):
-            FuzzyState.from_dict({"c": "high"})
+    @pytest.mark.parametrize("value", ["high", "0.5", True])
+    def test_non_number(self, value):
+        """A string or bool is no degree here either (check_unit_array refuses them; float() took "0.5" and True)."""
+        with pytest.raises(StateError, match=rf"state c={value!r}: must be a number in \[0, 1\]"):
+            FuzzyState.from_dict({"c": value})
+
+    def test_a_local_flag_that_is_no_number_is_named(self):
+        with pytest.raises(StateError, match=r"state e='x': must be a number in \[0, 1\]"):
+            FuzzyState.from_broadcast(np.zeros(9), e="x")
 
     def test_clip_does_not_hide_nan(self):
         with pytest.raises(StateError, match="state n=nan"):
