@@ -9,11 +9,11 @@ catch within 0.25 m for 2 s (1 s with two robots).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 from firmware.config import RuntimeConfig, check_count, check_range
 from ledcomm.cores import available_cores
-from ledcomm.errors import ConfigError, document_fields
+from ledcomm.errors import ConfigError, document_fields, reject_unknown
 from ledcomm.values import is_real
 
 MODES: tuple[str, ...] = ("camera", "channel", "oracle")
@@ -419,8 +419,9 @@ class EpisodeConfig:
                 raise ConfigError(f"episode.detector_imgsz={self.detector_imgsz!r} must be a multiple of 32 in "
                                   "32..1280, or null") from None
         for name in ("channel_path", "sightings_path", "detector", "decoder"):
-            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
-                raise ConfigError(f"episode.{name}={getattr(self, name)!r} must be a path (a string) or null")
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, str) or not value.strip()):  # "" read as the shipped one
+                raise ConfigError(f"episode.{name}={value!r} must be a path (a non-empty string) or null")
         if self.render_workers is not None:
             if isinstance(self.render_workers, bool) or not isinstance(self.render_workers, int):
                 raise ConfigError(f"episode.render_workers={self.render_workers!r} must be an integer or null")
@@ -500,8 +501,13 @@ def _of_type(owner: str, name: str, value, cls: type, optional: bool = False) ->
 
 
 def with_overrides(config: EpisodeConfig, **changes) -> EpisodeConfig:
-    """A copy of `config` with episode fields and `robots` / `rats` (world fields) changed."""
+    """A copy of `config` with episode fields and `robots` / `rats` (world fields) changed.
+
+    Raises:
+        ConfigError: a field neither an episode's nor `robots` / `rats` (named), or a bad value.
+    """
     world_keys = {"robots", "rats"}
+    reject_unknown(changes, sorted({f.name for f in fields(EpisodeConfig)} - {"world"} | world_keys), "with_overrides")
     world_changes = {k: v for k, v in changes.items() if k in world_keys and v is not None}
     episode_changes = {k: v for k, v in changes.items() if k not in world_keys and v is not None}
     world = config.world

@@ -6,7 +6,8 @@ then each runtime ticks and sets its wheels; the world then integrates
 throws ticks on its last percept, frames that fail to decode reach the robot as
 undecoded observations, and a robot whose battery runs empty goes dark; all are logged.
 
-Random streams (layout, physics, perception, agents) are spawned from the episode seed,
+Random streams (layout, physics, perception, and one for the agents, which draw nothing yet: a
+stream kept so that adding one leaves the others as they are) are spawned from the episode seed,
 so the same configuration and seed give the same metrics and event log.
 """
 

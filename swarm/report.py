@@ -25,7 +25,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_folder
 from ledcomm.errors import ConfigError, OutputError
 from swarm.config import EpisodeConfig
 from swarm.episode import Episode, EpisodeResult
@@ -73,8 +73,7 @@ def write_run(configs: Sequence[EpisodeConfig], out: str | Path, *, video: bool 
         raise ConfigError("write_run: no episode configuration given")
     if video and (problem := configs[-1].render_limit()) is not None:  # before the episodes, not after them
         raise ConfigError(f"episode.mp4: the overhead video {problem}; run without the video")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_folder(out, "run folder")
     results = []
     recorder = None
     for k, cfg in enumerate(configs):

@@ -332,7 +332,7 @@ def scenario(name: str) -> Scenario:
     Raises:
         ConfigError: unknown name; the message lists the allowed ones.
     """
-    if name not in _BUILDERS:
+    if not isinstance(name, str) or name not in _BUILDERS:
         raise ConfigError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}")
     sc = _BUILDERS[name]()
     return replace(sc, config=replace(sc.config, name=name))

@@ -22,6 +22,7 @@ import numpy as np
 
 from firmware.config import ArenaMap, grid_zones
 from ledcomm.errors import ConfigError
+from ledcomm.values import check_rng
 from swarm.config import ANOMALY_KINDS, GRAIN_MARGIN_M, LAYOUT_MARGIN_M, WorldConfig
 
 NO_ANOMALY = -1
@@ -303,6 +304,9 @@ class World2D:
     """
 
     def __init__(self, config: WorldConfig, rng: np.random.Generator) -> None:
+        if not isinstance(config, WorldConfig):
+            raise TypeError(f"World2D takes a WorldConfig, got {type(config).__name__}")
+        check_rng(rng)
         self.config = config
         w, h = config.width_m, config.height_m
         n, m = config.robots, config.rats

@@ -96,7 +96,8 @@ class TestParts:
         (lambda: WorldConfig(grain_radius_m=0.1), r"world.grain_radius_m=0.1 must be \[low, high\]"),
         (lambda: Anomaly(1.0, 1.5, "certain"), r"anomaly.grain=1.5 must be a stack index"),
         (lambda: Anomaly(1.0, True, "certain"), r"anomaly.grain=True must be a stack index"),
-        (lambda: EpisodeConfig(channel_path=5), r"episode.channel_path=5 must be a path \(a string\) or null"),
+        (lambda: EpisodeConfig(channel_path=5), r"episode.channel_path=5 must be a path \(a non-empty string\)"),
+        (lambda: EpisodeConfig(sightings_path=" "), r"episode.sightings_path=' ' must be a path"),  # not "shipped"
         (lambda: Placement(robots=None), r"placement.robots=None: expected a list of \(x, y, yaw\)"),
         (lambda: Placement(robots=((1, 1, 0),), rats=3), r"placement.rats=3: expected a list of \(x, y\)"),
         (lambda: Placement(robots=(), grain=None), r"placement.grain=None: expected a list of \(x, y, radius\)"),
@@ -281,3 +282,9 @@ class TestYaml:
         path.write_text("world: [unclosed\n")
         with pytest.raises(ConfigError, match="not valid YAML"):
             load_episode_config(path)
+
+
+def test_an_override_that_is_no_field_is_named():
+    with pytest.raises(ConfigError, match=r"with_overrides: unknown key\(s\) foo; allowed: "):
+        with_overrides(EpisodeConfig(), foo=1)
+    assert with_overrides(EpisodeConfig(), robots=3, seed=4).world.robots == 3

@@ -93,3 +93,11 @@ def test_a_run_of_no_episode_is_refused_before_anything_is_written(tmp_path):
         with pytest.raises(ConfigError, match="write_run: no episode configuration given"):
             write_run([], tmp_path / "run", video=video)
     assert not (tmp_path / "run").exists()
+
+
+def test_a_run_folder_that_is_a_file_is_named(tmp_path):
+    from ledcomm.errors import OutputError
+
+    (tmp_path / "taken").write_text("")
+    with pytest.raises(OutputError, match="run folder .*taken is a file, not a folder"):
+        write_run([EpisodeConfig(world=WorldConfig(robots=2, rats=1), duration_s=0.5)], tmp_path / "taken", video=False)

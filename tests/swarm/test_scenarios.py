@@ -32,6 +32,8 @@ class TestRegistry:
     def test_unknown(self):
         with pytest.raises(ConfigError, match="unknown scenario 'picnic'; allowed: solitary_pursuit"):
             scenario("picnic")
+        with pytest.raises(ConfigError, match=r"unknown scenario \['x'\]"):  # unhashable: a TypeError before
+            scenario(["x"])
 
     def test_configs_are_named_and_oracle(self):
         for name in SCENARIOS:

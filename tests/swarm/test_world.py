@@ -306,3 +306,9 @@ class TestLayout:
         run(w, [[0.0, 0.0]] * 64, 0.1)
         for x, y in w.robot_pos:
             assert all(math.dist((x, y), g[:2]) - g[2] - r > -0.01 for g in w.grain)
+
+
+@pytest.mark.parametrize("rng", [0, None, np.random.RandomState(0)])
+def test_the_world_takes_a_seeded_generator_only(rng):
+    with pytest.raises(TypeError, match="numpy.random.Generator"):
+        World2D(WorldConfig(), rng)
