@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ledcomm.atomic import atomic_write_text
 from ledcomm.errors import ConfigError
+from ledcomm.values import json_safe
 from ledcomm.yamlfile import load_json_mapping
 
 FORMAT = "swarm.episodes"
@@ -32,7 +33,13 @@ PACKAGES = ("agent", "datasets", "detectors", "firmware", "ledcomm", "sim_render
 
 
 def resume_path(out: str | Path) -> Path:
-    """Where a study keeps its finished episodes until it has written `out`: `.NAME.episodes.json` beside it."""
+    """Where a study keeps its finished episodes until it has written `out`: `.NAME.episodes.json` beside it.
+
+    Raises:
+        ConfigError: `out` names no file (empty, or a folder such as "." or "/").
+    """
+    if not Path(out).name:
+        raise ConfigError(f"study output {str(out)!r}: names no file")
     return Path(out).with_name(f".{Path(out).name}.episodes.json")
 
 
@@ -66,7 +73,7 @@ class EpisodeStore:
 
     def __init__(self, path: str | Path, settings: dict, *, fmt: str = FORMAT, what: str = "study") -> None:
         self.path = Path(path)
-        self.settings = json.loads(json.dumps(settings))  # as the file holds them: lists, not tuples
+        self.settings = _as_stored(settings)  # as the file holds them: lists, not tuples; NaN as null
         self.fmt = fmt
         self.episodes: dict[str, dict] = {}
         if not self.path.exists():
@@ -93,12 +100,13 @@ class EpisodeStore:
 
     def get(self, key: str) -> dict | None:
         """The result of episode `key` when an earlier run finished it, else None."""
-        return self.episodes.get(key)
+        return self.episodes.get(str(key))  # a JSON object's keys are strings
 
     def put(self, key: str, result: dict) -> dict:
         """Keep the result of a finished episode (the file is rewritten atomically); returns it as the file holds
         it, so that a resumed study and an uninterrupted one compute from the same values."""
-        self.episodes[key] = json.loads(json.dumps(result))
+        key = str(key)  # a JSON object's keys are strings: an int key would not be found after a resume
+        self.episodes[key] = json.loads(json.dumps(result))  # a NaN figure stays NaN, as the study computed it
         atomic_write_text(self.path, json.dumps({"format": self.fmt, "settings": self.settings,
                                                  "episodes": self.episodes}) + "\n")
         return self.episodes[key]
@@ -111,6 +119,12 @@ class EpisodeStore:
     def close(self) -> None:
         """The study's output is written: the episodes are no longer needed."""
         self.path.unlink(missing_ok=True)
+
+
+def _as_stored(settings: dict) -> dict:
+    """Settings as a resume file holds them: lists for tuples, null for NaN (which never equals itself, so a file
+    of NaN settings would be refused forever)."""
+    return json.loads(json.dumps(json_safe(settings), allow_nan=False))
 
 
 def study_store(parser, out: str | Path, settings: dict, what: str) -> EpisodeStore:

@@ -70,3 +70,21 @@ def test_a_scripts_store_it_may_not_use_is_its_usage_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         study_store(argparse.ArgumentParser(prog="bench_x"), tmp_path / "out.json", {}, "bench_x")
     assert exit_.value.code == 2 and "not a bench_x resume file; remove it" in capsys.readouterr().err
+
+
+def test_settings_with_nan_resume_and_int_keys_are_found_again(tmp_path):
+    """NaN never equals itself, so a file of NaN settings was refused forever; an int key was a string after a
+    reload and its episode ran again."""
+    path = tmp_path / ".out.episodes.json"
+    settings = {"threshold": float("nan"), "seeds": (0, 1)}
+    first = EpisodeStore(path, settings)
+    first.put(3, {"t": 1.5})
+    again = EpisodeStore(path, settings)
+    assert again.get(3) == {"t": 1.5} and len(again) == 1
+    assert json.loads(path.read_text())["settings"] == {"threshold": None, "seeds": [0, 1]}
+
+
+@pytest.mark.parametrize("out", ["", ".", "/"])
+def test_an_output_that_names_no_file_is_refused(out):
+    with pytest.raises(ConfigError, match="names no file"):
+        resume_path(out)
