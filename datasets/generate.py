@@ -269,6 +269,24 @@ def _check_space(root: Path, spec: DatasetSpec) -> None:
                            "make room)")
 
 
+def _refuse_foreign(layout: DatasetLayout) -> None:
+    """Refuse a folder that holds other files and no dataset, finished or not (a run's, a checkout): a dataset
+    is not mixed in among its files.
+
+    Raises:
+        DatasetError: names a few of the files.
+    """
+    root = layout.root
+    if not root.is_dir() or layout.manifest.exists() or layout.work.exists():
+        return
+    if any((root / name).exists() for name in DATASET_ENTRIES):
+        return
+    others = sorted(p.name for p in root.iterdir() if p.name != LOCK_NAME)
+    if others:
+        listed = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+        raise DatasetError(f"{root} holds other files ({listed}) and no dataset; render into a new or empty folder")
+
+
 def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
     """Decide what to do with the folder; returns `"fresh"`, `"resume"` or `"complete"`.
 
@@ -309,11 +327,7 @@ def _prepare(layout: DatasetLayout, identity: dict, overwrite: bool) -> str:
             raise DatasetError(f"{root} holds dataset files but no dataset card{hint}")
         state = "overwrite"
     else:
-        others = sorted(p.name for p in root.iterdir() if p.name != LOCK_NAME)
-        if others:  # someone else's folder (a run's, a checkout): a dataset is not mixed in among its files
-            listed = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
-            raise DatasetError(f"{root} holds other files ({listed}) and no dataset; render into a new or empty "
-                               "folder")
+        _refuse_foreign(layout)  # checked before the lock too; again now that no other writer can add files
 
     if not os.access(root, os.W_OK | os.X_OK):
         raise DatasetError(f"{root}: output folder is not writable")
@@ -461,6 +475,7 @@ def generate(spec: DatasetSpec, out: Path, *, workers: int = 1, overwrite: bool 
     started_utc = datetime.now(UTC).isoformat(timespec="seconds")
     layout = DatasetLayout(Path(out))
     identity = spec.identity()
+    _refuse_foreign(layout)  # before the lock, which would leave its file in someone else's folder
     with _lock(layout):
         return _generate_locked(spec, layout, identity, workers, overwrite, progress, shard_size, started,
                                 started_utc)

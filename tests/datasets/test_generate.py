@@ -174,8 +174,8 @@ class TestGenerate:
         with pytest.raises(DatasetError, match=r"run holds other files \(episode.mp4, events.jsonl, metrics.json, "
                                                r"\.\.\.\) and no dataset; render into a new or empty folder"):
             generate(make_spec(n_images=2), run, overwrite=overwrite)
-        assert sorted(p.name for p in run.iterdir()) == [".ledcomm-lock", "episode.mp4", "events.jsonl",
-                                                         "metrics.json", "trajectories.png"]
+        assert sorted(p.name for p in run.iterdir()) == ["episode.mp4", "events.jsonl", "metrics.json",
+                                                         "trajectories.png"]  # not even the writer's lock file
         empty = tmp_path / "empty"
         empty.mkdir()
         assert generate(make_spec(n_images=2), empty).rendered == 2  # an empty folder is a new one
