@@ -29,9 +29,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 import datasets.crops as crop_module
-from ledcomm.atomic import atomic_write_text, check_output_file, output_path
+from ledcomm.atomic import atomic_write_text, check_output_file, output_folder, output_path
 
 DEFAULT_COMPLETION = crop_module.complete_clipped_box
 
@@ -136,9 +137,9 @@ def summary(arm: dict, control: dict | None, rng: np.random.Generator) -> dict:
     return out
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     from detectors.train_decoder import TrainConfig, train_decoder
-    from ledcomm.errors import LedcommError
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--init", type=Path, required=True, help="decoder weights to read with and fine-tune from")
@@ -156,9 +157,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--hfov {args.hfov}: must be in (0, 170)")
     if not (args.epochs >= 1 and math.isfinite(args.lr) and args.lr > 0 and 0 <= args.seed < 2**32):
         parser.error("--epochs must be >= 1, --lr a finite number > 0, --seed in [0, 2^32)")
-    try:
-        if args.out is not None:
-            check_output_file(args.out, "--out", (".json",))  # before the training, not after it
+    check_weights(args.init, "--init")  # everything before the training, not after it
+    check_datasets(args.fit, "--fit", holding="crops")
+    check_datasets(args.train, "--train", holding="crops")
+    check_datasets(args.eval, "--eval", holding="crops")
+    if args.out is not None:
+        check_output_file(args.out, "--out", (".json",))
+    with output_folder(args.workdir, "--workdir"):  # a run that fails before training leaves no empty folder
         coefficients = fit_aspect(args.fit, args.hfov)
         new = bearing_completion(coefficients, args.hfov)
         config = TrainConfig(epochs=args.epochs, lr=args.lr, patience=args.epochs, seed=args.seed, crops="corners",
@@ -168,21 +173,18 @@ def main(argv: list[str] | None = None) -> int:
         for weights, function in arms.values():
             with completion(function):
                 train_decoder(args.train, weights, config)
-        arms = {"init, not retrained": (args.init, DEFAULT_COMPLETION),
-                "init, not retrained, cut the new way": (args.init, new), **arms}
-        rng = np.random.default_rng(args.seed)
-        result = {"hfov_deg": args.hfov, "aspect_coefficients": coefficients, "sets": {}}
-        for folder in args.eval:
-            reads = {name: read(w, folder, f) for name, (w, f) in arms.items()}
-            result["sets"][str(folder)] = {name: summary(r, reads["control"] if name != "control" else None, rng)
-                                           for name, r in reads.items()}
-        report(result)
-        if args.out is not None:
-            atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
-            print(f"wrote {args.out}")
-    except LedcommError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    arms = {"init, not retrained": (args.init, DEFAULT_COMPLETION),
+            "init, not retrained, cut the new way": (args.init, new), **arms}
+    rng = np.random.default_rng(args.seed)
+    result = {"hfov_deg": args.hfov, "aspect_coefficients": coefficients, "sets": {}}
+    for folder in args.eval:
+        reads = {name: read(w, folder, f) for name, (w, f) in arms.items()}
+        result["sets"][str(folder)] = {name: summary(r, reads["control"] if name != "control" else None, rng)
+                                       for name, r in reads.items()}
+    report(result)
+    if args.out is not None:
+        atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+        print(f"wrote {args.out}")
     return 0
 
 

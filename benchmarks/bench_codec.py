@@ -2,6 +2,8 @@
 `encode` / `decode` of one `Message` at a time, side by side in one run.
 
     .venv/bin/python benchmarks/bench_codec.py [--n 200000] [--out benchmarks/results/codec.json]
+
+The scalar run times the first `--n-scalar` messages of the batch (all of them when the batch is smaller).
 """
 
 from __future__ import annotations
@@ -9,22 +11,26 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, reports_errors  # beside the script
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from ledcomm.codec import N_USED_CODES, code_to_message, codes_to_symbols, decode, encode, symbols_to_codes
 
 
-def main() -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n", type=int, default=200_000, help="messages in the batch run")
-    parser.add_argument("--n-scalar", type=int, default=20_000, help="messages in the scalar run")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/codec.json"))
-    args = parser.parse_args()
+    parser.add_argument("--n", type=at_least(1), default=200_000, help="messages in the batch run")
+    parser.add_argument("--n-scalar", type=at_least(1), default=20_000, help="messages in the scalar run")
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/codec.json"))
+    args = parser.parse_args(argv)
+    check_output_file(args.out, "--out", (".json",))  # before the work, not after it
     rng = np.random.default_rng(args.seed)
 
     codes = rng.integers(N_USED_CODES, size=args.n)
@@ -40,19 +46,20 @@ def main() -> None:
         assert decode(encode(m)) == m
     scalar_s = time.perf_counter() - t
 
+    n_scalar = len(messages)  # what was timed: at most the batch
     result = {
         "batch_messages_per_s": args.n / batch_s,
-        "scalar_messages_per_s": args.n_scalar / scalar_s,
-        "speedup": (args.n / batch_s) / (args.n_scalar / scalar_s),
+        "scalar_messages_per_s": n_scalar / scalar_s,
+        "speedup": (args.n / batch_s) / (n_scalar / scalar_s),
         "n_batch": args.n,
-        "n_scalar": args.n_scalar,
+        "n_scalar": n_scalar,
         "cpu_count": os.cpu_count(),
     }
     for k, v in result.items():
         print(f"{k:>24}: {v:,.1f}" if isinstance(v, float) else f"{k:>24}: {v}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps(result, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -24,11 +24,14 @@ import csv
 import json
 import multiprocessing
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from ledcomm.atomic import atomic_write_text
+from cli_checks import at_least, check_datasets, reports_errors  # beside the script
+
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from ledcomm.cores import available_cores
 
 
@@ -67,20 +70,24 @@ def busy_cores(n: int):
             p.join()
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
+    from detectors.detector import check_imgsz
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="a rendered dataset (ledcomm render)")
-    parser.add_argument("--epochs", type=int, default=2, help="epochs a run (default 2)")
+    parser.add_argument("--epochs", type=at_least(1), default=2, help="epochs a run (default 2)")
     parser.add_argument("--imgsz", type=int, default=320, help="image size (default 320, as make weights)")
-    parser.add_argument("--batch", type=int, default=16, help="batch size (default 16, as make weights)")
-    parser.add_argument("--workers", type=int, default=2, help="loader workers of the last variant (default 2)")
-    parser.add_argument("--repeats", type=int, default=2, help="rounds, each one run of every variant")
-    parser.add_argument("--busy", type=int, default=0,
+    parser.add_argument("--batch", type=at_least(1), default=16, help="batch size (default 16, as make weights)")
+    parser.add_argument("--workers", type=at_least(0), default=2, help="loader workers of the last variant (default 2)")
+    parser.add_argument("--repeats", type=at_least(1), default=2, help="rounds, each one run of every variant")
+    parser.add_argument("--busy", type=at_least(0), default=0,
                         help="processes kept spinning meanwhile, each on a core: another job (default 0)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_detector_train.json"))
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/bench_detector_train.json"))
     args = parser.parse_args(argv)
-    if args.epochs < 1 or args.repeats < 1 or args.workers < 0 or args.busy < 0:
-        parser.error("--epochs and --repeats must be >= 1, --workers and --busy >= 0")
+    check_imgsz(args.imgsz)  # everything before the training, not after it
+    check_datasets([args.data], "--data")
+    check_output_file(args.out, "--out", (".json",))
     cores = available_cores()
     variants = {"ultralytics (1 thread, no workers)": (1, 0), f"{cores} threads, no workers": (cores, 0),
                 f"{cores} threads, {args.workers} workers": (cores, args.workers)}
@@ -109,4 +116,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -21,13 +21,16 @@ import os
 import platform
 import resource
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+from cli_checks import at_least, reports_errors  # beside the script
+
 from datasets.generate import DatasetSpec, generate
 from datasets.seeds import sample_seed
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from sim_render.config import RenderConfig, load_config
 
 
@@ -70,25 +73,29 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def main() -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--images", type=int, default=160, help="images per run")
+    parser.add_argument("--images", type=at_least(1), default=160, help="images per run")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
-    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_generate.json"))
-    args = parser.parse_args()
+    parser.add_argument("--workers", type=at_least(1), nargs="+", default=[1, 2])
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/bench_generate.json"))
+    args = parser.parse_args(argv)
+    specs = {preset: DatasetSpec(config=_config(preset, args.width, args.height), n_images=args.images,
+                                 seed=args.seed, preset=preset)
+             for preset in args.presets}  # an unknown preset or a bad size before the work
+    check_output_file(args.out, "--out", (".json",))
 
     results: dict = {"images": args.images, "resolution": [args.width, args.height], "cpus": os.cpu_count(),
                      "omp_num_threads": os.environ.get("OMP_NUM_THREADS"), "python": platform.python_version(),
                      "presets": {}}
     scratch = Path(tempfile.mkdtemp(prefix="bench_generate_"))
     try:
-        for preset in args.presets:
-            config = _config(preset, args.width, args.height)
-            spec = DatasetSpec(config=config, n_images=args.images, seed=args.seed, preset=preset)
+        for preset, spec in specs.items():
+            config = spec.config
             row: dict = {"runs": {}}
             render_s = _render_only(config, args.images, args.seed)
             row["render_only_images_per_s"] = round(args.images / render_s, 2)
@@ -133,10 +140,10 @@ def main() -> None:
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     results["bench_process_peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

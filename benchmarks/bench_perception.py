@@ -25,12 +25,14 @@ import json
 import os
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, check_weights, reports_errors  # beside the script
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 
 
 def _median_ms(fn, repeats: int) -> float:
@@ -99,15 +101,19 @@ def temporal_gain(decoder, trials: int, seed: int) -> dict:
             "conditions": "nominal bench point, read_noise 0.02, blur 2 px, JPEG 60, true boxes", "distances": out}
 
 
-def main() -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=16, help="rendered frames (nominal preset, 320x240)")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--seed", type=int, default=4242)
+    parser.add_argument("--frames", type=at_least(1), default=16, help="rendered frames (nominal preset, 320x240)")
+    parser.add_argument("--repeats", type=at_least(1), default=5)
+    parser.add_argument("--seed", type=at_least(0), default=4242)
     parser.add_argument("--vgg16", type=Path, default=None, help="vgg16 weights to include (not shipped)")
-    parser.add_argument("--temporal-trials", type=int, default=0, help="sequences per distance for the filter gain")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/perception.json"))
-    args = parser.parse_args()
+    parser.add_argument("--temporal-trials", type=at_least(0), default=0,
+                        help="sequences per distance for the filter gain")
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/perception.json"))
+    args = parser.parse_args(argv)
+    check_weights(args.vgg16, "--vgg16")  # before the work, not after it
+    check_output_file(args.out, "--out", (".json",))
 
     from datasets.crops import crop_tower
     from datasets.seeds import sample_seed
@@ -168,10 +174,10 @@ def main() -> None:
             }
     if args.temporal_trials > 0:
         results["temporal_filter"] = temporal_gain(decoders["cnn (onnx)"], args.temporal_trials, args.seed)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -26,6 +26,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, reports_errors  # beside the script
 
 POLICIES = ("egoistic", "empathetic")
 
@@ -124,12 +125,15 @@ def plot(runs: list[dict], summary: dict, path: str | Path, mode: str, arena_m: 
     return Path(path)
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
+    from ledcomm.atomic import output_path
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="episodes per policy and robot count: seeds 0..N-1")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="start the seeds here (default 0): --first-seed 100 --seeds 200 runs seeds 100..299")
-    parser.add_argument("--robots", type=int, nargs="+", default=[5, 10], help="robot counts (default 5 10)")
+    parser.add_argument("--robots", type=at_least(1), nargs="+", default=[5, 10], help="robot counts (default 5 10)")
     parser.add_argument("--mode", choices=("channel", "oracle", "camera"), default="channel",
                         help="perception mode (default channel; camera takes about a minute per episode)")
     parser.add_argument("--duration", type=float, default=180.0, help="simulated seconds at most (default 180)")
@@ -139,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="empathetic chasers keep chasing a rat that runs into a neighbour's zone "
                              "(runtime.keep_chase; default: leave it to that zone's robot, as scenario collaboration "
                              "has it)")
-    parser.add_argument("--out", default="benchmarks/results/bench_policies.json")
-    parser.add_argument("--plot", default="benchmarks/results/bench_policies.png")
+    parser.add_argument("--out", type=output_path, default="benchmarks/results/bench_policies.json")
+    parser.add_argument("--plot", type=output_path, default="benchmarks/results/bench_policies.png")
     args = parser.parse_args(argv)
     if args.first_seed < 0:
         parser.error("--first-seed: a seed is at least 0")
@@ -151,15 +155,27 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
-    from ledcomm.atomic import atomic_write_text
+    from ledcomm.atomic import atomic_write_text, check_output_file
     from swarm.config import EpisodeConfig, with_overrides
     from swarm.episode import run_episode
     from swarm.report import study_json
     from swarm.resume import code_identity, study_store
 
+    def episode(robots: int, seed: int, policy: str) -> EpisodeConfig:
+        cfg = with_overrides(EpisodeConfig(policy=policy), robots=robots, rats=4, mode=args.mode, seed=seed,
+                             duration_s=args.duration)
+        if args.arena is not None:
+            cfg = replace(cfg, world=replace(cfg.world, width_m=args.arena, height_m=args.arena))
+        if args.keep_chase:
+            cfg = replace(cfg, runtime=replace(cfg.runtime, keep_chase=True))
+        return cfg
+
     command = " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])])
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    jobs = [(robots, seed, policy) for robots in args.robots for seed in seeds for policy in POLICIES]
+    jobs = [(f"{robots}/{seed}/{policy}", episode(robots, seed, policy))  # built, so checked, before any episode
+            for robots in args.robots for seed in seeds for policy in POLICIES]
+    check_output_file(args.out, "--out", (".json",))
+    check_output_file(args.plot, "--plot", (".png",))
     settings = {"mode": args.mode, "duration_s": args.duration, "arena_m": args.arena, "keep_chase": args.keep_chase,
                 "code": code_identity()}
     store = study_store(parser, args.out, settings, "bench_policies")
@@ -167,17 +183,11 @@ def main(argv: list[str] | None = None) -> int:
     def kept_metrics(cfg: EpisodeConfig) -> dict:
         return {k: v for k, v in run_episode(cfg).metrics.items() if k not in LEFT_OUT}
 
-    resumed = store.resumed([f"{robots}/{seed}/{policy}" for robots, seed, policy in jobs])
+    resumed = store.resumed([key for key, _ in jobs])
     runs = []
     t0 = time.perf_counter()
-    for robots, seed, policy in tqdm(jobs, desc="episodes", unit="ep"):
-        cfg = with_overrides(EpisodeConfig(policy=policy), robots=robots, rats=4, mode=args.mode, seed=seed,
-                             duration_s=args.duration)
-        if args.arena is not None:
-            cfg = replace(cfg, world=replace(cfg.world, width_m=args.arena, height_m=args.arena))
-        if args.keep_chase:
-            cfg = replace(cfg, runtime=replace(cfg.runtime, keep_chase=True))
-        runs.append(store.run(f"{robots}/{seed}/{policy}", kept_metrics, cfg))
+    for key, cfg in tqdm(jobs, desc="episodes", unit="ep"):
+        runs.append(store.run(key, kept_metrics, cfg))
     summary = summarise(runs, np.random.default_rng(0))
     report(summary, args.mode, args.arena)
     result = {"benchmark": "bench_policies", "command": command, "wall_s": round(time.perf_counter() - t0, 1),

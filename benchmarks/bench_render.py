@@ -28,12 +28,14 @@ import os
 import platform
 import resource
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import pybullet as pb
+from cli_checks import at_least, reports_errors  # beside the script
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from sim_render.config import RenderConfig, load_config
 from sim_render.sample import render_sample, shared_world
 
@@ -78,14 +80,18 @@ def bench(config: RenderConfig, samples: int, first_seed: int) -> dict[str, floa
     }
 
 
-def main() -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=60, help="samples per preset (default 60)")
+    parser.add_argument("--samples", type=at_least(1), default=60, help="samples per preset (default 60)")
     parser.add_argument("--presets", nargs="+", default=["nominal", "hard"])
-    parser.add_argument("--seed", type=int, default=1000, help="first seed")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per preset; figures are their medians")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_render.json"))
-    args = parser.parse_args()
+    parser.add_argument("--seed", type=at_least(1), default=1000,
+                        help="first seed (the warm-up renders the one before it)")
+    parser.add_argument("--repeats", type=at_least(1), default=3, help="runs per preset; figures are their medians")
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/bench_render.json"))
+    args = parser.parse_args(argv)
+    configs = {name: load_config(name) for name in args.presets}  # an unknown preset before the work
+    check_output_file(args.out, "--out", (".json",))
 
     results: dict[str, object] = {
         "python": platform.python_version(),
@@ -99,7 +105,7 @@ def main() -> None:
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in args.presets}
     for _ in range(args.repeats):  # interleaved, so that a busy spell hits every preset alike
         for name in args.presets:
-            runs[name].append(bench(load_config(name), args.samples, args.seed))
+            runs[name].append(bench(configs[name], args.samples, args.seed))
     for name in args.presets:
         fig = {key: float(statistics.median(r[key] for r in runs[name])) for key in runs[name][0]}
         fig["repeats"] = args.repeats
@@ -119,7 +125,8 @@ def main() -> None:
     print(f"peak RSS {results['peak_rss_mb']:.0f} MB")
     atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -19,15 +19,17 @@ import json
 import os
 import platform
 import statistics
+import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, reports_errors  # beside the script
 
 from agent.reward import reward
 from agent.similarity import CHUNK_BYTES, chunk_rows
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 
 MEASURES = (("source", 2.0), ("jaccard", 2.0), ("minkowski", 2.0), ("minkowski", 3.0))
 
@@ -76,16 +78,19 @@ def write_json(path: Path, data: dict) -> None:
     atomic_write_text(path, json.dumps(data, indent=2))
 
 
-def main() -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--queries", type=int, default=1000, help="query states in the batch")
-    parser.add_argument("--memory", type=int, default=10_000, help="stored states")
-    parser.add_argument("--loop-queries", type=int, default=20, help="queries timed with the Python loop")
-    parser.add_argument("--rounds", type=int, default=5, help="alternating vectorised / loop rounds per measure")
-    parser.add_argument("--max-bytes", type=int, default=CHUNK_BYTES, help="working-memory budget per chunk")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reward.json"))
-    args = parser.parse_args()
+    parser.add_argument("--queries", type=at_least(1), default=1000, help="query states in the batch")
+    parser.add_argument("--memory", type=at_least(1), default=10_000, help="stored states")
+    parser.add_argument("--loop-queries", type=at_least(1), default=20, help="queries timed with the Python loop")
+    parser.add_argument("--rounds", type=at_least(1), default=5,
+                        help="alternating vectorised / loop rounds per measure")
+    parser.add_argument("--max-bytes", type=at_least(1), default=CHUNK_BYTES, help="working-memory budget per chunk")
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/reward.json"))
+    args = parser.parse_args(argv)
+    check_output_file(args.out, "--out", (".json",))  # before the work, not after it
     rng = np.random.default_rng(args.seed)
     queries = rng.random((args.queries, 9))
     memory = rng.random((args.memory, 9))
@@ -156,7 +161,8 @@ def main() -> None:
     )
     write_json(args.out, data)
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

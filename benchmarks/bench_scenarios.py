@@ -20,6 +20,20 @@ import sys
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from cli_checks import at_least, reports_errors  # beside the script
+
+if TYPE_CHECKING:
+    from swarm.config import EpisodeConfig
+
+
+def story_config(name: str, mode: str, seed: int, render_workers: int | None = None) -> EpisodeConfig:
+    """The `EpisodeConfig` of one scenario episode (built, so checked: a bad setting fails before any episode)."""
+    from swarm.scenarios import scenario
+
+    extra = {"render_workers": render_workers} if mode == "camera" else {}
+    return replace(scenario(name).config, seed=seed, mode=mode, **extra)
 
 
 def run_story(name: str, mode: str, seed: int, render_workers: int | None = None) -> dict:
@@ -28,8 +42,7 @@ def run_story(name: str, mode: str, seed: int, render_workers: int | None = None
     from swarm.scenarios import first_missing, scenario
 
     sc = scenario(name)
-    extra = {"render_workers": render_workers} if mode == "camera" else {}
-    result = run_episode(replace(sc.config, seed=seed, mode=mode, **extra))
+    result = run_episode(story_config(name, mode, seed, render_workers))
     missing = first_missing(result.events, sc.expected)
     return {"scenario": name, "mode": mode, "seed": seed, "story": missing is None,
             "missing": None if missing is None else str(missing),
@@ -51,7 +64,9 @@ def summarise(runs: list[dict]) -> list[dict]:
     return out
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
+    from ledcomm.atomic import output_path
     from swarm.scenarios import SCENARIOS
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -59,20 +74,22 @@ def main(argv: list[str] | None = None) -> int:
                    help="scenarios to run (default: all seven)")
     modes = ("oracle", "channel", "camera")
     p.add_argument("--modes", nargs="+", default=list(modes), choices=modes, help="perception modes (default: all)")
-    p.add_argument("--seeds", type=int, default=8, help="seeds 0..N-1 in oracle and channel mode (default 8)")
-    p.add_argument("--camera-seeds", type=int, default=2, help="seeds 0..N-1 in camera mode (default 2)")
-    p.add_argument("--render-workers", type=int, default=None, help="camera mode render processes (default: "
-                   "the machine's choice; the results are the same for any number)")
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_scenarios.json"))
+    p.add_argument("--seeds", type=at_least(1), default=8, help="seeds 0..N-1 in oracle and channel mode (default 8)")
+    p.add_argument("--camera-seeds", type=at_least(1), default=2, help="seeds 0..N-1 in camera mode (default 2)")
+    p.add_argument("--render-workers", type=at_least(0), default=None, help="camera mode render processes "
+                   "(default: the machine's choice; the results are the same for any number)")
+    p.add_argument("--out", type=output_path, default=Path("benchmarks/results/bench_scenarios.json"))
     args = p.parse_args(argv)
     from tqdm import tqdm
 
     from ledcomm.atomic import atomic_write_bytes, check_output_file
     from swarm.resume import code_identity, study_store
 
-    check_output_file(args.out, "--out", (".json",))
     jobs = [(name, mode, seed) for mode in args.modes for name in args.scenarios
             for seed in range(args.camera_seeds if mode == "camera" else args.seeds)]
+    for name, mode, seed in jobs:  # everything before the first episode, not after it
+        story_config(name, mode, seed, args.render_workers)
+    check_output_file(args.out, "--out", (".json",))
     store = study_store(p, args.out, {"code": code_identity()}, "bench_scenarios")
     resumed = store.resumed([f"{name}/{mode}/{seed}" for name, mode, seed in jobs])
     runs = [store.run(f"{name}/{mode}/{seed}", run_story, name, mode, seed, args.render_workers)

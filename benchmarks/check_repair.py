@@ -19,11 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
+from ledcomm.values import json_safe
 
 THRESHOLDS = (0.75, 0.8, 0.85, 0.9)
 JOINT_FLOORS = (0.05, 0.1, 0.2, 0.3)
@@ -90,6 +93,7 @@ def score_group(decoder, folders: list[Path], thresholds=THRESHOLDS, floors=JOIN
             "valid_message_crops": int(in_view.sum()), "at": rows}
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     from detectors.row_confidence import TARGET_WRONG_PASSING, group_name
     from detectors.shipped import load_decoder
@@ -98,8 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, nargs="+", action="append", required=True, metavar="DIR",
                         help="a group of dataset folders scored together (one preset's); repeat per group")
     parser.add_argument("--weights", type=Path, default=None, help="cnn weights (default: the shipped decoder)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/check_repair.json"))
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/check_repair.json"))
     args = parser.parse_args(argv)
+    check_datasets([f for group in args.data for f in group], "--data", holding="crops")  # before the work
+    check_weights(args.weights, "--weights")
+    check_output_file(args.out, "--out", (".json",))
     decoder = load_decoder("cnn", weights=args.weights)
     groups = {group_name(g): score_group(decoder, g) for g in args.data}
     names = list(groups)
@@ -111,10 +118,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['threshold']:9.2f} {floor:>6} | " + " | ".join(
             f"{c['message_accuracy']:.4f}, {c['wrong_passing']} ({100 * c['wrong_passing_per_crop']:.3f} %)"
             for c in cells) + ("   <= 0.1 % in every group" if ok else ""))
-    atomic_write_text(args.out, json.dumps({"benchmark": "check_repair", "groups": groups}, indent=2) + "\n")
+    atomic_write_text(args.out, json.dumps(json_safe({"benchmark": "check_repair", "groups": groups}), indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 
 def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val"),
@@ -83,9 +85,11 @@ def corner_crops(folder: Path, decoder, splits: tuple[str, ...] = ("train", "val
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     from detectors.shipped import load_decoder
-    from ledcomm.atomic import atomic_write_text
+    from ledcomm.atomic import atomic_write_text, check_output_file, output_path
+    from ledcomm.values import json_safe
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, nargs="+", required=True, metavar="DIR", help="dataset folders")
@@ -93,10 +97,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--split", choices=("all", "train", "val"), default="all", help="which split (default all)")
     parser.add_argument("--scales", type=float, nargs="*", default=[], metavar="K",
                         help="also the least completion grown by these factors, e.g. 1.05 1.1")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/corner_completion.json"))
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/corner_completion.json"))
     args = parser.parse_args(argv)
-    decoder = load_decoder("cnn", args.weights)
     splits = ("train", "val") if args.split == "all" else (args.split,)
+    check_datasets(args.data, "--data", splits, holding="crops")  # before the work, not after it
+    check_weights(args.weights, "--weights")
+    check_output_file(args.out, "--out", (".json",))
+    decoder = load_decoder("cnn", args.weights)
     result = {"weights": str(args.weights or "shipped"), "split": args.split, "sets": {}}
     for folder in args.data:
         r = corner_crops(folder, decoder, splits, tuple(args.scales))
@@ -112,10 +119,10 @@ def main(argv: list[str] | None = None) -> None:
             for k in names}}
         print(f"all {rows // 8} corner crops: " + ", ".join(
             f"{k} {100 * v:.1f} %" for k, v in result["all"]["row_accuracy"].items()))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+    atomic_write_text(args.out, json.dumps(json_safe(result), indent=1) + "\n")
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

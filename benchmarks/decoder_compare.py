@@ -32,8 +32,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 from detectors.scoring import paired_difference
+from ledcomm.atomic import output_path
 
 
 def multiply_adds(net, input_size: tuple[int, int]) -> int:
@@ -194,6 +196,7 @@ def compare(weights: list[Path], data: list[Path], seed: int = 0, views: list[tu
     return out
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--weights", type=Path, nargs="+", required=True,
@@ -203,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="one more arm: the first decoder averaged over these views of each crop "
                         f"({', '.join(VIEWS)}); repeat for more arms")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
-    p.add_argument("--out", type=Path, default=None, help="write the figures here as JSON")
+    p.add_argument("--out", type=output_path, default=None, help="write the figures here as JSON")
     args = p.parse_args(argv)
     import torch
 
@@ -211,7 +214,10 @@ def main(argv: list[str] | None = None) -> int:
 
     views = [parse_views(v) for v in args.views]
     if args.out is not None:
-        check_output_file(args.out, "--out", (".json",))  # before the work, not after it
+        check_output_file(args.out, "--out", (".json",))  # everything before the work, not after it
+    for w in args.weights:
+        check_weights(w, "--weights")
+    check_datasets(args.data, "--data", holding="crops")
     torch.set_num_threads(1)
     result = compare(args.weights, args.data, args.seed, views)
     for e in result["decoders"]:

@@ -39,6 +39,7 @@ from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 BANDS = (("<30 %", 0.0, 0.3), ("30-70 %", 0.3, 0.7), (">=70 %", 0.7, 1.01))
 """Visible-share bands [low, high) the errors are split by; the middle one is where the label turns."""
@@ -319,20 +320,24 @@ def print_report(r: dict) -> None:
         print(line)
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     from detectors.shipped import CNN_WEIGHTS
-    from ledcomm.atomic import atomic_write_text, check_output_file
+    from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, nargs="+", required=True, metavar="DIR", help="labelled dataset folders")
     p.add_argument("--weights", type=Path, default=CNN_WEIGHTS, help="decoder .safetensors (default: the shipped cnn)")
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/decoder_errors.json"), help="JSON figures")
+    p.add_argument("--out", type=output_path, default=Path("benchmarks/results/decoder_errors.json"),
+                   help="JSON figures")
     args = p.parse_args(argv)
     import torch
 
     from detectors.network_decoder import TorchDecoder
 
-    check_output_file(args.out, "--out", (".json",))  # before the work, not after it
+    check_datasets(args.data, "--data", holding="crops")  # everything before the work, not after it
+    check_weights(args.weights, "--weights")
+    check_output_file(args.out, "--out", (".json",))
     torch.set_num_threads(1)
     start = time.perf_counter()
     decoder = TorchDecoder.load(args.weights)

@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, check_datasets, check_weights, reports_errors  # beside the script
 
 SIZE_EDGES_PX = (0, 4, 8, 12, 16, 24, 48)
 """Bins of a true box's shorter side, px, for the recall by size."""
@@ -89,7 +90,10 @@ def paired_differences(base, other, n_images: int, rng: np.random.Generator, n_b
             for i, key in enumerate(keys)}
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
+    from ledcomm.atomic import output_path
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--weights", nargs="+", required=True, help="detectors (.pt or .onnx); the first is the base")
     parser.add_argument("--mirror-filter", nargs="+", default=None,
@@ -97,13 +101,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--imgsz", nargs="+", type=int, default=None, metavar="PX",
                         help="one input size per detector, a multiple of 32 (default: each one's trained size)")
     parser.add_argument("--data", nargs="+", required=True, help="rendered dataset folders")
-    parser.add_argument("--boots", type=int, default=1000, help="bootstrap resamples (default 1000)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the resamples (default 0)")
-    parser.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    parser.add_argument("--boots", type=at_least(1), default=1000, help="bootstrap resamples (default 1000)")
+    parser.add_argument("--seed", type=at_least(0), default=0, help="seed of the resamples (default 0)")
+    parser.add_argument("--out", type=output_path, default=None, help="write the figures as JSON here")
     args = parser.parse_args(argv)
+    from detectors.detector import check_imgsz
     from detectors.evaluate import detect_dataset
     from detectors.scoring import map50_of, match_classes, reflection_false_positives
     from detectors.shipped import SHIPPED, load_default_detector
+    from ledcomm.atomic import atomic_write_text, check_output_file
+    from ledcomm.values import json_safe
 
     filters = args.mirror_filter or [SHIPPED] * len(args.weights)
     if len(filters) != len(args.weights):
@@ -112,6 +119,14 @@ def main(argv: list[str] | None = None) -> int:
     sizes = args.imgsz or [None] * len(args.weights)
     if len(sizes) != len(args.weights):
         parser.error(f"--imgsz gives {len(sizes)} sizes for {len(args.weights)} detectors")
+    for w, f, s in zip(args.weights, filters, sizes, strict=True):  # everything before the work, not after it
+        check_weights(w, "--weights")
+        check_weights(None if f == SHIPPED else f, "--mirror-filter")
+        if s is not None:
+            check_imgsz(s)
+    check_datasets(args.data, "--data")
+    if args.out is not None:
+        check_output_file(args.out, "--out", (".json",))
     detectors = [load_default_detector(Path(w), mirror_filter=f, imgsz=s)
                  for w, f, s in zip(args.weights, filters, sizes, strict=True)]
     rng = np.random.default_rng(args.seed)
@@ -150,10 +165,8 @@ def main(argv: list[str] | None = None) -> int:
             for c, bins in d["recall_by_size"].items():
                 print(f"    {c:9s} recall by shorter side (px): "
                       + "  ".join(f"{lab} {v['recall']:.2f} ({v['boxes']})" for lab, v in bins.items() if v["boxes"]))
-    if args.out is not None:
-        from ledcomm.atomic import atomic_write_text
-
-        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n")
+    if args.out is not None:  # a class no resample holds has a NaN interval: null
+        atomic_write_text(args.out, json.dumps(json_safe(out), indent=1) + "\n")
         print(f"\nwrote {args.out}")
     return 0
 

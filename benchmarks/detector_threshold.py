@@ -15,33 +15,40 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
+
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 THRESHOLDS = (0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6)
 
 
-def main(argv: list[str] | None = None) -> None:
+@reports_errors
+def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from datasets.io import read_png
-    from datasets.manifest import load_manifest
     from detectors.evaluate import load_detection_truth
     from detectors.scoring import IOU_MATCH, ImageDetections, box_iou, reflection_false_positives
     from detectors.shipped import load_default_detector
-    from ledcomm.atomic import atomic_write_text
+    from ledcomm.atomic import atomic_write_text, check_output_file, output_path
+    from ledcomm.values import json_safe
     from sim_render.classes import CLASS_NAMES
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, nargs="+", required=True, metavar="DIR", help="dataset folders")
     parser.add_argument("--split", default="val", choices=("train", "val"), help="which split (default val)")
     parser.add_argument("--weights", type=Path, default=None, help="detector weights (default: shipped)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/detector_threshold.json"))
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/detector_threshold.json"))
     args = parser.parse_args(argv)
+    cards = check_datasets(args.data, "--data", (args.split,))  # before the work, not after it
+    check_weights(args.weights, "--weights")
+    check_output_file(args.out, "--out", (".json",))
 
     detector = load_default_detector(args.weights, mirror_filter=None)  # the detector's own confidences
     groups: dict[str, list[Path]] = {}
-    for folder in args.data:
-        preset = str(load_manifest(folder)["preset"])
+    for folder, card in zip(args.data, cards, strict=True):
+        preset = str(card["preset"])
         groups.setdefault("hard" if "hard" in preset else "nominal", []).append(folder)
     result = {"split": args.split, "thresholds": list(THRESHOLDS), "groups": {}}
     for name, folders in sorted(groups.items()):
@@ -71,10 +78,10 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{name:8s} conf {conf:.2f}  reflection FP {fp['fooled']:4d} / {fp['n']} "
                   f"({100 * fp['value']:.1f} %)  recall {recalls}")
         result["groups"][name] = {"folders": [str(f) for f in folders], "images": len(truths), "at": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+    atomic_write_text(args.out, json.dumps(json_safe(result), indent=1) + "\n")  # no reflected robot: a null rate
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from cli_checks import check_datasets, check_weights, reports_errors  # beside the script
 
 from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 from ledcomm.palette import N_DATA_SYMBOLS
@@ -112,10 +113,10 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     from detectors.led_decoder import DECODER_NAMES, MIN_ROW_CONFIDENCE
     from detectors.shipped import load_decoder
-    from ledcomm.errors import LedcommError
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, nargs="+", action="append", required=True, metavar="DIR",
@@ -131,18 +132,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not all(0.0 <= p <= 1.0 for p in [args.row_confidence, *args.fallbacks]):
         parser.error("--row-confidence and --fallbacks must be in [0, 1]")
-    try:
-        if args.out is not None:
-            check_output_file(args.out, "--out", (".json",))  # before the work, not after it
-        result = measure(load_decoder(args.decoder, args.weights), args.data, args.row_confidence,
-                         args.fallbacks, args.split)
-        print(table(result))
-        if args.out is not None:
-            atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
-            print(f"wrote {args.out}")
-    except LedcommError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    splits = ("train", "val") if args.split == "all" else (args.split,)
+    check_datasets([f for group in args.data for f in group], "--data", splits, holding="crops")  # before the work
+    check_weights(args.weights, "--weights")
+    if args.out is not None:
+        check_output_file(args.out, "--out", (".json",))
+    result = measure(load_decoder(args.decoder, args.weights), args.data, args.row_confidence,
+                     args.fallbacks, args.split)
+    print(table(result))
+    if args.out is not None:
+        atomic_write_text(args.out, json.dumps(result, indent=1) + "\n")
+        print(f"wrote {args.out}")
     return 0
 
 

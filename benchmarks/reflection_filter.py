@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from cli_checks import at_least, check_datasets, check_weights, reports_errors  # beside the script
 
-from ledcomm.atomic import atomic_write_text
+from ledcomm.atomic import atomic_write_text, check_output_file, output_path
 
 TAUS = (0.5, 0.7, 0.9, 0.97)
 
@@ -58,6 +60,7 @@ def evaluate(mirror, detector, folder: Path, taus=TAUS) -> list[dict]:
     return rows
 
 
+@reports_errors
 def main(argv: list[str] | None = None) -> int:
     from detectors.mirror_filter import MirrorFilterConfig, train_mirror_filter, training_boxes
     from detectors.shipped import load_default_detector
@@ -65,17 +68,24 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--train", type=Path, nargs="+", required=True, metavar="DIR", help="renders to learn from")
     parser.add_argument("--eval", type=Path, nargs="+", required=True, metavar="DIR", help="renders to score on")
-    parser.add_argument("--epochs", type=int, default=12)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--save", type=Path, default=None, metavar="PATH.safetensors", help="keep the filter here")
+    parser.add_argument("--epochs", type=at_least(1), default=12)
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--save", type=output_path, default=None, metavar="PATH.safetensors",
+                        help="keep the filter here")
     parser.add_argument("--taus", type=float, nargs="+", default=list(TAUS), metavar="TAU",
                         help=f"thresholds to score (default {' '.join(map(str, TAUS))})")
     parser.add_argument("--detector-weights", type=Path, default=None, metavar="PATH",
                         help="detector .pt or .onnx whose boxes the filter learns and judges (default: shipped)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reflection_filter.json"))
+    parser.add_argument("--out", type=output_path, default=Path("benchmarks/results/reflection_filter.json"))
     args = parser.parse_args(argv)
     if not all(0.0 < t <= 1.0 for t in args.taus):
         parser.error(f"--taus must lie in (0, 1], got {args.taus}")
+    check_datasets(args.train, "--train")  # everything before the detection and training, not after it
+    check_datasets(args.eval, "--eval")
+    check_weights(args.detector_weights, "--detector-weights")
+    if args.save is not None:
+        check_output_file(args.save, "--save", (".safetensors",))
+    check_output_file(args.out, "--out", (".json",))
     # the filter learns and judges the detector's own boxes
     detector = load_default_detector(args.detector_weights, mirror_filter=None)
     config = MirrorFilterConfig()
@@ -104,4 +114,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -3,6 +3,7 @@
 import contextlib
 import importlib.util
 import resource
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,8 @@ def benchmark_script():
     """`load(name)`: the script `benchmarks/NAME.py` as a module (the scripts are not a package)."""
 
     def load(name: str):
+        if str(BENCHMARKS) not in sys.path:  # as `python benchmarks/NAME.py` has it: cli_checks.py imports
+            sys.path.append(str(BENCHMARKS))
         spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)

@@ -10,7 +10,7 @@ from datasets.crops import TAPERED_GEOMETRY
 from detectors.cnn import widen
 from detectors.network_decoder import load_network, save_network
 from detectors.shipped import CNN_WEIGHTS as SHIPPED_DECODER
-from ledcomm.errors import ConfigError, OutputError
+from ledcomm.errors import ConfigError
 
 
 def test_a_widened_decoder_reads_what_it_did_and_costs_more(dataset, tmp_path, capsys, benchmark_script):
@@ -55,10 +55,11 @@ def test_decoders_of_another_crop_geometry_are_refused(dataset, tmp_path, benchm
         bench.compare([SHIPPED_DECODER, other], [dataset])
 
 
-def test_an_unwritable_out_is_refused_before_the_work(tmp_path, benchmark_script):
+def test_an_unwritable_out_is_refused_before_the_work(tmp_path, benchmark_script, capsys):
     bench = benchmark_script("decoder_compare")
-    with pytest.raises(OutputError, match="--out"):
-        bench.main(["--weights", str(SHIPPED_DECODER), "--data", str(tmp_path / "none"), "--out", str(tmp_path)])
+    assert bench.main(["--weights", str(SHIPPED_DECODER), "--data", str(tmp_path / "none"), "--out",
+                       str(tmp_path)]) == 2
+    assert "decoder_compare.py: error: --out" in capsys.readouterr().err
 
 
 def test_half_visible_split_counts_rows_by_band_and_size(benchmark_script):
