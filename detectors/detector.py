@@ -203,7 +203,7 @@ def letterbox(frame: np.ndarray, imgsz: int, stride: int | None = None
 
     h, w = frame.shape[:2]
     r = min(imgsz / h, imgsz / w)
-    nw, nh = round(w * r), round(h * r)
+    nw, nh = max(1, round(w * r)), max(1, round(h * r))  # a 8 x 20000 strip keeps a row, not none
     dw, dh = imgsz - nw, imgsz - nh
     if stride:
         dw, dh = dw % stride, dh % stride
@@ -289,6 +289,9 @@ class OnnxDetector(Detector):
         out_shape = self.session.get_outputs()[0].shape
         if len(out_shape) != 3 or out_shape[1] != 4 + len(CLASS_NAMES):
             raise WeightsError(f"ONNX detector {path} output {out_shape} is not a {len(CLASS_NAMES)}-class YOLO head")
+        names = _meta_names(meta.get("names"))
+        if names is not None and names != CLASS_NAMES:  # another model's five classes: the .pt path refuses it too
+            raise WeightsError(f"ONNX detector {path} has classes {names}; expected {CLASS_NAMES}")
         self.path = path
 
     def letterbox(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
@@ -300,7 +303,10 @@ class OnnxDetector(Detector):
         (the same as one by one: each image's sums are its own)."""
         x = np.ascontiguousarray(np.stack(images).transpose(0, 3, 1, 2), dtype=np.float32)
         x /= 255.0
-        return self.session.run(None, {self.input_name: x})[0]
+        heads = self.session.run(None, {self.input_name: x})[0]
+        if not np.isfinite(heads).all():  # NaN scores pass no threshold: the detector would see nothing, silently
+            raise WeightsError(f"ONNX detector {self.path} gave NaN or infinite outputs: its weights are broken")
+        return heads
 
     def raw(self, frame: np.ndarray) -> tuple[np.ndarray, float, tuple[float, float]]:
         """Head output (4 + classes, anchors) for one frame, with its letterbox scale and pad."""
@@ -320,6 +326,20 @@ class OnnxDetector(Detector):
                 _, scale, pad = boxed[i]
                 out[i] = postprocess(head, conf, scale, pad, frames[i].shape[:2])
         return out
+
+
+def _meta_names(text: str | None) -> tuple[str, ...] | None:
+    """The class names of an ultralytics export's `names` metadata ("{0: 'robot', 1: 'rat', ...}"), in index
+    order; None when it has none or they do not parse (a literal, read with `ast.literal_eval`: no code runs)."""
+    import ast
+
+    try:
+        names = ast.literal_eval(text) if text else None
+    except (ValueError, SyntaxError, RecursionError, MemoryError):
+        return None
+    if not isinstance(names, dict) or not all(isinstance(k, int) for k in names):
+        return None
+    return tuple(str(names[k]) for k in sorted(names))
 
 
 def _meta_int(text: str | None, default: int) -> int:

@@ -188,11 +188,14 @@ class LedDecoder(ABC):
 
         Returns:
             float32 (N, 8, 7).
+
+        Raises:
+            WeightsError: the probabilities are not finite (broken weights: NaN would read as the first class).
         """
         batch = prepare_crops(crops, self.input_size)
         if len(batch) == 0:
             return np.zeros((0, N_ROWS, N_CLASSES), np.float32)
-        return self._predict(batch)
+        return DecoderOutput(self._predict(batch)).probs  # checked: shape, and finite
 
     def decode(self, crops: np.ndarray) -> DecoderOutput:
         """Probabilities and most likely frames of a batch of crops (see `predict_proba`)."""

@@ -148,6 +148,8 @@ class MirrorFilter:
         if not len(crops):
             return np.zeros(0)
         z = self.logits(crops).astype(np.float64)
+        if not np.isfinite(z).all():  # a NaN would compare as "not a mirror image" nowhere: every box dropped
+            raise WeightsError("the mirror filter gave NaN or infinite logits: its weights are broken")
         z -= z.max(axis=1, keepdims=True)
         e = np.exp(z)
         return e[:, 1] / e.sum(axis=1)

@@ -390,6 +390,9 @@ class Perception:
             raise ConfigError(f"stream_ids must be a list of integers, one camera id per frame, got {stream_ids!r}")
         if len(stream_ids) != len(frames):
             raise ConfigError(f"stream_ids has {len(stream_ids)} entries for {len(frames)} frames")
+        if len(set(stream_ids)) != len(stream_ids):  # two frames in one camera's track would vote as one
+            twice = sorted({s for s in stream_ids if stream_ids.count(s) > 1})
+            raise ConfigError(f"stream_ids {twice} given twice in one batch: one frame per camera a call")
         if detections is None:
             detections = self.detect(frames)
         else:

@@ -179,6 +179,8 @@ class TestPerception:
             perception.perceive(np.zeros((240, 320, 3), np.float32))
         with pytest.raises(ConfigError, match="stream_ids"):
             perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=[0, 1])
+        with pytest.raises(ConfigError, match=r"stream_ids \[0\] given twice in one batch"):  # votes would mix
+            perception.perceive([np.zeros((240, 320, 3), np.uint8)] * 2, stream_ids=[0, 0])
         for ids in (0, [[1]], ["a"]):
             with pytest.raises(ConfigError, match="stream_ids must be a list of integers, one camera id per frame"):
                 perception.perceive([np.zeros((240, 320, 3), np.uint8)], stream_ids=ids)
