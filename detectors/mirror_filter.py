@@ -29,7 +29,7 @@ from detectors.decoder_config import config_path
 from detectors.detector import Detector, check_onnx_output, prepare_frame
 from detectors.types import is_box, overlaps_frame
 from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
-from ledcomm.errors import ConfigError, WeightsError, reject_unknown, require_file
+from ledcomm.errors import ConfigError, OutputError, WeightsError, reject_unknown, require_file
 from sim_render.classes import LED_TOWER, ROBOT
 
 FORMAT = "ledcomm-mirror-filter"
@@ -202,7 +202,9 @@ class MirrorFilter:
         from detectors.safetensors_io import state_bytes
 
         path = Path(path)
-        doc = {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(self.config)}
+        if path.suffix.lower() != ".safetensors":  # x.json: the config would overwrite the weights just written
+            raise OutputError(f"mirror filter weights {path}: must end in .safetensors")
+        doc = _config_doc(self.config)
         atomic_write_bytes(path, state_bytes(self.net.state_dict(), {"config": json.dumps(doc, sort_keys=True)}))
         atomic_write_text(config_path(path), json.dumps(doc, indent=2) + "\n")
         return path
@@ -260,9 +262,14 @@ def export_mirror_onnx(weights: Path, out: Path | None = None, atol: float = 1e-
         diff = float(np.abs(ref - got).max())
         if diff > atol:
             raise WeightsError(f"ONNX export of {weights} disagrees with torch: logits differ by {diff:.2e}")
-    if config_path(out) != config_path(weights):
-        atomic_write_text(config_path(out), config_path(weights).read_text())
+    if config_path(out) != config_path(weights):  # the config inside the weights, not whatever JSON sits beside them
+        atomic_write_text(config_path(out), json.dumps(_config_doc(flt.config), indent=2) + "\n")
     return out
+
+
+def _config_doc(config: MirrorFilterConfig) -> dict:
+    """The JSON document of a filter's config (beside its weights, and inside a safetensors file's metadata)."""
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(config)}
 
 
 class FilteredDetector(Detector):

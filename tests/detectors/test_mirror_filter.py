@@ -180,6 +180,27 @@ class TestOnnx:
         with pytest.raises(WeightsError, match="saved by export_mirror_onnx"):
             again.save(tmp_path / "x.safetensors")
 
+    def test_an_export_carries_the_config_inside_the_weights_not_the_json_beside_them(self, trained, tmp_path):
+        """The JSON beside the weights was copied: missing, a raw FileNotFoundError after the export; edited,
+        an ONNX filter with another tau than its weights."""
+        import shutil
+
+        mirror, _, path = trained
+        alone = shutil.copyfile(path, tmp_path / "alone.safetensors")  # no JSON beside it
+        assert load_mirror_filter(export_mirror_onnx(alone, tmp_path / "a.onnx")).config == mirror.config
+        edited = shutil.copyfile(path, tmp_path / "edited.safetensors")
+        doc = json.loads(path.with_suffix(".json").read_text())
+        (tmp_path / "edited.json").write_text(json.dumps({**doc, "tau": 0.95}))
+        assert load_mirror_filter(export_mirror_onnx(edited, tmp_path / "e.onnx")).config.tau == mirror.config.tau
+
+    @pytest.mark.parametrize("name", ["w.json", "w.onnx", "w"])
+    def test_weights_are_saved_as_safetensors_only(self, trained, tmp_path, name):
+        from ledcomm.errors import OutputError
+
+        with pytest.raises(OutputError, match="must end in .safetensors"):
+            trained[0].save(tmp_path / name)
+        assert not any(tmp_path.iterdir())
+
     def test_an_export_of_another_crop_size_is_named(self, trained, tmp_path):
         _, _, path = trained
         good = export_mirror_onnx(path, tmp_path / "good.onnx")
