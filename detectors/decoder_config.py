@@ -14,6 +14,7 @@ from detectors.safetensors_io import config_inside
 from ledcomm.errors import ConfigError, WeightsError, in_file, reject_unknown, require_file
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
+from ledcomm.values import is_integer
 
 NETWORK_ARCHS: tuple[str, ...] = ("cnn", "vgg16")
 FORMAT = "ledcomm-led-decoder"
@@ -49,8 +50,11 @@ class DecoderConfig:
     crop_geometry: CropGeometry | None = None
 
     def __post_init__(self) -> None:
-        if self.arch not in NETWORK_ARCHS:
+        if not isinstance(self.arch, str) or self.arch not in NETWORK_ARCHS:
             raise ConfigError(f"decoder arch {self.arch!r}; allowed: {', '.join(NETWORK_ARCHS)}")
+        for name in ("input_height", "input_width", "width", "rows", "classes"):
+            if not is_integer(getattr(self, name)):  # 96.0 passed the ranges, then torch and OpenCV failed on it
+                raise ConfigError(f"{name} {getattr(self, name)!r}: must be an integer")
         if not (32 <= self.input_height <= 512 and self.input_height % 8 == 0):
             raise ConfigError(f"input_height {self.input_height}: must be a multiple of 8 in 32..512")
         if not (8 <= self.input_width <= 512 and self.input_width % 8 == 0):

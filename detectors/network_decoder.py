@@ -7,7 +7,6 @@ each with `NAME.json` (a `DecoderConfig`) beside it. Writes are atomic.
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from abc import abstractmethod
 from pathlib import Path
@@ -17,7 +16,7 @@ import numpy as np
 from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder, prepare_crops
 from detectors.onnx_session import open_session, store_weights_half
-from ledcomm.atomic import atomic_write_bytes
+from ledcomm.atomic import atomic_path, atomic_write_bytes
 from ledcomm.errors import WeightsError, require_file
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
@@ -179,39 +178,37 @@ def export_onnx(
     out = check_onnx_output(weights, out, "decoder ONNX export")
     net = load_network(weights)
     h, w = net.config.input_size
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.onnx")
-    dummy = torch.zeros(2, 3, h, w)
-    with warnings.catch_warnings():  # the band tables are constants of the fixed input size, as intended
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        torch.onnx.export(
-            net,
-            (dummy,),
-            str(tmp),
-            input_names=["crops"],
-            output_names=["logits"],
-            dynamic_axes={"crops": {0: "batch"}, "logits": {0: "batch"}},
-            opset_version=17,
-            dynamo=False,
-        )
-    if half_weights:
-        store_weights_half(tmp)
-        atol = max(atol, HALF_LOGIT_ATOL)
     if check_crops is None:
         check_crops = np.random.default_rng(0).integers(0, 256, size=(16, h, w, 3), dtype=np.uint8)
-    write_config(tmp, net.config)
-    try:
-        ref = TorchDecoder(net).logits(check_crops)
-        got = OnnxDecoder(tmp).logits(check_crops)
-    finally:
-        config_path(tmp).unlink()
-    diff = float(np.abs(ref - got).max())
-    flipped = int((ref.argmax(-1) != got.argmax(-1)).sum()) if half_weights else 0
-    if diff > atol or flipped:
-        tmp.unlink()
-        why = f"logits differ by {diff:.2e} (> {atol:.0e})" if diff > atol else (
-            f"{flipped} of {ref.shape[0] * ref.shape[1]} rows pick another class")
-        raise WeightsError(f"ONNX export of {weights} disagrees with torch: {why}")
-    os.replace(tmp, out)
+    check_crops = prepare_crops(check_crops, (h, w))  # bad crops refused before the export, not after it
+    if half_weights:
+        atol = max(atol, HALF_LOGIT_ATOL)
+    with atomic_path(out, suffix=".tmp.onnx") as tmp:  # removed on any failure, moved onto `out` when checked
+        with warnings.catch_warnings():  # the band tables are constants of the fixed input size, as intended
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            torch.onnx.export(
+                net,
+                (torch.zeros(2, 3, h, w),),
+                str(tmp),
+                input_names=["crops"],
+                output_names=["logits"],
+                dynamic_axes={"crops": {0: "batch"}, "logits": {0: "batch"}},
+                opset_version=17,
+                dynamo=False,
+            )
+        if half_weights:
+            store_weights_half(tmp)
+        write_config(tmp, net.config)
+        try:
+            ref = TorchDecoder(net).logits(check_crops)
+            got = OnnxDecoder(tmp).logits(check_crops)
+        finally:
+            config_path(tmp).unlink()
+        diff = float(np.abs(ref - got).max())
+        flipped = int((ref.argmax(-1) != got.argmax(-1)).sum()) if half_weights else 0
+        if diff > atol or flipped:
+            why = f"logits differ by {diff:.2e} (> {atol:.0e})" if diff > atol else (
+                f"{flipped} of {ref.shape[0] * ref.shape[1]} rows pick another class")
+            raise WeightsError(f"ONNX export of {weights} disagrees with torch: {why}")
     write_config(out, net.config)
     return out

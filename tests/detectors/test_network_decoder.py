@@ -43,6 +43,10 @@ class TestDecoderConfig:
         ({"input_height": 90}, "multiple of 8"),
         ({"input_width": 30}, "multiple of 8"),
         ({"width": 2}, "width 2"),
+        ({"input_height": 96.0}, "input_height 96.0: must be an integer"),  # a raw cv2 error at the first crop
+        ({"width": 16.0}, "width 16.0: must be an integer"),  # a raw torch error when the network was built
+        ({"input_height": "96"}, "input_height '96': must be an integer"),
+        ({"arch": ["cnn"]}, "decoder arch"),
     ])
     def test_invalid(self, kwargs, message):
         with pytest.raises(ConfigError, match=message):
@@ -240,6 +244,14 @@ class TestOnnx:
     def test_failed_export_check_leaves_nothing(self, saved_cnn, tmp_path):
         with pytest.raises(WeightsError, match="disagrees with torch: logits differ by"):
             export_onnx(saved_cnn, tmp_path / "x.onnx", atol=-1.0)
+        assert list(tmp_path.iterdir()) == []
+
+    def test_bad_check_crops_are_refused_before_the_export_and_leave_nothing(self, saved_cnn, tmp_path):
+        """They failed after the whole export and left its temporary file behind."""
+        from detectors.types import ImageError
+
+        with pytest.raises(ImageError):
+            export_onnx(saved_cnn, tmp_path / "out.onnx", check_crops=np.zeros((2, 5), np.uint8))
         assert list(tmp_path.iterdir()) == []
 
     def test_an_onnx_file_of_another_shape_is_named(self, saved_cnn, tmp_path):
