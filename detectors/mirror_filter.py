@@ -30,6 +30,7 @@ from detectors.detector import Detector, check_onnx_output, prepare_frame
 from detectors.types import is_box, overlaps_frame
 from ledcomm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ledcomm.errors import ConfigError, OutputError, WeightsError, reject_unknown, require_file
+from ledcomm.values import is_integer, is_real
 from sim_render.classes import LED_TOWER, ROBOT
 
 FORMAT = "ledcomm-mirror-filter"
@@ -56,15 +57,15 @@ class MirrorFilterConfig:
     width: int = 16
 
     def __post_init__(self) -> None:
-        if not isinstance(self.size, int) or not 8 <= self.size <= 256 or self.size % 8:
+        if not is_integer(self.size) or not 8 <= self.size <= 256 or self.size % 8:
             raise ConfigError(f"mirror filter size {self.size!r}: a multiple of 8 in 8..256")
-        if not 0.0 <= self.margin <= 2.0:
+        if not is_real(self.margin) or not 0.0 <= self.margin <= 2.0:
             raise ConfigError(f"mirror filter margin {self.margin!r} out of [0, 2]")
         for name in ("min_score", "tau"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+            if not is_real(value) or not 0.0 <= value <= 1.0:  # a bool is no threshold
                 raise ConfigError(f"mirror filter {name} {value!r} out of [0, 1]")
-        if not isinstance(self.width, int) or not 1 <= self.width <= 256:
+        if not is_integer(self.width) or not 1 <= self.width <= 256:
             raise ConfigError(f"mirror filter width {self.width!r} out of 1..256")
 
 

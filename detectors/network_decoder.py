@@ -17,9 +17,10 @@ from detectors.decoder_config import DecoderConfig, config_path, read_config
 from detectors.led_decoder import LedDecoder, prepare_crops
 from detectors.onnx_session import open_session, store_weights_half
 from ledcomm.atomic import atomic_path, atomic_write_bytes
-from ledcomm.errors import WeightsError, require_file
+from ledcomm.errors import ConfigError, WeightsError, require_file
 from ledcomm.frame import N_ROWS
 from ledcomm.palette import N_CLASSES
+from ledcomm.values import is_integer
 
 HALF_LOGIT_ATOL = 0.05
 """Largest logit difference allowed between torch and a float16-stored ONNX export."""
@@ -106,6 +107,8 @@ class TorchDecoder(_NetworkDecoder):
     def __init__(self, net, device: str = "cpu", batch_size: int = 256) -> None:
         self.net = net.eval().to(device)
         self.device = device
+        if not is_integer(batch_size) or batch_size < 1:
+            raise ConfigError(f"decoder batch_size {batch_size!r}: must be an integer >= 1")
         self.batch_size = batch_size
         self.name = net.config.arch
         self.input_size = net.config.input_size

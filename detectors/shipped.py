@@ -95,6 +95,8 @@ def load_decoder(name: str = "cnn", weights: Path | None = None, runtime: str = 
             use_torch = runtime == "torch"
         weights = CNN_WEIGHTS if use_torch else CNN_ONNX
     weights = Path(weights)
+    if runtime == "torch" and weights.suffix == ".onnx":  # it would run on ONNX Runtime, not as asked
+        raise ConfigError(f"runtime 'torch' runs safetensors weights; {weights} is an ONNX export (runtime 'onnx')")
     if weights.suffix == ".onnx":
         from detectors.network_decoder import OnnxDecoder
 

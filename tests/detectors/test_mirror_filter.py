@@ -39,7 +39,8 @@ def trained(hard_dataset, tmp_path_factory):
 
 class TestConfig:
     @pytest.mark.parametrize("field, value", [("size", 30), ("size", 0), ("margin", -0.1), ("tau", 1.5),
-                                              ("min_score", float("nan")), ("width", 0)])
+                                              ("min_score", float("nan")), ("width", 0), ("tau", True),
+                                              ("width", True), ("margin", "x"), ("size", 32.0)])
     def test_bad_values_are_named(self, field, value):
         with pytest.raises(ConfigError, match=field):
             MirrorFilterConfig(**{field: value})

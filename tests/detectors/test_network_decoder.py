@@ -246,6 +246,17 @@ class TestOnnx:
             export_onnx(saved_cnn, tmp_path / "x.onnx", atol=-1.0)
         assert list(tmp_path.iterdir()) == []
 
+    @pytest.mark.parametrize("batch_size", [0, 2.5, True])
+    def test_a_batch_size_that_is_no_positive_integer_is_named(self, saved_cnn, batch_size):
+        with pytest.raises(ConfigError, match="decoder batch_size"):
+            TorchDecoder(load_network(saved_cnn), batch_size=batch_size)
+
+    def test_the_torch_runtime_refuses_an_onnx_file(self, saved_cnn):
+        from detectors.shipped import load_decoder
+
+        with pytest.raises(ConfigError, match="runtime 'torch' runs safetensors weights"):
+            load_decoder("cnn", export_onnx(saved_cnn), runtime="torch")
+
     def test_bad_check_crops_are_refused_before_the_export_and_leave_nothing(self, saved_cnn, tmp_path):
         """They failed after the whole export and left its temporary file behind."""
         from detectors.types import ImageError
