@@ -14,8 +14,27 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ledcomm.errors import ConfigError
+from ledcomm.values import is_integer, is_real
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
+
+MAX_IMAGE_SIDE = 8192
+"""Largest image width or height in pixels a camera renders (pybullet allocates the full frame up front)."""
+
+MAX_HFOV_DEG = 170.0
+"""A camera's horizontal field of view lies in (0, MAX_HFOV_DEG) degrees."""
+
+
+def check_image_size(width: object, height: object, where: str) -> tuple[int, int]:
+    """`(width, height)` as ints when both are integers in 1..`MAX_IMAGE_SIDE`.
+
+    Raises:
+        ConfigError: `{where}.width must be an integer in 1..8192, got ...` (or `.height`).
+    """
+    for name, value in (("width", width), ("height", height)):
+        if not is_integer(value) or not 1 <= value <= MAX_IMAGE_SIDE:
+            raise ConfigError(f"{where}.{name} must be an integer in 1..{MAX_IMAGE_SIDE}, got {value!r}")
+    return int(width), int(height)
 
 
 @dataclass(frozen=True)
@@ -23,14 +42,18 @@ class Camera:
     """A pinhole camera in the world.
 
     Attributes:
-        width: image width in pixels (> 0).
-        height: image height in pixels (> 0).
+        width: image width in pixels, an integer in 1..`MAX_IMAGE_SIDE`.
+        height: image height in pixels, an integer in 1..`MAX_IMAGE_SIDE`.
         hfov_deg: horizontal field of view in degrees, in (0, 170).
-        pose: (4, 4) float64 camera-to-world transform (OpenCV axes).
-        near: near clipping distance in metres (> 0).
-        far: far clipping distance in metres (> near).
-        focal_px: focal length in pixels; None derives it from `hfov_deg` and `width`.
-        principal: (cx, cy) principal point in pixels; None is the image centre.
+        pose: (4, 4) float64 camera-to-world transform (OpenCV axes), finite.
+        near: near clipping distance in metres (> 0, finite).
+        far: far clipping distance in metres (> near, finite).
+        focal_px: focal length in pixels (finite, > 0); None derives it from `hfov_deg` and `width`.
+        principal: (cx, cy) principal point in pixels (finite; a crop's may lie outside its
+            image); None is the image centre.
+
+    Raises:
+        ConfigError: a field out of its range, named (`Camera.width must be ...`).
     """
 
     width: int
@@ -43,15 +66,31 @@ class Camera:
     principal: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        if self.width <= 0 or self.height <= 0:
-            raise ConfigError(f"camera resolution must be positive, got {self.width}x{self.height}")
-        if not 0.0 < self.hfov_deg < 170.0:
-            raise ConfigError(f"camera hfov_deg must be in (0, 170), got {self.hfov_deg}")
-        if not 0.0 < self.near < self.far:
-            raise ConfigError(f"camera needs 0 < near < far, got near={self.near}, far={self.far}")
-        pose = np.asarray(self.pose, dtype=np.float64)
+        width, height = check_image_size(self.width, self.height, "Camera")
+        if not is_real(self.hfov_deg) or not 0.0 < self.hfov_deg < MAX_HFOV_DEG:
+            raise ConfigError(f"Camera.hfov_deg must be in (0, {MAX_HFOV_DEG:g}), got {self.hfov_deg!r}")
+        if not (is_real(self.near) and is_real(self.far) and 0.0 < self.near < self.far):
+            raise ConfigError(f"Camera needs finite 0 < near < far, got near={self.near!r}, far={self.far!r}")
+        try:
+            pose = np.asarray(self.pose, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"Camera.pose must be a 4x4 array of numbers, got {type(self.pose).__name__}") from None
         if pose.shape != (4, 4):
-            raise ConfigError(f"camera pose must be 4x4, got {pose.shape}")
+            raise ConfigError(f"Camera.pose must be 4x4, got shape {pose.shape}")
+        if not np.isfinite(pose).all():
+            raise ConfigError("Camera.pose must be finite (it holds NaN or inf)")
+        if self.focal_px is not None and not (is_real(self.focal_px) and self.focal_px > 0.0):
+            raise ConfigError(f"Camera.focal_px must be a finite number > 0 or None, got {self.focal_px!r}")
+        if self.principal is not None:
+            try:
+                cx, cy = self.principal
+            except (TypeError, ValueError):
+                cx = cy = None
+            if not (is_real(cx) and is_real(cy)):
+                raise ConfigError(f"Camera.principal must be two finite numbers (cx, cy) or None, "
+                                  f"got {self.principal!r}")
+        object.__setattr__(self, "width", width)
+        object.__setattr__(self, "height", height)
         object.__setattr__(self, "pose", pose)
 
     @property

@@ -18,6 +18,7 @@ from typing import Any
 from ledcomm.errors import ConfigError, in_file, reject_unknown, require_file
 from ledcomm.values import is_number
 from ledcomm.yamlfile import load_yaml_mapping
+from sim_render.camera import MAX_IMAGE_SIDE
 
 Range = tuple[float, float]
 
@@ -92,6 +93,12 @@ class _Section:
             else:
                 checked = _check_number(where, value, low, high)
             object.__setattr__(self, name, checked)
+
+    @classmethod
+    def bounds(cls, name: str) -> tuple[float, float]:
+        """The (low, high) bounds a value of field `name` must lie within (e.g. `SensorConfig.bounds("vignetting")`)."""
+        _, low, high = cls._RULES[name]
+        return (low, high)
 
 
 @dataclass(frozen=True)
@@ -241,8 +248,8 @@ class CameraConfig(_Section):
 
     _NAME = "camera"
     _RULES = {
-        "width": ("int", 1, 8192),
-        "height": ("int", 1, 8192),
+        "width": ("int", 1, MAX_IMAGE_SIDE),
+        "height": ("int", 1, MAX_IMAGE_SIDE),
         "hfov_deg": ("range", 5.0, 160.0),
         "pitch_deg": ("range", -80.0, 80.0),
         "yaw_offset_deg": ("range", -180.0, 180.0),

@@ -16,7 +16,10 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from sim_render.config import LightingConfig, RenderConfig
+from ledcomm.errors import ConfigError
+from ledcomm.values import check_rng, is_integer, is_real
+from sim_render.camera import MAX_IMAGE_SIDE, check_image_size
+from sim_render.config import LedConfig, LightingConfig, ReflectionConfig, RenderConfig, SensorConfig
 
 GAMMA = 2.2
 REFERENCE_WIDTH = 320.0
@@ -29,15 +32,43 @@ _TO_DISPLAY = np.round(255.0 * ((np.arange(_LEVELS) + 0.5) / (_LEVELS - 1)).clip
 )
 """Linear signal quantised to 16 bits → 8-bit display value (gamma), one table lookup per pixel."""
 
+_SLACK = 1e-9
+"""Relative slack on a field's bounds: a log-uniform draw (exp of a log) may land an ulp outside its range."""
+
+
+def _check_field(where: str, value: object, low: float, high: float = math.inf) -> None:
+    """Refuse a value that is not a finite number within [low, high] (give or take `_SLACK`)."""
+    if not is_real(value) or not low - _SLACK * abs(low) <= value <= high + _SLACK * abs(high):
+        raise ConfigError(f"{where} must be a finite number within [{low:g}, {high:g}], got {value!r}")
+
+
+def _check_gains(where: str, value: object) -> tuple[float, float, float]:
+    """`value` as 3 floats when it is 3 finite numbers (a direction or per-channel gains)."""
+    try:
+        gains = tuple(value)
+    except TypeError:
+        gains = ()
+    if len(gains) != 3 or not all(is_real(v) for v in gains):
+        raise ConfigError(f"{where} must be 3 finite numbers, got {value!r}")
+    return (float(gains[0]), float(gains[1]), float(gains[2]))
+
+
+def _max_px(section: type, name: str) -> float:
+    """Largest value of a config pixel size (given at `REFERENCE_WIDTH`) scaled to any image width up to
+    `MAX_IMAGE_SIDE`."""
+    return section.bounds(name)[1] * MAX_IMAGE_SIDE / REFERENCE_WIDTH
+
 
 def uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
     """One draw, uniform in the closed range `span`."""
+    check_rng(rng)
     lo, hi = span
     return float(lo) if lo == hi else float(rng.uniform(lo, hi))
 
 
 def log_uniform(rng: np.random.Generator, span: tuple[float, float]) -> float:
     """One draw, log-uniform in `span` (both bounds > 0; uniform when a bound is 0)."""
+    check_rng(rng)
     lo, hi = span
     if lo == hi:
         return float(lo)
@@ -52,7 +83,12 @@ def kelvin_rgb(kelvin: float) -> np.ndarray:
 
     Uses the usual piecewise fit of the Planckian locus in sRGB (good to a few percent
     over 1000..40000 K), which is all a room-light tint needs.
+
+    Raises:
+        ConfigError: `kelvin` is not a finite number > 0.
     """
+    if not is_real(kelvin) or kelvin <= 0.0:
+        raise ConfigError(f"colour temperature must be a finite number of kelvin > 0, got {kelvin!r}")
 
     def raw(k: float) -> np.ndarray:
         t = k / 100.0
@@ -75,14 +111,20 @@ def kelvin_rgb(kelvin: float) -> np.ndarray:
 class Lighting:
     """Room light of one scene.
 
+    Every range is the one the render config allows (`LightingConfig`, `ReflectionConfig`).
+
     Attributes:
-        ambient: overall light level (1 = nominal).
-        colour_temp_k: colour temperature, kelvin.
-        direction: (3,) unit vector towards the main light.
+        ambient: overall light level (1 = nominal), in [0.001, 100].
+        colour_temp_k: colour temperature, kelvin, in [1000, 40000].
+        direction: (3,) unit vector towards the main light (finite, not zero).
         diffuse: share of directional shading in [0, 1].
         shadow: whether cast shadows are rendered.
         reflectance: wall reflectance in [0, 1] (0: matte walls, no reflection renders).
-        reflection_blur_px: blur of the mirror image (rough finish), sigma in pixels at 320 px width.
+        reflection_blur_px: blur of the mirror image (rough finish), sigma in pixels at 320 px width,
+            in [0, 20].
+
+    Raises:
+        ConfigError: a field out of its range, named (`Lighting.ambient must be ...`).
     """
 
     ambient: float = 1.0
@@ -92,6 +134,20 @@ class Lighting:
     shadow: bool = False
     reflectance: float = 0.0
     reflection_blur_px: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_field("Lighting.ambient", self.ambient, *LightingConfig.bounds("ambient"))
+        _check_field("Lighting.colour_temp_k", self.colour_temp_k, *LightingConfig.bounds("colour_temp_k"))
+        direction = _check_gains("Lighting.direction", self.direction)
+        if direction == (0.0, 0.0, 0.0):
+            raise ConfigError("Lighting.direction must not be the zero vector")
+        _check_field("Lighting.diffuse", self.diffuse, *LightingConfig.bounds("diffuse"))
+        if not isinstance(self.shadow, (bool, np.bool_)):
+            raise ConfigError(f"Lighting.shadow must be True or False, got {self.shadow!r}")
+        _check_field("Lighting.reflectance", self.reflectance, *ReflectionConfig.bounds("reflectance"))
+        _check_field("Lighting.reflection_blur_px", self.reflection_blur_px, *ReflectionConfig.bounds("blur_px"))
+        object.__setattr__(self, "direction", direction)
+        object.__setattr__(self, "shadow", bool(self.shadow))
 
     def to_conditions(self) -> dict[str, float | bool]:
         """The scalar draws, for labels."""
@@ -106,7 +162,12 @@ class Lighting:
 
 
 def draw_lighting(config: RenderConfig, rng: np.random.Generator) -> Lighting:
-    """Draw a scene's room light and wall gloss from `config.lighting` and `config.reflection`."""
+    """Draw a scene's room light and wall gloss from `config.lighting` and `config.reflection`.
+
+    Raises:
+        TypeError: `rng` is not a `numpy.random.Generator`.
+    """
+    check_rng(rng)
     light: LightingConfig = config.lighting
     elevation = math.radians(uniform(rng, light.light_elevation_deg))
     azimuth = float(rng.uniform(0.0, 2.0 * math.pi))
@@ -129,16 +190,22 @@ def draw_lighting(config: RenderConfig, rng: np.random.Generator) -> Lighting:
 class FrameEffects:
     """Per-frame draws of the LED and sensor effects (pixel sizes at the actual width).
 
+    The ranges are those the render config allows (`SensorConfig`, `LedConfig`), pixel
+    sizes scaled from 320 px to any image width up to `MAX_IMAGE_SIDE`.
+
     Attributes:
-        exposure: total exposure multiplier (auto-exposure times drift).
-        white_balance: (3,) per-channel gains (green = 1).
-        led_gain: LED radiance relative to a white surface under nominal light.
-        bloom: halo strength; bloom_sigma_px: halo radius in pixels.
-        blur_px: motion-blur length in pixels (0: none); blur_angle_rad: its direction.
-        defocus_px: Gaussian defocus sigma in pixels.
-        read_noise: Gaussian noise sigma; shot_noise: Poisson variance gain.
-        vignetting: corner darkening share.
-        jpeg_quality: JPEG quality, 0 for none.
+        exposure: total exposure multiplier (auto-exposure times drift), finite, > 0.
+        white_balance: (3,) per-channel gains (green = 1), finite, > 0.
+        led_gain: LED radiance relative to a white surface under nominal light, in [0, 10000].
+        bloom: halo strength in [0, 10]; bloom_sigma_px: halo radius in pixels, > 0.
+        blur_px: motion-blur length in pixels (0: none), >= 0; blur_angle_rad: its direction, finite.
+        defocus_px: Gaussian defocus sigma in pixels, >= 0.
+        read_noise: Gaussian noise sigma in [0, 1]; shot_noise: Poisson variance gain in [0, 1].
+        vignetting: corner darkening share in [0, 1].
+        jpeg_quality: JPEG quality, an integer in 1..100, or 0 for none.
+
+    Raises:
+        ConfigError: a field out of its range, named (`FrameEffects.exposure must be ...`).
     """
 
     exposure: float = 1.0
@@ -153,6 +220,33 @@ class FrameEffects:
     shot_noise: float = 0.0
     vignetting: float = 0.0
     jpeg_quality: int = 0
+
+    def __post_init__(self) -> None:
+        if not is_real(self.exposure) or self.exposure <= 0.0:
+            raise ConfigError(f"FrameEffects.exposure must be a finite number > 0, got {self.exposure!r}")
+        white_balance = _check_gains("FrameEffects.white_balance", self.white_balance)
+        if min(white_balance) <= 0.0:
+            raise ConfigError(f"FrameEffects.white_balance gains must be > 0, got {self.white_balance!r}")
+        _check_field("FrameEffects.led_gain", self.led_gain, *LedConfig.bounds("gain"))
+        _check_field("FrameEffects.bloom", self.bloom, *LedConfig.bounds("bloom"))
+        sigma_high = _max_px(LedConfig, "bloom_sigma_px")
+        if not is_real(self.bloom_sigma_px) or not 0.0 < self.bloom_sigma_px <= sigma_high:
+            raise ConfigError(f"FrameEffects.bloom_sigma_px must be a finite number in (0, {sigma_high:g}], "
+                              f"got {self.bloom_sigma_px!r}")
+        _check_field("FrameEffects.blur_px", self.blur_px, 0.0, _max_px(SensorConfig, "blur_px"))
+        if not is_real(self.blur_angle_rad):
+            raise ConfigError(f"FrameEffects.blur_angle_rad must be a finite number, got {self.blur_angle_rad!r}")
+        _check_field("FrameEffects.defocus_px", self.defocus_px, 0.0, _max_px(SensorConfig, "defocus_px"))
+        _check_field("FrameEffects.read_noise", self.read_noise, *SensorConfig.bounds("read_noise"))
+        _check_field("FrameEffects.shot_noise", self.shot_noise, *SensorConfig.bounds("shot_noise"))
+        _check_field("FrameEffects.vignetting", self.vignetting, *SensorConfig.bounds("vignetting"))
+        low, high = SensorConfig.bounds("jpeg_quality")
+        quality = self.jpeg_quality
+        if not is_integer(quality) or not (quality == 0 or low <= quality <= high):
+            raise ConfigError(f"FrameEffects.jpeg_quality must be an integer in {low}..{high}, or 0 for no JPEG, "
+                              f"got {quality!r}")
+        object.__setattr__(self, "white_balance", white_balance)
+        object.__setattr__(self, "jpeg_quality", int(quality))
 
     def to_conditions(self) -> dict[str, float | int]:
         """Scalar draws for labels (`noise` is the read-noise sigma)."""
@@ -173,9 +267,15 @@ def draw_frame_effects(config: RenderConfig, lighting: Lighting, width: int, rng
     Args:
         config: the render configuration.
         lighting: the scene's light (auto-exposure and auto white balance partly compensate it).
-        width: image width in pixels (config pixel sizes scale from 320 px).
+        width: image width in pixels, 1..`MAX_IMAGE_SIDE` (config pixel sizes scale from 320 px).
         rng: generator for the draws.
+
+    Raises:
+        ConfigError: `width` out of range.
+        TypeError: `rng` is not a `numpy.random.Generator`.
     """
+    check_rng(rng)
+    check_image_size(width, 1, "draw_frame_effects")
     s, leds = config.sensor, config.leds
     scale = width / REFERENCE_WIDTH
     exposure = log_uniform(rng, s.exposure) * lighting.ambient ** (-s.auto_exposure)
@@ -252,6 +352,7 @@ def gaussian_noise(shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarr
     from `rng` is as Gaussian and as seeded, at a fraction of the cost. Frames larger than
     the bank draw directly.
     """
+    check_rng(rng)
     n = math.prod(shape)
     if n * 2 > _NOISE_BANK_SIZE:
         return rng.standard_normal(shape, dtype=np.float32)
@@ -286,7 +387,11 @@ def develop(radiance: np.ndarray, fx: FrameEffects, rng: np.random.Generator) ->
 
     Returns:
         uint8 (H, W, 3) RGB.
+
+    Raises:
+        TypeError: `rng` is not a `numpy.random.Generator`.
     """
+    check_rng(rng)
     x = radiance
     x *= np.asarray(fx.white_balance, np.float32) * np.float32(fx.exposure)
     if fx.bloom > 0.0:

@@ -6,14 +6,16 @@ only (reflection false positives) and must never become detector labels.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from ledcomm.errors import StateError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.message import Message
 from ledcomm.palette import N_DATA_SYMBOLS
+from ledcomm.values import is_integer, is_real
 from sim_render.classes import CLASS_NAMES
 
 NOT_VISIBLE_LABEL = -1
@@ -33,13 +35,23 @@ TOWER_CONDITIONS = (
 """Keys every `TowerLabel.conditions` holds (more may follow)."""
 
 
-def _check_box(box: Any, what: str) -> tuple[float, float, float, float]:
+def _sequence(value: Any) -> tuple | None:
+    """`value` as a tuple, None when it is not a sequence (a number, None; a string is no sequence of numbers)."""
+    if isinstance(value, (str, bytes)):
+        return None
     try:
-        x0, y0, x1, y1 = (float(v) for v in box)
-    except (TypeError, ValueError):
-        raise StateError(f"{what}.box must be 4 numbers (x0, y0, x1, y1), got {box!r}") from None
-    if not all(math.isfinite(v) for v in (x0, y0, x1, y1)) or x1 < x0 or y1 < y0:
-        raise StateError(f"{what}.box must be finite with x0 <= x1 and y0 <= y1, got {box!r}")
+        return tuple(value)
+    except TypeError:
+        return None
+
+
+def _check_box(box: Any, what: str) -> tuple[float, float, float, float]:
+    values = _sequence(box)
+    if values is None or len(values) != 4 or not all(is_real(v) for v in values):
+        raise StateError(f"{what}.box must be 4 finite numbers (x0, y0, x1, y1), got {box!r}")
+    x0, y0, x1, y1 = (float(v) for v in values)
+    if x1 < x0 or y1 < y0:
+        raise StateError(f"{what}.box must have x0 <= x1 and y0 <= y1, got {box!r}")
     return (x0, y0, x1, y1)
 
 
@@ -88,8 +100,11 @@ class TowerLabel:
         message: the message the frame encodes, None if it is not a valid message.
         height_px: the 8 rows' height in the full frame, pixels (unclipped).
         reflected: True for a tower seen in a wall mirror.
-        robot_index: the robot's index in its world.
-        conditions: what made the view: at least `TOWER_CONDITIONS`.
+        robot_index: the robot's index in its world (an integer >= 0).
+        conditions: what made the view: a dict with at least `TOWER_CONDITIONS`.
+
+    Raises:
+        StateError: a malformed field, named (`TowerLabel.rows must be ...`).
     """
 
     box: tuple[float, float, float, float]
@@ -104,23 +119,35 @@ class TowerLabel:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "box", _check_box(self.box, "TowerLabel"))
-        rows = tuple(int(r) for r in self.rows)
-        if len(rows) != N_ROWS or any(not NOT_VISIBLE_LABEL <= r < N_DATA_SYMBOLS for r in rows):
-            raise StateError(f"TowerLabel.rows must be 8 labels in -1..{N_DATA_SYMBOLS - 1}, got {self.rows!r}")
-        vis = tuple(float(v) for v in self.row_visibility)
-        if len(vis) != N_ROWS or any(not 0.0 <= v <= 1.0 for v in vis):
+        rows = _sequence(self.rows)
+        if (
+            rows is None
+            or len(rows) != N_ROWS
+            or not all(is_integer(r) and NOT_VISIBLE_LABEL <= r < N_DATA_SYMBOLS for r in rows)
+        ):
+            raise StateError(
+                f"TowerLabel.rows must be 8 labels in -1..{N_DATA_SYMBOLS - 1} (integers), got {self.rows!r}"
+            )
+        vis = _sequence(self.row_visibility)
+        if vis is None or len(vis) != N_ROWS or not all(is_real(v) and 0.0 <= v <= 1.0 for v in vis):
             raise StateError(f"TowerLabel.row_visibility must be 8 shares in [0, 1], got {self.row_visibility!r}")
         if not isinstance(self.frame, LedFrame):
             raise StateError(f"TowerLabel.frame must be an LedFrame, got {type(self.frame).__name__}")
         if self.message is not None and not isinstance(self.message, Message):
             raise StateError(f"TowerLabel.message must be a Message or None, got {type(self.message).__name__}")
-        if not math.isfinite(self.height_px) or self.height_px < 0:
-            raise StateError(f"TowerLabel.height_px must be finite and >= 0, got {self.height_px}")
+        if not is_real(self.height_px) or self.height_px < 0:
+            raise StateError(f"TowerLabel.height_px must be a finite number >= 0, got {self.height_px!r}")
+        if not isinstance(self.reflected, (bool, np.bool_)):
+            raise StateError(f"TowerLabel.reflected must be True or False, got {self.reflected!r}")
+        if not is_integer(self.robot_index) or self.robot_index < 0:
+            raise StateError(f"TowerLabel.robot_index must be an integer >= 0, got {self.robot_index!r}")
+        if not isinstance(self.conditions, dict):
+            raise StateError(f"TowerLabel.conditions must be a dict, got {type(self.conditions).__name__}")
         missing = [k for k in TOWER_CONDITIONS if k not in self.conditions]
         if missing:
             raise StateError(f"TowerLabel.conditions lacks {missing}")
-        object.__setattr__(self, "rows", rows)
-        object.__setattr__(self, "row_visibility", vis)
+        object.__setattr__(self, "rows", tuple(int(r) for r in rows))
+        object.__setattr__(self, "row_visibility", tuple(float(v) for v in vis))
         object.__setattr__(self, "height_px", float(self.height_px))
         object.__setattr__(self, "reflected", bool(self.reflected))
         object.__setattr__(self, "robot_index", int(self.robot_index))

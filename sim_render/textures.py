@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ledcomm.values import check_rng
 from sim_render.bullet import pb
 
 
@@ -24,6 +25,7 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], sigma: float
 
 def concrete_floor(rng: np.random.Generator, size: int = 1024, tiles: int = 6) -> np.ndarray:
     """Worn grey concrete: mottling, grit, a few stains and saw-cut joints; uint8 (size, size, 3) RGB."""
+    check_rng(rng)
     base = np.array([150.0, 148.0, 140.0], np.float32)
     shade = 14.0 * _smooth_noise(rng, (size, size), size / 40) + 6.0 * _smooth_noise(rng, (size, size), 3.0)
     grit = 7.0 * rng.standard_normal((size, size)).astype(np.float32)
@@ -43,6 +45,7 @@ def concrete_floor(rng: np.random.Generator, size: int = 1024, tiles: int = 6) -
 
 def painted_wall(rng: np.random.Generator, width: int = 1024, height: int = 256, panels: int = 3) -> np.ndarray:
     """Painted wall panels with seams, faint scuffs and a dark skirting board; uint8 (height, width, 3) RGB."""
+    check_rng(rng)
     base = np.array([205.0, 204.0, 196.0], np.float32)
     shade = 5.0 * _smooth_noise(rng, (height, width), 12.0) + 2.5 * rng.standard_normal((height, width))
     img = base[None, None, :] + shade[:, :, None].astype(np.float32)
@@ -60,6 +63,7 @@ def painted_wall(rng: np.random.Generator, width: int = 1024, height: int = 256,
 
 def hall_wall(rng: np.random.Generator, width: int = 1024, height: int = 256, bays: int = 8) -> np.ndarray:
     """The warehouse hall around the arena: ribbed metal cladding over a block base, doors; uint8 RGB."""
+    check_rng(rng)
     tint = np.array([120.0, 124.0, 128.0], np.float32) + rng.uniform(-10, 10, 3).astype(np.float32)
     x = np.arange(width, dtype=np.float32)
     ribs = 10.0 * np.sin(x * (2.0 * np.pi / 12.0))[None, :]
@@ -81,6 +85,7 @@ def hall_wall(rng: np.random.Generator, width: int = 1024, height: int = 256, ba
 
 def ceiling(rng: np.random.Generator, size: int = 512, lights: int = 4) -> np.ndarray:
     """Dark hall ceiling with rows of light panels; uint8 (size, size, 3) RGB."""
+    check_rng(rng)
     img = np.full((size, size, 3), 55.0, np.float32) + (6.0 * _smooth_noise(rng, (size, size), 6.0))[:, :, None]
     step = size // lights
     for i in range(lights):

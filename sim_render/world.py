@@ -19,9 +19,10 @@ import numpy as np
 from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import N_ROWS, LedFrame
 from ledcomm.palette import Symbol
+from ledcomm.values import check_rng, is_integer, is_real
 from sim_render.annotate import annotate
 from sim_render.bullet import pb
-from sim_render.camera import Camera, depth_from_buffer, look_pose
+from sim_render.camera import MAX_HFOV_DEG, Camera, check_image_size, depth_from_buffer, look_pose
 from sim_render.classes import CHARGER, GRAIN, RAT, ROBOT
 from sim_render.config import ArenaConfig, RenderConfig, RobotGeometry
 from sim_render.effects import (
@@ -194,9 +195,13 @@ class World:
         arena: arena geometry (walls, grain stacks, chargers, how many robots/rats may be added).
         config: render configuration (cameras, effects).
         rng: generator for the build-time draws (grain stack sizes, initial placement, light).
+
+    Raises:
+        TypeError: `rng` is not a `numpy.random.Generator`.
     """
 
     def __init__(self, arena: ArenaConfig, config: RenderConfig, rng: np.random.Generator) -> None:
+        check_rng(rng)
         self.arena = arena
         self.config = config
         self.client = pb.connect(pb.DIRECT)
@@ -385,6 +390,7 @@ class World:
             n_grain: how many of the built grain stacks to show (the rest are hidden).
             grain_colours: also re-draw each stack's colour.
         """
+        check_rng(rng)
         a = self.arena
         if not 0 <= n_grain <= len(self.grain):
             raise ConfigError(f"n_grain: {n_grain} must lie within [0, {len(self.grain)}] (arena.max_grain)")
@@ -535,23 +541,51 @@ class World:
         if body in self._robots:
             self._robots[body].hidden = True
 
+    def _robot(self, robot: int, what: str) -> _Robot:
+        """The robot whose body id is `robot`, else a `StateError` naming it and this world's robots."""
+        try:
+            return self._robots[robot]
+        except (KeyError, TypeError):  # TypeError: an unhashable id
+            ids = ", ".join(str(b) for b in self._robots) or "none"
+            raise StateError(f"{what}: body {robot!r} is not a robot of this world, which has "
+                             f"{len(self._robots)} robot(s) (body ids: {ids})") from None
+
     def set_frame(self, robot: int, frame: LedFrame) -> None:
         """Light a robot's tower with `frame` (rows top first)."""
-        if robot not in self._robots:
-            raise StateError(f"set_frame: body {robot} is not a robot of this world")
+        r = self._robot(robot, "set_frame")
         if not isinstance(frame, LedFrame):
             raise StateError(f"set_frame takes an LedFrame, got {type(frame).__name__}")
-        self._robots[robot].frame = frame
+        r.frame = frame
 
     def set_dead_leds(self, robot: int, dead: np.ndarray) -> None:
         """Mark dead LEDs of a robot: (8, 3) bool, True = the LED stays dark."""
+        r = self._robot(robot, "set_dead_leds")
         dead = np.asarray(dead, dtype=bool)
         if dead.shape != (N_ROWS, 3):
             raise StateError(f"set_dead_leds: mask must have shape (8, 3), got {dead.shape}")
-        self._robots[robot].dead = dead.copy()
+        r.dead = dead.copy()
 
     def set_colour(self, body: int, colour: tuple[float, float, float], links: range | list[int] = range(0)) -> None:
-        """Recolour a body's base (and the given links), RGB in [0, 1]."""
+        """Recolour a body's base (and the given links), RGB in [0, 1].
+
+        Raises:
+            StateError: `body` is not a body of this world, a link is not one of its links, or
+                `colour` is not 3 numbers in [0, 1].
+        """
+        n_bodies = pb.getNumBodies(physicsClientId=self.client)
+        if not is_integer(body) or not 0 <= body < n_bodies:
+            raise StateError(f"set_colour: body {body!r} is not a body of this world (ids 0..{n_bodies - 1})")
+        n_links = pb.getNumJoints(body, physicsClientId=self.client)
+        links = tuple(links)
+        for link in links:
+            if not is_integer(link) or not 0 <= link < n_links:
+                raise StateError(f"set_colour: link {link!r} is not a link of body {body} (links 0..{n_links - 1})")
+        try:
+            valid = len(colour) == 3 and all(is_real(v) and 0.0 <= v <= 1.0 for v in colour)
+        except TypeError:  # no length: a number, None
+            valid = False
+        if not valid:
+            raise StateError(f"set_colour: colour must be 3 numbers (R, G, B) in [0, 1], got {colour!r}")
         rgba = [*colour, 1.0]
         for link in (-1, *links):
             if body in self._colours:
@@ -561,15 +595,24 @@ class World:
 
     def set_config(self, config: RenderConfig) -> None:
         """Use another render configuration (cameras, effects); the arena stays as built."""
+        if not isinstance(config, RenderConfig):
+            raise ConfigError(f"set_config takes a RenderConfig, got {type(config).__name__}")
         self.config = config
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Replace the scene's room light and wall gloss."""
+        if not isinstance(lighting, Lighting):
+            raise ConfigError(f"set_lighting takes a Lighting, got {type(lighting).__name__}")
         self.lighting = lighting
 
     def set_camera(self, robot: int, yaw_offset: float = 0.0, pitch: float = 0.0, hfov_deg: float = 60.0) -> None:
-        """Aim a robot's camera: turret angle and tilt in radians, horizontal field of view in degrees."""
-        r = self._robots[robot]
+        """Aim a robot's camera: turret angle and tilt in radians (finite), horizontal field of view in degrees,
+        in (0, 170)."""
+        r = self._robot(robot, "set_camera")
+        if not (is_real(yaw_offset) and is_real(pitch)):
+            raise StateError(f"set_camera: yaw_offset and pitch must be finite, got ({yaw_offset!r}, {pitch!r})")
+        if not is_real(hfov_deg) or not 0.0 < hfov_deg < MAX_HFOV_DEG:
+            raise StateError(f"set_camera: hfov_deg must be in (0, {MAX_HFOV_DEG:g}), got {hfov_deg!r}")
         r.camera_yaw, r.camera_pitch, r.camera_hfov = float(yaw_offset), float(pitch), float(hfov_deg)
 
     def robot_camera(self, robot: int, lift: float = 0.0) -> Camera:
@@ -579,9 +622,7 @@ class World:
             robot: robot body id.
             lift: extra height above the cap, metres (0 for the real mount).
         """
-        if robot not in self._robots:
-            raise StateError(f"robot_camera: body {robot} is not a robot of this world")
-        r = self._robots[robot]
+        r = self._robot(robot, "robot_camera")
         g = r.geometry
         yaw = r.yaw + r.camera_yaw
         reach = g.tower_radius_m + CAMERA_MOUNT_M
@@ -590,7 +631,12 @@ class World:
         return Camera(c.width, c.height, r.camera_hfov, look_pose(eye, yaw, r.camera_pitch), c.near_m, c.far_m)
 
     def overhead_camera(self, width: int = 640, height: int = 640) -> Camera:
-        """A camera straight above the arena centre that sees the whole floor."""
+        """A camera straight above the arena centre that sees the whole floor.
+
+        Raises:
+            ConfigError: `width` or `height` is not an integer in 1..8192.
+        """
+        check_image_size(width, height, "overhead_camera")
         a = self.arena
         hfov = 70.0
         half = max(a.width_m * width / height, a.depth_m) / 2.0 + a.wall_thickness_m
@@ -751,7 +797,16 @@ class World:
 
         Returns:
             The `Render`; pass it to `annotate` for its ground truth.
+
+        Raises:
+            ConfigError: `camera` is not a `Camera` or `effects` not a `FrameEffects`.
+            TypeError: `rng` is not a `numpy.random.Generator`.
         """
+        if not isinstance(camera, Camera):
+            raise ConfigError(f"render takes a Camera, got {type(camera).__name__}")
+        if effects is not None and not isinstance(effects, FrameEffects):
+            raise ConfigError(f"render: effects must be a FrameEffects or None, got {type(effects).__name__}")
+        check_rng(rng)
         fx = effects if effects is not None else draw_frame_effects(self.config, self.lighting, camera.width, rng)
         states = self.tower_states()
         start = time.process_time()

@@ -7,15 +7,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_render.config import PRESETS
+from ledcomm.errors import ConfigError
+from sim_render.config import PRESETS, RenderConfig, load_config
 from sim_render.effects import (
     FrameEffects,
     Lighting,
     develop,
     draw_frame_effects,
     draw_lighting,
+    gaussian_noise,
     kelvin_rgb,
+    log_uniform,
     motion_kernel,
+    uniform,
 )
 
 
@@ -165,3 +169,135 @@ class TestLighting:
     def test_conditions(self) -> None:
         c = Lighting(ambient=0.5, reflectance=0.3).to_conditions()
         assert c["ambient"] == 0.5 and c["reflectance"] == 0.3 and c["shadow"] is False
+
+
+def _extreme(side: int) -> RenderConfig:
+    """Every range of the lighting, LED, reflection and sensor sections at its lowest (0) or highest (1) allowed
+    bound, every probability at 1: the draws' extremes."""
+    sections: dict = {}
+    for key in ("lighting", "leds", "reflection", "sensor"):
+        section = getattr(PRESETS["nominal"], key)
+        fields = {}
+        for name, (kind, low, high) in type(section)._RULES.items():
+            if kind in ("range", "int_range"):
+                fields[name] = [low, low] if side == 0 else [high, high]
+            elif kind == "prob":
+                fields[name] = 1.0
+            elif kind == "number":
+                fields[name] = low if side == 0 else high
+        sections[key] = fields
+    return RenderConfig.from_dict({"name": f"extreme{side}", **sections})
+
+
+class TestValidatedDraws:
+    @pytest.mark.parametrize("source", ["nominal", "hard", "configs/render/close_nominal.yaml",
+                                        "configs/render/close_hard.yaml"])
+    def test_every_preset_draw_passes(self, source: str) -> None:
+        config, rng = load_config(source), np.random.default_rng(1)
+        for width in (1, 160, 320, 8192):
+            for _ in range(100):  # __post_init__ of Lighting and FrameEffects raise on anything out of range
+                draw_frame_effects(config, draw_lighting(config, rng), width, rng)
+
+    @pytest.mark.parametrize("side", [0, 1])
+    def test_the_extremes_of_every_allowed_range_pass(self, side: int) -> None:
+        config, rng = _extreme(side), np.random.default_rng(2)
+        for width in (1, 8192):
+            draw_frame_effects(config, draw_lighting(config, rng), width, rng)
+
+    def test_log_uniform_draws_at_the_top_of_a_range_pass(self) -> None:
+        """exp(log(100)) is an ulp above 100: a draw at the top of the range must not be refused."""
+        assert math.exp(math.log(100.0)) > 100.0
+        Lighting(ambient=math.exp(math.log(100.0)))
+        FrameEffects(led_gain=math.exp(math.log(10000.0)))
+
+
+class TestEffectValidation:
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"exposure": math.nan}, r"FrameEffects\.exposure must be a finite number > 0, got nan"),
+            ({"exposure": 0.0}, r"FrameEffects\.exposure must be a finite number > 0, got 0\.0"),
+            ({"white_balance": (1.0, 1.0)}, r"FrameEffects\.white_balance must be 3 finite numbers"),
+            ({"white_balance": (1.0, 1.0, -0.5)}, r"FrameEffects\.white_balance gains must be > 0"),
+            ({"led_gain": math.inf}, r"FrameEffects\.led_gain must be a finite number within \[0, 10000\], got inf"),
+            ({"bloom": -0.1}, r"FrameEffects\.bloom must be a finite number within \[0, 10\], got -0\.1"),
+            ({"bloom_sigma_px": -1}, r"FrameEffects\.bloom_sigma_px must be a finite number in \(0, 1280\], got -1"),
+            ({"bloom_sigma_px": 0.0}, r"FrameEffects\.bloom_sigma_px must be a finite number in \(0, 1280\]"),
+            ({"blur_px": -2.0}, r"FrameEffects\.blur_px must be a finite number within \[0, 2560\], got -2\.0"),
+            ({"blur_angle_rad": math.nan}, r"FrameEffects\.blur_angle_rad must be a finite number, got nan"),
+            ({"defocus_px": "1"}, r"FrameEffects\.defocus_px must be a finite number within \[0, 1280\], got '1'"),
+            ({"read_noise": 2.0}, r"FrameEffects\.read_noise must be a finite number within \[0, 1\], got 2\.0"),
+            ({"shot_noise": -1e-3}, r"FrameEffects\.shot_noise must be a finite number within \[0, 1\]"),
+            ({"vignetting": 1.5}, r"FrameEffects\.vignetting must be a finite number within \[0, 1\], got 1\.5"),
+            ({"jpeg_quality": 2.5}, r"FrameEffects\.jpeg_quality must be an integer in 1\.\.100, or 0 for no JPEG, "
+                                    r"got 2\.5"),
+            ({"jpeg_quality": 500}, r"FrameEffects\.jpeg_quality must be an integer in 1\.\.100, or 0 .* got 500"),
+            ({"jpeg_quality": -1}, r"FrameEffects\.jpeg_quality must be an integer in 1\.\.100, or 0 .* got -1"),
+        ],
+    )
+    def test_invalid_frame_effects(self, kwargs: dict, message: str) -> None:
+        with pytest.raises(ConfigError, match=message):
+            FrameEffects(**kwargs)
+
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"ambient": math.nan}, r"Lighting\.ambient must be a finite number within \[0\.001, 100\], got nan"),
+            ({"ambient": 0.0}, r"Lighting\.ambient must be a finite number within \[0\.001, 100\], got 0\.0"),
+            ({"colour_temp_k": 0}, r"Lighting\.colour_temp_k must be a finite number within \[1000, 40000\], "
+                                   r"got 0"),
+            ({"direction": (0.0, 0.0)}, r"Lighting\.direction must be 3 finite numbers, got \(0\.0, 0\.0\)"),
+            ({"direction": (0.0, math.nan, 1.0)}, r"Lighting\.direction must be 3 finite numbers"),
+            ({"direction": (0.0, 0.0, 0.0)}, r"Lighting\.direction must not be the zero vector"),
+            ({"diffuse": 1.5}, r"Lighting\.diffuse must be a finite number within \[0, 1\], got 1\.5"),
+            ({"shadow": "no"}, r"Lighting\.shadow must be True or False, got 'no'"),
+            ({"reflectance": -0.2}, r"Lighting\.reflectance must be a finite number within \[0, 1\], got -0\.2"),
+            ({"reflection_blur_px": 25.0}, r"Lighting\.reflection_blur_px must be a finite number within "
+                                           r"\[0, 20\], got 25\.0"),
+        ],
+    )
+    def test_invalid_lighting(self, kwargs: dict, message: str) -> None:
+        with pytest.raises(ConfigError, match=message):
+            Lighting(**kwargs)
+
+    def test_kelvin_needs_a_positive_temperature(self) -> None:
+        with pytest.raises(ConfigError, match=r"colour temperature must be a finite number of kelvin > 0, got 0"):
+            kelvin_rgb(0)
+
+    def test_numpy_values_are_accepted_and_made_plain(self) -> None:
+        fx = FrameEffects(exposure=np.float64(1.5), white_balance=np.array([1.1, 1.0, 0.9]),
+                          jpeg_quality=np.int64(80))
+        assert type(fx.jpeg_quality) is int and fx.white_balance == (1.1, 1.0, 0.9)
+        assert Lighting(shadow=np.bool_(True)).shadow is True
+
+
+class TestRng:
+    """Every draw comes from a seeded `numpy.random.Generator`: global or legacy random state is refused."""
+
+    MESSAGE = r"rng must be a numpy\.random\.Generator \(np\.random\.default_rng\(seed\)\), got "
+
+    @pytest.mark.parametrize(("rng", "name"), [(np.random, "module"), (np.random.RandomState(0), "RandomState"),
+                                               (None, "NoneType"), (7, "int")])
+    def test_draws_refuse_other_sources(self, rng, name: str) -> None:
+        config = PRESETS["nominal"]
+        with pytest.raises(TypeError, match=self.MESSAGE + name):
+            draw_lighting(config, rng)
+        with pytest.raises(TypeError, match=self.MESSAGE + name):
+            draw_frame_effects(config, Lighting(), 320, rng)
+
+    @pytest.mark.parametrize(
+        "call",
+        [
+            lambda rng: uniform(rng, (0.0, 1.0)),
+            lambda rng: log_uniform(rng, (0.1, 1.0)),
+            lambda rng: gaussian_noise((4, 4, 3), rng),
+            lambda rng: develop(np.zeros((4, 4, 3), np.float32), FrameEffects(), rng),
+        ],
+    )
+    def test_helpers_refuse_global_state(self, call) -> None:
+        with pytest.raises(TypeError, match=self.MESSAGE + "module"):
+            call(np.random)
+
+    def test_draw_frame_effects_checks_the_width(self) -> None:
+        with pytest.raises(ConfigError, match=r"draw_frame_effects\.width must be an integer in 1\.\.8192, got 0"):
+            draw_frame_effects(PRESETS["nominal"], Lighting(), 0, np.random.default_rng(0))

@@ -34,3 +34,8 @@ class TestTextures:
         assert a.dtype == np.uint8 and a.ndim == 3 and a.shape[2] == 3
         assert a.tobytes() == b.tobytes()
         assert a.std() > 3.0  # not a flat colour
+
+    @pytest.mark.parametrize("make", [concrete_floor, painted_wall, hall_wall, ceiling])
+    def test_global_random_state_is_refused(self, make) -> None:
+        with pytest.raises(TypeError, match=r"rng must be a numpy\.random\.Generator .* got module"):
+            make(np.random, 16)

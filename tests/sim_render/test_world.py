@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ledcomm.codec import encode
-from ledcomm.errors import StateError
+from ledcomm.errors import ConfigError, StateError
 from ledcomm.frame import LedFrame
 from ledcomm.message import Message, SignalType
 from sim_render.classes import LED_TOWER, ROBOT
@@ -194,6 +194,73 @@ class TestErrors:
     def test_dead_mask_shape(self, scene: World) -> None:
         with pytest.raises(StateError, match=r"mask must have shape \(8, 3\), got \(8,\)"):
             scene.set_dead_leds(scene.robots[1], np.zeros(8, bool))
+
+    @pytest.mark.parametrize("method", ["set_camera", "set_dead_leds", "set_frame", "robot_camera"])
+    def test_unknown_robot_is_named_with_the_robot_count(self, scene: World, method: str) -> None:
+        args = {"set_dead_leds": (np.zeros((8, 3), bool),), "set_frame": (LedFrame((0,) * 8),)}.get(method, ())
+        ids = ", ".join(str(b) for b in scene.robots)
+        with pytest.raises(StateError, match=rf"{method}: body 99999 is not a robot of this world, which has "
+                                             rf"4 robot\(s\) \(body ids: {ids}\)"):
+            getattr(scene, method)(99999, *args)
+
+    @pytest.mark.parametrize(
+        ("args", "message"),
+        [
+            ((float("nan"), float("nan"), float("nan")), r"yaw_offset and pitch must be finite, got \(nan, nan\)"),
+            ((0.0, float("inf")), r"yaw_offset and pitch must be finite, got \(0\.0, inf\)"),
+            ((0.0, 0.0, float("nan")), r"hfov_deg must be in \(0, 170\), got nan"),
+            ((0.0, 0.0, 180.0), r"hfov_deg must be in \(0, 170\), got 180\.0"),
+        ],
+    )
+    def test_camera_aim_must_be_finite(self, scene: World, args: tuple, message: str) -> None:
+        with pytest.raises(StateError, match=message):
+            scene.set_camera(scene.robots[0], *args)
+
+    @pytest.mark.parametrize(
+        ("body", "colour", "links", "message"),
+        [
+            (float("nan"), (0.5, 0.5, 0.5), (), r"set_colour: body nan is not a body of this world"),
+            (99999, (0.5, 0.5, 0.5), (), r"set_colour: body 99999 is not a body of this world \(ids 0\.\.\d+\)"),
+            (None, (0.5, 0.5, 0.5), (1, 99), r"set_colour: link 99 is not a link of body \d+ \(links 0\.\.11\)"),
+            (None, (float("nan"), 0.5, 0.5), (), r"colour must be 3 numbers \(R, G, B\) in \[0, 1\], got \(nan"),
+            (None, (0.5, 0.5), (), r"colour must be 3 numbers \(R, G, B\) in \[0, 1\], got \(0\.5, 0\.5\)"),
+            (None, 0.5, (), r"colour must be 3 numbers \(R, G, B\) in \[0, 1\], got 0\.5"),
+            (None, (2.0, 0.5, 0.5), (), r"colour must be 3 numbers \(R, G, B\) in \[0, 1\], got \(2\.0"),
+        ],
+    )
+    def test_set_colour_checks_body_links_and_colour(self, scene: World, body, colour, links, message: str) -> None:
+        with pytest.raises(StateError, match=message):
+            scene.set_colour(scene.robots[1] if body is None else body, colour, links)
+
+    def test_set_lighting_and_set_config_check_types(self, scene: World) -> None:
+        with pytest.raises(ConfigError, match="set_lighting takes a Lighting, got str"):
+            scene.set_lighting("bright")  # type: ignore[arg-type]
+        with pytest.raises(ConfigError, match="set_config takes a RenderConfig, got str"):
+            scene.set_config("nominal")  # type: ignore[arg-type]
+
+    def test_overhead_camera_size(self, scene: World) -> None:
+        with pytest.raises(ConfigError, match=r"overhead_camera\.width must be an integer in 1\.\.8192, got 0"):
+            scene.overhead_camera(0, 0)
+        with pytest.raises(ConfigError, match=r"overhead_camera\.height must be an integer in 1\.\.8192, got 100000"):
+            scene.overhead_camera(640, 1e5)
+
+    @pytest.mark.parametrize("rng", [None, np.random, np.random.RandomState(0)])
+    def test_render_needs_a_generator(self, scene: World, rng) -> None:
+        with pytest.raises(TypeError, match=r"rng must be a numpy\.random\.Generator"):
+            scene.render(scene.overhead_camera(16, 16), rng)
+
+    def test_render_checks_camera_and_effects(self, scene: World) -> None:
+        rng = np.random.default_rng(0)
+        with pytest.raises(ConfigError, match="render takes a Camera, got tuple"):
+            scene.render((320, 240), rng)  # type: ignore[arg-type]
+        with pytest.raises(ConfigError, match="render: effects must be a FrameEffects or None, got dict"):
+            scene.render(scene.overhead_camera(16, 16), rng, {"exposure": 1.0})  # type: ignore[arg-type]
+
+    def test_build_time_draws_need_a_generator(self, scene: World) -> None:
+        with pytest.raises(TypeError, match=r"rng must be a numpy\.random\.Generator .* got NoneType"):
+            World(scene.arena, scene.config, None)  # type: ignore[arg-type]
+        with pytest.raises(TypeError, match=r"rng must be a numpy\.random\.Generator .* got module"):
+            scene.place_static(np.random, n_grain=0)  # type: ignore[arg-type]
 
 
 def test_importing_the_renderer_prints_nothing():
