@@ -22,7 +22,8 @@ import numpy as np
 from ledcomm.codec import Status, message_to_code, symbols_to_codes
 from ledcomm.frame import N_ROWS
 from ledcomm.message import Message
-from ledcomm.palette import NOT_VISIBLE
+from ledcomm.palette import N_CLASSES, NOT_VISIBLE
+from ledcomm.values import check_rng
 from sim_render.classes import CLASS_NAMES, LED_TOWER, ROBOT
 
 SCORED_MIN_HEIGHT_PX = 24.0
@@ -72,6 +73,7 @@ def bootstrap_interval(
         per_item_correct: bool or float (N, K) — e.g. crops × rows; one crop is one resampling unit.
         rng: random generator.
     """
+    check_rng(rng)
     x = np.asarray(per_item_correct, dtype=np.float64)
     if len(x) == 0:
         return (0.0, 1.0)
@@ -86,7 +88,10 @@ def bootstrap_interval(
 def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_boot: int = 2000) -> dict:
     """Mean of b − a over all entries with a percentile bootstrap 95 % interval, resampling items (rows of
     the arrays: crops, each of one or more rows read) in pairs: `{"value", "ci95"}`."""
+    check_rng(rng)
     a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
+    if a.shape != b.shape or not a.size:
+        raise ValueError(f"paired_difference needs two non-empty arrays of one shape, got {a.shape} and {b.shape}")
     diff = (b - a).sum(axis=1)
     per = a.shape[1]
     idx = rng.integers(0, len(diff), size=(n_boot, len(diff)))
@@ -179,6 +184,8 @@ def score_rows_and_messages(
     heights = np.asarray(heights_px, dtype=np.float64)
     if not (len(pred) == len(truth) == len(true_messages) == len(heights)):
         raise ValueError("pred_symbols, truth_rows, true_messages and heights_px must have the same length")
+    if pred.size and not (0 <= pred.min() and pred.max() < N_CLASSES):  # an index past the confusion matrix
+        raise ValueError(f"pred_symbols must be row classes 0..{N_CLASSES - 1}, got {pred.min()}..{pred.max()}")
     valid = np.array([m is not None for m in true_messages], dtype=bool)
     in_view = message_in_view(truth, true_messages)
     correct, undetected = decode_outcomes(pred if decode_symbols is None else decode_symbols, true_messages)

@@ -55,6 +55,22 @@ class TestBootstrap:
         lo, hi = bootstrap_interval(x, np.random.default_rng(1))
         assert lo < x.mean() < hi and hi - lo < 0.1
 
+    @pytest.mark.parametrize("rng", [0, None, np.random.RandomState(0)])
+    def test_draws_only_from_a_seeded_generator(self, rng):
+        from detectors.scoring import paired_difference
+
+        with pytest.raises(TypeError, match="numpy.random.Generator"):
+            bootstrap_interval(np.ones((4, 8)), rng)
+        with pytest.raises(TypeError, match="numpy.random.Generator"):
+            paired_difference(np.ones((4, 8)), np.ones((4, 8)), rng)
+
+    @pytest.mark.parametrize("a, b", [(np.zeros((0, 8)), np.zeros((0, 8))), (np.ones((4, 8)), np.ones((3, 8)))])
+    def test_a_paired_difference_needs_pairs(self, a, b):
+        from detectors.scoring import paired_difference
+
+        with pytest.raises(ValueError, match="two non-empty arrays of one shape"):
+            paired_difference(a, b, np.random.default_rng(0))
+
 
 class TestRowTruth:
     def test_minus_one_is_not_visible(self):
@@ -134,6 +150,14 @@ class TestScoreRowsAndMessages:
         with pytest.raises(ValueError, match="same length"):
             score_rows_and_messages(np.zeros((2, 8)), np.zeros((3, 8)), [None] * 2, np.ones(2),
                                     np.random.default_rng(0))
+
+    @pytest.mark.parametrize("bad", [9, -1])
+    def test_a_predicted_class_past_the_seven_is_named(self, bad):
+        """It indexed past the 7x7 confusion matrix (a raw IndexError)."""
+        pred = np.zeros((2, 8), np.int64)
+        pred[1, 3] = bad
+        with pytest.raises(ValueError, match="pred_symbols must be row classes 0..6"):
+            score_rows_and_messages(pred, np.zeros((2, 8)), [None] * 2, np.ones(2), np.random.default_rng(0))
 
 
 class TestRowErrorBreakdown:
