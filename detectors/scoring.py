@@ -89,9 +89,10 @@ def paired_difference(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, n_
     """Mean of b − a over all entries with a percentile bootstrap 95 % interval, resampling items (rows of
     the arrays: crops, each of one or more rows read) in pairs: `{"value", "ci95"}`."""
     check_rng(rng)
-    a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
+    a, b = np.asarray(a, float), np.asarray(b, float)
     if a.shape != b.shape or not a.size:
         raise ValueError(f"paired_difference needs two non-empty arrays of one shape, got {a.shape} and {b.shape}")
+    a, b = a.reshape(len(a), -1), b.reshape(len(b), -1)
     diff = (b - a).sum(axis=1)
     per = a.shape[1]
     idx = rng.integers(0, len(diff), size=(n_boot, len(diff)))
