@@ -28,9 +28,13 @@ def _swatches(img: np.ndarray, frame: LedFrame, x: int, y: int, size: int) -> No
         cv2.rectangle(img, (x, y + r * size), (x + size - 1, y + (r + 1) * size - 2), colour, -1)
 
 
+MAX_SCALE = 16
+"""Largest magnification of an annotated picture (100000 asked OpenCV for terabytes)."""
+
+
 def _check_scale(scale: int) -> None:
-    if not is_integer(scale) or scale < 1:
-        raise ConfigError(f"annotate scale {scale!r}: must be an integer >= 1")
+    if not is_integer(scale) or not 1 <= scale <= MAX_SCALE:
+        raise ConfigError(f"annotate scale {scale!r}: must be an integer in 1..{MAX_SCALE}")
 
 
 def annotate_crop(crop: np.ndarray, frame: LedFrame, label: str, scale: int = 4) -> np.ndarray:

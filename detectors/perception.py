@@ -170,8 +170,9 @@ class TemporalFilter:
         self.k, self.max_missed = int(self.k), int(self.max_missed)
 
     def reset(self) -> None:
-        """Forget every track."""
+        """Forget every track; track ids start again at 0, as in a new filter."""
         self._tracks.clear()
+        self._next_id = 0
 
     def update(
         self, boxes: list[tuple[float, float, float, float]], probs: list[np.ndarray]

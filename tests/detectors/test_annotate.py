@@ -34,9 +34,9 @@ class TestAnnotateCrop:
         with pytest.raises(ImageError, match=message):
             annotate_crop(crop, ROWS, "x")
 
-    @pytest.mark.parametrize("scale", [0, -1, 1.5])
+    @pytest.mark.parametrize("scale", [0, -1, 1.5, 100000])  # 100000 asked OpenCV for terabytes
     def test_bad_scale(self, scale):
-        with pytest.raises(ConfigError, match=f"annotate scale {scale}: must be an integer >= 1"):
+        with pytest.raises(ConfigError, match=f"annotate scale {scale}: must be an integer in 1..16"):
             annotate_crop(CROP, ROWS, "x", scale=scale)
 
 
@@ -65,5 +65,5 @@ class TestAnnotateFrame:
             annotate_frame(image, [SEEN])
 
     def test_bad_scale(self):
-        with pytest.raises(ConfigError, match="annotate scale 0: must be an integer >= 1"):
+        with pytest.raises(ConfigError, match="annotate scale 0: must be an integer in 1..16"):
             annotate_frame(FRAME, [SEEN], scale=0)

@@ -88,6 +88,12 @@ class TestTemporalFilter:
         ids, _ = filt.update([a], [_probs([0] * 8)])
         assert ids == [2]  # the old track expired
 
+    def test_a_reset_filter_numbers_its_tracks_as_a_new_one(self):
+        filt, box = TemporalFilter(k=3), (0.0, 0.0, 10.0, 30.0)
+        filt.update([box], [_probs([0] * 8)])
+        filt.reset()
+        assert filt.update([box], [_probs([1] * 8)])[0] == TemporalFilter(k=3).update([box], [_probs([1] * 8)])[0]
+
     def test_k1_passes_through(self):
         p = _probs([3] * 8, 0.5)
         _, voted = TemporalFilter(k=1).update([(0.0, 0.0, 5.0, 5.0)], [p])
