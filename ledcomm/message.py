@@ -23,7 +23,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
-from ledcomm.errors import StateError
+from ledcomm.errors import StateError, reject_unknown
 from ledcomm.values import is_integer, is_number
 
 STATE_PARAMS: tuple[str, ...] = ("a", "n", "t", "c", "d", "p", "l", "f", "h")
@@ -187,12 +187,14 @@ class Message:
         """Inverse of `to_json`.
 
         Raises:
-            StateError: not a mapping, no "signal" field, or a bad field.
+            StateError: not a mapping, no "signal" field, a field it does not have (a typo would be lost), or a
+                bad field.
         """
         if not isinstance(data, Mapping):
             raise StateError(f"message JSON: expected a mapping, got {type(data).__name__}")
         if "signal" not in data:
             raise StateError("message JSON: missing field 'signal'")
+        reject_unknown(data, ("signal", "state", "arg"), "message JSON", StateError)
         return cls(SignalType.from_name(data["signal"]), data.get("state"), data.get("arg"))
 
     def __str__(self) -> str:
@@ -241,7 +243,7 @@ def _degree(what: str, value) -> float:
         raise StateError(f"{what}: must be in [0, 1], got an integer too large for a float") from None
     if not 0.0 <= v <= 1.0:  # NaN fails too
         raise StateError(f"{what}={v}: must be in [0, 1]")
-    return v
+    return v + 0.0  # -0.0 is 0.0 (printed "a=-0" and written -0.0 otherwise)
 
 
 def quantise(value: float) -> float:

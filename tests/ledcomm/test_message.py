@@ -45,6 +45,11 @@ class TestValidation:
         with pytest.raises(StateError, match=match):
             Message(SignalType.PATROLLING, (value,) + (0.0,) * 8)
 
+    def test_a_negative_zero_degree_is_zero(self):
+        state = Message(SignalType.PATROLLING, (-0.0,) * 9).state
+        assert all(math.copysign(1.0, v) == 1.0 for v in state) and str(Message(SignalType.PATROLLING, state))[:14] \
+            == "patrolling(a=0"
+
     def test_state_length(self):
         with pytest.raises(StateError, match="state needs 9 values"):
             Message(SignalType.PATROLLING, (0.0,) * 10)
@@ -136,6 +141,11 @@ class TestJson:
     def test_missing_signal_named(self):
         with pytest.raises(StateError, match="message JSON: missing field 'signal'"):
             Message.from_json({"state": None})
+
+    def test_an_unknown_field_is_named(self):
+        """It was dropped: {"arg": 1, "ardg": 3} read as the message of arg 1, the typo unseen."""
+        with pytest.raises(StateError, match=r"message JSON: unknown key\(s\) zz; allowed: signal, state, arg"):
+            Message.from_json({"signal": "inactive", "arg": 1, "zz": 3})
 
     @pytest.mark.parametrize("data", ["call_for_help", None, [1, 2]])
     def test_not_a_mapping(self, data):
