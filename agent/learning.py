@@ -40,6 +40,10 @@ DEFAULT_GOAL_WEIGHTS: tuple[float, ...] = (0.5, 0.3, -0.2, 0.2)
 ENERGY_INDEX = EVALUATION_COMPONENTS.index("energy_spent")
 
 
+MAX_GOAL_WEIGHT = 1e6
+"""Largest size of a goal weight: weights of 1e308 passed, then an evaluation's sum overflowed to inf."""
+
+
 def check_goal_weights(weights) -> np.ndarray:
     """Validate goal weights W.
 
@@ -64,9 +68,10 @@ def check_goal_weights(weights) -> np.ndarray:
         )
     for i, name in enumerate(EVALUATION_COMPONENTS):
         ok = w[i] <= 0 if i == ENERGY_INDEX else w[i] >= 0
-        if not (math.isfinite(w[i]) and ok):
+        if not (math.isfinite(w[i]) and ok and abs(w[i]) <= MAX_GOAL_WEIGHT):
             allowed = "<= 0 (a cost)" if i == ENERGY_INDEX else ">= 0"
-            raise ConfigError(f"goal_weights {name}={w[i]}: must be finite and {allowed}")
+            raise ConfigError(f"goal_weights {name}={w[i]}: must be finite, {allowed} and at most {MAX_GOAL_WEIGHT:g} "
+                              "in size")
     w.flags.writeable = False
     return w
 

@@ -60,7 +60,7 @@ class TestAgentConfig:
             ({"p": 0}, "minkowski p=0"),
             ({"rule": "last"}, "rule 'last'"),
             ({"learning_rate": 2}, "learning_rate=2"),
-            ({"goal_weights": (1, 1, 1, 1)}, "energy_spent=1.0: must be finite and <= 0"),
+            ({"goal_weights": (1, 1, 1, 1)}, "energy_spent=1.0: must be finite, <= 0"),
             ({"empathy": "yes"}, "empathy='yes': must be true or false"),
             ({"full_policy": "lru"}, "full_policy='lru'"),
             ({"max_sequence": 0}, "max_sequence=0"),

@@ -30,8 +30,9 @@ class TestRealisedReward:
         ("weights", "message"),
         [
             ((1, 1, 1), r"goal_weights: need 4 values \(rat_neutralised, grain_saved, energy_spent, help_given\)"),
-            ((1, 1, 0.5, 1), r"goal_weights energy_spent=0.5: must be finite and <= 0 \(a cost\)"),
-            ((-1, 1, -0.5, 1), "goal_weights rat_neutralised=-1.0: must be finite and >= 0"),
+            ((1, 1, 0.5, 1), r"goal_weights energy_spent=0.5: must be finite, <= 0 \(a cost\)"),
+            ((-1, 1, -0.5, 1), "goal_weights rat_neutralised=-1.0: must be finite, >= 0"),
+            ((1e308, 1, -0.5, 1), "rat_neutralised=1e\\+308: must be finite, >= 0 and at most 1e\\+06 in size"),
             ((np.inf, 1, -0.5, 1), "rat_neutralised=inf"),
             (("a", 1, 0, 1), "goal_weights: not numbers"),
         ],
