@@ -3,7 +3,9 @@
 One env step is one camera frame: every robot acts, then the world integrates
 `steps_per_frame` physics steps. Perception is the geometric `oracle` or `channel`
 stand-in, over the whole `fov_deg` every step (an episode's channel mode follows camera
-mode's turret schedule, which needs the firmware's behaviours; here actions choose them).
+mode's turret schedule, which needs the firmware's behaviours; here actions choose them);
+channel mode samples the channel model and rat sightings table an episode of the same
+config would (`channel_path`, `sightings_path`, else the shipped ones).
 Actions are either a behaviour choice (`action_type="behaviour"`: patrol own zone, chase the
 nearest rat, approach the nearest robot, go to a charger, stop), turned
 into wheel speeds by the firmware's controllers, or wheel speeds directly
