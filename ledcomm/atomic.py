@@ -41,12 +41,18 @@ def _writable_target(path: Path) -> Path:
     if path.exists() and not path.is_file():
         kind = "a folder" if path.is_dir() else "not a regular file (a device, pipe or socket)"
         raise OutputError(f"{path}: cannot write: it is {kind}; give a file name")
-    for folder in path.parents:  # the nearest one that exists must be a folder
-        if folder.exists():
-            if not folder.is_dir():
-                raise OutputError(f"{path}: cannot write ({folder} is a file, not a folder)")
-            break
+    blocker = _file_in_the_way(path.parent)
+    if blocker is not None:
+        raise OutputError(f"{path}: cannot write ({blocker} is a file, not a folder)")
     return path
+
+
+def _file_in_the_way(folder: Path) -> Path | None:
+    """The nearest of `folder` and its parents that exists, when it is not a folder (so `folder` cannot be made)."""
+    for candidate in (folder, *folder.parents):
+        if candidate.exists():
+            return None if candidate.is_dir() else candidate
+    return None
 
 
 @contextmanager
@@ -121,13 +127,11 @@ def check_output_folder(path: str | Path, what: str = "output folder") -> Path:
         OutputError: `path` or a parent is a file, or the folder cannot be created or written.
     """
     path = Path(path)
-    for folder in (path, *path.parents):  # the nearest one that exists must be a folder
-        if folder.exists():
-            if not folder.is_dir():
-                inside = "" if folder == path else f" ({folder} is a file, not a folder)"
-                raise OutputError(f"{what} {path} is a file, not a folder" if not inside
-                                  else f"{what} {path} cannot be made{inside}")
-            break
+    blocker = _file_in_the_way(path)
+    if blocker == path:
+        raise OutputError(f"{what} {path} is a file, not a folder")
+    if blocker is not None:
+        raise OutputError(f"{what} {path} cannot be made ({blocker} is a file, not a folder)")
     try:
         path.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=path, prefix=".write-check.")
